@@ -1,0 +1,56 @@
+cmake_minimum_required(VERSION 3.22)
+# C as well as C++: PCL's CMake config probes the C compiler.
+project(frame VERSION 0.1.0 LANGUAGES C CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+option(FRAME_BUILD_TESTS "Build the tests" ON)
+option(FRAME_BUILD_BENCH "Build the benchmarks" ON)
+option(FRAME_NATIVE "Optimise for this CPU (-march=native)" OFF)
+
+set(FRAME_WARNINGS -Wall -Wextra -Wpedantic -Wno-unused-parameter)
+if(FRAME_NATIVE)
+  add_compile_options(-march=native)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(nanoflann REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+find_package(PNG REQUIRED)
+# PCL: point-cloud I/O (core/io/pcl_io.cpp) and the baseline GICP (bench/). Nowhere else.
+find_package(PCL 1.13 REQUIRED COMPONENTS common io registration kdtree search)
+find_package(fastrtps REQUIRED)
+find_package(fastcdr REQUIRED)
+find_package(CycloneDDS REQUIRED)
+
+# Version string shown by --version and sent in the status heartbeat.
+add_compile_definitions(FRAME_VERSION="${PROJECT_VERSION}")
+
+add_subdirectory(core)
+add_subdirectory(sim)
+add_subdirectory(config)
+add_subdirectory(idl)
+add_subdirectory(transport)
+add_subdirectory(daemon)
+
+if(FRAME_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(FRAME_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

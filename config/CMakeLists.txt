@@ -1,0 +1,1 @@
+# config: see the folder's README/sources

@@ -1,0 +1,82 @@
+// The egocentric merge of the paper, made robust:
+// own k-d tree of q queried with the peer's q -> K candidate pairs -> T0 from the keyframe
+// poses and the yaw of w -> peer sphere requested around the peer keyframe -> offset
+// estimated -> GICP -> verification -> T12 or "no overlap".
+#pragma once
+
+#include "core/candidates/candidates.hpp"
+#include "core/descriptor/descriptor.hpp"
+#include "core/registration/coarse.hpp"
+#include "core/registration/gicp.hpp"
+#include "core/submap/voxel.hpp"
+#include "core/verify/verify.hpp"
+
+#include <functional>
+#include <optional>
+#include <string>
+
+namespace frame {
+
+struct SphereConfig {
+  double r = 10.0;        // sphere radius (m) around each matched keyframe
+  double voxel_m = 0.25;  // downsampling of both spheres before registration
+};
+
+struct MergeConfig {
+  DescriptorConfig descriptor;
+  CandidateConfig candidates;
+  SphereConfig sphere;
+  CoarseConfig coarse;
+  GicpConfig gicp;
+  VerifyConfig verify;
+};
+
+// One robot's side: its keyframe descriptors and its accumulated map.
+struct RobotMap {
+  std::vector<KeyframeDescriptor> keyframes;
+  VoxelMap map{0.1};
+};
+
+// Asks the peer for the points of its map within r of its keyframe `peer_keyframe`, in the
+// peer's map frame. nullopt when the peer did not answer (the candidate is then skipped).
+using SphereRequest = std::function<std::optional<Cloud>(int peer_keyframe, double r)>;
+
+enum class MergeStatus { Merged, NoOverlap };
+
+struct MergeMatch {
+  int own_keyframe = -1;
+  int peer_keyframe = -1;
+  double descriptor_distance = 0.0;
+  double yaw_deg = 0.0;
+};
+
+struct MergeTiming {
+  double query_ms = 0.0;
+  double registration_ms = 0.0;  // spheres + offset + GICP + verification
+  double total_ms = 0.0;         // the paper's TIME: descriptors in memory -> T12
+};
+
+struct MergeOutcome {
+  MergeStatus status = MergeStatus::NoOverlap;
+  Pose T_own_peer = Pose::Identity();  // maps peer-map points into the own map
+  MergeMatch match;
+  Quality quality;
+  MergeTiming timing;
+  size_t own_sphere_points = 0;
+  size_t peer_sphere_points = 0;
+  size_t submap_bytes = 0;       // bytes of the peer spheres that were requested
+  int candidates_tried = 0;
+  std::string reason;            // why no overlap, or which checks passed
+};
+
+MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescriptor>& peer,
+                        const SphereRequest& peer_sphere, const DescriptorBackend& backend,
+                        const MergeConfig& config);
+
+// T0 = L_own(k_i) * Rz(dtheta) * inv(L_peer(k_j)), with L the levelled keyframe frames.
+// With identity keyframe orientations this is the paper's [Rz(dtheta) | p1 - p2].
+Pose initial_transform(const Pose& T_own_kf, const Pose& T_peer_kf, double yaw_rad);
+
+const char* to_string(MergeStatus s);
+
+}  // namespace frame

@@ -1,0 +1,50 @@
+// Generalized ICP (Segal et al. 2009) on two point clouds, written for speed:
+// k-nearest covariances with plane regularisation, Gauss-Newton/LM on SE(3), and an
+// OpenMP parallel reduction of the normal equations.
+#pragma once
+
+#include "core/common/types.hpp"
+
+#include <Eigen/Core>
+#include <memory>
+
+namespace frame {
+
+struct GicpConfig {
+  int k_neighbors = 20;               // neighbours for each point's covariance
+  double max_correspondence_m = 1.0;  // a source point farther than this is an outlier
+  int max_iterations = 40;
+  double rotation_eps_rad = 1e-5;     // convergence: update smaller than these
+  double translation_eps_m = 1e-4;
+  int threads = 0;                    // 0 = OpenMP default
+};
+
+// A cloud prepared for GICP: points, per-point regularised covariances and a k-d tree.
+// Build once and reuse: the own sphere is the target of several candidates.
+struct GicpCloud;
+struct GicpCloudDeleter { void operator()(GicpCloud*) const; };
+using GicpCloudPtr = std::unique_ptr<GicpCloud, GicpCloudDeleter>;
+
+GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config);
+size_t gicp_cloud_size(const GicpCloud& cloud);
+
+struct GicpResult {
+  Pose T_target_source = Pose::Identity();
+  bool converged = false;
+  int iterations = 0;
+  size_t inliers = 0;                 // source points with a correspondence at the end
+  double inlier_ratio = 0.0;          // inliers / source size
+  double rmse_m = 0.0;                // Euclidean RMSE over inliers
+  double fitness = 0.0;               // mean squared Euclidean distance over inliers (m^2)
+  Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();  // final Hessian (rot, trans)
+  double min_eigenvalue = 0.0;        // smallest eigenvalue of H's translation block, per inlier
+};
+
+GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Pose& T_init,
+                      const GicpConfig& config);
+
+// Convenience: prepares both clouds and aligns them.
+GicpResult align_gicp(const Cloud& target, const Cloud& source, const Pose& T_init,
+                      const GicpConfig& config);
+
+}  // namespace frame

@@ -1,0 +1,30 @@
+# Each tests/test_*.cpp is one GoogleTest executable. Tests that use ../shared/data skip
+# with a clear message when it is absent (FRAME_DATA_DIR).
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+set(FRAME_TEST_LIBS frame_core GTest::gtest GTest::gtest_main Threads::Threads)
+foreach(lib frame_sim frame_config frame_transport frame_daemon_lib)
+  if(TARGET ${lib})
+    list(APPEND FRAME_TEST_LIBS ${lib})
+  endif()
+endforeach()
+
+file(GLOB FRAME_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+foreach(src ${FRAME_TESTS})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src} test_util.hpp)
+  target_link_libraries(${name} PRIVATE ${FRAME_TEST_LIBS})
+  target_compile_options(${name} PRIVATE ${FRAME_WARNINGS})
+  target_compile_definitions(${name} PRIVATE
+    FRAME_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+    FRAME_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    FRAME_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+endforeach()
+
+# Multi-process and script tests register themselves here (swarm, systemd unit, CLI).
+file(GLOB FRAME_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
+foreach(f ${FRAME_SCRIPT_TESTS})
+  include(${f})
+endforeach()

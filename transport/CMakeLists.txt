@@ -1,0 +1,1 @@
+# transport: see the folder's README/sources

@@ -1,0 +1,136 @@
+// The narrow seam between the daemon and DDS. Plain C++ messages in, plain C++ messages
+// out; each backend (Fast DDS, Cyclone DDS, in-process) maps them onto the IDL types of
+// idl/frame.idl. Callbacks run on the backend's threads: handlers must be thread-safe.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace frame::transport {
+
+using Pose12 = std::array<double, 12>;  // 3x4 row-major [R | t]
+
+struct KeyframeDescriptorMsg {
+  int32_t keyframe = 0;
+  Pose12 pose{};                  // T_map_sensor in the publisher's own map frame
+  std::vector<float> q;
+  std::vector<float> w;
+};
+
+// Topic frame/descriptors: reliable, transient-local, keyed by (robot_id, batch).
+struct DescriptorBatch {
+  std::string robot_id;
+  uint32_t batch = 0;             // consecutive batches of one robot
+  std::string backend;            // descriptor backend name: peers must use the same one
+  std::vector<KeyframeDescriptorMsg> keyframes;
+};
+
+// Topic frame/status: best-effort heartbeat, keyed by robot_id.
+struct Status {
+  std::string robot_id;
+  std::string version;            // software version (incompatible majors are refused)
+  std::string descriptor_backend;
+  uint32_t keyframes = 0;
+  uint64_t map_points = 0;
+  uint64_t instance = 0;          // random at start: two processes with one id collide
+  double stamp = 0.0;             // seconds since the epoch
+};
+
+// Topic frame/submap_request: reliable, volatile.
+struct SubmapRequest {
+  std::string requester;
+  std::string responder;
+  uint32_t request_id = 0;
+  int32_t keyframe = 0;           // the responder's keyframe at the sphere's centre
+  float radius = 10.0f;
+};
+
+// Topic frame/submap_reply: reliable, volatile, one sample a chunk. Points are int16
+// offsets from `center` times `scale` (metres); crc32 covers this chunk's xyz.
+struct SubmapChunk {
+  std::string requester;
+  std::string responder;
+  uint32_t request_id = 0;
+  uint32_t chunk = 0;
+  uint32_t chunk_count = 0;
+  uint32_t total_points = 0;
+  std::array<double, 3> center{};
+  float scale = 0.001f;
+  std::vector<int16_t> xyz;       // 3 a point
+  uint32_t crc32 = 0;
+};
+
+// Topic frame/merge_result: reliable, transient-local, keyed by (robot_id, peer_id).
+struct MergeResultMsg {
+  std::string robot_id;           // the own robot (target frame)
+  std::string peer_id;            // the peer robot (source frame)
+  std::string status;             // "merged", "no_overlap", "composed"
+  Pose12 T_own_peer{};
+  int32_t own_keyframe = -1;
+  int32_t peer_keyframe = -1;
+  double fitness = 0.0;
+  double rmse_m = 0.0;
+  double inlier_ratio = 0.0;
+  double min_eigenvalue = 0.0;
+  double stamp = 0.0;
+  std::string via;                // for composed results: the robot it went through
+};
+
+// Topic frame/keyframes: a SLAM process (or bridge) feeding the daemon. Reliable, volatile.
+struct KeyframeMsg {
+  std::string robot_id;
+  int32_t keyframe = 0;
+  Pose12 pose{};
+  double stamp = 0.0;
+  std::vector<float> xyz;         // sensor-frame points, 3 floats each
+};
+
+struct Handlers {
+  std::function<void(const DescriptorBatch&)> on_descriptors;
+  std::function<void(const Status&)> on_status;
+  std::function<void(const SubmapRequest&)> on_submap_request;
+  std::function<void(const SubmapChunk&)> on_submap_chunk;
+  std::function<void(const MergeResultMsg&)> on_merge_result;
+  std::function<void(const KeyframeMsg&)> on_keyframe;
+  // A remote participant appeared (true) or left (false); the string is the backend's
+  // identifier of it (GUID), not a robot id: robot ids come with the first Status.
+  std::function<void(const std::string& participant, bool alive)> on_participant;
+};
+
+struct TransportConfig {
+  std::string backend = "fastdds";  // "fastdds" | "cyclonedds" | "inproc"
+  int domain_id = 0;
+  // Interfaces DDS may use. The default is loopback only: nothing leaves the machine
+  // unless the config names a real interface.
+  std::vector<std::string> interfaces{"lo"};
+  std::vector<std::string> peers;             // unicast peers (Cyclone Peers / Fast DDS initial peers)
+  std::string discovery_server;               // Fast DDS discovery server "ip:port", optional
+  std::string participant_name = "framed";
+  bool subscribe_keyframes = false;           // listen on frame/keyframes
+  int history_depth = 64;                     // bounds memory of keyed histories
+};
+
+class Transport {
+ public:
+  virtual ~Transport() = default;
+  virtual std::string backend() const = 0;
+  // Handlers are set before start(); start() creates the DDS entities.
+  virtual void start(const Handlers& handlers) = 0;
+  virtual void stop() = 0;
+
+  virtual void publish(const DescriptorBatch& m) = 0;
+  virtual void publish(const Status& m) = 0;
+  virtual void publish(const SubmapRequest& m) = 0;
+  virtual void publish(const SubmapChunk& m) = 0;
+  virtual void publish(const MergeResultMsg& m) = 0;
+  virtual void publish(const KeyframeMsg& m) = 0;
+};
+
+// Throws std::invalid_argument naming the backend when it is unknown or not built.
+std::unique_ptr<Transport> make_transport(const TransportConfig& config);
+
+}  // namespace frame::transport
