@@ -6,6 +6,7 @@
 #include "core/pipeline/merge.hpp"
 
 #include <functional>
+#include <optional>
 
 namespace frame {
 
@@ -13,8 +14,12 @@ struct BuildOptions {
   double map_voxel_m = 0.1;   // voxel of the accumulated map
   size_t first = 0;           // keyframe range [first, last) of the sequence
   size_t last = SIZE_MAX;
+  // Re-expresses the poses in another map frame: pose = reframe * T_map_sensor. Used to
+  // give a robot of a recorded sequence its own gravity-aligned frame.
+  Pose reframe = Pose::Identity();
   // Optional per-scan hook (for example thinning to another sensor model in tests).
   std::function<Cloud(const Cloud&)> scan_filter;
+  int threads = 0;            // OpenMP threads for loading + descriptors, 0 = default
 };
 
 struct BuildStats {
@@ -28,8 +33,19 @@ struct BuildStats {
 RobotMap build_robot_map(const Sequence& seq, const DescriptorBackend& backend,
                          const BuildOptions& options, BuildStats* stats = nullptr);
 
+// The same from scans held anywhere: scan(k) returns scan k (it may throw InputError to
+// have it skipped), poses[k] its pose. `sensor` is estimated from the data when unknown.
+using ScanSource = std::function<Cloud(size_t k)>;
+RobotMap build_robot_map(const ScanSource& scan, const std::vector<Pose>& poses,
+                         const std::optional<SensorInfo>& sensor, const DescriptorBackend& backend,
+                         const BuildOptions& options, BuildStats* stats = nullptr);
+
+// Re-expresses a whole robot side in another frame: poses and map (T * everything).
+// Descriptors do not change: they only depend on the keyframes' roll and pitch.
+RobotMap transform_robot_map(const RobotMap& robot, const Pose& T);
+
 // The offline merge: peer spheres are cut from the peer's own map, as the daemon's peer
-// would on request. Poses of `peer` may be re-expressed (T_extra applied on the left).
+// would on request.
 MergeOutcome merge_robot_maps(const RobotMap& own, const RobotMap& peer,
                               const DescriptorBackend& backend, const MergeConfig& config);
 

@@ -17,11 +17,14 @@ VoxelMap::VoxelMap(double voxel_m) : voxel_(voxel_m), inv_voxel_(static_cast<flo
 
 void VoxelMap::insert(const Cloud& points_map) {
   voxels_.reserve(voxels_.size() + points_map.size() / 4);
+  constexpr float inv_chunk = 1.0f / kChunkM;
   for (const auto& p : points_map) {
     if (!p.allFinite()) continue;
-    Cell& c = voxels_[voxel_key(p, inv_voxel_)];
-    c.sum += p;
-    ++c.n;
+    const uint64_t key = voxel_key(p, inv_voxel_);
+    auto [it, inserted] = voxels_.try_emplace(key);
+    if (inserted) chunks_[voxel_key(p, inv_chunk)].push_back(key);
+    it->second.sum += p;
+    ++it->second.n;
   }
 }
 
@@ -45,10 +48,21 @@ Cloud VoxelMap::sphere(const Eigen::Vector3d& center, double r) const {
   const Eigen::Vector3f c = center.cast<float>();
   const float r2 = static_cast<float>(r * r);
   Cloud out;
-  for (const auto& [key, cell] : voxels_) {
-    const Eigen::Vector3f p = cell.sum / static_cast<float>(cell.n);
-    if ((p - c).squaredNorm() <= r2) out.push_back(p);
-  }
+  // A centroid may sit up to one voxel outside its chunk's bounds: pad the box by that.
+  const float pad = static_cast<float>(r + voxel_) + kChunkM;
+  const int n = static_cast<int>(std::ceil(pad / kChunkM));
+  constexpr float inv_chunk = 1.0f / kChunkM;
+  for (int dx = -n; dx <= n; ++dx)
+    for (int dy = -n; dy <= n; ++dy)
+      for (int dz = -n; dz <= n; ++dz) {
+        const auto chunk = chunks_.find(voxel_key(c + kChunkM * Eigen::Vector3f(dx, dy, dz), inv_chunk));
+        if (chunk == chunks_.end()) continue;
+        for (const uint64_t key : chunk->second) {
+          const Cell& cell = voxels_.find(key)->second;
+          const Eigen::Vector3f p = cell.sum / static_cast<float>(cell.n);
+          if ((p - c).squaredNorm() <= r2) out.push_back(p);
+        }
+      }
   return out;
 }
 

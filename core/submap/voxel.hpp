@@ -3,7 +3,9 @@
 
 #include "core/common/types.hpp"
 
+#include <cmath>
 #include <cstdint>
+#include <vector>
 #include <unordered_map>
 
 namespace frame {
@@ -42,6 +44,10 @@ class VoxelMap {
   double voxel_;
   float inv_voxel_;
   std::unordered_map<uint64_t, Cell> voxels_;
+  // Voxel keys grouped by coarse chunk: a sphere visits only the chunks it touches, so
+  // cutting it costs O(sphere), not O(map), on maps of millions of points.
+  static constexpr float kChunkM = 4.0f;
+  std::unordered_map<uint64_t, std::vector<uint64_t>> chunks_;
 };
 
 }  // namespace frame

@@ -11,7 +11,8 @@ namespace frame {
 struct VerifyConfig {
   int max_refined = 5;              // candidates refined with GICP
   double max_rmse_m = 0.25;
-  double min_inlier_ratio = 0.45;
+  double min_inlier_ratio = 0.45;   // over the common volume of the two spheres
+  double inlier_m = 0.3;            // a peer point with an own point this close is an inlier
   double min_eigenvalue = 0.02;     // per inlier: a straight tunnel leaves its axis free
   double agree_translation_m = 0.5; // two candidates agree when their T12 differ less
   double agree_rotation_deg = 2.0;
@@ -40,7 +41,7 @@ void check_thresholds(Hypothesis& h, const VerifyConfig& config);
 bool agree(const Pose& a, const Pose& b, const VerifyConfig& config);
 
 struct Decision {
-  int accepted = -1;                // index into hypotheses, -1 = no overlap
+  int accepted = -1;                // index into `hypotheses`, -1 = no overlap
   int support = 0;                  // independent hypotheses that agree with it
   std::string reason;
 };

@@ -1,0 +1,127 @@
+#include "core/pipeline/merge.hpp"
+
+#include "core/index/place_index.hpp"
+#include "core/verify/overlap.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <map>
+
+namespace frame {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+
+// Bytes a sphere costs on the wire: int16 x y z relative to the centre (see transport/).
+constexpr size_t kBytesPerPoint = 6;
+
+// The own sphere around one own keyframe, prepared once for all candidates that use it.
+struct OwnSphere {
+  Cloud points;
+  GicpCloudPtr gicp;
+  std::unique_ptr<OverlapChecker> overlap;
+};
+
+}  // namespace
+
+const char* to_string(MergeStatus s) { return s == MergeStatus::Merged ? "merged" : "no_overlap"; }
+
+Pose initial_transform(const Pose& T_own_kf, const Pose& T_peer_kf, double yaw_rad) {
+  Pose R = Pose::Identity();
+  R.linear() = Rz(yaw_rad);
+  return leveled_frame(T_own_kf) * R * leveled_frame(T_peer_kf).inverse();
+}
+
+MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescriptor>& peer,
+                        const SphereRequest& peer_sphere, const DescriptorBackend& backend,
+                        const MergeConfig& config) {
+  const auto t_start = Clock::now();
+  MergeOutcome out;
+  if (own.keyframes.empty() || peer.empty()) {
+    out.reason = own.keyframes.empty() ? "own map has no keyframes" : "peer has no keyframes";
+    out.timing.total_ms = ms_since(t_start);
+    return out;
+  }
+
+  // 1. Place index over the OWN q, queried with every peer q.
+  const PlaceIndex index(own.keyframes);
+  const std::vector<Candidate> candidates = find_candidates(index, own.keyframes, peer, config.candidates);
+  out.timing.query_ms = ms_since(t_start);
+
+  // 2. Refine the best few candidates: T0 -> spheres -> offset -> GICP -> quality.
+  const auto t_reg = Clock::now();
+  const double r = config.sphere.r;
+  std::map<int, OwnSphere> own_spheres;
+  std::vector<Hypothesis> hypotheses;
+  std::vector<MergeMatch> matches;
+  std::vector<std::pair<size_t, size_t>> sizes;
+  const int n_refine = std::min<int>(config.verify.max_refined, static_cast<int>(candidates.size()));
+  for (int c = 0; c < n_refine; ++c) {
+    const Candidate& cand = candidates[c];
+    const KeyframeDescriptor& kf_own = own.keyframes[cand.own];
+    const KeyframeDescriptor& kf_peer = peer[cand.peer];
+
+    auto peer_points = peer_sphere(kf_peer.keyframe, r);
+    if (!peer_points || peer_points->size() < 100) {
+      spdlog::debug("candidate {}: peer sphere around keyframe {} unavailable", c, kf_peer.keyframe);
+      continue;
+    }
+    out.submap_bytes += peer_points->size() * kBytesPerPoint;
+    const Cloud peer_ds = voxel_downsample(*peer_points, config.sphere.voxel_m);
+
+    OwnSphere& os = own_spheres[cand.own];
+    if (!os.gicp) {
+      os.points = voxel_downsample(own.map.sphere(kf_own.T_map_sensor.translation(), r), config.sphere.voxel_m);
+      os.gicp = prepare_gicp_cloud(os.points, config.gicp);
+      os.overlap = std::make_unique<OverlapChecker>(os.points, kf_own.T_map_sensor.translation(), r,
+                                                    config.verify.inlier_m);
+    }
+    if (os.points.size() < 100) continue;
+
+    const YawEstimate yaw = backend.estimate_yaw(kf_own.d, kf_peer.d);
+    const Pose T0 = initial_transform(kf_own.T_map_sensor, kf_peer.T_map_sensor, yaw.yaw_rad);
+    const CoarseResult coarse = estimate_offset(os.points, peer_ds, T0, config.coarse);
+    const GicpCloudPtr src = prepare_gicp_cloud(peer_ds, config.gicp);
+    const GicpResult g = align_gicp(*os.gicp, *src, coarse.T_target_source, config.gicp);
+
+    Hypothesis h;
+    h.candidate = c;
+    h.T_own_peer = g.T_target_source;
+    h.own_position = kf_own.T_map_sensor.translation();
+    h.quality = quality_of(g);
+    h.quality.inlier_ratio = os.overlap->check(peer_ds, g.T_target_source).ratio;
+    check_thresholds(h, config.verify);
+    spdlog::debug("candidate {} (own {}, peer {}, d={:.3f}, yaw={:.1f}): coarse {:.2f}, rmse {:.3f}, inliers {:.2f}, "
+                  "eig {:.3f} -> {}", c, kf_own.keyframe, kf_peer.keyframe, cand.distance, yaw.yaw_rad * 180 / M_PI,
+                  coarse.score, h.quality.rmse_m, h.quality.inlier_ratio, h.quality.min_eigenvalue,
+                  h.passes ? "pass" : h.failed);
+    hypotheses.push_back(h);
+    matches.push_back({kf_own.keyframe, kf_peer.keyframe, cand.distance, yaw.yaw_rad * 180.0 / M_PI});
+    sizes.emplace_back(os.points.size(), peer_ds.size());
+  }
+  out.candidates_tried = static_cast<int>(hypotheses.size());
+
+  // 3. Verification decides.
+  const Decision d = decide(hypotheses, config.verify);
+  out.reason = d.reason;
+  if (d.accepted >= 0) {
+    const Hypothesis& h = hypotheses[d.accepted];
+    out.status = MergeStatus::Merged;
+    out.T_own_peer = h.T_own_peer;
+    out.quality = h.quality;
+    out.match = matches[d.accepted];
+    out.own_sphere_points = sizes[d.accepted].first;
+    out.peer_sphere_points = sizes[d.accepted].second;
+  } else if (!hypotheses.empty()) {
+    out.match = matches.front();
+    out.quality = hypotheses.front().quality;
+  }
+  out.timing.registration_ms = ms_since(t_reg);
+  out.timing.total_ms = ms_since(t_start);
+  return out;
+}
+
+}  // namespace frame

@@ -1,0 +1,98 @@
+#include "core/verify/verify.hpp"
+
+#include <algorithm>
+#include <sstream>
+
+namespace frame {
+
+Quality quality_of(const GicpResult& r) {
+  return {r.fitness, r.rmse_m, r.inlier_ratio, r.min_eigenvalue};
+}
+
+void check_thresholds(Hypothesis& h, const VerifyConfig& c) {
+  std::ostringstream why;
+  if (h.quality.rmse_m > c.max_rmse_m)
+    why << "rmse " << h.quality.rmse_m << " m > " << c.max_rmse_m;
+  else if (h.quality.inlier_ratio < c.min_inlier_ratio)
+    why << "inlier ratio " << h.quality.inlier_ratio << " < " << c.min_inlier_ratio;
+  else if (h.quality.min_eigenvalue < c.min_eigenvalue)
+    why << "min eigenvalue " << h.quality.min_eigenvalue << " < " << c.min_eigenvalue << " (degenerate, e.g. a straight tunnel)";
+  h.failed = why.str();
+  h.passes = h.failed.empty();
+}
+
+bool agree(const Pose& a, const Pose& b, const VerifyConfig& c) {
+  return translation_error(a, b) <= c.agree_translation_m && rotation_error_deg(a, b) <= c.agree_rotation_deg;
+}
+
+namespace {
+
+// Better first: more of the peer sphere explained, then tighter.
+bool better(const Hypothesis& a, const Hypothesis& b) {
+  if (a.quality.inlier_ratio != b.quality.inlier_ratio) return a.quality.inlier_ratio > b.quality.inlier_ratio;
+  return a.quality.rmse_m < b.quality.rmse_m;
+}
+
+// Places of a group that are independent: farther than `independent_m` from each other.
+int independent_places(const std::vector<const Hypothesis*>& group, double independent_m) {
+  std::vector<Eigen::Vector3d> places;
+  for (const Hypothesis* h : group) {
+    const bool seen = std::any_of(places.begin(), places.end(), [&](const Eigen::Vector3d& p) {
+      return (p - h->own_position).norm() < independent_m;
+    });
+    if (!seen) places.push_back(h->own_position);
+  }
+  return static_cast<int>(places.size());
+}
+
+}  // namespace
+
+Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c) {
+  Decision d;
+  std::vector<const Hypothesis*> passing;
+  for (const auto& h : hypotheses)
+    if (h.passes) passing.push_back(&h);
+  if (passing.empty()) {
+    std::ostringstream why;
+    why << "no candidate passed verification";
+    const auto best = std::min_element(hypotheses.begin(), hypotheses.end(), better);
+    if (best != hypotheses.end()) why << " (best: " << best->failed << ")";
+    d.reason = why.str();
+    return d;
+  }
+  std::sort(passing.begin(), passing.end(), [](const Hypothesis* a, const Hypothesis* b) { return better(*a, *b); });
+
+  // Greedy clustering by agreement, best hypothesis first: each group is one transform.
+  std::vector<std::vector<const Hypothesis*>> groups;
+  for (const Hypothesis* h : passing) {
+    auto g = std::find_if(groups.begin(), groups.end(),
+                          [&](const auto& grp) { return agree(grp.front()->T_own_peer, h->T_own_peer, c); });
+    if (g == groups.end()) groups.push_back({h});
+    else g->push_back(h);
+  }
+  std::vector<int> places(groups.size());
+  for (size_t i = 0; i < groups.size(); ++i) places[i] = independent_places(groups[i], c.independent_m);
+  const size_t top = static_cast<size_t>(std::max_element(places.begin(), places.end()) - places.begin());
+
+  int rivals = 0;  // independent places of the strongest group that disagrees
+  for (size_t i = 0; i < groups.size(); ++i)
+    if (i != top) rivals = std::max(rivals, places[i]);
+
+  std::ostringstream why;
+  // Two places disagreeing is exactly the self-similar tunnel: publish only when one
+  // transform is backed by at least twice the independent places of any other.
+  if (rivals > 0 && places[top] < 2 * rivals) {
+    why << "ambiguous: " << groups.size() << " disagreeing transforms pass the thresholds (" << places[top]
+        << " vs " << rivals << " independent places)";
+    d.reason = why.str();
+    return d;
+  }
+  d.accepted = static_cast<int>(groups[top].front() - hypotheses.data());
+  d.support = places[top] - 1;
+  why << "passed thresholds; " << d.support << " independent candidate(s) agree";
+  if (rivals > 0) why << ", " << rivals << " disagreeing place(s) outvoted";
+  d.reason = why.str();
+  return d;
+}
+
+}  // namespace frame

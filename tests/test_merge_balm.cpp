@@ -1,0 +1,151 @@
+// Two robots from the real balm sequence (A = scans 0-114, B = 115-176), B's frame moved
+// by random yaws and translations: the merge must recover the transform, also when B is
+// thinned to a 16-beam +-15 deg sensor; and balm against KITTI must be "no overlap".
+#include "core/io/sequence.hpp"
+#include "core/pipeline/offline.hpp"
+#include "core/scan/sensor.hpp"
+#include "test_util.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <random>
+#include <sstream>
+
+namespace frame {
+namespace {
+
+struct Robots {
+  RobotMap a, b, b16;
+  Pose T_a_b;  // reference: B's frame into A's frame
+};
+
+const Robots& balm_robots(const DescriptorBackend& backend) {
+  static const Robots robots = [&] {
+    Robots r;
+    const Sequence seq = open_sequence(test::data_path("balm"));
+    // Each robot's map frame is gravity-aligned at its first scan (position + yaw), as a
+    // LIO SLAM's would be (data README).
+    const Pose L0 = leveled_frame(seq.poses[0]);
+    const Pose L115 = leveled_frame(seq.poses[115]);
+    BuildOptions a;
+    a.first = 0, a.last = 115, a.reframe = L0.inverse();
+    BuildOptions b;
+    b.first = 115, b.last = 177, b.reframe = L115.inverse();
+    r.a = build_robot_map(seq, backend, a);
+    r.b = build_robot_map(seq, backend, b);
+    b.scan_filter = [](const Cloud& s) { return thin_to_beams(s, 16, -15.0, 15.0); };
+    r.b16 = build_robot_map(seq, backend, b);
+    r.T_a_b = L0.inverse() * L115;
+    return r;
+  }();
+  return robots;
+}
+
+Pose random_frame(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> yaw(-M_PI, M_PI), unit(-1.0, 1.0);
+  Eigen::Vector3d t;
+  do t = Eigen::Vector3d(unit(rng), unit(rng), 0.0); while (t.norm() > 1.0);
+  t *= 100.0;
+  t.z() = 5.0 * unit(rng);
+  Pose X = Pose::Identity();
+  X.linear() = Rz(yaw(rng));
+  X.translation() = t;
+  return X;
+}
+
+struct Tally {
+  int recovered = 0, wrong = 0, no_overlap = 0;
+  double worst_t = 0, worst_r = 0, max_ms = 0;
+};
+
+Tally run_seeds(const RobotMap& a, const RobotMap& b, const Pose& T_a_b, const DescriptorBackend& backend) {
+  const MergeConfig config;
+  Tally t;
+  for (int seed = 0; seed < 20; ++seed) {
+    std::mt19937_64 rng(1000 + seed);
+    const Pose X = random_frame(rng);  // B's frame moved: p_moved = X * p_b
+    const RobotMap moved = transform_robot_map(b, X);
+    const Pose truth = T_a_b * X.inverse();
+    const MergeOutcome m = merge_robot_maps(a, moved, backend, config);
+    t.max_ms = std::max(t.max_ms, m.timing.total_ms);
+    if (m.status != MergeStatus::Merged) {
+      ++t.no_overlap;
+      std::cout << "seed " << seed << ": no overlap (" << m.reason << ")\n";
+      continue;
+    }
+    const double te = translation_error(truth, m.T_own_peer), re = rotation_error_deg(truth, m.T_own_peer);
+    std::cout << "seed " << seed << ": T_e " << te << " m, R_e " << re << " deg, match " << m.match.own_keyframe
+              << "/" << m.match.peer_keyframe << ", " << m.timing.total_ms << " ms\n";
+    if (te <= 0.20 && re <= 1.0) {
+      ++t.recovered;
+      t.worst_t = std::max(t.worst_t, te), t.worst_r = std::max(t.worst_r, re);
+    } else {
+      ++t.wrong;
+    }
+  }
+  std::cout << "recovered " << t.recovered << "/20, wrong " << t.wrong << ", no overlap " << t.no_overlap
+            << "; worst recovered T_e " << t.worst_t << " m, R_e " << t.worst_r << " deg; max merge_total "
+            << t.max_ms << " ms\n";
+  return t;
+}
+
+TEST(MergeBalm, RecoversRandomFramesSameSensor) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  const auto backend = make_descriptor_backend({});
+  const Robots& r = balm_robots(*backend);
+  const Tally t = run_seeds(r.a, r.b, r.T_a_b, *backend);
+  EXPECT_GE(t.recovered, 19);
+  EXPECT_EQ(t.wrong, 0) << "a wrong transform published as a merge";
+}
+
+TEST(MergeBalm, RecoversRandomFrames16BeamPeer) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  const auto backend = make_descriptor_backend({});
+  const Robots& r = balm_robots(*backend);
+  const Tally t = run_seeds(r.a, r.b16, r.T_a_b, *backend);
+  EXPECT_GE(t.recovered, 19);
+  EXPECT_EQ(t.wrong, 0) << "a wrong transform published as a merge";
+}
+
+// KITTI's seven scans (a street in Karlsruhe) as a robot: no place of it is in balm.
+RobotMap kitti_robot(const DescriptorBackend& backend) {
+  RobotMap robot;
+  std::ifstream in(test::data_path("kitti00/poses.txt"));
+  std::string line;
+  while (std::getline(in, line)) {
+    std::istringstream s(line);
+    int frame = 0;
+    s >> frame;
+    std::string rest;
+    std::getline(s, rest);
+    const auto T = parse_pose_line(rest);
+    if (!T) continue;
+    char name[32];
+    std::snprintf(name, sizeof name, "%06d", frame);
+    const std::string base = test::data_path("kitti00/scans/") + name;
+    const std::string path = std::filesystem::exists(base + ".bin") ? base + ".bin" : base + ".pcd";
+    const Cloud scan = load_cloud(path);
+    robot.map.insert(scan, *T);
+    robot.keyframes.push_back({frame, *T, backend.compute(scan, *T, estimate_sensor(scan))});
+  }
+  return robot;
+}
+
+TEST(MergeBalm, DifferentPlacesGiveNoOverlap) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  FRAME_REQUIRE_DATA("kitti00/poses.txt");
+  const auto backend = make_descriptor_backend({});
+  const Robots& r = balm_robots(*backend);
+  const RobotMap kitti = kitti_robot(*backend);
+  ASSERT_GE(kitti.keyframes.size(), 7u);
+  const MergeConfig config;
+  const MergeOutcome ab = merge_robot_maps(r.a, kitti, *backend, config);
+  EXPECT_EQ(ab.status, MergeStatus::NoOverlap) << ab.reason;
+  const MergeOutcome ba = merge_robot_maps(kitti, r.b, *backend, config);
+  EXPECT_EQ(ba.status, MergeStatus::NoOverlap) << ba.reason;
+  std::cout << "balm vs kitti: " << ab.reason << "\nkitti vs balm: " << ba.reason << "\n";
+}
+
+}  // namespace
+}  // namespace frame

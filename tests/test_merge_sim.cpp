@@ -1,0 +1,106 @@
+// The merge on simulated robots with exact ground truth and different sensors:
+// T_e <= 0.10 m and R_e <= 0.5 deg (no drift), for a 180 deg initial yaw difference,
+// for trajectories that share no point but see the same place, recursively over four
+// robots; and "no overlap" for robots that never see the same place.
+#include "core/pipeline/offline.hpp"
+#include "sim/simulate.hpp"
+#include "test_util.hpp"
+
+#include <iostream>
+
+namespace frame {
+namespace {
+
+RobotMap robot_map(const sim::SimOutput& s, size_t r, const DescriptorBackend& backend) {
+  const sim::SimRobot& robot = s.robots[r];
+  SensorInfo sensor;
+  sensor.beams = robot.lidar.beams;
+  sensor.vfov_min_deg = robot.lidar.vfov_min_deg;
+  sensor.vfov_max_deg = robot.lidar.vfov_max_deg;
+  sensor.max_range_m = robot.lidar.max_range_m;
+  sensor.estimated = false;
+  return build_robot_map([&](size_t k) { return robot.scans[k].points; }, robot.poses, sensor, backend, {});
+}
+
+// M_own ∪ T M_peer as one robot side: the recursive merge of the paper.
+RobotMap merged(const RobotMap& own, const RobotMap& peer, const Pose& T_own_peer) {
+  RobotMap m = own;
+  const RobotMap moved = transform_robot_map(peer, T_own_peer);
+  int next = own.keyframes.empty() ? 0 : own.keyframes.back().keyframe + 1;
+  for (auto kf : moved.keyframes) {
+    kf.keyframe = next++;
+    m.keyframes.push_back(kf);
+  }
+  m.map.insert(moved.map.points());
+  return m;
+}
+
+void expect_recovers(const MergeOutcome& m, const Pose& truth, const std::string& what) {
+  ASSERT_EQ(m.status, MergeStatus::Merged) << what << ": " << m.reason;
+  const double te = translation_error(truth, m.T_own_peer), re = rotation_error_deg(truth, m.T_own_peer);
+  std::cout << what << ": T_e " << te << " m, R_e " << re << " deg, " << m.timing.total_ms << " ms, match "
+            << m.match.own_keyframe << "/" << m.match.peer_keyframe << " (" << m.reason << ")\n";
+  EXPECT_LE(te, 0.10) << what;
+  EXPECT_LE(re, 0.5) << what;
+}
+
+sim::SimConfig base(uint64_t seed, int robots, std::vector<std::string> sensors) {
+  sim::SimConfig c;
+  c.seed = seed;
+  c.robots = robots;
+  c.sensors = std::move(sensors);
+  c.keyframes = 120;
+  return c;
+}
+
+TEST(MergeSim, OppositeHeadingsDifferentSensors) {
+  sim::SimConfig c = base(11, 2, {"vlp16", "os1-64"});
+  c.opposite = true;  // the second robot drives the shared stretch the other way: ~180 deg
+  c.overlap = 0.4;
+  const sim::SimOutput s = sim::simulate(c);
+  const auto backend = make_descriptor_backend({});
+  const RobotMap a = robot_map(s, 0, *backend), b = robot_map(s, 1, *backend);
+  expect_recovers(merge_robot_maps(a, b, *backend, {}), sim::ground_truth_between(s, 0, 1), "opposite");
+}
+
+TEST(MergeSim, NoSharedTrajectoryPointButSamePlace) {
+  sim::SimConfig c = base(12, 2, {"vlp16-hires", "os0-128"});
+  c.mode = sim::PathMode::Parallel;
+  c.keyframes = 60;
+  const sim::SimOutput s = sim::simulate(c);
+  EXPECT_GT(sim::trajectory_distance(s, 0, 1), 1.0) << "the trajectories must not share a point";
+  const auto backend = make_descriptor_backend({});
+  const RobotMap a = robot_map(s, 0, *backend), b = robot_map(s, 1, *backend);
+  expect_recovers(merge_robot_maps(a, b, *backend, {}), sim::ground_truth_between(s, 0, 1), "parallel");
+}
+
+TEST(MergeSim, RecursiveOverFourRobots) {
+  sim::SimConfig c = base(13, 4, {"vlp16", "vlp16-hires", "os1-64", "os0-128"});
+  c.overlap = 0.4;
+  const sim::SimOutput s = sim::simulate(c);
+  const auto backend = make_descriptor_backend({});
+  RobotMap m = robot_map(s, 0, *backend);
+  for (size_t r = 1; r < 4; ++r) {
+    const RobotMap peer = robot_map(s, r, *backend);
+    const MergeOutcome out = merge_robot_maps(m, peer, *backend, {});
+    expect_recovers(out, sim::ground_truth_between(s, 0, r), "M1..M" + std::to_string(r) + " with M" + std::to_string(r + 1));
+    if (out.status != MergeStatus::Merged) return;
+    m = merged(m, peer, out.T_own_peer);
+  }
+}
+
+TEST(MergeSim, RobotsThatNeverSeeTheSamePlace) {
+  sim::SimConfig c = base(14, 2, {"vlp16", "os1-64"});
+  c.mode = sim::PathMode::Disjoint;
+  c.keyframes = 80;
+  const sim::SimOutput s = sim::simulate(c);
+  const auto backend = make_descriptor_backend({});
+  const RobotMap a = robot_map(s, 0, *backend), b = robot_map(s, 1, *backend);
+  const MergeOutcome m = merge_robot_maps(a, b, *backend, {});
+  EXPECT_EQ(m.status, MergeStatus::NoOverlap)
+      << "published a transform with T_e " << translation_error(sim::ground_truth_between(s, 0, 1), m.T_own_peer);
+  std::cout << "disjoint: " << m.reason << "\n";
+}
+
+}  // namespace
+}  // namespace frame

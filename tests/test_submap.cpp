@@ -1,0 +1,59 @@
+// Voxel maps and spheres: the sphere is exactly the map points within r, whatever the map.
+#include "core/submap/voxel.hpp"
+#include "test_util.hpp"
+
+#include <algorithm>
+#include <random>
+
+namespace frame {
+namespace {
+
+TEST(VoxelMap, OnePointAVoxelAtTheCentroid) {
+  VoxelMap m(1.0);
+  m.insert(Cloud{{0.2f, 0.2f, 0.2f}, {0.4f, 0.4f, 0.4f}, {1.5f, 0.5f, 0.5f}});
+  EXPECT_EQ(m.size(), 2u);
+  auto pts = m.points();
+  std::sort(pts.begin(), pts.end(), [](auto& a, auto& b) { return a.x() < b.x(); });
+  EXPECT_NEAR(pts[0].x(), 0.3f, 1e-6);
+  EXPECT_THROW(VoxelMap(0.0), std::invalid_argument);
+}
+
+TEST(VoxelMap, InsertWithPoseMovesTheScan) {
+  VoxelMap m(0.1);
+  Pose T = Pose::Identity();
+  T.linear() = Rz(M_PI / 2);
+  T.translation() = Eigen::Vector3d(10, 0, 0);
+  m.insert(Cloud{{1.0f, 0.0f, 0.0f}}, T);
+  const auto p = m.points().front();
+  EXPECT_NEAR(p.x(), 10.0f, 0.06f);
+  EXPECT_NEAR(p.y(), 1.0f, 0.06f);
+}
+
+TEST(VoxelMap, SphereMatchesBruteForce) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-60.f, 60.f);
+  Cloud pts(200000);
+  for (auto& p : pts) p = {u(rng), u(rng), u(rng) * 0.1f};
+  VoxelMap m(0.2);
+  m.insert(pts);
+  const Cloud all = m.points();
+  for (const Eigen::Vector3d& c : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(37.3, -12.9, 1.0), Eigen::Vector3d(59, 59, 0)}) {
+    for (const double r : {3.0, 10.0, 15.0}) {
+      size_t expected = 0;
+      for (const auto& p : all) expected += (p.cast<double>() - c).squaredNorm() <= r * r;
+      const Cloud s = m.sphere(c, r);
+      EXPECT_EQ(s.size(), expected) << "r=" << r << " at " << c.transpose();
+      for (const auto& p : s) EXPECT_LE((p.cast<double>() - c).norm(), r + 1e-4);
+    }
+  }
+}
+
+TEST(VoxelDownsample, BoundsPointSpacing) {
+  Cloud dense;
+  for (int i = 0; i < 1000; ++i) dense.emplace_back(i * 0.01f, 0.0f, 0.0f);
+  EXPECT_EQ(voxel_downsample(dense, 0.5).size(), 20u);
+  EXPECT_EQ(voxel_downsample(dense, 0.0).size(), dense.size());
+}
+
+}  // namespace
+}  // namespace frame
