@@ -57,3 +57,23 @@ TEST(VoxelDownsample, BoundsPointSpacing) {
 
 }  // namespace
 }  // namespace frame
+
+namespace frame {
+namespace {
+
+TEST(VoxelMap, CopiesAreIndependent) {
+  VoxelMap a(0.5);
+  a.insert(Cloud{{0.1f, 0.1f, 0.1f}});
+  VoxelMap b = a;
+  b.insert(Cloud{{0.2f, 0.2f, 0.2f}, {5.0f, 5.0f, 5.0f}});
+  EXPECT_EQ(a.size(), 1u);
+  EXPECT_EQ(b.size(), 2u);
+  EXPECT_NEAR(a.points().front().x(), 0.1f, 1e-6);
+  a = b;
+  b.insert(Cloud{{9.0f, 9.0f, 9.0f}});
+  EXPECT_EQ(a.size(), 2u);
+  EXPECT_EQ(a.sphere(Eigen::Vector3d::Zero(), 20.0).size(), 2u);
+}
+
+}  // namespace
+}  // namespace frame

@@ -14,6 +14,7 @@ Hypothesis hyp(int id, double x_m, double tx, double inliers = 0.8, double eig =
   h.T_own_peer = Pose::Identity();
   h.T_own_peer.translation() = Eigen::Vector3d(tx, 0, 0);
   h.own_position = Eigen::Vector3d(x_m, 0, 0);
+  h.peer_position = Eigen::Vector3d(0, x_m, 0);
   h.quality = {rmse * rmse, rmse, inliers, eig};
   return h;
 }
@@ -62,7 +63,7 @@ TEST(Verify, AgreementOutvotesOneRival) {
 
 TEST(Verify, SamePlaceDoesNotCountAsIndependentSupport) {
   const VerifyConfig c;
-  // Two hits at one place agreeing, against one rival place: 1 vs 1 independent place.
+  // Two hits on the same two spheres agreeing, against one rival: 1 vs 1 independent.
   const auto hs = checked({hyp(0, 0, 5.0), hyp(1, 1.0, 5.05), hyp(2, 40, 12.0)}, c);
   EXPECT_EQ(decide(hs, c).accepted, -1);
 }

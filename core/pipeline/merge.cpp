@@ -91,6 +91,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
     h.candidate = c;
     h.T_own_peer = g.T_target_source;
     h.own_position = kf_own.T_map_sensor.translation();
+    h.peer_position = kf_peer.T_map_sensor.translation();
     h.quality = quality_of(g);
     h.quality.inlier_ratio = os.overlap->check(peer_ds, g.T_target_source).ratio;
     check_thresholds(h, config.verify);

@@ -15,16 +15,36 @@ VoxelMap::VoxelMap(double voxel_m) : voxel_(voxel_m), inv_voxel_(static_cast<flo
   if (!(voxel_m > 0.0)) throw std::invalid_argument("VoxelMap: voxel size must be > 0");
 }
 
+VoxelMap::VoxelMap(const VoxelMap& o) : voxel_(o.voxel_), inv_voxel_(o.inv_voxel_), chunks_(o.chunks_) { reindex(); }
+
+VoxelMap& VoxelMap::operator=(const VoxelMap& o) {
+  if (this != &o) {
+    voxel_ = o.voxel_, inv_voxel_ = o.inv_voxel_, chunks_ = o.chunks_;
+    reindex();
+  }
+  return *this;
+}
+
+void VoxelMap::reindex() {
+  voxels_.clear();
+  voxels_.reserve(chunks_.size() * 64);
+  for (auto& [key, chunk] : chunks_)
+    for (uint32_t i = 0; i < chunk.cells.size(); ++i) voxels_[chunk.cells[i].key] = {&chunk, i};
+}
+
 void VoxelMap::insert(const Cloud& points_map) {
-  voxels_.reserve(voxels_.size() + points_map.size() / 4);
   constexpr float inv_chunk = 1.0f / kChunkM;
   for (const auto& p : points_map) {
     if (!p.allFinite()) continue;
-    const uint64_t key = voxel_key(p, inv_voxel_);
-    auto [it, inserted] = voxels_.try_emplace(key);
-    if (inserted) chunks_[voxel_key(p, inv_chunk)].push_back(key);
-    it->second.sum += p;
-    ++it->second.n;
+    auto [it, inserted] = voxels_.try_emplace(voxel_key(p, inv_voxel_), Slot{nullptr, 0});
+    if (inserted) {
+      Chunk& chunk = chunks_[voxel_key(p, inv_chunk)];
+      it->second = {&chunk, static_cast<uint32_t>(chunk.cells.size())};
+      chunk.cells.push_back({Eigen::Vector3f::Zero(), 0, it->first});
+    }
+    Cell& c = it->second.chunk->cells[it->second.index];
+    c.sum += p;
+    ++c.n;
   }
 }
 
@@ -40,25 +60,30 @@ void VoxelMap::insert(const Cloud& scan, const Pose& T_map_sensor) {
 Cloud VoxelMap::points() const {
   Cloud out;
   out.reserve(voxels_.size());
-  for (const auto& [key, c] : voxels_) out.emplace_back(c.sum / static_cast<float>(c.n));
+  for (const auto& [key, chunk] : chunks_)
+    for (const Cell& c : chunk.cells) out.emplace_back(c.sum / static_cast<float>(c.n));
   return out;
 }
 
 Cloud VoxelMap::sphere(const Eigen::Vector3d& center, double r) const {
   const Eigen::Vector3f c = center.cast<float>();
   const float r2 = static_cast<float>(r * r);
-  Cloud out;
-  // A centroid may sit up to one voxel outside its chunk's bounds: pad the box by that.
-  const float pad = static_cast<float>(r + voxel_) + kChunkM;
-  const int n = static_cast<int>(std::ceil(pad / kChunkM));
+  // A centroid lies in its voxel, which may poke one voxel out of its chunk's cube.
+  const float reach = static_cast<float>(r + voxel_);
+  const int n = static_cast<int>(std::ceil(reach / kChunkM)) + 1;
   constexpr float inv_chunk = 1.0f / kChunkM;
+  const Eigen::Vector3f base = (c * inv_chunk).array().floor().matrix() * kChunkM;
+  Cloud out;
   for (int dx = -n; dx <= n; ++dx)
     for (int dy = -n; dy <= n; ++dy)
       for (int dz = -n; dz <= n; ++dz) {
-        const auto chunk = chunks_.find(voxel_key(c + kChunkM * Eigen::Vector3f(dx, dy, dz), inv_chunk));
+        const Eigen::Vector3f lo = base + kChunkM * Eigen::Vector3f(dx, dy, dz);
+        // Distance from the centre to the chunk's cube, padded by one voxel.
+        const Eigen::Vector3f d = (lo - c).cwiseMax(c - lo - Eigen::Vector3f::Constant(kChunkM)).cwiseMax(0.0f);
+        if (d.norm() > reach) continue;
+        const auto chunk = chunks_.find(voxel_key(lo + Eigen::Vector3f::Constant(0.5f * kChunkM), inv_chunk));
         if (chunk == chunks_.end()) continue;
-        for (const uint64_t key : chunk->second) {
-          const Cell& cell = voxels_.find(key)->second;
+        for (const Cell& cell : chunk->second.cells) {
           const Eigen::Vector3f p = cell.sum / static_cast<float>(cell.n);
           if ((p - c).squaredNorm() <= r2) out.push_back(p);
         }

@@ -27,6 +27,11 @@ Cloud voxel_downsample(const Cloud& points, double voxel_m);
 class VoxelMap {
  public:
   explicit VoxelMap(double voxel_m = 0.1);
+  // Copies rebuild the index (it points into the chunks); moves keep it.
+  VoxelMap(const VoxelMap& other);
+  VoxelMap& operator=(const VoxelMap& other);
+  VoxelMap(VoxelMap&&) noexcept = default;
+  VoxelMap& operator=(VoxelMap&&) noexcept = default;
   double voxel_size() const { return voxel_; }
   size_t size() const { return voxels_.size(); }
 
@@ -40,14 +45,17 @@ class VoxelMap {
   Cloud sphere(const Eigen::Vector3d& center, double r) const;
 
  private:
-  struct Cell { Eigen::Vector3f sum = Eigen::Vector3f::Zero(); uint32_t n = 0; };
+  struct Cell { Eigen::Vector3f sum = Eigen::Vector3f::Zero(); uint32_t n = 0; uint64_t key = 0; };
+  // Voxels are stored by coarse chunk, contiguous: a sphere visits only the chunks it
+  // touches, so cutting it costs O(sphere), not O(map), on maps of millions of points.
+  struct Chunk { std::vector<Cell> cells; };
+  struct Slot { Chunk* chunk; uint32_t index; };
+  static constexpr float kChunkM = 4.0f;
   double voxel_;
   float inv_voxel_;
-  std::unordered_map<uint64_t, Cell> voxels_;
-  // Voxel keys grouped by coarse chunk: a sphere visits only the chunks it touches, so
-  // cutting it costs O(sphere), not O(map), on maps of millions of points.
-  static constexpr float kChunkM = 4.0f;
-  std::unordered_map<uint64_t, std::vector<uint64_t>> chunks_;
+  std::unordered_map<uint64_t, Slot> voxels_;   // voxel key -> its cell
+  std::unordered_map<uint64_t, Chunk> chunks_;  // node-based: Chunk addresses are stable
+  void reindex();
 };
 
 }  // namespace frame

@@ -33,16 +33,18 @@ bool better(const Hypothesis& a, const Hypothesis& b) {
   return a.quality.rmse_m < b.quality.rmse_m;
 }
 
-// Places of a group that are independent: farther than `independent_m` from each other.
-int independent_places(const std::vector<const Hypothesis*>& group, double independent_m) {
-  std::vector<Eigen::Vector3d> places;
-  for (const Hypothesis* h : group) {
-    const bool seen = std::any_of(places.begin(), places.end(), [&](const Eigen::Vector3d& p) {
-      return (p - h->own_position).norm() < independent_m;
-    });
-    if (!seen) places.push_back(h->own_position);
-  }
-  return static_cast<int>(places.size());
+bool independent(const Hypothesis& a, const Hypothesis& b, double m) {
+  return (a.own_position - b.own_position).norm() > m || (a.peer_position - b.peer_position).norm() > m;
+}
+
+// Hypotheses of a group that are mutually independent (greedy, best first): agreement
+// between two candidates that cut the same two spheres is no second opinion.
+int independent_count(const std::vector<const Hypothesis*>& group, double m) {
+  std::vector<const Hypothesis*> kept;
+  for (const Hypothesis* h : group)
+    if (std::all_of(kept.begin(), kept.end(), [&](const Hypothesis* k) { return independent(*h, *k, m); }))
+      kept.push_back(h);
+  return static_cast<int>(kept.size());
 }
 
 }  // namespace
@@ -70,27 +72,27 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     if (g == groups.end()) groups.push_back({h});
     else g->push_back(h);
   }
-  std::vector<int> places(groups.size());
-  for (size_t i = 0; i < groups.size(); ++i) places[i] = independent_places(groups[i], c.independent_m);
-  const size_t top = static_cast<size_t>(std::max_element(places.begin(), places.end()) - places.begin());
+  std::vector<int> evidence(groups.size());
+  for (size_t i = 0; i < groups.size(); ++i) evidence[i] = independent_count(groups[i], c.independent_m);
+  const size_t top = static_cast<size_t>(std::max_element(evidence.begin(), evidence.end()) - evidence.begin());
 
-  int rivals = 0;  // independent places of the strongest group that disagrees
+  int rivals = 0;  // independent hypotheses of the strongest group that disagrees
   for (size_t i = 0; i < groups.size(); ++i)
-    if (i != top) rivals = std::max(rivals, places[i]);
+    if (i != top) rivals = std::max(rivals, evidence[i]);
 
   std::ostringstream why;
   // Two places disagreeing is exactly the self-similar tunnel: publish only when one
-  // transform is backed by at least twice the independent places of any other.
-  if (rivals > 0 && places[top] < 2 * rivals) {
-    why << "ambiguous: " << groups.size() << " disagreeing transforms pass the thresholds (" << places[top]
-        << " vs " << rivals << " independent places)";
+  // transform is backed by at least twice the independent evidence of any other.
+  if (rivals > 0 && evidence[top] < 2 * rivals) {
+    why << "ambiguous: " << groups.size() << " disagreeing transforms pass the thresholds (" << evidence[top]
+        << " vs " << rivals << " independent candidates)";
     d.reason = why.str();
     return d;
   }
   d.accepted = static_cast<int>(groups[top].front() - hypotheses.data());
-  d.support = places[top] - 1;
+  d.support = evidence[top] - 1;
   why << "passed thresholds; " << d.support << " independent candidate(s) agree";
-  if (rivals > 0) why << ", " << rivals << " disagreeing place(s) outvoted";
+  if (rivals > 0) why << ", " << rivals << " disagreeing candidate(s) outvoted";
   d.reason = why.str();
   return d;
 }

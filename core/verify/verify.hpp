@@ -16,7 +16,8 @@ struct VerifyConfig {
   double min_eigenvalue = 0.02;     // per inlier: a straight tunnel leaves its axis free
   double agree_translation_m = 0.5; // two candidates agree when their T12 differ less
   double agree_rotation_deg = 2.0;
-  double independent_m = 8.0;       // candidates farther apart than this are independent
+  double independent_m = 5.0;       // two candidates whose keyframes are this far apart, in
+                                    // either map, see different spheres: independent evidence
 };
 
 struct Quality {
@@ -29,7 +30,8 @@ struct Quality {
 struct Hypothesis {
   int candidate = -1;               // index into the candidate list
   Pose T_own_peer = Pose::Identity();
-  Eigen::Vector3d own_position = Eigen::Vector3d::Zero();  // where in the own map it was found
+  Eigen::Vector3d own_position = Eigen::Vector3d::Zero();   // own keyframe, own map frame
+  Eigen::Vector3d peer_position = Eigen::Vector3d::Zero();  // peer keyframe, peer map frame
   Quality quality;
   bool passes = false;              // thresholds alone
   std::string failed;               // the first threshold it failed
@@ -42,12 +44,14 @@ bool agree(const Pose& a, const Pose& b, const VerifyConfig& config);
 
 struct Decision {
   int accepted = -1;                // index into `hypotheses`, -1 = no overlap
-  int support = 0;                  // independent hypotheses that agree with it
+  int support = 0;                  // further independent hypotheses that agree with it
   std::string reason;
 };
 
-// Picks the hypothesis to publish, or none: it must pass the thresholds, and when another
-// passing hypothesis from an independent place exists, they must agree.
+// Picks the hypothesis to publish, or none. It must pass the thresholds. Passing
+// hypotheses are grouped by agreement; a wrong place of a self-similar tunnel gives its own
+// transform, while the right places agree on one. When a disagreeing group exists, the
+// winner needs at least twice its independent hypotheses, else the answer is no overlap.
 Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& config);
 
 }  // namespace frame
