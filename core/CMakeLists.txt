@@ -5,7 +5,7 @@ set(FRAME_CORE_STAGES common io scan descriptor index candidates submap registra
 
 add_library(frame_core_deps INTERFACE)
 target_include_directories(frame_core_deps INTERFACE ${PROJECT_SOURCE_DIR})
-target_link_libraries(frame_core_deps INTERFACE Eigen3::Eigen OpenMP::OpenMP_CXX nanoflann::nanoflann spdlog::spdlog)
+target_link_libraries(frame_core_deps INTERFACE Eigen3::Eigen OpenMP::OpenMP_CXX nanoflann::nanoflann spdlog::spdlog yaml-cpp)
 
 set(_objs)
 foreach(stage ${FRAME_CORE_STAGES})

@@ -1,4 +1,11 @@
-# `frame` (the CLI) and `framed` (the daemon).
+# frame_daemon_lib: the daemon (Daemon, peers, sphere client, replay, swarm view, PNG),
+# `framed` (the service) and `frame` (the CLI).
+add_library(frame_daemon_lib STATIC
+  daemon.cpp peers.cpp submap_client.cpp replay.cpp swarm_view.cpp topdown_png.cpp)
+target_link_libraries(frame_daemon_lib PUBLIC frame_core frame_config frame_transport
+  spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads PRIVATE PNG::PNG)
+target_compile_options(frame_daemon_lib PRIVATE ${FRAME_WARNINGS})
+
 add_executable(frame frame_cli.cpp commands.cpp cmd_merge.cpp cmd_swarm.cpp)
 target_link_libraries(frame PRIVATE frame_core CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
 foreach(lib frame_sim frame_config frame_transport frame_daemon_lib)
@@ -7,3 +14,11 @@ foreach(lib frame_sim frame_config frame_transport frame_daemon_lib)
   endif()
 endforeach()
 target_compile_options(frame PRIVATE ${FRAME_WARNINGS})
+
+add_executable(framed framed_main.cpp)
+target_link_libraries(framed PRIVATE frame_daemon_lib CLI11::CLI11 PkgConfig::SYSTEMD)
+target_compile_options(framed PRIVATE ${FRAME_WARNINGS})
+
+# frame_cli.cpp uses spdlog::stderr_color_mt without including its sink header; force it
+# in until the file includes <spdlog/sinks/stdout_color_sinks.h> itself.
+set_source_files_properties(frame_cli.cpp PROPERTIES COMPILE_OPTIONS "-include;spdlog/sinks/stdout_color_sinks.h")

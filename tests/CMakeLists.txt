@@ -23,6 +23,15 @@ foreach(src ${FRAME_TESTS})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endforeach()
 
+# test_registration_kitti compares against PCL's GICP: only it sees PCL's registration headers.
+if(TARGET test_registration_kitti)
+  target_include_directories(test_registration_kitti SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+  target_link_libraries(test_registration_kitti PRIVATE ${PCL_REGISTRATION_LIBRARIES}
+    ${PCL_KDTREE_LIBRARIES} ${PCL_SEARCH_LIBRARIES} ${PCL_COMMON_LIBRARIES})
+  # GCC 12 warns on Eigen's SSE loads inlined into PCL's Umeyama: third-party code.
+  target_compile_options(test_registration_kitti PRIVATE -Wno-array-bounds)
+endif()
+
 # Multi-process and script tests register themselves here (swarm, systemd unit, CLI).
 file(GLOB FRAME_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
 foreach(f ${FRAME_SCRIPT_TESTS})

@@ -1,6 +1,9 @@
 // The narrow seam between the daemon and DDS. Plain C++ messages in, plain C++ messages
 // out; each backend (Fast DDS, Cyclone DDS, in-process) maps them onto the IDL types of
-// idl/frame.idl. Callbacks run on the backend's threads: handlers must be thread-safe.
+// idl/frame.idl. Callbacks run on one delivery thread a transport (not the caller's, not a
+// DDS receive thread), in arrival order: handlers may publish, must be thread-safe with
+// respect to the rest of the program, and must not destroy their own transport.
+// Topics, type names and QoS: transport/README.md.
 #pragma once
 
 #include <array>
@@ -131,6 +134,11 @@ class Transport {
 };
 
 // Throws std::invalid_argument naming the backend when it is unknown or not built.
+// Semantics common to all backends: a transport never receives its own publications;
+// publish() before start() or after stop() is a no-op.
 std::unique_ptr<Transport> make_transport(const TransportConfig& config);
+
+// Comma-separated names of the backends built into this library, e.g. "inproc, fastdds".
+std::string available_backends();
 
 }  // namespace frame::transport

@@ -13,6 +13,7 @@ struct CandidateConfig {
   int neighbors_per_query = 3;    // own neighbours looked up for each peer q
   int max_candidates = 8;         // pairs kept after spreading
   double min_separation_m = 3.0;  // spreading distance in the own and peer maps
+  int yaw_hypotheses = 2;         // yaw peaks of w tried per pair (a tunnel is alike both ways)
 };
 
 struct Candidate {

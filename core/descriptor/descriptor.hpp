@@ -7,6 +7,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace frame {
 
@@ -17,8 +18,13 @@ struct YawEstimate {
 
 struct DescriptorConfig {
   std::string backend = "fourier";  // the registry name of the backend
-  int sectors = 120;                // azimuth bins of the range image (w resolution)
-  double band_deg = 12.0;           // half-width of the elevation band every sensor sees
+  int sectors = 120;                // azimuth bins of the range image (w resolution), <= 128
+  int rows = 16;                    // elevation bins of the band (1 deg)
+  // The levelled elevation band every sensor sees (a 16-beam +-10 deg one too):
+  // [max(-band_deg, band_floor_deg), +band_deg]. The floor keeps the band above the ground's
+  // grazing returns, whose range depends on the beam pattern and the sensor height.
+  double band_deg = 10.0;
+  double band_floor_deg = -6.0;
   double max_range_m = 60.0;
   double min_range_m = 0.8;         // drops the robot itself and the operator
 };
@@ -37,6 +43,14 @@ class DescriptorBackend {
 
   // Yaw of peer relative to own, from the orientation-specific vectors.
   virtual YawEstimate estimate_yaw(const Descriptor& own, const Descriptor& peer) const = 0;
+
+  // The best few distinct yaws, best first. A tunnel looks alike from both ends, so its
+  // profiles correlate at dtheta and dtheta + 180 deg: registration decides between them.
+  // The default offers only estimate_yaw's answer.
+  virtual std::vector<YawEstimate> estimate_yaws(const Descriptor& own, const Descriptor& peer,
+                                                 int max_peaks) const {
+    return {estimate_yaw(own, peer)};
+  }
 };
 
 // Throws std::invalid_argument naming the backend when it is unknown.

@@ -81,9 +81,15 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
     }
     if (os.points.size() < 100) continue;
 
-    const YawEstimate yaw = backend.estimate_yaw(kf_own.d, kf_peer.d);
-    const Pose T0 = initial_transform(kf_own.T_map_sensor, kf_peer.T_map_sensor, yaw.yaw_rad);
-    const CoarseResult coarse = estimate_offset(os.points, peer_ds, T0, config.coarse);
+    // T0 for each yaw peak of w; the offset search scores them and keeps the best.
+    YawEstimate yaw;
+    CoarseResult coarse;
+    coarse.score = -1.0;
+    for (const YawEstimate& y : backend.estimate_yaws(kf_own.d, kf_peer.d, config.candidates.yaw_hypotheses)) {
+      const Pose T0 = initial_transform(kf_own.T_map_sensor, kf_peer.T_map_sensor, y.yaw_rad);
+      const CoarseResult r = estimate_offset(os.points, peer_ds, T0, config.coarse);
+      if (r.score > coarse.score) coarse = r, yaw = y;
+    }
     const GicpCloudPtr src = prepare_gicp_cloud(peer_ds, config.gicp);
     const GicpResult g = align_gicp(*os.gicp, *src, coarse.T_target_source, config.gicp);
 

@@ -1,7 +1,7 @@
 // Offset estimation before GICP. Matched keyframes of robots that did not drive the same
 // line are metres apart, which puts T0's translation outside GICP's basin. A search over
-// translations (and a few yaws) around T0 scores how many peer-sphere voxels land on
-// occupied own-sphere voxels, coarse to fine, and hands GICP a start inside its basin.
+// translations (and a few yaws) around T0 scores how many source points land on occupied
+// target voxels, coarse to fine, and hands GICP a start inside its basin.
 #pragma once
 
 #include "core/common/types.hpp"
@@ -12,17 +12,42 @@ struct CoarseConfig {
   double search_xy_m = 8.0;     // half-width of the translation search in x and y
   double search_z_m = 1.5;      // half-width in z
   double yaw_search_deg = 6.0;  // half-width of the yaw search around the descriptor's yaw
-  double yaw_step_deg = 2.0;
-  double voxel_m = 0.5;         // occupancy resolution of the coarsest level
-  int max_source_points = 1500; // source points scored per hypothesis
+  double yaw_step_deg = 2.0;    // at the coarsest level; each finer level halves it
+  double voxel_m = 0.5;         // occupancy resolution of the coarsest level; each finer
+                                // level halves it (0.5, 0.25 with levels = 2)
+  int levels = 2;
+  double support_m = 2.0;       // a source point in target-free space (no target point
+                                // within a voxel, but target data within about this) costs
+                                // as much as a hit earns; farther from target data: neutral
+  int candidates = 6;           // peaks of the coarsest level refined at the finer ones
+  int max_source_points = 1500; // source points scored per hypothesis at the finest level
+                                // (half as many at each coarser level)
+  int threads = 0;              // 0 = OpenMP default
 };
 
 struct CoarseResult {
   Pose T_target_source = Pose::Identity();
-  double score = 0.0;           // fraction of source points landing on target occupancy
+  // Fraction of the finest level's source sample within one finest voxel of a target point
+  // (an occupied voxel or one of its 26 neighbours) at T_target_source.
+  double score = 0.0;
+  // The same for the best hypothesis more than 1 m or 2 coarse yaw steps from the winner
+  // (0 if none): close to score means the place is ambiguous (a self-similar tunnel).
+  double second_score = 0.0;
+  int hypotheses = 0;           // hypotheses scored over all levels
 };
 
+// The sphere the target cloud was cut from (target frame): beyond it the target kept no
+// points, so a source point landing there is neither a hit nor a miss. r <= 0: unknown,
+// estimated from the target's bounding box (its centre, and the farthest point from it).
+struct SphereRegion {
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  double r = 0.0;
+};
+
+// T_init: p_target = T_init * p_source, the initial transform T0. Both clouds in their own
+// map frames, gravity-aligned (the yaw search turns about the target's z axis).
 CoarseResult estimate_offset(const Cloud& target, const Cloud& source, const Pose& T_init,
-                             const CoarseConfig& config);
+                             const CoarseConfig& config,
+                             const SphereRegion& target_sphere = SphereRegion());
 
 }  // namespace frame

@@ -1,5 +1,5 @@
 // Generalized ICP (Segal et al. 2009) on two point clouds, written for speed:
-// k-nearest covariances with plane regularisation, Gauss-Newton/LM on SE(3), and an
+// k-nearest covariances with plane regularisation, Levenberg-Marquardt on SE(3), and an
 // OpenMP parallel reduction of the normal equations.
 #pragma once
 
@@ -12,6 +12,7 @@ namespace frame {
 
 struct GicpConfig {
   int k_neighbors = 20;               // neighbours for each point's covariance
+  double plane_eps = 1e-3;            // covariance eigenvalues become (eps, 1, 1)
   double max_correspondence_m = 1.0;  // a source point farther than this is an outlier
   int max_iterations = 40;
   double rotation_eps_rad = 1e-5;     // convergence: update smaller than these
@@ -25,19 +26,29 @@ struct GicpCloud;
 struct GicpCloudDeleter { void operator()(GicpCloud*) const; };
 using GicpCloudPtr = std::unique_ptr<GicpCloud, GicpCloudDeleter>;
 
+// Non-finite points are dropped. Uses config.k_neighbors, plane_eps and threads.
 GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config);
 size_t gicp_cloud_size(const GicpCloud& cloud);
 
 struct GicpResult {
   Pose T_target_source = Pose::Identity();
-  bool converged = false;
+  bool converged = false;             // the update fell below the epsilons (or could not
+                                      // lower the cost any more) within max_iterations
   int iterations = 0;
   size_t inliers = 0;                 // source points with a correspondence at the end
   double inlier_ratio = 0.0;          // inliers / source size
   double rmse_m = 0.0;                // Euclidean RMSE over inliers
   double fitness = 0.0;               // mean squared Euclidean distance over inliers (m^2)
-  Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();  // final Hessian (rot, trans)
-  double min_eigenvalue = 0.0;        // smallest eigenvalue of H's translation block, per inlier
+  // Final Gauss-Newton Hessian J^T M J summed over inliers, twist order (rotation,
+  // translation), perturbation on the right: T * exp(xi), i.e. in the source frame.
+  Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+  // Smallest eigenvalue of H's translation block (H.bottomRightCorner<3,3>()) divided by
+  // inliers: the information a point gives, on average, along the worst-constrained
+  // direction. With plane_eps = 1e-3 a point on a plane gives about 1/(2 eps) = 500 along its
+  // normal and about 0.5 along the plane, so a room with walls facing every way scores tens
+  // to hundreds, a straight tunnel (no point's normal along its axis) about 0.5.
+  // Rotation-invariant: the eigenvalues do not depend on the frame the block is taken in.
+  double min_eigenvalue = 0.0;
 };
 
 GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Pose& T_init,

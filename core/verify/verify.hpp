@@ -10,7 +10,7 @@ namespace frame {
 
 struct VerifyConfig {
   int max_refined = 5;              // candidates refined with GICP
-  double max_rmse_m = 0.25;
+  double max_rmse_m = 0.35;         // GICP RMSE over its correspondences (< max_correspondence_m)
   double min_inlier_ratio = 0.45;   // over the common volume of the two spheres
   double inlier_m = 0.3;            // a peer point with an own point this close is an inlier
   double min_eigenvalue = 0.02;     // per inlier: a straight tunnel leaves its axis free

@@ -1,0 +1,235 @@
+// This GICP against pcl::GeneralizedIterativeClosestPoint on the KITTI 00 pairs
+// (../shared/data/kitti00): same downsampled inputs, same start (identity), same
+// neighbourhoods, outlier distance and convergence thresholds, same binary. Each timed run
+// includes everything after downsampling (covariances, k-d trees, iterations) for both.
+// Counters: ms of each, the time ratio pcl/frame, and both errors against the ground truth.
+// Also times estimate_offset on a balm sphere pair whose keyframes are ~4 m apart.
+#include "core/io/sequence.hpp"
+#include "core/registration/coarse.hpp"
+#include "core/registration/gicp.hpp"
+#include "core/submap/voxel.hpp"
+
+#include <benchmark/benchmark.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/registration/gicp.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <map>
+#include <sstream>
+
+namespace {
+
+using frame::Cloud;
+using frame::Pose;
+
+constexpr double kVoxel = 0.25;
+
+std::string data_dir() {
+  if (const char* env = std::getenv("FRAME_DATA_DIR")) return env;
+  return FRAME_DATA_DIR;
+}
+
+struct Pair {
+  std::string name;
+  Cloud target, source;
+  Pose truth;
+};
+
+// The five pairs of kitti00/pairs.txt, loaded and downsampled once.
+const std::vector<Pair>& kitti_pairs() {
+  static const std::vector<Pair> pairs = [] {
+    std::vector<Pair> out;
+    const std::string dir = data_dir() + "/kitti00/";
+    std::ifstream in(dir + "pairs.txt");
+    std::string line;
+    auto scan = [&](const std::string& idx) {
+      std::ostringstream n;
+      n << dir << "scans/" << std::setw(6) << std::setfill('0') << idx;
+      const std::string bin = n.str() + ".bin";
+      return frame::voxel_downsample(frame::load_cloud(std::filesystem::exists(bin) ? bin : n.str() + ".pcd"), kVoxel);
+    };
+    while (std::getline(in, line)) {
+      if (line.empty() || line[0] == '#') continue;
+      std::istringstream ls(line);
+      std::string t, s, rest;
+      ls >> t >> s;
+      std::getline(ls, rest);
+      const auto T = frame::parse_pose_line(rest);
+      if (!T) continue;
+      out.push_back({t + "-" + s, scan(t), scan(s), *T});
+    }
+    return out;
+  }();
+  return pairs;
+}
+
+frame::GicpConfig gicp_config() {
+  frame::GicpConfig c;  // k = 20, 1.0 m, eps 1e-5 rad / 1e-4 m
+  c.max_iterations = 64;
+  return c;
+}
+
+pcl::PointCloud<pcl::PointXYZ>::Ptr to_pcl(const Cloud& c) {
+  pcl::PointCloud<pcl::PointXYZ>::Ptr out(new pcl::PointCloud<pcl::PointXYZ>);
+  out->reserve(c.size());
+  for (const auto& p : c) out->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
+  return out;
+}
+
+Pose run_frame(const Pair& p, const frame::GicpConfig& c) {
+  return frame::align_gicp(p.target, p.source, Pose::Identity(), c).T_target_source;
+}
+
+Pose run_pcl(const pcl::PointCloud<pcl::PointXYZ>::Ptr& target, const pcl::PointCloud<pcl::PointXYZ>::Ptr& source,
+             const frame::GicpConfig& c) {
+  pcl::GeneralizedIterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> gicp;
+  gicp.setCorrespondenceRandomness(c.k_neighbors);
+  gicp.setMaxCorrespondenceDistance(c.max_correspondence_m);
+  gicp.setMaximumIterations(c.max_iterations);
+  gicp.setTransformationEpsilon(c.translation_eps_m);
+  gicp.setRotationEpsilon(c.rotation_eps_rad);
+  gicp.setInputTarget(target);
+  gicp.setInputSource(source);
+  pcl::PointCloud<pcl::PointXYZ> aligned;
+  gicp.align(aligned, Eigen::Matrix4f::Identity());
+  Pose T;
+  T.matrix() = gicp.getFinalTransformation().cast<double>();
+  return T;
+}
+
+bool have_kitti(benchmark::State& state) {
+  if (std::filesystem::exists(data_dir() + "/kitti00/pairs.txt") && !kitti_pairs().empty()) return true;
+  state.SkipWithError(("real data not found at " + data_dir() +
+                       "/kitti00 (../shared/data is absent; see its README); skipping").c_str());
+  return false;
+}
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Both GICPs on one pair in every iteration, timed separately: the ratio is measured under
+// the same machine load. The iteration time reported by the framework is the sum.
+void BM_GicpVsPcl(benchmark::State& state) {
+  if (!have_kitti(state)) return;
+  const Pair& p = kitti_pairs().at(static_cast<size_t>(state.range(0)));
+  state.SetLabel(p.name);
+  const frame::GicpConfig c = gicp_config();
+  const auto target = to_pcl(p.target), source = to_pcl(p.source);
+  double frame_ms = 0, pcl_ms = 0;
+  Pose T_frame, T_pcl;
+  for (auto _ : state) {
+    auto t0 = std::chrono::steady_clock::now();
+    T_frame = run_frame(p, c);
+    frame_ms += ms_since(t0);
+    t0 = std::chrono::steady_clock::now();
+    T_pcl = run_pcl(target, source, c);
+    pcl_ms += ms_since(t0);
+    benchmark::DoNotOptimize(T_frame);
+    benchmark::DoNotOptimize(T_pcl);
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["points"] = static_cast<double>(p.source.size());
+  state.counters["frame_ms"] = frame_ms / n;
+  state.counters["pcl_ms"] = pcl_ms / n;
+  state.counters["speedup"] = pcl_ms / frame_ms;
+  state.counters["frame_t_cm"] = 100.0 * frame::translation_error(p.truth, T_frame);
+  state.counters["pcl_t_cm"] = 100.0 * frame::translation_error(p.truth, T_pcl);
+  state.counters["frame_r_deg"] = frame::rotation_error_deg(p.truth, T_frame);
+  state.counters["pcl_r_deg"] = frame::rotation_error_deg(p.truth, T_pcl);
+}
+BENCHMARK(BM_GicpVsPcl)->DenseRange(0, 4)->Iterations(3)->Unit(benchmark::kMillisecond);
+
+// This GICP alone (prepare both clouds + align), for the framework's own statistics.
+void BM_FrameGicp(benchmark::State& state) {
+  if (!have_kitti(state)) return;
+  const Pair& p = kitti_pairs().at(static_cast<size_t>(state.range(0)));
+  state.SetLabel(p.name);
+  const frame::GicpConfig c = gicp_config();
+  for (auto _ : state) benchmark::DoNotOptimize(run_frame(p, c));
+}
+BENCHMARK(BM_FrameGicp)->DenseRange(0, 4)->Unit(benchmark::kMillisecond);
+
+// The parts: preparing one cloud (covariances + k-d tree), and aligning prepared clouds.
+void BM_FramePrepare(benchmark::State& state) {
+  if (!have_kitti(state)) return;
+  const Pair& p = kitti_pairs().at(0);
+  const frame::GicpConfig c = gicp_config();
+  for (auto _ : state) benchmark::DoNotOptimize(frame::prepare_gicp_cloud(p.target, c));
+  state.counters["points"] = static_cast<double>(p.target.size());
+}
+BENCHMARK(BM_FramePrepare)->Unit(benchmark::kMillisecond);
+
+void BM_FrameAlignPrepared(benchmark::State& state) {
+  if (!have_kitti(state)) return;
+  const Pair& p = kitti_pairs().at(0);
+  const frame::GicpConfig c = gicp_config();
+  const auto t = frame::prepare_gicp_cloud(p.target, c), s = frame::prepare_gicp_cloud(p.source, c);
+  for (auto _ : state) benchmark::DoNotOptimize(frame::align_gicp(*t, *s, Pose::Identity(), c));
+}
+BENCHMARK(BM_FrameAlignPrepared)->Unit(benchmark::kMillisecond);
+
+// estimate_offset on a real sphere pair: balm A scan 7 / B scan 121 (3.9 m apart), r = 10 m,
+// 0.25 m voxels, B's sphere moved by a known transform, T0 from the keyframe positions with a
+// 2 deg yaw error (as tests/test_registration_offset.cpp does).
+struct OffsetCase {
+  Cloud target, source;
+  Pose T0, truth;
+  frame::SphereRegion sphere;
+};
+
+const OffsetCase* offset_case() {
+  static const std::unique_ptr<OffsetCase> c = []() -> std::unique_ptr<OffsetCase> {
+    const std::string dir = data_dir() + "/balm";
+    if (!std::filesystem::exists(dir + "/poses.txt")) return nullptr;
+    const frame::Sequence seq = frame::open_sequence(dir);
+    frame::VoxelMap a(0.1), b(0.1);
+    for (size_t k = 0; k < seq.size(); ++k) (k <= 114 ? a : b).insert(frame::load_scan(seq, k), seq.poses[k]);
+    auto out = std::make_unique<OffsetCase>();
+    const Eigen::Vector3d pa = seq.poses[7].translation(), pb = seq.poses[121].translation();
+    Pose G = Pose::Identity();
+    G.linear() = frame::Rz(-71.0 * M_PI / 180.0);
+    G.translation() = Eigen::Vector3d(23.0, 9.0, -1.2);
+    out->truth = G.inverse();
+    out->target = frame::voxel_downsample(a.sphere(pa, 10.0), 0.25);
+    for (const auto& p : frame::voxel_downsample(b.sphere(pb, 10.0), 0.25))
+      out->source.push_back((G * p.cast<double>()).cast<float>());
+    out->T0 = Pose::Identity();
+    out->T0.linear() = frame::Rz(2.0 * M_PI / 180.0) * out->truth.linear();
+    out->T0.translation() = pa - out->T0.linear() * (G * pb);
+    out->sphere.center = pa;
+    out->sphere.r = 10.0;
+    return out;
+  }();
+  return c.get();
+}
+
+void BM_EstimateOffset(benchmark::State& state) {
+  const OffsetCase* c = offset_case();
+  if (!c) {
+    state.SkipWithError(("real data not found at " + data_dir() + "/balm (../shared/data is absent; see its README); skipping").c_str());
+    return;
+  }
+  const frame::CoarseConfig config;
+  frame::CoarseResult r;
+  for (auto _ : state) {
+    r = frame::estimate_offset(c->target, c->source, c->T0, config, c->sphere);
+    benchmark::DoNotOptimize(r);
+  }
+  state.counters["target_pts"] = static_cast<double>(c->target.size());
+  state.counters["source_pts"] = static_cast<double>(c->source.size());
+  state.counters["T0_off_m"] = frame::translation_error(c->truth, c->T0);
+  state.counters["t_err_m"] = frame::translation_error(c->truth, r.T_target_source);
+  state.counters["r_err_deg"] = frame::rotation_error_deg(c->truth, r.T_target_source);
+  state.counters["score"] = r.score;
+  state.counters["hypotheses"] = r.hypotheses;
+}
+BENCHMARK(BM_EstimateOffset)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();

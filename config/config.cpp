@@ -1,0 +1,415 @@
+// The config is described once, by visit_config(): the same walk parses YAML (strictly:
+// every key must be known, every value checked), writes YAML, and so compares configs.
+// A new parameter is one line there plus one line in defaults.yaml and SCHEMA.md.
+#include "config/config.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iomanip>
+#include <limits>
+#include <set>
+#include <sstream>
+
+namespace frame {
+
+namespace {
+
+std::string join_message(const std::string& file, const std::string& key, const std::string& reason) {
+  std::string m = file.empty() ? std::string("<config>") : file;
+  if (!key.empty()) m += ": " + key;
+  return m + ": " + reason;
+}
+
+// A check returns "" when the value is fine, else the reason it is not.
+template <class T>
+using Check = std::function<std::string(const T&)>;
+
+Check<double> positive() {
+  return [](const double& v) { return v > 0 && std::isfinite(v) ? "" : "must be > 0"; };
+}
+Check<double> non_negative() {
+  return [](const double& v) { return v >= 0 && std::isfinite(v) ? "" : "must be >= 0"; };
+}
+Check<double> in_range(double lo, double hi) {
+  return [lo, hi](const double& v) {
+    if (v >= lo && v <= hi) return std::string();
+    std::ostringstream s;
+    s << "must be in [" << lo << ", " << hi << "]";
+    return s.str();
+  };
+}
+Check<int> int_range(int lo, int hi) {
+  return [lo, hi](const int& v) {
+    if (v >= lo && v <= hi) return std::string();
+    return "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  };
+}
+Check<std::string> one_of(std::vector<std::string> allowed) {
+  return [allowed](const std::string& v) {
+    for (const auto& a : allowed)
+      if (v == a) return std::string();
+    std::string list;
+    for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+    return "must be one of: " + list + " (got \"" + v + "\")";
+  };
+}
+Check<std::string> robot_id_check() {
+  return [](const std::string& v) {
+    if (v.empty() || v.size() > 64) return std::string("must be 1 to 64 characters");
+    for (char c : v)
+      if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'))
+        return std::string("may only contain letters, digits, '_' and '-' (got \"") + v + "\")";
+    return std::string();
+  };
+}
+
+// ---- parsing ------------------------------------------------------------------------
+
+class Parser {
+ public:
+  Parser(const YAML::Node& root, std::string file) : file_(std::move(file)) {
+    if (root.IsNull()) {
+      stack_.push_back({YAML::Node(YAML::NodeType::Map), ""});
+    } else if (!root.IsMap()) {
+      throw ConfigError(file_, "", "the document must be a mapping of keys");
+    } else {
+      stack_.push_back({root, ""});
+    }
+    seen_.emplace_back();
+  }
+
+  void begin(const std::string& name) {
+    const YAML::Node& parent = top().node;
+    const YAML::Node n = parent[name];
+    const std::string path = key(name);
+    seen_.back().insert(name);
+    // (yaml-cpp: a missing key is an invalid node that cannot be assigned to.)
+    if (!n.IsDefined() || n.IsNull()) {
+      stack_.push_back({YAML::Node(YAML::NodeType::Map), path});
+    } else if (!n.IsMap()) {
+      throw ConfigError(file_, path, "must be a mapping of keys");
+    } else {
+      stack_.push_back({n, path});
+    }
+    seen_.emplace_back();
+  }
+
+  void end() {
+    check_unknown();
+    stack_.pop_back();
+    seen_.pop_back();
+  }
+
+  void finish() { check_unknown(); }
+
+  template <class T>
+  void field(const std::string& name, T& value, const Check<T>& check = nullptr) {
+    seen_.back().insert(name);
+    const YAML::Node& parent = top().node;
+    const YAML::Node n = parent[name];
+    if (!n.IsDefined()) return;  // absent: the default stays
+    const std::string path = key(name);
+    T parsed = value;
+    convert(n, path, parsed);
+    if (check) {
+      const std::string why = check(parsed);
+      if (!why.empty()) throw ConfigError(file_, path, why);
+    }
+    value = parsed;
+  }
+
+ private:
+  struct Level {
+    YAML::Node node;
+    std::string path;
+  };
+  Level& top() { return stack_.back(); }
+  std::string key(const std::string& name) const {
+    return stack_.back().path.empty() ? name : stack_.back().path + "." + name;
+  }
+
+  void check_unknown() {
+    for (const auto& kv : top().node) {
+      const std::string k = kv.first.as<std::string>();
+      if (!seen_.back().count(k)) throw ConfigError(file_, key(k), "unknown key");
+    }
+  }
+
+  [[noreturn]] void bad(const std::string& path, const std::string& what, const YAML::Node& n) const {
+    std::string got = n.IsScalar() ? "\"" + n.Scalar() + "\"" : (n.IsSequence() ? "a list" : "a mapping");
+    throw ConfigError(file_, path, "expected " + what + ", got " + got + " (line " + std::to_string(n.Mark().line + 1) + ")");
+  }
+
+  void convert(const YAML::Node& n, const std::string& path, std::string& out) const {
+    if (!n.IsScalar()) bad(path, "a string", n);
+    out = n.Scalar();
+  }
+  void convert(const YAML::Node& n, const std::string& path, bool& out) const {
+    if (!n.IsScalar()) bad(path, "true or false", n);
+    const std::string s = n.Scalar();
+    if (s == "true") out = true;
+    else if (s == "false") out = false;
+    else bad(path, "true or false", n);
+  }
+  void convert(const YAML::Node& n, const std::string& path, int& out) const {
+    long long v = 0;
+    if (!n.IsScalar() || !parse_integer(n.Scalar(), v) || v < std::numeric_limits<int>::min() ||
+        v > std::numeric_limits<int>::max())
+      bad(path, "an integer", n);
+    out = static_cast<int>(v);
+  }
+  void convert(const YAML::Node& n, const std::string& path, size_t& out) const {
+    // Index ranges: a non-negative integer or "end".
+    if (n.IsScalar() && n.Scalar() == "end") {
+      out = SIZE_MAX;
+      return;
+    }
+    long long v = 0;
+    if (!n.IsScalar() || !parse_integer(n.Scalar(), v) || v < 0) bad(path, "a non-negative integer or \"end\"", n);
+    out = static_cast<size_t>(v);
+  }
+  void convert(const YAML::Node& n, const std::string& path, double& out) const {
+    if (!n.IsScalar()) bad(path, "a number", n);
+    const std::string s = n.Scalar();
+    char* endp = nullptr;
+    errno = 0;
+    const double v = std::strtod(s.c_str(), &endp);
+    if (s.empty() || endp != s.c_str() + s.size() || errno == ERANGE || !std::isfinite(v)) bad(path, "a number", n);
+    out = v;
+  }
+  void convert(const YAML::Node& n, const std::string& path, std::vector<std::string>& out) const {
+    if (!n.IsSequence()) bad(path, "a list of strings", n);
+    out.clear();
+    for (const auto& item : n) {
+      if (!item.IsScalar()) bad(path, "a list of strings", item);
+      out.push_back(item.Scalar());
+    }
+  }
+
+  static bool parse_integer(const std::string& s, long long& v) {
+    if (s.empty()) return false;
+    char* endp = nullptr;
+    errno = 0;
+    v = std::strtoll(s.c_str(), &endp, 10);
+    return endp == s.c_str() + s.size() && errno != ERANGE;
+  }
+
+  std::string file_;
+  std::vector<Level> stack_;
+  std::vector<std::set<std::string>> seen_;
+};
+
+// ---- writing ------------------------------------------------------------------------
+
+class Writer {
+ public:
+  Writer() { out_ << YAML::BeginMap; }
+  void begin(const std::string& name) { out_ << YAML::Key << name << YAML::Value << YAML::BeginMap; }
+  void end() { out_ << YAML::EndMap; }
+  void finish() { out_ << YAML::EndMap; }
+  std::string text() const { return std::string(out_.c_str()) + "\n"; }
+
+  template <class T>
+  void field(const std::string& name, const T& value, const Check<T>& = nullptr) {
+    out_ << YAML::Key << name << YAML::Value;
+    write(value);
+  }
+
+ private:
+  void write(const std::string& v) { out_ << YAML::DoubleQuoted << v; }
+  void write(bool v) { out_ << (v ? "true" : "false"); }
+  void write(int v) { out_ << v; }
+  void write(size_t v) {
+    if (v == SIZE_MAX) out_ << "end";
+    else out_ << static_cast<unsigned long long>(v);
+  }
+  void write(double v) {
+    // Shortest text that reads back as the same double (0.1, not 0.10000000000000001).
+    for (int precision = 6; precision <= 17; ++precision) {
+      std::ostringstream s;
+      s << std::setprecision(precision) << v;
+      if (precision == 17 || std::strtod(s.str().c_str(), nullptr) == v) {
+        out_ << s.str();
+        return;
+      }
+    }
+  }
+  void write(const std::vector<std::string>& v) {
+    out_ << YAML::Flow << YAML::BeginSeq;
+    for (const auto& s : v) out_ << YAML::DoubleQuoted << s;
+    out_ << YAML::EndSeq;
+  }
+  YAML::Emitter out_;
+};
+
+// ---- the schema (keep in step with defaults.yaml and SCHEMA.md) ----------------------
+
+template <class V, class C>
+void visit_merge(V& v, C& m) {
+  v.begin("descriptor");
+  v.field("backend", m.descriptor.backend, Check<std::string>([](const std::string& s) {
+            return s.empty() ? std::string("must not be empty") : std::string();
+          }));
+  v.field("sectors", m.descriptor.sectors, int_range(8, 4096));
+  v.field("band_deg", m.descriptor.band_deg, in_range(0.5, 90));
+  v.field("max_range_m", m.descriptor.max_range_m, positive());
+  v.field("min_range_m", m.descriptor.min_range_m, non_negative());
+  v.end();
+  v.begin("candidates");
+  v.field("neighbors_per_query", m.candidates.neighbors_per_query, int_range(1, 1000));
+  v.field("max_candidates", m.candidates.max_candidates, int_range(1, 1000));
+  v.field("min_separation_m", m.candidates.min_separation_m, non_negative());
+  v.end();
+  v.begin("sphere");
+  v.field("r", m.sphere.r, in_range(0.5, 500));
+  v.field("voxel_m", m.sphere.voxel_m, in_range(0.0, 10));
+  v.end();
+  v.begin("coarse");
+  v.field("search_xy_m", m.coarse.search_xy_m, non_negative());
+  v.field("search_z_m", m.coarse.search_z_m, non_negative());
+  v.field("yaw_search_deg", m.coarse.yaw_search_deg, in_range(0, 180));
+  v.field("yaw_step_deg", m.coarse.yaw_step_deg, in_range(0.01, 180));
+  v.field("voxel_m", m.coarse.voxel_m, positive());
+  v.field("levels", m.coarse.levels, int_range(1, 8));
+  v.field("support_m", m.coarse.support_m, non_negative());
+  v.field("candidates", m.coarse.candidates, int_range(1, 1000));
+  v.field("max_source_points", m.coarse.max_source_points, int_range(10, 10000000));
+  v.field("threads", m.coarse.threads, int_range(0, 1024));
+  v.end();
+  v.begin("gicp");
+  v.field("k_neighbors", m.gicp.k_neighbors, int_range(3, 200));
+  v.field("max_correspondence_m", m.gicp.max_correspondence_m, positive());
+  v.field("max_iterations", m.gicp.max_iterations, int_range(1, 10000));
+  v.field("rotation_eps_rad", m.gicp.rotation_eps_rad, positive());
+  v.field("translation_eps_m", m.gicp.translation_eps_m, positive());
+  v.field("threads", m.gicp.threads, int_range(0, 1024));
+  v.end();
+  v.begin("verify");
+  v.field("max_refined", m.verify.max_refined, int_range(1, 1000));
+  v.field("max_rmse_m", m.verify.max_rmse_m, positive());
+  v.field("min_inlier_ratio", m.verify.min_inlier_ratio, in_range(0, 1));
+  v.field("inlier_m", m.verify.inlier_m, positive());
+  v.field("min_eigenvalue", m.verify.min_eigenvalue, non_negative());
+  v.field("agree_translation_m", m.verify.agree_translation_m, positive());
+  v.field("agree_rotation_deg", m.verify.agree_rotation_deg, positive());
+  v.field("independent_m", m.verify.independent_m, non_negative());
+  v.end();
+}
+
+template <class V, class C>
+void visit_config(V& v, C& c) {
+  v.field("robot_id", c.robot_id, robot_id_check());
+  v.field("state_dir", c.state_dir);
+  v.field("log_level", c.log_level, one_of({"trace", "debug", "info", "warn", "error", "critical", "off"}));
+  v.begin("network");
+  v.field("backend", c.transport.backend, one_of({"fastdds", "cyclonedds", "inproc"}));
+  v.field("domain_id", c.transport.domain_id, int_range(0, 232));
+  v.field("interfaces", c.transport.interfaces, Check<std::vector<std::string>>([](const std::vector<std::string>& l) {
+            for (const auto& s : l)
+              if (s.empty()) return std::string("an interface name must not be empty");
+            return std::string();
+          }));
+  v.field("peers", c.transport.peers);
+  v.field("discovery_server", c.transport.discovery_server);
+  v.field("history_depth", c.transport.history_depth, int_range(1, 100000));
+  v.end();
+  v.begin("input");
+  v.field("source", c.input.source, one_of({"replay", "dds", "api"}));
+  v.field("sequence", c.input.sequence);
+  v.field("rate_hz", c.input.rate_hz, in_range(0.001, 10000));
+  v.field("first", c.input.first);
+  v.field("last", c.input.last);
+  v.end();
+  v.begin("daemon");
+  auto& d = c.daemon;
+  v.field("map_voxel_m", d.map_voxel_m, in_range(0.01, 10));
+  v.field("batch_size", d.batch_size, int_range(1, 10000));
+  v.field("batch_period_s", d.batch_period_s, positive());
+  v.field("status_period_s", d.status_period_s, positive());
+  v.field("peer_timeout_s", d.peer_timeout_s, positive());
+  v.field("min_keyframes", d.min_keyframes, int_range(1, 1000000));
+  v.field("remerge_growth", d.remerge_growth, positive());
+  v.field("submap_timeout_s", d.submap_timeout_s, positive());
+  v.field("submap_retries", d.submap_retries, int_range(0, 100));
+  v.field("submap_max_points", d.submap_max_points, int_range(100, 100000000));
+  v.field("submap_voxel_m", d.submap_voxel_m, in_range(0.0, 10));
+  v.field("compose", d.compose);
+  v.end();
+  visit_merge(v, c.merge);
+  v.finish();
+}
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(path, "", "cannot read the file");
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+void resolve(std::string& p, const std::string& base_dir) {
+  if (p.empty() || base_dir.empty()) return;
+  const std::filesystem::path path(p);
+  if (path.is_relative()) p = (std::filesystem::path(base_dir) / path).lexically_normal().string();
+}
+
+}  // namespace
+
+ConfigError::ConfigError(const std::string& file, const std::string& key, const std::string& reason)
+    : std::runtime_error(join_message(file, key, reason)), file_(file), key_(key), reason_(reason) {}
+
+DaemonConfig parse_config(const std::string& yaml, const std::string& file, const std::string& base_dir) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(file, "", "not valid YAML (line " + std::to_string(e.mark.line + 1) + "): " + e.msg);
+  }
+  DaemonConfig c;
+  Parser p(root, file);
+  visit_config(p, c);
+  // Cross-field rules.
+  if (c.input.source == "replay" && c.input.sequence.empty())
+    throw ConfigError(file, "input.sequence", "required when input.source is \"replay\"");
+  if (c.input.last != SIZE_MAX && c.input.last <= c.input.first)
+    throw ConfigError(file, "input.last", "must be greater than input.first");
+  resolve(c.input.sequence, base_dir);
+  resolve(c.state_dir, base_dir);
+  c.transport.subscribe_keyframes = c.input.source == "dds";
+  c.transport.participant_name = "framed-" + c.robot_id;
+  return c;
+}
+
+DaemonConfig load_config(const std::string& path) {
+  const std::string text = read_file(path);
+  const std::string dir = std::filesystem::absolute(path).parent_path().string();
+  return parse_config(text, path, dir);
+}
+
+MergeConfig load_merge_config(const std::string& path) { return load_config(path).merge; }
+
+std::string to_yaml(const DaemonConfig& config) {
+  Writer w;
+  visit_config(w, config);
+  return w.text();
+}
+
+bool same_config(const DaemonConfig& a, const DaemonConfig& b, std::string* first_difference) {
+  std::istringstream sa(to_yaml(a)), sb(to_yaml(b));
+  std::string la, lb;
+  while (true) {
+    const bool ga = static_cast<bool>(std::getline(sa, la));
+    const bool gb = static_cast<bool>(std::getline(sb, lb));
+    if (!ga && !gb) return true;
+    if (!ga || !gb || la != lb) {
+      if (first_difference) *first_difference = "\"" + (ga ? la : "<end>") + "\" vs \"" + (gb ? lb : "<end>") + "\"";
+      return false;
+    }
+  }
+}
+
+}  // namespace frame

@@ -1,0 +1,83 @@
+# FRAME robot configuration: the built-in defaults, every key written out.
+# A robot's file only needs the keys it changes (usually robot_id, network.domain_id,
+# input). Equal to DaemonConfig{} in config/config.hpp (tests/test_config_parse.cpp checks
+# it). Meaning, units and valid ranges: config/SCHEMA.md. Unknown keys are errors.
+
+robot_id: "robot"           # unique in the swarm: letters, digits, '_' and '-'
+state_dir: ""               # where results.json is persisted; "" = none. Relative to this file.
+log_level: "info"           # trace debug info warn error critical off
+
+network:
+  backend: "fastdds"        # fastdds | cyclonedds | inproc (in-process, tests only)
+  domain_id: 0              # DDS domain, 0..232
+  interfaces: ["lo"]        # loopback only: nothing leaves the machine unless you name a real interface
+  peers: []                 # unicast peers ("127.0.0.1" or "host:port"): Cyclone Peers / Fast DDS initial peers
+  discovery_server: ""      # Fast DDS discovery server "ip:port"; "" = simple (multicast) discovery
+  history_depth: 64         # samples kept per key: bounds the memory of keyed histories
+
+input:
+  source: "api"             # replay | dds | api (keyframes pushed by the embedding program)
+  sequence: ""              # replay: sequence directory (poses.txt + velodyne/); relative to this file
+  rate_hz: 2                # replay: keyframes per second, as if exploring live
+  first: 0                  # replay: first keyframe
+  last: end                 # replay: one past the last keyframe, or end
+
+daemon:
+  map_voxel_m: 0.1          # voxel of the accumulated own map (m)
+  batch_size: 10            # keyframe descriptors per DescriptorBatch
+  batch_period_s: 1         # a partial batch is published after this long (s)
+  status_period_s: 1        # heartbeat period (s)
+  peer_timeout_s: 10        # a peer silent this long is reported lost (s)
+  min_keyframes: 5          # keyframes both robots need before a first merge
+  remerge_growth: 0.25      # merge again when either map grew by this fraction (keyframes)
+  submap_timeout_s: 2       # one attempt of a sphere request (s)
+  submap_retries: 2         # attempts after the first one
+  submap_max_points: 200000 # a sphere reply is bounded: larger spheres are voxel-thinned
+  submap_voxel_m: 0         # replies are thinned to this voxel (m); 0 = sphere.voxel_m
+  compose: true             # publish transforms composed through a third robot
+
+descriptor:
+  backend: "fourier"        # descriptor backend: every robot of a swarm must use the same
+  sectors: 120              # azimuth bins of the range image
+  band_deg: 10              # half-width of the elevation band every sensor sees (deg)
+  max_range_m: 60
+  min_range_m: 0.8
+
+candidates:
+  neighbors_per_query: 3    # own neighbours looked up per peer descriptor
+  max_candidates: 8         # candidate pairs kept after spreading
+  min_separation_m: 3       # two candidates closer than this in both maps are one place
+
+sphere:
+  r: 10                     # sphere radius around each matched keyframe (m)
+  voxel_m: 0.25             # downsampling of both spheres before registration (m)
+
+coarse:
+  search_xy_m: 8            # translation search half-width around T0 (m)
+  search_z_m: 1.5
+  yaw_search_deg: 6         # yaw search half-width around the descriptor's yaw
+  yaw_step_deg: 2           # at the coarsest level; each finer level halves it
+  voxel_m: 0.5              # occupancy voxel of the coarsest level (m); each finer level halves it
+  levels: 2
+  support_m: 2              # a source point in target-free space near target data costs as much as a hit earns
+  candidates: 6             # peaks of the coarsest level refined at the finer ones
+  max_source_points: 1500   # source points scored per hypothesis at the finest level
+  threads: 0                # 0 = OpenMP default
+
+gicp:
+  k_neighbors: 20
+  max_correspondence_m: 1
+  max_iterations: 40
+  rotation_eps_rad: 1e-05
+  translation_eps_m: 0.0001
+  threads: 0                # 0 = OpenMP default
+
+verify:
+  max_refined: 5            # candidates refined with GICP
+  max_rmse_m: 0.25
+  min_inlier_ratio: 0.45    # over the common volume of the two spheres
+  inlier_m: 0.3             # a peer point with an own point this close is an inlier (m)
+  min_eigenvalue: 0.02      # per inlier: rejects degenerate (tunnel-axis) alignments
+  agree_translation_m: 0.5  # two independent candidates must agree this well
+  agree_rotation_deg: 2
+  independent_m: 5

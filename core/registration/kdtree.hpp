@@ -1,0 +1,70 @@
+// A k-d tree over a Cloud (nanoflann), and the two queries registration needs:
+// k nearest neighbours (covariances) and the nearest neighbour within a radius
+// (correspondences). The radius bound prunes the search, which is most of GICP's time.
+#pragma once
+
+#include "core/common/types.hpp"
+
+#include <nanoflann.hpp>
+
+#include <cstdint>
+#include <limits>
+
+namespace frame {
+
+// nanoflann's view of a Cloud. The cloud must outlive the tree built on it.
+struct CloudAdaptor {
+  const Cloud* points = nullptr;
+  size_t kdtree_get_point_count() const { return points->size(); }
+  float kdtree_get_pt(size_t i, size_t dim) const { return (*points)[i][static_cast<int>(dim)]; }
+  template <class BBox>
+  bool kdtree_get_bbox(BBox&) const { return false; }
+};
+
+using KdTreeIndex = nanoflann::KDTreeSingleIndexAdaptor<
+    nanoflann::L2_Simple_Adaptor<float, CloudAdaptor, float, uint32_t>, CloudAdaptor, 3, uint32_t>;
+
+// Neither copyable nor movable: nanoflann keeps a reference to the adaptor.
+struct KdTree {
+  explicit KdTree(const Cloud& points, size_t leaf_size = 12)
+      : adaptor{&points}, index(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(leaf_size)) {}
+  KdTree(const KdTree&) = delete;
+  KdTree& operator=(const KdTree&) = delete;
+
+  CloudAdaptor adaptor;
+  KdTreeIndex index;
+};
+
+// Result set keeping the single closest point closer than sqrt(max_sq_dist). Starting
+// worstDist() at the radius lets nanoflann skip every branch farther than it.
+struct NearestWithin {
+  explicit NearestWithin(float max_sq_dist) : sq_dist(max_sq_dist) {}
+  float worstDist() const { return sq_dist; }
+  bool full() const { return found; }
+  bool addPoint(float d, uint32_t i) {
+    if (d < sq_dist) { sq_dist = d; index = i; found = true; }
+    return true;
+  }
+  float sq_dist;
+  uint32_t index = 0;
+  bool found = false;
+};
+
+// Index of the closest point within sqrt(max_sq_dist) of q, or -1. sq_dist gets its distance.
+inline int64_t nearest_within(const KdTree& tree, const Eigen::Vector3f& q, float max_sq_dist,
+                              float* sq_dist) {
+  NearestWithin result(max_sq_dist);
+  tree.index.findNeighbors(result, q.data(), nanoflann::SearchParams(32, 0.0f, false));
+  if (!result.found) return -1;
+  *sq_dist = result.sq_dist;
+  return result.index;
+}
+
+// The k nearest points of q (the point itself included when it is in the tree).
+// Returns how many were found (< k only for clouds smaller than k).
+inline size_t knn(const KdTree& tree, const Eigen::Vector3f& q, size_t k, uint32_t* indices,
+                  float* sq_dists) {
+  return tree.index.knnSearch(q.data(), k, indices, sq_dists);
+}
+
+}  // namespace frame

@@ -1,0 +1,667 @@
+#include "daemon/daemon.hpp"
+
+#include "core/io/sequence.hpp"
+#include "core/scan/sensor.hpp"
+#include "core/submap/voxel.hpp"
+#include "daemon/submap_client.hpp"
+#include "transport/submap_codec.hpp"
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <filesystem>
+#include <mutex>
+#include <random>
+#include <set>
+#include <shared_mutex>
+#include <thread>
+
+namespace frame::daemon {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double wall_seconds() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+uint64_t random_instance() {
+  std::random_device rd;
+  const uint64_t hi = rd(), lo = rd();
+  const auto t = static_cast<uint64_t>(Clock::now().time_since_epoch().count());
+  return ((hi << 32) | lo) ^ (t * 0x9E3779B97F4A7C15ull);
+}
+
+nlohmann::json result_json(const transport::MergeResultMsg& r) {
+  return {{"robot", r.robot_id}, {"peer", r.peer_id}, {"status", r.status},
+          {"T_own_peer", r.T_own_peer}, {"own_keyframe", r.own_keyframe}, {"peer_keyframe", r.peer_keyframe},
+          {"fitness", r.fitness}, {"rmse_m", r.rmse_m}, {"inlier_ratio", r.inlier_ratio},
+          {"min_eigenvalue", r.min_eigenvalue}, {"stamp", r.stamp}, {"via", r.via}};
+}
+
+// Two transforms equal for republishing purposes (1 cm, 0.05 deg).
+bool same_transform(const transport::Pose12& a, const transport::Pose12& b) {
+  const Pose A = from_pose12(a), B = from_pose12(b);
+  return translation_error(A, B) < 0.01 && rotation_error_deg(A, B) < 0.05;
+}
+
+struct QueuedKeyframe {
+  Cloud scan;
+  Pose T_map_sensor;
+  double stamp = 0.0;
+  std::optional<SensorInfo> sensor;
+};
+
+}  // namespace
+
+struct Daemon::Impl {
+  Impl(const DaemonConfig& c, uint64_t inst, std::unique_ptr<transport::Transport> t)
+      : config(c),
+        instance(inst),
+        transport(std::move(t)),
+        backend(make_descriptor_backend(c.merge.descriptor)),
+        peers(c.robot_id, inst, FRAME_VERSION, backend->name(),
+              PeerPolicy{c.daemon.min_keyframes, c.daemon.remerge_growth, c.daemon.peer_timeout_s,
+                         c.daemon.peer_timeout_s}),
+        client(c.robot_id, [this](const transport::SubmapRequest& r) { transport->publish(r); }),
+        start_time(Clock::now()),
+        log(spdlog::default_logger()->clone(c.robot_id)) {
+    own.map = VoxelMap(c.daemon.map_voxel_m);
+  }
+
+  const DaemonConfig& config;
+  const uint64_t instance;
+  std::unique_ptr<transport::Transport> transport;
+  std::unique_ptr<DescriptorBackend> backend;
+
+  std::atomic<bool> running{false};
+  std::thread ingest_thread, service_thread, merge_thread;
+
+  // Ingest queue.
+  mutable std::mutex ingest_mutex;
+  mutable std::condition_variable ingest_cv;
+  std::deque<QueuedKeyframe> ingest_queue;
+  size_t ingest_busy = 0;
+
+  // The own map: written by the ingest thread, read (shared) by merges and sphere replies.
+  mutable std::shared_mutex map_mutex;
+  RobotMap own;
+  std::optional<SensorInfo> sensor;  // estimated from the first scan when not given
+
+  // Everything else, under one mutex.
+  mutable std::mutex mutex;
+  std::condition_variable service_cv, merge_cv;
+  PeerTable peers;
+  ResultGraph graph;
+  std::map<std::string, transport::MergeResultMsg> results;  // own current result per peer
+  std::map<std::pair<std::string, std::string>, transport::MergeResultMsg> swarm;  // seen on the bus
+  std::vector<MergeRecord> records;
+  std::deque<transport::SubmapRequest> serve_queue;
+  std::deque<std::string> merge_queue;
+  std::vector<transport::KeyframeDescriptorMsg> batch;
+  uint32_t next_batch = 0;
+  DaemonStats stats;
+  bool state_dirty = true;
+  std::function<void(const MergeRecord&)> on_merge;
+
+  SubmapClient client;
+  Clock::time_point start_time;
+  std::shared_ptr<spdlog::logger> log;
+
+  double now() const { return std::chrono::duration<double>(Clock::now() - start_time).count(); }
+
+  // ---- transport callbacks: store and queue only --------------------------------------
+
+  transport::Handlers handlers() {
+    transport::Handlers h;
+    h.on_status = [this](const transport::Status& s) {
+      std::lock_guard<std::mutex> lock(mutex);
+      const std::string line = peers.on_status(s, now());
+      if (line.empty()) return;
+      if (line.find("collision") != std::string::npos || line.find("incompatible") != std::string::npos)
+        log->error("{}", line);
+      else
+        log->info("{}", line);
+    };
+    h.on_descriptors = [this](const transport::DescriptorBatch& b) {
+      std::lock_guard<std::mutex> lock(mutex);
+      const std::string line = peers.on_descriptors(b, transport::wire_bytes(b), now());
+      if (line.empty()) return;
+      if (line.find("incompatible") != std::string::npos || line.find("differs") != std::string::npos)
+        log->error("{}", line);
+      else
+        log->info("{}", line);
+    };
+    h.on_submap_request = [this](const transport::SubmapRequest& r) {
+      if (r.responder != config.robot_id) return;
+      std::lock_guard<std::mutex> lock(mutex);
+      serve_queue.push_back(r);
+      service_cv.notify_one();
+    };
+    h.on_submap_chunk = [this](const transport::SubmapChunk& c) { client.on_chunk(c); };
+    h.on_merge_result = [this](const transport::MergeResultMsg& r) {
+      if (r.robot_id == config.robot_id) return;  // our id from another process: a collision
+      std::lock_guard<std::mutex> lock(mutex);
+      swarm[{r.robot_id, r.peer_id}] = r;
+      graph.add(r);
+    };
+    h.on_keyframe = [this](const transport::KeyframeMsg& k) {
+      if (k.robot_id != config.robot_id) return;
+      Cloud scan;
+      scan.reserve(k.xyz.size() / 3);
+      for (size_t i = 0; i + 2 < k.xyz.size(); i += 3) scan.emplace_back(k.xyz[i], k.xyz[i + 1], k.xyz[i + 2]);
+      enqueue_keyframe({std::move(scan), from_pose12(k.pose), k.stamp, std::nullopt});
+    };
+    h.on_participant = [this](const std::string& who, bool alive) {
+      log->debug("participant {} {}", who, alive ? "appeared" : "left");
+    };
+    return h;
+  }
+
+  void enqueue_keyframe(QueuedKeyframe k) {
+    std::lock_guard<std::mutex> lock(ingest_mutex);
+    ingest_queue.push_back(std::move(k));
+    ingest_cv.notify_one();
+  }
+
+  // ---- ingest thread ----------------------------------------------------------------
+
+  void ingest_loop() {
+    while (true) {
+      QueuedKeyframe k;
+      {
+        std::unique_lock<std::mutex> lock(ingest_mutex);
+        ingest_cv.wait(lock, [&] { return !running || !ingest_queue.empty(); });
+        if (!running) return;
+        k = std::move(ingest_queue.front());
+        ingest_queue.pop_front();
+        ++ingest_busy;
+      }
+      try {
+        ingest(k);
+      } catch (const std::exception& e) {
+        log->error("keyframe dropped: {}", e.what());
+      }
+      std::lock_guard<std::mutex> lock(ingest_mutex);
+      --ingest_busy;
+      ingest_cv.notify_all();
+    }
+  }
+
+  void ingest(const QueuedKeyframe& k) {
+    if (k.sensor) sensor = k.sensor;
+    if (!sensor) {
+      sensor = estimate_sensor(k.scan);
+      log->info("sensor estimated from the first scan: {} beams, {:.1f}..{:.1f} deg", sensor->beams,
+                sensor->vfov_min_deg, sensor->vfov_max_deg);
+    }
+    KeyframeDescriptor kd;
+    kd.T_map_sensor = k.T_map_sensor;
+    kd.d = backend->compute(k.scan, k.T_map_sensor, *sensor);
+    size_t n_keyframes = 0, n_points = 0;
+    {
+      std::unique_lock<std::shared_mutex> lock(map_mutex);
+      kd.keyframe = static_cast<int>(own.keyframes.size());
+      own.map.insert(k.scan, k.T_map_sensor);
+      own.keyframes.push_back(kd);
+      n_keyframes = own.keyframes.size();
+      n_points = own.map.size();
+    }
+    transport::KeyframeDescriptorMsg m;
+    m.keyframe = kd.keyframe;
+    m.pose = to_pose12(kd.T_map_sensor);
+    m.q = kd.d.q;
+    m.w = kd.d.w;
+    std::lock_guard<std::mutex> lock(mutex);
+    batch.push_back(std::move(m));
+    stats.keyframes = n_keyframes;
+    stats.map_points = n_points;
+    service_cv.notify_one();
+  }
+
+  // ---- service thread ---------------------------------------------------------------
+
+  void service_loop() {
+    double last_status = -1e9, last_flush = now(), last_persist = -1e9;
+    while (running) {
+      std::deque<transport::SubmapRequest> requests;
+      {
+        std::unique_lock<std::mutex> lock(mutex);
+        service_cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return !running || !serve_queue.empty(); });
+        if (!running) break;
+        requests.swap(serve_queue);
+      }
+      try {
+        for (const auto& r : requests) serve(r);
+        const double t = now();
+        if (t - last_status >= config.daemon.status_period_s) {
+          publish_status();
+          last_status = t;
+        }
+        flush_batch(t, last_flush);
+        housekeeping(t);
+        if (!config.state_dir.empty() && (t - last_persist >= 2.0 || take_dirty())) {
+          persist();
+          last_persist = t;
+        }
+      } catch (const std::exception& e) {
+        log->error("service: {}", e.what());
+      }
+    }
+  }
+
+  bool take_dirty() {
+    std::lock_guard<std::mutex> lock(mutex);
+    const bool d = state_dirty;
+    state_dirty = false;
+    return d;
+  }
+
+  void publish_status() {
+    transport::Status s;
+    s.robot_id = config.robot_id;
+    s.version = FRAME_VERSION;
+    s.descriptor_backend = backend->name();
+    s.instance = instance;
+    s.stamp = wall_seconds();
+    {
+      std::shared_lock<std::shared_mutex> lock(map_mutex);
+      s.keyframes = static_cast<uint32_t>(own.keyframes.size());
+      s.map_points = own.map.size();
+    }
+    transport->publish(s);
+  }
+
+  void flush_batch(double t, double& last_flush) {
+    transport::DescriptorBatch b;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      const bool full = batch.size() >= static_cast<size_t>(config.daemon.batch_size);
+      const bool old = !batch.empty() && t - last_flush >= config.daemon.batch_period_s;
+      if (!full && !old) {
+        if (batch.empty()) last_flush = t;
+        return;
+      }
+      const size_t n = std::min(batch.size(), static_cast<size_t>(config.daemon.batch_size));
+      b.keyframes.assign(std::make_move_iterator(batch.begin()), std::make_move_iterator(batch.begin() + n));
+      batch.erase(batch.begin(), batch.begin() + n);
+      b.batch = next_batch++;
+      stats.descriptor_bytes_sent += transport::wire_bytes(b);
+    }
+    b.robot_id = config.robot_id;
+    b.backend = backend->name();
+    last_flush = t;
+    transport->publish(b);
+  }
+
+  // Answers a peer's sphere request from the own map: chunked, bounded, checksummed.
+  void serve(const transport::SubmapRequest& r) {
+    Cloud sphere;
+    Eigen::Vector3d center = Eigen::Vector3d::Zero();
+    bool known = false;
+    {
+      std::shared_lock<std::shared_mutex> lock(map_mutex);
+      if (r.keyframe >= 0 && static_cast<size_t>(r.keyframe) < own.keyframes.size()) {
+        known = true;
+        center = own.keyframes[r.keyframe].T_map_sensor.translation();
+        sphere = own.map.sphere(center, r.radius);
+      }
+    }
+    bool from_robot = false;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      from_robot = peers.find(r.requester) != nullptr;
+    }
+    if (!known) log->warn("sphere request {} from {}: no keyframe {}; answering empty", r.request_id, r.requester, r.keyframe);
+    // Thinned to the resolution the requester registers at (it downsamples to
+    // sphere.voxel_m anyway), then bounded: a huge sphere gets coarser voxels until it fits.
+    // Export requests (not from a robot) keep the map's resolution.
+    double voxel = config.daemon.map_voxel_m;
+    const double thin = config.daemon.submap_voxel_m > 0 ? config.daemon.submap_voxel_m : config.merge.sphere.voxel_m;
+    if (from_robot && thin > voxel) {
+      voxel = thin;
+      sphere = voxel_downsample(sphere, voxel);
+    }
+    while (sphere.size() > static_cast<size_t>(config.daemon.submap_max_points)) {
+      voxel *= 1.5;
+      sphere = voxel_downsample(sphere, voxel);
+    }
+    const auto chunks = transport::encode_submap(sphere, center, r.radius, r);
+    size_t bytes = 0;
+    for (const auto& c : chunks) {
+      bytes += transport::wire_bytes(c);
+      transport->publish(c);
+    }
+    log->debug("served sphere {} to {}: keyframe {}, r {:.1f} m, {} points, {} chunks, {} bytes", r.request_id,
+               r.requester, r.keyframe, r.radius, sphere.size(), chunks.size(), bytes);
+    std::lock_guard<std::mutex> lock(mutex);
+    stats.submap_bytes_sent += bytes;
+    ++stats.sphere_requests_served;
+  }
+
+  // Liveness, merge triggers, composition.
+  void housekeeping(double t) {
+    size_t own_kf = 0;
+    {
+      std::shared_lock<std::shared_mutex> lock(map_mutex);
+      own_kf = own.keyframes.size();
+    }
+    std::vector<transport::MergeResultMsg> to_publish;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      for (const auto& line : peers.check_liveness(t)) log->warn("{}", line);
+      for (const auto& id : peers.due_merges(own_kf, t)) {
+        PeerInfo* p = peers.find(id);
+        p->in_flight = true;
+        merge_queue.push_back(id);
+        log->info("merge with {} queued ({}: own {} keyframes, peer {})", id, p->trigger, own_kf, p->descriptors.size());
+        merge_cv.notify_one();
+      }
+      if (config.daemon.compose) to_publish = compose_locked();
+    }
+    for (const auto& r : to_publish) transport->publish(r);
+  }
+
+  // Results through a third robot for the peers without a direct merge.
+  std::vector<transport::MergeResultMsg> compose_locked() {
+    std::vector<transport::MergeResultMsg> out;
+    std::set<std::string> targets;
+    for (const auto& [id, p] : peers.peers())
+      if (p.state == PeerState::Active || p.state == PeerState::Lost) targets.insert(id);
+    for (const auto& id : graph.robots())
+      if (id != config.robot_id) targets.insert(id);
+    for (const auto& id : targets) {
+      auto cur = results.find(id);
+      if (cur != results.end() && cur->second.status == "merged") continue;
+      auto c = graph.compose(config.robot_id, id, wall_seconds());
+      if (!c) continue;
+      if (cur != results.end() && cur->second.status == "composed" && cur->second.via == c->via &&
+          same_transform(cur->second.T_own_peer, c->T_own_peer))
+        continue;
+      log->info("composed {} <- {} via {}", config.robot_id, id, c->via);
+      results[id] = *c;
+      ++stats.results_published;
+      state_dirty = true;
+      out.push_back(*c);
+    }
+    return out;
+  }
+
+  // ---- merge thread -----------------------------------------------------------------
+
+  void merge_loop() {
+    while (true) {
+      std::string peer;
+      {
+        std::unique_lock<std::mutex> lock(mutex);
+        merge_cv.wait(lock, [&] { return !running || !merge_queue.empty(); });
+        if (!running) return;
+        peer = merge_queue.front();
+        merge_queue.pop_front();
+      }
+      try {
+        run_merge(peer);
+      } catch (const std::exception& e) {
+        log->error("merge with {} failed: {}", peer, e.what());
+        std::lock_guard<std::mutex> lock(mutex);
+        if (PeerInfo* p = peers.find(peer)) p->in_flight = false, p->trigger.clear();
+      }
+    }
+  }
+
+  void run_merge(const std::string& peer_id) {
+    MergeRecord rec;
+    RobotMap snapshot;
+    {
+      // A copy: keyframes keep arriving while the merge runs.
+      std::shared_lock<std::shared_mutex> lock(map_mutex);
+      snapshot = own;
+    }
+    std::vector<KeyframeDescriptor> peer_desc;
+    double trigger_time = now();
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      const PeerInfo* p = peers.find(peer_id);
+      if (!p) return;
+      peer_desc = peers.descriptors_of(peer_id);
+      trigger_time = p->trigger_time >= 0 ? p->trigger_time : now();
+      rec.trigger = p->trigger;
+      rec.descriptor_bytes = p->descriptor_bytes;
+      rec.peer_map_points = p->map_points;
+    }
+    rec.own_keyframes = snapshot.keyframes.size();
+    rec.peer_keyframes = peer_desc.size();
+    rec.own_map_points = snapshot.map.size();
+
+    const SphereRequest sphere = [&](int keyframe, double r) -> std::optional<Cloud> {
+      if (!running) return std::nullopt;
+      SubmapRequestStats st;
+      auto pts = client.request(peer_id, keyframe, r, config.daemon.submap_timeout_s, config.daemon.submap_retries, &st);
+      ++rec.sphere_requests;
+      rec.sphere_answered += st.answered ? 1 : 0;
+      rec.submap_bytes += st.wire_bytes;
+      return pts;
+    };
+    const auto t0 = Clock::now();
+    const MergeOutcome out = merge_maps(snapshot, peer_desc, sphere, *backend, config.merge);
+    rec.merge_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    rec.reason = out.reason;
+
+    transport::MergeResultMsg& m = rec.result;
+    m.robot_id = config.robot_id;
+    m.peer_id = peer_id;
+    m.status = to_string(out.status);
+    m.T_own_peer = to_pose12(out.T_own_peer);
+    m.own_keyframe = out.match.own_keyframe;
+    m.peer_keyframe = out.match.peer_keyframe;
+    m.fitness = out.quality.fitness;
+    m.rmse_m = out.quality.rmse_m;
+    m.inlier_ratio = out.quality.inlier_ratio;
+    m.min_eigenvalue = out.quality.min_eigenvalue;
+    m.stamp = wall_seconds();
+
+    if (!running) return;  // stopping: do not publish a merge cut short
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      PeerInfo* p = peers.find(peer_id);
+      if (p) {
+        p->in_flight = false;
+        ++p->merges;
+        p->merged_own_keyframes = rec.own_keyframes;
+        p->merged_peer_keyframes = rec.peer_keyframes;
+        p->last_attempt = now();
+        p->last_attempt_unanswered = rec.sphere_requests > 0 && rec.sphere_answered == 0;
+        p->trigger.clear();
+        p->trigger_time = -1.0;
+      }
+      auto cur = results.find(peer_id);
+      rec.published = better_result(m, cur == results.end() ? nullptr : &cur->second, config.merge.verify.max_rmse_m);
+      if (rec.published) {
+        results[peer_id] = m;
+        if (m.status == "merged") graph.add(m);
+        ++stats.results_published;
+      }
+      ++stats.merges;
+      stats.submap_bytes_received += rec.submap_bytes;
+      rec.latency_ms = (now() - trigger_time) * 1000.0;
+      records.push_back(rec);
+      state_dirty = true;
+      if (p && p->last_attempt_unanswered)
+        log->warn("peer {} did not answer any of {} sphere requests; retrying in {:.0f} s", peer_id,
+                  rec.sphere_requests, config.daemon.peer_timeout_s);
+    }
+    if (rec.published) transport->publish(m);
+    log_merge(rec);
+    if (on_merge) on_merge(rec);
+  }
+
+  void log_merge(const MergeRecord& r) {
+    const auto& m = r.result;
+    if (m.status == "merged") {
+      const Pose T = from_pose12(m.T_own_peer);
+      const Eigen::Vector3d t = T.translation();
+      const double yaw = std::atan2(T.linear()(1, 0), T.linear()(0, 0)) * 180.0 / M_PI;
+      log->info("T12 {} <- {}: t=({:.2f}, {:.2f}, {:.2f}) yaw {:.1f} deg, rmse {:.3f} m, inliers {:.2f}, "
+                "keyframes {}/{}, {} ms ({} trigger), {} KiB{}",
+                m.robot_id, m.peer_id, t.x(), t.y(), t.z(), yaw, m.rmse_m, m.inlier_ratio, m.own_keyframe,
+                m.peer_keyframe, static_cast<int>(r.latency_ms), r.trigger,
+                (r.descriptor_bytes + r.submap_bytes) / 1024, r.published ? "" : " (kept the better one)");
+    } else {
+      log->info("no overlap with {} yet ({} own / {} peer keyframes, {} sphere requests): {}", m.peer_id,
+                r.own_keyframes, r.peer_keyframes, r.sphere_requests, r.reason);
+    }
+  }
+
+  // ---- state ------------------------------------------------------------------------
+
+  std::string state_json() const {
+    nlohmann::json j;
+    std::lock_guard<std::mutex> lock(mutex);
+    j["robot_id"] = config.robot_id;
+    j["version"] = FRAME_VERSION;
+    j["instance"] = instance;
+    j["backend"] = backend->name();
+    j["transport"] = transport->backend();
+    j["stamp"] = wall_seconds();
+    j["keyframes"] = stats.keyframes;
+    j["map_points"] = stats.map_points;
+    j["id_collision"] = peers.own_id_collision();
+    j["results"] = nlohmann::json::array();
+    for (const auto& [id, r] : results) j["results"].push_back(result_json(r));
+    j["peers"] = nlohmann::json::array();
+    for (const auto& [id, p] : peers.peers())
+      j["peers"].push_back({{"robot", id}, {"state", to_string(p.state)}, {"reason", p.reason},
+                            {"version", p.version}, {"backend", p.backend}, {"keyframes", p.descriptors.size()},
+                            {"map_points", p.map_points}, {"merges", p.merges}});
+    j["merges"] = nlohmann::json::array();
+    for (const auto& r : records)
+      j["merges"].push_back({{"peer", r.result.peer_id}, {"status", r.result.status}, {"published", r.published},
+                             {"trigger", r.trigger}, {"latency_ms", r.latency_ms}, {"merge_ms", r.merge_ms},
+                             {"descriptor_bytes", r.descriptor_bytes}, {"submap_bytes", r.submap_bytes},
+                             {"own_keyframes", r.own_keyframes}, {"peer_keyframes", r.peer_keyframes},
+                             {"own_map_points", r.own_map_points}, {"peer_map_points", r.peer_map_points},
+                             {"sphere_requests", r.sphere_requests}, {"sphere_answered", r.sphere_answered},
+                             {"reason", r.reason}});
+    j["stats"] = {{"descriptor_bytes_sent", stats.descriptor_bytes_sent},
+                  {"submap_bytes_sent", stats.submap_bytes_sent},
+                  {"submap_bytes_received", stats.submap_bytes_received},
+                  {"sphere_requests_served", stats.sphere_requests_served},
+                  {"merges", stats.merges},
+                  {"results_published", stats.results_published}};
+    return j.dump(1);
+  }
+
+  void persist() {
+    try {
+      std::filesystem::create_directories(config.state_dir);
+      write_file_atomic(config.state_dir + "/results.json", state_json());
+    } catch (const std::exception& e) {
+      log->error("cannot write {}/results.json: {}", config.state_dir, e.what());
+    }
+  }
+};
+
+Daemon::Daemon(DaemonConfig config, std::unique_ptr<transport::Transport> transport)
+    : config_(std::move(config)), instance_(random_instance()) {
+  if (!transport) throw std::invalid_argument("Daemon: no transport");
+  impl_ = std::make_unique<Impl>(config_, instance_, std::move(transport));
+}
+
+Daemon::~Daemon() { stop(); }
+
+void Daemon::start() {
+  if (impl_->running.exchange(true)) return;
+  impl_->transport->start(impl_->handlers());
+  impl_->ingest_thread = std::thread([this] { impl_->ingest_loop(); });
+  impl_->service_thread = std::thread([this] { impl_->service_loop(); });
+  impl_->merge_thread = std::thread([this] { impl_->merge_loop(); });
+  impl_->log->info("framed {} started: robot {}, {} transport, domain {}, descriptor {}", FRAME_VERSION,
+                   config_.robot_id, impl_->transport->backend(), config_.transport.domain_id, impl_->backend->name());
+}
+
+void Daemon::stop() {
+  if (!impl_ || !impl_->running.exchange(false)) return;
+  impl_->client.cancel();
+  {
+    std::lock_guard<std::mutex> l1(impl_->ingest_mutex);
+    impl_->ingest_cv.notify_all();
+  }
+  {
+    std::lock_guard<std::mutex> l2(impl_->mutex);
+    impl_->service_cv.notify_all();
+    impl_->merge_cv.notify_all();
+  }
+  for (auto* t : {&impl_->ingest_thread, &impl_->service_thread, &impl_->merge_thread})
+    if (t->joinable()) t->join();
+  impl_->transport->stop();
+  if (!config_.state_dir.empty()) impl_->persist();
+  impl_->log->info("stopped");
+}
+
+void Daemon::add_keyframe(Cloud scan, const Pose& T_map_sensor, double stamp, const SensorInfo* sensor) {
+  QueuedKeyframe k{std::move(scan), T_map_sensor, stamp, std::nullopt};
+  if (sensor) k.sensor = *sensor;
+  impl_->enqueue_keyframe(std::move(k));
+}
+
+bool Daemon::wait_ingested(double timeout_s) const {
+  std::unique_lock<std::mutex> lock(impl_->ingest_mutex);
+  return impl_->ingest_cv.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] {
+    return impl_->ingest_queue.empty() && impl_->ingest_busy == 0;
+  });
+}
+
+DaemonStats Daemon::stats() const {
+  DaemonStats s;
+  {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    s = impl_->stats;
+  }
+  std::lock_guard<std::mutex> lock(impl_->ingest_mutex);
+  s.queued_keyframes = impl_->ingest_queue.size();
+  return s;
+}
+
+std::vector<PeerInfo> Daemon::peers() const {
+  std::vector<PeerInfo> out;
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  for (const auto& [id, p] : impl_->peers.peers()) {
+    PeerInfo copy = p;
+    copy.descriptors.clear();
+    // Keep the count visible: the copy's map is empty, so report it through status_keyframes
+    // when the heartbeat has not said more.
+    copy.status_keyframes = std::max<uint32_t>(copy.status_keyframes, static_cast<uint32_t>(p.descriptors.size()));
+    out.push_back(std::move(copy));
+  }
+  return out;
+}
+
+std::vector<transport::MergeResultMsg> Daemon::results() const {
+  std::vector<transport::MergeResultMsg> out;
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  for (const auto& [id, r] : impl_->results) out.push_back(r);
+  return out;
+}
+
+std::vector<MergeRecord> Daemon::merge_log() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->records;
+}
+
+std::vector<transport::MergeResultMsg> Daemon::swarm_results() const {
+  std::vector<transport::MergeResultMsg> out;
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  for (const auto& [k, r] : impl_->swarm) out.push_back(r);
+  return out;
+}
+
+void Daemon::set_on_merge(std::function<void(const MergeRecord&)> f) { impl_->on_merge = std::move(f); }
+
+std::string Daemon::state_json() const { return impl_->state_json(); }
+
+}  // namespace frame::daemon

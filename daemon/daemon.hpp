@@ -1,0 +1,98 @@
+// The FRAME daemon: one robot's side of the swarm, built on the core merge engine.
+//
+//   keyframes (replay | frame/keyframes | add_keyframe) --> ingest thread:
+//       descriptor (DescriptorBackend) + voxel map + own descriptor list
+//   service thread (every 50 ms): DescriptorBatch when batch_size is reached or the batch
+//       period passed, Status heartbeat, peer liveness, merge triggers, composition,
+//       answering the peers' SubmapRequests from the own map (chunked, bounded)
+//   merge thread: merge_maps(own snapshot, peer descriptors, sphere request over DDS) ->
+//       MergeResultMsg (replaced only by a better one) -> state_dir/results.json
+//
+// The core library has no threads: the three threads here are the daemon's. Transport
+// callbacks only store and queue; nothing heavy runs on a transport thread.
+#pragma once
+
+#include "config/config.hpp"
+#include "core/descriptor/descriptor.hpp"
+#include "core/pipeline/merge.hpp"
+#include "daemon/peers.hpp"
+#include "transport/transport.hpp"
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace frame::daemon {
+
+// One merge of the daemon's, as reported (results.json, logs, benchmarks).
+struct MergeRecord {
+  transport::MergeResultMsg result;  // what was (or would have been) published
+  bool published = false;            // false: not better than the current one
+  std::string trigger;               // discovery | growth | retry
+  double latency_ms = 0.0;           // trigger -> result (queueing + merge + sphere requests)
+  double merge_ms = 0.0;             // merge_maps alone
+  size_t descriptor_bytes = 0;       // wire bytes of the peer's descriptor sets so far
+  size_t submap_bytes = 0;           // wire bytes of the sphere replies of this merge
+  size_t own_keyframes = 0, peer_keyframes = 0;
+  size_t own_map_points = 0;
+  size_t peer_map_points = 0;        // from the peer's Status
+  int sphere_requests = 0, sphere_answered = 0;
+  std::string reason;                // merge_maps' reason
+};
+
+struct DaemonStats {
+  size_t keyframes = 0;
+  size_t map_points = 0;
+  size_t queued_keyframes = 0;
+  uint64_t descriptor_bytes_sent = 0;
+  uint64_t submap_bytes_sent = 0;      // sphere replies served to peers
+  uint64_t submap_bytes_received = 0;
+  uint64_t sphere_requests_served = 0;
+  uint64_t merges = 0;
+  uint64_t results_published = 0;
+};
+
+class Daemon {
+ public:
+  // Throws std::invalid_argument for an unknown descriptor backend.
+  Daemon(DaemonConfig config, std::unique_ptr<transport::Transport> transport);
+  ~Daemon();
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  void start();
+  // Stops the threads and the transport. A merge in progress is abandoned at its next
+  // sphere request; returns within a fraction of a second plus one GICP run.
+  void stop();
+
+  // The library input: a keyframe scan (sensor frame) at its pose in the own map frame.
+  // Queued; the descriptor is computed on the ingest thread. Thread-safe.
+  // `sensor` null: estimated from the first scan.
+  void add_keyframe(Cloud scan, const Pose& T_map_sensor, double stamp = 0.0, const SensorInfo* sensor = nullptr);
+
+  // Blocks until every queued keyframe is in the map (tests, replay end). False on timeout.
+  bool wait_ingested(double timeout_s) const;
+
+  const DaemonConfig& config() const { return config_; }
+  uint64_t instance() const { return instance_; }
+  DaemonStats stats() const;
+  std::vector<PeerInfo> peers() const;                     // without their descriptors
+  std::vector<transport::MergeResultMsg> results() const;  // own current results, by peer
+  std::vector<MergeRecord> merge_log() const;              // every merge finished, in order
+  std::vector<transport::MergeResultMsg> swarm_results() const;  // everything seen on the bus
+
+  // Called on the merge thread after every merge (published or not). Set before start().
+  void set_on_merge(std::function<void(const MergeRecord&)> f);
+
+  // The JSON written to state_dir/results.json (also `framed --print-state`).
+  std::string state_json() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  DaemonConfig config_;
+  uint64_t instance_;
+};
+
+}  // namespace frame::daemon

@@ -1,0 +1,126 @@
+// What the daemon knows about the other robots, and the decisions taken from it: is a peer
+// compatible, has its id collided, is it lost, is a merge due, is a new result better.
+// Plain data and pure functions (no threads, no transport): the daemon holds one PeerTable
+// under its mutex, and the unit tests drive it directly.
+#pragma once
+
+#include "core/common/types.hpp"
+#include "transport/transport.hpp"
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace frame::daemon {
+
+// Where a peer stands. Only Active peers are merged with.
+enum class PeerState { Active, Incompatible, Collided, Lost };
+const char* to_string(PeerState s);
+
+struct PeerInfo {
+  std::string robot_id;
+  std::string version;              // from its Status ("" until one arrives)
+  std::string backend;              // descriptor backend, from Status or DescriptorBatch
+  uint64_t instance = 0;
+  uint64_t map_points = 0;
+  uint32_t status_keyframes = 0;    // what its heartbeat says it has
+  PeerState state = PeerState::Active;
+  std::string reason;               // why it is not Active
+  double last_seen = -1.0;          // steady seconds of the last message, -1 never
+  std::map<int, KeyframeDescriptor> descriptors;  // by keyframe index
+  uint64_t descriptor_bytes = 0;    // wire bytes of its descriptor batches received
+
+  // Merge bookkeeping.
+  bool in_flight = false;
+  int merges = 0;                   // attempts finished
+  size_t merged_own_keyframes = 0;  // sizes at the last attempt
+  size_t merged_peer_keyframes = 0;
+  double last_attempt = -1.0;
+  bool last_attempt_unanswered = false;  // every sphere request of it timed out
+  double trigger_time = -1.0;       // when the pending merge was triggered (latency)
+  std::string trigger;              // "discovery" | "growth" | "retry"
+};
+
+// The tunable parts of the decisions (from DaemonParams).
+struct PeerPolicy {
+  int min_keyframes = 5;
+  double remerge_growth = 0.25;
+  double peer_timeout_s = 10.0;
+  double retry_unanswered_s = 10.0;  // a merge whose peer never answered is retried after
+};
+
+// "0.1.0" -> 0; "" or garbage -> -1.
+int version_major(const std::string& version);
+
+class PeerTable {
+ public:
+  PeerTable(std::string own_id, uint64_t own_instance, std::string own_version, std::string own_backend,
+            PeerPolicy policy);
+
+  // Each returns a log line to emit (empty = nothing worth logging): a state change is logged
+  // once, not at every message.
+  std::string on_status(const transport::Status& s, double now);
+  std::string on_descriptors(const transport::DescriptorBatch& b, size_t wire_bytes, double now);
+  // Peers silent for longer than the timeout become Lost (log lines returned).
+  std::vector<std::string> check_liveness(double now);
+
+  // The peers a merge is due with now, most-waiting first; sets trigger/trigger_time.
+  std::vector<std::string> due_merges(size_t own_keyframes, double now);
+
+  PeerInfo* find(const std::string& robot_id);
+  const PeerInfo* find(const std::string& robot_id) const;
+  const std::map<std::string, PeerInfo>& peers() const { return peers_; }
+  // The peer's descriptors in keyframe order (what merge_maps takes).
+  std::vector<KeyframeDescriptor> descriptors_of(const std::string& robot_id) const;
+
+  // Another process with our own id was seen (reported by on_status).
+  bool own_id_collision() const { return own_collision_; }
+
+ private:
+  PeerInfo& entry(const std::string& robot_id);
+  std::string check_compatible(PeerInfo& p);
+
+  std::string own_id_, own_version_, own_backend_;
+  uint64_t own_instance_;
+  PeerPolicy policy_;
+  std::map<std::string, PeerInfo> peers_;
+  // Instances seen per robot id, with when: an id whose instances alternate is two robots.
+  std::map<std::string, std::map<uint64_t, double>> instances_;
+  std::map<std::string, uint64_t> last_instance_;
+  bool own_collision_ = false;
+  std::map<uint64_t, bool> own_collision_reported_;
+};
+
+// ---- results ----------------------------------------------------------------------
+
+// A result's score for "replace only by a better one": merged beats composed beats
+// no_overlap; two merged results compare by inlier_ratio - rmse / (2 max_rmse).
+double result_score(const transport::MergeResultMsg& r, double max_rmse_m);
+bool better_result(const transport::MergeResultMsg& candidate, const transport::MergeResultMsg* current,
+                   double max_rmse_m);
+
+// Transforms between robots known from every merged result seen (own and others').
+// compose() finds own <- target through intermediate robots when no direct result exists.
+class ResultGraph {
+ public:
+  void add(const transport::MergeResultMsg& r);  // keeps the latest per (robot, peer)
+  // Shortest chain own -> ... -> target over merged edges (either direction); nullopt when
+  // none. `via` lists the intermediate robots, comma-separated. A chain of one edge is the
+  // target's own result about `own`, inverted: via = the target. own's own results are
+  // never returned (they are not compositions).
+  std::optional<transport::MergeResultMsg> compose(const std::string& own, const std::string& target,
+                                                    double now_stamp) const;
+  // Every robot appearing in a result.
+  std::vector<std::string> robots() const;
+  const std::map<std::pair<std::string, std::string>, transport::MergeResultMsg>& edges() const { return edges_; }
+
+ private:
+  std::map<std::pair<std::string, std::string>, transport::MergeResultMsg> edges_;
+};
+
+// Pose <-> wire.
+transport::Pose12 to_pose12(const Pose& T);
+Pose from_pose12(const transport::Pose12& p);
+
+}  // namespace frame::daemon

@@ -1,0 +1,204 @@
+// The fourier descriptor on ray-cast synthetic scenes: no data needed.
+#include "core/descriptor/descriptor.hpp"
+#include "core/scan/range_image.hpp"
+#include "core/scan/sensor.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+namespace frame {
+namespace {
+
+// A 2D floor plan extruded between a floor (z = 0) and a ceiling: wall segments.
+struct Scene {
+  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> walls;
+  double ceiling = 3.5;
+};
+
+void add_box(Scene& s, double x0, double y0, double x1, double y1) {
+  const Eigen::Vector2d a(x0, y0), b(x1, y0), c(x1, y1), d(x0, y1);
+  s.walls.insert(s.walls.end(), {{a, b}, {b, c}, {c, d}, {d, a}});
+}
+
+// An L-shaped hall with pillars and a side room: no symmetry a yaw could alias with.
+Scene make_scene() {
+  Scene s;
+  const std::vector<Eigen::Vector2d> outline = {{-10, -6}, {14, -6}, {14, 3}, {4, 3}, {4, 12}, {-10, 12}};
+  for (size_t i = 0; i < outline.size(); ++i) s.walls.push_back({outline[i], outline[(i + 1) % outline.size()]});
+  add_box(s, -2.0, -1.0, -1.4, -0.4);
+  add_box(s, 6.0, -2.5, 6.5, -2.0);
+  add_box(s, -7.0, 7.0, -5.0, 8.5);
+  add_box(s, 1.0, 6.0, 1.3, 9.0);
+  add_box(s, 9.0, 0.5, 11.5, 1.2);
+  return s;
+}
+
+// Distance along a unit ray (origin o, direction d, world frame) to the first surface.
+double cast(const Scene& s, const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
+  double best = 1e9;
+  if (d.z() < -1e-9) best = std::min(best, -o.z() / d.z());
+  if (d.z() > 1e-9) best = std::min(best, (s.ceiling - o.z()) / d.z());
+  for (const auto& [a, b] : s.walls) {
+    // Solve o.xy + t d.xy = a + u (b - a) for t >= 0, u in [0, 1].
+    const Eigen::Vector2d e = b - a, oa = a - o.head<2>();
+    const double den = d.x() * (-e.y()) - d.y() * (-e.x());
+    if (std::abs(den) < 1e-12) continue;
+    const double t = (oa.x() * (-e.y()) - oa.y() * (-e.x())) / den;
+    const double u = (d.x() * oa.y() - d.y() * oa.x()) / den;
+    if (t > 0 && u >= 0 && u <= 1) best = std::min(best, t);
+  }
+  return best;
+}
+
+// A spinning LiDAR at pose T_world_sensor: `beams` rings evenly in [vmin, vmax] deg,
+// `columns` azimuth steps.
+Cloud simulate(const Scene& s, const Pose& T, int beams, double vmin, double vmax, int columns = 1024) {
+  Cloud out;
+  for (int b = 0; b < beams; ++b) {
+    const double e = (vmin + b * (vmax - vmin) / (beams - 1)) * M_PI / 180.0;
+    for (int c = 0; c < columns; ++c) {
+      const double a = 2.0 * M_PI * c / columns;
+      const Eigen::Vector3d dir_s(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e));
+      const double t = cast(s, T.translation(), T.linear() * dir_s);
+      if (t < 80.0) out.push_back((dir_s * t).cast<float>());
+    }
+  }
+  return out;
+}
+
+Pose pose_at(double x, double y, double yaw_deg, double roll_deg = 0, double pitch_deg = 0) {
+  Pose T = Pose::Identity();
+  T.linear() = (Eigen::AngleAxisd(yaw_deg * M_PI / 180, Eigen::Vector3d::UnitZ()) *
+                Eigen::AngleAxisd(pitch_deg * M_PI / 180, Eigen::Vector3d::UnitY()) *
+                Eigen::AngleAxisd(roll_deg * M_PI / 180, Eigen::Vector3d::UnitX()))
+                   .toRotationMatrix();
+  T.translation() = Eigen::Vector3d(x, y, 1.2);
+  return T;
+}
+
+double yaw_of(const Pose& T) {
+  const Pose L = leveled_frame(T);
+  return std::atan2(L.linear()(1, 0), L.linear()(0, 0));
+}
+
+double angle_error_deg(double a, double b) { return std::abs(std::remainder(a - b, 2 * M_PI)) * 180 / M_PI; }
+
+float qdist(const Descriptor& a, const Descriptor& b) {
+  float s = 0;
+  for (size_t i = 0; i < a.q.size(); ++i) s += (a.q[i] - b.q[i]) * (a.q[i] - b.q[i]);
+  return std::sqrt(s);
+}
+
+struct Fixture : ::testing::Test {
+  Scene scene = make_scene();
+  std::unique_ptr<DescriptorBackend> backend = make_descriptor_backend(DescriptorConfig{});
+  Descriptor at(const Pose& T, int beams = 64, double vmin = -45, double vmax = 45) const {
+    return backend->compute(simulate(scene, T, beams, vmin, vmax), T, {});
+  }
+};
+
+TEST(DescriptorRegistry, SizesAndUnknownBackend) {
+  const auto b = make_descriptor_backend(DescriptorConfig{});
+  EXPECT_EQ(b->name(), "fourier");
+  EXPECT_LE(b->q_size(), 64);
+  EXPECT_LE(b->w_size() * sizeof(float), 1024u);
+  DescriptorConfig bad;
+  bad.backend = "nope";
+  try {
+    make_descriptor_backend(bad);
+    FAIL() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("nope"), std::string::npos);
+  }
+}
+
+TEST_F(Fixture, EmptyScanGivesFullSizeVectors) {
+  const Descriptor d = backend->compute({}, Pose::Identity(), {});
+  EXPECT_EQ(static_cast<int>(d.q.size()), backend->q_size());
+  EXPECT_EQ(static_cast<int>(d.w.size()), backend->w_size());
+  for (float v : d.q) EXPECT_TRUE(std::isfinite(v));
+}
+
+// Turning the sensor on the spot: q barely moves, the yaw is recovered.
+TEST_F(Fixture, YawInvariantQAndYawEstimate) {
+  const Descriptor ref = at(pose_at(0, 0, 0));
+  const float other_place = qdist(ref, at(pose_at(-6, 9, 0)));
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> U(-180, 180);
+  for (int i = 0; i < 6; ++i) {
+    const double yaw = U(rng);
+    const Descriptor d = at(pose_at(0, 0, yaw));
+    EXPECT_LT(qdist(ref, d), 0.1f * other_place) << "yaw " << yaw;
+    // own = ref (yaw 0), peer = d: p_own = Rz(0 - yaw)^-1 ... dtheta = yaw_peer - yaw_own.
+    const YawEstimate y = backend->estimate_yaw(ref, d);
+    EXPECT_LT(angle_error_deg(y.yaw_rad, yaw * M_PI / 180), 2.0) << "yaw " << yaw;
+    EXPECT_GT(y.score, 0.8);
+    EXPECT_LE(y.score, 1.0);
+  }
+}
+
+// Roll and pitch are levelled away: a tilted sensor gives the level sensor's yaw.
+TEST_F(Fixture, TiltIsLevelled) {
+  const Descriptor ref = at(pose_at(0, 0, 0));
+  for (const auto& [roll, pitch, yaw] : std::vector<std::array<double, 3>>{{20, 0, 40}, {0, -22, -120}, {12, 15, 170}}) {
+    const Pose T = pose_at(0, 0, yaw, roll, pitch);
+    const Descriptor d = at(T);
+    const YawEstimate y = backend->estimate_yaw(ref, d);
+    EXPECT_LT(angle_error_deg(y.yaw_rad, yaw_of(T)), 2.0) << roll << " " << pitch << " " << yaw;
+  }
+}
+
+// A 16-beam +-10 deg and a 16-beam +-15 deg sensor see the place the 64-beam +-45 one sees.
+TEST_F(Fixture, CrossSensorCloserThanAnotherPlace) {
+  const Descriptor dense = at(pose_at(1, 1, 30));
+  const float other_place = qdist(dense, at(pose_at(-6, 9, 30)));
+  for (const auto& [vmin, vmax] : std::vector<std::pair<double, double>>{{-15, 15}, {-10, 10}}) {
+    const Descriptor sparse = at(pose_at(1, 1, 30 - 75), 16, vmin, vmax);
+    EXPECT_LT(qdist(dense, sparse), 0.35f * other_place) << vmax;
+    const YawEstimate y = backend->estimate_yaw(dense, sparse);
+    EXPECT_LT(angle_error_deg(y.yaw_rad, -75 * M_PI / 180), 2.0) << vmax;
+  }
+}
+
+// Five different rooms (sizes, pillars): a 16-beam keyframe 2.2 m from the 64-beam one in
+// the same room, and turned, is nearer to it in q than to the other rooms.
+Scene make_room(int i) {
+  Scene s;
+  const double w = 8.0 + 3.0 * i, d = 6.0 + 2.0 * ((i * 3) % 5);
+  add_box(s, -w / 2, -d / 2, w / 2, d / 2);
+  add_box(s, -w / 4 + 0.5 * i, d / 4, -w / 4 + 0.5 * i + 0.6, d / 4 + 0.6);
+  if (i % 2) add_box(s, w / 4, -d / 4 - 1.0, w / 4 + 1.5, -d / 4);
+  s.ceiling = 3.0 + 0.3 * i;
+  return s;
+}
+
+TEST(DescriptorSynthetic, NearbyKeyframesAreNearestInQ) {
+  const auto backend = make_descriptor_backend(DescriptorConfig{});
+  std::vector<Descriptor> db;
+  for (int i = 0; i < 5; ++i) {
+    const Pose T = pose_at(-1.0, -0.5, 0);
+    db.push_back(backend->compute(simulate(make_room(i), T, 64, -45, 45), T, {}));
+  }
+  for (int i = 0; i < 5; ++i) {
+    const Pose T = pose_at(1.0, 0.5, 70.0 * i, 5.0, -8.0);
+    const Descriptor d = backend->compute(simulate(make_room(i), T, 16, -15, 15), T, {});
+    size_t best = 0;
+    for (size_t j = 1; j < db.size(); ++j)
+      if (qdist(d, db[j]) < qdist(d, db[best])) best = j;
+    EXPECT_EQ(best, static_cast<size_t>(i)) << "room " << i;
+  }
+}
+
+TEST(RangeImage, FastAtan2MatchesStd) {
+  for (int i = 0; i < 1000; ++i) {
+    const float a = static_cast<float>(2 * M_PI * i / 1000.0 - M_PI + 1e-3);
+    const float x = std::cos(a) * 3.0f, y = std::sin(a) * 3.0f;
+    EXPECT_NEAR(fast_atan2(y, x), std::atan2(y, x), 1e-4);
+  }
+  EXPECT_EQ(fast_atan2(0.0f, 0.0f), 0.0f);
+}
+
+}  // namespace
+}  // namespace frame

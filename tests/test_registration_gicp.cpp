@@ -1,0 +1,173 @@
+// GICP on synthetic scenes (no data needed): a known transform is recovered, and
+// min_eigenvalue tells a straight corridor (axis unconstrained) from a room.
+#include "core/registration/covariance.hpp"
+#include "core/registration/gicp.hpp"
+#include "core/registration/se3.hpp"
+#include "core/submap/voxel.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <gtest/gtest.h>
+
+#include <random>
+
+namespace {
+
+using frame::Cloud;
+using frame::Pose;
+
+// Points sampled uniformly on an axis-aligned rectangle [lo, hi] (one extent zero), 1 cm noise.
+void add_patch(Cloud& out, const Eigen::Vector3f& lo, const Eigen::Vector3f& hi, float per_m2,
+               std::mt19937& rng) {
+  const Eigen::Vector3f e = hi - lo;
+  float area = 1.0f;
+  for (int a = 0; a < 3; ++a)
+    if (e[a] > 0) area *= e[a];
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::normal_distribution<float> noise(0.0f, 0.01f);
+  const int n = static_cast<int>(area * per_m2);
+  for (int i = 0; i < n; ++i) {
+    Eigen::Vector3f p = lo + Eigen::Vector3f(u(rng), u(rng), u(rng)).cwiseProduct(e);
+    out.push_back(p + Eigen::Vector3f(noise(rng), noise(rng), noise(rng)));
+  }
+}
+
+// Floor, ceiling and the four walls of a box, plus the faces of a few pillars.
+void add_box_faces(Cloud& out, const Eigen::Vector3f& lo, const Eigen::Vector3f& hi, float per_m2,
+                   std::mt19937& rng, bool floor_and_ceiling = true) {
+  using V = Eigen::Vector3f;
+  if (floor_and_ceiling) {
+    add_patch(out, lo, V(hi.x(), hi.y(), lo.z()), per_m2, rng);
+    add_patch(out, V(lo.x(), lo.y(), hi.z()), hi, per_m2, rng);
+  }
+  add_patch(out, lo, V(hi.x(), lo.y(), hi.z()), per_m2, rng);
+  add_patch(out, V(lo.x(), hi.y(), lo.z()), hi, per_m2, rng);
+  add_patch(out, lo, V(lo.x(), hi.y(), hi.z()), per_m2, rng);
+  add_patch(out, V(hi.x(), lo.y(), lo.z()), hi, per_m2, rng);
+}
+
+Cloud room(unsigned seed) {
+  std::mt19937 rng(seed);
+  Cloud c;
+  add_box_faces(c, {-6, -4, 0}, {6, 4, 3}, 150, rng);
+  add_box_faces(c, {-3, -1, 0}, {-2.4f, -0.4f, 3}, 300, rng, false);
+  add_box_faces(c, {2, 1, 0}, {3.5f, 1.5f, 1.2f}, 300, rng, false);
+  return frame::voxel_downsample(c, 0.2);
+}
+
+// A straight corridor along x: floor, ceiling and two side walls, open at both ends.
+Cloud corridor(unsigned seed) {
+  std::mt19937 rng(seed);
+  Cloud c;
+  add_patch(c, {-20, -1.5f, 0}, {20, 1.5f, 0}, 150, rng);
+  add_patch(c, {-20, -1.5f, 3}, {20, 1.5f, 3}, 150, rng);
+  add_patch(c, {-20, -1.5f, 0}, {20, -1.5f, 3}, 150, rng);
+  add_patch(c, {-20, 1.5f, 0}, {20, 1.5f, 3}, 150, rng);
+  return frame::voxel_downsample(c, 0.2);
+}
+
+Cloud transformed(const Cloud& c, const Pose& T) {
+  Cloud out;
+  out.reserve(c.size());
+  for (const auto& p : c) out.push_back((T * p.cast<double>()).cast<float>());
+  return out;
+}
+
+Pose make_pose(double roll_deg, double pitch_deg, double yaw_deg, const Eigen::Vector3d& t) {
+  const double d = M_PI / 180.0;
+  Pose T = Pose::Identity();
+  T.linear() = (Eigen::AngleAxisd(yaw_deg * d, Eigen::Vector3d::UnitZ()) *
+                Eigen::AngleAxisd(pitch_deg * d, Eigen::Vector3d::UnitY()) *
+                Eigen::AngleAxisd(roll_deg * d, Eigen::Vector3d::UnitX()))
+                   .toRotationMatrix();
+  T.translation() = t;
+  return T;
+}
+
+TEST(RegistrationGicp, Se3ExpIsARigidMotion) {
+  frame::Vector6d xi;
+  xi << 0.1, -0.2, 0.3, 1.0, 2.0, -0.5;
+  const Pose T = frame::se3_exp(xi);
+  EXPECT_NEAR((T.linear() * T.linear().transpose() - Eigen::Matrix3d::Identity()).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(Eigen::AngleAxisd(T.linear()).angle(), xi.head<3>().norm(), 1e-12);
+  // A pure translation twist is that translation.
+  xi.head<3>().setZero();
+  EXPECT_NEAR((frame::se3_exp(xi).translation() - xi.tail<3>()).norm(), 0.0, 1e-12);
+}
+
+TEST(RegistrationGicp, PlaneCovarianceHasEpsAlongTheNormal) {
+  Cloud plane;
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 5; ++j) plane.emplace_back(0.1f * i, 0.1f * j, 0.0f);
+  std::vector<uint32_t> idx(plane.size());
+  for (uint32_t i = 0; i < idx.size(); ++i) idx[i] = i;
+  const Eigen::Matrix3f C = frame::regularized_covariance(plane, idx.data(), idx.size(), 1e-3);
+  EXPECT_NEAR(C(2, 2), 1e-3, 1e-6);
+  EXPECT_NEAR(C(0, 0), 1.0, 1e-5);
+  EXPECT_NEAR(C(1, 1), 1.0, 1e-5);
+  // Too few neighbours: no shape, identity.
+  EXPECT_TRUE(frame::regularized_covariance(plane, idx.data(), 3, 1e-3).isIdentity());
+}
+
+TEST(RegistrationGicp, RecoversAKnownTransformInARoom) {
+  const Cloud target = room(1);
+  const Pose truth = make_pose(1.0, -2.0, 6.0, {0.5, -0.3, 0.1});
+  // The source is another sampling of the same room, seen from T^-1: p_target = T p_source.
+  const Cloud source = transformed(room(2), truth.inverse());
+  const frame::GicpConfig config;
+  const frame::GicpResult r = frame::align_gicp(target, source, Pose::Identity(), config);
+  EXPECT_TRUE(r.converged);
+  EXPECT_LT(frame::translation_error(truth, r.T_target_source), 0.01);
+  EXPECT_LT(frame::rotation_error_deg(truth, r.T_target_source), 0.1);
+  EXPECT_GT(r.inlier_ratio, 0.95);
+  EXPECT_LT(r.rmse_m, 0.1);
+  EXPECT_NEAR(r.fitness, r.rmse_m * r.rmse_m, 1e-12);
+  EXPECT_EQ(r.inliers, static_cast<size_t>(std::lround(r.inlier_ratio * source.size())));
+  // H is symmetric positive definite in a room.
+  EXPECT_NEAR((r.H - r.H.transpose()).norm(), 0.0, 1e-6 * r.H.norm());
+  EXPECT_GT(Eigen::SelfAdjointEigenSolver<frame::Matrix6d>(r.H).eigenvalues()(0), 0.0);
+}
+
+TEST(RegistrationGicp, PreparedCloudsAreReusable) {
+  const Cloud target = room(3);
+  const frame::GicpConfig config;
+  const frame::GicpCloudPtr t = frame::prepare_gicp_cloud(target, config);
+  EXPECT_EQ(frame::gicp_cloud_size(*t), target.size());
+  for (double yaw : {-4.0, 3.0}) {
+    const Pose truth = make_pose(0.0, 0.0, yaw, {-0.3, 0.4, 0.0});
+    const frame::GicpCloudPtr s = frame::prepare_gicp_cloud(transformed(room(4), truth.inverse()), config);
+    const frame::GicpResult r = frame::align_gicp(*t, *s, Pose::Identity(), config);
+    EXPECT_LT(frame::translation_error(truth, r.T_target_source), 0.01) << "yaw " << yaw;
+    EXPECT_LT(frame::rotation_error_deg(truth, r.T_target_source), 0.1) << "yaw " << yaw;
+  }
+}
+
+TEST(RegistrationGicp, MinEigenvalueIsSmallInAStraightCorridor) {
+  const frame::GicpConfig config;
+  const Pose small = make_pose(0.0, 0.0, 1.0, {0.05, 0.05, 0.0});
+  const frame::GicpResult in_room =
+      frame::align_gicp(room(5), transformed(room(6), small.inverse()), Pose::Identity(), config);
+  const frame::GicpResult in_corridor =
+      frame::align_gicp(corridor(5), transformed(corridor(6), small.inverse()), Pose::Identity(), config);
+  RecordProperty("min_eigenvalue_room", std::to_string(in_room.min_eigenvalue));
+  RecordProperty("min_eigenvalue_corridor", std::to_string(in_corridor.min_eigenvalue));
+  std::cout << "min_eigenvalue room " << in_room.min_eigenvalue << " corridor "
+            << in_corridor.min_eigenvalue << "\n";
+  // A point on a plane gives ~1/(2 eps) = 500 along its normal and ~0.5 along the plane.
+  EXPECT_GT(in_room.min_eigenvalue, 20.0);
+  EXPECT_LT(in_corridor.min_eigenvalue, 1.0);
+  EXPECT_GT(in_room.min_eigenvalue, 50.0 * in_corridor.min_eigenvalue);
+}
+
+TEST(RegistrationGicp, DegenerateInputsReturnTheInitialGuess) {
+  const frame::GicpConfig config;
+  const Pose T0 = make_pose(0, 0, 10, {1, 2, 3});
+  const frame::GicpResult r = frame::align_gicp(Cloud{}, room(7), T0, config);
+  EXPECT_FALSE(r.converged);
+  EXPECT_EQ(r.inliers, 0u);
+  EXPECT_LT(frame::translation_error(T0, r.T_target_source), 1e-12);
+  // Nothing within max_correspondence_m: no inliers, no crash.
+  const frame::GicpResult far = frame::align_gicp(room(7), room(8), make_pose(0, 0, 0, {100, 0, 0}), config);
+  EXPECT_EQ(far.inliers, 0u);
+}
+
+}  // namespace

@@ -1,0 +1,122 @@
+// GICP on the real KITTI 00 pairs (../shared/data/kitti00), from identity, against the
+// survey-grade ground truth and against PCL's GICP on the same inputs.
+#include "core/io/sequence.hpp"
+#include "core/registration/gicp.hpp"
+#include "core/submap/voxel.hpp"
+#include "test_util.hpp"
+
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/registration/gicp.h>
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <iomanip>
+#include <sstream>
+
+namespace {
+
+using frame::Cloud;
+using frame::Pose;
+
+// Shared by both GICPs: same inputs, same neighbourhoods, same outlier distance.
+constexpr double kVoxel = 0.25;
+constexpr double kMaxCorrespondence = 1.0;
+constexpr int kNeighbors = 20;
+constexpr int kMaxIterations = 64;
+
+struct Pair {
+  std::string target, source;
+  Pose T_target_source;
+};
+
+std::vector<Pair> read_pairs(const std::string& path) {
+  std::ifstream in(path);
+  std::vector<Pair> pairs;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream ls(line);
+    Pair p;
+    ls >> p.target >> p.source;
+    std::string rest;
+    std::getline(ls, rest);
+    const auto T = frame::parse_pose_line(rest);
+    if (!T) continue;
+    p.T_target_source = *T;
+    pairs.push_back(p);
+  }
+  return pairs;
+}
+
+std::string scan_path(const std::string& frame_index) {
+  std::ostringstream name;
+  name << std::setw(6) << std::setfill('0') << frame_index;
+  const std::string bin = frame::test::data_path("kitti00/scans/" + name.str() + ".bin");
+  if (std::ifstream(bin).good()) return bin;
+  return frame::test::data_path("kitti00/scans/" + name.str() + ".pcd");
+}
+
+frame::GicpConfig frame_config() {
+  frame::GicpConfig c;
+  c.k_neighbors = kNeighbors;
+  c.max_correspondence_m = kMaxCorrespondence;
+  c.max_iterations = kMaxIterations;
+  return c;
+}
+
+pcl::PointCloud<pcl::PointXYZ>::Ptr to_pcl(const Cloud& c) {
+  pcl::PointCloud<pcl::PointXYZ>::Ptr out(new pcl::PointCloud<pcl::PointXYZ>);
+  out->reserve(c.size());
+  for (const auto& p : c) out->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
+  return out;
+}
+
+// PCL's GICP with the same neighbourhoods, outlier distance and convergence thresholds.
+Pose pcl_gicp(const Cloud& target, const Cloud& source, const frame::GicpConfig& c) {
+  pcl::GeneralizedIterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> gicp;
+  gicp.setCorrespondenceRandomness(c.k_neighbors);
+  gicp.setMaxCorrespondenceDistance(c.max_correspondence_m);
+  gicp.setMaximumIterations(c.max_iterations);
+  gicp.setTransformationEpsilon(c.translation_eps_m);
+  gicp.setRotationEpsilon(c.rotation_eps_rad);
+  gicp.setInputTarget(to_pcl(target));
+  gicp.setInputSource(to_pcl(source));
+  pcl::PointCloud<pcl::PointXYZ> aligned;
+  gicp.align(aligned, Eigen::Matrix4f::Identity());
+  Pose T;
+  T.matrix() = gicp.getFinalTransformation().cast<double>();
+  return T;
+}
+
+TEST(RegistrationKitti, GicpFromIdentityMatchesGroundTruthAndBeatsPcl) {
+  FRAME_REQUIRE_DATA("kitti00/pairs.txt");
+  const std::vector<Pair> pairs = read_pairs(frame::test::data_path("kitti00/pairs.txt"));
+  ASSERT_EQ(pairs.size(), 5u);
+  const frame::GicpConfig config = frame_config();
+  for (const Pair& p : pairs) {
+    const Cloud target = frame::voxel_downsample(frame::load_cloud(scan_path(p.target)), kVoxel);
+    const Cloud source = frame::voxel_downsample(frame::load_cloud(scan_path(p.source)), kVoxel);
+    const frame::GicpResult r = frame::align_gicp(target, source, Pose::Identity(), config);
+    const Pose T_pcl = pcl_gicp(target, source, config);
+
+    const double te = frame::translation_error(p.T_target_source, r.T_target_source);
+    const double re = frame::rotation_error_deg(p.T_target_source, r.T_target_source);
+    const double te_pcl = frame::translation_error(p.T_target_source, T_pcl);
+    const double re_pcl = frame::rotation_error_deg(p.T_target_source, T_pcl);
+    const std::string name = p.target + "-" + p.source;
+    std::cout << "pair " << name << " points " << target.size() << "/" << source.size()
+              << " frame: t " << te * 100 << " cm r " << re << " deg it " << r.iterations
+              << " inliers " << r.inlier_ratio << " rmse " << r.rmse_m << " min_eig "
+              << r.min_eigenvalue << " | pcl: t " << te_pcl * 100 << " cm r " << re_pcl << " deg\n";
+    RecordProperty("t_err_cm_" + name, std::to_string(te * 100));
+    RecordProperty("t_err_cm_pcl_" + name, std::to_string(te_pcl * 100));
+    EXPECT_TRUE(r.converged) << name;
+    EXPECT_LE(te, 0.06) << name;
+    EXPECT_LE(re, 0.2) << name;
+    EXPECT_LE(te, te_pcl + 0.01) << name;
+  }
+}
+
+}  // namespace

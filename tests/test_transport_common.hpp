@@ -1,0 +1,202 @@
+// Shared by the transport tests and tests/transport_peer.cpp: sample messages of every
+// type, field-wise equality, a domain id from the PID, a small waiting collector.
+#pragma once
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <exception>
+#include <condition_variable>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "transport/transport.hpp"
+
+namespace frame::test {
+
+using namespace frame::transport;
+
+// Domain ids 1..200 from the PID (plus an offset for a second domain in one test).
+inline int test_domain(int offset = 0) { return 1 + static_cast<int>((getpid() * 7 + offset) % 200); }
+
+inline Pose12 sample_pose(double s) {
+  Pose12 p{};
+  for (int i = 0; i < 12; ++i) p[static_cast<std::size_t>(i)] = s * (i + 1) + 0.125;
+  return p;
+}
+
+inline DescriptorBatch sample_batch(const std::string& robot, uint32_t batch, int keyframes,
+                                    int nq = 64, int nw = 256) {
+  DescriptorBatch b;
+  b.robot_id = robot;
+  b.batch = batch;
+  b.backend = "scan_context_v1";
+  for (int k = 0; k < keyframes; ++k) {
+    KeyframeDescriptorMsg kf;
+    kf.keyframe = static_cast<int32_t>(batch * 1000 + static_cast<uint32_t>(k));
+    kf.pose = sample_pose(0.5 * k + batch);
+    kf.q.resize(static_cast<std::size_t>(nq));
+    kf.w.resize(static_cast<std::size_t>(nw));
+    for (int i = 0; i < nq; ++i) kf.q[static_cast<std::size_t>(i)] = 0.001f * i + k;
+    for (int i = 0; i < nw; ++i) kf.w[static_cast<std::size_t>(i)] = -0.002f * i + 0.5f * k;
+    b.keyframes.push_back(std::move(kf));
+  }
+  return b;
+}
+
+inline Status sample_status(const std::string& robot) {
+  Status s;
+  s.robot_id = robot;
+  s.version = "0.1.0";
+  s.descriptor_backend = "scan_context_v1";
+  s.keyframes = 1234;
+  s.map_points = 9876543210ull;
+  s.instance = 0xDEADBEEFCAFEF00Dull;
+  s.stamp = 1765650000.25;
+  return s;
+}
+
+inline SubmapRequest sample_request(const std::string& requester, uint32_t id) {
+  SubmapRequest r;
+  r.requester = requester;
+  r.responder = "responder-x";
+  r.request_id = id;
+  r.keyframe = 42;
+  r.radius = 25.5f;
+  return r;
+}
+
+inline MergeResultMsg sample_merge(const std::string& robot, const std::string& peer) {
+  MergeResultMsg m;
+  m.robot_id = robot;
+  m.peer_id = peer;
+  m.status = "merged";
+  m.T_own_peer = sample_pose(0.25);
+  m.own_keyframe = 7;
+  m.peer_keyframe = 9;
+  m.fitness = 0.93;
+  m.rmse_m = 0.041;
+  m.inlier_ratio = 0.71;
+  m.min_eigenvalue = 123.5;
+  m.stamp = 1765650001.5;
+  m.via = "robot-c";
+  return m;
+}
+
+inline KeyframeMsg sample_keyframe(const std::string& robot, int points) {
+  KeyframeMsg k;
+  k.robot_id = robot;
+  k.keyframe = 17;
+  k.pose = sample_pose(1.5);
+  k.stamp = 1765650002.75;
+  k.xyz.resize(static_cast<std::size_t>(points) * 3);
+  for (std::size_t i = 0; i < k.xyz.size(); ++i) k.xyz[i] = 0.01f * static_cast<float>(i % 1000);
+  return k;
+}
+
+inline bool same(const KeyframeDescriptorMsg& a, const KeyframeDescriptorMsg& b) {
+  return a.keyframe == b.keyframe && a.pose == b.pose && a.q == b.q && a.w == b.w;
+}
+inline bool same(const DescriptorBatch& a, const DescriptorBatch& b) {
+  if (a.robot_id != b.robot_id || a.batch != b.batch || a.backend != b.backend ||
+      a.keyframes.size() != b.keyframes.size())
+    return false;
+  for (std::size_t i = 0; i < a.keyframes.size(); ++i)
+    if (!same(a.keyframes[i], b.keyframes[i])) return false;
+  return true;
+}
+inline bool same(const Status& a, const Status& b) {
+  return a.robot_id == b.robot_id && a.version == b.version &&
+         a.descriptor_backend == b.descriptor_backend && a.keyframes == b.keyframes &&
+         a.map_points == b.map_points && a.instance == b.instance && a.stamp == b.stamp;
+}
+inline bool same(const SubmapRequest& a, const SubmapRequest& b) {
+  return a.requester == b.requester && a.responder == b.responder &&
+         a.request_id == b.request_id && a.keyframe == b.keyframe && a.radius == b.radius;
+}
+inline bool same(const SubmapChunk& a, const SubmapChunk& b) {
+  return a.requester == b.requester && a.responder == b.responder &&
+         a.request_id == b.request_id && a.chunk == b.chunk && a.chunk_count == b.chunk_count &&
+         a.total_points == b.total_points && a.center == b.center && a.scale == b.scale &&
+         a.xyz == b.xyz && a.crc32 == b.crc32;
+}
+inline bool same(const MergeResultMsg& a, const MergeResultMsg& b) {
+  return a.robot_id == b.robot_id && a.peer_id == b.peer_id && a.status == b.status &&
+         a.T_own_peer == b.T_own_peer && a.own_keyframe == b.own_keyframe &&
+         a.peer_keyframe == b.peer_keyframe && a.fitness == b.fitness && a.rmse_m == b.rmse_m &&
+         a.inlier_ratio == b.inlier_ratio && a.min_eigenvalue == b.min_eigenvalue &&
+         a.stamp == b.stamp && a.via == b.via;
+}
+inline bool same(const KeyframeMsg& a, const KeyframeMsg& b) {
+  return a.robot_id == b.robot_id && a.keyframe == b.keyframe && a.pose == b.pose &&
+         a.stamp == b.stamp && a.xyz == b.xyz;
+}
+
+// Everything a transport received, thread-safe, with waiting.
+struct Collector {
+  std::mutex m;
+  std::condition_variable cv;
+  std::vector<DescriptorBatch> descriptors;
+  std::vector<Status> status;
+  std::vector<SubmapRequest> requests;
+  std::vector<SubmapChunk> chunks;
+  std::vector<MergeResultMsg> merges;
+  std::vector<KeyframeMsg> keyframes;
+  std::map<std::string, bool> participants;  // last alive state a participant
+  std::vector<std::pair<std::string, bool>> participant_events;
+
+  template <class T>
+  void push(std::vector<T>& v, const T& x) {
+    { std::lock_guard<std::mutex> l(m); v.push_back(x); }
+    cv.notify_all();
+  }
+
+  Handlers handlers() {
+    Handlers h;
+    h.on_descriptors = [this](const DescriptorBatch& x) { push(descriptors, x); };
+    h.on_status = [this](const Status& x) { push(status, x); };
+    h.on_submap_request = [this](const SubmapRequest& x) { push(requests, x); };
+    h.on_submap_chunk = [this](const SubmapChunk& x) { push(chunks, x); };
+    h.on_merge_result = [this](const MergeResultMsg& x) { push(merges, x); };
+    h.on_keyframe = [this](const KeyframeMsg& x) { push(keyframes, x); };
+    h.on_participant = [this](const std::string& p, bool alive) {
+      {
+        std::lock_guard<std::mutex> l(m);
+        participants[p] = alive;
+        participant_events.emplace_back(p, alive);
+      }
+      cv.notify_all();
+    };
+    return h;
+  }
+
+  // Waits until pred() (called under the lock) holds or the timeout passes.
+  bool wait(const std::function<bool()>& pred, double seconds = 10.0) {
+    std::unique_lock<std::mutex> l(m);
+    return cv.wait_for(l, std::chrono::duration<double>(seconds), pred);
+  }
+
+  int alive_participants() {
+    int n = 0;
+    for (const auto& [p, a] : participants) n += a ? 1 : 0;
+    return n;
+  }
+};
+
+
+// Publishing from a DDS callback: an exception there would terminate the process.
+template <class F>
+void safe(F&& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "echo: publish failed: %s\n", e.what());
+  }
+}
+
+}  // namespace frame::test

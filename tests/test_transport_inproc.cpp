@@ -1,0 +1,190 @@
+// The in-process bus: every message type, transient-local history, on_participant.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "test_transport_common.hpp"
+#include "transport/submap_codec.hpp"
+
+using namespace frame::test;
+
+namespace {
+
+TransportConfig inproc_config(int domain) {
+  TransportConfig c;
+  c.backend = "inproc";
+  c.domain_id = domain;
+  return c;
+}
+
+}  // namespace
+
+TEST(TransportInproc, UnknownBackendThrows) {
+  TransportConfig c;
+  c.backend = "zeromq";
+  try {
+    make_transport(c);
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("zeromq"), std::string::npos);
+  }
+}
+
+TEST(TransportInproc, EveryMessageTypeArrives) {
+  Collector ca, cb;
+  const int domain = test_domain();
+  auto a = make_transport(inproc_config(domain));
+  auto bc = inproc_config(domain);
+  bc.subscribe_keyframes = true;
+  auto b = make_transport(bc);
+  EXPECT_EQ(a->backend(), "inproc");
+  a->start(ca.handlers());
+  b->start(cb.handlers());
+
+  const auto batch = sample_batch("robot-a", 3, 200);
+  const auto status = sample_status("robot-a");
+  const auto request = sample_request("robot-a", 11);
+  frame::Cloud cloud;
+  for (int i = 0; i < 40000; ++i)
+    cloud.emplace_back(0.0005f * i, std::sin(0.01f * i), std::cos(0.01f * i));
+  const auto chunks = encode_submap(cloud, Eigen::Vector3d(1, 2, 3), 30.f, request, 16384);
+  ASSERT_GE(chunks.size(), 2u);
+  const auto merge = sample_merge("robot-a", "robot-b");
+  const auto kf = sample_keyframe("robot-a", 5000);
+
+  a->publish(batch);
+  a->publish(status);
+  a->publish(request);
+  for (const auto& c : chunks) a->publish(c);
+  a->publish(merge);
+  a->publish(kf);
+
+  ASSERT_TRUE(cb.wait([&] {
+    return cb.descriptors.size() == 1 && cb.status.size() == 1 && cb.requests.size() == 1 &&
+           cb.chunks.size() == chunks.size() && cb.merges.size() == 1 && cb.keyframes.size() == 1;
+  }));
+  std::lock_guard<std::mutex> l(cb.m);
+  EXPECT_TRUE(same(cb.descriptors[0], batch));
+  EXPECT_TRUE(same(cb.status[0], status));
+  EXPECT_TRUE(same(cb.requests[0], request));
+  for (std::size_t i = 0; i < chunks.size(); ++i) EXPECT_TRUE(same(cb.chunks[i], chunks[i]));
+  EXPECT_TRUE(same(cb.merges[0], merge));
+  EXPECT_TRUE(same(cb.keyframes[0], kf));
+  // No self-delivery; a does not subscribe to keyframes either.
+  std::lock_guard<std::mutex> la(ca.m);
+  EXPECT_TRUE(ca.descriptors.empty());
+  EXPECT_TRUE(ca.keyframes.empty());
+}
+
+TEST(TransportInproc, KeyframesOnlyToSubscribers) {
+  Collector ca, cb;
+  const int domain = test_domain(1);
+  auto a = make_transport(inproc_config(domain));
+  auto b = make_transport(inproc_config(domain));  // subscribe_keyframes = false
+  a->start(ca.handlers());
+  b->start(cb.handlers());
+  a->publish(sample_keyframe("robot-a", 10));
+  a->publish(sample_status("robot-a"));
+  ASSERT_TRUE(cb.wait([&] { return cb.status.size() == 1; }));
+  std::lock_guard<std::mutex> l(cb.m);
+  EXPECT_TRUE(cb.keyframes.empty());
+}
+
+TEST(TransportInproc, LateJoinerGetsTransientLocalHistory) {
+  Collector ca;
+  Collector cb;
+  const int domain = test_domain(2);
+  auto wc = inproc_config(domain);
+  wc.history_depth = 2;
+  auto a = make_transport(wc);
+  a->start(ca.handlers());
+  for (uint32_t b = 0; b < 5; ++b) a->publish(sample_batch("robot-a", b, 3));
+  // Same key (robot-a, 4) three more times: keep-last 2 of that instance survive.
+  auto again = sample_batch("robot-a", 4, 1);
+  a->publish(again);
+  a->publish(again);
+  a->publish(sample_merge("robot-a", "robot-b"));
+  auto newer = sample_merge("robot-a", "robot-b");
+  newer.fitness = 0.99;
+  a->publish(newer);                                  // replaces the older one (same pair)
+  a->publish(sample_merge("robot-a", "robot-c"));
+  a->publish(sample_status("robot-a"));               // volatile: not replayed
+  a->publish(sample_request("robot-a", 1));           // volatile: not replayed
+
+  auto b = make_transport(inproc_config(domain));
+  b->start(cb.handlers());
+  ASSERT_TRUE(cb.wait([&] { return cb.descriptors.size() == 6 && cb.merges.size() == 2; }));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  std::lock_guard<std::mutex> l(cb.m);
+  ASSERT_EQ(cb.descriptors.size(), 6u);  // batches 0..3, and two samples of batch 4
+  for (uint32_t i = 0; i < 4; ++i) EXPECT_TRUE(same(cb.descriptors[i], sample_batch("robot-a", i, 3)));
+  EXPECT_TRUE(same(cb.descriptors[4], again));
+  EXPECT_TRUE(same(cb.descriptors[5], again));
+  ASSERT_EQ(cb.merges.size(), 2u);
+  EXPECT_TRUE(same(cb.merges[0], newer));
+  EXPECT_EQ(cb.merges[1].peer_id, "robot-c");
+  EXPECT_TRUE(cb.status.empty());
+  EXPECT_TRUE(cb.requests.empty());
+}
+
+TEST(TransportInproc, ParticipantDiscoveryAndLeave) {
+  Collector ca, cb;
+  const int domain = test_domain(3);
+  auto a = make_transport(inproc_config(domain));
+  a->start(ca.handlers());
+  {
+    auto b = make_transport(inproc_config(domain));
+    b->start(cb.handlers());
+    ASSERT_TRUE(ca.wait([&] { return ca.alive_participants() == 1; }));
+    ASSERT_TRUE(cb.wait([&] { return cb.alive_participants() == 1; }));
+    std::lock_guard<std::mutex> l(ca.m);
+    std::lock_guard<std::mutex> l2(cb.m);
+    // Each sees the other, not itself.
+    EXPECT_NE(ca.participants.begin()->first, cb.participants.begin()->first);
+  }  // b destroyed: a sees it leave
+  ASSERT_TRUE(ca.wait([&] { return ca.alive_participants() == 0 && ca.participant_events.size() == 2; }));
+}
+
+TEST(TransportInproc, DomainsAreSeparate) {
+  Collector ca, cb;
+  auto a = make_transport(inproc_config(test_domain(4)));
+  auto b = make_transport(inproc_config(test_domain(5)));
+  a->start(ca.handlers());
+  b->start(cb.handlers());
+  a->publish(sample_status("robot-a"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  std::lock_guard<std::mutex> l(cb.m);
+  EXPECT_TRUE(cb.status.empty());
+  EXPECT_TRUE(cb.participants.empty());
+}
+
+TEST(TransportInproc, HandlersMayPublishFromCallbacks) {
+  Collector ca;
+  // Request -> reply from inside the handler (no deadlock: delivery is asynchronous).
+  const int domain = test_domain(6);
+  auto a = make_transport(inproc_config(domain));
+  auto b = make_transport(inproc_config(domain));
+  a->start(ca.handlers());
+  Handlers hb;
+  Transport* bp = b.get();
+  hb.on_submap_request = [bp](const SubmapRequest& r) {
+    frame::Cloud cloud{{1.f, 2.f, 3.f}};
+    for (const auto& c : encode_submap(cloud, Eigen::Vector3d(1, 2, 3), r.radius, r)) bp->publish(c);
+  };
+  b->start(hb);
+  a->publish(sample_request("robot-a", 5));
+  ASSERT_TRUE(ca.wait([&] { return ca.chunks.size() == 1; }));
+  std::lock_guard<std::mutex> l(ca.m);
+  EXPECT_EQ(ca.chunks[0].request_id, 5u);
+  EXPECT_EQ(ca.chunks[0].total_points, 1u);
+}
+
+TEST(TransportInproc, PublishBeforeStartAndAfterStopIsNoop) {
+  Collector c;
+  auto a = make_transport(inproc_config(test_domain(7)));
+  a->publish(sample_status("x"));
+  a->start(c.handlers());
+  a->stop();
+  a->publish(sample_status("x"));
+  a->stop();
+}

@@ -1,0 +1,541 @@
+// Cyclone DDS backend: one domain created with dds_create_domain(domain_id, xml) from
+// cyclone_config_xml() (interfaces default to lo only), one participant, a writer and a
+// reader a topic, a DCPSParticipant builtin reader for on_participant.
+#include "transport/cyclone/cyclone_transport.hpp"
+
+#include <cstdio>
+#include <map>
+#include <mutex>
+#include <shared_mutex>
+#include <stdexcept>
+
+#include <dds/dds.h>
+
+#include "frame.h"
+#include "transport/dispatcher.hpp"
+#include "transport/net_util.hpp"
+#include "transport/topics.hpp"
+
+namespace frame::transport {
+namespace {
+
+// ---- plain messages <-> generated C types ------------------------------------------------
+// Outgoing samples borrow the message's buffers (nothing is copied before dds_write).
+
+char* cstr(const std::string& s) { return const_cast<char*>(s.c_str()); }
+
+template <class Seq, class T>
+Seq borrow(const std::vector<T>& v) {
+  Seq s{};
+  s._maximum = s._length = static_cast<uint32_t>(v.size());
+  s._buffer = const_cast<T*>(v.data());
+  s._release = false;
+  return s;
+}
+
+template <class T, class Seq>
+std::vector<T> copy_seq(const Seq& s) {
+  return s._length ? std::vector<T>(s._buffer, s._buffer + s._length) : std::vector<T>{};
+}
+
+template <std::size_t N>
+std::array<double, N> copy_arr(const double (&a)[N]) {
+  std::array<double, N> out{};
+  for (std::size_t i = 0; i < N; ++i) out[i] = a[i];
+  return out;
+}
+template <std::size_t N>
+void put_arr(double (&dst)[N], const std::array<double, N>& src) {
+  for (std::size_t i = 0; i < N; ++i) dst[i] = src[i];
+}
+
+std::string str(const char* s) { return s ? std::string(s) : std::string(); }
+
+DescriptorBatch from_c(const frame_idl_DescriptorBatch& d) {
+  DescriptorBatch m;
+  m.robot_id = str(d.robot_id);
+  m.batch = d.batch;
+  m.backend = str(d.backend);
+  m.keyframes.reserve(d.keyframes._length);
+  for (uint32_t i = 0; i < d.keyframes._length; ++i) {
+    const auto& x = d.keyframes._buffer[i];
+    KeyframeDescriptorMsg k;
+    k.keyframe = x.keyframe;
+    k.pose = copy_arr(x.pose);
+    k.q = copy_seq<float>(x.q);
+    k.w = copy_seq<float>(x.w);
+    m.keyframes.push_back(std::move(k));
+  }
+  return m;
+}
+Status from_c(const frame_idl_RobotStatus& d) {
+  Status m;
+  m.robot_id = str(d.robot_id);
+  m.version = str(d.version);
+  m.descriptor_backend = str(d.descriptor_backend);
+  m.keyframes = d.keyframes;
+  m.map_points = d.map_points;
+  m.instance = d.instance;
+  m.stamp = d.stamp;
+  return m;
+}
+SubmapRequest from_c(const frame_idl_SubmapRequest& d) {
+  SubmapRequest m;
+  m.requester = str(d.requester);
+  m.responder = str(d.responder);
+  m.request_id = d.request_id;
+  m.keyframe = d.keyframe;
+  m.radius = d.radius;
+  return m;
+}
+SubmapChunk from_c(const frame_idl_SubmapChunk& d) {
+  SubmapChunk m;
+  m.requester = str(d.requester);
+  m.responder = str(d.responder);
+  m.request_id = d.request_id;
+  m.chunk = d.chunk;
+  m.chunk_count = d.chunk_count;
+  m.total_points = d.total_points;
+  m.center = copy_arr(d.center);
+  m.scale = d.scale;
+  m.xyz = copy_seq<int16_t>(d.xyz);
+  m.crc32 = d.crc32;
+  return m;
+}
+MergeResultMsg from_c(const frame_idl_MergeResult& d) {
+  MergeResultMsg m;
+  m.robot_id = str(d.robot_id);
+  m.peer_id = str(d.peer_id);
+  m.status = str(d.status);
+  m.T_own_peer = copy_arr(d.T_own_peer);
+  m.own_keyframe = d.own_keyframe;
+  m.peer_keyframe = d.peer_keyframe;
+  m.fitness = d.fitness;
+  m.rmse_m = d.rmse_m;
+  m.inlier_ratio = d.inlier_ratio;
+  m.min_eigenvalue = d.min_eigenvalue;
+  m.stamp = d.stamp;
+  m.via = str(d.via);
+  return m;
+}
+KeyframeMsg from_c(const frame_idl_KeyframeInput& d) {
+  KeyframeMsg m;
+  m.robot_id = str(d.robot_id);
+  m.keyframe = d.keyframe;
+  m.pose = copy_arr(d.pose);
+  m.stamp = d.stamp;
+  m.xyz = copy_seq<float>(d.xyz);
+  return m;
+}
+
+std::string guid_string(const dds_guid_t& g) {
+  char buf[33];
+  for (int i = 0; i < 16; ++i) std::snprintf(buf + 2 * i, 3, "%02x", g.v[i]);
+  return std::string(buf, 32);
+}
+
+// ---- domains: one a domain id in a process, shared by the transports on it ------------------
+
+struct DomainRef {
+  dds_entity_t handle = 0;
+  int users = 0;
+  std::string xml;
+};
+std::mutex g_domains_mutex;
+std::map<int, DomainRef>& domains() {
+  static auto* m = new std::map<int, DomainRef>();
+  return *m;
+}
+
+void acquire_domain(int id, const std::string& xml) {
+  std::lock_guard<std::mutex> lock(g_domains_mutex);
+  DomainRef& d = domains()[id];
+  if (d.users == 0) {
+    const dds_entity_t h = dds_create_domain(static_cast<dds_domainid_t>(id), xml.c_str());
+    if (h < 0) {
+      domains().erase(id);
+      throw std::runtime_error(std::string("cyclonedds: dds_create_domain failed: ") +
+                               dds_strretcode(h));
+    }
+    d.handle = h;
+    d.xml = xml;
+  } else if (d.xml != xml) {
+    throw std::invalid_argument("cyclonedds: domain " + std::to_string(id) +
+                                " already exists in this process with another configuration");
+  }
+  ++d.users;
+}
+
+void release_domain(int id) {
+  std::lock_guard<std::mutex> lock(g_domains_mutex);
+  auto it = domains().find(id);
+  if (it == domains().end()) return;
+  if (--it->second.users == 0) {
+    dds_delete(it->second.handle);
+    domains().erase(it);
+  }
+}
+
+// ---- QoS -------------------------------------------------------------------------------------
+
+dds_qos_t* make_qos(const TopicQos& t) {
+  dds_qos_t* q = dds_create_qos();
+  dds_qset_reliability(q, t.reliable ? DDS_RELIABILITY_RELIABLE : DDS_RELIABILITY_BEST_EFFORT,
+                       DDS_SECS(5));
+  dds_qset_durability(q, t.transient_local ? DDS_DURABILITY_TRANSIENT_LOCAL : DDS_DURABILITY_VOLATILE);
+  if (t.keep_all) {
+    dds_qset_history(q, DDS_HISTORY_KEEP_ALL, 0);
+    dds_qset_resource_limits(q, t.max_samples, DDS_LENGTH_UNLIMITED, t.max_samples);
+  } else {
+    dds_qset_history(q, DDS_HISTORY_KEEP_LAST, t.depth);
+  }
+  // DDS delivers a participant's own samples to its readers: not wanted here.
+  dds_qset_ignorelocal(q, DDS_IGNORELOCAL_PARTICIPANT);
+  return q;
+}
+
+class CycloneTransport;
+
+struct ReaderCtx {
+  CycloneTransport* self = nullptr;
+  void (*take)(CycloneTransport*, dds_entity_t) = nullptr;
+};
+
+class CycloneTransport final : public Transport {
+ public:
+  explicit CycloneTransport(const TransportConfig& config)
+      : config_(config), xml_(cyclone_config_xml(config)) {}
+  ~CycloneTransport() override { stop(); }
+
+  std::string backend() const override { return "cyclonedds"; }
+
+  void start(const Handlers& handlers) override {
+    std::unique_lock<std::shared_mutex> lock(mutex_);
+    if (participant_ > 0) return;
+    handlers_ = handlers;
+    dispatcher_.start();
+    acquire_domain(config_.domain_id, xml_);
+    participant_ = dds_create_participant(static_cast<dds_domainid_t>(config_.domain_id), nullptr, nullptr);
+    if (participant_ < 0) {
+      const dds_return_t rc = participant_;
+      participant_ = 0;
+      release_domain(config_.domain_id);
+      dispatcher_.stop();
+      throw std::runtime_error(std::string("cyclonedds: dds_create_participant: ") + dds_strretcode(rc));
+    }
+    dds_guid_t g;
+    if (dds_get_guid(participant_, &g) == DDS_RETCODE_OK) self_guid_ = guid_string(g);
+
+    try {
+      const int depth = std::max(1, config_.history_depth);
+      descriptors_ = make_endpoints(&frame_idl_DescriptorBatch_desc, kTopicDescriptors,
+                                    descriptor_qos(depth), &take<frame_idl_DescriptorBatch>, true);
+      status_ = make_endpoints(&frame_idl_RobotStatus_desc, kTopicStatus, status_qos(),
+                               &take<frame_idl_RobotStatus>, true);
+      requests_ = make_endpoints(&frame_idl_SubmapRequest_desc, kTopicSubmapRequest, request_qos(),
+                                 &take<frame_idl_SubmapRequest>, true);
+      chunks_ = make_endpoints(&frame_idl_SubmapChunk_desc, kTopicSubmapReply, reply_qos(),
+                               &take<frame_idl_SubmapChunk>, true);
+      merges_ = make_endpoints(&frame_idl_MergeResult_desc, kTopicMergeResult, merge_qos(),
+                               &take<frame_idl_MergeResult>, true);
+      keyframes_ = make_endpoints(&frame_idl_KeyframeInput_desc, kTopicKeyframes, keyframe_qos(depth),
+                                  &take<frame_idl_KeyframeInput>, config_.subscribe_keyframes);
+
+      // Remote participants: the DCPSParticipant builtin topic (includes existing ones).
+      builtin_ctx_ = std::make_unique<ReaderCtx>(ReaderCtx{this, &take_participants});
+      dds_listener_t* l = dds_create_listener(builtin_ctx_.get());
+      dds_lset_data_available(l, &on_data);
+      participants_reader_ = dds_create_reader(participant_, DDS_BUILTIN_TOPIC_DCPSPARTICIPANT, nullptr, l);
+      dds_delete_listener(l);
+      if (participants_reader_ < 0) fail("DCPSParticipant reader", participants_reader_);
+    } catch (...) {
+      teardown();
+      lock.unlock();
+      dispatcher_.stop();
+      throw;
+    }
+  }
+
+  void stop() override {
+    // First the handlers' thread (a handler may be inside publish(), which needs mutex_).
+    dispatcher_.stop();
+    std::unique_lock<std::shared_mutex> lock(mutex_);
+    teardown();
+  }
+
+  void publish(const DescriptorBatch& m) override {
+    std::vector<frame_idl_KeyframeDescriptor> kfs(m.keyframes.size());
+    for (std::size_t i = 0; i < kfs.size(); ++i) {
+      const auto& k = m.keyframes[i];
+      kfs[i].keyframe = k.keyframe;
+      put_arr(kfs[i].pose, k.pose);
+      kfs[i].q = borrow<dds_sequence_float>(k.q);
+      kfs[i].w = borrow<dds_sequence_float>(k.w);
+    }
+    frame_idl_DescriptorBatch d{};
+    d.robot_id = cstr(m.robot_id);
+    d.batch = m.batch;
+    d.backend = cstr(m.backend);
+    d.keyframes = borrow<dds_sequence_frame_idl_KeyframeDescriptor>(kfs);
+    write(descriptors_, &d);
+  }
+  void publish(const Status& m) override {
+    frame_idl_RobotStatus d{};
+    d.robot_id = cstr(m.robot_id);
+    d.version = cstr(m.version);
+    d.descriptor_backend = cstr(m.descriptor_backend);
+    d.keyframes = m.keyframes;
+    d.map_points = m.map_points;
+    d.instance = m.instance;
+    d.stamp = m.stamp;
+    write(status_, &d);
+  }
+  void publish(const SubmapRequest& m) override {
+    frame_idl_SubmapRequest d{};
+    d.requester = cstr(m.requester);
+    d.responder = cstr(m.responder);
+    d.request_id = m.request_id;
+    d.keyframe = m.keyframe;
+    d.radius = m.radius;
+    write(requests_, &d);
+  }
+  void publish(const SubmapChunk& m) override {
+    frame_idl_SubmapChunk d{};
+    d.requester = cstr(m.requester);
+    d.responder = cstr(m.responder);
+    d.request_id = m.request_id;
+    d.chunk = m.chunk;
+    d.chunk_count = m.chunk_count;
+    d.total_points = m.total_points;
+    put_arr(d.center, m.center);
+    d.scale = m.scale;
+    d.xyz = borrow<dds_sequence_short>(m.xyz);
+    d.crc32 = m.crc32;
+    write(chunks_, &d);
+  }
+  void publish(const MergeResultMsg& m) override {
+    frame_idl_MergeResult d{};
+    d.robot_id = cstr(m.robot_id);
+    d.peer_id = cstr(m.peer_id);
+    d.status = cstr(m.status);
+    put_arr(d.T_own_peer, m.T_own_peer);
+    d.own_keyframe = m.own_keyframe;
+    d.peer_keyframe = m.peer_keyframe;
+    d.fitness = m.fitness;
+    d.rmse_m = m.rmse_m;
+    d.inlier_ratio = m.inlier_ratio;
+    d.min_eigenvalue = m.min_eigenvalue;
+    d.stamp = m.stamp;
+    d.via = cstr(m.via);
+    write(merges_, &d);
+  }
+  void publish(const KeyframeMsg& m) override {
+    frame_idl_KeyframeInput d{};
+    d.robot_id = cstr(m.robot_id);
+    d.keyframe = m.keyframe;
+    put_arr(d.pose, m.pose);
+    d.stamp = m.stamp;
+    d.xyz = borrow<dds_sequence_float>(m.xyz);
+    write(keyframes_, &d);
+  }
+
+ private:
+  struct Endpoints {
+    dds_entity_t topic = 0, writer = 0, reader = 0;
+    std::unique_ptr<ReaderCtx> ctx;
+  };
+
+  [[noreturn]] static void fail(const std::string& what, dds_return_t rc) {
+    throw std::runtime_error("cyclonedds: cannot create " + what + ": " + dds_strretcode(rc));
+  }
+
+  Endpoints make_endpoints(const dds_topic_descriptor_t* desc, const char* name, const TopicQos& tq,
+                           void (*taker)(CycloneTransport*, dds_entity_t), bool subscribe) {
+    Endpoints e;
+    e.topic = dds_create_topic(participant_, desc, name, nullptr, nullptr);
+    if (e.topic < 0) fail(std::string("topic ") + name, e.topic);
+    dds_qos_t* q = make_qos(tq);
+    e.writer = dds_create_writer(participant_, e.topic, q, nullptr);
+    if (e.writer < 0) {
+      dds_delete_qos(q);
+      fail(std::string("writer of ") + name, e.writer);
+    }
+    if (subscribe) {
+      e.ctx = std::make_unique<ReaderCtx>(ReaderCtx{this, taker});
+      dds_listener_t* l = dds_create_listener(e.ctx.get());
+      dds_lset_data_available(l, &on_data);
+      e.reader = dds_create_reader(participant_, e.topic, q, l);
+      dds_delete_listener(l);
+      if (e.reader < 0) {
+        dds_delete_qos(q);
+        fail(std::string("reader of ") + name, e.reader);
+      }
+    }
+    dds_delete_qos(q);
+    return e;
+  }
+
+  void write(const Endpoints& e, const void* sample) {
+    std::shared_lock<std::shared_mutex> lock(mutex_);
+    if (participant_ <= 0 || e.writer <= 0) return;
+    const dds_return_t rc = dds_write(e.writer, sample);
+    if (rc != DDS_RETCODE_OK)
+      throw std::runtime_error(std::string("cyclonedds: dds_write failed: ") + dds_strretcode(rc));
+  }
+
+  void teardown() {
+    if (participant_ <= 0) return;
+    // Deleting the participant deletes its readers; their listeners are gone afterwards.
+    dds_delete(participant_);
+    participant_ = 0;
+    release_domain(config_.domain_id);
+    for (auto* e : {&descriptors_, &status_, &requests_, &chunks_, &merges_, &keyframes_}) *e = Endpoints{};
+    participants_reader_ = 0;
+    builtin_ctx_.reset();
+    known_.clear();
+  }
+
+  static void on_data(dds_entity_t reader, void* arg) {
+    auto* ctx = static_cast<ReaderCtx*>(arg);
+    ctx->take(ctx->self, reader);
+  }
+
+  template <class C>
+  static void take(CycloneTransport* self, dds_entity_t reader) {
+    constexpr int kMax = 16;
+    void* samples[kMax] = {};
+    dds_sample_info_t infos[kMax];
+    for (;;) {
+      const dds_return_t n = dds_take(reader, samples, infos, kMax, kMax);
+      if (n <= 0) break;
+      for (int i = 0; i < n; ++i)
+        if (infos[i].valid_data) self->dispatch(from_c(*static_cast<const C*>(samples[i])));
+      dds_return_loan(reader, samples, n);
+      if (n < kMax) break;
+    }
+  }
+
+  void dispatch(DescriptorBatch&& m) {
+    dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_descriptors) handlers_.on_descriptors(m); });
+  }
+  void dispatch(Status&& m) {
+    dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_status) handlers_.on_status(m); });
+  }
+  void dispatch(SubmapRequest&& m) {
+    dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_submap_request) handlers_.on_submap_request(m); });
+  }
+  void dispatch(SubmapChunk&& m) {
+    dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_submap_chunk) handlers_.on_submap_chunk(m); });
+  }
+  void dispatch(MergeResultMsg&& m) {
+    dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_merge_result) handlers_.on_merge_result(m); });
+  }
+  void dispatch(KeyframeMsg&& m) {
+    dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_keyframe) handlers_.on_keyframe(m); });
+  }
+
+  static void take_participants(CycloneTransport* self, dds_entity_t reader) {
+    constexpr int kMax = 16;
+    void* samples[kMax] = {};
+    dds_sample_info_t infos[kMax];
+    for (;;) {
+      const dds_return_t n = dds_take(reader, samples, infos, kMax, kMax);
+      if (n <= 0) break;
+      for (int i = 0; i < n; ++i) {
+        const auto* p = static_cast<const dds_builtintopic_participant_t*>(samples[i]);
+        std::string id;
+        bool alive = false;
+        {
+          std::lock_guard<std::mutex> lock(self->known_mutex_);
+          if (infos[i].valid_data && infos[i].instance_state == DDS_IST_ALIVE) {
+            id = guid_string(p->key);
+            if (id == self->self_guid_ || self->known_.count(infos[i].instance_handle)) continue;
+            self->known_[infos[i].instance_handle] = id;
+            alive = true;
+          } else if (infos[i].instance_state != DDS_IST_ALIVE) {
+            auto it = self->known_.find(infos[i].instance_handle);
+            if (it == self->known_.end()) continue;
+            id = it->second;
+            self->known_.erase(it);
+          } else {
+            continue;
+          }
+        }
+        self->dispatcher_.post([self, id, alive] {
+          if (self->handlers_.on_participant) self->handlers_.on_participant(id, alive);
+        });
+      }
+      dds_return_loan(reader, samples, n);
+      if (n < kMax) break;
+    }
+  }
+
+  TransportConfig config_;
+  std::string xml_;
+  Handlers handlers_;
+  Dispatcher dispatcher_;
+  std::shared_mutex mutex_;
+  dds_entity_t participant_ = 0;
+  std::string self_guid_;
+  Endpoints descriptors_, status_, requests_, chunks_, merges_, keyframes_;
+  dds_entity_t participants_reader_ = 0;
+  std::unique_ptr<ReaderCtx> builtin_ctx_;
+  std::mutex known_mutex_;
+  std::map<dds_instance_handle_t, std::string> known_;
+};
+
+std::string xml_escape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    switch (c) {
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '&': o += "&amp;"; break;
+      case '"': o += "&quot;"; break;
+      default: o += c;
+    }
+  }
+  return o;
+}
+
+}  // namespace
+
+std::string cyclone_config_xml(const TransportConfig& config) {
+  const std::vector<std::string> names =
+      config.interfaces.empty() ? std::vector<std::string>{"lo"} : config.interfaces;
+  interface_addresses(names);  // throws on an unknown interface
+  std::string x = "<CycloneDDS><Domain Id=\"any\"><General><Interfaces>";
+  for (const auto& n : names) {
+    const bool loop = loopback_only({n});
+    const bool literal = n.find('.') != std::string::npos;
+    x += "<NetworkInterface ";
+    x += literal ? "address=\"" : "name=\"";
+    x += xml_escape(n) + "\"";
+    // lo has no MULTICAST flag on Linux, but multicast over it works when asked for.
+    if (loop) x += " multicast=\"true\"";
+    x += "/>";
+  }
+  x += "</Interfaces><AllowMulticast>true</AllowMulticast>";
+  // Loopback has a 64 kB MTU: large datagrams, fewer of them (default: 14720 B).
+  if (loopback_only(names)) x += "<MaxMessageSize>65000B</MaxMessageSize>";
+  x += "</General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
+       "<MaxAutoParticipantIndex>32</MaxAutoParticipantIndex>"
+       "<LeaseDuration>5s</LeaseDuration>";
+  if (!config.peers.empty()) {
+    x += "<Peers>";
+    for (const auto& p : config.peers) {
+      parse_host_port(p);
+      x += "<Peer address=\"" + xml_escape(p) + "\"/>";
+    }
+    x += "</Peers>";
+  }
+  x += "</Discovery><Internal><SocketReceiveBufferSize min=\"default\" max=\"4MB\"/></Internal>"
+       "</Domain></CycloneDDS>";
+  return x;
+}
+
+std::unique_ptr<Transport> make_cyclone_transport(const TransportConfig& config) {
+  return std::make_unique<CycloneTransport>(config);
+}
+
+}  // namespace frame::transport

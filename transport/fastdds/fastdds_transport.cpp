@@ -1,0 +1,463 @@
+// Fast DDS backend: one DomainParticipant, one DataWriter and one DataReader a topic.
+// Transports: UDPv4 restricted (interfaceWhiteList) to the addresses of config.interfaces
+// (default: lo -> 127.0.0.1) plus shared memory; the builtin transports are off, so nothing
+// is bound to or sent from another interface. Set programmatically, not through XML.
+#include "transport/fastdds/fastdds_transport.hpp"
+
+#include <cstdio>
+#include <mutex>
+#include <shared_mutex>
+#include <stdexcept>
+
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/DataReaderListener.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+#include <fastdds/rtps/attributes/ServerAttributes.h>
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <fastrtps/utils/IPLocator.h>
+
+#include "frame.h"
+#include "framePubSubTypes.h"
+#include "transport/dispatcher.hpp"
+#include "transport/net_util.hpp"
+#include "transport/topics.hpp"
+
+namespace frame::transport {
+namespace {
+
+namespace dds = eprosima::fastdds::dds;
+namespace rtps = eprosima::fastrtps::rtps;
+namespace idl = frame::idl;
+
+// ---- plain messages <-> generated types ---------------------------------------------
+
+idl::DescriptorBatch to_idl(const DescriptorBatch& m) {
+  idl::DescriptorBatch d;
+  d.robot_id(m.robot_id);
+  d.batch(m.batch);
+  d.backend(m.backend);
+  d.keyframes().reserve(m.keyframes.size());
+  for (const auto& k : m.keyframes) {
+    idl::KeyframeDescriptor x;
+    x.keyframe(k.keyframe);
+    x.pose(k.pose);
+    x.q(k.q);
+    x.w(k.w);
+    d.keyframes().push_back(std::move(x));
+  }
+  return d;
+}
+DescriptorBatch from_idl(const idl::DescriptorBatch& d) {
+  DescriptorBatch m;
+  m.robot_id = d.robot_id();
+  m.batch = d.batch();
+  m.backend = d.backend();
+  m.keyframes.reserve(d.keyframes().size());
+  for (const auto& x : d.keyframes()) {
+    KeyframeDescriptorMsg k;
+    k.keyframe = x.keyframe();
+    k.pose = x.pose();
+    k.q = x.q();
+    k.w = x.w();
+    m.keyframes.push_back(std::move(k));
+  }
+  return m;
+}
+
+idl::RobotStatus to_idl(const Status& m) {
+  idl::RobotStatus d;
+  d.robot_id(m.robot_id);
+  d.version(m.version);
+  d.descriptor_backend(m.descriptor_backend);
+  d.keyframes(m.keyframes);
+  d.map_points(m.map_points);
+  d.instance(m.instance);
+  d.stamp(m.stamp);
+  return d;
+}
+Status from_idl(const idl::RobotStatus& d) {
+  Status m;
+  m.robot_id = d.robot_id();
+  m.version = d.version();
+  m.descriptor_backend = d.descriptor_backend();
+  m.keyframes = d.keyframes();
+  m.map_points = d.map_points();
+  m.instance = d.instance();
+  m.stamp = d.stamp();
+  return m;
+}
+
+idl::SubmapRequest to_idl(const SubmapRequest& m) {
+  idl::SubmapRequest d;
+  d.requester(m.requester);
+  d.responder(m.responder);
+  d.request_id(m.request_id);
+  d.keyframe(m.keyframe);
+  d.radius(m.radius);
+  return d;
+}
+SubmapRequest from_idl(const idl::SubmapRequest& d) {
+  SubmapRequest m;
+  m.requester = d.requester();
+  m.responder = d.responder();
+  m.request_id = d.request_id();
+  m.keyframe = d.keyframe();
+  m.radius = d.radius();
+  return m;
+}
+
+idl::SubmapChunk to_idl(const SubmapChunk& m) {
+  idl::SubmapChunk d;
+  d.requester(m.requester);
+  d.responder(m.responder);
+  d.request_id(m.request_id);
+  d.chunk(m.chunk);
+  d.chunk_count(m.chunk_count);
+  d.total_points(m.total_points);
+  d.center(m.center);
+  d.scale(m.scale);
+  d.xyz(m.xyz);
+  d.crc32(m.crc32);
+  return d;
+}
+SubmapChunk from_idl(const idl::SubmapChunk& d) {
+  SubmapChunk m;
+  m.requester = d.requester();
+  m.responder = d.responder();
+  m.request_id = d.request_id();
+  m.chunk = d.chunk();
+  m.chunk_count = d.chunk_count();
+  m.total_points = d.total_points();
+  m.center = d.center();
+  m.scale = d.scale();
+  m.xyz = d.xyz();
+  m.crc32 = d.crc32();
+  return m;
+}
+
+idl::MergeResult to_idl(const MergeResultMsg& m) {
+  idl::MergeResult d;
+  d.robot_id(m.robot_id);
+  d.peer_id(m.peer_id);
+  d.status(m.status);
+  d.T_own_peer(m.T_own_peer);
+  d.own_keyframe(m.own_keyframe);
+  d.peer_keyframe(m.peer_keyframe);
+  d.fitness(m.fitness);
+  d.rmse_m(m.rmse_m);
+  d.inlier_ratio(m.inlier_ratio);
+  d.min_eigenvalue(m.min_eigenvalue);
+  d.stamp(m.stamp);
+  d.via(m.via);
+  return d;
+}
+MergeResultMsg from_idl(const idl::MergeResult& d) {
+  MergeResultMsg m;
+  m.robot_id = d.robot_id();
+  m.peer_id = d.peer_id();
+  m.status = d.status();
+  m.T_own_peer = d.T_own_peer();
+  m.own_keyframe = d.own_keyframe();
+  m.peer_keyframe = d.peer_keyframe();
+  m.fitness = d.fitness();
+  m.rmse_m = d.rmse_m();
+  m.inlier_ratio = d.inlier_ratio();
+  m.min_eigenvalue = d.min_eigenvalue();
+  m.stamp = d.stamp();
+  m.via = d.via();
+  return m;
+}
+
+idl::KeyframeInput to_idl(const KeyframeMsg& m) {
+  idl::KeyframeInput d;
+  d.robot_id(m.robot_id);
+  d.keyframe(m.keyframe);
+  d.pose(m.pose);
+  d.stamp(m.stamp);
+  d.xyz(m.xyz);
+  return d;
+}
+KeyframeMsg from_idl(const idl::KeyframeInput& d) {
+  KeyframeMsg m;
+  m.robot_id = d.robot_id();
+  m.keyframe = d.keyframe();
+  m.pose = d.pose();
+  m.stamp = d.stamp();
+  m.xyz = d.xyz();
+  return m;
+}
+
+std::string guid_string(const rtps::GUID_t& g) {
+  char buf[33];
+  for (int i = 0; i < 12; ++i) std::snprintf(buf + 2 * i, 3, "%02x", g.guidPrefix.value[i]);
+  for (int i = 0; i < 4; ++i) std::snprintf(buf + 24 + 2 * i, 3, "%02x", g.entityId.value[i]);
+  return std::string(buf, 32);
+}
+
+// ---- QoS (transport/topics.hpp) --------------------------------------------------------
+
+template <class Qos>
+void apply(Qos& q, const TopicQos& t) {
+  q.reliability().kind = t.reliable ? dds::RELIABLE_RELIABILITY_QOS : dds::BEST_EFFORT_RELIABILITY_QOS;
+  q.durability().kind = t.transient_local ? dds::TRANSIENT_LOCAL_DURABILITY_QOS : dds::VOLATILE_DURABILITY_QOS;
+  q.history().kind = t.keep_all ? dds::KEEP_ALL_HISTORY_QOS : dds::KEEP_LAST_HISTORY_QOS;
+  q.history().depth = t.depth;
+  q.resource_limits().max_samples_per_instance = t.keep_all ? t.max_samples : t.depth;
+  // Fast DDS spells "unlimited" 0 here (-1 breaks the keep-last arithmetic of its history).
+  q.resource_limits().max_instances = 0;
+  q.resource_limits().max_samples = t.keep_all ? t.max_samples : 0;
+  q.resource_limits().allocated_samples = 8;
+  // Unbounded types: payloads sized a sample, not the (fake) maximum of fastddsgen.
+  q.endpoint().history_memory_policy = rtps::DYNAMIC_REUSABLE_MEMORY_MODE;
+}
+
+class FastddsTransport;
+
+// One reader a topic; dispatches samples of type Idl to a handler of type Msg.
+class ReaderBase : public dds::DataReaderListener {
+ public:
+  dds::DataReader* reader = nullptr;
+};
+
+template <class Idl, class Msg>
+class Reader final : public ReaderBase {
+ public:
+  Reader(const rtps::GuidPrefix_t& self, std::function<void(Msg&&)> sink)
+      : self_(self), sink_(std::move(sink)) {}
+
+  void on_data_available(dds::DataReader* r) override {
+    Idl sample;
+    dds::SampleInfo info;
+    while (r->take_next_sample(&sample, &info) == ReturnCode_t::RETCODE_OK) {
+      if (!info.valid_data) continue;
+      // Also delivered locally by DDS: drop what this participant published itself.
+      if (info.sample_identity.writer_guid().guidPrefix == self_) continue;
+      sink_(from_idl(sample));
+    }
+  }
+
+ private:
+  rtps::GuidPrefix_t self_;
+  std::function<void(Msg&&)> sink_;
+};
+
+class FastddsTransport final : public Transport, public dds::DomainParticipantListener {
+ public:
+  explicit FastddsTransport(const TransportConfig& config) : config_(config) {
+    // Fail early on a bad interface or peer, before anything is created.
+    addresses_ = interface_addresses(config_.interfaces);
+    for (const auto& p : config_.peers) parse_host_port(p);
+    if (!config_.discovery_server.empty()) parse_host_port(config_.discovery_server);
+  }
+  ~FastddsTransport() override { stop(); }
+
+  std::string backend() const override { return "fastdds"; }
+
+  void start(const Handlers& handlers) override {
+    std::unique_lock<std::shared_mutex> lock(mutex_);
+    if (participant_) return;
+    handlers_ = handlers;
+    dispatcher_.start();
+    auto* factory = dds::DomainParticipantFactory::get_instance();
+    participant_ = factory->create_participant(config_.domain_id, participant_qos(), this,
+                                               dds::StatusMask::none());
+    if (!participant_) {
+      dispatcher_.stop();
+      throw std::runtime_error("fastdds: cannot create participant on domain " +
+                               std::to_string(config_.domain_id));
+    }
+    self_ = participant_->guid().guidPrefix;
+    publisher_ = participant_->create_publisher(dds::PUBLISHER_QOS_DEFAULT);
+    subscriber_ = participant_->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT);
+    if (!publisher_ || !subscriber_) fail("publisher/subscriber");
+
+    const int depth = std::max(1, config_.history_depth);
+    descriptors_ = make_endpoints<idl::DescriptorBatch, DescriptorBatch>(
+        kTopicDescriptors, new idl::DescriptorBatchPubSubType(), descriptor_qos(depth),
+        handlers_.on_descriptors, true);
+    status_ = make_endpoints<idl::RobotStatus, Status>(
+        kTopicStatus, new idl::RobotStatusPubSubType(), status_qos(), handlers_.on_status, true);
+    requests_ = make_endpoints<idl::SubmapRequest, SubmapRequest>(
+        kTopicSubmapRequest, new idl::SubmapRequestPubSubType(), request_qos(),
+        handlers_.on_submap_request, true);
+    chunks_ = make_endpoints<idl::SubmapChunk, SubmapChunk>(
+        kTopicSubmapReply, new idl::SubmapChunkPubSubType(), reply_qos(),
+        handlers_.on_submap_chunk, true);
+    merges_ = make_endpoints<idl::MergeResult, MergeResultMsg>(
+        kTopicMergeResult, new idl::MergeResultPubSubType(), merge_qos(),
+        handlers_.on_merge_result, true);
+    keyframes_ = make_endpoints<idl::KeyframeInput, KeyframeMsg>(
+        kTopicKeyframes, new idl::KeyframeInputPubSubType(), keyframe_qos(depth),
+        handlers_.on_keyframe, config_.subscribe_keyframes);
+  }
+
+  void stop() override {
+    // First the handlers' thread (a handler may be inside publish(), which needs mutex_).
+    dispatcher_.stop();
+    std::unique_lock<std::shared_mutex> lock(mutex_);
+    if (!participant_) return;
+    for (auto* e : {&descriptors_, &status_, &requests_, &chunks_, &merges_, &keyframes_})
+      if (e->reader && e->reader->reader) e->reader->reader->set_listener(nullptr);
+    participant_->set_listener(nullptr);
+    participant_->delete_contained_entities();
+    dds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+    participant_ = nullptr;
+    for (auto* e : {&descriptors_, &status_, &requests_, &chunks_, &merges_, &keyframes_})
+      *e = Endpoints{};
+  }
+
+  void publish(const DescriptorBatch& m) override { write(descriptors_, to_idl(m)); }
+  void publish(const Status& m) override { write(status_, to_idl(m)); }
+  void publish(const SubmapRequest& m) override { write(requests_, to_idl(m)); }
+  void publish(const SubmapChunk& m) override { write(chunks_, to_idl(m)); }
+  void publish(const MergeResultMsg& m) override { write(merges_, to_idl(m)); }
+  void publish(const KeyframeMsg& m) override { write(keyframes_, to_idl(m)); }
+
+  // DomainParticipantListener
+  void on_participant_discovery(dds::DomainParticipant*,
+                                rtps::ParticipantDiscoveryInfo&& info) override {
+    if (info.info.m_guid.guidPrefix == self_) return;
+    bool alive;
+    switch (info.status) {
+      case rtps::ParticipantDiscoveryInfo::DISCOVERED_PARTICIPANT: alive = true; break;
+      case rtps::ParticipantDiscoveryInfo::REMOVED_PARTICIPANT:
+      case rtps::ParticipantDiscoveryInfo::DROPPED_PARTICIPANT: alive = false; break;
+      default: return;
+    }
+    dispatcher_.post([this, id = guid_string(info.info.m_guid), alive] {
+      if (handlers_.on_participant) handlers_.on_participant(id, alive);
+    });
+  }
+
+ private:
+  struct Endpoints {
+    dds::Topic* topic = nullptr;
+    dds::DataWriter* writer = nullptr;
+    std::unique_ptr<ReaderBase> reader;
+  };
+
+  [[noreturn]] void fail(const std::string& what) {
+    throw std::runtime_error("fastdds: cannot create " + what);
+  }
+
+  dds::DomainParticipantQos participant_qos() const {
+    dds::DomainParticipantQos q = dds::PARTICIPANT_QOS_DEFAULT;
+    q.name(config_.participant_name);
+    // THE NETWORK RULE: only the configured interfaces (default loopback), no builtin
+    // transports (they would bind every interface).
+    q.transport().use_builtin_transports = false;
+    auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
+    for (const auto& a : addresses_) udp->interfaceWhiteList.push_back(a);
+    udp->sendBufferSize = 4 * 1024 * 1024;
+    udp->receiveBufferSize = 4 * 1024 * 1024;
+    udp->maxInitialPeersRange = 16;
+    q.transport().user_transports.push_back(udp);
+    q.transport().user_transports.push_back(
+        std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
+
+    auto& b = q.wire_protocol().builtin;
+    if (!config_.peers.empty()) {
+      // Explicit initial peers replace the default (multicast) list: keep multicast too.
+      rtps::Locator_t mc;
+      rtps::IPLocator::setIPv4(mc, 239, 255, 0, 1);
+      mc.port = static_cast<uint32_t>(7400 + 250 * config_.domain_id);
+      b.initialPeersList.push_back(mc);
+      for (const auto& p : config_.peers) {
+        const HostPort hp = parse_host_port(p);
+        rtps::Locator_t l;
+        rtps::IPLocator::setIPv4(l, hp.host);
+        l.port = hp.port;  // 0: the well-known ports of participant ids 0..15
+        b.initialPeersList.push_back(l);
+      }
+    }
+    if (!config_.discovery_server.empty()) {
+      const HostPort hp = parse_host_port(config_.discovery_server);
+      eprosima::fastdds::rtps::RemoteServerAttributes server;
+      eprosima::fastdds::rtps::get_server_client_default_guidPrefix(0, server.guidPrefix);
+      rtps::Locator_t l;
+      rtps::IPLocator::setIPv4(l, hp.host);
+      l.port = hp.port ? hp.port : 11811;
+      server.metatrafficUnicastLocatorList.push_back(l);
+      b.discovery_config.discoveryProtocol = rtps::DiscoveryProtocol_t::CLIENT;
+      b.discovery_config.m_DiscoveryServers.push_back(server);
+    }
+    // Leaves are noticed within a few seconds when a peer dies without saying goodbye.
+    b.discovery_config.leaseDuration = {10, 0};
+    b.discovery_config.leaseDuration_announcementperiod = {2, 0};
+    return q;
+  }
+
+  template <class Idl, class Msg>
+  Endpoints make_endpoints(const char* name, eprosima::fastdds::dds::TopicDataType* type_ptr,
+                           const TopicQos& tq, std::function<void(const Msg&)> handler,
+                           bool subscribe) {
+    Endpoints e;
+    dds::TypeSupport type(type_ptr);
+    if (type.register_type(participant_) != ReturnCode_t::RETCODE_OK) fail(std::string("type of ") + name);
+    e.topic = participant_->create_topic(name, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
+    if (!e.topic) fail(std::string("topic ") + name);
+
+    dds::DataWriterQos wq = dds::DATAWRITER_QOS_DEFAULT;
+    apply(wq, tq);
+    wq.reliable_writer_qos().times.heartbeatPeriod = {0, 200 * 1000 * 1000};
+    wq.reliability().max_blocking_time = {5, 0};
+    e.writer = publisher_->create_datawriter(e.topic, wq);
+    if (!e.writer) fail(std::string("writer of ") + name);
+
+    if (subscribe) {
+      dds::DataReaderQos rq = dds::DATAREADER_QOS_DEFAULT;
+      apply(rq, tq);
+      // Received samples go to the dispatcher thread, which calls the handler.
+      auto sink = [this, handler](Msg&& m) {
+        dispatcher_.post([handler, m = std::move(m)] {
+          if (handler) handler(m);
+        });
+      };
+      auto reader = std::make_unique<Reader<Idl, Msg>>(self_, std::move(sink));
+      reader->reader = subscriber_->create_datareader(e.topic, rq, reader.get(),
+                                                      dds::StatusMask::data_available());
+      if (!reader->reader) fail(std::string("reader of ") + name);
+      e.reader = std::move(reader);
+    }
+    return e;
+  }
+
+  template <class Idl>
+  void write(Endpoints& e, Idl sample) {
+    // Shared: writes from several threads (and from inside callbacks) do not serialise.
+    std::shared_lock<std::shared_mutex> lock(mutex_);
+    if (!participant_ || !e.writer) return;
+    if (!e.writer->write(&sample))
+      throw std::runtime_error("fastdds: write on " + e.topic->get_name() + " failed");
+  }
+
+  TransportConfig config_;
+  std::vector<std::string> addresses_;
+  Handlers handlers_;
+  Dispatcher dispatcher_;
+  std::shared_mutex mutex_;
+  dds::DomainParticipant* participant_ = nullptr;
+  rtps::GuidPrefix_t self_;
+  dds::Publisher* publisher_ = nullptr;
+  dds::Subscriber* subscriber_ = nullptr;
+  Endpoints descriptors_, status_, requests_, chunks_, merges_, keyframes_;
+};
+
+}  // namespace
+
+std::unique_ptr<Transport> make_fastdds_transport(const TransportConfig& config) {
+  return std::make_unique<FastddsTransport>(config);
+}
+
+}  // namespace frame::transport
