@@ -67,7 +67,7 @@ struct Daemon::Impl {
         backend(make_descriptor_backend(c.merge.descriptor)),
         peers(c.robot_id, inst, FRAME_VERSION, backend->name(),
               PeerPolicy{c.daemon.min_keyframes, c.daemon.remerge_growth, c.daemon.peer_timeout_s,
-                         c.daemon.peer_timeout_s}),
+                         c.daemon.peer_timeout_s, c.daemon.peer_timeout_s}),
         client(c.robot_id, [this](const transport::SubmapRequest& r) { transport->publish(r); }),
         start_time(Clock::now()),
         log(spdlog::default_logger()->clone(c.robot_id)) {
@@ -481,6 +481,7 @@ struct Daemon::Impl {
       }
       auto cur = results.find(peer_id);
       rec.published = better_result(m, cur == results.end() ? nullptr : &cur->second, config.merge.verify.max_rmse_m);
+      if (p && m.status == "merged") p->has_merged = true;
       if (rec.published) {
         results[peer_id] = m;
         if (m.status == "merged") graph.add(m);

@@ -118,7 +118,9 @@ int main(int argc, char** argv) {
     return 0;
   }
   spdlog::set_level(spdlog::level::from_str(config.log_level));
-  spdlog::flush_on(spdlog::level::warn);
+  // Every line at once: journald, `tail -f` and the demo read the log as it happens (the
+  // daemon logs events, not per-point chatter, so this costs nothing).
+  spdlog::flush_on(spdlog::level::trace);
   // Each daemon logs under its robot id.
   auto robot_logger = logger->clone(config.robot_id);
   spdlog::set_default_logger(robot_logger);

@@ -188,6 +188,9 @@ std::vector<std::string> PeerTable::due_merges(size_t own_keyframes, double now)
       why = "growth";
     else if (p.last_attempt_unanswered && now - p.last_attempt >= policy_.retry_unanswered_s)
       why = "retry";
+    else if (!p.has_merged && now - p.last_attempt >= policy_.refresh_s &&
+             (own_keyframes > p.merged_own_keyframes || n > p.merged_peer_keyframes))
+      why = "refresh";
     if (why.empty()) continue;
     if (p.trigger.empty()) {
       p.trigger = why;

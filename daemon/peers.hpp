@@ -38,8 +38,9 @@ struct PeerInfo {
   size_t merged_peer_keyframes = 0;
   double last_attempt = -1.0;
   bool last_attempt_unanswered = false;  // every sphere request of it timed out
+  bool has_merged = false;          // a direct merged result with it exists
   double trigger_time = -1.0;       // when the pending merge was triggered (latency)
-  std::string trigger;              // "discovery" | "growth" | "retry"
+  std::string trigger;              // "discovery" | "growth" | "refresh" | "retry"
 };
 
 // The tunable parts of the decisions (from DaemonParams).
@@ -48,6 +49,9 @@ struct PeerPolicy {
   double remerge_growth = 0.25;
   double peer_timeout_s = 10.0;
   double retry_unanswered_s = 10.0;  // a merge whose peer never answered is retried after
+  // Without a merged result yet, a map that grew less than remerge_growth (the end of an
+  // exploration) is still merged again after this long, so that the final maps get a try.
+  double refresh_s = 10.0;
 };
 
 // "0.1.0" -> 0; "" or garbage -> -1.

@@ -62,7 +62,8 @@ EOF
 done
 
 # Progress: the daemons' own log lines about discovery and merges, as they happen.
-tail -q -n +1 -F "${ROBOTS[@]/#/$OUT/logs/}" 2>/dev/null | sed -u 's/\.log$//' |
+logs=(); for r in "${ROBOTS[@]}"; do logs+=("$OUT/logs/$r.log"); done
+tail -q -n +1 -F --pid=$$ "${logs[@]}" 2>/dev/null |
   grep --line-buffered -E "discovered peer|merge with .* queued|T12 |composed |no overlap|lost|collision|error" |
   sed -u -E 's/^\[[0-9-]+ ([0-9:.]+)\] /\1 /' &
 tail_pid=$!

@@ -152,6 +152,29 @@ TEST(PeerTable, MergeTriggers) {
   EXPECT_EQ(t.due_merges(10, 3.0).size(), 1u) << "the peer's map grew to 9 >= 1.5 * 6";
 }
 
+TEST(PeerTable, FinalMapsAreRefreshedWithoutAMerge) {
+  PeerPolicy p;
+  p.remerge_growth = 0.5;
+  p.refresh_s = 10.0;
+  auto t = table(p);
+  t.on_descriptors(batch("b", 0, 12), 10, 0.0);
+  PeerInfo* b = t.find("b");
+  b->merges = 1;
+  b->last_attempt = 0.0;
+  b->merged_own_keyframes = 10;
+  b->merged_peer_keyframes = 10;
+  EXPECT_TRUE(t.due_merges(11, 5.0).empty());
+  EXPECT_EQ(t.due_merges(11, 11.0).size(), 1u) << "grew a little, no merge yet, 10 s passed";
+  EXPECT_EQ(b->trigger, "refresh");
+  b->trigger.clear();
+  b->has_merged = true;
+  EXPECT_TRUE(t.due_merges(11, 12.0).empty()) << "with a merged result only real growth re-merges";
+  b->has_merged = false;
+  b->merged_own_keyframes = 11;
+  b->merged_peer_keyframes = 12;
+  EXPECT_TRUE(t.due_merges(11, 30.0).empty()) << "nothing new: no refresh";
+}
+
 TEST(PeerTable, UnansweredMergeIsRetried) {
   PeerPolicy p;
   p.retry_unanswered_s = 10.0;

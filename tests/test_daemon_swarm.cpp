@@ -37,7 +37,13 @@ using json = nlohmann::json;
 
 namespace {
 
-const double kMaxT = 0.10, kMaxRdeg = 0.5;
+// The requirement for simulated robots (exact ground truth).
+struct Tolerance {
+  double t_m = 0.10, r_deg = 0.5;
+};
+// BALM's reference is odometry quality (scans taken standing still agree to ~2 cm, the
+// world frame is level to ~3 deg): the tolerance of tests/test_merge_balm.cpp.
+const Tolerance kBalm{0.20, 1.0};
 
 std::string framed_path() { return std::string(FRAME_BINARY_DIR) + "/daemon/framed"; }
 
@@ -167,7 +173,7 @@ std::optional<json> result_of(const json& state, const std::string& peer) {
 // Waits until every daemon has a result within tolerance for every peer (a result that
 // is off is reported at the end, not waited out: it may still be replaced by a better one).
 bool wait_for_all(std::vector<std::unique_ptr<Framed>>& ds, const std::map<std::string, Pose>& T_world,
-                  double budget_s, const std::vector<std::string>& ids) {
+                  double budget_s, const std::vector<std::string>& ids, Tolerance tol = {}) {
   const double t0 = steady();
   while (steady() - t0 < budget_s) {
     bool all = true;
@@ -179,7 +185,7 @@ bool wait_for_all(std::vector<std::unique_ptr<Framed>>& ds, const std::map<std::
         if (!r) { all = false; continue; }
         const Pose gt = T_world.at(d->id()).inverse() * T_world.at(peer);
         const Pose T = pose_of((*r)["T_own_peer"]);
-        if (frame::translation_error(gt, T) > kMaxT || frame::rotation_error_deg(gt, T) > kMaxRdeg) all = false;
+        if (frame::translation_error(gt, T) > tol.t_m || frame::rotation_error_deg(gt, T) > tol.r_deg) all = false;
       }
     }
     if (all) return true;
@@ -191,7 +197,7 @@ bool wait_for_all(std::vector<std::unique_ptr<Framed>>& ds, const std::map<std::
 // Checks accuracy, prints the figures (bytes per merge, latency, CPU, memory), stops every
 // daemon with SIGTERM and checks that each exits cleanly within 2 s.
 void check_and_stop(std::vector<std::unique_ptr<Framed>>& ds, const std::map<std::string, Pose>& T_world,
-                    const std::vector<std::string>& ids, const std::string& label) {
+                    const std::vector<std::string>& ids, const std::string& label, Tolerance tol = {}) {
   for (auto& d : ds) {
     const json st = d->state();
     for (const auto& peer : ids) {
@@ -205,8 +211,8 @@ void check_and_stop(std::vector<std::unique_ptr<Framed>>& ds, const std::map<std
       std::printf("[%s] %s <- %s: %s%s%s  t_err %.3f m  r_err %.3f deg\n", label.c_str(), d->id().c_str(),
                   peer.c_str(), (*r)["status"].get<std::string>().c_str(), (*r)["via"] == "" ? "" : " via ",
                   (*r)["via"].get<std::string>().c_str(), te, re);
-      EXPECT_LT(te, kMaxT) << label << ": " << d->id() << " <- " << peer;
-      EXPECT_LT(re, kMaxRdeg) << label << ": " << d->id() << " <- " << peer;
+      EXPECT_LT(te, tol.t_m) << label << ": " << d->id() << " <- " << peer;
+      EXPECT_LT(re, tol.r_deg) << label << ": " << d->id() << " <- " << peer;
     }
     for (const auto& m : st["merges"]) {
       if (m["status"] != "merged") continue;
@@ -330,7 +336,7 @@ TEST_F(Swarm, RealBalmSplit) {
   std::vector<std::unique_ptr<Framed>> ds;
   ds.push_back(std::make_unique<Framed>(RobotSpec{"A", "fastdds", (dir_ / "A").string()}, test_domain(2), dir_, 20.0, 20));
   ds.push_back(std::make_unique<Framed>(RobotSpec{"B", "cyclonedds", (dir_ / "B").string()}, test_domain(2), dir_, 20.0, 20));
-  const bool ok = wait_for_all(ds, T_world, 90.0, ids);
+  const bool ok = wait_for_all(ds, T_world, 60.0, ids, kBalm);
   EXPECT_TRUE(ok) << "the BALM halves did not merge in time";
-  check_and_stop(ds, T_world, ids, "balm");
+  check_and_stop(ds, T_world, ids, "balm", kBalm);
 }

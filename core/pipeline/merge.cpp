@@ -6,6 +6,7 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <algorithm>
 #include <map>
 
 namespace frame {
@@ -24,6 +25,39 @@ struct OwnSphere {
   GicpCloudPtr gicp;
   std::unique_ptr<OverlapChecker> overlap;
 };
+
+Eigen::Vector3d peer_kf_position(const std::vector<KeyframeDescriptor>& peer, int keyframe) {
+  for (const auto& k : peer)
+    if (k.keyframe == keyframe) return k.T_map_sensor.translation();
+  return Eigen::Vector3d::Zero();
+}
+
+// Re-aligns an accepted T12 on larger, coarser spheres (more lever arm for the rotation).
+// The result replaces T12 only when it stays within the agreement bounds of it: this
+// step refines, it never decides.
+void refine(const RobotMap& own, const std::vector<KeyframeDescriptor>& peer, const SphereRequest& peer_sphere,
+            const MergeConfig& config, MergeOutcome& out) {
+  const SphereConfig& sc = config.sphere;
+  if (sc.refine_r <= sc.r) return;
+  const auto own_kf = std::find_if(own.keyframes.begin(), own.keyframes.end(),
+                                   [&](const KeyframeDescriptor& k) { return k.keyframe == out.match.own_keyframe; });
+  if (own_kf == own.keyframes.end()) return;
+  const auto peer_points = peer_sphere(out.match.peer_keyframe, sc.refine_r);
+  if (!peer_points) return;
+  out.submap_bytes += peer_points->size() * kBytesPerPoint;
+  const Cloud src = voxel_downsample(*peer_points, sc.refine_voxel_m);
+  const Cloud dst = voxel_downsample(own.map.sphere(own_kf->T_map_sensor.translation(), sc.refine_r), sc.refine_voxel_m);
+  if (src.size() < 100 || dst.size() < 100) return;
+  GicpConfig gc = config.gicp;
+  gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * sc.refine_voxel_m);
+  const GicpResult g = align_gicp(dst, src, out.T_own_peer, gc);
+  const Eigen::Vector3d at = peer_kf_position(peer, out.match.peer_keyframe);
+  if (!agree(g.T_target_source, out.T_own_peer, at, config.verify)) {
+    spdlog::debug("refinement moved T12 beyond the agreement bounds: kept the sphere result");
+    return;
+  }
+  out.T_own_peer = g.T_target_source;
+}
 
 }  // namespace
 
@@ -53,7 +87,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
 
   // 2. Refine the best few candidates: T0 -> spheres -> offset -> GICP -> quality.
   const auto t_reg = Clock::now();
-  const double r = config.sphere.r;
+  const double r_sphere = config.sphere.r;
   std::map<int, OwnSphere> own_spheres;
   std::vector<Hypothesis> hypotheses;
   std::vector<MergeMatch> matches;
@@ -64,7 +98,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
     const KeyframeDescriptor& kf_own = own.keyframes[cand.own];
     const KeyframeDescriptor& kf_peer = peer[cand.peer];
 
-    auto peer_points = peer_sphere(kf_peer.keyframe, r);
+    auto peer_points = peer_sphere(kf_peer.keyframe, r_sphere);
     if (!peer_points || peer_points->size() < 100) {
       spdlog::debug("candidate {}: peer sphere around keyframe {} unavailable", c, kf_peer.keyframe);
       continue;
@@ -74,40 +108,48 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
 
     OwnSphere& os = own_spheres[cand.own];
     if (!os.gicp) {
-      os.points = voxel_downsample(own.map.sphere(kf_own.T_map_sensor.translation(), r), config.sphere.voxel_m);
+      os.points = voxel_downsample(own.map.sphere(kf_own.T_map_sensor.translation(), r_sphere), config.sphere.voxel_m);
       os.gicp = prepare_gicp_cloud(os.points, config.gicp);
-      os.overlap = std::make_unique<OverlapChecker>(os.points, kf_own.T_map_sensor.translation(), r,
+      os.overlap = std::make_unique<OverlapChecker>(os.points, kf_own.T_map_sensor.translation(), r_sphere,
                                                     config.verify.inlier_m);
     }
     if (os.points.size() < 100) continue;
 
-    // T0 for each yaw peak of w; the offset search scores them and keeps the best.
+    // T0 for each yaw peak of w, offset search, GICP. A tunnel seen from its two ends
+    // correlates both ways: the alignment that constrains the translation best wins
+    // (the wrong one slides along the tunnel axis, its Hessian's smallest eigenvalue low).
+    const GicpCloudPtr src = prepare_gicp_cloud(peer_ds, config.gicp);
+    Hypothesis h;
     YawEstimate yaw;
-    CoarseResult coarse;
-    coarse.score = -1.0;
+    double best = -1.0;
+    double coarse_score = 0.0;
     for (const YawEstimate& y : backend.estimate_yaws(kf_own.d, kf_peer.d, config.candidates.yaw_hypotheses)) {
       const Pose T0 = initial_transform(kf_own.T_map_sensor, kf_peer.T_map_sensor, y.yaw_rad);
-      const CoarseResult r = estimate_offset(os.points, peer_ds, T0, config.coarse);
-      if (r.score > coarse.score) coarse = r, yaw = y;
+      const CoarseResult coarse = estimate_offset(os.points, peer_ds, T0, config.coarse,
+                                                  SphereRegion{kf_own.T_map_sensor.translation(), r_sphere});
+      const GicpResult g = align_gicp(*os.gicp, *src, coarse.T_target_source, config.gicp);
+      Quality q = quality_of(g);
+      q.inlier_ratio = os.overlap->check(peer_ds, g.T_target_source).ratio;
+      const double score = q.inlier_ratio * q.min_eigenvalue;
+      if (score <= best) continue;
+      best = score, yaw = y, coarse_score = coarse.score;
+      h.T_own_peer = g.T_target_source;
+      h.quality = q;
     }
-    const GicpCloudPtr src = prepare_gicp_cloud(peer_ds, config.gicp);
-    const GicpResult g = align_gicp(*os.gicp, *src, coarse.T_target_source, config.gicp);
-
-    Hypothesis h;
     h.candidate = c;
-    h.T_own_peer = g.T_target_source;
     h.own_position = kf_own.T_map_sensor.translation();
     h.peer_position = kf_peer.T_map_sensor.translation();
-    h.quality = quality_of(g);
-    h.quality.inlier_ratio = os.overlap->check(peer_ds, g.T_target_source).ratio;
     check_thresholds(h, config.verify);
     spdlog::debug("candidate {} (own {}, peer {}, d={:.3f}, yaw={:.1f}): coarse {:.2f}, rmse {:.3f}, inliers {:.2f}, "
                   "eig {:.3f} -> {}", c, kf_own.keyframe, kf_peer.keyframe, cand.distance, yaw.yaw_rad * 180 / M_PI,
-                  coarse.score, h.quality.rmse_m, h.quality.inlier_ratio, h.quality.min_eigenvalue,
+                  coarse_score, h.quality.rmse_m, h.quality.inlier_ratio, h.quality.min_eigenvalue,
                   h.passes ? "pass" : h.failed);
     hypotheses.push_back(h);
     matches.push_back({kf_own.keyframe, kf_peer.keyframe, cand.distance, yaw.yaw_rad * 180.0 / M_PI});
     sizes.emplace_back(os.points.size(), peer_ds.size());
+    // Settled: enough independent candidates agree and none disagrees.
+    const Decision early = decide(hypotheses, config.verify);
+    if (early.accepted >= 0 && early.rivals == 0 && early.support >= config.verify.settle_support) break;
   }
   out.candidates_tried = static_cast<int>(hypotheses.size());
 
@@ -122,6 +164,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
     out.match = matches[d.accepted];
     out.own_sphere_points = sizes[d.accepted].first;
     out.peer_sphere_points = sizes[d.accepted].second;
+    refine(own, peer, peer_sphere, config, out);
   } else if (!hypotheses.empty()) {
     out.match = matches.front();
     out.quality = hypotheses.front().quality;

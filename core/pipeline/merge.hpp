@@ -20,6 +20,11 @@ namespace frame {
 struct SphereConfig {
   double r = 10.0;        // sphere radius (m) around each matched keyframe
   double voxel_m = 0.25;  // downsampling of both spheres before registration
+  // Final refinement of the accepted T12 on larger, coarser spheres: a 10 m sphere pins
+  // the rotation to ~0.3 deg, which is 0.5 m at 100 m from the keyframe; 20 m spheres at
+  // 0.5 m pin it to ~0.12 deg on balm for a quarter of the points. 0 disables it.
+  double refine_r = 20.0;
+  double refine_voxel_m = 0.5;
 };
 
 struct MergeConfig {

@@ -21,8 +21,8 @@ void check_thresholds(Hypothesis& h, const VerifyConfig& c) {
   h.passes = h.failed.empty();
 }
 
-bool agree(const Pose& a, const Pose& b, const VerifyConfig& c) {
-  return translation_error(a, b) <= c.agree_translation_m && rotation_error_deg(a, b) <= c.agree_rotation_deg;
+bool agree(const Pose& a, const Pose& b, const Eigen::Vector3d& at, const VerifyConfig& c) {
+  return (a * at - b * at).norm() <= c.agree_translation_m && rotation_error_deg(a, b) <= c.agree_rotation_deg;
 }
 
 namespace {
@@ -68,7 +68,11 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   std::vector<std::vector<const Hypothesis*>> groups;
   for (const Hypothesis* h : passing) {
     auto g = std::find_if(groups.begin(), groups.end(),
-                          [&](const auto& grp) { return agree(grp.front()->T_own_peer, h->T_own_peer, c); });
+                          [&](const auto& grp) {
+                            const Hypothesis& g = *grp.front();
+                            return agree(g.T_own_peer, h->T_own_peer, g.peer_position, c) &&
+                                   agree(g.T_own_peer, h->T_own_peer, h->peer_position, c);
+                          });
     if (g == groups.end()) groups.push_back({h});
     else g->push_back(h);
   }
@@ -80,6 +84,7 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   for (size_t i = 0; i < groups.size(); ++i)
     if (i != top) rivals = std::max(rivals, evidence[i]);
 
+  d.rivals = rivals;
   std::ostringstream why;
   // Two places disagreeing is exactly the self-similar tunnel: publish only when one
   // transform is backed by at least twice the independent evidence of any other.

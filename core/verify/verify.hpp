@@ -9,11 +9,12 @@
 namespace frame {
 
 struct VerifyConfig {
-  int max_refined = 5;              // candidates refined with GICP
+  int max_refined = 8;              // candidates refined with GICP, at most
+  int settle_support = 2;           // stop refining once this many agree and none disagrees
   double max_rmse_m = 0.35;         // GICP RMSE over its correspondences (< max_correspondence_m)
   double min_inlier_ratio = 0.45;   // over the common volume of the two spheres
   double inlier_m = 0.3;            // a peer point with an own point this close is an inlier
-  double min_eigenvalue = 0.02;     // per inlier: a straight tunnel leaves its axis free
+  double min_eigenvalue = 0.6;      // per inlier: a straight tunnel leaves its axis free (synthetic corridor: 0.56)
   double agree_translation_m = 0.5; // two candidates agree when their T12 differ less
   double agree_rotation_deg = 2.0;
   double independent_m = 5.0;       // two candidates whose keyframes are this far apart, in
@@ -40,11 +41,15 @@ struct Hypothesis {
 Quality quality_of(const GicpResult& r);
 // Applies the thresholds to one hypothesis (sets passes / failed).
 void check_thresholds(Hypothesis& h, const VerifyConfig& config);
-bool agree(const Pose& a, const Pose& b, const VerifyConfig& config);
+// Two T12 agree when they rotate alike and move the peer's data alike: the translation is
+// compared where the data is (at `at`, a point of the peer map), not at the peer map's
+// origin, which may lie 100 m away and turn a 0.3 deg difference into 0.5 m.
+bool agree(const Pose& a, const Pose& b, const Eigen::Vector3d& at, const VerifyConfig& config);
 
 struct Decision {
   int accepted = -1;                // index into `hypotheses`, -1 = no overlap
   int support = 0;                  // further independent hypotheses that agree with it
+  int rivals = 0;                   // independent hypotheses of the strongest disagreeing group
   std::string reason;
 };
 
