@@ -254,8 +254,10 @@ void visit_merge(V& v, C& m) {
   v.field("backend", m.descriptor.backend, Check<std::string>([](const std::string& s) {
             return s.empty() ? std::string("must not be empty") : std::string();
           }));
-  v.field("sectors", m.descriptor.sectors, int_range(8, 4096));
+  v.field("sectors", m.descriptor.sectors, int_range(8, 128));
+  v.field("rows", m.descriptor.rows, int_range(1, 180));
   v.field("band_deg", m.descriptor.band_deg, in_range(0.5, 90));
+  v.field("band_floor_deg", m.descriptor.band_floor_deg, in_range(-90, 0));
   v.field("max_range_m", m.descriptor.max_range_m, positive());
   v.field("min_range_m", m.descriptor.min_range_m, non_negative());
   v.end();
@@ -263,10 +265,13 @@ void visit_merge(V& v, C& m) {
   v.field("neighbors_per_query", m.candidates.neighbors_per_query, int_range(1, 1000));
   v.field("max_candidates", m.candidates.max_candidates, int_range(1, 1000));
   v.field("min_separation_m", m.candidates.min_separation_m, non_negative());
+  v.field("yaw_hypotheses", m.candidates.yaw_hypotheses, int_range(1, 16));
   v.end();
   v.begin("sphere");
   v.field("r", m.sphere.r, in_range(0.5, 500));
   v.field("voxel_m", m.sphere.voxel_m, in_range(0.0, 10));
+  v.field("refine_r", m.sphere.refine_r, in_range(0.0, 500));
+  v.field("refine_voxel_m", m.sphere.refine_voxel_m, in_range(0.0, 10));
   v.end();
   v.begin("coarse");
   v.field("search_xy_m", m.coarse.search_xy_m, non_negative());
@@ -282,6 +287,7 @@ void visit_merge(V& v, C& m) {
   v.end();
   v.begin("gicp");
   v.field("k_neighbors", m.gicp.k_neighbors, int_range(3, 200));
+  v.field("plane_eps", m.gicp.plane_eps, in_range(1e-9, 1));
   v.field("max_correspondence_m", m.gicp.max_correspondence_m, positive());
   v.field("max_iterations", m.gicp.max_iterations, int_range(1, 10000));
   v.field("rotation_eps_rad", m.gicp.rotation_eps_rad, positive());
@@ -290,6 +296,8 @@ void visit_merge(V& v, C& m) {
   v.end();
   v.begin("verify");
   v.field("max_refined", m.verify.max_refined, int_range(1, 1000));
+  v.field("settle_support", m.verify.settle_support, int_range(1, 1000));
+  v.field("min_support", m.verify.min_support, int_range(0, 1000));
   v.field("max_rmse_m", m.verify.max_rmse_m, positive());
   v.field("min_inlier_ratio", m.verify.min_inlier_ratio, in_range(0, 1));
   v.field("inlier_m", m.verify.inlier_m, positive());

@@ -38,8 +38,10 @@ daemon:
 
 descriptor:
   backend: "fourier"        # descriptor backend: every robot of a swarm must use the same
-  sectors: 120              # azimuth bins of the range image
-  band_deg: 10              # half-width of the elevation band every sensor sees (deg)
+  sectors: 120              # azimuth bins of the range image (<= 128)
+  rows: 16                  # elevation bins of the band (1 deg each)
+  band_deg: 10              # the levelled band every sensor sees: [max(-band_deg, band_floor_deg), band_deg]
+  band_floor_deg: -6        # keeps the band above the ground's grazing returns
   max_range_m: 60
   min_range_m: 0.8
 
@@ -47,10 +49,13 @@ candidates:
   neighbors_per_query: 3    # own neighbours looked up per peer descriptor
   max_candidates: 8         # candidate pairs kept after spreading
   min_separation_m: 3       # two candidates closer than this in both maps are one place
+  yaw_hypotheses: 2         # yaw peaks of w tried per pair (a tunnel looks alike both ways)
 
 sphere:
   r: 10                     # sphere radius around each matched keyframe (m)
   voxel_m: 0.25             # downsampling of both spheres before registration (m)
+  refine_r: 20              # final refinement of the accepted T12 on larger spheres (m); 0 = off
+  refine_voxel_m: 0.5       # their downsampling (m)
 
 coarse:
   search_xy_m: 8            # translation search half-width around T0 (m)
@@ -66,6 +71,7 @@ coarse:
 
 gicp:
   k_neighbors: 20
+  plane_eps: 0.001          # covariance eigenvalues become (eps, 1, 1)
   max_correspondence_m: 1
   max_iterations: 40
   rotation_eps_rad: 1e-05
@@ -73,11 +79,13 @@ gicp:
   threads: 0                # 0 = OpenMP default
 
 verify:
-  max_refined: 5            # candidates refined with GICP
-  max_rmse_m: 0.25
+  max_refined: 8            # candidates refined with GICP, at most
+  settle_support: 1         # stop refining once this many agree and none disagrees
+  min_support: 1            # independent candidates that must agree with the winner (0 = thresholds alone)
+  max_rmse_m: 0.35
   min_inlier_ratio: 0.45    # over the common volume of the two spheres
   inlier_m: 0.3             # a peer point with an own point this close is an inlier (m)
-  min_eigenvalue: 0.02      # per inlier: rejects degenerate (tunnel-axis) alignments
+  min_eigenvalue: 0.6       # per inlier: rejects degenerate (tunnel-axis) alignments
   agree_translation_m: 0.5  # two independent candidates must agree this well
   agree_rotation_deg: 2
   independent_m: 5

@@ -19,6 +19,3 @@ add_executable(framed framed_main.cpp)
 target_link_libraries(framed PRIVATE frame_daemon_lib CLI11::CLI11 PkgConfig::SYSTEMD)
 target_compile_options(framed PRIVATE ${FRAME_WARNINGS})
 
-# frame_cli.cpp uses spdlog::stderr_color_mt without including its sink header; force it
-# in until the file includes <spdlog/sinks/stdout_color_sinks.h> itself.
-set_source_files_properties(frame_cli.cpp PROPERTIES COMPILE_OPTIONS "-include;spdlog/sinks/stdout_color_sinks.h")

@@ -70,7 +70,6 @@ struct MergeOptions {
 };
 
 int run_merge(const MergeOptions& o) {
-  using Clock = std::chrono::steady_clock;
   MergeConfig config;
   if (!o.config.empty()) config = load_merge_config(o.config);
   if (o.radius > 0) config.sphere.r = o.radius;

@@ -7,3 +7,16 @@ if(TARGET framed)
             ${PROJECT_SOURCE_DIR}/systemd/framed@.service $<TARGET_FILE:framed>)
   set_tests_properties(systemd_unit_verify PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 60)
 endif()
+
+# framed's config handling: the shipped defaults and examples check; a missing file is an
+# error (exit 2) that names it.
+if(TARGET framed)
+  add_test(NAME framed_check_defaults
+    COMMAND $<TARGET_FILE:framed> --check-config --config ${PROJECT_SOURCE_DIR}/config/defaults.yaml)
+  add_test(NAME framed_check_example
+    COMMAND $<TARGET_FILE:framed> --check-config --config ${PROJECT_SOURCE_DIR}/config/examples/robot3.yaml)
+  add_test(NAME framed_missing_config
+    COMMAND $<TARGET_FILE:framed> --check-config --config ${CMAKE_CURRENT_BINARY_DIR}/no_such_robot.yaml)
+  set_tests_properties(framed_missing_config PROPERTIES WILL_FAIL TRUE)
+  set_tests_properties(framed_check_defaults framed_check_example framed_missing_config PROPERTIES TIMEOUT 30)
+endif()

@@ -276,22 +276,21 @@ TEST(DaemonInproc, IdCollisionAndIncompatiblePeersAreNotMerged) {
 TEST(DaemonInproc, ThreeSimulatedRobotsMerge) {
   sim::SimConfig sc;
   sc.robots = 3;
-  sc.keyframes = 40;
-  sc.seed = 3;
+  sc.keyframes = 120;
+  sc.seed = 13;
   sc.sensors = {"vlp16", "os1-64", "vlp16-hires"};
-  sc.overlap = 0.7;
-  sc.world.length_m = 300;
+  sc.overlap = 0.4;
   const sim::SimOutput simout = sim::simulate(sc);
   const int domain = next_domain();
   std::vector<std::unique_ptr<Daemon>> ds;
   for (int r = 0; r < 3; ++r) {
     auto c = config_for(simout.robots[r].name, domain);
-    c.daemon.min_keyframes = 40;  // merge once the whole sequence is in
+    c.daemon.min_keyframes = 120;  // merge once the whole sequence is in
     c.daemon.submap_timeout_s = 2.0;
     ds.push_back(make_daemon(c));
     ds.back()->start();
   }
-  for (size_t k = 0; k < 40; ++k)
+  for (size_t k = 0; k < 120; ++k)
     for (int r = 0; r < 3; ++r) {
       const auto& rb = simout.robots[r];
       SensorInfo s;
@@ -302,9 +301,9 @@ TEST(DaemonInproc, ThreeSimulatedRobotsMerge) {
       s.estimated = false;
       ds[r]->add_keyframe(rb.scans[k].points, rb.poses[k], rb.times[k], &s);
     }
-  // Every pair attempted; the accuracy of what merged is checked below. (Whether every pair
-  // merges on 40 keyframes is the merge engine's business: the swarm test checks it on
-  // longer sequences.)
+  // Every pair attempted (merged, composed or no_overlap); the accuracy of every merged or
+  // composed result is checked below. That every pair merges is the swarm test's check
+  // (tests/test_daemon_swarm.cpp), where the maps are merged as they grow.
   const bool all = eventually([&] {
     for (auto& d : ds)
       if (d->results().size() < 2) return false;

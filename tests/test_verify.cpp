@@ -36,12 +36,24 @@ TEST(Verify, ThresholdsRejectDegenerateAndPoorFits) {
   EXPECT_NE(d.reason.find("no candidate passed"), std::string::npos);
 }
 
-TEST(Verify, SinglePassingCandidateIsAccepted) {
-  const VerifyConfig c;
+TEST(Verify, LoneCandidateNeedsConfirmation) {
+  VerifyConfig c;
   const auto hs = checked({hyp(0, 0, 5.0), hyp(1, 20, 9.0, 0.1)}, c);
   const Decision d = decide(hs, c);
-  EXPECT_EQ(d.accepted, 0);
-  EXPECT_EQ(d.support, 0);
+  EXPECT_EQ(d.accepted, -1) << "one fit with no independent confirmation is published by default";
+  EXPECT_NE(d.reason.find("unconfirmed"), std::string::npos);
+  c.min_support = 0;  // thresholds alone
+  const Decision alone = decide(hs, c);
+  EXPECT_EQ(alone.accepted, 0);
+  EXPECT_EQ(alone.support, 0);
+}
+
+TEST(Verify, IndependentAgreementIsAccepted) {
+  const VerifyConfig c;
+  const auto hs = checked({hyp(0, 0, 5.0), hyp(1, 20, 5.1)}, c);
+  const Decision d = decide(hs, c);
+  EXPECT_GE(d.accepted, 0);
+  EXPECT_EQ(d.support, 1);
 }
 
 TEST(Verify, DisagreeingIndependentPlacesAreAmbiguous) {

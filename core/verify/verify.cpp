@@ -94,6 +94,11 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     d.reason = why.str();
     return d;
   }
+  if (evidence[top] < 1 + c.min_support) {
+    why << "unconfirmed: " << evidence[top] - 1 << " independent candidate(s) agree, " << c.min_support << " needed";
+    d.reason = why.str();
+    return d;
+  }
   d.accepted = static_cast<int>(groups[top].front() - hypotheses.data());
   d.support = evidence[top] - 1;
   why << "passed thresholds; " << d.support << " independent candidate(s) agree";

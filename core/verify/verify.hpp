@@ -10,7 +10,9 @@ namespace frame {
 
 struct VerifyConfig {
   int max_refined = 8;              // candidates refined with GICP, at most
-  int settle_support = 2;           // stop refining once this many agree and none disagrees
+  int settle_support = 1;           // stop refining once this many agree and none disagrees
+  int min_support = 1;              // independent hypotheses that must agree with the winner:
+                                    // a lone fit, however good, is no merge (0 = thresholds alone)
   double max_rmse_m = 0.35;         // GICP RMSE over its correspondences (< max_correspondence_m)
   double min_inlier_ratio = 0.45;   // over the common volume of the two spheres
   double inlier_m = 0.3;            // a peer point with an own point this close is an inlier
