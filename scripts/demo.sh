@@ -25,6 +25,7 @@ VENDORS=(fastdds fastdds cyclonedds)
 
 say() { printf '\033[1m== %s\033[0m\n' "$*"; }
 
+bash "$ROOT/scripts/setup.sh"   # installs the Debian packages that are missing (a no-op otherwise)
 if [ ! -x "$BUILD/daemon/framed" ] || [ ! -x "$BUILD/daemon/frame" ]; then
   say "building frame and framed in $BUILD"
   cmake -S "$ROOT" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release >/dev/null
