@@ -8,7 +8,7 @@ PKGS=(
   libfastrtps-dev fastddsgen cyclonedds-dev cyclonedds-tools
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev nlohmann-json3-dev libsystemd-dev libtbb-dev libpng-dev
-  iproute2 nftables systemd
+  iproute2 nftables systemd python3
 )
 missing=()
 for p in "${PKGS[@]}"; do

@@ -20,3 +20,9 @@ if(TARGET framed)
   set_tests_properties(framed_missing_config PROPERTIES WILL_FAIL TRUE)
   set_tests_properties(framed_check_defaults framed_check_example framed_missing_config PROPERTIES TIMEOUT 30)
 endif()
+
+# frame merge end to end on a small simulation (exit codes, JSON fields, --out, bad input).
+if(TARGET frame)
+  add_test(NAME cli_frame_merge COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_merge.sh $<TARGET_FILE:frame>)
+  set_tests_properties(cli_frame_merge PROPERTIES TIMEOUT 300)
+endif()
