@@ -49,10 +49,10 @@ Pose pose_from12(const std::vector<double>& v, size_t offset) {
   return T;
 }
 
-std::vector<Pose> read_poses(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) throw InputError(file + ": cannot open (a sequence needs poses.txt)");
-  std::vector<Pose> poses;
+// Calls f(line_number, numbers) for every non-blank line of a text file of numbers;
+// a token that is not a number is an error naming the file and the line.
+template <class F>
+void for_each_number_line(std::ifstream& in, const std::string& file, F&& f) {
   std::string line;
   size_t n = 0;
   while (std::getline(in, line)) {
@@ -61,11 +61,20 @@ std::vector<Pose> read_poses(const std::string& file) {
     bool ok = false;
     const auto v = numbers(line, &ok);
     if (!ok) throw InputError(at(file, n) + "not a number in \"" + line.substr(0, 60) + "\"");
+    f(n, v);
+  }
+}
+
+std::vector<Pose> read_poses(const std::string& file) {
+  std::ifstream in(file);
+  if (!in) throw InputError(file + ": cannot open (a sequence needs poses.txt)");
+  std::vector<Pose> poses;
+  for_each_number_line(in, file, [&](size_t n, const std::vector<double>& v) {
     if (v.size() != 12) throw InputError(at(file, n) + "expected 12 numbers (3x4 row-major pose), got " + std::to_string(v.size()));
     const Pose T = pose_from12(v, 0);
     if (!is_rotation(T.linear())) throw InputError(at(file, n) + "the 3x3 part is not a rotation matrix");
     poses.push_back(T);
-  }
+  });
   if (poses.empty()) throw InputError(file + ": no poses");
   return poses;
 }
@@ -91,16 +100,10 @@ std::optional<Pose> read_calib_tr(const std::string& file) {
 std::vector<double> read_times(const std::string& file, size_t expected) {
   std::ifstream in(file);
   std::vector<double> t;
-  std::string line;
-  size_t n = 0;
-  while (std::getline(in, line)) {
-    ++n;
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    bool ok = false;
-    const auto v = numbers(line, &ok);
-    if (!ok || v.size() != 1) throw InputError(at(file, n) + "expected one time in seconds");
+  for_each_number_line(in, file, [&](size_t n, const std::vector<double>& v) {
+    if (v.size() != 1) throw InputError(at(file, n) + "expected one time in seconds");
     t.push_back(v[0]);
-  }
+  });
   if (t.size() != expected)
     throw InputError(file + ": " + std::to_string(t.size()) + " times for " + std::to_string(expected) + " poses");
   return t;
