@@ -4,6 +4,7 @@
 // includes everything after downsampling (covariances, k-d trees, iterations) for both.
 // Counters: ms of each, the time ratio pcl/frame, and both errors against the ground truth.
 // Also times estimate_offset on a balm sphere pair whose keyframes are ~4 m apart.
+#include "core/io/frame_indexed.hpp"
 #include "core/io/sequence.hpp"
 #include "core/registration/coarse.hpp"
 #include "core/registration/gicp.hpp"
@@ -44,24 +45,9 @@ const std::vector<Pair>& kitti_pairs() {
   static const std::vector<Pair> pairs = [] {
     std::vector<Pair> out;
     const std::string dir = data_dir() + "/kitti00/";
-    std::ifstream in(dir + "pairs.txt");
-    std::string line;
-    auto scan = [&](const std::string& idx) {
-      std::ostringstream n;
-      n << dir << "scans/" << std::setw(6) << std::setfill('0') << idx;
-      const std::string bin = n.str() + ".bin";
-      return frame::voxel_downsample(frame::load_cloud(std::filesystem::exists(bin) ? bin : n.str() + ".pcd"), kVoxel);
-    };
-    while (std::getline(in, line)) {
-      if (line.empty() || line[0] == '#') continue;
-      std::istringstream ls(line);
-      std::string t, s, rest;
-      ls >> t >> s;
-      std::getline(ls, rest);
-      const auto T = frame::parse_pose_line(rest);
-      if (!T) continue;
-      out.push_back({t + "-" + s, scan(t), scan(s), *T});
-    }
+    auto scan = [&](int frame) { return frame::voxel_downsample(frame::load_cloud(frame::indexed_scan_path(dir + "scans", frame)), kVoxel); };
+    for (const frame::ScanPair& p : frame::read_scan_pairs(dir + "pairs.txt"))
+      out.push_back({std::to_string(p.target) + "-" + std::to_string(p.source), scan(p.target), scan(p.source), p.T_target_source});
     return out;
   }();
   return pairs;

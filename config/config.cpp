@@ -301,6 +301,7 @@ void visit_merge(V& v, C& m) {
   v.field("max_rmse_m", m.verify.max_rmse_m, positive());
   v.field("min_inlier_ratio", m.verify.min_inlier_ratio, in_range(0, 1));
   v.field("inlier_m", m.verify.inlier_m, positive());
+  v.field("max_surface_rms_m", m.verify.max_surface_rms_m, positive());
   v.field("min_eigenvalue", m.verify.min_eigenvalue, non_negative());
   v.field("agree_translation_m", m.verify.agree_translation_m, positive());
   v.field("agree_rotation_deg", m.verify.agree_rotation_deg, positive());

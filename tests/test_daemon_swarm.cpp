@@ -279,12 +279,10 @@ class Swarm : public ::testing::Test {
 
 }  // namespace
 
-// DISABLED: open defect, reported on issue #4. In the simulated mine's identical stretches
-// the merge engine publishes wrong transforms (seen: robot3 <- robot1 off by 152 m / 178 deg,
-// backed by several candidates that agree, being shifted by one stretch). The test is
-// right and must be re-enabled once verification rejects periodic ambiguity; run it with
-//   tests/test_daemon_swarm --gtest_also_run_disabled_tests --gtest_filter=*ThreeDaemons*
-TEST_F(Swarm, DISABLED_ThreeDaemonsFastDdsAndCyclone) {
+// The mine's identical cross-cuts once made this publish robot3 <- robot1 off by 152 m /
+// 178 deg, backed by shifted candidates that agreed: verification now checks the fit at the
+// scale of the wall's roughness (verify.max_surface_rms_m), which no look-alike repeats.
+TEST_F(Swarm, ThreeDaemonsFastDdsAndCyclone) {
   const auto T_world = simulate3(120, 13);
   const std::vector<std::string> ids{"robot1", "robot2", "robot3"};
   const std::vector<std::string> vendors{"fastdds", "fastdds", "cyclonedds"};

@@ -1,5 +1,6 @@
 // Sequence directories: every bad input is an error that names the file (and the line);
 // corrupt scans are rejected, never read as garbage.
+#include "core/io/frame_indexed.hpp"
 #include "core/io/sequence.hpp"
 #include "test_util.hpp"
 
@@ -125,6 +126,25 @@ TEST_F(SequenceDir, NonFinitePointsAreDropped) {
   const float nan = std::numeric_limits<float>::quiet_NaN();
   write_scan(0, {1, 2, 3, 0, nan, 0, 0, 0});
   EXPECT_EQ(load_scan(open_sequence(dir.string()), 0).size(), 1u);
+}
+
+TEST_F(SequenceDir, FrameIndexedPosesAndPairs) {
+  write("poses.txt", std::string("# frame T\n\n7 ") + kIdentity + "12 1 0 0 2 0 1 0 3 0 0 1 4\n");
+  const auto poses = read_indexed_poses((dir / "poses.txt").string());
+  ASSERT_EQ(poses.size(), 2u);
+  EXPECT_EQ(poses[0].frame, 7);
+  EXPECT_EQ(poses[1].frame, 12);
+  EXPECT_DOUBLE_EQ(poses[1].T.translation().y(), 3.0);
+  write("pairs.txt", std::string("7 12 ") + kIdentity + "7 x " + kIdentity);
+  try {
+    read_scan_pairs((dir / "pairs.txt").string());
+    FAIL() << "a pair line without its second frame number was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("pairs.txt:2"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(read_scan_pairs((dir / "absent.txt").string()), InputError);
+  write_scan(3, {1, 2, 3, 0});
+  EXPECT_EQ(fs::path(indexed_scan_path((dir / "velodyne").string(), 3)).filename(), "000003.bin");
 }
 
 TEST(PoseLine, RoundTrips) {

@@ -1,6 +1,7 @@
 // Two robots from the real balm sequence (A = scans 0-114, B = 115-176), B's frame moved
 // by random yaws and translations: the merge must recover the transform, also when B is
 // thinned to a 16-beam +-15 deg sensor; and balm against KITTI must be "no overlap".
+#include "core/io/frame_indexed.hpp"
 #include "core/io/sequence.hpp"
 #include "core/pipeline/offline.hpp"
 #include "core/scan/sensor.hpp"
@@ -120,23 +121,10 @@ TEST(MergeBalm, RecoversRandomFrames16BeamPeer) {
 // KITTI's seven scans (a street in Karlsruhe) as a robot: no place of it is in balm.
 RobotMap kitti_robot(const DescriptorBackend& backend) {
   RobotMap robot;
-  std::ifstream in(test::data_path("kitti00/poses.txt"));
-  std::string line;
-  while (std::getline(in, line)) {
-    std::istringstream s(line);
-    int frame = 0;
-    s >> frame;
-    std::string rest;
-    std::getline(s, rest);
-    const auto T = parse_pose_line(rest);
-    if (!T) continue;
-    char name[32];
-    std::snprintf(name, sizeof name, "%06d", frame);
-    const std::string base = test::data_path("kitti00/scans/") + name;
-    const std::string path = std::filesystem::exists(base + ".bin") ? base + ".bin" : base + ".pcd";
-    const Cloud scan = load_cloud(path);
-    robot.map.insert(scan, *T);
-    robot.keyframes.push_back({frame, *T, backend.compute(scan, *T, estimate_sensor(scan))});
+  for (const IndexedPose& p : read_indexed_poses(test::data_path("kitti00/poses.txt"))) {
+    const Cloud scan = load_cloud(indexed_scan_path(test::data_path("kitti00/scans"), p.frame));
+    robot.map.insert(scan, p.T);
+    robot.keyframes.push_back({p.frame, p.T, backend.compute(scan, p.T, estimate_sensor(scan))});
   }
   return robot;
 }

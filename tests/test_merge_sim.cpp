@@ -6,20 +6,24 @@
 #include "sim/simulate.hpp"
 #include "test_util.hpp"
 
+#include <algorithm>
 #include <iostream>
 
 namespace frame {
 namespace {
 
-RobotMap robot_map(const sim::SimOutput& s, size_t r, const DescriptorBackend& backend) {
+// Robot r's side after its first n keyframes (all of them by default): what a daemon holds
+// while the robot explores.
+RobotMap robot_map(const sim::SimOutput& s, size_t r, const DescriptorBackend& backend, size_t n = SIZE_MAX) {
   const sim::SimRobot& robot = s.robots[r];
+  const std::vector<Pose> poses(robot.poses.begin(), robot.poses.begin() + std::min(n, robot.poses.size()));
   SensorInfo sensor;
   sensor.beams = robot.lidar.beams;
   sensor.vfov_min_deg = robot.lidar.vfov_min_deg;
   sensor.vfov_max_deg = robot.lidar.vfov_max_deg;
   sensor.max_range_m = robot.lidar.max_range_m;
   sensor.estimated = false;
-  return build_robot_map([&](size_t k) { return robot.scans[k].points; }, robot.poses, sensor, backend, {});
+  return build_robot_map([&](size_t k) { return robot.scans[k].points; }, poses, sensor, backend, {});
 }
 
 // M_own ∪ T M_peer as one robot side: the recursive merge of the paper.
@@ -104,6 +108,43 @@ TEST(MergeSim, RecursiveOverFourRobots) {
     if (out.status != MergeStatus::Merged) return;
     m = merged(m, peer, out.T_own_peer);
   }
+}
+
+// The swarm test's world (tests/test_daemon_swarm.cpp): the mine's run of identical
+// cross-cuts. The first four cases, robots part-way through their runs, and robot2 <->
+// robot3 once published wrong T12s (off by 30-150 m, often 180 deg), backed by candidates that agreed, shifted by
+// one cross-cut: a merge must be right, "no overlap" is the safe answer. The whole runs
+// overlap (40% of each path is shared with the next robot's) and most of them must merge.
+TEST(MergeSim, LookAlikeCrossCutsNeverMergeWrong) {
+  sim::SimConfig c = base(13, 3, {"vlp16", "os1-64", "vlp16-hires"});
+  c.overlap = 0.4;
+  const sim::SimOutput s = sim::simulate(c);
+  const auto backend = make_descriptor_backend({});
+  struct Case { size_t own, n_own, peer, n_peer; };
+  const size_t all = SIZE_MAX;
+  const std::vector<Case> cases{{2, 60, 0, 60},    {0, 40, 2, 80},    {2, 40, 1, 60},    {0, 20, 2, 100},
+                                {0, all, 1, all},  {1, all, 0, all},  {1, all, 2, all},  {2, all, 1, all},
+                                {0, all, 2, all},  {2, all, 0, all}};
+  int whole_runs_merged = 0;
+  for (const Case& k : cases) {
+    const RobotMap own = robot_map(s, k.own, *backend, k.n_own), peer = robot_map(s, k.peer, *backend, k.n_peer);
+    const MergeOutcome m = merge_robot_maps(own, peer, *backend, {});
+    auto part = [](size_t r, size_t n) {
+      return "robot" + std::to_string(r + 1) + (n == SIZE_MAX ? std::string() : "[0," + std::to_string(n) + ")");
+    };
+    const std::string what = part(k.own, k.n_own) + " <- " + part(k.peer, k.n_peer);
+    if (m.status != MergeStatus::Merged) {
+      std::cout << what << ": no overlap (" << m.reason << ")\n";
+      continue;
+    }
+    const Pose truth = sim::ground_truth_between(s, k.own, k.peer);
+    const double te = translation_error(truth, m.T_own_peer), re = rotation_error_deg(truth, m.T_own_peer);
+    std::cout << what << ": T_e " << te << " m, R_e " << re << " deg (" << m.reason << ")\n";
+    EXPECT_LE(te, 0.10) << what << " is a wrong merge";
+    EXPECT_LE(re, 0.5) << what << " is a wrong merge";
+    whole_runs_merged += k.n_own == all && te <= 0.10 && re <= 0.5;
+  }
+  EXPECT_GE(whole_runs_merged, 4) << "safe, but the whole runs overlap and should merge";
 }
 
 TEST(MergeSim, RobotsThatNeverSeeTheSamePlace) {

@@ -1,5 +1,6 @@
 // GICP on the real KITTI 00 pairs (../shared/data/kitti00), from identity, against the
 // survey-grade ground truth and against PCL's GICP on the same inputs.
+#include "core/io/frame_indexed.hpp"
 #include "core/io/sequence.hpp"
 #include "core/registration/gicp.hpp"
 #include "core/submap/voxel.hpp"
@@ -11,9 +12,6 @@
 
 #include <gtest/gtest.h>
 
-#include <fstream>
-#include <iomanip>
-#include <sstream>
 
 namespace {
 
@@ -26,36 +24,8 @@ constexpr double kMaxCorrespondence = 1.0;
 constexpr int kNeighbors = 20;
 constexpr int kMaxIterations = 64;
 
-struct Pair {
-  std::string target, source;
-  Pose T_target_source;
-};
-
-std::vector<Pair> read_pairs(const std::string& path) {
-  std::ifstream in(path);
-  std::vector<Pair> pairs;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    std::istringstream ls(line);
-    Pair p;
-    ls >> p.target >> p.source;
-    std::string rest;
-    std::getline(ls, rest);
-    const auto T = frame::parse_pose_line(rest);
-    if (!T) continue;
-    p.T_target_source = *T;
-    pairs.push_back(p);
-  }
-  return pairs;
-}
-
-std::string scan_path(const std::string& frame_index) {
-  std::ostringstream name;
-  name << std::setw(6) << std::setfill('0') << frame_index;
-  const std::string bin = frame::test::data_path("kitti00/scans/" + name.str() + ".bin");
-  if (std::ifstream(bin).good()) return bin;
-  return frame::test::data_path("kitti00/scans/" + name.str() + ".pcd");
+std::string scan_path(int frame_index) {
+  return frame::indexed_scan_path(frame::test::data_path("kitti00/scans"), frame_index);
 }
 
 frame::GicpConfig frame_config() {
@@ -92,10 +62,10 @@ Pose pcl_gicp(const Cloud& target, const Cloud& source, const frame::GicpConfig&
 
 TEST(RegistrationKitti, GicpFromIdentityMatchesGroundTruthAndBeatsPcl) {
   FRAME_REQUIRE_DATA("kitti00/pairs.txt");
-  const std::vector<Pair> pairs = read_pairs(frame::test::data_path("kitti00/pairs.txt"));
+  const std::vector<frame::ScanPair> pairs = frame::read_scan_pairs(frame::test::data_path("kitti00/pairs.txt"));
   ASSERT_EQ(pairs.size(), 5u);
   const frame::GicpConfig config = frame_config();
-  for (const Pair& p : pairs) {
+  for (const frame::ScanPair& p : pairs) {
     const Cloud target = frame::voxel_downsample(frame::load_cloud(scan_path(p.target)), kVoxel);
     const Cloud source = frame::voxel_downsample(frame::load_cloud(scan_path(p.source)), kVoxel);
     const frame::GicpResult r = frame::align_gicp(target, source, Pose::Identity(), config);
@@ -105,7 +75,7 @@ TEST(RegistrationKitti, GicpFromIdentityMatchesGroundTruthAndBeatsPcl) {
     const double re = frame::rotation_error_deg(p.T_target_source, r.T_target_source);
     const double te_pcl = frame::translation_error(p.T_target_source, T_pcl);
     const double re_pcl = frame::rotation_error_deg(p.T_target_source, T_pcl);
-    const std::string name = p.target + "-" + p.source;
+    const std::string name = std::to_string(p.target) + "-" + std::to_string(p.source);
     std::cout << "pair " << name << " points " << target.size() << "/" << source.size()
               << " frame: t " << te * 100 << " cm r " << re << " deg it " << r.iterations
               << " inliers " << r.inlier_ratio << " rmse " << r.rmse_m << " min_eig "

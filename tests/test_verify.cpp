@@ -5,6 +5,8 @@
 #include "core/verify/verify.hpp"
 #include "test_util.hpp"
 
+#include <cmath>
+
 namespace frame {
 namespace {
 
@@ -94,6 +96,44 @@ TEST(Overlap, CountsOnlyTheCommonVolume) {
   Pose up = Pose::Identity();
   up.translation().z() = 0.5;
   EXPECT_DOUBLE_EQ(check.check(peer, up).ratio, 0.0);
+}
+
+// A rough floor: what a look-alike place does not repeat.
+float rough(float x, float y) {
+  return 0.10f * std::sin(2.1f * x + 0.3f) * std::sin(1.7f * y) + 0.05f * std::sin(3.3f * x + 1.1f * y);
+}
+
+TEST(Overlap, SurfaceRmsTellsAPlaceFromItsLookAlike) {
+  Cloud own, peer;
+  for (int i = -80; i <= 80; ++i)
+    for (int j = -80; j <= 80; ++j) {
+      const float x = i * 0.1f, y = j * 0.1f;
+      own.emplace_back(x, y, rough(x, y));
+      // The peer samples the same floor elsewhere on its grid, 5 cm off the own samples.
+      peer.emplace_back(x + 0.05f, y + 0.05f, rough(x + 0.05f, y + 0.05f));
+    }
+  const OverlapChecker check(own, Eigen::Vector3d::Zero(), 6.0, 0.3);
+  const OverlapStats right = check.check(peer, Pose::Identity());
+  EXPECT_GT(right.ratio, 0.99);
+  EXPECT_LT(right.surface_rms_m, 0.01);
+  // Slid by 2 m, the floor is still a floor: every point has an own point within 0.3 m,
+  // but the bumps no longer match.
+  Pose slid = Pose::Identity();
+  slid.translation().x() = 2.0;
+  const OverlapStats look_alike = check.check(peer, slid);
+  EXPECT_GT(look_alike.ratio, 0.95);
+  EXPECT_GT(look_alike.surface_rms_m, 0.05) << "the default verify.max_surface_rms_m would not tell them apart";
+}
+
+TEST(Verify, ThresholdsRejectAPoorSurfaceFit) {
+  const VerifyConfig c;
+  std::vector<Hypothesis> hs{hyp(0, 0, 0), hyp(1, 10, 0)};
+  hs[0].quality.surface_rms_m = 0.02;
+  hs[1].quality.surface_rms_m = 0.09;
+  hs = checked(hs, c);
+  EXPECT_TRUE(hs[0].passes) << hs[0].failed;
+  EXPECT_FALSE(hs[1].passes);
+  EXPECT_NE(hs[1].failed.find("surface"), std::string::npos);
 }
 
 KeyframeDescriptor kf(int id, double x, std::vector<float> q) {

@@ -129,7 +129,9 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
                                                   SphereRegion{kf_own.T_map_sensor.translation(), r_sphere});
       const GicpResult g = align_gicp(*os.gicp, *src, coarse.T_target_source, config.gicp);
       Quality q = quality_of(g);
-      q.inlier_ratio = os.overlap->check(peer_ds, g.T_target_source).ratio;
+      const OverlapStats ov = os.overlap->check(peer_ds, g.T_target_source);
+      q.inlier_ratio = ov.ratio;
+      q.surface_rms_m = ov.surface_rms_m;
       const double score = q.inlier_ratio * q.min_eigenvalue;
       if (score <= best) continue;
       best = score, yaw = y, coarse_score = coarse.score;
@@ -141,8 +143,9 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
     h.peer_position = kf_peer.T_map_sensor.translation();
     check_thresholds(h, config.verify);
     spdlog::debug("candidate {} (own {}, peer {}, d={:.3f}, yaw={:.1f}): coarse {:.2f}, rmse {:.3f}, inliers {:.2f}, "
-                  "eig {:.3f} -> {}", c, kf_own.keyframe, kf_peer.keyframe, cand.distance, yaw.yaw_rad * 180 / M_PI,
-                  coarse_score, h.quality.rmse_m, h.quality.inlier_ratio, h.quality.min_eigenvalue,
+                  "surface {:.3f}, eig {:.3f} -> {}", c, kf_own.keyframe, kf_peer.keyframe, cand.distance,
+                  yaw.yaw_rad * 180 / M_PI, coarse_score, h.quality.rmse_m, h.quality.inlier_ratio, h.quality.surface_rms_m,
+                  h.quality.min_eigenvalue,
                   h.passes ? "pass" : h.failed);
     hypotheses.push_back(h);
     matches.push_back({kf_own.keyframe, kf_peer.keyframe, cand.distance, yaw.yaw_rad * 180.0 / M_PI});
@@ -152,6 +155,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
     if (early.accepted >= 0 && early.rivals == 0 && early.support >= config.verify.settle_support) break;
   }
   out.candidates_tried = static_cast<int>(hypotheses.size());
+  out.hypotheses = hypotheses;
 
   // 3. Verification decides.
   const Decision d = decide(hypotheses, config.verify);

@@ -72,6 +72,7 @@ struct MergeOutcome {
   size_t submap_bytes = 0;       // bytes of the peer spheres that were requested
   int candidates_tried = 0;
   std::string reason;            // why no overlap, or which checks passed
+  std::vector<Hypothesis> hypotheses;  // every refined candidate, for diagnostics
 };
 
 MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescriptor>& peer,

@@ -14,6 +14,10 @@ struct OverlapStats {
   size_t common = 0;         // peer points (in the own frame) inside the own sphere
   size_t inliers = 0;        // of those, with an own point within inlier_m
   double ratio = 0.0;        // inliers / common
+  // RMS distance of the inliers to the own surface (the plane through the nearest own
+  // point): the fine-scale fit. The inlier ratio at 0.3 m cannot tell a place from its
+  // look-alike; the wall's roughness can, because it never repeats.
+  double surface_rms_m = 0.0;
 };
 
 class OverlapChecker {
@@ -25,6 +29,7 @@ class OverlapChecker {
   OverlapStats check(const Cloud& peer_sphere, const Pose& T_own_peer) const;
 
  private:
+  void estimate_normals();
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

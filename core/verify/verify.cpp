@@ -15,6 +15,8 @@ void check_thresholds(Hypothesis& h, const VerifyConfig& c) {
     why << "rmse " << h.quality.rmse_m << " m > " << c.max_rmse_m;
   else if (h.quality.inlier_ratio < c.min_inlier_ratio)
     why << "inlier ratio " << h.quality.inlier_ratio << " < " << c.min_inlier_ratio;
+  else if (h.quality.surface_rms_m > c.max_surface_rms_m)
+    why << "surface rms " << h.quality.surface_rms_m << " m > " << c.max_surface_rms_m << " (a look-alike place?)";
   else if (h.quality.min_eigenvalue < c.min_eigenvalue)
     why << "min eigenvalue " << h.quality.min_eigenvalue << " < " << c.min_eigenvalue << " (degenerate, e.g. a straight tunnel)";
   h.failed = why.str();

@@ -16,6 +16,11 @@ struct VerifyConfig {
   double max_rmse_m = 0.35;         // GICP RMSE over its correspondences (< max_correspondence_m)
   double min_inlier_ratio = 0.45;   // over the common volume of the two spheres
   double inlier_m = 0.3;            // a peer point with an own point this close is an inlier
+  // The inliers' RMS distance to the own surface. A look-alike place fits at inlier_m, but
+  // not at the scale of the wall's roughness, which never repeats. Measured: simulated mine
+  // right 0.008-0.015 m, look-alikes 0.088-0.111 m; balm right 0.028-0.036 m,
+  // its corridor seen backwards (180 deg off) 0.058-0.062 m.
+  double max_surface_rms_m = 0.05;
   double min_eigenvalue = 0.6;      // per inlier: a straight tunnel leaves its axis free (synthetic corridor: 0.56)
   double agree_translation_m = 0.5; // two candidates agree when their T12 differ less
   double agree_rotation_deg = 2.0;
@@ -28,6 +33,7 @@ struct Quality {
   double rmse_m = 0.0;
   double inlier_ratio = 0.0;
   double min_eigenvalue = 0.0;
+  double surface_rms_m = 0.0;       // inliers' distance to the own surface (see overlap.hpp)
 };
 
 struct Hypothesis {
