@@ -5,18 +5,54 @@
 #include <Eigen/Eigenvalues>
 
 #include <cmath>
-#include <unordered_set>
+#include <unordered_map>
 
 namespace frame {
+
+namespace {
+
+struct Surfel {
+  Eigen::Vector3f p;
+  Eigen::Vector3f n = Eigen::Vector3f::Zero();  // unit normal of the own surface at p; zero where no plane
+  bool has_n = false;                           // n is estimated on first use
+};
+using Cells = std::unordered_map<uint64_t, std::vector<Surfel>>;
+
+// Normal of an own point from the own points within 2 cells (a 5x5x5 block): the
+// smallest principal axis, kept only where the neighbourhood is flat enough to be a plane.
+// On first use only: most own points are never the nearest to an inlier.
+const Eigen::Vector3f& normal(const Cells& cells, float inv, Surfel& sf) {
+  if (sf.has_n) return sf.n;
+  sf.has_n = true;
+  const float s = 1.0f / inv, r2 = 4.0f * s * s;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d sum2 = Eigen::Matrix3d::Zero();
+  int n = 0;
+  for (int dx = -2; dx <= 2; ++dx)
+    for (int dy = -2; dy <= 2; ++dy)
+      for (int dz = -2; dz <= 2; ++dz) {
+        const auto it = cells.find(voxel_key(sf.p + Eigen::Vector3f(dx * s, dy * s, dz * s), inv));
+        if (it == cells.end()) continue;
+        for (const auto& o : it->second) {
+          if ((o.p - sf.p).squaredNorm() > r2) continue;
+          const Eigen::Vector3d q = o.p.cast<double>();
+          sum += q, sum2 += q * q.transpose(), ++n;
+        }
+      }
+  if (n < 5) return sf.n;
+  const Eigen::Vector3d mean = sum / n;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(sum2 / n - mean * mean.transpose());
+  if (es.eigenvalues()(0) > 0.1 * es.eigenvalues()(1)) return sf.n;  // an edge or clutter, not a plane
+  sf.n = es.eigenvectors().col(0).cast<float>();
+  return sf.n;
+}
+
+}  // namespace
 
 // A voxel hash at inlier_m: a point is an inlier when an own point lies in its voxel or a
 // face/edge/corner neighbour and within inlier_m. Exact within that radius, O(1) a query.
 struct OverlapChecker::Impl {
-  struct Surfel {
-    Eigen::Vector3f p;
-    Eigen::Vector3f n;  // unit normal of the own surface at p; zero where it is no plane
-  };
-  std::unordered_map<uint64_t, std::vector<Surfel>> cells;
+  Cells cells;
   Eigen::Vector3f center;
   float r2 = 0, inlier2 = 0, inv = 1;
 };
@@ -28,38 +64,7 @@ OverlapChecker::OverlapChecker(const Cloud& own, const Eigen::Vector3d& center, 
   impl_->inlier2 = static_cast<float>(inlier_m * inlier_m);
   impl_->inv = static_cast<float>(1.0 / inlier_m);
   impl_->cells.reserve(own.size());
-  for (const auto& p : own) impl_->cells[voxel_key(p, impl_->inv)].push_back({p, Eigen::Vector3f::Zero()});
-  estimate_normals();
-}
-
-// Normal of each own point from the own points within 2 inlier_m (its 5x5x5 cells): the
-// smallest principal axis, kept only where the neighbourhood is flat enough to be a plane.
-void OverlapChecker::estimate_normals() {
-  const float s = 1.0f / impl_->inv, r2 = 4.0f * s * s;
-  for (auto& [key, cell] : impl_->cells) {
-    for (auto& sf : cell) {
-      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-      Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
-      int n = 0;
-      for (int dx = -2; dx <= 2; ++dx)
-        for (int dy = -2; dy <= 2; ++dy)
-          for (int dz = -2; dz <= 2; ++dz) {
-            const auto it = impl_->cells.find(voxel_key(sf.p + Eigen::Vector3f(dx * s, dy * s, dz * s), impl_->inv));
-            if (it == impl_->cells.end()) continue;
-            for (const auto& o : it->second) {
-              if ((o.p - sf.p).squaredNorm() > r2) continue;
-              const Eigen::Vector3d q = o.p.cast<double>();
-              mean += q, sum += q * q.transpose(), ++n;
-            }
-          }
-      if (n < 5) continue;
-      mean /= n;
-      const Eigen::Matrix3d cov = sum / n - mean * mean.transpose();
-      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
-      if (es.eigenvalues()(0) > 0.1 * es.eigenvalues()(1)) continue;  // an edge or clutter, not a plane
-      sf.n = es.eigenvectors().col(0).cast<float>();
-    }
-  }
+  for (const auto& p : own) impl_->cells[voxel_key(p, impl_->inv)].push_back({p});
 }
 
 OverlapChecker::~OverlapChecker() = default;
@@ -76,22 +81,23 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
     const Eigen::Vector3f p = R * p0 + t;
     if ((p - impl_->center).squaredNorm() > impl_->r2) continue;
     ++st.common;
-    const Impl::Surfel* nearest = nullptr;
+    Surfel* nearest = nullptr;
     float best = impl_->inlier2;
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dz = -1; dz <= 1; ++dz) {
           const auto it = impl_->cells.find(voxel_key(p + Eigen::Vector3f(dx * s, dy * s, dz * s), impl_->inv));
           if (it == impl_->cells.end()) continue;
-          for (const auto& q : it->second) {
+          for (auto& q : it->second) {
             const float d2 = (q.p - p).squaredNorm();
             if (d2 <= best) best = d2, nearest = &q;
           }
         }
     if (!nearest) continue;
     ++st.inliers;
-    if (nearest->n.isZero()) continue;
-    const double d = nearest->n.dot(p - nearest->p);
+    const Eigen::Vector3f& n = normal(impl_->cells, impl_->inv, *nearest);
+    if (n.isZero()) continue;
+    const double d = n.dot(p - nearest->p);
     sum_d2 += d * d, ++on_planes;
   }
   st.ratio = st.common ? static_cast<double>(st.inliers) / static_cast<double>(st.common) : 0.0;

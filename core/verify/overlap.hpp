@@ -26,10 +26,10 @@ class OverlapChecker {
   OverlapChecker(const Cloud& own_sphere, const Eigen::Vector3d& center, double r, double inlier_m);
   ~OverlapChecker();
   OverlapChecker(OverlapChecker&&) noexcept;
+  // Not thread-safe: the own surface normals are estimated on first use.
   OverlapStats check(const Cloud& peer_sphere, const Pose& T_own_peer) const;
 
  private:
-  void estimate_normals();
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
