@@ -147,6 +147,21 @@ TEST(MergeSim, LookAlikeCrossCutsNeverMergeWrong) {
   EXPECT_GE(whole_runs_merged, 4) << "safe, but the whole runs overlap and should merge";
 }
 
+// Long, smooth, self-similar corridors: their junctions look alike and their walls have no
+// roughness to tell them apart. This build publishes no wrong T12 there (it once did: a
+// 108 m shift along the grid, at the edge of the conditioning threshold); it does not
+// merge them either, which the output says.
+TEST(MergeSim, SelfSimilarCorridorsNeverMergeWrong) {
+  sim::SimConfig c = base(13, 2, {"vlp16", "os1-64"});
+  c.world.type = sim::WorldType::Corridors;
+  c.overlap = 0.4;
+  const sim::SimOutput s = sim::simulate(c);
+  const auto backend = make_descriptor_backend({});
+  const RobotMap a = robot_map(s, 0, *backend), b = robot_map(s, 1, *backend);
+  expect_not_wrong(merge_robot_maps(a, b, *backend, {}), sim::ground_truth_between(s, 0, 1), "corridors 1 <- 2");
+  expect_not_wrong(merge_robot_maps(b, a, *backend, {}), sim::ground_truth_between(s, 1, 0), "corridors 2 <- 1");
+}
+
 TEST(MergeSim, RobotsThatNeverSeeTheSamePlace) {
   sim::SimConfig c = base(14, 2, {"vlp16", "os1-64"});
   c.mode = sim::PathMode::Disjoint;

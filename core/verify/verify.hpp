@@ -21,7 +21,10 @@ struct VerifyConfig {
   // right 0.008-0.015 m, look-alikes 0.088-0.111 m; balm right 0.028-0.036 m,
   // its corridor seen backwards (180 deg off) 0.058-0.062 m.
   double max_surface_rms_m = 0.05;
-  double min_eigenvalue = 0.6;      // per inlier: a straight tunnel leaves its axis free (synthetic corridor: 0.56)
+  // Per inlier: a straight tunnel leaves its axis free. Measured: right fits 0.96-2.0 on
+  // balm, 1.39-37 in the simulated mine; a synthetic straight corridor 0.56, look-alike
+  // junctions of smooth corridors and balm's wrong places 0.60-0.85.
+  double min_eigenvalue = 0.9;
   double agree_translation_m = 0.5; // two candidates agree when their T12 differ less
   double agree_rotation_deg = 2.0;
   double independent_m = 5.0;       // two candidates whose keyframes are this far apart, in
