@@ -73,9 +73,9 @@ gicp:
   k_neighbors: 20
   plane_eps: 0.001          # covariance eigenvalues become (eps, 1, 1)
   max_correspondence_m: 1
-  max_iterations: 40
-  rotation_eps_rad: 1e-05
-  translation_eps_m: 0.0001
+  max_iterations: 20
+  rotation_eps_rad: 0.0001
+  translation_eps_m: 0.001
   threads: 0                # 0 = OpenMP default
 
 verify:

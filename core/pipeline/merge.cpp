@@ -19,6 +19,10 @@ double ms_since(Clock::time_point t) { return std::chrono::duration<double, std:
 // Bytes a sphere costs on the wire: int16 x y z relative to the centre (see transport/).
 constexpr size_t kBytesPerPoint = 6;
 
+// A yaw peak is refined with GICP only when its offset search scored at least this
+// fraction of the best peak's.
+constexpr double kGicpCoarseFraction = 0.7;
+
 // The own sphere around one own keyframe, prepared once for all candidates that use it.
 struct OwnSphere {
   Cloud points;
@@ -123,18 +127,29 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
     YawEstimate yaw;
     double best = -1.0;
     double coarse_score = 0.0;
+    // GICP is most of the cost: a yaw peak whose offset search scored far below the best
+    // one's does not get it.
+    struct Start { YawEstimate yaw; CoarseResult coarse; };
+    std::vector<Start> starts;
     for (const YawEstimate& y : backend.estimate_yaws(kf_own.d, kf_peer.d, config.candidates.yaw_hypotheses)) {
       const Pose T0 = initial_transform(kf_own.T_map_sensor, kf_peer.T_map_sensor, y.yaw_rad);
-      const CoarseResult coarse = estimate_offset(os.points, peer_ds, T0, config.coarse,
-                                                  SphereRegion{kf_own.T_map_sensor.translation(), r_sphere});
-      const GicpResult g = align_gicp(*os.gicp, *src, coarse.T_target_source, config.gicp);
+      starts.push_back({y, estimate_offset(os.points, peer_ds, T0, config.coarse,
+                                           SphereRegion{kf_own.T_map_sensor.translation(), r_sphere})});
+    }
+    double best_coarse = 0.0;
+    for (const Start& st : starts) best_coarse = std::max(best_coarse, st.coarse.score);
+    for (const Start& st : starts) {
+      spdlog::debug("candidate {}: yaw peak {:.1f} deg, offset search {:.2f}", c, st.yaw.yaw_rad * 180 / M_PI,
+                    st.coarse.score);
+      if (st.coarse.score < kGicpCoarseFraction * best_coarse) continue;
+      const GicpResult g = align_gicp(*os.gicp, *src, st.coarse.T_target_source, config.gicp);
       Quality q = quality_of(g);
       const OverlapStats ov = os.overlap->check(peer_ds, g.T_target_source);
       q.inlier_ratio = ov.ratio;
       q.surface_rms_m = ov.surface_rms_m;
       const double score = q.inlier_ratio * q.min_eigenvalue;
       if (score <= best) continue;
-      best = score, yaw = y, coarse_score = coarse.score;
+      best = score, yaw = st.yaw, coarse_score = st.coarse.score;
       h.T_own_peer = g.T_target_source;
       h.quality = q;
     }

@@ -27,12 +27,23 @@ struct SphereConfig {
   double refine_voxel_m = 0.5;
 };
 
+// The merge's GICP stops at 1 mm / 1e-4 rad updates, or after 20 iterations: far finer
+// than verification and the 20 m refinement resolve, and on balm merge_total drops from
+// 432 to 321 ms (mean over 20 seeds, same 17/20 recovered).
+inline GicpConfig merge_gicp_defaults() {
+  GicpConfig c;
+  c.max_iterations = 20;
+  c.rotation_eps_rad = 1e-4;
+  c.translation_eps_m = 1e-3;
+  return c;
+}
+
 struct MergeConfig {
   DescriptorConfig descriptor;
   CandidateConfig candidates;
   SphereConfig sphere;
   CoarseConfig coarse;
-  GicpConfig gicp;
+  GicpConfig gicp = merge_gicp_defaults();
   VerifyConfig verify;
 };
 
