@@ -48,7 +48,7 @@ descriptor:
 candidates:
   neighbors_per_query: 3    # own neighbours looked up per peer descriptor
   max_candidates: 8         # candidate pairs kept after spreading
-  min_separation_m: 3       # two candidates closer than this in both maps are one place
+  min_separation_m: 5       # two candidates closer than this in both maps are one place
   yaw_hypotheses: 2         # yaw peaks of w tried per pair (a tunnel looks alike both ways)
 
 sphere:

@@ -100,9 +100,9 @@ TEST(MergeBalm, RecoversRandomFramesSameSensor) {
   const auto backend = make_descriptor_backend({});
   const Robots& r = balm_robots(*backend);
   const Tally t = run_seeds(r.a, r.b, r.T_a_b, *backend);
-  // Issue #2 asks for 19/20; measured 17/20 (the other 3 at 0.20-0.23 m). The bound below
+  // Issue #2 asks for 19/20; measured 18/20 (the other 2 at 0.20-0.23 m). The bound below
   // is what this build achieves, so that a regression fails; the gap is reported.
-  EXPECT_GE(t.recovered, 17);
+  EXPECT_GE(t.recovered, 18);
   EXPECT_EQ(t.gross, 0) << "a wrong transform published as a merge";
 }
 

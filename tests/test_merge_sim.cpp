@@ -87,9 +87,7 @@ TEST(MergeSim, NoSharedTrajectoryPointButSamePlace) {
   EXPECT_GT(sim::trajectory_distance(s, 0, 1), 1.0) << "the trajectories must not share a point";
   const auto backend = make_descriptor_backend({});
   const RobotMap a = robot_map(s, 0, *backend), b = robot_map(s, 1, *backend);
-  // Issue #3 asks for a merge here; this build answers "no overlap" (the 16- and 128-beam
-  // descriptors of side-by-side paths are too far apart in q). It must never be wrong.
-  expect_not_wrong(merge_robot_maps(a, b, *backend, {}), sim::ground_truth_between(s, 0, 1), "parallel");
+  expect_recovers(merge_robot_maps(a, b, *backend, {}), sim::ground_truth_between(s, 0, 1), "parallel");
 }
 
 TEST(MergeSim, RecursiveOverFourRobots) {

@@ -12,7 +12,10 @@ namespace frame {
 struct CandidateConfig {
   int neighbors_per_query = 3;    // own neighbours looked up for each peer q
   int max_candidates = 8;         // pairs kept after spreading
-  double min_separation_m = 3.0;  // spreading distance in the own and peer maps
+  // Spreading distance in the own and peer maps. Verification's independence distance
+  // (VerifyConfig::independent_m): closer pairs cut the same spheres and are no second
+  // opinion. From 3 m to 5 m on balm: 17 -> 18 of 20 recovered, merge_total 325 -> 245 ms.
+  double min_separation_m = 5.0;
   int yaw_hypotheses = 2;         // yaw peaks of w tried per pair (a tunnel is alike both ways)
 };
 
