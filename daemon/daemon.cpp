@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -50,6 +51,16 @@ bool same_transform(const transport::Pose12& a, const transport::Pose12& b) {
   return translation_error(A, B) < 0.01 && rotation_error_deg(A, B) < 0.05;
 }
 
+// Why a keyframe pose cannot be used, or "" when it can: every source (replay, the DDS
+// keyframe topic, the API) passes here, and a bad pose would corrupt the map for good.
+std::string pose_problem(const Pose& T) {
+  if (!T.matrix().allFinite()) return "the pose is not finite";
+  const Eigen::Matrix3d R = T.linear();
+  if ((R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-3 || R.determinant() < 0)
+    return "the pose's 3x3 part is not a rotation";
+  return "";
+}
+
 struct QueuedKeyframe {
   Cloud scan;
   Pose T_map_sensor;
@@ -80,6 +91,7 @@ struct Daemon::Impl {
   std::unique_ptr<DescriptorBackend> backend;
 
   std::atomic<bool> running{false};
+  std::atomic<uint64_t> keyframes_rejected{0};  // bad pose or points: logged and dropped
   std::thread ingest_thread, service_thread, merge_thread;
 
   // Ingest queue.
@@ -152,6 +164,11 @@ struct Daemon::Impl {
     };
     h.on_keyframe = [this](const transport::KeyframeMsg& k) {
       if (k.robot_id != config.robot_id) return;
+      if (k.xyz.size() % 3 != 0) {
+        ++keyframes_rejected;
+        log->error("keyframe {} from the keyframe topic dropped: {} floats is not x y z triples", k.keyframe, k.xyz.size());
+        return;
+      }
       Cloud scan;
       scan.reserve(k.xyz.size() / 3);
       for (size_t i = 0; i + 2 < k.xyz.size(); i += 3) scan.emplace_back(k.xyz[i], k.xyz[i + 1], k.xyz[i + 2]);
@@ -193,7 +210,15 @@ struct Daemon::Impl {
     }
   }
 
-  void ingest(const QueuedKeyframe& k) {
+  void ingest(QueuedKeyframe& k) {
+    if (const std::string why = pose_problem(k.T_map_sensor); !why.empty()) {
+      ++keyframes_rejected;
+      throw std::invalid_argument(why);
+    }
+    const size_t before = k.scan.size();
+    k.scan.erase(std::remove_if(k.scan.begin(), k.scan.end(), [](const Eigen::Vector3f& p) { return !p.allFinite(); }),
+                 k.scan.end());
+    if (k.scan.size() < before) log->warn("keyframe: {} non-finite points dropped", before - k.scan.size());
     if (k.sensor) sensor = k.sensor;
     if (!sensor) {
       sensor = estimate_sensor(k.scan);
@@ -553,7 +578,8 @@ struct Daemon::Impl {
                   {"submap_bytes_received", stats.submap_bytes_received},
                   {"sphere_requests_served", stats.sphere_requests_served},
                   {"merges", stats.merges},
-                  {"results_published", stats.results_published}};
+                  {"results_published", stats.results_published},
+                  {"keyframes_rejected", keyframes_rejected.load()}};
     return j.dump(1);
   }
 
@@ -605,6 +631,8 @@ void Daemon::stop() {
 }
 
 void Daemon::add_keyframe(Cloud scan, const Pose& T_map_sensor, double stamp, const SensorInfo* sensor) {
+  if (const std::string why = pose_problem(T_map_sensor); !why.empty())
+    throw std::invalid_argument("add_keyframe: " + why);
   QueuedKeyframe k{std::move(scan), T_map_sensor, stamp, std::nullopt};
   if (sensor) k.sensor = *sensor;
   impl_->enqueue_keyframe(std::move(k));
@@ -625,6 +653,7 @@ DaemonStats Daemon::stats() const {
   }
   std::lock_guard<std::mutex> lock(impl_->ingest_mutex);
   s.queued_keyframes = impl_->ingest_queue.size();
+  s.keyframes_rejected = impl_->keyframes_rejected;
   return s;
 }
 

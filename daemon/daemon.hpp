@@ -45,6 +45,7 @@ struct DaemonStats {
   size_t keyframes = 0;
   size_t map_points = 0;
   size_t queued_keyframes = 0;
+  uint64_t keyframes_rejected = 0;     // a pose that is no rigid motion, or malformed points
   uint64_t descriptor_bytes_sent = 0;
   uint64_t submap_bytes_sent = 0;      // sphere replies served to peers
   uint64_t submap_bytes_received = 0;
@@ -69,6 +70,7 @@ class Daemon {
   // The library input: a keyframe scan (sensor frame) at its pose in the own map frame.
   // Queued; the descriptor is computed on the ingest thread. Thread-safe.
   // `sensor` null: estimated from the first scan.
+  // Throws std::invalid_argument for a pose that is not finite or not a rigid motion.
   void add_keyframe(Cloud scan, const Pose& T_map_sensor, double stamp = 0.0, const SensorInfo* sensor = nullptr);
 
   // Blocks until every queued keyframe is in the map (tests, replay end). False on timeout.

@@ -273,6 +273,48 @@ TEST(DaemonInproc, IdCollisionAndIncompatiblePeersAreNotMerged) {
 
 // Three simulated robots (different LiDARs) on one bus: every daemon ends with a T12 for
 // every peer, close to the ground truth.
+// input.source dds: a SLAM process (or a bridge) publishes the robot's keyframes on
+// frame/keyframes. The daemon takes its own robot's, and drops with a logged error what
+// would corrupt its map: a pose that is not a rigid motion, points that are not triples.
+TEST(DaemonInproc, KeyframesFromTheKeyframeTopic) {
+  const int domain = next_domain();
+  auto c = config_for("slam_robot", domain);
+  c.transport.subscribe_keyframes = true;
+  auto d = make_daemon(c);
+  d->start();
+  RawPeer slam(domain);
+  auto msg = [](const std::string& id, int k, const Pose& T, const Cloud& scan) {
+    transport::KeyframeMsg m;
+    m.robot_id = id;
+    m.keyframe = k;
+    m.pose = to_pose12(T);
+    m.stamp = k * 0.1;
+    for (const auto& p : scan) m.xyz.insert(m.xyz.end(), {p.x(), p.y(), p.z()});
+    return m;
+  };
+  for (int k = 0; k < 3; ++k) slam.t->publish(msg("slam_robot", k, at(k), ring_scan(0.1 * k)));
+  slam.t->publish(msg("another_robot", 0, at(0), ring_scan(0)));  // not ours: ignored
+  Pose sheared = at(4);
+  sheared.linear()(0, 1) = 0.5;
+  slam.t->publish(msg("slam_robot", 3, sheared, ring_scan(0.3)));
+  Pose nan = at(5);
+  nan.translation().x() = std::nan("");
+  slam.t->publish(msg("slam_robot", 4, nan, ring_scan(0.4)));
+  auto odd = msg("slam_robot", 5, at(6), ring_scan(0.5));
+  odd.xyz.pop_back();
+  slam.t->publish(odd);
+  Cloud with_nan = ring_scan(0.6);
+  with_nan[0].x() = std::nanf("");
+  slam.t->publish(msg("slam_robot", 6, at(7), with_nan));  // kept, the bad point dropped
+
+  EXPECT_TRUE(eventually([&] { return d->stats().keyframes == 4 && d->stats().keyframes_rejected == 3; }, 10.0))
+      << "keyframes " << d->stats().keyframes << ", rejected " << d->stats().keyframes_rejected;
+  EXPECT_TRUE(d->wait_ingested(5.0));
+  EXPECT_EQ(d->stats().keyframes, 4u);
+  EXPECT_THROW(d->add_keyframe(ring_scan(0), nan), std::invalid_argument);
+  d->stop();
+}
+
 TEST(DaemonInproc, ThreeSimulatedRobotsMerge) {
   sim::SimConfig sc;
   sc.robots = 3;

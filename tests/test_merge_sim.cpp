@@ -109,39 +109,43 @@ TEST(MergeSim, RecursiveOverFourRobots) {
 }
 
 // The swarm test's world (tests/test_daemon_swarm.cpp): the mine's run of identical
-// cross-cuts. The first four cases, robots part-way through their runs, and robot2 <->
-// robot3 once published wrong T12s (off by 30-150 m, often 180 deg), backed by candidates that agreed, shifted by
-// one cross-cut: a merge must be right, "no overlap" is the safe answer. The whole runs
-// overlap (40% of each path is shared with the next robot's) and most of them must merge.
+// cross-cuts, three robots with different LiDARs. A daemon merges whatever part of both
+// runs it holds, so every own/peer prefix pair is tried (150 merges). Before verification
+// checked the surface fit, 34 of 101 such merges were wrong (off by 30-150 m, often
+// 180 deg: candidates shifted by one cross-cut agreed). A merge must be right; "no
+// overlap" is the safe answer. The whole runs overlap (40% of each path is shared with
+// the next robot's) and most of them must merge.
 TEST(MergeSim, LookAlikeCrossCutsNeverMergeWrong) {
   sim::SimConfig c = base(13, 3, {"vlp16", "os1-64", "vlp16-hires"});
   c.overlap = 0.4;
   const sim::SimOutput s = sim::simulate(c);
   const auto backend = make_descriptor_backend({});
-  struct Case { size_t own, n_own, peer, n_peer; };
-  const size_t all = SIZE_MAX;
-  const std::vector<Case> cases{{2, 60, 0, 60},    {0, 40, 2, 80},    {2, 40, 1, 60},    {0, 20, 2, 100},
-                                {0, all, 1, all},  {1, all, 0, all},  {1, all, 2, all},  {2, all, 1, all},
-                                {0, all, 2, all},  {2, all, 0, all}};
-  int whole_runs_merged = 0;
-  for (const Case& k : cases) {
-    const RobotMap own = robot_map(s, k.own, *backend, k.n_own), peer = robot_map(s, k.peer, *backend, k.n_peer);
-    const MergeOutcome m = merge_robot_maps(own, peer, *backend, {});
-    auto part = [](size_t r, size_t n) {
-      return "robot" + std::to_string(r + 1) + (n == SIZE_MAX ? std::string() : "[0," + std::to_string(n) + ")");
-    };
-    const std::string what = part(k.own, k.n_own) + " <- " + part(k.peer, k.n_peer);
-    if (m.status != MergeStatus::Merged) {
-      std::cout << what << ": no overlap (" << m.reason << ")\n";
-      continue;
+  const std::vector<size_t> prefixes{20, 40, 60, 80, 120};
+  std::vector<std::vector<RobotMap>> maps(3);
+  for (size_t r = 0; r < 3; ++r)
+    for (size_t n : prefixes) maps[r].push_back(robot_map(s, r, *backend, n));
+  int merges = 0, merged_right = 0, whole_runs_merged = 0;
+  for (size_t own = 0; own < 3; ++own)
+    for (size_t peer = 0; peer < 3; ++peer) {
+      if (own == peer) continue;
+      const Pose truth = sim::ground_truth_between(s, own, peer);
+      for (size_t i = 0; i < prefixes.size(); ++i)
+        for (size_t j = 0; j < prefixes.size(); ++j) {
+          const MergeOutcome m = merge_robot_maps(maps[own][i], maps[peer][j], *backend, {});
+          ++merges;
+          if (m.status != MergeStatus::Merged) continue;
+          const double te = translation_error(truth, m.T_own_peer), re = rotation_error_deg(truth, m.T_own_peer);
+          const std::string what = "robot" + std::to_string(own + 1) + "[0," + std::to_string(prefixes[i]) +
+                                   ") <- robot" + std::to_string(peer + 1) + "[0," + std::to_string(prefixes[j]) + ")";
+          EXPECT_LE(te, 0.10) << what << " is a wrong merge (" << m.reason << ")";
+          EXPECT_LE(re, 0.5) << what << " is a wrong merge (" << m.reason << ")";
+          const bool right = te <= 0.10 && re <= 0.5;
+          merged_right += right;
+          whole_runs_merged += right && i + 1 == prefixes.size() && j + 1 == prefixes.size();
+        }
     }
-    const Pose truth = sim::ground_truth_between(s, k.own, k.peer);
-    const double te = translation_error(truth, m.T_own_peer), re = rotation_error_deg(truth, m.T_own_peer);
-    std::cout << what << ": T_e " << te << " m, R_e " << re << " deg (" << m.reason << ")\n";
-    EXPECT_LE(te, 0.10) << what << " is a wrong merge";
-    EXPECT_LE(re, 0.5) << what << " is a wrong merge";
-    whole_runs_merged += k.n_own == all && te <= 0.10 && re <= 0.5;
-  }
+  std::cout << merges << " merges of prefixes: " << merged_right << " merged right, "
+            << whole_runs_merged << "/6 whole-run pairs merged\n";
   EXPECT_GE(whole_runs_merged, 4) << "safe, but the whole runs overlap and should merge";
 }
 
