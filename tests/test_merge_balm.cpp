@@ -60,7 +60,7 @@ Pose random_frame(std::mt19937_64& rng) {
 // about 0.1-0.2 m here, so results between 0.20 and 0.5 m are counted, not forbidden).
 struct Tally {
   int recovered = 0, wrong = 0, gross = 0, no_overlap = 0;
-  double worst_t = 0, worst_r = 0, max_ms = 0;
+  double worst_t = 0, worst_r = 0, max_ms = 0, sum_ms = 0;
 };
 
 Tally run_seeds(const RobotMap& a, const RobotMap& b, const Pose& T_a_b, const DescriptorBackend& backend) {
@@ -73,6 +73,7 @@ Tally run_seeds(const RobotMap& a, const RobotMap& b, const Pose& T_a_b, const D
     const Pose truth = T_a_b * X.inverse();
     const MergeOutcome m = merge_robot_maps(a, moved, backend, config);
     t.max_ms = std::max(t.max_ms, m.timing.total_ms);
+    t.sum_ms += m.timing.total_ms;
     if (m.status != MergeStatus::Merged) {
       ++t.no_overlap;
       std::cout << "seed " << seed << ": no overlap (" << m.reason << ")\n";
@@ -90,8 +91,8 @@ Tally run_seeds(const RobotMap& a, const RobotMap& b, const Pose& T_a_b, const D
     }
   }
   std::cout << "recovered " << t.recovered << "/20, over 0.20 m " << t.wrong << " (gross " << t.gross << "), no overlap " << t.no_overlap
-            << "; worst recovered T_e " << t.worst_t << " m, R_e " << t.worst_r << " deg; max merge_total "
-            << t.max_ms << " ms\n";
+            << "; worst recovered T_e " << t.worst_t << " m, R_e " << t.worst_r << " deg; merge_total mean "
+            << t.sum_ms / 20 << " ms, max " << t.max_ms << " ms\n";
   return t;
 }
 
