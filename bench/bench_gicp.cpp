@@ -4,6 +4,7 @@
 // includes everything after downsampling (covariances, k-d trees, iterations) for both.
 // Counters: ms of each, the time ratio pcl/frame, and both errors against the ground truth.
 // Also times estimate_offset on a balm sphere pair whose keyframes are ~4 m apart.
+#include "bench/pcl_gicp_baseline.hpp"
 #include "core/io/frame_indexed.hpp"
 #include "core/io/sequence.hpp"
 #include "core/registration/coarse.hpp"
@@ -11,9 +12,6 @@
 #include "core/submap/voxel.hpp"
 
 #include <benchmark/benchmark.h>
-#include <pcl/point_cloud.h>
-#include <pcl/point_types.h>
-#include <pcl/registration/gicp.h>
 
 #include <chrono>
 #include <filesystem>
@@ -59,32 +57,8 @@ frame::GicpConfig gicp_config() {
   return c;
 }
 
-pcl::PointCloud<pcl::PointXYZ>::Ptr to_pcl(const Cloud& c) {
-  pcl::PointCloud<pcl::PointXYZ>::Ptr out(new pcl::PointCloud<pcl::PointXYZ>);
-  out->reserve(c.size());
-  for (const auto& p : c) out->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
-  return out;
-}
-
 Pose run_frame(const Pair& p, const frame::GicpConfig& c) {
   return frame::align_gicp(p.target, p.source, Pose::Identity(), c).T_target_source;
-}
-
-Pose run_pcl(const pcl::PointCloud<pcl::PointXYZ>::Ptr& target, const pcl::PointCloud<pcl::PointXYZ>::Ptr& source,
-             const frame::GicpConfig& c) {
-  pcl::GeneralizedIterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> gicp;
-  gicp.setCorrespondenceRandomness(c.k_neighbors);
-  gicp.setMaxCorrespondenceDistance(c.max_correspondence_m);
-  gicp.setMaximumIterations(c.max_iterations);
-  gicp.setTransformationEpsilon(c.translation_eps_m);
-  gicp.setRotationEpsilon(c.rotation_eps_rad);
-  gicp.setInputTarget(target);
-  gicp.setInputSource(source);
-  pcl::PointCloud<pcl::PointXYZ> aligned;
-  gicp.align(aligned, Eigen::Matrix4f::Identity());
-  Pose T;
-  T.matrix() = gicp.getFinalTransformation().cast<double>();
-  return T;
 }
 
 bool have_kitti(benchmark::State& state) {
@@ -105,7 +79,7 @@ void BM_GicpVsPcl(benchmark::State& state) {
   const Pair& p = kitti_pairs().at(static_cast<size_t>(state.range(0)));
   state.SetLabel(p.name);
   const frame::GicpConfig c = gicp_config();
-  const auto target = to_pcl(p.target), source = to_pcl(p.source);
+  const auto target = frame::baseline::to_pcl(p.target), source = frame::baseline::to_pcl(p.source);
   double frame_ms = 0, pcl_ms = 0;
   Pose T_frame, T_pcl;
   for (auto _ : state) {
@@ -113,7 +87,7 @@ void BM_GicpVsPcl(benchmark::State& state) {
     T_frame = run_frame(p, c);
     frame_ms += ms_since(t0);
     t0 = std::chrono::steady_clock::now();
-    T_pcl = run_pcl(target, source, c);
+    T_pcl = frame::baseline::pcl_gicp(target, source, c);
     pcl_ms += ms_since(t0);
     benchmark::DoNotOptimize(T_frame);
     benchmark::DoNotOptimize(T_pcl);

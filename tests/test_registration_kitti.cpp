@@ -1,14 +1,12 @@
 // GICP on the real KITTI 00 pairs (../shared/data/kitti00), from identity, against the
 // survey-grade ground truth and against PCL's GICP on the same inputs.
+#include "bench/pcl_gicp_baseline.hpp"
 #include "core/io/frame_indexed.hpp"
 #include "core/io/sequence.hpp"
 #include "core/registration/gicp.hpp"
 #include "core/submap/voxel.hpp"
 #include "test_util.hpp"
 
-#include <pcl/point_cloud.h>
-#include <pcl/point_types.h>
-#include <pcl/registration/gicp.h>
 
 #include <gtest/gtest.h>
 
@@ -36,30 +34,6 @@ frame::GicpConfig frame_config() {
   return c;
 }
 
-pcl::PointCloud<pcl::PointXYZ>::Ptr to_pcl(const Cloud& c) {
-  pcl::PointCloud<pcl::PointXYZ>::Ptr out(new pcl::PointCloud<pcl::PointXYZ>);
-  out->reserve(c.size());
-  for (const auto& p : c) out->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
-  return out;
-}
-
-// PCL's GICP with the same neighbourhoods, outlier distance and convergence thresholds.
-Pose pcl_gicp(const Cloud& target, const Cloud& source, const frame::GicpConfig& c) {
-  pcl::GeneralizedIterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> gicp;
-  gicp.setCorrespondenceRandomness(c.k_neighbors);
-  gicp.setMaxCorrespondenceDistance(c.max_correspondence_m);
-  gicp.setMaximumIterations(c.max_iterations);
-  gicp.setTransformationEpsilon(c.translation_eps_m);
-  gicp.setRotationEpsilon(c.rotation_eps_rad);
-  gicp.setInputTarget(to_pcl(target));
-  gicp.setInputSource(to_pcl(source));
-  pcl::PointCloud<pcl::PointXYZ> aligned;
-  gicp.align(aligned, Eigen::Matrix4f::Identity());
-  Pose T;
-  T.matrix() = gicp.getFinalTransformation().cast<double>();
-  return T;
-}
-
 TEST(RegistrationKitti, GicpFromIdentityMatchesGroundTruthAndBeatsPcl) {
   FRAME_REQUIRE_DATA("kitti00/pairs.txt");
   const std::vector<frame::ScanPair> pairs = frame::read_scan_pairs(frame::test::data_path("kitti00/pairs.txt"));
@@ -69,7 +43,7 @@ TEST(RegistrationKitti, GicpFromIdentityMatchesGroundTruthAndBeatsPcl) {
     const Cloud target = frame::voxel_downsample(frame::load_cloud(scan_path(p.target)), kVoxel);
     const Cloud source = frame::voxel_downsample(frame::load_cloud(scan_path(p.source)), kVoxel);
     const frame::GicpResult r = frame::align_gicp(target, source, Pose::Identity(), config);
-    const Pose T_pcl = pcl_gicp(target, source, config);
+    const Pose T_pcl = frame::baseline::pcl_gicp(frame::baseline::to_pcl(target), frame::baseline::to_pcl(source), config);
 
     const double te = frame::translation_error(p.T_target_source, r.T_target_source);
     const double re = frame::rotation_error_deg(p.T_target_source, r.T_target_source);
