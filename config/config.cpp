@@ -306,6 +306,12 @@ void visit_merge(V& v, C& m) {
   v.field("agree_translation_m", m.verify.agree_translation_m, positive());
   v.field("agree_rotation_deg", m.verify.agree_rotation_deg, positive());
   v.field("independent_m", m.verify.independent_m, non_negative());
+  v.field("confirmations", m.verify.confirmations, int_range(0, 16));
+  v.field("confirm_lead_eigenvalue", m.verify.confirm_lead_eigenvalue, non_negative());
+  v.field("confirm_lead_inlier_ratio", m.verify.confirm_lead_inlier_ratio, in_range(0, 1));
+  v.field("confirm_min_look_alike_q", m.verify.confirm_min_look_alike_q, non_negative());
+  v.field("path_clearance_m", m.verify.path_clearance_m, positive());
+  v.field("max_path_collisions", m.verify.max_path_collisions, int_range(0, 1000000));
   v.end();
 }
 

@@ -54,8 +54,8 @@ candidates:
 sphere:
   r: 10                     # sphere radius around each matched keyframe (m)
   voxel_m: 0.25             # downsampling of both spheres before registration (m)
-  refine_r: 20              # final refinement of the accepted T12 on larger spheres (m); 0 = off
-  refine_voxel_m: 0.5       # their downsampling (m)
+  refine_r: 25              # final refinement of the accepted T12 on larger spheres (m); 0 = off
+  refine_voxel_m: 0.7       # their downsampling (m)
 
 coarse:
   search_xy_m: 8            # translation search half-width around T0 (m)
@@ -90,3 +90,9 @@ verify:
   agree_translation_m: 0.5  # two independent candidates must agree this well
   agree_rotation_deg: 2
   independent_m: 5
+  confirmations: 2                 # predicted spheres that may back a lone passing candidate
+  confirm_lead_eigenvalue: 3       # a confirmation in a tunnel counts for a lead conditioned this well
+  confirm_lead_inlier_ratio: 0.95  # ... and explains this much of its common volume
+  confirm_min_look_alike_q: 0.45   # ... and only where the own map has no look-alike of the place (q distance)
+  path_clearance_m: 0.2            # the peer path under T12 keeps this clear of own points (m)
+  max_path_collisions: 2           # ... save this many samples (a wall crossing is 3-4)

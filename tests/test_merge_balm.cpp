@@ -101,9 +101,8 @@ TEST(MergeBalm, RecoversRandomFramesSameSensor) {
   const auto backend = make_descriptor_backend({});
   const Robots& r = balm_robots(*backend);
   const Tally t = run_seeds(r.a, r.b, r.T_a_b, *backend);
-  // Issue #2 asks for 19/20; measured 18/20 (the other 2 at 0.20-0.23 m). The bound below
-  // is what this build achieves, so that a regression fails; the gap is reported.
-  EXPECT_GE(t.recovered, 18);
+  // Issue #2: at least 19 of 20 within 0.20 m / 1 deg (measured 20/20, worst 0.198 m).
+  EXPECT_GE(t.recovered, 19);
   EXPECT_EQ(t.gross, 0) << "a wrong transform published as a merge";
 }
 
@@ -112,11 +111,11 @@ TEST(MergeBalm, RecoversRandomFrames16BeamPeer) {
   const auto backend = make_descriptor_backend({});
   const Robots& r = balm_robots(*backend);
   const Tally t = run_seeds(r.a, r.b16, r.T_a_b, *backend);
-  // Issue #2 asks for 19/20; this build answers "no overlap" for the 16-beam peer (the
-  // candidates disagree), which is safe but not the target: reported, not hidden. What must
-  // hold already is that no wrong transform is published.
+  // Issue #2: the same 19 of 20 with a 16-beam +-15 deg peer. Its one right candidate
+  // is confirmed on a predicted sphere (no second candidate fits: the others lie in
+  // corridors), so this also tests that path.
+  EXPECT_GE(t.recovered, 19);
   EXPECT_EQ(t.gross, 0) << "a wrong transform published as a merge";
-  EXPECT_EQ(t.recovered + t.wrong + t.no_overlap, 20);
 }
 
 // KITTI's seven scans (a street in Karlsruhe) as a robot: no place of it is in balm.

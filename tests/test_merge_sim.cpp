@@ -115,24 +115,24 @@ TEST(MergeSim, RecursiveOverFourRobots) {
 // 180 deg: candidates shifted by one cross-cut agreed). A merge must be right; "no
 // overlap" is the safe answer. The whole runs overlap (40% of each path is shared with
 // the next robot's) and most of them must merge.
-TEST(MergeSim, LookAlikeCrossCutsNeverMergeWrong) {
-  sim::SimConfig c = base(13, 3, {"vlp16", "os1-64", "vlp16-hires"});
-  c.overlap = 0.4;
-  const sim::SimOutput s = sim::simulate(c);
+// Every ordered pair of robots, every own/peer prefix: a merge, when published, must be
+// right. Returns the merges published right, and how many of them joined the whole runs.
+struct Sweep { int merges = 0, right = 0, whole_runs = 0; };
+Sweep sweep_prefixes(const sim::SimOutput& s, const std::vector<size_t>& prefixes) {
   const auto backend = make_descriptor_backend({});
-  const std::vector<size_t> prefixes{20, 40, 60, 80, 120};
-  std::vector<std::vector<RobotMap>> maps(3);
-  for (size_t r = 0; r < 3; ++r)
-    for (size_t n : prefixes) maps[r].push_back(robot_map(s, r, *backend, n));
-  int merges = 0, merged_right = 0, whole_runs_merged = 0;
-  for (size_t own = 0; own < 3; ++own)
-    for (size_t peer = 0; peer < 3; ++peer) {
+  const size_t n = s.robots.size();
+  std::vector<std::vector<RobotMap>> maps(n);
+  for (size_t r = 0; r < n; ++r)
+    for (size_t k : prefixes) maps[r].push_back(robot_map(s, r, *backend, k));
+  Sweep out;
+  for (size_t own = 0; own < n; ++own)
+    for (size_t peer = 0; peer < n; ++peer) {
       if (own == peer) continue;
       const Pose truth = sim::ground_truth_between(s, own, peer);
       for (size_t i = 0; i < prefixes.size(); ++i)
         for (size_t j = 0; j < prefixes.size(); ++j) {
           const MergeOutcome m = merge_robot_maps(maps[own][i], maps[peer][j], *backend, {});
-          ++merges;
+          ++out.merges;
           if (m.status != MergeStatus::Merged) continue;
           const double te = translation_error(truth, m.T_own_peer), re = rotation_error_deg(truth, m.T_own_peer);
           const std::string what = "robot" + std::to_string(own + 1) + "[0," + std::to_string(prefixes[i]) +
@@ -140,13 +140,34 @@ TEST(MergeSim, LookAlikeCrossCutsNeverMergeWrong) {
           EXPECT_LE(te, 0.10) << what << " is a wrong merge (" << m.reason << ")";
           EXPECT_LE(re, 0.5) << what << " is a wrong merge (" << m.reason << ")";
           const bool right = te <= 0.10 && re <= 0.5;
-          merged_right += right;
-          whole_runs_merged += right && i + 1 == prefixes.size() && j + 1 == prefixes.size();
+          out.right += right;
+          out.whole_runs += right && i + 1 == prefixes.size() && j + 1 == prefixes.size();
         }
     }
-  std::cout << merges << " merges of prefixes: " << merged_right << " merged right, "
-            << whole_runs_merged << "/6 whole-run pairs merged\n";
-  EXPECT_GE(whole_runs_merged, 4) << "safe, but the whole runs overlap and should merge";
+  return out;
+}
+
+TEST(MergeSim, LookAlikeCrossCutsNeverMergeWrong) {
+  sim::SimConfig c = base(13, 3, {"vlp16", "os1-64", "vlp16-hires"});
+  c.overlap = 0.4;
+  const Sweep sw = sweep_prefixes(sim::simulate(c), {20, 40, 60, 80, 120});
+  std::cout << sw.merges << " merges of prefixes: " << sw.right << " merged right, " << sw.whole_runs
+            << "/6 whole-run pairs merged\n";
+  EXPECT_GE(sw.whole_runs, 4) << "safe, but the whole runs overlap and should merge";
+}
+
+// The corridor grid: junctions alike every way (90 deg turns) and every period. These two
+// seeds published wrong merges (a 90 deg turn backed 2 vs 1; grid shifts confirmed on
+// predicted spheres) until the path check and the 2x-rival rule; now none, and few right.
+TEST(MergeSim, CorridorGridPrefixesNeverMergeWrong) {
+  for (uint64_t seed : {5, 21}) {
+    sim::SimConfig c = base(seed, 3, {"vlp16", "os1-64", "vlp16-hires"});
+    c.world.type = sim::WorldType::Corridors;
+    c.overlap = 0.4;
+    const Sweep sw = sweep_prefixes(sim::simulate(c), {20, 60, 100});
+    std::cout << "corridors seed " << seed << ": " << sw.merges << " merges of prefixes, " << sw.right
+              << " merged right\n";
+  }
 }
 
 // Long, smooth, self-similar corridors: their junctions look alike and their walls have no

@@ -1,6 +1,7 @@
 // Verification: thresholds, and agreement between independent candidates. A wrong
 // transform published as a merge is the worst failure, so ambiguity means no overlap.
 #include "core/candidates/candidates.hpp"
+#include "core/verify/free_space.hpp"
 #include "core/verify/overlap.hpp"
 #include "core/verify/verify.hpp"
 #include "test_util.hpp"
@@ -67,12 +68,17 @@ TEST(Verify, DisagreeingIndependentPlacesAreAmbiguous) {
   EXPECT_NE(d.reason.find("ambiguous"), std::string::npos);
 }
 
-TEST(Verify, AgreementOutvotesOneRival) {
+TEST(Verify, AgreementOutvotesOneRivalOnlyByMoreThanTwice) {
   const VerifyConfig c;
-  const auto hs = checked({hyp(0, 0, 5.0, 0.7), hyp(1, 30, 5.1, 0.75), hyp(2, 60, 12.0, 0.9)}, c);
-  const Decision d = decide(hs, c);
+  // Two agreeing places against one: a corridor grid turned by 90 deg did this, so no.
+  const auto two = checked({hyp(0, 0, 5.0, 0.7), hyp(1, 30, 5.1, 0.75), hyp(2, 60, 12.0, 0.9)}, c);
+  EXPECT_EQ(decide(two, c).accepted, -1);
+  const auto three = checked({hyp(0, 0, 5.0, 0.7), hyp(1, 30, 5.1, 0.75), hyp(3, 90, 5.05, 0.72),
+                              hyp(2, 60, 12.0, 0.9)}, c);
+  const Decision d = decide(three, c);
   EXPECT_EQ(d.accepted, 1);  // best of the agreeing group
-  EXPECT_EQ(d.support, 1);
+  EXPECT_EQ(d.support, 2);
+  EXPECT_EQ(d.rivals, 1);
 }
 
 TEST(Verify, SamePlaceDoesNotCountAsIndependentSupport) {
@@ -80,6 +86,90 @@ TEST(Verify, SamePlaceDoesNotCountAsIndependentSupport) {
   // Two hits on the same two spheres agreeing, against one rival: 1 vs 1 independent.
   const auto hs = checked({hyp(0, 0, 5.0), hyp(1, 1.0, 5.05), hyp(2, 40, 12.0)}, c);
   EXPECT_EQ(decide(hs, c).accepted, -1);
+}
+
+// A confirmation is a fit of the lead's T12 on a predicted sphere, new data only.
+Hypothesis confirmation_of(const Hypothesis& lead, double x_m, double eig, double inliers = 0.97) {
+  Hypothesis c = hyp(lead.candidate, x_m, lead.T_own_peer.translation().x(), inliers, eig);
+  c.confirmation = true;
+  return c;
+}
+
+TEST(Verify, TunnelConfirmationCountsOnlyForAStrongLead) {
+  const VerifyConfig c;
+  // The lead: a junction, well conditioned, explaining its whole common volume.
+  auto strong = checked({hyp(0, 0, 5.0, 0.99, 7.0)}, c)[0];
+  // Its confirmation lies along a straight tunnel: low eigenvalue, everything else fine.
+  Hypothesis along = confirmation_of(strong, 10, 0.55);
+  check_confirmation(along, strong, c);
+  EXPECT_TRUE(along.passes) << along.failed;
+  const Decision d = decide({strong, along}, c);
+  EXPECT_EQ(d.accepted, 0) << "the lead is published, not its confirmation: " << d.reason;
+  EXPECT_EQ(d.support, 1);
+
+  // A look-alike junction of smooth corridors: conditioned, but explaining only 85 %.
+  auto lookalike = checked({hyp(0, 0, 5.0, 0.85, 6.7)}, c)[0];
+  Hypothesis along2 = confirmation_of(lookalike, 10, 0.55);
+  check_confirmation(along2, lookalike, c);
+  EXPECT_FALSE(along2.passes);
+  EXPECT_EQ(decide({lookalike, along2}, c).accepted, -1);
+
+  // A weakly conditioned lead needs a confirmation that is conditioned itself.
+  auto weak = checked({hyp(0, 0, 5.0, 0.99, 1.2)}, c)[0];
+  Hypothesis along3 = confirmation_of(weak, 10, 0.55), room = confirmation_of(weak, 10, 4.0);
+  check_confirmation(along3, weak, c);
+  check_confirmation(room, weak, c);
+  EXPECT_FALSE(along3.passes);
+  EXPECT_TRUE(room.passes) << room.failed;
+}
+
+TEST(Verify, ConfirmationsAloneAreNeverPublished) {
+  const VerifyConfig c;
+  auto lead = checked({hyp(0, 0, 5.0, 0.3)}, c)[0];  // fails: too few inliers
+  Hypothesis a = confirmation_of(lead, 10, 4.0), b = confirmation_of(lead, 25, 4.0);
+  check_confirmation(a, lead, c);
+  check_confirmation(b, lead, c);
+  ASSERT_TRUE(a.passes && b.passes);
+  const Decision d = decide({lead, a, b}, c);
+  EXPECT_EQ(d.accepted, -1) << d.reason;
+}
+
+// A robot does not drive through walls: the peer path under T12 must keep clear of own points.
+TEST(FreeSpace, PeerPathThroughOwnWallsIsCounted) {
+  // Own map: a corridor along x, walls at y = +-1.5 (0.1 m grid), 20 m long.
+  VoxelMap own(0.1);
+  Cloud walls;
+  for (double x = 0; x <= 20.0; x += 0.1)
+    for (double z = 0; z <= 2.5; z += 0.1) {
+      walls.emplace_back(x, -1.5, z);
+      walls.emplace_back(x, 1.5, z);
+    }
+  own.insert(walls);
+  // The peer drove 10 m along its own x axis at 1 m height, keyframes 1 m apart.
+  std::vector<Eigen::Vector3d> path;
+  for (int k = 0; k <= 10; ++k) path.emplace_back(k, 0, 1.0);
+  Pose along = Pose::Identity();
+  along.translation() = Eigen::Vector3d(5, 0, 0);
+  const PathCheck ok = check_peer_path(own, path, along, 0.2);
+  EXPECT_EQ(ok.samples, 101u);
+  EXPECT_EQ(ok.collisions, 0u);
+  // The same path turned by 90 deg runs across the corridor, through both walls.
+  Pose across = Pose::Identity();
+  across.linear() = Rz(M_PI / 2);
+  across.translation() = Eigen::Vector3d(10, -5, 0);
+  const PathCheck bad = check_peer_path(own, path, across, 0.2);
+  EXPECT_GE(bad.collisions, 6u);  // 0.1 m samples within 0.2 m: 3 a wall
+  EXPECT_LE(bad.collisions, 8u);
+  // And verification rejects it.
+  Hypothesis h = hyp(0, 0, 0, 0.99, 5.0);
+  h.quality.path_samples = bad.samples;
+  h.quality.path_collisions = bad.collisions;
+  check_thresholds(h, VerifyConfig{});
+  EXPECT_FALSE(h.passes);
+  EXPECT_NE(h.failed.find("path"), std::string::npos) << h.failed;
+  // A gap in the keyframes is not sampled: the robot may have gone round.
+  const std::vector<Eigen::Vector3d> gap{{0, 0, 1}, {10, 0, 1}};
+  EXPECT_EQ(check_peer_path(own, gap, across, 0.2).samples, 2u);
 }
 
 TEST(Overlap, CountsOnlyTheCommonVolume) {

@@ -1,13 +1,15 @@
 #include "core/pipeline/merge.hpp"
 
 #include "core/index/place_index.hpp"
+#include "core/verify/free_space.hpp"
 #include "core/verify/overlap.hpp"
 
 #include <spdlog/spdlog.h>
 
-#include <chrono>
 #include <algorithm>
+#include <chrono>
 #include <map>
+#include <set>
 
 namespace frame {
 
@@ -19,48 +21,268 @@ double ms_since(Clock::time_point t) { return std::chrono::duration<double, std:
 // Bytes a sphere costs on the wire: int16 x y z relative to the centre (see transport/).
 constexpr size_t kBytesPerPoint = 6;
 
+// A sphere with fewer points than this after downsampling is not worth a fit.
+constexpr size_t kMinSpherePoints = 100;
+
 // A yaw peak is refined with GICP only when its offset search scored at least this
 // fraction of the best peak's.
 constexpr double kGicpCoarseFraction = 0.7;
 
-// The own sphere around one own keyframe, prepared once for all candidates that use it.
+// A sphere of the own map, prepared once for every fit against it.
 struct OwnSphere {
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   Cloud points;
   GicpCloudPtr gicp;
   std::unique_ptr<OverlapChecker> overlap;
 };
 
-Eigen::Vector3d peer_kf_position(const std::vector<KeyframeDescriptor>& peer, int keyframe) {
-  for (const auto& k : peer)
-    if (k.keyframe == keyframe) return k.T_map_sensor.translation();
-  return Eigen::Vector3d::Zero();
+OwnSphere cut_own_sphere(const RobotMap& own, const Eigen::Vector3d& centre, const MergeConfig& config) {
+  OwnSphere s;
+  s.centre = centre;
+  s.points = voxel_downsample(own.map.sphere(centre, config.sphere.r), config.sphere.voxel_m);
+  s.gicp = prepare_gicp_cloud(s.points, config.gicp);
+  s.overlap = std::make_unique<OverlapChecker>(s.points, centre, config.sphere.r, config.verify.inlier_m);
+  return s;
+}
+
+// The peer's side of one fit: its sphere, downsampled and prepared.
+struct PeerSphere {
+  Cloud points;
+  GicpCloudPtr gicp;
+};
+
+// GICP from `start`, then the overlap figures that verification needs.
+void fit(const OwnSphere& own, const PeerSphere& peer, const Pose& start, const GicpConfig& gc, Hypothesis& h) {
+  const GicpResult g = align_gicp(*own.gicp, *peer.gicp, start, gc);
+  h.T_own_peer = g.T_target_source;
+  h.quality = quality_of(g);
+  const OverlapStats ov = own.overlap->check(peer.points, g.T_target_source);
+  h.quality.inlier_ratio = ov.ratio;
+  h.quality.surface_rms_m = ov.surface_rms_m;
+  h.quality.normal_eigenvalue = ov.normal_eigenvalue;
+}
+
+std::vector<Eigen::Vector3d> peer_path_of(const std::vector<KeyframeDescriptor>& peer) {
+  std::vector<const KeyframeDescriptor*> order;
+  for (const auto& k : peer) order.push_back(&k);
+  std::sort(order.begin(), order.end(), [](auto* a, auto* b) { return a->keyframe < b->keyframe; });
+  std::vector<Eigen::Vector3d> path;
+  for (const auto* k : order) path.push_back(k->T_map_sensor.translation());
+  return path;
+}
+
+// The merge in progress: what was fetched, fitted and spent.
+struct Session {
+  const RobotMap& own;
+  const std::vector<KeyframeDescriptor>& peer;
+  const SphereRequest& request;
+  const DescriptorBackend& backend;
+  const MergeConfig& config;
+  std::vector<Eigen::Vector3d> peer_path;  // peer keyframe positions, in keyframe order
+  std::map<int, OwnSphere> own_spheres;  // by own keyframe index
+  std::vector<Hypothesis> hypotheses;
+  size_t submap_bytes = 0;
+
+  std::optional<Cloud> fetch(int peer_keyframe, double r) {
+    auto points = request(peer_keyframe, r);
+    if (points) submap_bytes += points->size() * kBytesPerPoint;
+    return points;
+  }
+};
+
+void check_path(const Session& s, Hypothesis& h) {
+  const PathCheck pc = check_peer_path(s.own.map, s.peer_path, h.T_own_peer, s.config.verify.path_clearance_m);
+  h.quality.path_samples = pc.samples;
+  h.quality.path_collisions = pc.collisions;
+}
+
+// One candidate pair: T0 for each yaw peak of w, offset search, GICP; the best fit is kept.
+// A tunnel seen from its two ends correlates both ways: the alignment that constrains the
+// translation best wins (the wrong one slides along the tunnel axis, its eigenvalue low).
+std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& cand) {
+  const MergeConfig& config = s.config;
+  const KeyframeDescriptor& kf_own = s.own.keyframes[cand.own];
+  const KeyframeDescriptor& kf_peer = s.peer[cand.peer];
+  const auto peer_points = s.fetch(kf_peer.keyframe, config.sphere.r);
+  if (!peer_points || peer_points->size() < kMinSpherePoints) {
+    spdlog::debug("candidate {}: peer sphere around keyframe {} unavailable", c, kf_peer.keyframe);
+    return std::nullopt;
+  }
+  PeerSphere ps;
+  ps.points = voxel_downsample(*peer_points, config.sphere.voxel_m);
+  ps.gicp = prepare_gicp_cloud(ps.points, config.gicp);
+  auto it = s.own_spheres.find(cand.own);
+  if (it == s.own_spheres.end())
+    it = s.own_spheres.emplace(cand.own, cut_own_sphere(s.own, kf_own.T_map_sensor.translation(), config)).first;
+  const OwnSphere& os = it->second;
+  if (os.points.size() < kMinSpherePoints) return std::nullopt;
+
+  // GICP is most of the cost: a yaw peak whose offset search scored far below the best
+  // one's does not get it.
+  struct Start { YawEstimate yaw; CoarseResult coarse; };
+  std::vector<Start> starts;
+  double best_coarse = 0.0;
+  for (const YawEstimate& y : s.backend.estimate_yaws(kf_own.d, kf_peer.d, config.candidates.yaw_hypotheses)) {
+    const Pose T0 = initial_transform(kf_own.T_map_sensor, kf_peer.T_map_sensor, y.yaw_rad);
+    starts.push_back({y, estimate_offset(os.points, ps.points, T0, config.coarse,
+                                         SphereRegion{os.centre, config.sphere.r})});
+    best_coarse = std::max(best_coarse, starts.back().coarse.score);
+  }
+  Hypothesis best;
+  double best_score = -1.0;
+  for (const Start& st : starts) {
+    spdlog::debug("candidate {}: yaw peak {:.1f} deg, offset search {:.2f}", c, st.yaw.yaw_rad * 180 / M_PI,
+                  st.coarse.score);
+    if (st.coarse.score < kGicpCoarseFraction * best_coarse) continue;
+    Hypothesis h;
+    fit(os, ps, st.coarse.T_target_source, config.gicp, h);
+    const double score = h.quality.inlier_ratio * h.quality.min_eigenvalue;
+    if (score <= best_score) continue;
+    best_score = score;
+    best = h;
+    best.yaw_deg = st.yaw.yaw_rad * 180.0 / M_PI;
+  }
+  best.candidate = c;
+  best.own_keyframe = kf_own.keyframe;
+  best.peer_keyframe = kf_peer.keyframe;
+  best.descriptor_distance = cand.distance;
+  best.own_position = os.centre;
+  best.peer_position = kf_peer.T_map_sensor.translation();
+  best.own_points = os.points.size();
+  best.peer_points = ps.points.size();
+  check_path(s, best);
+  check_thresholds(best, config.verify);
+  spdlog::debug("candidate {} (own {}, peer {}, d={:.3f}, yaw={:.1f}): rmse {:.3f}, inliers {:.2f}, surface {:.3f}, "
+                "eig {:.3f} -> {}", c, best.own_keyframe, best.peer_keyframe, cand.distance, best.yaw_deg,
+                best.quality.rmse_m, best.quality.inlier_ratio, best.quality.surface_rms_m, best.quality.min_eigenvalue,
+                best.passes ? "pass" : best.failed);
+  return best;
+}
+
+// Peer keyframes where hypothesis `h` predicts overlap with new data: at least
+// independent_m from its peer keyframe, mapped by its T12 within r/2 of an own keyframe
+// (so the own map holds data there). Best first: close to the own trajectory, and about
+// r from the first sphere, where most of the sphere is new.
+std::vector<std::pair<int, int>> confirmation_sites(const Session& s, const Hypothesis& h) {
+  const double r = s.config.sphere.r;
+  struct Site { double score; int peer; int own; };
+  std::vector<Site> sites;
+  for (size_t j = 0; j < s.peer.size(); ++j) {
+    const Eigen::Vector3d p = s.peer[j].T_map_sensor.translation();
+    const double d = (p - h.peer_position).norm();
+    if (d < s.config.verify.independent_m || d > 2.0 * r) continue;
+    const Eigen::Vector3d predicted = h.T_own_peer * p;
+    double nearest = std::numeric_limits<double>::infinity();
+    int own = -1;
+    for (size_t i = 0; i < s.own.keyframes.size(); ++i) {
+      const double e = (s.own.keyframes[i].T_map_sensor.translation() - predicted).norm();
+      if (e < nearest) nearest = e, own = static_cast<int>(i);
+    }
+    if (nearest > 0.5 * r) continue;
+    sites.push_back({nearest + std::abs(std::min(d, r) - r), static_cast<int>(j), own});
+  }
+  std::sort(sites.begin(), sites.end(), [](const Site& a, const Site& b) { return a.score < b.score; });
+  std::vector<std::pair<int, int>> out;
+  for (const Site& site : sites) {
+    if (static_cast<int>(out.size()) >= s.config.verify.confirmations) break;
+    // Two confirmations on the same stretch are one opinion.
+    const bool apart = std::all_of(out.begin(), out.end(), [&](const std::pair<int, int>& o) {
+      return (s.peer[o.first].T_map_sensor.translation() - s.peer[site.peer].T_map_sensor.translation()).norm() >=
+             s.config.verify.independent_m;
+    });
+    if (apart) out.emplace_back(site.peer, site.own);
+  }
+  return out;
+}
+
+// Distance from the own keyframe's q to the nearest q of an own keyframe more than r away:
+// small where the own map holds a look-alike of the place (the same robot, the same
+// sensor, so q compares well). Infinity when there is none.
+double own_look_alike_distance(const RobotMap& own, int own_keyframe, double r) {
+  const auto a = std::find_if(own.keyframes.begin(), own.keyframes.end(),
+                              [&](const KeyframeDescriptor& k) { return k.keyframe == own_keyframe; });
+  double best = std::numeric_limits<double>::infinity();
+  if (a == own.keyframes.end()) return best;
+  for (const auto& k : own.keyframes) {
+    if ((k.T_map_sensor.translation() - a->T_map_sensor.translation()).norm() <= r) continue;
+    double d2 = 0.0;
+    for (size_t i = 0; i < k.d.q.size() && i < a->d.q.size(); ++i) d2 += std::pow(k.d.q[i] - a->d.q[i], 2);
+    best = std::min(best, std::sqrt(d2));
+  }
+  return best;
+}
+
+// Fits the peer sphere of a confirmation site from h's T12, on the peer points that h's
+// own sphere did not hold: the check is then on new data only, and a look-alike place
+// that fitted once has to fit again where it predicts the map to continue.
+std::optional<Hypothesis> confirm_at(Session& s, const Hypothesis& h, int peer_index, int own_index) {
+  const MergeConfig& config = s.config;
+  const KeyframeDescriptor& kf_peer = s.peer[peer_index];
+  const auto peer_points = s.fetch(kf_peer.keyframe, config.sphere.r);
+  if (!peer_points) return std::nullopt;
+  Cloud fresh;
+  const double r2 = config.sphere.r * config.sphere.r;
+  for (const Eigen::Vector3f& p : *peer_points)
+    if ((p.cast<double>() - h.peer_position).squaredNorm() > r2) fresh.push_back(p);
+  PeerSphere ps;
+  ps.points = voxel_downsample(fresh, config.sphere.voxel_m);
+  if (ps.points.size() < kMinSpherePoints) return std::nullopt;
+  ps.gicp = prepare_gicp_cloud(ps.points, config.gicp);
+  const Eigen::Vector3d centre = h.T_own_peer * kf_peer.T_map_sensor.translation();
+  const OwnSphere os = cut_own_sphere(s.own, centre, config);
+  if (os.points.size() < kMinSpherePoints) return std::nullopt;
+
+  Hypothesis c;
+  fit(os, ps, h.T_own_peer, config.gicp, c);
+  c.confirmation = true;
+  c.candidate = h.candidate;
+  c.own_keyframe = s.own.keyframes[own_index].keyframe;
+  c.peer_keyframe = kf_peer.keyframe;
+  c.yaw_deg = h.yaw_deg;
+  c.own_position = centre;
+  c.peer_position = kf_peer.T_map_sensor.translation();
+  c.own_points = os.points.size();
+  c.peer_points = ps.points.size();
+  check_path(s, c);
+  check_confirmation(c, h, config.verify);
+  spdlog::debug("confirmation of candidate {} at peer keyframe {}: inliers {:.2f}, surface {:.3f}, eig {:.3f} -> {}",
+                h.candidate, c.peer_keyframe, c.quality.inlier_ratio, c.quality.surface_rms_m,
+                c.quality.min_eigenvalue, c.passes ? "pass" : c.failed);
+  return c;
+}
+
+bool settled(const Decision& d, const VerifyConfig& config) {
+  return d.accepted >= 0 && d.rivals == 0 && d.support >= config.settle_support;
 }
 
 // Re-aligns an accepted T12 on larger, coarser spheres (more lever arm for the rotation).
 // The result replaces T12 only when it stays within the agreement bounds of it: this
 // step refines, it never decides.
-void refine(const RobotMap& own, const std::vector<KeyframeDescriptor>& peer, const SphereRequest& peer_sphere,
-            const MergeConfig& config, MergeOutcome& out) {
-  const SphereConfig& sc = config.sphere;
+void refine(Session& s, MergeOutcome& out) {
+  const SphereConfig& sc = s.config.sphere;
   if (sc.refine_r <= sc.r) return;
-  const auto own_kf = std::find_if(own.keyframes.begin(), own.keyframes.end(),
+  const auto own_kf = std::find_if(s.own.keyframes.begin(), s.own.keyframes.end(),
                                    [&](const KeyframeDescriptor& k) { return k.keyframe == out.match.own_keyframe; });
-  if (own_kf == own.keyframes.end()) return;
-  const auto peer_points = peer_sphere(out.match.peer_keyframe, sc.refine_r);
+  const auto peer_kf = std::find_if(s.peer.begin(), s.peer.end(),
+                                    [&](const KeyframeDescriptor& k) { return k.keyframe == out.match.peer_keyframe; });
+  if (own_kf == s.own.keyframes.end() || peer_kf == s.peer.end()) return;
+  const auto peer_points = s.fetch(out.match.peer_keyframe, sc.refine_r);
   if (!peer_points) return;
-  out.submap_bytes += peer_points->size() * kBytesPerPoint;
   const Cloud src = voxel_downsample(*peer_points, sc.refine_voxel_m);
-  const Cloud dst = voxel_downsample(own.map.sphere(own_kf->T_map_sensor.translation(), sc.refine_r), sc.refine_voxel_m);
-  if (src.size() < 100 || dst.size() < 100) return;
-  GicpConfig gc = config.gicp;
+  const Cloud dst = voxel_downsample(s.own.map.sphere(own_kf->T_map_sensor.translation(), sc.refine_r), sc.refine_voxel_m);
+  if (src.size() < kMinSpherePoints || dst.size() < kMinSpherePoints) return;
+  GicpConfig gc = s.config.gicp;
   gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * sc.refine_voxel_m);
   const GicpResult g = align_gicp(dst, src, out.T_own_peer, gc);
-  const Eigen::Vector3d at = peer_kf_position(peer, out.match.peer_keyframe);
-  if (!agree(g.T_target_source, out.T_own_peer, at, config.verify)) {
+  if (!agree(g.T_target_source, out.T_own_peer, peer_kf->T_map_sensor.translation(), s.config.verify)) {
     spdlog::debug("refinement moved T12 beyond the agreement bounds: kept the sphere result");
     return;
   }
   out.T_own_peer = g.T_target_source;
+}
+
+MergeMatch match_of(const Hypothesis& h) {
+  return {h.own_keyframe, h.peer_keyframe, h.descriptor_distance, h.yaw_deg};
 }
 
 }  // namespace
@@ -89,105 +311,57 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   const std::vector<Candidate> candidates = find_candidates(index, own.keyframes, peer, config.candidates);
   out.timing.query_ms = ms_since(t_start);
 
-  // 2. Refine the best few candidates: T0 -> spheres -> offset -> GICP -> quality.
+  // 2. Refine the best few candidates; a lone passing one is checked where it predicts
+  //    overlap. Stop as soon as one transform is confirmed and nothing disagrees.
   const auto t_reg = Clock::now();
-  const double r_sphere = config.sphere.r;
-  std::map<int, OwnSphere> own_spheres;
-  std::vector<Hypothesis> hypotheses;
-  std::vector<MergeMatch> matches;
-  std::vector<std::pair<size_t, size_t>> sizes;
+  Session s{own, peer, peer_sphere, backend, config, peer_path_of(peer), {}, {}, 0};
+  std::set<int> confirmed_tried;  // candidates whose confirmation sites were tried
   const int n_refine = std::min<int>(config.verify.max_refined, static_cast<int>(candidates.size()));
   for (int c = 0; c < n_refine; ++c) {
-    const Candidate& cand = candidates[c];
-    const KeyframeDescriptor& kf_own = own.keyframes[cand.own];
-    const KeyframeDescriptor& kf_peer = peer[cand.peer];
-
-    auto peer_points = peer_sphere(kf_peer.keyframe, r_sphere);
-    if (!peer_points || peer_points->size() < 100) {
-      spdlog::debug("candidate {}: peer sphere around keyframe {} unavailable", c, kf_peer.keyframe);
-      continue;
+    if (auto h = refine_candidate(s, c, candidates[c])) s.hypotheses.push_back(std::move(*h));
+    else continue;
+    Decision d = decide(s.hypotheses, config.verify);
+    if (settled(d, config.verify)) break;
+    // The best passing hypothesis, unbacked and unopposed: test its prediction.
+    if (d.best >= 0 && d.rivals == 0 && !confirmed_tried.count(s.hypotheses[d.best].candidate)) {
+      const Hypothesis lead = s.hypotheses[d.best];
+      confirmed_tried.insert(lead.candidate);
+      // A prediction continues a look-alike as well as the place: where the own map repeats
+      // itself, only independent candidates confirm.
+      const double look_alike = own_look_alike_distance(own, lead.own_keyframe, config.sphere.r);
+      const bool distinct = look_alike >= config.verify.confirm_min_look_alike_q;
+      if (!distinct)
+        spdlog::debug("candidate {}: own place has a look-alike (q distance {:.3f}): no predicted confirmation",
+                      lead.candidate, look_alike);
+      for (const auto& [peer_index, own_index] : distinct ? confirmation_sites(s, lead) : std::vector<std::pair<int, int>>{}) {
+        if (auto cf = confirm_at(s, lead, peer_index, own_index)) s.hypotheses.push_back(std::move(*cf));
+        d = decide(s.hypotheses, config.verify);
+        if (settled(d, config.verify)) break;
+      }
+      if (settled(d, config.verify)) break;
     }
-    out.submap_bytes += peer_points->size() * kBytesPerPoint;
-    const Cloud peer_ds = voxel_downsample(*peer_points, config.sphere.voxel_m);
-
-    OwnSphere& os = own_spheres[cand.own];
-    if (!os.gicp) {
-      os.points = voxel_downsample(own.map.sphere(kf_own.T_map_sensor.translation(), r_sphere), config.sphere.voxel_m);
-      os.gicp = prepare_gicp_cloud(os.points, config.gicp);
-      os.overlap = std::make_unique<OverlapChecker>(os.points, kf_own.T_map_sensor.translation(), r_sphere,
-                                                    config.verify.inlier_m);
-    }
-    if (os.points.size() < 100) continue;
-
-    // T0 for each yaw peak of w, offset search, GICP. A tunnel seen from its two ends
-    // correlates both ways: the alignment that constrains the translation best wins
-    // (the wrong one slides along the tunnel axis, its Hessian's smallest eigenvalue low).
-    const GicpCloudPtr src = prepare_gicp_cloud(peer_ds, config.gicp);
-    Hypothesis h;
-    YawEstimate yaw;
-    double best = -1.0;
-    double coarse_score = 0.0;
-    // GICP is most of the cost: a yaw peak whose offset search scored far below the best
-    // one's does not get it.
-    struct Start { YawEstimate yaw; CoarseResult coarse; };
-    std::vector<Start> starts;
-    for (const YawEstimate& y : backend.estimate_yaws(kf_own.d, kf_peer.d, config.candidates.yaw_hypotheses)) {
-      const Pose T0 = initial_transform(kf_own.T_map_sensor, kf_peer.T_map_sensor, y.yaw_rad);
-      starts.push_back({y, estimate_offset(os.points, peer_ds, T0, config.coarse,
-                                           SphereRegion{kf_own.T_map_sensor.translation(), r_sphere})});
-    }
-    double best_coarse = 0.0;
-    for (const Start& st : starts) best_coarse = std::max(best_coarse, st.coarse.score);
-    for (const Start& st : starts) {
-      spdlog::debug("candidate {}: yaw peak {:.1f} deg, offset search {:.2f}", c, st.yaw.yaw_rad * 180 / M_PI,
-                    st.coarse.score);
-      if (st.coarse.score < kGicpCoarseFraction * best_coarse) continue;
-      const GicpResult g = align_gicp(*os.gicp, *src, st.coarse.T_target_source, config.gicp);
-      Quality q = quality_of(g);
-      const OverlapStats ov = os.overlap->check(peer_ds, g.T_target_source);
-      q.inlier_ratio = ov.ratio;
-      q.surface_rms_m = ov.surface_rms_m;
-      const double score = q.inlier_ratio * q.min_eigenvalue;
-      if (score <= best) continue;
-      best = score, yaw = st.yaw, coarse_score = st.coarse.score;
-      h.T_own_peer = g.T_target_source;
-      h.quality = q;
-    }
-    h.candidate = c;
-    h.own_position = kf_own.T_map_sensor.translation();
-    h.peer_position = kf_peer.T_map_sensor.translation();
-    check_thresholds(h, config.verify);
-    spdlog::debug("candidate {} (own {}, peer {}, d={:.3f}, yaw={:.1f}): coarse {:.2f}, rmse {:.3f}, inliers {:.2f}, "
-                  "surface {:.3f}, eig {:.3f} -> {}", c, kf_own.keyframe, kf_peer.keyframe, cand.distance,
-                  yaw.yaw_rad * 180 / M_PI, coarse_score, h.quality.rmse_m, h.quality.inlier_ratio, h.quality.surface_rms_m,
-                  h.quality.min_eigenvalue,
-                  h.passes ? "pass" : h.failed);
-    hypotheses.push_back(h);
-    matches.push_back({kf_own.keyframe, kf_peer.keyframe, cand.distance, yaw.yaw_rad * 180.0 / M_PI});
-    sizes.emplace_back(os.points.size(), peer_ds.size());
-    // Settled: enough independent candidates agree and none disagrees.
-    const Decision early = decide(hypotheses, config.verify);
-    if (early.accepted >= 0 && early.rivals == 0 && early.support >= config.verify.settle_support) break;
   }
-  out.candidates_tried = static_cast<int>(hypotheses.size());
-  out.hypotheses = hypotheses;
+  out.candidates_tried = static_cast<int>(std::count_if(s.hypotheses.begin(), s.hypotheses.end(),
+                                                        [](const Hypothesis& h) { return !h.confirmation; }));
 
   // 3. Verification decides.
-  const Decision d = decide(hypotheses, config.verify);
+  const Decision d = decide(s.hypotheses, config.verify);
   out.reason = d.reason;
   if (d.accepted >= 0) {
-    const Hypothesis& h = hypotheses[d.accepted];
+    const Hypothesis& h = s.hypotheses[d.accepted];
     out.status = MergeStatus::Merged;
     out.T_own_peer = h.T_own_peer;
     out.quality = h.quality;
-    out.match = matches[d.accepted];
-    out.own_sphere_points = sizes[d.accepted].first;
-    out.peer_sphere_points = sizes[d.accepted].second;
-    refine(own, peer, peer_sphere, config, out);
-  } else if (!hypotheses.empty()) {
-    out.match = matches.front();
-    out.quality = hypotheses.front().quality;
+    out.match = match_of(h);
+    out.own_sphere_points = h.own_points;
+    out.peer_sphere_points = h.peer_points;
+    refine(s, out);
+  } else if (!s.hypotheses.empty()) {
+    out.match = match_of(s.hypotheses.front());
+    out.quality = s.hypotheses.front().quality;
   }
+  out.submap_bytes = s.submap_bytes;
+  out.hypotheses = std::move(s.hypotheses);
   out.timing.registration_ms = ms_since(t_reg);
   out.timing.total_ms = ms_since(t_start);
   return out;

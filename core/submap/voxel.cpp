@@ -91,4 +91,19 @@ Cloud VoxelMap::sphere(const Eigen::Vector3d& center, double r) const {
   return out;
 }
 
+bool VoxelMap::occupied_near(const Eigen::Vector3f& p, float radius) const {
+  const int n = static_cast<int>(std::ceil(radius * inv_voxel_));
+  const float r2 = radius * radius;
+  for (int dx = -n; dx <= n; ++dx)
+    for (int dy = -n; dy <= n; ++dy)
+      for (int dz = -n; dz <= n; ++dz) {
+        const Eigen::Vector3f q = p + Eigen::Vector3f(dx, dy, dz) * static_cast<float>(voxel_);
+        const auto it = voxels_.find(voxel_key(q, inv_voxel_));
+        if (it == voxels_.end()) continue;
+        const Cell& cell = it->second.chunk->cells[it->second.index];
+        if ((cell.sum / static_cast<float>(cell.n) - p).squaredNorm() <= r2) return true;
+      }
+  return false;
+}
+
 }  // namespace frame

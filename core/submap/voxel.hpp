@@ -43,6 +43,9 @@ class VoxelMap {
   Cloud points() const;
   // The paper's sphere S: every map point within r of center.
   Cloud sphere(const Eigen::Vector3d& center, double r) const;
+  // Whether a map point lies within `radius` of p (radius up to a few voxels: it visits
+  // the voxels of the cube around p).
+  bool occupied_near(const Eigen::Vector3f& p, float radius) const;
 
  private:
   struct Cell { Eigen::Vector3f sum = Eigen::Vector3f::Zero(); uint32_t n = 0; uint64_t key = 0; };

@@ -17,10 +17,21 @@ void check_thresholds(Hypothesis& h, const VerifyConfig& c) {
     why << "inlier ratio " << h.quality.inlier_ratio << " < " << c.min_inlier_ratio;
   else if (h.quality.surface_rms_m > c.max_surface_rms_m)
     why << "surface rms " << h.quality.surface_rms_m << " m > " << c.max_surface_rms_m << " (a look-alike place?)";
+  else if (h.quality.path_collisions > static_cast<size_t>(c.max_path_collisions))
+    why << "the peer's path runs into own surfaces (" << h.quality.path_collisions << " of " << h.quality.path_samples
+        << " samples within " << c.path_clearance_m << " m)";
   else if (h.quality.min_eigenvalue < c.min_eigenvalue)
     why << "min eigenvalue " << h.quality.min_eigenvalue << " < " << c.min_eigenvalue << " (degenerate, e.g. a straight tunnel)";
   h.failed = why.str();
   h.passes = h.failed.empty();
+}
+
+void check_confirmation(Hypothesis& c, const Hypothesis& lead, const VerifyConfig& config) {
+  VerifyConfig borrowed = config;
+  const bool strong = lead.quality.min_eigenvalue >= config.confirm_lead_eigenvalue &&
+                      lead.quality.inlier_ratio >= config.confirm_lead_inlier_ratio;
+  if (strong) borrowed.min_eigenvalue = 0.0;
+  check_thresholds(c, borrowed);
 }
 
 bool agree(const Pose& a, const Pose& b, const Eigen::Vector3d& at, const VerifyConfig& c) {
@@ -87,10 +98,18 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     if (i != top) rivals = std::max(rivals, evidence[i]);
 
   d.rivals = rivals;
+  // The transform published is a candidate's: a confirmation only backs one.
+  const auto lead = std::find_if(groups[top].begin(), groups[top].end(), [](const Hypothesis* h) { return !h->confirmation; });
   std::ostringstream why;
+  if (lead == groups[top].end()) {
+    d.reason = "only confirmation fits pass";
+    return d;
+  }
+  d.best = static_cast<int>(*lead - hypotheses.data());
   // Two places disagreeing is exactly the self-similar tunnel: publish only when one
-  // transform is backed by at least twice the independent evidence of any other.
-  if (rivals > 0 && evidence[top] < 2 * rivals) {
+  // transform is backed by more than twice the independent evidence of any other (2 vs 1
+  // published a 90 deg turn of the corridor grid: its junctions are alike every way).
+  if (rivals > 0 && evidence[top] <= 2 * rivals) {
     why << "ambiguous: " << groups.size() << " disagreeing transforms pass the thresholds (" << evidence[top]
         << " vs " << rivals << " independent candidates)";
     d.reason = why.str();
@@ -101,7 +120,7 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     d.reason = why.str();
     return d;
   }
-  d.accepted = static_cast<int>(groups[top].front() - hypotheses.data());
+  d.accepted = d.best;
   d.support = evidence[top] - 1;
   why << "passed thresholds; " << d.support << " independent candidate(s) agree";
   if (rivals > 0) why << ", " << rivals << " disagreeing candidate(s) outvoted";
