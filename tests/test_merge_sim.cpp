@@ -100,7 +100,8 @@ TEST(MergeSim, RecursiveOverFourRobots) {
     const RobotMap peer = robot_map(s, r, *backend);
     const MergeOutcome out = merge_robot_maps(m, peer, *backend, {});
     const std::string what = "M1..M" + std::to_string(r) + " with M" + std::to_string(r + 1);
-    // M12 and M123 merge; the last step (os0-128 robot) is "no overlap" in this build.
+    // M12 and M123 merge; the last step (os0-128 robot) is "no overlap" in this build: no
+    // right pair is among its 24 best descriptor candidates (the +-45 deg sensor's q).
     if (r < 3) expect_recovers(out, sim::ground_truth_between(s, 0, r), what);
     else expect_not_wrong(out, sim::ground_truth_between(s, 0, r), what);
     if (out.status != MergeStatus::Merged) return;
@@ -108,13 +109,6 @@ TEST(MergeSim, RecursiveOverFourRobots) {
   }
 }
 
-// The swarm test's world (tests/test_daemon_swarm.cpp): the mine's run of identical
-// cross-cuts, three robots with different LiDARs. A daemon merges whatever part of both
-// runs it holds, so every own/peer prefix pair is tried (150 merges). Before verification
-// checked the surface fit, 34 of 101 such merges were wrong (off by 30-150 m, often
-// 180 deg: candidates shifted by one cross-cut agreed). A merge must be right; "no
-// overlap" is the safe answer. The whole runs overlap (40% of each path is shared with
-// the next robot's) and most of them must merge.
 // Every ordered pair of robots, every own/peer prefix: a merge, when published, must be
 // right. Returns the merges published right, and how many of them joined the whole runs.
 struct Sweep { int merges = 0, right = 0, whole_runs = 0; };
@@ -147,6 +141,13 @@ Sweep sweep_prefixes(const sim::SimOutput& s, const std::vector<size_t>& prefixe
   return out;
 }
 
+// The swarm test's world (tests/test_daemon_swarm.cpp): the mine's run of identical
+// cross-cuts, three robots with different LiDARs. A daemon merges whatever part of both
+// runs it holds, so every own/peer prefix pair is tried (150 merges). Before verification
+// checked the surface fit, 34 of 101 such merges were wrong (off by 30-150 m, often
+// 180 deg: candidates shifted by one cross-cut agreed). A merge must be right; "no
+// overlap" is the safe answer. The whole runs overlap (40% of each path is shared with
+// the next robot's) and most of them must merge.
 TEST(MergeSim, LookAlikeCrossCutsNeverMergeWrong) {
   sim::SimConfig c = base(13, 3, {"vlp16", "os1-64", "vlp16-hires"});
   c.overlap = 0.4;
