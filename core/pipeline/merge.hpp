@@ -2,6 +2,9 @@
 // own k-d tree of q queried with the peer's q -> K candidate pairs -> T0 from the keyframe
 // poses and the yaw of w -> peer sphere requested around the peer keyframe -> offset
 // estimated -> GICP -> verification -> T12 or "no overlap".
+// Verification (core/verify/) wants a second, independent opinion: another candidate that
+// agrees, or, for a lone passing one, a fit where its T12 predicts more overlap (one more
+// peer sphere, new data only). The 25 m refinement comes last and never decides.
 #pragma once
 
 #include "core/candidates/candidates.hpp"
