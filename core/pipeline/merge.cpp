@@ -59,7 +59,6 @@ void fit(const OwnSphere& own, const PeerSphere& peer, const Pose& start, const 
   const OverlapStats ov = own.overlap->check(peer.points, g.T_target_source);
   h.quality.inlier_ratio = ov.ratio;
   h.quality.surface_rms_m = ov.surface_rms_m;
-  h.quality.normal_eigenvalue = ov.normal_eigenvalue;
 }
 
 std::vector<Eigen::Vector3d> peer_path_of(const std::vector<KeyframeDescriptor>& peer) {
@@ -78,6 +77,7 @@ struct Session {
   const SphereRequest& request;
   const DescriptorBackend& backend;
   const MergeConfig& config;
+  const PlaceIndex& index;                 // over the own q
   std::vector<Eigen::Vector3d> peer_path;  // peer keyframe positions, in keyframe order
   std::map<int, OwnSphere> own_spheres;  // by own keyframe index
   std::vector<Hypothesis> hypotheses;
@@ -90,7 +90,9 @@ struct Session {
   }
 };
 
-void check_path(const Session& s, Hypothesis& h) {
+// The peer's path under T12 (core/verify/free_space). It samples the whole path, so it is
+// measured only for a fit that passes everything else; the thresholds then run again.
+void measure_path(const Session& s, Hypothesis& h) {
   const PathCheck pc = check_peer_path(s.own.map, s.peer_path, h.T_own_peer, s.config.verify.path_clearance_m);
   h.quality.path_samples = pc.samples;
   h.quality.path_collisions = pc.collisions;
@@ -150,8 +152,11 @@ std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& c
   best.peer_position = kf_peer.T_map_sensor.translation();
   best.own_points = os.points.size();
   best.peer_points = ps.points.size();
-  check_path(s, best);
   check_thresholds(best, config.verify);
+  if (best.passes) {
+    measure_path(s, best);
+    check_thresholds(best, config.verify);
+  }
   spdlog::debug("candidate {} (own {}, peer {}, d={:.3f}, yaw={:.1f}): rmse {:.3f}, inliers {:.2f}, surface {:.3f}, "
                 "eig {:.3f} -> {}", c, best.own_keyframe, best.peer_keyframe, cand.distance, best.yaw_deg,
                 best.quality.rmse_m, best.quality.inlier_ratio, best.quality.surface_rms_m, best.quality.min_eigenvalue,
@@ -198,18 +203,11 @@ std::vector<std::pair<int, int>> confirmation_sites(const Session& s, const Hypo
 // Distance from the own keyframe's q to the nearest q of an own keyframe more than r away:
 // small where the own map holds a look-alike of the place (the same robot, the same
 // sensor, so q compares well). Infinity when there is none.
-double own_look_alike_distance(const RobotMap& own, int own_keyframe, double r) {
-  const auto a = std::find_if(own.keyframes.begin(), own.keyframes.end(),
-                              [&](const KeyframeDescriptor& k) { return k.keyframe == own_keyframe; });
-  double best = std::numeric_limits<double>::infinity();
-  if (a == own.keyframes.end()) return best;
-  for (const auto& k : own.keyframes) {
-    if ((k.T_map_sensor.translation() - a->T_map_sensor.translation()).norm() <= r) continue;
-    double d2 = 0.0;
-    for (size_t i = 0; i < k.d.q.size() && i < a->d.q.size(); ++i) d2 += std::pow(k.d.q[i] - a->d.q[i], 2);
-    best = std::min(best, std::sqrt(d2));
-  }
-  return best;
+double own_look_alike_distance(const Session& s, int own_index) {
+  const Eigen::Vector3d at = s.own.keyframes[own_index].T_map_sensor.translation();
+  for (const Neighbor& n : s.index.knn(s.own.keyframes[own_index].d.q, static_cast<int>(s.index.size())))
+    if ((s.own.keyframes[n.index].T_map_sensor.translation() - at).norm() > s.config.sphere.r) return n.distance;
+  return std::numeric_limits<double>::infinity();
 }
 
 // Fits the peer sphere of a confirmation site from h's T12, on the peer points that h's
@@ -243,8 +241,11 @@ std::optional<Hypothesis> confirm_at(Session& s, const Hypothesis& h, int peer_i
   c.peer_position = kf_peer.T_map_sensor.translation();
   c.own_points = os.points.size();
   c.peer_points = ps.points.size();
-  check_path(s, c);
   check_confirmation(c, h, config.verify);
+  if (c.passes) {
+    measure_path(s, c);
+    check_confirmation(c, h, config.verify);
+  }
   spdlog::debug("confirmation of candidate {} at peer keyframe {}: inliers {:.2f}, surface {:.3f}, eig {:.3f} -> {}",
                 h.candidate, c.peer_keyframe, c.quality.inlier_ratio, c.quality.surface_rms_m,
                 c.quality.min_eigenvalue, c.passes ? "pass" : c.failed);
@@ -314,7 +315,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   // 2. Refine the best few candidates; a lone passing one is checked where it predicts
   //    overlap. Stop as soon as one transform is confirmed and nothing disagrees.
   const auto t_reg = Clock::now();
-  Session s{own, peer, peer_sphere, backend, config, peer_path_of(peer), {}, {}, 0};
+  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0};
   std::set<int> confirmed_tried;  // candidates whose confirmation sites were tried
   const int n_refine = std::min<int>(config.verify.max_refined, static_cast<int>(candidates.size()));
   for (int c = 0; c < n_refine; ++c) {
@@ -328,7 +329,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
       confirmed_tried.insert(lead.candidate);
       // A prediction continues a look-alike as well as the place: where the own map repeats
       // itself, only independent candidates confirm.
-      const double look_alike = own_look_alike_distance(own, lead.own_keyframe, config.sphere.r);
+      const double look_alike = own_look_alike_distance(s, candidates[lead.candidate].own);
       const bool distinct = look_alike >= config.verify.confirm_min_look_alike_q;
       if (!distinct)
         spdlog::debug("candidate {}: own place has a look-alike (q distance {:.3f}): no predicted confirmation",

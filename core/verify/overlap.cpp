@@ -77,7 +77,6 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
   OverlapStats st;
   double sum_d2 = 0.0;
   size_t on_planes = 0;
-  Eigen::Matrix3d nn = Eigen::Matrix3d::Zero();
   for (const auto& p0 : peer) {
     const Eigen::Vector3f p = R * p0 + t;
     if ((p - impl_->center).squaredNorm() > impl_->r2) continue;
@@ -100,12 +99,9 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
     if (n.isZero()) continue;
     const double d = n.dot(p - nearest->p);
     sum_d2 += d * d, ++on_planes;
-    const Eigen::Vector3d nd = n.cast<double>();
-    nn += nd * nd.transpose();
   }
   st.ratio = st.common ? static_cast<double>(st.inliers) / static_cast<double>(st.common) : 0.0;
   st.surface_rms_m = on_planes ? std::sqrt(sum_d2 / static_cast<double>(on_planes)) : 0.0;
-  if (on_planes) st.normal_eigenvalue = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(nn / static_cast<double>(on_planes), Eigen::EigenvaluesOnly).eigenvalues()(0);
   return st;
 }
 

@@ -18,11 +18,6 @@ struct OverlapStats {
   // point): the fine-scale fit. The inlier ratio at 0.3 m cannot tell a place from its
   // look-alike; the wall's roughness can, because it never repeats.
   double surface_rms_m = 0.0;
-  // Smallest eigenvalue of the mean n n^T over the inliers' own surface normals (0..1/3):
-  // how well the surfaces the peer points lie on pin the translation in every direction.
-  // Zero along a straight tunnel's axis. Unlike GICP's Hessian it does not depend on the
-  // peer's covariances, which a sparse 16-beam sphere gets wrong (its rings look like lines).
-  double normal_eigenvalue = 0.0;
 };
 
 class OverlapChecker {

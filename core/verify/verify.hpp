@@ -63,7 +63,6 @@ struct Quality {
   double inlier_ratio = 0.0;
   double min_eigenvalue = 0.0;
   double surface_rms_m = 0.0;       // inliers' distance to the own surface (see overlap.hpp)
-  double normal_eigenvalue = 0.0;   // spread of the inliers' own surface normals (see overlap.hpp)
   size_t path_samples = 0;          // the peer's path under T12 (see free_space.hpp)
   size_t path_collisions = 0;       // of its samples, those that run into own surfaces
 };
