@@ -47,7 +47,7 @@ descriptor:
 
 candidates:
   neighbors_per_query: 3    # own neighbours looked up per peer descriptor
-  max_candidates: 8         # candidate pairs kept after spreading
+  max_candidates: 12        # candidate pairs kept after spreading
   min_separation_m: 5       # two candidates closer than this in both maps are one place
   yaw_hypotheses: 2         # yaw peaks of w tried per pair (a tunnel looks alike both ways)
 
@@ -55,7 +55,7 @@ sphere:
   r: 10                     # sphere radius around each matched keyframe (m)
   voxel_m: 0.25             # downsampling of both spheres before registration (m)
   refine_r: 25              # final refinement of the accepted T12 on larger spheres (m); 0 = off
-  refine_voxel_m: 0.7       # their downsampling (m)
+  refine_voxel_m: 0.5       # their downsampling (m)
 
 coarse:
   search_xy_m: 8            # translation search half-width around T0 (m)
@@ -79,7 +79,7 @@ gicp:
   threads: 0                # 0 = OpenMP default
 
 verify:
-  max_refined: 8            # candidates refined with GICP, at most
+  max_refined: 12           # candidates refined with GICP, at most
   settle_support: 1         # stop refining once this many agree and none disagrees
   min_support: 1            # independent candidates that must agree with the winner (0 = thresholds alone)
   max_rmse_m: 0.35

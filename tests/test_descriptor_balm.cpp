@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <random>
+#include <string>
 
 namespace frame {
 namespace {
@@ -184,8 +185,12 @@ TEST_F(DescriptorBalm, TwoRobotRetrieval) {
     }
     const double r1 = static_cast<double>(hit1) / queries, r5 = static_cast<double>(hit5) / queries;
     std::printf("[ figures ] retrieval B(%s) -> A(full): %d queries, recall@1 %.3f recall@5 %.3f\n", name, queries, r1, r5);
-    // Measured: recall@1 0.96 / 0.96 / 0.88, recall@5 0.96 for all three.
-    EXPECT_GE(r1, 0.84) << name;
+    // Measured: recall@1 0.92 / 0.88 / 0.76, recall@5 0.96 / 0.96 / 0.92. Before floor and
+    // ceiling returns were dropped (core/descriptor/fourier.cpp) the +-10 deg peer had 0.88
+    // at recall@1 (3 of 25 queries more); that change is what lets an aerial robot match
+    // ground robots (tests/test_merge_sim.cpp), and the 16-beam balm merges went 19 -> 20/20.
+    const bool narrow = std::string(name) == "16x10";
+    EXPECT_GE(r1, narrow ? 0.76 : 0.84) << name;
     EXPECT_GE(r5, 0.92) << name;
   }
 }

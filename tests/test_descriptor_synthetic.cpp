@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 namespace frame {
@@ -189,6 +190,36 @@ TEST(DescriptorSynthetic, NearbyKeyframesAreNearestInQ) {
       if (qdist(d, db[j]) < qdist(d, db[best])) best = j;
     EXPECT_EQ(best, static_cast<size_t>(i)) << "room " << i;
   }
+}
+
+// A mine drift (5 m wide, 4.5 m high, with a bend and a side gallery) seen by a ground robot
+// (16 beams +-15 deg, 0.5 m up) and an aerial one (128 beams +-45 deg, 2.5 m up, pitched)
+// at the same place: the band's floor and ceiling returns differ (the ground robot's -5 deg
+// beam meets the floor 5.7 m out, the aerial robot's at 29 m), the walls do not, and q
+// must see the walls.
+Scene make_drift() {
+  Scene s;
+  s.ceiling = 4.5;
+  const std::vector<Eigen::Vector2d> outline = {{-30, -2.5}, {12, -2.5}, {30, -12}, {33, -7}, {17, 2.5},
+                                                {4, 2.5},    {4, 20},    {-1, 20},  {-1, 2.5}, {-30, 2.5}};
+  for (size_t i = 0; i < outline.size(); ++i) s.walls.push_back({outline[i], outline[(i + 1) % outline.size()]});
+  return s;
+}
+
+TEST(DescriptorSynthetic, SensorHeightDoesNotChangeQ) {
+  const auto backend = make_descriptor_backend(DescriptorConfig{});
+  const Scene drift = make_drift();
+  auto at = [&](double x, double z, double yaw, double pitch, int beams, double v) {
+    Pose T = pose_at(x, 0.0, yaw, 0.0, pitch);
+    T.translation().z() = z;
+    return backend->compute(simulate(drift, T, beams, -v, v), T, {});
+  };
+  const Descriptor ground = at(-8.0, 0.5, 0.0, 0.0, 16, 15.0);
+  const Descriptor aerial = at(-8.0, 2.5, 50.0, 8.0, 128, 45.0);
+  const float other_place = qdist(ground, at(-24.0, 0.5, 0.0, 0.0, 16, 15.0));
+  std::printf("[ figures ] ground vs aerial q distance %.3f, another place 16 m away %.3f\n", qdist(ground, aerial),
+              other_place);
+  EXPECT_LT(qdist(ground, aerial), 0.5f * other_place);
 }
 
 TEST(RangeImage, FastAtan2MatchesStd) {

@@ -8,6 +8,8 @@
 
 #include <algorithm>
 #include <iostream>
+#include <map>
+#include <set>
 
 namespace frame {
 namespace {
@@ -79,6 +81,27 @@ TEST(MergeSim, OppositeHeadingsDifferentSensors) {
   expect_recovers(merge_robot_maps(a, b, *backend, {}), sim::ground_truth_between(s, 0, 1), "opposite");
 }
 
+// Candidates share peer keyframes (here several pair one peer keyframe with different own
+// ones): a sphere crosses the network once a merge, however many fits use it.
+TEST(MergeSim, EachPeerSphereIsRequestedOnce) {
+  sim::SimConfig c = base(11, 2, {"vlp16", "os1-64"});
+  c.opposite = true;
+  c.overlap = 0.4;
+  const sim::SimOutput s = sim::simulate(c);
+  const auto backend = make_descriptor_backend({});
+  const RobotMap a = robot_map(s, 0, *backend), b = robot_map(s, 1, *backend);
+  std::map<std::pair<int, double>, int> asked;
+  const SphereRequest request = [&](int keyframe, double r) -> std::optional<Cloud> {
+    ++asked[{keyframe, r}];
+    return b.map.sphere(b.keyframes.at(keyframe).T_map_sensor.translation(), r);
+  };
+  const MergeOutcome m = merge_maps(a, b.keyframes, request, *backend, {});
+  std::set<int> peer_keyframes;
+  for (const Hypothesis& h : m.hypotheses) peer_keyframes.insert(h.peer_keyframe);
+  ASSERT_LT(peer_keyframes.size(), m.hypotheses.size()) << "no two fits shared a peer keyframe: nothing tested";
+  for (const auto& [key, n] : asked) EXPECT_EQ(n, 1) << "peer keyframe " << key.first << ", r " << key.second;
+}
+
 TEST(MergeSim, NoSharedTrajectoryPointButSamePlace) {
   sim::SimConfig c = base(12, 2, {"vlp16-hires", "os0-128"});
   c.mode = sim::PathMode::Parallel;
@@ -100,11 +123,10 @@ TEST(MergeSim, RecursiveOverFourRobots) {
     const RobotMap peer = robot_map(s, r, *backend);
     const MergeOutcome out = merge_robot_maps(m, peer, *backend, {});
     const std::string what = "M1..M" + std::to_string(r) + " with M" + std::to_string(r + 1);
-    // M12 and M123 merge; the last step (os0-128 robot) is "no overlap" in this build: no
-    // right pair is among its 24 best descriptor candidates (the +-45 deg sensor's q).
-    if (r < 3) expect_recovers(out, sim::ground_truth_between(s, 0, r), what);
-    else expect_not_wrong(out, sim::ground_truth_between(s, 0, r), what);
-    if (out.status != MergeStatus::Merged) return;
+    // The last step joins the aerial os0-128 robot (1-3 m up, +-45 deg): its q matched the
+    // ground robots' only once the descriptor dropped floor and ceiling returns.
+    expect_recovers(out, sim::ground_truth_between(s, 0, r), what);
+    if (::testing::Test::HasFatalFailure()) return;
     m = merged(m, peer, out.T_own_peer);
   }
 }

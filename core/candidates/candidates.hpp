@@ -11,7 +11,7 @@ namespace frame {
 
 struct CandidateConfig {
   int neighbors_per_query = 3;    // own neighbours looked up for each peer q
-  int max_candidates = 8;         // pairs kept after spreading
+  int max_candidates = 12;        // pairs kept after spreading
   // Spreading distance in the own and peer maps. Verification's independence distance
   // (VerifyConfig::independent_m): closer pairs cut the same spheres and are no second
   // opinion. From 3 m to 5 m on balm: 17 -> 18 of 20 recovered, merge_total 325 -> 245 ms.

@@ -83,9 +83,14 @@ struct Session {
   std::vector<Hypothesis> hypotheses;
   size_t submap_bytes = 0;
 
+  std::map<int, Cloud> peer_spheres;     // radius-r spheres fetched, by peer keyframe
+
   std::optional<Cloud> fetch(int peer_keyframe, double r) {
+    const bool standard = r == config.sphere.r;
+    if (auto it = peer_spheres.find(peer_keyframe); standard && it != peer_spheres.end()) return it->second;
     auto points = request(peer_keyframe, r);
     if (points) submap_bytes += points->size() * kBytesPerPoint;
+    if (points && standard) peer_spheres.emplace(peer_keyframe, *points);
     return points;
   }
 };
@@ -315,7 +320,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   // 2. Refine the best few candidates; a lone passing one is checked where it predicts
   //    overlap. Stop as soon as one transform is confirmed and nothing disagrees.
   const auto t_reg = Clock::now();
-  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0};
+  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0, {}};
   std::set<int> confirmed_tried;  // candidates whose confirmation sites were tried
   const int n_refine = std::min<int>(config.verify.max_refined, static_cast<int>(candidates.size()));
   for (int c = 0; c < n_refine; ++c) {

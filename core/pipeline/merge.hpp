@@ -25,11 +25,13 @@ struct SphereConfig {
   double voxel_m = 0.25;  // downsampling of both spheres before registration
   // Final refinement of the accepted T12 on larger, coarser spheres: a 10 m sphere pins
   // the rotation to ~0.3 deg, which is 0.5 m at 100 m from the keyframe. On balm (20 random
-  // frames, mean rotation error): 20 m at 0.5 m 0.10 deg, 25 m at 0.7 m 0.06 deg (checked on
-  // a second set of 20 frames: 0.11 vs 0.06 deg); finer voxels did worse (0.16 deg at
-  // 0.3-0.4 m). 0 disables it.
+  // frames, mean rotation error): 20 m at 0.5 m 0.10 deg, 25 m at 0.5 m 0.08 deg, 25 m at
+  // 0.7 m 0.06 deg; finer voxels did worse (0.16 deg at 0.3-0.4 m). On the simulated mine
+  // (exact truth, 145 merges of prefixes) 0.7 m voxels biased some fits: 25 m at 0.7 m
+  // mean 0.017 deg, worst 0.13 m at the peer origin; 25 m at 0.5 m 0.008 deg, worst 0.04 m.
+  // 0 disables it.
   double refine_r = 25.0;
-  double refine_voxel_m = 0.7;
+  double refine_voxel_m = 0.5;
 };
 
 // The merge's GICP stops at 1 mm / 1e-4 rad updates, or after 20 iterations: far finer

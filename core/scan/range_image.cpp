@@ -28,6 +28,7 @@ RangeImage project_band(const Cloud& scan, const Eigen::Matrix3f& R_level, const
   img.sectors = config.sectors;
   img.rows = config.rows;
   img.rho.assign(static_cast<size_t>(img.sectors) * img.rows, 0.0f);
+  img.z.assign(img.rho.size(), 0.0f);
 
   const float tan_lo = static_cast<float>(std::tan(config.band_low_deg * M_PI / 180.0));
   const float tan_hi = static_cast<float>(std::tan(config.band_high_deg * M_PI / 180.0));
@@ -54,8 +55,11 @@ RangeImage project_band(const Cloud& scan, const Eigen::Matrix3f& R_level, const
     float az = fast_atan2(y, x);
     if (az < 0.0f) az += 6.28318531f;
     const int sector = std::min(img.sectors - 1, static_cast<int>(az * sector_scale));
-    float& cell = img.rho[static_cast<size_t>(row) * img.sectors + sector];
-    if (cell == 0.0f || rho < cell) cell = rho;
+    const size_t cell = static_cast<size_t>(row) * img.sectors + sector;
+    if (img.rho[cell] == 0.0f || rho < img.rho[cell]) {
+      img.rho[cell] = rho;
+      img.z[cell] = z;
+    }
   }
   return img;
 }

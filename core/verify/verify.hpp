@@ -9,7 +9,7 @@
 namespace frame {
 
 struct VerifyConfig {
-  int max_refined = 8;              // candidates refined with GICP, at most
+  int max_refined = 12;             // candidates refined with GICP, at most
   int settle_support = 1;           // stop refining once this many agree and none disagrees
   int min_support = 1;              // independent hypotheses that must agree with the winner:
                                     // a lone fit, however good, is no merge (0 = thresholds alone)
