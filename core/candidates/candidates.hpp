@@ -11,7 +11,11 @@ namespace frame {
 
 struct CandidateConfig {
   int neighbors_per_query = 3;    // own neighbours looked up for each peer q
-  int max_candidates = 12;        // pairs kept after spreading
+  // Pairs kept after spreading. 8 -> 12: in the simulated opposite-headings pair the right
+  // lead's own place has a look-alike (no predicted confirmation), and the independent
+  // right candidate that backs it is the 10th. In the prefix sweeps (mine and corridors,
+  // 5 seeds) it added 0-3 right merges a seed and no wrong one.
+  int max_candidates = 12;
   // Spreading distance in the own and peer maps. Verification's independence distance
   // (VerifyConfig::independent_m): closer pairs cut the same spheres and are no second
   // opinion. From 3 m to 5 m on balm: 17 -> 18 of 20 recovered, merge_total 325 -> 245 ms.

@@ -83,7 +83,9 @@ struct Session {
   std::vector<Hypothesis> hypotheses;
   size_t submap_bytes = 0;
 
-  std::map<int, Cloud> peer_spheres;     // radius-r spheres fetched, by peer keyframe
+  // Radius-r spheres fetched, by peer keyframe: candidates often share a peer keyframe,
+  // and a sphere should cross the network once a merge.
+  std::map<int, Cloud> peer_spheres;
 
   std::optional<Cloud> fetch(int peer_keyframe, double r) {
     const bool standard = r == config.sphere.r;

@@ -29,6 +29,8 @@ struct SphereConfig {
   // 0.7 m 0.06 deg; finer voxels did worse (0.16 deg at 0.3-0.4 m). On the simulated mine
   // (exact truth, 145 merges of prefixes) 0.7 m voxels biased some fits: 25 m at 0.7 m
   // mean 0.017 deg, worst 0.13 m at the peer origin; 25 m at 0.5 m 0.008 deg, worst 0.04 m.
+  // The voxel size matters more than it should: at 0.6 m one simulated pair came out 0.5 m /
+  // 0.48 deg off (0.03 m before refinement), within the agreement bounds that guard it.
   // 0 disables it.
   double refine_r = 25.0;
   double refine_voxel_m = 0.5;

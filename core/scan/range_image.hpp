@@ -23,7 +23,8 @@ struct RangeImageConfig {
 };
 
 // cell(row, sector) = nearest horizontal distance (m) of the levelled points in that cell,
-// 0 when the cell saw nothing, and that point's levelled height z (m, sensor at 0). Column s covers azimuth [s, s+1) * 360/sectors deg from +x.
+// 0 when the cell saw nothing, and that point's levelled height z (m, sensor at 0).
+// Column s covers azimuth [s, s+1) * 360/sectors deg from +x.
 // Rows are even in tan(elevation), which is even in elevation to 1 % over +-10 deg.
 // Points with a range outside [min_range, max_range] are ignored.
 struct RangeImage {
@@ -32,7 +33,6 @@ struct RangeImage {
   std::vector<float> rho;  // row-major: rho[row * sectors + sector]
   std::vector<float> z;    // same layout
   float at(int row, int sector) const { return rho[static_cast<size_t>(row) * sectors + sector]; }
-  float z_at(int row, int sector) const { return z[static_cast<size_t>(row) * sectors + sector]; }
 };
 
 RangeImage project_band(const Cloud& scan, const Eigen::Matrix3f& R_level, const RangeImageConfig& config);
