@@ -57,14 +57,15 @@ Check<std::string> one_of(std::vector<std::string> allowed) {
     return "must be one of: " + list + " (got \"" + v + "\")";
   };
 }
+std::string robot_id_problem(const std::string& v) {
+  if (v.empty() || v.size() > 64) return "must be 1 to 64 characters";
+  for (char c : v)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'))
+      return std::string("may only contain letters, digits, '_' and '-' (got \"") + v + "\")";
+  return "";
+}
 Check<std::string> robot_id_check() {
-  return [](const std::string& v) {
-    if (v.empty() || v.size() > 64) return std::string("must be 1 to 64 characters");
-    for (char c : v)
-      if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'))
-        return std::string("may only contain letters, digits, '_' and '-' (got \"") + v + "\")";
-    return std::string();
-  };
+  return [](const std::string& v) { return robot_id_problem(v); };
 }
 
 // ---- parsing ------------------------------------------------------------------------
@@ -353,6 +354,18 @@ void visit_config(V& v, C& c) {
   v.field("submap_max_points", d.submap_max_points, int_range(100, 100000000));
   v.field("submap_voxel_m", d.submap_voxel_m, in_range(0.0, 10));
   v.field("compose", d.compose);
+  v.field("retry_unanswered_s", d.retry_unanswered_s, positive());
+  v.field("refresh_s", d.refresh_s, positive());
+  v.field("merge_workers", d.merge_workers, int_range(1, 64));
+  v.field("max_sphere_radius_m", d.max_sphere_radius_m, in_range(1.0, 500.0));
+  v.field("sphere_queue_per_requester", d.sphere_queue_per_requester, int_range(1, 1000));
+  v.end();
+  v.begin("swarm");
+  v.field("robots", c.swarm.robots, Check<std::vector<std::string>>([](const std::vector<std::string>& l) {
+            for (const auto& id : l)
+              if (const std::string why = robot_id_problem(id); !why.empty()) return "\"" + id + "\": " + why;
+            return std::string();
+          }));
   v.end();
   visit_merge(v, c.merge);
   v.finish();

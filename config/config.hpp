@@ -50,6 +50,22 @@ struct DaemonParams {
   double submap_voxel_m = 0.0;        // replies are thinned to this voxel; 0 = sphere.voxel_m
                                       // (the requester downsamples to it anyway)
   bool compose = true;                // publish results composed through a third robot
+  // Merge bookkeeping timers (PeerPolicy).
+  double retry_unanswered_s = 10.0;   // a merge whose peer answered no sphere is retried after
+  double refresh_s = 10.0;            // with no merged result yet, merge again after this long
+  // Bounded work.
+  int merge_workers = 2;              // merges run at once, each with another peer: a silent
+                                      // peer holds one worker, not every merge
+  double max_sphere_radius_m = 30.0;  // a sphere request's radius is clamped to this (m):
+                                      // the merge asks for r = 10 and refine_r = 25 m
+  int sphere_queue_per_requester = 4; // sphere requests queued a requester (oldest dropped)
+};
+
+// Who is in the swarm.
+struct SwarmParams {
+  // The allow-list of robot ids; messages speaking as any other id are dropped and counted.
+  // Empty: any well-formed id is heard.
+  std::vector<std::string> robots;
 };
 
 struct DaemonConfig {
@@ -57,6 +73,7 @@ struct DaemonConfig {
   transport::TransportConfig transport;  // backend, domain_id, interfaces, peers, ...
   InputConfig input;
   DaemonParams daemon;
+  SwarmParams swarm;
   MergeConfig merge;                     // descriptor, candidates, sphere, coarse, gicp, verify
   std::string state_dir;                 // empty: no persisted state
   std::string log_level = "info";        // trace debug info warn error critical off

@@ -35,6 +35,14 @@ daemon:
   submap_max_points: 200000 # a sphere reply is bounded: larger spheres are voxel-thinned
   submap_voxel_m: 0         # replies are thinned to this voxel (m); 0 = sphere.voxel_m
   compose: true             # publish transforms composed through a third robot
+  retry_unanswered_s: 10    # a merge whose peer answered no sphere is retried after this long (s)
+  refresh_s: 10             # with no merged result yet, merge again after this long (s)
+  merge_workers: 2          # merges with different peers run at once
+  max_sphere_radius_m: 30   # sphere requests are clamped to this radius (m)
+  sphere_queue_per_requester: 4 # sphere requests queued per requester (the oldest makes room)
+
+swarm:
+  robots: []                # allow-list of robot ids; [] = any well-formed id
 
 descriptor:
   backend: "fourier"        # descriptor backend: every robot of a swarm must use the same

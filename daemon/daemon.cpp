@@ -1,10 +1,14 @@
 #include "daemon/daemon.hpp"
 
+#include "core/common/pose_check.hpp"
 #include "core/io/sequence.hpp"
 #include "core/scan/sensor.hpp"
 #include "core/submap/voxel.hpp"
+#include "daemon/identity.hpp"
+#include "daemon/sphere_queue.hpp"
 #include "daemon/submap_client.hpp"
 #include "transport/submap_codec.hpp"
+#include "transport/validate.hpp"
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -23,9 +27,50 @@
 
 namespace frame::daemon {
 
+const char* to_string(MessageKind k) {
+  switch (k) {
+    case MessageKind::descriptors: return "descriptors";
+    case MessageKind::status: return "status";
+    case MessageKind::submap_request: return "submap_request";
+    case MessageKind::submap_chunk: return "submap_chunk";
+    case MessageKind::merge_result: return "merge_result";
+    case MessageKind::keyframe: return "keyframe";
+    case MessageKind::count: break;
+  }
+  return "unknown";
+}
+
+const char* to_string(DropReason r) {
+  switch (r) {
+    case DropReason::invalid: return "invalid";
+    case DropReason::not_in_swarm: return "not_in_swarm";
+    case DropReason::impostor: return "impostor";
+    case DropReason::own_id: return "own_id";
+    case DropReason::wrong_dims: return "wrong_dims";
+    case DropReason::unknown_robot: return "unknown_robot";
+    case DropReason::queue_full: return "queue_full";
+    case DropReason::count: break;
+  }
+  return "unknown";
+}
+
+uint64_t DaemonStats::dropped_total() const {
+  uint64_t n = 0;
+  for (const auto& row : dropped)
+    for (uint64_t c : row) n += c;
+  return n;
+}
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// The first drop of a (sender, kind, reason) is logged, then one in this many: a flood is
+// visible in the log without drowning it.
+constexpr uint64_t kDropLogEvery = 100;
+// Spheres kept for identical requests from different requesters (an export while peers
+// merge): a few, since each is at most submap_max_points.
+constexpr size_t kSphereCacheEntries = 4;
 
 double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
@@ -51,14 +96,21 @@ bool same_transform(const transport::Pose12& a, const transport::Pose12& b) {
   return translation_error(A, B) < 0.01 && rotation_error_deg(A, B) < 0.05;
 }
 
-// Why a keyframe pose cannot be used, or "" when it can: every source (replay, the DDS
-// keyframe topic, the API) passes here, and a bad pose would corrupt the map for good.
-std::string pose_problem(const Pose& T) {
-  if (!T.matrix().allFinite()) return "the pose is not finite";
-  const Eigen::Matrix3d R = T.linear();
-  if ((R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-3 || R.determinant() < 0)
-    return "the pose's 3x3 part is not a rotation";
-  return "";
+PeerPolicy peer_policy(const DaemonParams& d) {
+  PeerPolicy p;
+  p.min_keyframes = d.min_keyframes;
+  p.remerge_growth = d.remerge_growth;
+  p.peer_timeout_s = d.peer_timeout_s;
+  p.retry_unanswered_s = d.retry_unanswered_s;
+  p.refresh_s = d.refresh_s;
+  return p;
+}
+
+IdentityPolicy identity_policy(const DaemonConfig& c) {
+  IdentityPolicy p;
+  p.swarm = c.swarm.robots;
+  p.release_after_s = 3.0 * c.daemon.status_period_s;
+  return p;
 }
 
 struct QueuedKeyframe {
@@ -68,21 +120,34 @@ struct QueuedKeyframe {
   std::optional<SensorInfo> sensor;
 };
 
-}  // namespace
+// A sphere computed for one request, reused for an identical one.
+struct CachedSphere {
+  int keyframe = -1;
+  float radius = 0.0f;
+  size_t map_keyframes = 0;  // the own map's size when cut: a grown map cuts anew
+  Cloud points;
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+};
 
+}  // namespace
 struct Daemon::Impl {
   Impl(const DaemonConfig& c, uint64_t inst, std::unique_ptr<transport::Transport> t)
       : config(c),
         instance(inst),
         transport(std::move(t)),
         backend(make_descriptor_backend(c.merge.descriptor)),
-        peers(c.robot_id, inst, FRAME_VERSION, backend->name(),
-              PeerPolicy{c.daemon.min_keyframes, c.daemon.remerge_growth, c.daemon.peer_timeout_s,
-                         c.daemon.peer_timeout_s, c.daemon.peer_timeout_s}),
+        peers(c.robot_id, inst, FRAME_VERSION, backend->name(), peer_policy(c.daemon)),
+        identity(c.robot_id, identity_policy(c)),
+        sphere_queue(SphereQueuePolicy{static_cast<size_t>(c.daemon.sphere_queue_per_requester)}),
         client(c.robot_id, [this](const transport::SubmapRequest& r) { transport->publish(r); }),
         start_time(Clock::now()),
         log(spdlog::default_logger()->clone(c.robot_id)) {
     own.map = VoxelMap(c.daemon.map_voxel_m);
+    // A reply is believed only from the participant that speaks for its responder.
+    client.set_speaks_for([this](const std::string& robot, const transport::Origin& from) {
+      std::lock_guard<std::mutex> lock(mutex);
+      return identity.speaks_for(robot, from.participant);
+    });
   }
 
   const DaemonConfig& config;
@@ -92,7 +157,8 @@ struct Daemon::Impl {
 
   std::atomic<bool> running{false};
   std::atomic<uint64_t> keyframes_rejected{0};  // bad pose or points: logged and dropped
-  std::thread ingest_thread, service_thread, merge_thread;
+  std::thread ingest_thread, heartbeat_thread, sphere_thread, persist_thread;
+  std::vector<std::thread> merge_threads;
 
   // Ingest queue.
   mutable std::mutex ingest_mutex;
@@ -105,15 +171,19 @@ struct Daemon::Impl {
   RobotMap own;
   std::optional<SensorInfo> sensor;  // estimated from the first scan when not given
 
-  // Everything else, under one mutex.
+  // Peer bookkeeping: who is who, what they sent, what was decided. One mutex, held only
+  // for bookkeeping (never across a merge, a sphere cut or a publish).
   mutable std::mutex mutex;
-  std::condition_variable service_cv, merge_cv;
+  std::condition_variable heartbeat_cv, merge_cv, persist_cv;
   PeerTable peers;
+  IdentityTable identity;
+  std::string keyframe_source;  // the participant feeding frame/keyframes (first one heard)
   ResultGraph graph;
   std::map<std::string, transport::MergeResultMsg> results;  // own current result per peer
   std::map<std::pair<std::string, std::string>, transport::MergeResultMsg> swarm;  // seen on the bus
+  // Results about robots not heard of yet (transient-local replay may bring them first).
+  std::map<std::pair<std::string, std::string>, transport::MergeResultMsg> unconfirmed;
   std::vector<MergeRecord> records;
-  std::deque<transport::SubmapRequest> serve_queue;
   std::deque<std::string> merge_queue;
   std::vector<transport::KeyframeDescriptorMsg> batch;
   uint32_t next_batch = 0;
@@ -121,53 +191,178 @@ struct Daemon::Impl {
   bool state_dirty = true;
   std::function<void(const MergeRecord&)> on_merge;
 
+  // Serving spheres.
+  std::mutex sphere_mutex;
+  std::condition_variable sphere_cv;
+  SphereRequestQueue sphere_queue;
+  std::deque<CachedSphere> sphere_cache;  // sphere thread only
+
   SubmapClient client;
   Clock::time_point start_time;
   std::shared_ptr<spdlog::logger> log;
 
   double now() const { return std::chrono::duration<double>(Clock::now() - start_time).count(); }
 
-  // ---- transport callbacks: store and queue only --------------------------------------
+  // ---- dropping: counted, logged sparingly ---------------------------------------------
+
+  void drop_locked(MessageKind kind, DropReason why, const transport::Origin& from, const std::string& speaks_as,
+                   const std::string& detail = "") {
+    uint64_t& n = stats.dropped[static_cast<size_t>(kind)][static_cast<size_t>(why)];
+    ++n;
+    if (n == 1 || n % kDropLogEvery == 0)
+      log->warn("dropped {} from participant {} speaking as \"{}\": {}{}{} ({} so far)", to_string(kind),
+                from.participant, speaks_as, to_string(why), detail.empty() ? "" : ": ", detail, n);
+  }
+
+  void drop(MessageKind kind, DropReason why, const transport::Origin& from, const std::string& speaks_as,
+            const std::string& detail = "") {
+    std::lock_guard<std::mutex> lock(mutex);
+    drop_locked(kind, why, from, speaks_as, detail);
+  }
+
+  // The identity check of every message that speaks as a robot: true when it may be used.
+  bool admit_locked(MessageKind kind, const std::string& robot_id, const transport::Origin& from) {
+    const Claim c = identity.claim(robot_id, from.participant, now());
+    switch (c) {
+      case Claim::accepted: return true;
+      case Claim::own_id: drop_locked(kind, DropReason::own_id, from, robot_id); return false;
+      case Claim::not_in_swarm: drop_locked(kind, DropReason::not_in_swarm, from, robot_id); return false;
+      case Claim::impostor:
+        drop_locked(kind, DropReason::impostor, from, robot_id, "held by participant " + identity.holder(robot_id));
+        return false;
+    }
+    return false;
+  }
+
+  // Results kept aside until the robots they name are heard of.
+  void promote_unconfirmed_locked() {
+    for (auto it = unconfirmed.begin(); it != unconfirmed.end();) {
+      const auto& r = it->second;
+      if (known_robot_locked(r.peer_id)) {
+        swarm[it->first] = r;
+        graph.add(r);
+        it = unconfirmed.erase(it);
+      } else {
+        ++it;
+      }
+    }
+  }
+
+  bool known_robot_locked(const std::string& id) const {
+    if (!identity.in_swarm(id) && id != config.robot_id) return false;
+    return id == config.robot_id || peers.find(id) != nullptr;
+  }
+
+  void log_event(const PeerEvent& e) const {
+    if (!e) return;
+    if (e.is_error()) log->error("{}", e.text);
+    else if (e.is_warning()) log->warn("{}", e.text);
+    else log->info("{}", e.text);
+  }
+
+  // ---- transport callbacks: validate, check the speaker, store and queue ----------------
 
   transport::Handlers handlers() {
     transport::Handlers h;
-    h.on_status = [this](const transport::Status& s) {
+    h.on_status = [this](const transport::Status& s, const transport::Origin& from) {
+      if (const auto bad = transport::validate(s))
+        return drop(MessageKind::status, DropReason::invalid, from, s.robot_id, transport::describe(*bad));
       std::lock_guard<std::mutex> lock(mutex);
-      const std::string line = peers.on_status(s, now());
-      if (line.empty()) return;
-      if (line.find("collision") != std::string::npos || line.find("incompatible") != std::string::npos)
-        log->error("{}", line);
-      else
-        log->info("{}", line);
+      if (s.robot_id == config.robot_id) {
+        // Another process with our id: reported once (a misconfigured robot), never used.
+        if (s.instance != instance) drop_locked(MessageKind::status, DropReason::own_id, from, s.robot_id);
+        log_event(peers.on_status(s, now()));
+        return;
+      }
+      if (!admit_locked(MessageKind::status, s.robot_id, from)) return;
+      log_event(peers.on_status(s, now()));
+      promote_unconfirmed_locked();
     };
-    h.on_descriptors = [this](const transport::DescriptorBatch& b) {
+    h.on_descriptors = [this](const transport::DescriptorBatch& b, const transport::Origin& from) {
+      if (const auto bad = transport::validate(b))
+        return drop(MessageKind::descriptors, DropReason::invalid, from, b.robot_id, transport::describe(*bad));
       std::lock_guard<std::mutex> lock(mutex);
-      const std::string line = peers.on_descriptors(b, transport::wire_bytes(b), now());
-      if (line.empty()) return;
-      if (line.find("incompatible") != std::string::npos || line.find("differs") != std::string::npos)
-        log->error("{}", line);
-      else
-        log->info("{}", line);
+      if (b.robot_id == config.robot_id) return;  // another process with our id: reported by on_status
+      if (!admit_locked(MessageKind::descriptors, b.robot_id, from)) return;
+      // Same backend, other sizes: not comparable, and merge_maps would fail on them. An
+      // other backend is reported incompatible by the peer table.
+      if (b.backend == backend->name())
+        for (const auto& k : b.keyframes)
+          if (k.q.size() != static_cast<size_t>(backend->q_size()) || k.w.size() != static_cast<size_t>(backend->w_size()))
+            return drop_locked(MessageKind::descriptors, DropReason::wrong_dims, from, b.robot_id,
+                               "keyframe " + std::to_string(k.keyframe) + " has q " + std::to_string(k.q.size()) +
+                                   " / w " + std::to_string(k.w.size()) + ", expected " +
+                                   std::to_string(backend->q_size()) + " / " + std::to_string(backend->w_size()));
+      log_event(peers.on_descriptors(b, transport::wire_bytes(b), now()));
+      promote_unconfirmed_locked();
     };
-    h.on_submap_request = [this](const transport::SubmapRequest& r) {
+    h.on_submap_request = [this](const transport::SubmapRequest& r, const transport::Origin& from) {
       if (r.responder != config.robot_id) return;
-      std::lock_guard<std::mutex> lock(mutex);
-      serve_queue.push_back(r);
-      service_cv.notify_one();
+      if (const auto bad = transport::validate(r))
+        return drop(MessageKind::submap_request, DropReason::invalid, from, r.requester, transport::describe(*bad));
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        // A requester need not be a robot (frame export), but one that uses a robot's id
+        // must be that robot, and with an allow-list only the swarm is served.
+        if (!identity.in_swarm(r.requester))
+          return drop_locked(MessageKind::submap_request, DropReason::not_in_swarm, from, r.requester);
+        const std::string holder = identity.holder(r.requester);
+        if (r.requester == config.robot_id || (!holder.empty() && holder != from.participant))
+          return drop_locked(MessageKind::submap_request, DropReason::impostor, from, r.requester);
+      }
+      Enqueue e;
+      {
+        std::lock_guard<std::mutex> lock(sphere_mutex);
+        e = sphere_queue.push(r);
+      }
+      if (e == Enqueue::refused) return drop(MessageKind::submap_request, DropReason::queue_full, from, r.requester);
+      if (e == Enqueue::coalesced || e == Enqueue::replaced_oldest) {
+        std::lock_guard<std::mutex> lock(mutex);
+        ++(e == Enqueue::coalesced ? stats.sphere_requests_coalesced : stats.sphere_requests_replaced);
+      }
+      sphere_cv.notify_one();
     };
-    h.on_submap_chunk = [this](const transport::SubmapChunk& c) { client.on_chunk(c); };
-    h.on_merge_result = [this](const transport::MergeResultMsg& r) {
-      if (r.robot_id == config.robot_id) return;  // our id from another process: a collision
+    h.on_submap_chunk = [this](const transport::SubmapChunk& c, const transport::Origin& from) {
+      if (c.requester != config.robot_id) return;
+      if (const auto bad = transport::validate(c))
+        return drop(MessageKind::submap_chunk, DropReason::invalid, from, c.responder, transport::describe(*bad));
+      client.on_chunk(c, from);
+    };
+    h.on_merge_result = [this](const transport::MergeResultMsg& r, const transport::Origin& from) {
+      if (const auto bad = transport::validate(r))
+        return drop(MessageKind::merge_result, DropReason::invalid, from, r.robot_id, transport::describe(*bad));
       std::lock_guard<std::mutex> lock(mutex);
+      // Only the robot a result names speaks for it: robot_id is its author.
+      if (!admit_locked(MessageKind::merge_result, r.robot_id, from)) return;
+      if (r.peer_id == r.robot_id || !identity.in_swarm(r.peer_id))
+        return drop_locked(MessageKind::merge_result, DropReason::not_in_swarm, from, r.robot_id,
+                           "about \"" + r.peer_id + "\"");
+      if (!known_robot_locked(r.peer_id)) {
+        const bool first = unconfirmed.count({r.robot_id, r.peer_id}) == 0;
+        unconfirmed[{r.robot_id, r.peer_id}] = r;
+        if (first)
+          drop_locked(MessageKind::merge_result, DropReason::unknown_robot, from, r.robot_id,
+                      "about \"" + r.peer_id + "\", kept aside until it is heard");
+        return;
+      }
       swarm[{r.robot_id, r.peer_id}] = r;
       graph.add(r);
     };
-    h.on_keyframe = [this](const transport::KeyframeMsg& k) {
+    h.on_keyframe = [this](const transport::KeyframeMsg& k, const transport::Origin& from) {
       if (k.robot_id != config.robot_id) return;
-      if (k.xyz.size() % 3 != 0) {
+      if (const auto bad = transport::validate(k)) {
         ++keyframes_rejected;
-        log->error("keyframe {} from the keyframe topic dropped: {} floats is not x y z triples", k.keyframe, k.xyz.size());
-        return;
+        return drop(MessageKind::keyframe, DropReason::invalid, from, k.robot_id, transport::describe(*bad));
+      }
+      {
+        // The own map has one author: the first participant that feeds it.
+        std::lock_guard<std::mutex> lock(mutex);
+        if (keyframe_source.empty()) keyframe_source = from.participant;
+        if (keyframe_source != from.participant) {
+          ++keyframes_rejected;
+          return drop_locked(MessageKind::keyframe, DropReason::impostor, from, k.robot_id,
+                             "keyframes come from participant " + keyframe_source);
+        }
       }
       Cloud scan;
       scan.reserve(k.xyz.size() / 3);
@@ -176,6 +371,10 @@ struct Daemon::Impl {
     };
     h.on_participant = [this](const std::string& who, bool alive) {
       log->debug("participant {} {}", who, alive ? "appeared" : "left");
+      if (alive) return;
+      std::lock_guard<std::mutex> lock(mutex);
+      identity.participant_left(who);
+      if (keyframe_source == who) keyframe_source.clear();
     };
     return h;
   }
@@ -211,9 +410,9 @@ struct Daemon::Impl {
   }
 
   void ingest(QueuedKeyframe& k) {
-    if (const std::string why = pose_problem(k.T_map_sensor); !why.empty()) {
+    if (const auto why = pose_problem(k.T_map_sensor)) {
       ++keyframes_rejected;
-      throw std::invalid_argument(why);
+      throw std::invalid_argument(describe(*why));
     }
     const size_t before = k.scan.size();
     k.scan.erase(std::remove_if(k.scan.begin(), k.scan.end(), [](const Eigen::Vector3f& p) { return !p.allFinite(); }),
@@ -246,23 +445,21 @@ struct Daemon::Impl {
     batch.push_back(std::move(m));
     stats.keyframes = n_keyframes;
     stats.map_points = n_points;
-    service_cv.notify_one();
+    state_dirty = true;
+    heartbeat_cv.notify_one();
   }
 
-  // ---- service thread ---------------------------------------------------------------
+  // ---- heartbeat thread: status, batches, liveness, triggers, composition -------------
 
-  void service_loop() {
-    double last_status = -1e9, last_flush = now(), last_persist = -1e9;
+  void heartbeat_loop() {
+    double last_status = -1e9, last_flush = now();
     while (running) {
-      std::deque<transport::SubmapRequest> requests;
       {
         std::unique_lock<std::mutex> lock(mutex);
-        service_cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return !running || !serve_queue.empty(); });
+        heartbeat_cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return !running.load(); });
         if (!running) break;
-        requests.swap(serve_queue);
       }
       try {
-        for (const auto& r : requests) serve(r);
         const double t = now();
         if (t - last_status >= config.daemon.status_period_s) {
           publish_status();
@@ -270,21 +467,10 @@ struct Daemon::Impl {
         }
         flush_batch(t, last_flush);
         housekeeping(t);
-        if (!config.state_dir.empty() && (t - last_persist >= 2.0 || take_dirty())) {
-          persist();
-          last_persist = t;
-        }
       } catch (const std::exception& e) {
-        log->error("service: {}", e.what());
+        log->error("heartbeat: {}", e.what());
       }
     }
-  }
-
-  bool take_dirty() {
-    std::lock_guard<std::mutex> lock(mutex);
-    const bool d = state_dirty;
-    state_dirty = false;
-    return d;
   }
 
   void publish_status() {
@@ -324,51 +510,6 @@ struct Daemon::Impl {
     transport->publish(b);
   }
 
-  // Answers a peer's sphere request from the own map: chunked, bounded, checksummed.
-  void serve(const transport::SubmapRequest& r) {
-    Cloud sphere;
-    Eigen::Vector3d center = Eigen::Vector3d::Zero();
-    bool known = false;
-    {
-      std::shared_lock<std::shared_mutex> lock(map_mutex);
-      if (r.keyframe >= 0 && static_cast<size_t>(r.keyframe) < own.keyframes.size()) {
-        known = true;
-        center = own.keyframes[r.keyframe].T_map_sensor.translation();
-        sphere = own.map.sphere(center, r.radius);
-      }
-    }
-    bool from_robot = false;
-    {
-      std::lock_guard<std::mutex> lock(mutex);
-      from_robot = peers.find(r.requester) != nullptr;
-    }
-    if (!known) log->warn("sphere request {} from {}: no keyframe {}; answering empty", r.request_id, r.requester, r.keyframe);
-    // Thinned to the resolution the requester registers at (it downsamples to
-    // sphere.voxel_m anyway), then bounded: a huge sphere gets coarser voxels until it fits.
-    // Export requests (not from a robot) keep the map's resolution.
-    double voxel = config.daemon.map_voxel_m;
-    const double thin = config.daemon.submap_voxel_m > 0 ? config.daemon.submap_voxel_m : config.merge.sphere.voxel_m;
-    if (from_robot && thin > voxel) {
-      voxel = thin;
-      sphere = voxel_downsample(sphere, voxel);
-    }
-    while (sphere.size() > static_cast<size_t>(config.daemon.submap_max_points)) {
-      voxel *= 1.5;
-      sphere = voxel_downsample(sphere, voxel);
-    }
-    const auto chunks = transport::encode_submap(sphere, center, r.radius, r);
-    size_t bytes = 0;
-    for (const auto& c : chunks) {
-      bytes += transport::wire_bytes(c);
-      transport->publish(c);
-    }
-    log->debug("served sphere {} to {}: keyframe {}, r {:.1f} m, {} points, {} chunks, {} bytes", r.request_id,
-               r.requester, r.keyframe, r.radius, sphere.size(), chunks.size(), bytes);
-    std::lock_guard<std::mutex> lock(mutex);
-    stats.submap_bytes_sent += bytes;
-    ++stats.sphere_requests_served;
-  }
-
   // Liveness, merge triggers, composition.
   void housekeeping(double t) {
     size_t own_kf = 0;
@@ -379,7 +520,7 @@ struct Daemon::Impl {
     std::vector<transport::MergeResultMsg> to_publish;
     {
       std::lock_guard<std::mutex> lock(mutex);
-      for (const auto& line : peers.check_liveness(t)) log->warn("{}", line);
+      for (const auto& e : peers.check_liveness(t)) log_event(e);
       for (const auto& id : peers.due_merges(own_kf, t)) {
         PeerInfo* p = peers.find(id);
         p->in_flight = true;
@@ -399,7 +540,7 @@ struct Daemon::Impl {
     for (const auto& [id, p] : peers.peers())
       if (p.state == PeerState::Active || p.state == PeerState::Lost) targets.insert(id);
     for (const auto& id : graph.robots())
-      if (id != config.robot_id) targets.insert(id);
+      if (id != config.robot_id && known_robot_locked(id)) targets.insert(id);
     for (const auto& id : targets) {
       auto cur = results.find(id);
       if (cur != results.end() && cur->second.status == "merged") continue;
@@ -412,12 +553,101 @@ struct Daemon::Impl {
       results[id] = *c;
       ++stats.results_published;
       state_dirty = true;
+      persist_cv.notify_one();
       out.push_back(*c);
     }
     return out;
   }
 
-  // ---- merge thread -----------------------------------------------------------------
+  // ---- sphere thread: the peers' requests, in turn, bounded ---------------------------
+
+  void sphere_loop() {
+    while (true) {
+      std::optional<transport::SubmapRequest> r;
+      {
+        std::unique_lock<std::mutex> lock(sphere_mutex);
+        sphere_cv.wait(lock, [&] { return !running || !sphere_queue.empty(); });
+        if (!running) return;
+        r = sphere_queue.pop();
+      }
+      if (!r) continue;
+      try {
+        serve(*r);
+      } catch (const std::exception& e) {
+        log->error("sphere request {} from {}: {}", r->request_id, r->requester, e.what());
+      }
+    }
+  }
+
+  // The sphere a request asks for, thinned to the resolution the requester registers at
+  // (it downsamples to sphere.voxel_m anyway) and bounded: a huge sphere gets coarser
+  // voxels until it fits. Identical requests share one cut.
+  const CachedSphere& cut_sphere(int keyframe, float radius) {
+    size_t map_keyframes = 0;
+    {
+      std::shared_lock<std::shared_mutex> lock(map_mutex);
+      map_keyframes = own.keyframes.size();
+    }
+    for (const auto& c : sphere_cache)
+      if (c.keyframe == keyframe && c.radius == radius && c.map_keyframes == map_keyframes) return c;
+    CachedSphere c;
+    c.keyframe = keyframe;
+    c.radius = radius;
+    {
+      std::shared_lock<std::shared_mutex> lock(map_mutex);
+      c.map_keyframes = own.keyframes.size();
+      if (keyframe >= 0 && static_cast<size_t>(keyframe) < own.keyframes.size()) {
+        c.center = own.keyframes[keyframe].T_map_sensor.translation();
+        c.points = own.map.sphere(c.center, radius);
+      }
+    }
+    double voxel = config.daemon.map_voxel_m;
+    const double thin = config.daemon.submap_voxel_m > 0 ? config.daemon.submap_voxel_m : config.merge.sphere.voxel_m;
+    if (thin > voxel) {
+      voxel = thin;
+      c.points = voxel_downsample(c.points, voxel);
+    }
+    while (c.points.size() > static_cast<size_t>(config.daemon.submap_max_points)) {
+      voxel *= 1.5;
+      c.points = voxel_downsample(c.points, voxel);
+    }
+    sphere_cache.push_front(std::move(c));
+    if (sphere_cache.size() > kSphereCacheEntries) sphere_cache.pop_back();
+    return sphere_cache.front();
+  }
+
+  // Answers a peer's sphere request from the own map: chunked, bounded, checksummed.
+  void serve(transport::SubmapRequest r) {
+    const float max_r = static_cast<float>(config.daemon.max_sphere_radius_m);
+    if (r.radius > max_r) {
+      log->debug("sphere request {} from {}: radius {:.1f} m clamped to {:.1f} m", r.request_id, r.requester,
+                 r.radius, max_r);
+      r.radius = max_r;
+      std::lock_guard<std::mutex> lock(mutex);
+      ++stats.sphere_radius_clamped;
+    }
+    size_t known_keyframes = 0;
+    {
+      std::shared_lock<std::shared_mutex> lock(map_mutex);
+      known_keyframes = own.keyframes.size();
+    }
+    if (r.keyframe < 0 || static_cast<size_t>(r.keyframe) >= known_keyframes)
+      log->warn("sphere request {} from {}: no keyframe {}; answering empty", r.request_id, r.requester, r.keyframe);
+    const CachedSphere& sphere = cut_sphere(r.keyframe, r.radius);
+    const auto chunks = transport::encode_submap(sphere.points, sphere.center, r.radius, r);
+    size_t bytes = 0;
+    for (const auto& c : chunks) {
+      bytes += transport::wire_bytes(c);
+      transport->publish(c);
+    }
+    log->debug("served sphere {} to {}: keyframe {}, r {:.1f} m, {} points, {} chunks, {} bytes", r.request_id,
+               r.requester, r.keyframe, r.radius, sphere.points.size(), chunks.size(), bytes);
+    std::lock_guard<std::mutex> lock(mutex);
+    stats.submap_bytes_sent += bytes;
+    ++stats.sphere_requests_served;
+  }
+
+  // ---- merge workers ----------------------------------------------------------------
 
   void merge_loop() {
     while (true) {
@@ -433,10 +663,28 @@ struct Daemon::Impl {
         run_merge(peer);
       } catch (const std::exception& e) {
         log->error("merge with {} failed: {}", peer, e.what());
+        // Counted as an attempt, so that it is tried again on growth or refresh, not in a loop.
+        size_t own_kf = 0;
+        {
+          std::shared_lock<std::shared_mutex> lock(map_mutex);
+          own_kf = own.keyframes.size();
+        }
         std::lock_guard<std::mutex> lock(mutex);
-        if (PeerInfo* p = peers.find(peer)) p->in_flight = false, p->trigger.clear();
+        ++stats.merge_faults;
+        if (PeerInfo* p = peers.find(peer)) finish_attempt_locked(*p, own_kf, p->descriptors.size(), false);
       }
     }
+  }
+
+  void finish_attempt_locked(PeerInfo& p, size_t own_keyframes, size_t peer_keyframes, bool unanswered) {
+    p.in_flight = false;
+    ++p.merges;
+    p.merged_own_keyframes = own_keyframes;
+    p.merged_peer_keyframes = peer_keyframes;
+    p.last_attempt = now();
+    p.last_attempt_unanswered = unanswered;
+    p.trigger.clear();
+    p.trigger_time = -1.0;
   }
 
   void run_merge(const std::string& peer_id) {
@@ -463,13 +711,17 @@ struct Daemon::Impl {
     rec.peer_keyframes = peer_desc.size();
     rec.own_map_points = snapshot.map.size();
 
+    // A peer that answered nothing to one request (with its retries) is not asked again in
+    // this merge: a silent peer costs one request's timeout, not one per candidate.
+    bool peer_silent = false;
     const SphereRequest sphere = [&](int keyframe, double r) -> std::optional<Cloud> {
-      if (!running) return std::nullopt;
+      if (!running || peer_silent) return std::nullopt;
       SubmapRequestStats st;
       auto pts = client.request(peer_id, keyframe, r, config.daemon.submap_timeout_s, config.daemon.submap_retries, &st);
       ++rec.sphere_requests;
       rec.sphere_answered += st.answered ? 1 : 0;
       rec.submap_bytes += st.wire_bytes;
+      if (!st.answered && st.wire_bytes == 0) peer_silent = true;
       return pts;
     };
     const auto t0 = Clock::now();
@@ -494,16 +746,8 @@ struct Daemon::Impl {
     {
       std::lock_guard<std::mutex> lock(mutex);
       PeerInfo* p = peers.find(peer_id);
-      if (p) {
-        p->in_flight = false;
-        ++p->merges;
-        p->merged_own_keyframes = rec.own_keyframes;
-        p->merged_peer_keyframes = rec.peer_keyframes;
-        p->last_attempt = now();
-        p->last_attempt_unanswered = rec.sphere_requests > 0 && rec.sphere_answered == 0;
-        p->trigger.clear();
-        p->trigger_time = -1.0;
-      }
+      const bool unanswered = rec.sphere_requests > 0 && rec.sphere_answered == 0;
+      if (p) finish_attempt_locked(*p, rec.own_keyframes, rec.peer_keyframes, unanswered);
       auto cur = results.find(peer_id);
       rec.published = better_result(m, cur == results.end() ? nullptr : &cur->second, config.merge.verify.max_rmse_m);
       if (p && m.status == "merged") p->has_merged = true;
@@ -517,9 +761,10 @@ struct Daemon::Impl {
       rec.latency_ms = (now() - trigger_time) * 1000.0;
       records.push_back(rec);
       state_dirty = true;
-      if (p && p->last_attempt_unanswered)
+      persist_cv.notify_one();
+      if (unanswered)
         log->warn("peer {} did not answer any of {} sphere requests; retrying in {:.0f} s", peer_id,
-                  rec.sphere_requests, config.daemon.peer_timeout_s);
+                  rec.sphere_requests, config.daemon.retry_unanswered_s);
     }
     if (rec.published) transport->publish(m);
     log_merge(rec);
@@ -543,7 +788,28 @@ struct Daemon::Impl {
     }
   }
 
-  // ---- state ------------------------------------------------------------------------
+  // ---- persist thread ---------------------------------------------------------------
+
+  void persist_loop() {
+    while (running) {
+      {
+        std::unique_lock<std::mutex> lock(mutex);
+        persist_cv.wait_for(lock, std::chrono::seconds(2), [&] { return !running || state_dirty; });
+        if (!running) break;
+        state_dirty = false;
+      }
+      persist();
+    }
+  }
+
+  DaemonStats stats_snapshot_locked() const {
+    DaemonStats s = stats;
+    s.keyframes_rejected = keyframes_rejected;
+    const auto tc = transport->counters();
+    s.transport_handler_faults = tc.handler_faults;
+    s.transport_dropped = tc.dropped;
+    return s;
+  }
 
   std::string state_json() const {
     nlohmann::json j;
@@ -563,7 +829,8 @@ struct Daemon::Impl {
     for (const auto& [id, p] : peers.peers())
       j["peers"].push_back({{"robot", id}, {"state", to_string(p.state)}, {"reason", p.reason},
                             {"version", p.version}, {"backend", p.backend}, {"keyframes", p.descriptors.size()},
-                            {"map_points", p.map_points}, {"merges", p.merges}});
+                            {"map_points", p.map_points}, {"merges", p.merges},
+                            {"participant", identity.holder(id)}});
     j["merges"] = nlohmann::json::array();
     for (const auto& r : records)
       j["merges"].push_back({{"peer", r.result.peer_id}, {"status", r.result.status}, {"published", r.published},
@@ -573,17 +840,31 @@ struct Daemon::Impl {
                              {"own_map_points", r.own_map_points}, {"peer_map_points", r.peer_map_points},
                              {"sphere_requests", r.sphere_requests}, {"sphere_answered", r.sphere_answered},
                              {"reason", r.reason}});
-    j["stats"] = {{"descriptor_bytes_sent", stats.descriptor_bytes_sent},
-                  {"submap_bytes_sent", stats.submap_bytes_sent},
-                  {"submap_bytes_received", stats.submap_bytes_received},
-                  {"sphere_requests_served", stats.sphere_requests_served},
-                  {"merges", stats.merges},
-                  {"results_published", stats.results_published},
-                  {"keyframes_rejected", keyframes_rejected.load()}};
+    const DaemonStats s = stats_snapshot_locked();
+    nlohmann::json dropped = nlohmann::json::object();
+    for (size_t k = 0; k < static_cast<size_t>(MessageKind::count); ++k)
+      for (size_t r = 0; r < static_cast<size_t>(DropReason::count); ++r)
+        if (s.dropped[k][r] > 0)
+          dropped[to_string(static_cast<MessageKind>(k))][to_string(static_cast<DropReason>(r))] = s.dropped[k][r];
+    j["stats"] = {{"descriptor_bytes_sent", s.descriptor_bytes_sent},
+                  {"submap_bytes_sent", s.submap_bytes_sent},
+                  {"submap_bytes_received", s.submap_bytes_received},
+                  {"sphere_requests_served", s.sphere_requests_served},
+                  {"sphere_requests_coalesced", s.sphere_requests_coalesced},
+                  {"sphere_requests_replaced", s.sphere_requests_replaced},
+                  {"sphere_radius_clamped", s.sphere_radius_clamped},
+                  {"merges", s.merges},
+                  {"merge_faults", s.merge_faults},
+                  {"results_published", s.results_published},
+                  {"keyframes_rejected", s.keyframes_rejected},
+                  {"transport_handler_faults", s.transport_handler_faults},
+                  {"transport_dropped", s.transport_dropped},
+                  {"dropped", dropped}};
     return j.dump(1);
   }
 
   void persist() {
+    if (config.state_dir.empty()) return;
     try {
       std::filesystem::create_directories(config.state_dir);
       write_file_atomic(config.state_dir + "/results.json", state_json());
@@ -605,8 +886,11 @@ void Daemon::start() {
   if (impl_->running.exchange(true)) return;
   impl_->transport->start(impl_->handlers());
   impl_->ingest_thread = std::thread([this] { impl_->ingest_loop(); });
-  impl_->service_thread = std::thread([this] { impl_->service_loop(); });
-  impl_->merge_thread = std::thread([this] { impl_->merge_loop(); });
+  impl_->heartbeat_thread = std::thread([this] { impl_->heartbeat_loop(); });
+  impl_->sphere_thread = std::thread([this] { impl_->sphere_loop(); });
+  impl_->persist_thread = std::thread([this] { impl_->persist_loop(); });
+  for (int i = 0; i < config_.daemon.merge_workers; ++i)
+    impl_->merge_threads.emplace_back([this] { impl_->merge_loop(); });
   impl_->log->info("framed {} started: robot {}, {} transport, domain {}, descriptor {}", FRAME_VERSION,
                    config_.robot_id, impl_->transport->backend(), config_.transport.domain_id, impl_->backend->name());
 }
@@ -620,19 +904,27 @@ void Daemon::stop() {
   }
   {
     std::lock_guard<std::mutex> l2(impl_->mutex);
-    impl_->service_cv.notify_all();
+    impl_->heartbeat_cv.notify_all();
     impl_->merge_cv.notify_all();
+    impl_->persist_cv.notify_all();
   }
-  for (auto* t : {&impl_->ingest_thread, &impl_->service_thread, &impl_->merge_thread})
+  {
+    std::lock_guard<std::mutex> l3(impl_->sphere_mutex);
+    impl_->sphere_cv.notify_all();
+  }
+  for (auto* t : {&impl_->ingest_thread, &impl_->heartbeat_thread, &impl_->sphere_thread, &impl_->persist_thread})
     if (t->joinable()) t->join();
+  for (auto& t : impl_->merge_threads)
+    if (t.joinable()) t.join();
+  impl_->merge_threads.clear();
   impl_->transport->stop();
-  if (!config_.state_dir.empty()) impl_->persist();
+  impl_->persist();
   impl_->log->info("stopped");
 }
 
 void Daemon::add_keyframe(Cloud scan, const Pose& T_map_sensor, double stamp, const SensorInfo* sensor) {
-  if (const std::string why = pose_problem(T_map_sensor); !why.empty())
-    throw std::invalid_argument("add_keyframe: " + why);
+  if (const auto why = pose_problem(T_map_sensor))
+    throw std::invalid_argument(std::string("add_keyframe: ") + describe(*why));
   QueuedKeyframe k{std::move(scan), T_map_sensor, stamp, std::nullopt};
   if (sensor) k.sensor = *sensor;
   impl_->enqueue_keyframe(std::move(k));
@@ -649,11 +941,10 @@ DaemonStats Daemon::stats() const {
   DaemonStats s;
   {
     std::lock_guard<std::mutex> lock(impl_->mutex);
-    s = impl_->stats;
+    s = impl_->stats_snapshot_locked();
   }
   std::lock_guard<std::mutex> lock(impl_->ingest_mutex);
   s.queued_keyframes = impl_->ingest_queue.size();
-  s.keyframes_rejected = impl_->keyframes_rejected;
   return s;
 }
 

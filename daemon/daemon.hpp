@@ -2,14 +2,20 @@
 //
 //   keyframes (replay | frame/keyframes | add_keyframe) --> ingest thread:
 //       descriptor (DescriptorBackend) + voxel map + own descriptor list
-//   service thread (every 50 ms): DescriptorBatch when batch_size is reached or the batch
-//       period passed, Status heartbeat, peer liveness, merge triggers, composition,
-//       answering the peers' SubmapRequests from the own map (chunked, bounded)
-//   merge thread: merge_maps(own snapshot, peer descriptors, sphere request over DDS) ->
-//       MergeResultMsg (replaced only by a better one) -> state_dir/results.json
+//   heartbeat thread (every 50 ms): Status heartbeat, DescriptorBatch when batch_size is
+//       reached or the batch period passed, peer liveness, merge triggers, composition.
+//       Nothing heavy runs here, so a peer never sees this robot go silent under load.
+//   sphere thread: the peers' SubmapRequests, one bounded queue a requester served in turn
+//       (daemon/sphere_queue.hpp), radius clamped, thinned, chunked, checksummed
+//   merge workers (daemon.merge_workers): merge_maps(own snapshot, peer descriptors, sphere
+//       request over DDS) -> MergeResultMsg (replaced only by a better one). Each works
+//       with one peer; a peer that answers no sphere costs one request's timeout.
+//   persist thread: state_dir/results.json, atomically, when something changed.
 //
-// The core library has no threads: the three threads here are the daemon's. Transport
-// callbacks only store and queue; nothing heavy runs on a transport thread.
+// Every message is validated (transport/validate.hpp) and its speaker checked
+// (daemon/identity.hpp) before anything is stored; what is dropped is counted by message
+// kind and reason. The core library has no threads: these are the daemon's. Transport
+// callbacks only validate, store and queue.
 #pragma once
 
 #include "config/config.hpp"
@@ -18,6 +24,7 @@
 #include "daemon/peers.hpp"
 #include "transport/transport.hpp"
 
+#include <array>
 #include <functional>
 #include <memory>
 #include <string>
@@ -41,6 +48,23 @@ struct MergeRecord {
   std::string reason;                // merge_maps' reason
 };
 
+// Why a received message was not used. Counted per message kind in DaemonStats::dropped.
+enum class MessageKind { descriptors, status, submap_request, submap_chunk, merge_result, keyframe, count };
+enum class DropReason {
+  invalid,        // failed transport::validate (size, range, finiteness, rigid pose)
+  not_in_swarm,   // the id is not in swarm.robots
+  impostor,       // another participant holds the id it speaks as
+  own_id,         // speaks as this robot from another participant
+  wrong_dims,     // descriptor q/w sizes differ from the own backend's
+  unknown_robot,  // a result about a robot nobody has heard of (kept aside until it is)
+  queue_full,     // too many sphere requesters queued already
+  count
+};
+const char* to_string(MessageKind k);
+const char* to_string(DropReason r);
+using DropCounts = std::array<std::array<uint64_t, static_cast<size_t>(DropReason::count)>,
+                              static_cast<size_t>(MessageKind::count)>;
+
 struct DaemonStats {
   size_t keyframes = 0;
   size_t map_points = 0;
@@ -52,6 +76,18 @@ struct DaemonStats {
   uint64_t sphere_requests_served = 0;
   uint64_t merges = 0;
   uint64_t results_published = 0;
+  DropCounts dropped{};                // [MessageKind][DropReason]
+  uint64_t sphere_requests_coalesced = 0;  // an identical request was queued already
+  uint64_t sphere_requests_replaced = 0;   // a requester's full queue dropped its oldest
+  uint64_t sphere_radius_clamped = 0;      // asked for more than daemon.max_sphere_radius_m
+  uint64_t merge_faults = 0;               // a merge that threw (logged; retried on growth)
+  uint64_t transport_handler_faults = 0;   // a handler that threw on the delivery thread
+  uint64_t transport_dropped = 0;          // deliveries dropped by the transport's bounded queue
+
+  uint64_t dropped_total() const;
+  uint64_t dropped_of(MessageKind k, DropReason r) const {
+    return dropped[static_cast<size_t>(k)][static_cast<size_t>(r)];
+  }
 };
 
 class Daemon {

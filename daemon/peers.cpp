@@ -17,6 +17,22 @@ const char* to_string(PeerState s) {
   return "?";
 }
 
+const char* to_string(PeerEventKind k) {
+  switch (k) {
+    case PeerEventKind::none: return "none";
+    case PeerEventKind::discovered: return "discovered";
+    case PeerEventKind::restarted: return "restarted";
+    case PeerEventKind::back: return "back";
+    case PeerEventKind::lost: return "lost";
+    case PeerEventKind::own_id_collision: return "own_id_collision";
+    case PeerEventKind::id_collision: return "id_collision";
+    case PeerEventKind::id_collision_resolved: return "id_collision_resolved";
+    case PeerEventKind::incompatible_version: return "incompatible_version";
+    case PeerEventKind::incompatible_backend: return "incompatible_backend";
+  }
+  return "unknown";
+}
+
 int version_major(const std::string& version) {
   if (version.empty() || !std::isdigit(static_cast<unsigned char>(version[0]))) return -1;
   return std::atoi(version.c_str());
@@ -46,35 +62,39 @@ const PeerInfo* PeerTable::find(const std::string& robot_id) const {
 }
 
 // Incompatibility is sticky for the instance: the same process does not change version.
-std::string PeerTable::check_compatible(PeerInfo& p) {
-  if (p.state == PeerState::Collided || p.state == PeerState::Incompatible) return "";
+PeerEvent PeerTable::check_compatible(PeerInfo& p) {
+  if (p.state == PeerState::Collided || p.state == PeerState::Incompatible) return {};
   std::string why;
-  if (!p.version.empty() && version_major(p.version) != version_major(own_version_))
+  PeerEventKind kind = PeerEventKind::none;
+  if (!p.version.empty() && version_major(p.version) != version_major(own_version_)) {
     why = "incompatible version " + p.version + " (own " + own_version_ + ", majors differ)";
-  else if (!p.backend.empty() && p.backend != own_backend_)
+    kind = PeerEventKind::incompatible_version;
+  } else if (!p.backend.empty() && p.backend != own_backend_) {
     why = "descriptor backend \"" + p.backend + "\" differs from the own \"" + own_backend_ +
           "\" (descriptors are not comparable)";
-  if (why.empty()) return "";
+    kind = PeerEventKind::incompatible_backend;
+  }
+  if (why.empty()) return {};
   p.state = PeerState::Incompatible;
   p.reason = why;
   p.descriptors.clear();
-  return "peer " + p.robot_id + ": " + why + "; not merging with it";
+  return {kind, "peer " + p.robot_id + ": " + why + "; not merging with it"};
 }
 
-std::string PeerTable::on_status(const transport::Status& s, double now) {
+PeerEvent PeerTable::on_status(const transport::Status& s, double now) {
   if (s.robot_id == own_id_) {
-    if (s.instance == own_instance_) return "";
+    if (s.instance == own_instance_) return {};
     own_collision_ = true;
-    if (own_collision_reported_[s.instance]) return "";
+    if (own_collision_reported_[s.instance]) return {};
     own_collision_reported_[s.instance] = true;
     std::ostringstream m;
     m << "robot id collision: another framed (instance " << std::hex << s.instance
       << ") also uses the id \"" << own_id_ << "\"; its messages are ignored, fix the configs";
-    return m.str();
+    return {PeerEventKind::own_id_collision, m.str()};
   }
   const bool known = peers_.count(s.robot_id) > 0;
   PeerInfo& p = entry(s.robot_id);
-  std::string log;
+  PeerEvent log;
 
   auto& seen = instances_[s.robot_id];
   auto last = last_instance_.find(s.robot_id);
@@ -86,15 +106,15 @@ std::string PeerTable::on_status(const transport::Status& s, double now) {
         p.state = PeerState::Collided;
         p.reason = "two processes (instances) use this robot id";
         p.descriptors.clear();
-        log = "robot id collision: two framed processes use the id \"" + s.robot_id +
-              "\"; not merging with either until one stops";
+        log = {PeerEventKind::id_collision, "robot id collision: two framed processes use the id \"" +
+                                                s.robot_id + "\"; not merging with either until one stops"};
       }
     } else if (p.state != PeerState::Collided) {
       // A new instance and the old one is gone: a restart. Its map frame may be new.
       std::ostringstream m;
       m << "peer " << s.robot_id << " restarted (instance " << std::hex << last->second << " -> " << s.instance
         << "); its descriptors are reset";
-      log = m.str();
+      log = {PeerEventKind::restarted, m.str()};
       p.descriptors.clear();
       p.merges = 0;
       p.merged_own_keyframes = p.merged_peer_keyframes = 0;
@@ -113,7 +133,8 @@ std::string PeerTable::on_status(const transport::Status& s, double now) {
     if (!others_alive) {
       p.state = PeerState::Active;
       p.reason.clear();
-      log = "robot id \"" + s.robot_id + "\" is used by one process again; merging resumes";
+      log = {PeerEventKind::id_collision_resolved,
+             "robot id \"" + s.robot_id + "\" is used by one process again; merging resumes"};
     }
   }
 
@@ -125,25 +146,24 @@ std::string PeerTable::on_status(const transport::Status& s, double now) {
   if (p.state == PeerState::Lost) {
     p.state = PeerState::Active;
     p.reason.clear();
-    if (log.empty()) log = "peer " + s.robot_id + " is back";
+    if (!log) log = {PeerEventKind::back, "peer " + s.robot_id + " is back"};
   }
   p.last_seen = now;
-  const std::string incompatible = check_compatible(p);
-  if (!incompatible.empty()) return incompatible;
-  if (!known && log.empty()) log = "discovered peer " + s.robot_id + " (version " + s.version + ", " + p.backend + ")";
+  if (PeerEvent incompatible = check_compatible(p)) return incompatible;
+  if (!known && !log)
+    log = {PeerEventKind::discovered, "discovered peer " + s.robot_id + " (version " + s.version + ", " + p.backend + ")"};
   return log;
 }
 
-std::string PeerTable::on_descriptors(const transport::DescriptorBatch& b, size_t wire_bytes, double now) {
-  if (b.robot_id == own_id_) return "";  // another process with our id: reported by on_status
+PeerEvent PeerTable::on_descriptors(const transport::DescriptorBatch& b, size_t wire_bytes, double now) {
+  if (b.robot_id == own_id_) return {};  // another process with our id: reported by on_status
   const bool known = peers_.count(b.robot_id) > 0;
   PeerInfo& p = entry(b.robot_id);
   p.last_seen = now;
   if (p.state == PeerState::Lost) p.state = PeerState::Active, p.reason.clear();
   if (!b.backend.empty()) p.backend = b.backend;
-  const std::string incompatible = check_compatible(p);
-  if (!incompatible.empty()) return incompatible;
-  if (p.state != PeerState::Active) return "";
+  if (PeerEvent incompatible = check_compatible(p)) return incompatible;
+  if (p.state != PeerState::Active) return {};
   for (const auto& k : b.keyframes) {
     KeyframeDescriptor d;
     d.keyframe = k.keyframe;
@@ -153,12 +173,12 @@ std::string PeerTable::on_descriptors(const transport::DescriptorBatch& b, size_
     p.descriptors[k.keyframe] = std::move(d);
   }
   p.descriptor_bytes += wire_bytes;
-  if (!known) return "discovered peer " + b.robot_id + " from its descriptors (" + p.backend + ")";
-  return "";
+  if (!known) return {PeerEventKind::discovered, "discovered peer " + b.robot_id + " from its descriptors (" + p.backend + ")"};
+  return {};
 }
 
-std::vector<std::string> PeerTable::check_liveness(double now) {
-  std::vector<std::string> logs;
+std::vector<PeerEvent> PeerTable::check_liveness(double now) {
+  std::vector<PeerEvent> logs;
   for (auto& [id, p] : peers_) {
     if (p.state != PeerState::Active || p.last_seen < 0) continue;
     if (now - p.last_seen > policy_.peer_timeout_s) {
@@ -167,7 +187,7 @@ std::vector<std::string> PeerTable::check_liveness(double now) {
       m << "peer " << id << " lost: nothing heard for " << static_cast<int>(now - p.last_seen)
         << " s; merges with it wait until it is back";
       p.reason = "silent";
-      logs.push_back(m.str());
+      logs.push_back({PeerEventKind::lost, m.str()});
     }
   }
   return logs;

@@ -54,6 +54,34 @@ struct PeerPolicy {
   double refresh_s = 10.0;
 };
 
+// What changed about a peer, for the daemon to log: the kind decides the severity, the
+// text is the log line. Returned once a change, not at every message.
+enum class PeerEventKind {
+  none,
+  discovered,             // first message of a robot
+  restarted,              // a new instance after the old one went quiet (descriptors reset)
+  back,                   // a lost peer speaks again
+  lost,                   // silent for peer_timeout_s
+  own_id_collision,       // another process uses our id (a config error)
+  id_collision,           // two live processes use the peer's id: not merged with
+  id_collision_resolved,  // one process again
+  incompatible_version,   // another major version
+  incompatible_backend,   // another descriptor backend: descriptors are not comparable
+};
+const char* to_string(PeerEventKind k);
+
+struct PeerEvent {
+  PeerEventKind kind = PeerEventKind::none;
+  std::string text;
+  explicit operator bool() const { return kind != PeerEventKind::none; }
+  // Errors need an operator (collisions, incompatibility); the rest is information.
+  bool is_error() const {
+    return kind == PeerEventKind::own_id_collision || kind == PeerEventKind::id_collision ||
+           kind == PeerEventKind::incompatible_version || kind == PeerEventKind::incompatible_backend;
+  }
+  bool is_warning() const { return kind == PeerEventKind::lost; }
+};
+
 // "0.1.0" -> 0; "" or garbage -> -1.
 int version_major(const std::string& version);
 
@@ -62,12 +90,12 @@ class PeerTable {
   PeerTable(std::string own_id, uint64_t own_instance, std::string own_version, std::string own_backend,
             PeerPolicy policy);
 
-  // Each returns a log line to emit (empty = nothing worth logging): a state change is logged
+  // Each returns what changed (none = nothing worth logging): a state change is reported
   // once, not at every message.
-  std::string on_status(const transport::Status& s, double now);
-  std::string on_descriptors(const transport::DescriptorBatch& b, size_t wire_bytes, double now);
-  // Peers silent for longer than the timeout become Lost (log lines returned).
-  std::vector<std::string> check_liveness(double now);
+  PeerEvent on_status(const transport::Status& s, double now);
+  PeerEvent on_descriptors(const transport::DescriptorBatch& b, size_t wire_bytes, double now);
+  // Peers silent for longer than the timeout become Lost.
+  std::vector<PeerEvent> check_liveness(double now);
 
   // The peers a merge is due with now, most-waiting first; sets trigger/trigger_time.
   std::vector<std::string> due_merges(size_t own_keyframes, double now);
@@ -83,7 +111,7 @@ class PeerTable {
 
  private:
   PeerInfo& entry(const std::string& robot_id);
-  std::string check_compatible(PeerInfo& p);
+  PeerEvent check_compatible(PeerInfo& p);
 
   std::string own_id_, own_version_, own_backend_;
   uint64_t own_instance_;

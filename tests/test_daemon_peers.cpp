@@ -59,8 +59,8 @@ Pose pose(double yaw_deg, double x, double y) {
 
 TEST(PeerTable, DiscoveryFromStatusOrDescriptors) {
   auto t = table();
-  EXPECT_NE(t.on_status(status("b", 7), 0.0).find("discovered peer b"), std::string::npos);
-  EXPECT_NE(t.on_descriptors(batch("c", 0, 3), 100, 0.0).find("discovered peer c"), std::string::npos);
+  EXPECT_EQ(t.on_status(status("b", 7), 0.0).kind, PeerEventKind::discovered);
+  EXPECT_EQ(t.on_descriptors(batch("c", 0, 3), 100, 0.0).kind, PeerEventKind::discovered);
   EXPECT_EQ(t.find("c")->descriptors.size(), 3u);
   EXPECT_EQ(t.find("c")->descriptor_bytes, 100u);
   // Duplicate batches (transient-local replays) do not duplicate keyframes.
@@ -70,11 +70,11 @@ TEST(PeerTable, DiscoveryFromStatusOrDescriptors) {
 
 TEST(PeerTable, OwnIdCollisionIsReportedOnce) {
   auto t = table();
-  EXPECT_EQ(t.on_status(status("a", 1), 0.0), "") << "our own heartbeat is not a collision";
-  EXPECT_NE(t.on_status(status("a", 99), 0.0).find("robot id collision"), std::string::npos);
+  EXPECT_EQ(t.on_status(status("a", 1), 0.0).kind, PeerEventKind::none) << "our own heartbeat is not a collision";
+  EXPECT_EQ(t.on_status(status("a", 99), 0.0).kind, PeerEventKind::own_id_collision);
   EXPECT_TRUE(t.own_id_collision());
-  EXPECT_EQ(t.on_status(status("a", 99), 1.0), "");
-  EXPECT_EQ(t.on_descriptors(batch("a", 0, 5), 10, 1.0), "");
+  EXPECT_EQ(t.on_status(status("a", 99), 1.0).kind, PeerEventKind::none);
+  EXPECT_EQ(t.on_descriptors(batch("a", 0, 5), 10, 1.0).kind, PeerEventKind::none);
   EXPECT_EQ(t.find("a"), nullptr) << "messages carrying our id are never taken as a peer";
 }
 
@@ -83,23 +83,23 @@ TEST(PeerTable, PeerIdCollisionVersusRestart) {
   t.on_status(status("b", 10), 0.0);
   t.on_descriptors(batch("b", 0, 6), 10, 0.0);
   // A new instance while the old one is silent: a restart, descriptors reset.
-  EXPECT_NE(t.on_status(status("b", 11), 1.0).find("restarted"), std::string::npos);
+  EXPECT_EQ(t.on_status(status("b", 11), 1.0).kind, PeerEventKind::restarted);
   EXPECT_EQ(t.find("b")->descriptors.size(), 0u);
   EXPECT_EQ(t.find("b")->state, PeerState::Active);
   // The old instance speaks again: two processes share the id.
-  EXPECT_NE(t.on_status(status("b", 10), 1.5).find("robot id collision"), std::string::npos);
+  EXPECT_EQ(t.on_status(status("b", 10), 1.5).kind, PeerEventKind::id_collision);
   EXPECT_EQ(t.find("b")->state, PeerState::Collided);
   EXPECT_TRUE(t.due_merges(100, 2.0).empty());
   // Only one instance heard for longer than the timeout: one robot again.
-  EXPECT_NE(t.on_status(status("b", 10), 30.0).find("one process again"), std::string::npos);
+  EXPECT_EQ(t.on_status(status("b", 10), 30.0).kind, PeerEventKind::id_collision_resolved);
   EXPECT_EQ(t.find("b")->state, PeerState::Active);
 }
 
 TEST(PeerTable, IncompatibleVersionAndBackend) {
   auto t = table();
-  EXPECT_NE(t.on_status(status("b", 2, "99.0.0"), 0.0).find("incompatible version"), std::string::npos);
+  EXPECT_EQ(t.on_status(status("b", 2, "99.0.0"), 0.0).kind, PeerEventKind::incompatible_version);
   EXPECT_EQ(t.find("b")->state, PeerState::Incompatible);
-  EXPECT_NE(t.on_descriptors(batch("c", 0, 6, "oreos"), 10, 0.0).find("descriptor backend"), std::string::npos);
+  EXPECT_EQ(t.on_descriptors(batch("c", 0, 6, "oreos"), 10, 0.0).kind, PeerEventKind::incompatible_backend);
   EXPECT_EQ(t.find("c")->state, PeerState::Incompatible);
   EXPECT_TRUE(t.find("c")->descriptors.empty());
   EXPECT_TRUE(t.due_merges(100, 1.0).empty());
@@ -115,9 +115,9 @@ TEST(PeerTable, LostAndBack) {
   EXPECT_TRUE(t.check_liveness(4.0).empty());
   const auto lost = t.check_liveness(6.0);
   ASSERT_EQ(lost.size(), 1u);
-  EXPECT_NE(lost[0].find("peer b lost"), std::string::npos);
+  EXPECT_EQ(lost[0].kind, PeerEventKind::lost);
   EXPECT_EQ(t.find("b")->state, PeerState::Lost);
-  EXPECT_NE(t.on_status(status("b", 3), 7.0).find("back"), std::string::npos);
+  EXPECT_EQ(t.on_status(status("b", 3), 7.0).kind, PeerEventKind::back);
   EXPECT_EQ(t.find("b")->state, PeerState::Active);
 }
 
