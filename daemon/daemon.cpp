@@ -131,7 +131,7 @@ struct Daemon::Impl {
 
   transport::Handlers handlers() {
     transport::Handlers h;
-    h.on_status = [this](const transport::Status& s) {
+    h.on_status = [this](const transport::Status& s, const transport::Origin&) {
       std::lock_guard<std::mutex> lock(mutex);
       const std::string line = peers.on_status(s, now());
       if (line.empty()) return;
@@ -140,7 +140,7 @@ struct Daemon::Impl {
       else
         log->info("{}", line);
     };
-    h.on_descriptors = [this](const transport::DescriptorBatch& b) {
+    h.on_descriptors = [this](const transport::DescriptorBatch& b, const transport::Origin&) {
       std::lock_guard<std::mutex> lock(mutex);
       const std::string line = peers.on_descriptors(b, transport::wire_bytes(b), now());
       if (line.empty()) return;
@@ -149,20 +149,20 @@ struct Daemon::Impl {
       else
         log->info("{}", line);
     };
-    h.on_submap_request = [this](const transport::SubmapRequest& r) {
+    h.on_submap_request = [this](const transport::SubmapRequest& r, const transport::Origin&) {
       if (r.responder != config.robot_id) return;
       std::lock_guard<std::mutex> lock(mutex);
       serve_queue.push_back(r);
       service_cv.notify_one();
     };
-    h.on_submap_chunk = [this](const transport::SubmapChunk& c) { client.on_chunk(c); };
-    h.on_merge_result = [this](const transport::MergeResultMsg& r) {
+    h.on_submap_chunk = [this](const transport::SubmapChunk& c, const transport::Origin& o) { client.on_chunk(c, o); };
+    h.on_merge_result = [this](const transport::MergeResultMsg& r, const transport::Origin&) {
       if (r.robot_id == config.robot_id) return;  // our id from another process: a collision
       std::lock_guard<std::mutex> lock(mutex);
       swarm[{r.robot_id, r.peer_id}] = r;
       graph.add(r);
     };
-    h.on_keyframe = [this](const transport::KeyframeMsg& k) {
+    h.on_keyframe = [this](const transport::KeyframeMsg& k, const transport::Origin&) {
       if (k.robot_id != config.robot_id) return;
       if (k.xyz.size() % 3 != 0) {
         ++keyframes_rejected;

@@ -7,10 +7,19 @@
 
 namespace frame::daemon {
 
-SubmapClient::SubmapClient(std::string own_id, Publish publish)
-    : own_id_(std::move(own_id)), publish_(std::move(publish)) {
+SubmapClient::SubmapClient(std::string own_id, Publish publish, SpeaksFor speaks_for,
+                           transport::WireLimits limits)
+    : own_id_(std::move(own_id)),
+      publish_(std::move(publish)),
+      speaks_for_(std::move(speaks_for)),
+      limits_(limits) {
   // Random start: a restarted daemon's ids do not meet chunks addressed to its predecessor.
   next_id_ = static_cast<uint32_t>(std::random_device{}() & 0x7fffffff) + 1;
+}
+
+void SubmapClient::set_speaks_for(SpeaksFor speaks_for) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  speaks_for_ = std::move(speaks_for);
 }
 
 std::optional<Cloud> SubmapClient::request(const std::string& responder, int keyframe, double radius,
@@ -23,7 +32,7 @@ std::optional<Cloud> SubmapClient::request(const std::string& responder, int key
       std::lock_guard<std::mutex> lock(mutex_);
       if (cancelled_) return std::nullopt;
       req.request_id = next_id_++;
-      pending_[req.request_id] = std::make_unique<Pending>(req.request_id);
+      pending_[req.request_id] = std::make_unique<Pending>(req.request_id, responder, limits_);
     }
     req.requester = own_id_;
     req.responder = responder;
@@ -54,18 +63,53 @@ std::optional<Cloud> SubmapClient::request(const std::string& responder, int key
   return std::nullopt;
 }
 
-void SubmapClient::on_chunk(const transport::SubmapChunk& chunk) {
+void SubmapClient::reject(const transport::SubmapChunk& chunk, const transport::Origin& origin,
+                          const std::string& why) {
+  const uint64_t n = ++rejected_;
+  // The 1st to 10th, then the 16th, 32nd, ...: a flood is visible without filling the log.
+  if (n <= 10 || (n & (n - 1)) == 0)
+    spdlog::warn("sphere reply {} claiming responder '{}' from participant {}: chunk {} rejected ({}; {} rejected so far)",
+                 chunk.request_id, chunk.responder, origin.participant.empty() ? "?" : origin.participant,
+                 chunk.chunk, why, n);
+}
+
+void SubmapClient::on_chunk(const transport::SubmapChunk& chunk, const transport::Origin& origin) {
   if (chunk.requester != own_id_) return;
   std::lock_guard<std::mutex> lock(mutex_);
   auto it = pending_.find(chunk.request_id);
   if (it == pending_.end()) return;  // late reply of an abandoned attempt
-  const auto r = it->second->reassembler.add(chunk);
-  if (r == transport::SubmapReassembler::Add::accepted) {
-    it->second->wire_bytes += transport::wire_bytes(chunk);
-    if (it->second->reassembler.complete()) cv_.notify_all();
-  } else if (r == transport::SubmapReassembler::Add::bad_crc || r == transport::SubmapReassembler::Add::inconsistent) {
-    spdlog::warn("sphere reply {} from {}: chunk {} rejected ({})", chunk.request_id, chunk.responder, chunk.chunk,
-                 r == transport::SubmapReassembler::Add::bad_crc ? "bad crc32" : "inconsistent");
+  Pending& p = *it->second;
+  if (chunk.responder != p.responder) {
+    reject(chunk, origin, "request " + std::to_string(chunk.request_id) + " was sent to '" + p.responder + "'");
+    return;
+  }
+  if (speaks_for_) {
+    bool may = false;
+    try {
+      may = speaks_for_(chunk.responder, origin);
+    } catch (const std::exception& e) {
+      spdlog::error("sphere reply {}: the speaks-for check threw: {}", chunk.request_id, e.what());
+    }
+    if (!may) {
+      reject(chunk, origin, "this participant does not speak for '" + chunk.responder + "'");
+      return;
+    }
+  }
+  using Add = transport::SubmapReassembler::Add;
+  const Add r = p.reassembler.add(chunk);
+  switch (r) {
+    case Add::accepted:
+      p.wire_bytes += transport::wire_bytes(chunk);
+      if (p.reassembler.complete()) cv_.notify_all();
+      break;
+    case Add::invalid:
+      reject(chunk, origin, p.reassembler.last_rejection() ? transport::describe(*p.reassembler.last_rejection())
+                                                           : std::string("invalid"));
+      break;
+    case Add::bad_crc: reject(chunk, origin, "bad crc32"); break;
+    case Add::inconsistent: reject(chunk, origin, "inconsistent with the chunks received"); break;
+    case Add::duplicate:
+    case Add::other_request: break;
   }
 }
 

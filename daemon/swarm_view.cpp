@@ -30,24 +30,24 @@ double SwarmView::now() const { return steady_now() - t0_; }
 
 void SwarmView::start() {
   transport::Handlers h;
-  h.on_status = [this](const transport::Status& s) {
+  h.on_status = [this](const transport::Status& s, const transport::Origin&) {
     std::lock_guard<std::mutex> lock(mutex_);
     SwarmRobot& r = robots_[s.robot_id];
     r.status = s;
     r.last_seen = now();
     r.instances[s.instance] = r.last_seen;
   };
-  h.on_descriptors = [this](const transport::DescriptorBatch& b) {
+  h.on_descriptors = [this](const transport::DescriptorBatch& b, const transport::Origin&) {
     std::lock_guard<std::mutex> lock(mutex_);
     SwarmRobot& r = robots_[b.robot_id];
     if (r.status.robot_id.empty()) r.status.robot_id = b.robot_id, r.status.descriptor_backend = b.backend;
     for (const auto& k : b.keyframes) r.keyframes[k.keyframe] = from_pose12(k.pose);
   };
-  h.on_merge_result = [this](const transport::MergeResultMsg& m) {
+  h.on_merge_result = [this](const transport::MergeResultMsg& m, const transport::Origin&) {
     std::lock_guard<std::mutex> lock(mutex_);
     results_[{m.robot_id, m.peer_id}] = m;
   };
-  h.on_submap_chunk = [this](const transport::SubmapChunk& c) { client_->on_chunk(c); };
+  h.on_submap_chunk = [this](const transport::SubmapChunk& c, const transport::Origin& o) { client_->on_chunk(c, o); };
   transport_->start(h);
 }
 

@@ -97,15 +97,15 @@ struct RawPeer {
     c.domain_id = domain;
     t = transport::make_transport(c);
     transport::Handlers h;
-    h.on_submap_chunk = [this](const transport::SubmapChunk& c) {
+    h.on_submap_chunk = [this](const transport::SubmapChunk& c, const transport::Origin&) {
       std::lock_guard<std::mutex> l(m);
       chunks.push_back(c);
     };
-    h.on_status = [this](const transport::Status& s) {
+    h.on_status = [this](const transport::Status& s, const transport::Origin&) {
       std::lock_guard<std::mutex> l(m);
       statuses.push_back(s);
     };
-    h.on_descriptors = [this](const transport::DescriptorBatch& b) {
+    h.on_descriptors = [this](const transport::DescriptorBatch& b, const transport::Origin&) {
       std::lock_guard<std::mutex> l(m);
       batches.push_back(b);
     };

@@ -131,22 +131,32 @@ TEST(TransportCodec, InconsistentChunksRejected) {
   c = chunks[1];
   c.center[0] += 1;
   EXPECT_EQ(re.add(c), SubmapReassembler::Add::inconsistent);
+  // Malformed on its own (validate()): rejected before the reassembly looks at it.
   c = chunks[1];
   c.chunk = 7;
-  EXPECT_EQ(re.add(c), SubmapReassembler::Add::inconsistent);
+  EXPECT_EQ(re.add(c), SubmapReassembler::Add::invalid);
+  ASSERT_TRUE(re.last_rejection());
+  EXPECT_EQ(re.last_rejection()->check, WireCheck::chunk_index);
   c = chunks[1];
   c.xyz.pop_back();
   c.crc32 = chunk_crc32(c.xyz);
-  EXPECT_EQ(re.add(c), SubmapReassembler::Add::inconsistent);
+  EXPECT_EQ(re.add(c), SubmapReassembler::Add::invalid);
+  EXPECT_EQ(re.last_rejection()->check, WireCheck::chunk_points);
   c = chunks[1];
   c.request_id = 6;
   EXPECT_EQ(re.add(c), SubmapReassembler::Add::other_request);
   c = chunks[1];
   c.requester = "someone-else";
   EXPECT_EQ(re.add(c), SubmapReassembler::Add::other_request);
-  // A chunk claiming more points than the total allows.
+  // A chunk claiming more points than the total allows: invalid on its own...
   c = chunks[1];
   c.xyz.insert(c.xyz.end(), chunks[0].xyz.begin(), chunks[0].xyz.end());
+  c.xyz.insert(c.xyz.end(), chunks[0].xyz.begin(), chunks[0].xyz.end());
+  c.crc32 = chunk_crc32(c.xyz);
+  EXPECT_EQ(re.add(c), SubmapReassembler::Add::invalid);
+  EXPECT_EQ(re.last_rejection()->check, WireCheck::chunk_points);
+  // ...and, within the total but beyond what the other chunks leave, inconsistent.
+  c = chunks[1];
   c.xyz.insert(c.xyz.end(), chunks[0].xyz.begin(), chunks[0].xyz.end());
   c.crc32 = chunk_crc32(c.xyz);
   EXPECT_EQ(re.add(c), SubmapReassembler::Add::inconsistent);

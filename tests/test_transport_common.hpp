@@ -150,20 +150,27 @@ struct Collector {
   std::map<std::string, bool> participants;  // last alive state a participant
   std::vector<std::pair<std::string, bool>> participant_events;
 
+  // The origin of every message received, whatever its type, in arrival order.
+  std::vector<Origin> origins;
+
   template <class T>
-  void push(std::vector<T>& v, const T& x) {
-    { std::lock_guard<std::mutex> l(m); v.push_back(x); }
+  void push(std::vector<T>& v, const T& x, const Origin& o) {
+    {
+      std::lock_guard<std::mutex> l(m);
+      v.push_back(x);
+      origins.push_back(o);
+    }
     cv.notify_all();
   }
 
   Handlers handlers() {
     Handlers h;
-    h.on_descriptors = [this](const DescriptorBatch& x) { push(descriptors, x); };
-    h.on_status = [this](const Status& x) { push(status, x); };
-    h.on_submap_request = [this](const SubmapRequest& x) { push(requests, x); };
-    h.on_submap_chunk = [this](const SubmapChunk& x) { push(chunks, x); };
-    h.on_merge_result = [this](const MergeResultMsg& x) { push(merges, x); };
-    h.on_keyframe = [this](const KeyframeMsg& x) { push(keyframes, x); };
+    h.on_descriptors = [this](const DescriptorBatch& x, const Origin& o) { push(descriptors, x, o); };
+    h.on_status = [this](const Status& x, const Origin& o) { push(status, x, o); };
+    h.on_submap_request = [this](const SubmapRequest& x, const Origin& o) { push(requests, x, o); };
+    h.on_submap_chunk = [this](const SubmapChunk& x, const Origin& o) { push(chunks, x, o); };
+    h.on_merge_result = [this](const MergeResultMsg& x, const Origin& o) { push(merges, x, o); };
+    h.on_keyframe = [this](const KeyframeMsg& x, const Origin& o) { push(keyframes, x, o); };
     h.on_participant = [this](const std::string& p, bool alive) {
       {
         std::lock_guard<std::mutex> l(m);

@@ -97,12 +97,12 @@ std::unique_ptr<Transport> start_echo(const TransportConfig& c) {
   auto t = make_transport(c);
   Transport* tp = t.get();
   Handlers h;
-  h.on_descriptors = [tp](const DescriptorBatch& m) { auto e = m; e.robot_id = "echo:" + m.robot_id; safe([&] { tp->publish(e); }); };
-  h.on_status = [tp](const Status& m) { auto e = m; e.robot_id = "echo:" + m.robot_id; safe([&] { tp->publish(e); }); };
-  h.on_submap_request = [tp](const SubmapRequest& m) { auto e = m; e.requester = "echo:" + m.requester; safe([&] { tp->publish(e); }); };
-  h.on_submap_chunk = [tp](const SubmapChunk& m) { auto e = m; e.requester = "echo:" + m.requester; safe([&] { tp->publish(e); }); };
-  h.on_merge_result = [tp](const MergeResultMsg& m) { auto e = m; e.robot_id = "echo:" + m.robot_id; safe([&] { tp->publish(e); }); };
-  h.on_keyframe = [tp](const KeyframeMsg& m) { auto e = m; e.robot_id = "echo:" + m.robot_id; safe([&] { tp->publish(e); }); };
+  h.on_descriptors = [tp](const DescriptorBatch& m, const Origin&) { auto e = m; e.robot_id = "echo-" + m.robot_id; safe([&] { tp->publish(e); }); };
+  h.on_status = [tp](const Status& m, const Origin&) { auto e = m; e.robot_id = "echo-" + m.robot_id; safe([&] { tp->publish(e); }); };
+  h.on_submap_request = [tp](const SubmapRequest& m, const Origin&) { auto e = m; e.requester = "echo-" + m.requester; safe([&] { tp->publish(e); }); };
+  h.on_submap_chunk = [tp](const SubmapChunk& m, const Origin&) { auto e = m; e.requester = "echo-" + m.requester; safe([&] { tp->publish(e); }); };
+  h.on_merge_result = [tp](const MergeResultMsg& m, const Origin&) { auto e = m; e.robot_id = "echo-" + m.robot_id; safe([&] { tp->publish(e); }); };
+  h.on_keyframe = [tp](const KeyframeMsg& m, const Origin&) { auto e = m; e.robot_id = "echo-" + m.robot_id; safe([&] { tp->publish(e); }); };
   t->start(h);
   return t;
 }
@@ -129,13 +129,13 @@ void expect_echo_of_everything(Transport& a, Collector& ca, const std::string& r
   const auto merge = sample_merge(robot, "robot-b");
   const auto kf = sample_keyframe(robot, 20000);  // 240 kB
 
-  auto e_batch = batch; e_batch.robot_id = "echo:" + robot;
-  auto e_status = status; e_status.robot_id = "echo:" + robot;
-  auto e_request = request; e_request.requester = "echo:" + robot;
+  auto e_batch = batch; e_batch.robot_id = "echo-" + robot;
+  auto e_status = status; e_status.robot_id = "echo-" + robot;
+  auto e_request = request; e_request.requester = "echo-" + robot;
   auto e_chunks = chunks;
-  for (auto& c : e_chunks) c.requester = "echo:" + robot;
-  auto e_merge = merge; e_merge.robot_id = "echo:" + robot;
-  auto e_kf = kf; e_kf.robot_id = "echo:" + robot;
+  for (auto& c : e_chunks) c.requester = "echo-" + robot;
+  auto e_merge = merge; e_merge.robot_id = "echo-" + robot;
+  auto e_kf = kf; e_kf.robot_id = "echo-" + robot;
 
   bool got_batch = false, got_status = false, got_request = false, got_merge = false, got_kf = false;
   std::vector<bool> got_chunk(chunks.size(), false);

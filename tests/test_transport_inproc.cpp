@@ -167,7 +167,7 @@ TEST(TransportInproc, HandlersMayPublishFromCallbacks) {
   a->start(ca.handlers());
   Handlers hb;
   Transport* bp = b.get();
-  hb.on_submap_request = [bp](const SubmapRequest& r) {
+  hb.on_submap_request = [bp](const SubmapRequest& r, const Origin&) {
     frame::Cloud cloud{{1.f, 2.f, 3.f}};
     for (const auto& c : encode_submap(cloud, Eigen::Vector3d(1, 2, 3), r.radius, r)) bp->publish(c);
   };

@@ -1,6 +1,6 @@
 // Helper process of test_transport_dds (the other end of a two-process test).
 //   transport_peer <backend> <domain> echo      : republish every received message with the
-//       robot id (requester for submap messages) prefixed "echo:", until stdin closes.
+//       robot id (requester for submap messages) prefixed "echo-", until stdin closes.
 //   transport_peer <backend> <domain> history <tag> : publish the descriptor history of
 //       robot "<tag>" (3 batches, one of 200 keyframes) and two merge results, print READY,
 //       keep serving them (transient-local) until stdin closes.
@@ -47,12 +47,12 @@ int main(int argc, char** argv) {
   Transport* tp = t.get();
   Handlers h;
   if (mode == "echo") {
-    h.on_descriptors = [tp](const DescriptorBatch& m) { auto e = m; e.robot_id = "echo:" + m.robot_id; safe([&] { tp->publish(e); }); };
-    h.on_status = [tp](const Status& m) { auto e = m; e.robot_id = "echo:" + m.robot_id; safe([&] { tp->publish(e); }); };
-    h.on_submap_request = [tp](const SubmapRequest& m) { auto e = m; e.requester = "echo:" + m.requester; safe([&] { tp->publish(e); }); };
-    h.on_submap_chunk = [tp](const SubmapChunk& m) { auto e = m; e.requester = "echo:" + m.requester; safe([&] { tp->publish(e); }); };
-    h.on_merge_result = [tp](const MergeResultMsg& m) { auto e = m; e.robot_id = "echo:" + m.robot_id; safe([&] { tp->publish(e); }); };
-    h.on_keyframe = [tp](const KeyframeMsg& m) { auto e = m; e.robot_id = "echo:" + m.robot_id; safe([&] { tp->publish(e); }); };
+    h.on_descriptors = [tp](const DescriptorBatch& m, const Origin&) { auto e = m; e.robot_id = "echo-" + m.robot_id; safe([&] { tp->publish(e); }); };
+    h.on_status = [tp](const Status& m, const Origin&) { auto e = m; e.robot_id = "echo-" + m.robot_id; safe([&] { tp->publish(e); }); };
+    h.on_submap_request = [tp](const SubmapRequest& m, const Origin&) { auto e = m; e.requester = "echo-" + m.requester; safe([&] { tp->publish(e); }); };
+    h.on_submap_chunk = [tp](const SubmapChunk& m, const Origin&) { auto e = m; e.requester = "echo-" + m.requester; safe([&] { tp->publish(e); }); };
+    h.on_merge_result = [tp](const MergeResultMsg& m, const Origin&) { auto e = m; e.robot_id = "echo-" + m.robot_id; safe([&] { tp->publish(e); }); };
+    h.on_keyframe = [tp](const KeyframeMsg& m, const Origin&) { auto e = m; e.robot_id = "echo-" + m.robot_id; safe([&] { tp->publish(e); }); };
   }
   t->start(h);
   if (mode == "history") {

@@ -1,19 +1,22 @@
-# frame_transport: the Transport seam (transport.hpp), the submap codec and three backends.
+# frame_transport: the Transport seam (transport.hpp), wire validation (validate.hpp), the
+# submap codec and three backends.
 # Each DDS backend is its own object library so that it sees only its own generated
 # frame.h (Fast DDS: build/idl/fastdds, Cyclone: build/idl/cyclone).
 add_library(frame_transport STATIC
   transport.cpp
   submap_codec.cpp
+  validate.cpp
   net_util.cpp
   inproc/inproc_transport.cpp)
 target_include_directories(frame_transport PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(frame_transport PUBLIC Eigen3::Eigen Threads::Threads)
+# spdlog: the delivery thread logs the handler faults and drops it absorbs (dispatcher.hpp).
+target_link_libraries(frame_transport PUBLIC Eigen3::Eigen Threads::Threads spdlog::spdlog)
 target_compile_options(frame_transport PRIVATE ${FRAME_WARNINGS})
 
 if(TARGET frame_idl_fastdds AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fastdds/fastdds_transport.cpp)
   add_library(frame_transport_fastdds OBJECT fastdds/fastdds_transport.cpp)
   target_include_directories(frame_transport_fastdds PRIVATE ${PROJECT_SOURCE_DIR})
-  target_link_libraries(frame_transport_fastdds PRIVATE frame_idl_fastdds)
+  target_link_libraries(frame_transport_fastdds PRIVATE frame_idl_fastdds Eigen3::Eigen spdlog::spdlog)
   target_compile_options(frame_transport_fastdds PRIVATE ${FRAME_WARNINGS})
   target_sources(frame_transport PRIVATE $<TARGET_OBJECTS:frame_transport_fastdds>)
   target_link_libraries(frame_transport PRIVATE frame_idl_fastdds)
@@ -23,7 +26,7 @@ endif()
 if(TARGET frame_idl_cyclone AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/cyclone/cyclone_transport.cpp)
   add_library(frame_transport_cyclone OBJECT cyclone/cyclone_transport.cpp)
   target_include_directories(frame_transport_cyclone PRIVATE ${PROJECT_SOURCE_DIR})
-  target_link_libraries(frame_transport_cyclone PRIVATE frame_idl_cyclone)
+  target_link_libraries(frame_transport_cyclone PRIVATE frame_idl_cyclone Eigen3::Eigen spdlog::spdlog)
   target_compile_options(frame_transport_cyclone PRIVATE ${FRAME_WARNINGS})
   target_sources(frame_transport PRIVATE $<TARGET_OBJECTS:frame_transport_cyclone>)
   target_link_libraries(frame_transport PRIVATE frame_idl_cyclone)

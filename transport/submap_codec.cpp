@@ -136,10 +136,12 @@ SubmapReassembler::Add SubmapReassembler::add(const SubmapChunk& c) {
   if (c.request_id != request_id_) return Add::other_request;
   if (started() && (c.requester != requester_ || c.responder != responder_))
     return Add::other_request;
-  const bool shape_ok = c.chunk_count > 0 && c.chunk < c.chunk_count && c.xyz.size() % 3 == 0 &&
-                        c.xyz.size() / 3 <= c.total_points && std::isfinite(c.scale) &&
-                        c.scale > 0.0f;
-  if (!shape_ok) { ++rejected_; return Add::inconsistent; }
+  // Before anything below allocates from the header (chunks_.assign(chunk_count_)).
+  if (auto r = validate(c, limits_)) {
+    last_rejection_ = r;
+    ++rejected_;
+    return Add::invalid;
+  }
   if (chunk_crc32(c.xyz) != c.crc32) { ++rejected_; return Add::bad_crc; }
   const Eigen::Vector3d ctr(c.center[0], c.center[1], c.center[2]);
   if (!started()) {

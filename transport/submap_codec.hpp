@@ -6,6 +6,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -13,6 +14,7 @@
 
 #include "core/common/types.hpp"
 #include "transport/transport.hpp"
+#include "transport/validate.hpp"
 
 namespace frame::transport {
 
@@ -37,19 +39,27 @@ std::vector<SubmapChunk> encode_submap(const Cloud& cloud, const Eigen::Vector3d
 std::size_t wire_bytes(const SubmapChunk& chunk);
 std::size_t wire_bytes(const DescriptorBatch& batch);
 
-// Collects the chunks of one request_id.
+// Collects the chunks of one request_id. Every chunk is checked with validate() (the
+// limits given at construction) BEFORE anything is stored or allocated: a forged header
+// (chunk_count 0xFFFFFFFF, total_points 0xFFFFFFFF, ...) is rejected, and what the first
+// accepted chunk makes it allocate is bounded by max_sphere_chunks(limits). It does not
+// know who sent a chunk: binding chunks to the responder and its participant is the
+// caller's (daemon/submap_client.hpp).
 class SubmapReassembler {
  public:
   enum class Add {
     accepted,      // new chunk, stored
     duplicate,     // a chunk with this index is already stored (ignored)
     other_request, // request_id (or requester/responder, once known) differs (ignored)
+    invalid,       // fails validate(SubmapChunk) (sizes, ranges, finiteness; see
+                   // last_rejection()): rejected before anything is stored
     bad_crc,       // crc32 does not match xyz (rejected)
-    inconsistent,  // count/total/centre/scale differ from the first chunk, index out of range,
-                   // xyz not a multiple of 3, or more points than total (rejected)
+    inconsistent,  // count/total/centre/scale differ from the first chunk, or more points
+                   // than total (rejected)
   };
 
-  explicit SubmapReassembler(uint32_t request_id) : request_id_(request_id) {}
+  explicit SubmapReassembler(uint32_t request_id, const WireLimits& limits = {})
+      : request_id_(request_id), limits_(limits) {}
 
   Add add(const SubmapChunk& chunk);
 
@@ -65,12 +75,16 @@ class SubmapReassembler {
   Eigen::Vector3d center() const { return center_; }
   float scale() const { return scale_; }
   uint32_t rejected() const { return rejected_; }
+  // Why the last chunk returned Add::invalid (nullopt before any).
+  const std::optional<WireRejection>& last_rejection() const { return last_rejection_; }
 
   // Points in the map frame, in chunk order (the chunks received so far when incomplete).
   Cloud points() const;
 
  private:
   uint32_t request_id_;
+  WireLimits limits_;
+  std::optional<WireRejection> last_rejection_;
   std::string requester_, responder_;
   uint32_t chunk_count_ = 0;
   uint32_t total_points_ = 0;

@@ -2,11 +2,14 @@
 // out; each backend (Fast DDS, Cyclone DDS, in-process) maps them onto the IDL types of
 // idl/frame.idl. Callbacks run on one delivery thread a transport (not the caller's, not a
 // DDS receive thread), in arrival order: handlers may publish, must be thread-safe with
-// respect to the rest of the program, and must not destroy their own transport.
+// respect to the rest of the program, and must not destroy their own transport. A handler
+// that throws is logged and counted (counters()), and the next message is still delivered.
+// Received messages are NOT validated here: handlers call validate() (transport/validate.hpp).
 // Topics, type names and QoS: transport/README.md.
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -92,16 +95,35 @@ struct KeyframeMsg {
   std::vector<float> xyz;         // sensor-frame points, 3 floats each
 };
 
+// Who published a received sample: the remote WRITER's participant, as the transport saw it
+// on the wire. Robot ids inside messages are claims; this is what the caller checks them
+// against (e.g. "only robot2's participant speaks for robot2").
+struct Origin {
+  // The participant GUID as 32 lowercase hex digits (GUID prefix, then the participant
+  // entity id 000001c1): the same string on_participant reports, and the same for one
+  // remote participant whichever vendor receives. inproc: "inproc:<domain>:<n>".
+  // Empty when the backend could not tell (Cyclone: the writer was no longer matched).
+  std::string participant;
+};
+
 struct Handlers {
-  std::function<void(const DescriptorBatch&)> on_descriptors;
-  std::function<void(const Status&)> on_status;
-  std::function<void(const SubmapRequest&)> on_submap_request;
-  std::function<void(const SubmapChunk&)> on_submap_chunk;
-  std::function<void(const MergeResultMsg&)> on_merge_result;
-  std::function<void(const KeyframeMsg&)> on_keyframe;
+  std::function<void(const DescriptorBatch&, const Origin&)> on_descriptors;
+  std::function<void(const Status&, const Origin&)> on_status;
+  std::function<void(const SubmapRequest&, const Origin&)> on_submap_request;
+  std::function<void(const SubmapChunk&, const Origin&)> on_submap_chunk;
+  std::function<void(const MergeResultMsg&, const Origin&)> on_merge_result;
+  std::function<void(const KeyframeMsg&, const Origin&)> on_keyframe;
   // A remote participant appeared (true) or left (false); the string is the backend's
   // identifier of it (GUID), not a robot id: robot ids come with the first Status.
   std::function<void(const std::string& participant, bool alive)> on_participant;
+};
+
+// What a transport's delivery path has absorbed instead of dying (see counters()).
+struct TransportCounters {
+  uint64_t handler_faults = 0;  // handler calls that threw (logged; delivery went on)
+  uint64_t dropped = 0;         // received messages dropped: the delivery queue was full
+  uint64_t receive_faults = 0;  // samples that threw while being taken or mapped on the DDS
+                                // receive thread (logged, dropped)
 };
 
 struct TransportConfig {
@@ -131,6 +153,9 @@ class Transport {
   virtual void publish(const SubmapChunk& m) = 0;
   virtual void publish(const MergeResultMsg& m) = 0;
   virtual void publish(const KeyframeMsg& m) = 0;
+
+  // Totals since construction; thread-safe.
+  virtual TransportCounters counters() const = 0;
 };
 
 // Throws std::invalid_argument naming the backend when it is unknown or not built.

@@ -3,6 +3,7 @@
 // reader a topic, a DCPSParticipant builtin reader for on_participant.
 #include "transport/cyclone/cyclone_transport.hpp"
 
+#include <atomic>
 #include <cstdio>
 #include <map>
 #include <mutex>
@@ -10,6 +11,7 @@
 #include <stdexcept>
 
 #include <dds/dds.h>
+#include <spdlog/spdlog.h>
 
 #include "frame.h"
 #include "transport/dispatcher.hpp"
@@ -204,7 +206,7 @@ struct ReaderCtx {
 class CycloneTransport final : public Transport {
  public:
   explicit CycloneTransport(const TransportConfig& config)
-      : config_(config), xml_(cyclone_config_xml(config)) {}
+      : config_(config), xml_(cyclone_config_xml(config)), dispatcher_("cyclonedds") {}
   ~CycloneTransport() override { stop(); }
 
   std::string backend() const override { return "cyclonedds"; }
@@ -329,6 +331,14 @@ class CycloneTransport final : public Transport {
     d.via = cstr(m.via);
     write(merges_, &d);
   }
+  TransportCounters counters() const override {
+    TransportCounters c;
+    c.handler_faults = dispatcher_.handler_faults();
+    c.dropped = dispatcher_.dropped();
+    c.receive_faults = receive_faults_.load();
+    return c;
+  }
+
   void publish(const KeyframeMsg& m) override {
     frame_idl_KeyframeInput d{};
     d.robot_id = cstr(m.robot_id);
@@ -393,6 +403,8 @@ class CycloneTransport final : public Transport {
     participants_reader_ = 0;
     builtin_ctx_.reset();
     known_.clear();
+    std::lock_guard<std::mutex> lock(origins_mutex_);
+    origins_.clear();
   }
 
   static void on_data(dds_entity_t reader, void* arg) {
@@ -400,6 +412,9 @@ class CycloneTransport final : public Transport {
     ctx->take(ctx->self, reader);
   }
 
+  // Runs on a Cyclone receive thread: nothing may escape it (the C library cannot unwind
+  // an exception; it would end the process). A sample that throws while being mapped is
+  // counted and dropped; the loan is returned whatever happens.
   template <class C>
   static void take(CycloneTransport* self, dds_entity_t reader) {
     constexpr int kMax = 16;
@@ -408,31 +423,66 @@ class CycloneTransport final : public Transport {
     for (;;) {
       const dds_return_t n = dds_take(reader, samples, infos, kMax, kMax);
       if (n <= 0) break;
-      for (int i = 0; i < n; ++i)
-        if (infos[i].valid_data) self->dispatch(from_c(*static_cast<const C*>(samples[i])));
+      for (int i = 0; i < n; ++i) {
+        if (!infos[i].valid_data) continue;
+        try {
+          self->dispatch(from_c(*static_cast<const C*>(samples[i])),
+                         self->origin_of(reader, infos[i].publication_handle));
+        } catch (const std::exception& e) {
+          self->receive_fault(e.what());
+        } catch (...) {
+          self->receive_fault("an exception that is not a std::exception");
+        }
+      }
       dds_return_loan(reader, samples, n);
       if (n < kMax) break;
     }
   }
 
-  void dispatch(DescriptorBatch&& m) {
-    dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_descriptors) handlers_.on_descriptors(m); });
+  void receive_fault(const char* what) noexcept {
+    const uint64_t n = ++receive_faults_;
+    try {
+      if (log_this_one(n))
+        spdlog::error("cyclonedds: a sample could not be mapped ({}): dropped (receive fault {})", what, n);
+    } catch (...) {
+    }
   }
-  void dispatch(Status&& m) {
-    dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_status) handlers_.on_status(m); });
+
+  // The participant of the writer of a sample, formatted as on_participant formats the
+  // DCPSParticipant key: the same string for the same remote participant. Looked up once
+  // a writer (instance handles are not reused), "" if the writer is not matched any more.
+  Origin origin_of(dds_entity_t reader, dds_instance_handle_t publication) {
+    // Writers remembered; beyond this many the cache starts again (writers come and go).
+    constexpr std::size_t kMaxCachedWriters = 4096;
+    {
+      std::lock_guard<std::mutex> lock(origins_mutex_);
+      auto it = origins_.find(publication);
+      if (it != origins_.end()) return Origin{it->second};
+    }
+    dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(reader, publication);
+    if (!ep) return Origin{};
+    const std::string id = guid_string(ep->participant_key);
+    dds_builtintopic_free_endpoint(ep);
+    std::lock_guard<std::mutex> lock(origins_mutex_);
+    if (origins_.size() >= kMaxCachedWriters) origins_.clear();
+    origins_[publication] = id;
+    return Origin{id};
   }
-  void dispatch(SubmapRequest&& m) {
-    dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_submap_request) handlers_.on_submap_request(m); });
+
+  template <class Msg>
+  void post(const char* what, Msg&& m, Origin&& o,
+            std::function<void(const Msg&, const Origin&)> Handlers::*handler) {
+    const std::size_t bytes = payload_bytes(m);
+    dispatcher_.post(what, bytes, [this, handler, m = std::move(m), o = std::move(o)] {
+      if (handlers_.*handler) (handlers_.*handler)(m, o);
+    });
   }
-  void dispatch(SubmapChunk&& m) {
-    dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_submap_chunk) handlers_.on_submap_chunk(m); });
-  }
-  void dispatch(MergeResultMsg&& m) {
-    dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_merge_result) handlers_.on_merge_result(m); });
-  }
-  void dispatch(KeyframeMsg&& m) {
-    dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_keyframe) handlers_.on_keyframe(m); });
-  }
+  void dispatch(DescriptorBatch&& m, Origin&& o) { post(kTopicDescriptors, std::move(m), std::move(o), &Handlers::on_descriptors); }
+  void dispatch(Status&& m, Origin&& o) { post(kTopicStatus, std::move(m), std::move(o), &Handlers::on_status); }
+  void dispatch(SubmapRequest&& m, Origin&& o) { post(kTopicSubmapRequest, std::move(m), std::move(o), &Handlers::on_submap_request); }
+  void dispatch(SubmapChunk&& m, Origin&& o) { post(kTopicSubmapReply, std::move(m), std::move(o), &Handlers::on_submap_chunk); }
+  void dispatch(MergeResultMsg&& m, Origin&& o) { post(kTopicMergeResult, std::move(m), std::move(o), &Handlers::on_merge_result); }
+  void dispatch(KeyframeMsg&& m, Origin&& o) { post(kTopicKeyframes, std::move(m), std::move(o), &Handlers::on_keyframe); }
 
   static void take_participants(CycloneTransport* self, dds_entity_t reader) {
     constexpr int kMax = 16;
@@ -442,28 +492,32 @@ class CycloneTransport final : public Transport {
       const dds_return_t n = dds_take(reader, samples, infos, kMax, kMax);
       if (n <= 0) break;
       for (int i = 0; i < n; ++i) {
-        const auto* p = static_cast<const dds_builtintopic_participant_t*>(samples[i]);
-        std::string id;
-        bool alive = false;
-        {
-          std::lock_guard<std::mutex> lock(self->known_mutex_);
-          if (infos[i].valid_data && infos[i].instance_state == DDS_IST_ALIVE) {
-            id = guid_string(p->key);
-            if (id == self->self_guid_ || self->known_.count(infos[i].instance_handle)) continue;
-            self->known_[infos[i].instance_handle] = id;
-            alive = true;
-          } else if (infos[i].instance_state != DDS_IST_ALIVE) {
-            auto it = self->known_.find(infos[i].instance_handle);
-            if (it == self->known_.end()) continue;
-            id = it->second;
-            self->known_.erase(it);
-          } else {
-            continue;
+        try {
+          const auto* p = static_cast<const dds_builtintopic_participant_t*>(samples[i]);
+          std::string id;
+          bool alive = false;
+          {
+            std::lock_guard<std::mutex> lock(self->known_mutex_);
+            if (infos[i].valid_data && infos[i].instance_state == DDS_IST_ALIVE) {
+              id = guid_string(p->key);
+              if (id == self->self_guid_ || self->known_.count(infos[i].instance_handle)) continue;
+              self->known_[infos[i].instance_handle] = id;
+              alive = true;
+            } else if (infos[i].instance_state != DDS_IST_ALIVE) {
+              auto it = self->known_.find(infos[i].instance_handle);
+              if (it == self->known_.end()) continue;
+              id = it->second;
+              self->known_.erase(it);
+            } else {
+              continue;
+            }
           }
+          self->dispatcher_.post("on_participant", 0, [self, id, alive] {
+            if (self->handlers_.on_participant) self->handlers_.on_participant(id, alive);
+          });
+        } catch (...) {
+          self->receive_fault("participant discovery: could not queue the event");
         }
-        self->dispatcher_.post([self, id, alive] {
-          if (self->handlers_.on_participant) self->handlers_.on_participant(id, alive);
-        });
       }
       dds_return_loan(reader, samples, n);
       if (n < kMax) break;
@@ -482,6 +536,9 @@ class CycloneTransport final : public Transport {
   std::unique_ptr<ReaderCtx> builtin_ctx_;
   std::mutex known_mutex_;
   std::map<dds_instance_handle_t, std::string> known_;
+  std::atomic<uint64_t> receive_faults_{0};
+  std::mutex origins_mutex_;
+  std::map<dds_instance_handle_t, std::string> origins_;
 };
 
 std::string xml_escape(const std::string& s) {

@@ -4,6 +4,7 @@
 // is bound to or sent from another interface. Set programmatically, not through XML.
 #include "transport/fastdds/fastdds_transport.hpp"
 
+#include <atomic>
 #include <cstdio>
 #include <mutex>
 #include <shared_mutex>
@@ -26,6 +27,8 @@
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
+
+#include <spdlog/spdlog.h>
 
 #include "frame.h"
 #include "framePubSubTypes.h"
@@ -224,6 +227,27 @@ void apply(Qos& q, const TopicQos& t) {
 
 class FastddsTransport;
 
+// The remote writer's participant, formatted as on_participant formats a participant GUID
+// (prefix + participant entity id): the same string for the same remote participant.
+Origin origin_of(const dds::SampleInfo& info) {
+  const rtps::GUID_t participant(info.sample_identity.writer_guid().guidPrefix, rtps::c_EntityId_RTPSParticipant);
+  return Origin{guid_string(participant)};
+}
+
+// What a receive thread tells the transport about faults it absorbed.
+struct ReceiveFaults {
+  std::atomic<uint64_t> count{0};
+  void add(const char* topic, const char* what) noexcept {
+    const uint64_t n = ++count;
+    try {
+      if (log_this_one(n))
+        spdlog::error("fastdds: a sample of {} could not be taken or mapped ({}): dropped (receive fault {})",
+                      topic, what, n);
+    } catch (...) {
+    }
+  }
+};
+
 // One reader a topic; dispatches samples of type Idl to a handler of type Msg.
 class ReaderBase : public dds::DataReaderListener {
  public:
@@ -233,28 +257,47 @@ class ReaderBase : public dds::DataReaderListener {
 template <class Idl, class Msg>
 class Reader final : public ReaderBase {
  public:
-  Reader(const rtps::GuidPrefix_t& self, std::function<void(Msg&&)> sink)
-      : self_(self), sink_(std::move(sink)) {}
+  Reader(const char* topic, const rtps::GuidPrefix_t& self, ReceiveFaults* faults,
+         std::function<void(Msg&&, Origin&&)> sink)
+      : topic_(topic), self_(self), faults_(faults), sink_(std::move(sink)) {}
 
+  // Runs on a Fast DDS receive thread: nothing may escape it (an exception here would end
+  // the process). A sample that throws while being taken or mapped is counted and dropped.
   void on_data_available(dds::DataReader* r) override {
-    Idl sample;
-    dds::SampleInfo info;
-    while (r->take_next_sample(&sample, &info) == ReturnCode_t::RETCODE_OK) {
-      if (!info.valid_data) continue;
-      // Also delivered locally by DDS: drop what this participant published itself.
-      if (info.sample_identity.writer_guid().guidPrefix == self_) continue;
-      sink_(from_idl(sample));
+    // Consecutive faults before giving up on this notification (a sample that keeps
+    // throwing must not spin the receive thread); the rest is taken at the next one.
+    constexpr int kMaxFaultsInARow = 16;
+    int faults_in_a_row = 0;
+    for (;;) {
+      try {
+        Idl sample;
+        dds::SampleInfo info;
+        if (r->take_next_sample(&sample, &info) != ReturnCode_t::RETCODE_OK) return;
+        faults_in_a_row = 0;
+        if (!info.valid_data) continue;
+        // Also delivered locally by DDS: drop what this participant published itself.
+        if (info.sample_identity.writer_guid().guidPrefix == self_) continue;
+        sink_(from_idl(sample), origin_of(info));
+      } catch (const std::exception& e) {
+        faults_->add(topic_, e.what());
+        if (++faults_in_a_row >= kMaxFaultsInARow) return;
+      } catch (...) {
+        faults_->add(topic_, "an exception that is not a std::exception");
+        if (++faults_in_a_row >= kMaxFaultsInARow) return;
+      }
     }
   }
 
  private:
+  const char* topic_;
   rtps::GuidPrefix_t self_;
-  std::function<void(Msg&&)> sink_;
+  ReceiveFaults* faults_;
+  std::function<void(Msg&&, Origin&&)> sink_;
 };
 
 class FastddsTransport final : public Transport, public dds::DomainParticipantListener {
  public:
-  explicit FastddsTransport(const TransportConfig& config) : config_(config) {
+  explicit FastddsTransport(const TransportConfig& config) : config_(config), dispatcher_("fastdds") {
     // Fail early on a bad interface or peer, before anything is created.
     addresses_ = interface_addresses(config_.interfaces);
     for (const auto& p : config_.peers) parse_host_port(p);
@@ -324,6 +367,14 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
   void publish(const MergeResultMsg& m) override { write(merges_, to_idl(m)); }
   void publish(const KeyframeMsg& m) override { write(keyframes_, to_idl(m)); }
 
+  TransportCounters counters() const override {
+    TransportCounters c;
+    c.handler_faults = dispatcher_.handler_faults();
+    c.dropped = dispatcher_.dropped();
+    c.receive_faults = receive_faults_.count.load();
+    return c;
+  }
+
   // DomainParticipantListener
   void on_participant_discovery(dds::DomainParticipant*,
                                 rtps::ParticipantDiscoveryInfo&& info) override {
@@ -335,9 +386,13 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
       case rtps::ParticipantDiscoveryInfo::DROPPED_PARTICIPANT: alive = false; break;
       default: return;
     }
-    dispatcher_.post([this, id = guid_string(info.info.m_guid), alive] {
-      if (handlers_.on_participant) handlers_.on_participant(id, alive);
-    });
+    try {
+      dispatcher_.post("on_participant", 0, [this, id = guid_string(info.info.m_guid), alive] {
+        if (handlers_.on_participant) handlers_.on_participant(id, alive);
+      });
+    } catch (...) {
+      receive_faults_.add("participant discovery", "could not queue the event");
+    }
   }
 
  private:
@@ -400,7 +455,7 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
 
   template <class Idl, class Msg>
   Endpoints make_endpoints(const char* name, eprosima::fastdds::dds::TopicDataType* type_ptr,
-                           const TopicQos& tq, std::function<void(const Msg&)> handler,
+                           const TopicQos& tq, std::function<void(const Msg&, const Origin&)> handler,
                            bool subscribe) {
     Endpoints e;
     dds::TypeSupport type(type_ptr);
@@ -419,12 +474,13 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
       dds::DataReaderQos rq = dds::DATAREADER_QOS_DEFAULT;
       apply(rq, tq);
       // Received samples go to the dispatcher thread, which calls the handler.
-      auto sink = [this, handler](Msg&& m) {
-        dispatcher_.post([handler, m = std::move(m)] {
-          if (handler) handler(m);
+      auto sink = [this, handler, name](Msg&& m, Origin&& o) {
+        const std::size_t bytes = payload_bytes(m);
+        dispatcher_.post(name, bytes, [handler, m = std::move(m), o = std::move(o)] {
+          if (handler) handler(m, o);
         });
       };
-      auto reader = std::make_unique<Reader<Idl, Msg>>(self_, std::move(sink));
+      auto reader = std::make_unique<Reader<Idl, Msg>>(name, self_, &receive_faults_, std::move(sink));
       reader->reader = subscriber_->create_datareader(e.topic, rq, reader.get(),
                                                       dds::StatusMask::data_available());
       if (!reader->reader) fail(std::string("reader of ") + name);
@@ -446,6 +502,7 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
   std::vector<std::string> addresses_;
   Handlers handlers_;
   Dispatcher dispatcher_;
+  ReceiveFaults receive_faults_;
   std::shared_mutex mutex_;
   dds::DomainParticipant* participant_ = nullptr;
   rtps::GuidPrefix_t self_;

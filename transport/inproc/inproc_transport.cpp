@@ -1,5 +1,7 @@
 #include "transport/inproc/inproc_transport.hpp"
 
+#include "transport/dispatcher.hpp"
+
 #include <algorithm>
 #include <atomic>
 #include <condition_variable>
@@ -38,7 +40,8 @@ class InprocTransport final : public Transport {
       : config_(config),
         depth_(static_cast<std::size_t>(std::max(1, config.history_depth))),
         id_("inproc:" + std::to_string(config.domain_id) + ":" +
-            std::to_string(g_next_participant.fetch_add(1))) {}
+            std::to_string(g_next_participant.fetch_add(1))),
+        dispatcher_("inproc") {}
 
   ~InprocTransport() override { stop(); }
 
@@ -47,22 +50,18 @@ class InprocTransport final : public Transport {
   void start(const Handlers& handlers) override {
     if (started_) return;
     handlers_ = handlers;
-    {
-      std::lock_guard<std::mutex> lock(queue_mutex_);
-      quit_ = false;
-    }
-    worker_ = std::thread([this] { run(); });
+    dispatcher_.start();
     bus_ = &bus_for(config_.domain_id);
     std::lock_guard<std::mutex> lock(bus_->mutex);
     for (InprocTransport* other : bus_->members) {
       // Discovery first, then the other's transient-local history (as DDS does).
       const std::string other_id = other->id_;
-      enqueue([this, other_id] {
+      dispatcher_.post("on_participant", 0, [this, other_id] {
         if (handlers_.on_participant) handlers_.on_participant(other_id, true);
       });
       other->replay_history_to(*this);
       const std::string my_id = id_;
-      other->enqueue([other, my_id] {
+      other->dispatcher_.post("on_participant", 0, [other, my_id] {
         if (other->handlers_.on_participant) other->handlers_.on_participant(my_id, true);
       });
     }
@@ -78,7 +77,7 @@ class InprocTransport final : public Transport {
       m.erase(std::remove(m.begin(), m.end(), this), m.end());
       const std::string my_id = id_;
       for (InprocTransport* other : m) {
-        other->enqueue([other, my_id] {
+        other->dispatcher_.post("on_participant", 0, [other, my_id] {
           if (other->handlers_.on_participant) other->handlers_.on_participant(my_id, false);
         });
       }
@@ -88,17 +87,7 @@ class InprocTransport final : public Transport {
       descriptor_seqs_.clear();
       merge_history_.clear();
     }
-    {
-      std::lock_guard<std::mutex> lock(queue_mutex_);
-      quit_ = true;
-    }
-    queue_cv_.notify_all();
-    if (worker_.joinable() && worker_.get_id() != std::this_thread::get_id()) worker_.join();
-    else if (worker_.joinable()) worker_.detach();
-    {
-      std::lock_guard<std::mutex> lock(queue_mutex_);
-      queue_.clear();
-    }
+    dispatcher_.stop();
     started_ = false;
   }
 
@@ -118,7 +107,14 @@ class InprocTransport final : public Transport {
         seqs.pop_front();
       }
     }
-    broadcast([sample](InprocTransport& t) { t.deliver(*sample); });
+    broadcast([this, sample](InprocTransport& t) { t.deliver(*sample, id_); });
+  }
+
+  TransportCounters counters() const override {
+    TransportCounters c;
+    c.handler_faults = dispatcher_.handler_faults();
+    c.dropped = dispatcher_.dropped();
+    return c;
   }
 
   void publish(const Status& m) override { send(m); }
@@ -137,15 +133,15 @@ class InprocTransport final : public Transport {
       if (it != merge_history_.end()) merge_history_.erase(it);  // keep-last 1, a pair
       merge_history_.emplace_back(key, sample);
     }
-    broadcast([sample](InprocTransport& t) { t.deliver(*sample); });
+    broadcast([this, sample](InprocTransport& t) { t.deliver(*sample, id_); });
   }
 
   void publish(const KeyframeMsg& m) override {
     if (!started_) return;
     auto sample = std::make_shared<const KeyframeMsg>(m);
     std::lock_guard<std::mutex> lock(bus_->mutex);
-    broadcast([sample](InprocTransport& t) {
-      if (t.config_.subscribe_keyframes) t.deliver(*sample);
+    broadcast([this, sample](InprocTransport& t) {
+      if (t.config_.subscribe_keyframes) t.deliver(*sample, id_);
     });
   }
 
@@ -155,7 +151,7 @@ class InprocTransport final : public Transport {
     if (!started_) return;
     auto sample = std::make_shared<const Msg>(m);
     std::lock_guard<std::mutex> lock(bus_->mutex);
-    broadcast([sample](InprocTransport& t) { t.deliver(*sample); });
+    broadcast([this, sample](InprocTransport& t) { t.deliver(*sample, id_); });
   }
 
   // Caller holds bus_->mutex.
@@ -168,52 +164,25 @@ class InprocTransport final : public Transport {
   // Caller holds bus_->mutex; `to` is starting.
   void replay_history_to(InprocTransport& to) {
     std::lock_guard<std::mutex> hlock(history_mutex_);
-    for (const auto& [seq, sample] : descriptor_history_) to.deliver(*sample);
-    for (const auto& [key, sample] : merge_history_) to.deliver(*sample);
+    for (const auto& [seq, sample] : descriptor_history_) to.deliver(*sample, id_);
+    for (const auto& [key, sample] : merge_history_) to.deliver(*sample, id_);
   }
 
-  // Copies of the sample go to the worker: handlers get a const reference to their own copy.
-  void deliver(const DescriptorBatch& m) {
-    enqueue([this, m] { if (handlers_.on_descriptors) handlers_.on_descriptors(m); });
+  // Copies of the sample go to the delivery thread: handlers get a const reference to their
+  // own copy. `from` is the publishing transport's id.
+  template <class Msg>
+  void deliver_to(const char* what, const Msg& m, const std::string& from,
+                  std::function<void(const Msg&, const Origin&)> Handlers::*handler) {
+    dispatcher_.post(what, payload_bytes(m), [this, handler, m, o = Origin{from}] {
+      if (handlers_.*handler) (handlers_.*handler)(m, o);
+    });
   }
-  void deliver(const Status& m) {
-    enqueue([this, m] { if (handlers_.on_status) handlers_.on_status(m); });
-  }
-  void deliver(const SubmapRequest& m) {
-    enqueue([this, m] { if (handlers_.on_submap_request) handlers_.on_submap_request(m); });
-  }
-  void deliver(const SubmapChunk& m) {
-    enqueue([this, m] { if (handlers_.on_submap_chunk) handlers_.on_submap_chunk(m); });
-  }
-  void deliver(const MergeResultMsg& m) {
-    enqueue([this, m] { if (handlers_.on_merge_result) handlers_.on_merge_result(m); });
-  }
-  void deliver(const KeyframeMsg& m) {
-    enqueue([this, m] { if (handlers_.on_keyframe) handlers_.on_keyframe(m); });
-  }
-
-  void enqueue(std::function<void()> job) {
-    {
-      std::lock_guard<std::mutex> lock(queue_mutex_);
-      if (quit_) return;
-      queue_.push_back(std::move(job));
-    }
-    queue_cv_.notify_one();
-  }
-
-  void run() {
-    for (;;) {
-      std::function<void()> job;
-      {
-        std::unique_lock<std::mutex> lock(queue_mutex_);
-        queue_cv_.wait(lock, [this] { return quit_ || !queue_.empty(); });
-        if (quit_) return;
-        job = std::move(queue_.front());
-        queue_.pop_front();
-      }
-      job();
-    }
-  }
+  void deliver(const DescriptorBatch& m, const std::string& from) { deliver_to("on_descriptors", m, from, &Handlers::on_descriptors); }
+  void deliver(const Status& m, const std::string& from) { deliver_to("on_status", m, from, &Handlers::on_status); }
+  void deliver(const SubmapRequest& m, const std::string& from) { deliver_to("on_submap_request", m, from, &Handlers::on_submap_request); }
+  void deliver(const SubmapChunk& m, const std::string& from) { deliver_to("on_submap_chunk", m, from, &Handlers::on_submap_chunk); }
+  void deliver(const MergeResultMsg& m, const std::string& from) { deliver_to("on_merge_result", m, from, &Handlers::on_merge_result); }
+  void deliver(const KeyframeMsg& m, const std::string& from) { deliver_to("on_keyframe", m, from, &Handlers::on_keyframe); }
 
   TransportConfig config_;
   std::size_t depth_;
@@ -222,11 +191,7 @@ class InprocTransport final : public Transport {
   Bus* bus_ = nullptr;
   std::atomic<bool> started_{false};
 
-  std::mutex queue_mutex_;
-  std::condition_variable queue_cv_;
-  std::deque<std::function<void()>> queue_;
-  bool quit_ = false;
-  std::thread worker_;
+  Dispatcher dispatcher_;
 
   std::mutex history_mutex_;
   uint64_t next_seq_ = 0;
