@@ -109,7 +109,7 @@ PeerPolicy peer_policy(const DaemonParams& d) {
 IdentityPolicy identity_policy(const DaemonConfig& c) {
   IdentityPolicy p;
   p.swarm = c.swarm.robots;
-  p.release_after_s = 3.0 * c.daemon.status_period_s;
+  p.release_after_s = c.daemon.peer_timeout_s;
   return p;
 }
 

@@ -26,9 +26,11 @@ const char* to_string(Claim c);
 struct IdentityPolicy {
   std::vector<std::string> swarm;  // the allow-list (swarm.robots); empty: any well-formed id
   // A holder silent this long gives the id up, so that a restarted robot's new participant
-  // takes it over before DDS reports the old one gone (a Fast DDS reader sees a Cyclone
-  // participant leave only when its lease expires). 3 heartbeats at the default 1 s period.
-  double release_after_s = 3.0;
+  // takes it over even when DDS reports the old one gone late (a Fast DDS reader sees a
+  // Cyclone participant leave only when its lease expires). The daemon uses its peer
+  // timeout: an id is free only once its robot counts as lost, so a flooding impostor
+  // cannot take it in a moment's silence of a loaded robot.
+  double release_after_s = 10.0;
 };
 
 class IdentityTable {
