@@ -13,20 +13,25 @@
 #include <limits>
 #include <thread>
 
+#include <unistd.h>
+
 using namespace frame;
 using namespace frame::daemon;
 
 namespace {
 
-int next_domain() {
+// inproc domains are per process; DDS domains 221..232 (above the other DDS tests' ranges),
+// from the pid so that parallel test processes do not meet.
+int next_domain(const std::string& backend) {
   static std::atomic<int> d{400};
-  return d++;
+  if (backend == "inproc") return d++;
+  return 221 + static_cast<int>(::getpid() % 12);
 }
 
-DaemonConfig config_for(const std::string& id, int domain) {
+DaemonConfig config_for(const std::string& id, int domain, const std::string& backend) {
   DaemonConfig c;
   c.robot_id = id;
-  c.transport.backend = "inproc";
+  c.transport.backend = backend;
   c.transport.domain_id = domain;
   c.daemon.status_period_s = 0.1;
   c.daemon.batch_period_s = 0.1;
@@ -61,7 +66,7 @@ SensorInfo sensor_of(const sim::SimRobot& rb) {
 struct HonestPair {
   sim::SimOutput sim;
   std::unique_ptr<Daemon> a, b;
-  explicit HonestPair(int domain, std::function<void(DaemonConfig&)> tweak = {}) {
+  HonestPair(int domain, const std::string& backend) {
     sim::SimConfig sc;
     sc.robots = 2;
     sc.keyframes = 120;
@@ -70,9 +75,8 @@ struct HonestPair {
     sc.overlap = 0.4;
     sim = sim::simulate(sc);
     for (int r = 0; r < 2; ++r) {
-      auto c = config_for(sim.robots[r].name, domain);
+      auto c = config_for(sim.robots[r].name, domain, backend);
       c.daemon.min_keyframes = 120;  // one merge, once the whole sequence is in
-      if (tweak) tweak(c);
       auto d = std::make_unique<Daemon>(c, transport::make_transport(c.transport));
       (r == 0 ? a : b) = std::move(d);
     }
@@ -103,10 +107,11 @@ struct HonestPair {
 struct Attacker {
   std::unique_ptr<transport::Transport> t;
   std::atomic<int> chunks_seen{0};
-  explicit Attacker(int domain) {
+  Attacker(int domain, const std::string& backend) {
     transport::TransportConfig c;
-    c.backend = "inproc";
+    c.backend = backend;
     c.domain_id = domain;
+    c.participant_name = "attacker";
     t = transport::make_transport(c);
     transport::Handlers h;
     h.on_submap_chunk = [this](const transport::SubmapChunk&, const transport::Origin&) { ++chunks_seen; };
@@ -142,20 +147,23 @@ transport::MergeResultMsg result_as(const std::string& own, const std::string& p
 
 }  // namespace
 
+class DaemonHostile : public ::testing::TestWithParam<std::string> {};
+
 // Forgeries under the honest ids, malformed messages, and a sphere flood, all while the
 // honest pair merges: the pair merges right, believes none of it, and counts each kind.
-TEST(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
-  const int domain = next_domain();
-  HonestPair pair(domain);
+TEST_P(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
+  const std::string backend = GetParam();
+  const int domain = next_domain(backend);
+  HonestPair pair(domain, backend);
   pair.start_and_feed();
-  Attacker evil(domain);
+  Attacker evil(domain, backend);
   const std::string A = pair.id(0), B = pair.id(1);
   ASSERT_TRUE(pair.a->wait_ingested(120.0));
 
   std::atomic<bool> stop{false};
   std::thread flood([&] {
     uint32_t id = 1;
-    while (!stop) {
+    while (!stop) try {
       // Statuses under B's id with another instance: before, a "robot id collision".
       evil.t->publish(status_as(B, 0xBAD));
       // A forged result "A <- B" under B's id and one under A's own id.
@@ -199,6 +207,8 @@ TEST(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
         evil.t->publish(r);
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    } catch (const std::exception&) {
+      // A DDS writer whose history filled up (the daemons read slower than it floods).
     }
   });
 
@@ -245,24 +255,25 @@ TEST(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
 
 // A fake robot with plausible descriptors that never answers a sphere request: the merge
 // with it gives up after one request, and the honest merge is not held up by it.
-TEST(DaemonHostile, SilentFakeRobotCostsOneTimeout) {
-  const int domain = next_domain();
-  HonestPair pair(domain);
-  Attacker fake(domain);
+TEST_P(DaemonHostile, SilentFakeRobotCostsOneTimeout) {
+  const std::string backend = GetParam();
+  const int domain = next_domain(backend);
+  HonestPair pair(domain, backend);
+  Attacker fake(domain, backend);
   // The fake copies A's own descriptors (so every candidate looks perfect) under its id.
   pair.start_and_feed();
   ASSERT_TRUE(pair.a->wait_ingested(120.0));
-  auto backend = make_descriptor_backend(MergeConfig{}.descriptor);
+  auto descriptors = make_descriptor_backend(MergeConfig{}.descriptor);
   const auto& rb = pair.sim.robots[0];
   const SensorInfo s = sensor_of(rb);
   transport::DescriptorBatch d;
   d.robot_id = "fake";
-  d.backend = backend->name();
+  d.backend = descriptors->name();
   for (size_t k = 0; k < 120; ++k) {
     transport::KeyframeDescriptorMsg m;
     m.keyframe = static_cast<int32_t>(k);
     m.pose = to_pose12(rb.poses[k]);
-    const auto desc = backend->compute(rb.scans[k].points, rb.poses[k], s);
+    const auto desc = descriptors->compute(rb.scans[k].points, rb.poses[k], s);
     m.q = desc.q;
     m.w = desc.w;
     d.keyframes.push_back(std::move(m));
@@ -292,3 +303,6 @@ TEST(DaemonHostile, SilentFakeRobotCostsOneTimeout) {
   std::printf("honest pair merged and the fake given up on within %.1f s\n", elapsed);
   pair.stop();
 }
+
+INSTANTIATE_TEST_SUITE_P(Backends, DaemonHostile, ::testing::Values("inproc", "cyclonedds", "fastdds"),
+                         [](const ::testing::TestParamInfo<std::string>& i) { return i.param; });
