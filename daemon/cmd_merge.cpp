@@ -3,6 +3,7 @@
 #include "daemon/commands.hpp"
 
 #include "config/config.hpp"
+#include "core/io/exit_codes.hpp"
 #include "core/io/sequence.hpp"
 #include "core/pipeline/offline.hpp"
 
@@ -12,6 +13,7 @@
 #include <chrono>
 #include <filesystem>
 #include <iostream>
+#include <mutex>
 
 namespace frame::cli {
 
@@ -61,6 +63,33 @@ Pose anchor_of(const Sequence& seq, const Range& range) {
   return leveled_frame(seq.poses.at(std::min(range.first, seq.size() - 1))).inverse();
 }
 
+// A robot side built from a sequence. A side with no usable scan (every scan unreadable,
+// empty, all-NaN or all-Inf, or a range that selects none) is bad input: the error names
+// the sequence and the first scan skipped and why, so that it is never taken for "no overlap".
+RobotMap build_side(const Sequence& seq, const DescriptorBackend& backend, const BuildOptions& opt,
+                    BuildStats* stats) {
+  std::mutex mutex;
+  size_t first_bad = SIZE_MAX;
+  std::string first_error;
+  const ScanSource scan = [&](size_t k) {
+    try {
+      return load_scan(seq, k);
+    } catch (const InputError& e) {
+      const std::lock_guard<std::mutex> lock(mutex);
+      if (k < first_bad) first_bad = k, first_error = e.what();
+      throw;
+    }
+  };
+  const std::optional<SensorInfo> sensor = seq.has_sensor_yaml ? std::optional(seq.sensor) : std::nullopt;
+  RobotMap robot = build_robot_map(scan, seq.poses, sensor, backend, opt, stats);
+  if (robot.keyframes.empty() || robot.map.size() == 0) {
+    std::string why = seq.dir + ": no usable scan in the selected range";
+    if (stats && stats->skipped_scans > 0) why += " (" + std::to_string(stats->skipped_scans) + " skipped; first: " + first_error + ")";
+    throw InputError(why);
+  }
+  return robot;
+}
+
 struct MergeOptions {
   std::string own, peer, config, out;
   std::string own_range, peer_range;
@@ -88,10 +117,8 @@ int run_merge(const MergeOptions& o) {
     peer_opt.reframe = anchor_of(peer_seq, peer_range);
   }
   BuildStats own_stats, peer_stats;
-  const RobotMap own = build_robot_map(own_seq, *backend, own_opt, &own_stats);
-  const RobotMap peer = build_robot_map(peer_seq, *backend, peer_opt, &peer_stats);
-  if (own.keyframes.empty()) throw InputError(o.own + ": no readable scan in the selected range");
-  if (peer.keyframes.empty()) throw InputError(o.peer + ": no readable scan in the selected range");
+  const RobotMap own = build_side(own_seq, *backend, own_opt, &own_stats);
+  const RobotMap peer = build_side(peer_seq, *backend, peer_opt, &peer_stats);
 
   const MergeOutcome m = merge_robot_maps(own, peer, *backend, config);
 
@@ -127,7 +154,7 @@ int run_merge(const MergeOptions& o) {
     write_file_atomic(o.out + "/result.json", text + "\n");
   }
   std::cout << text << std::endl;
-  return m.status == MergeStatus::Merged ? 0 : 3;
+  return m.status == MergeStatus::Merged ? kExitOk : kExitNoOverlap;
 }
 
 struct DescribeOptions {
@@ -143,7 +170,7 @@ int run_describe(const DescribeOptions& o) {
   const Range r = parse_range(o.range, "--range");
   opt.first = r.first, opt.last = r.last;
   BuildStats st;
-  const RobotMap robot = build_robot_map(seq, *backend, opt, &st);
+  const RobotMap robot = build_side(seq, *backend, opt, &st);
   json j;
   j["backend"] = backend->name();
   j["q_size"] = backend->q_size();
@@ -160,26 +187,26 @@ int run_describe(const DescribeOptions& o) {
   const std::string text = j.dump();
   if (o.out.empty()) std::cout << text << std::endl;
   else write_file_atomic(o.out, text + "\n");
-  return 0;
+  return kExitOk;
 }
 
-// Bad input is exit 2 with the message on stderr; anything else is an internal error (1).
+// Bad input is kExitBadInput with the message on stderr; anything else is a runtime fault.
 template <class F>
 int guarded(F&& f) {
   try {
     return f();
   } catch (const InputError& e) {
     std::cerr << "frame: error: " << e.what() << std::endl;
-    return 2;
+    return kExitBadInput;
   } catch (const ConfigError& e) {
     std::cerr << "frame: error: " << e.what() << std::endl;
-    return 2;
+    return kExitBadInput;
   } catch (const std::invalid_argument& e) {
     std::cerr << "frame: error: " << e.what() << std::endl;
-    return 2;
+    return kExitBadInput;
   } catch (const std::exception& e) {
     std::cerr << "frame: internal error: " << e.what() << std::endl;
-    return 1;
+    return kExitRuntime;
   }
 }
 
@@ -190,7 +217,8 @@ void set_log_level(const std::string& level) { spdlog::set_level(spdlog::level::
 void add_merge_commands(CLI::App& app, Status& status) {
   auto mo = std::make_shared<MergeOptions>();
   CLI::App* merge = app.add_subcommand(
-      "merge", "Merge two recorded robot sequences; prints one JSON object (exit 0 merged, 3 no overlap, 2 bad input)");
+      "merge", "Merge two recorded robot sequences; prints one JSON object (exit 0 merged, 3 no overlap, 2 bad input: "
+      "a malformed file or a sequence with no usable scan, 1 runtime fault)");
   merge->add_option("own", mo->own, "Own sequence directory (poses.txt + velodyne/ or scans/)")->required();
   merge->add_option("peer", mo->peer, "Peer sequence directory")->required();
   merge->add_option("--config", mo->config, "YAML config (its descriptor/candidates/sphere/coarse/gicp/verify sections)");
@@ -207,7 +235,8 @@ void add_merge_commands(CLI::App& app, Status& status) {
   });
 
   auto d = std::make_shared<DescribeOptions>();
-  CLI::App* describe = app.add_subcommand("describe", "Compute the descriptor set (q, w, pose) of a sequence as JSON");
+  CLI::App* describe = app.add_subcommand("describe", "Compute the descriptor set (q, w, pose) of a sequence as JSON (exit 0 ok, 2 bad input: a malformed file "
+      "or no usable scan, 1 runtime fault)");
   describe->add_option("sequence", d->sequence, "Sequence directory")->required();
   describe->add_option("--out", d->out, "Write the JSON here (atomically) instead of stdout");
   describe->add_option("--config", d->config, "YAML config (its descriptor section)");

@@ -1,13 +1,15 @@
 // Registration of the `frame` subcommands. Each adds itself to the app and, when it runs,
-// stores its exit code in `status` (0 ok, 2 bad input, 3 no overlap, 1 internal error).
+// stores its exit code in `status`: a frame::ExitCode (core/io/exit_codes.hpp).
 #pragma once
+
+#include "core/io/exit_codes.hpp"
 
 #include <CLI/CLI.hpp>
 
 namespace frame::cli {
 
 struct Status {
-  int exit_code = 0;
+  int exit_code = kExitOk;
 };
 
 void register_commands(CLI::App& app, Status& status);

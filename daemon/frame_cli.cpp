@@ -1,6 +1,7 @@
 // `frame`: the command-line tool. Each subcommand lives in its own file and registers
 // itself here: merge/describe (cmd_merge.cpp), simulate (sim/), peers/results/export
 // (cmd_swarm.cpp).
+#include "core/io/exit_codes.hpp"
 #include "daemon/commands.hpp"
 
 #include <CLI/CLI.hpp>
@@ -13,15 +14,16 @@ int main(int argc, char** argv) {
   CLI::App app{"FRAME: merges the 3D LiDAR maps of a team of robots, with no initial guess.", "frame"};
   app.set_version_flag("--version", std::string("frame ") + FRAME_VERSION);
   app.require_subcommand(1);
+  app.footer(frame::exit_codes_help());
   spdlog::set_default_logger(spdlog::stderr_color_mt("frame"));
   frame::cli::Status status;
   frame::cli::register_commands(app, status);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    // CLI11 prints help/version as a "success" error; bad options exit 2 (bad input).
+    // CLI11 prints help/version as a "success" error; bad options are bad input.
     const int rc = app.exit(e);
-    return rc == 0 ? 0 : 2;
+    return rc == 0 ? frame::kExitOk : frame::kExitBadInput;
   }
   return status.exit_code;
 }

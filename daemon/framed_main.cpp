@@ -3,6 +3,7 @@
 // peer it discovers, and stops cleanly on SIGTERM/SIGINT within 2 s. Type=notify: READY=1
 // once the transport is up, WATCHDOG=1 from the main loop, STATUS= with progress.
 #include "config/config.hpp"
+#include "core/io/exit_codes.hpp"
 #include "core/io/sequence.hpp"
 #include "daemon/daemon.hpp"
 #include "daemon/replay.hpp"
@@ -22,6 +23,11 @@
 #include <unistd.h>
 
 namespace {
+
+// A stop (SIGTERM/SIGINT) gets this long to join every thread before the process ends itself
+// with kExitForcedStop: within systemd's patience (TimeoutStopSec, systemd/framed@.service),
+// and results are persisted whenever they change, so nothing but the threads is cut.
+constexpr int kStopGraceMs = 1800;
 
 struct Options {
   std::string config;
@@ -73,6 +79,7 @@ int main(int argc, char** argv) {
   ensure_passive_openmp(argv);
   CLI::App app{"framed: the FRAME map-merging daemon (one a robot).", "framed"};
   app.set_version_flag("--version", std::string("framed ") + FRAME_VERSION);
+  app.footer(frame::exit_codes_help());
   Options o;
   app.add_option("--config,-c", o.config, "Robot config (YAML, see config/SCHEMA.md)")->required();
   app.add_option("--log-level", o.log_level, "Override log_level: trace debug info warn error critical off");
@@ -88,7 +95,7 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     const int rc = app.exit(e);
-    return rc == 0 ? 0 : 2;
+    return rc == 0 ? frame::kExitOk : frame::kExitBadInput;
   }
 
   // Signals are taken synchronously by the main thread: block them before any thread starts
@@ -111,11 +118,11 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     notify("STATUS=bad config");
-    return 2;
+    return frame::kExitBadInput;
   }
   if (o.check) {
     std::cout << frame::to_yaml(config);
-    return 0;
+    return frame::kExitOk;
   }
   spdlog::set_level(spdlog::level::from_str(config.log_level));
   // Every line at once: journald, `tail -f` and the demo read the log as it happens (the
@@ -134,10 +141,10 @@ int main(int argc, char** argv) {
     if (replay) replay->start();
   } catch (const frame::InputError& e) {
     spdlog::critical("{}", e.what());
-    return 2;
+    return frame::kExitBadInput;
   } catch (const std::exception& e) {
     spdlog::critical("cannot start: {}", e.what());
-    return 1;
+    return frame::kExitRuntime;
   }
   notify("READY=1");
   spdlog::info("ready: input {}, state {}", config.input.source, config.state_dir.empty() ? "(none)" : config.state_dir);
@@ -176,15 +183,17 @@ int main(int argc, char** argv) {
 
   notify("STOPPING=1");
   const auto t_stop = std::chrono::steady_clock::now();
-  // A last resort so that a stop never hangs past systemd's patience: results are already
-  // persisted whenever they change.
+  // A last resort so that a stop never hangs past systemd's patience. It is a forced stop,
+  // not a clean one, and its exit code says so.
   std::atomic<bool> stopped{false};
   std::thread guard([&] {
-    for (int i = 0; i < 180 && !stopped; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    constexpr int kPollMs = 10;
+    for (int i = 0; i < kStopGraceMs / kPollMs && !stopped; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(kPollMs));
     if (!stopped) {
-      spdlog::error("stop is taking longer than 1.8 s: exiting now");
+      spdlog::error("stop is taking longer than {} ms: exiting now (exit {}, forced stop)", kStopGraceMs,
+                    static_cast<int>(frame::kExitForcedStop));
       spdlog::default_logger()->flush();
-      std::_Exit(0);
+      std::_Exit(frame::kExitForcedStop);
     }
   });
   if (replay) replay->stop();
@@ -193,5 +202,5 @@ int main(int argc, char** argv) {
   guard.join();
   spdlog::info("stopped in {:.0f} ms",
                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_stop).count());
-  return 0;
+  return frame::kExitOk;
 }

@@ -1,11 +1,21 @@
 // Sequence directories: every bad input is an error that names the file (and the line);
 // corrupt scans are rejected, never read as garbage.
 #include "core/io/frame_indexed.hpp"
+#include "core/io/pcl_cloud_io.hpp"
+#include "core/io/point_file.hpp"
 #include "core/io/sequence.hpp"
+#include "core/io/text_readers.hpp"
 #include "test_util.hpp"
 
+#include <chrono>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <random>
+
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 namespace fs = std::filesystem;
 
@@ -168,6 +178,276 @@ TEST(AtomicWrite, ReplacesWholeFile) {
   for (const auto& e : fs::directory_iterator(fs::temp_directory_path()))
     EXPECT_EQ(e.path().string().find(p + ".tmp"), std::string::npos) << "temp file left behind";
   fs::remove(p);
+}
+
+
+// ---------------------------------------------------------------- files, exit codes, fuzzing
+
+std::string temp_file(const std::string& name, const std::string& bytes) {
+  const fs::path p = fs::temp_directory_path() / ("frame_io_" + std::to_string(::getpid()) + "_" + name);
+  std::ofstream(p, std::ios::binary) << bytes;
+  return p.string();
+}
+
+// What load_cloud(path) does in a child process whose address space is capped at 512 MiB
+// more than it has now: "ok", "error: <InputError message>", "other: <exception>" or
+// "signal N". The cap makes an allocation sized by a lying header fail (std::bad_alloc),
+// where an unbounded machine would swap or be OOM-killed.
+std::string load_in_capped_child(const std::string& path, double* seconds) {
+  int fds[2];
+  if (::pipe(fds) != 0) return "pipe failed";
+  const auto t0 = std::chrono::steady_clock::now();
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::close(fds[0]);
+    std::ifstream statm("/proc/self/statm");
+    size_t pages = 0;
+    statm >> pages;
+    const rlim_t cap = static_cast<rlim_t>(pages) * static_cast<rlim_t>(::sysconf(_SC_PAGESIZE)) + (rlim_t{512} << 20);
+    const rlimit lim{cap, cap};
+    ::setrlimit(RLIMIT_AS, &lim);
+    std::string out;
+    try {
+      load_cloud(path);
+      out = "ok";
+    } catch (const InputError& e) {
+      out = std::string("error: ") + e.what();
+    } catch (const std::exception& e) {
+      out = std::string("other: ") + e.what();
+    }
+    (void)!::write(fds[1], out.data(), out.size());
+    ::_exit(0);
+  }
+  ::close(fds[1]);
+  std::string got;
+  char buf[512];
+  for (ssize_t n; (n = ::read(fds[0], buf, sizeof buf)) > 0;) got.append(buf, static_cast<size_t>(n));
+  ::close(fds[0]);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  *seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (WIFSIGNALED(status)) return "signal " + std::to_string(WTERMSIG(status));
+  return got;
+}
+
+std::string pcd_header(const std::string& data, const std::string& points, const std::string& fields = "x y z") {
+  return "# .PCD v0.7\nVERSION 0.7\nFIELDS " + fields + "\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH " + points +
+         "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " + points + "\nDATA " + data + "\n";
+}
+
+std::string garbage(size_t n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::string s(n, '\0');
+  for (auto& c : s) c = static_cast<char>(rng());
+  return s;
+}
+
+// The issue's crash: a header claiming POINTS 2000000000 in a 1 kB file. Every encoding,
+// PCD and PLY, fails at once with an error naming the file and what is wrong, in bounded
+// memory, instead of a segfault inside a reader or 23.7 GB before the OOM killer.
+TEST(PointFile, LyingHeaderFailsFastInBoundedMemory) {
+  struct Case { std::string name, bytes, expect; };
+  // binary_compressed: a 900-byte payload that says it holds what the header claims.
+  std::string compressed = pcd_header("binary_compressed", "200000000");
+  const uint32_t packed = 900, unpacked = 200000000u * 12u;
+  compressed += std::string(reinterpret_cast<const char*>(&packed), 4) + std::string(reinterpret_cast<const char*>(&unpacked), 4);
+  compressed += garbage(900, 3);
+  const std::vector<Case> cases = {
+      {"binary.pcd", pcd_header("binary", "2000000000"), "truncated"},
+      {"ascii.pcd", pcd_header("ascii", "2000000000") + "1 2 3\n", "truncated"},
+      {"compressed.pcd", compressed, "corrupt"},
+      {"points_only.pcd", "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nHEIGHT 1\nPOINTS 2000000000\nDATA binary\n", "POINTS = 2000000000"},
+      {"width_height.pcd", "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 4294967295\nHEIGHT 4294967295\nDATA binary\n", "POINTS"},
+      {"huge_count.pcd", "FIELDS x y z w\nSIZE 4 4 4 8\nTYPE F F F F\nCOUNT 1 1 1 4000000000\nWIDTH 1\nDATA binary\n", "COUNT"},
+      {"vertex.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 2000000000\nproperty float x\nproperty float y\n"
+                     "property float z\nend_header\n", "truncated"},
+      {"vertex_big.ply", "ply\nformat binary_big_endian 1.0\nelement face 2000000000\nproperty list uchar int idx\n"
+                         "element vertex 2000000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n", "truncated"},
+      {"vertex_ascii.ply", "ply\nformat ascii 1.0\nelement vertex 2000000000\nproperty float x\nproperty float y\n"
+                           "property float z\nend_header\n1 2 3\n", "truncated"},
+  };
+  for (const auto& c : cases) {
+    // 1 kB files: binary ones padded with random bytes, text ones with blank lines.
+    std::string bytes = c.bytes;
+    const size_t pad = 1024 - std::min<size_t>(1024, bytes.size());
+    bytes += c.name.find("ascii") != std::string::npos ? std::string(pad, '\n') : garbage(pad, 7);
+    const std::string path = temp_file(c.name, bytes);
+    double seconds = 0;
+    const std::string got = load_in_capped_child(path, &seconds);
+    EXPECT_EQ(got.rfind("error: " + path + ": ", 0), 0u) << c.name << ": " << got;
+    EXPECT_NE(got.find(c.expect), std::string::npos) << c.name << ": " << got;
+    EXPECT_LT(seconds, 1.0) << c.name << " took " << seconds << " s";
+    fs::remove(path);
+  }
+}
+
+// Random bytes where a header should be: an error, never a crash or a hang.
+TEST(PointFile, GarbageHeadersAreErrors) {
+  for (unsigned seed = 0; seed < 20; ++seed)
+    for (const char* ext : {".pcd", ".ply"}) {
+      const std::string prefix = std::string(ext) == ".pcd" ? (seed % 2 ? "FIELDS x y z\n" : "") : "ply\n";
+      const std::string path = temp_file("garbage" + std::to_string(seed) + ext, prefix + garbage(1024, seed));
+      double seconds = 0;
+      const std::string got = load_in_capped_child(path, &seconds);
+      EXPECT_EQ(got.rfind("error: " + path, 0), 0u) << got;
+      EXPECT_LT(seconds, 1.0);
+      fs::remove(path);
+    }
+}
+
+TEST(PointFile, PcdWithoutXyzNamesTheFile) {
+  const std::string path = temp_file("noxyz.pcd", pcd_header("ascii", "1", "a b c") + "1 2 3\n");
+  try {
+    load_cloud(path);
+    FAIL() << "a PCD without x y z was read";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(path + ": no x, y and z"), std::string::npos) << e.what();
+  }
+  fs::remove(path);
+}
+
+TEST(PointFile, HeaderInconsistenciesAreNamed) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"FIELDS x y z\nSIZE 4 4\nTYPE F F F\nWIDTH 1\nDATA ascii\n", "as many entries"},
+      {"FIELDS x y z\nSIZE 4 4 3\nTYPE F F F\nWIDTH 1\nDATA ascii\n", "SIZE must be 1, 2, 4 or 8"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F Q\nWIDTH 1\nDATA ascii\n", "TYPE must be F, I or U"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F U\nWIDTH 1\nDATA ascii\n", "field z must be one float"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 2\nHEIGHT 2\nPOINTS 3\nDATA ascii\n", "WIDTH x HEIGHT = 4 but POINTS = 3"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH -1\nDATA ascii\n", "WIDTH must be one whole number"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nDATA lzma\n", "DATA must be"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\n", "no DATA line"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 2\nDATA ascii\n1 2 3\n1 2\n", ":7: expected 3 values, got 2"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nDATA ascii\n1 2 q\n", ":6: not a number"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nDATA ascii\n1 2 3\n4 5 6\n", "more points than"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nDATA binary\n12345678901", "truncated"},
+      {"hello world\n", ":1: not a PCD header line"},
+  };
+  for (const auto& [text, expect] : cases) {
+    try {
+      parse_pcd(text, "t.pcd");
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(expect), std::string::npos) << e.what() << " (expected " << expect << ")";
+      EXPECT_EQ(std::string(e.what()).rfind("t.pcd", 0), 0u) << e.what();
+    }
+  }
+}
+
+TEST(PointFile, TruncatedPlyIsAnError) {
+  std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\n"
+                    "property float z\nend_header\n";
+  ply += std::string(50 * 12, '\0');
+  const std::string path = temp_file("trunc.ply", ply);
+  try {
+    load_cloud(path);
+    FAIL() << "a truncated PLY was read";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(path + ": truncated"), std::string::npos) << e.what();
+  }
+  fs::remove(path);
+  for (const auto& [text, expect] : std::vector<std::pair<std::string, std::string>>{
+           {"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2 3\n4 5\n", "truncated"},
+           {"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nend_header\n1 2\n", "no x, y and z"},
+           {"ply\nformat ascii 2.0\n", ":2: expected \"format"},
+           {"ply\nformat ascii 1.0\nproperty float x\n", ":3: a property before any element"},
+           {"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n", "no end_header"},
+           {"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2 zz\n", ":8: not a number"},
+           {"PLY\n", "not a PLY file"}}) {
+    try {
+      parse_ply(text, "t.ply");
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(expect), std::string::npos) << e.what() << " (expected " << expect << ")";
+    }
+  }
+}
+
+// The reader against what PCL writes, in each of PCL's encodings.
+TEST(PointFile, ReadsEveryPclEncoding) {
+  Cloud c;
+  for (int i = 0; i < 2000; ++i) c.emplace_back(0.01f * i, -0.5f * (i % 7), 3.0f + (i % 3));  // repetitive: LZF back-references
+  for (auto [enc, name] : {std::pair{PclEncoding::PcdAscii, "a.pcd"}, std::pair{PclEncoding::PcdBinary, "b.pcd"},
+                           std::pair{PclEncoding::PcdBinaryCompressed, "c.pcd"}, std::pair{PclEncoding::PlyAscii, "a.ply"},
+                           std::pair{PclEncoding::PlyBinary, "b.ply"}}) {
+    const std::string path = (fs::temp_directory_path() / ("frame_io_" + std::to_string(::getpid()) + name)).string();
+    write_pcl_cloud(path, c, enc);
+    const Cloud back = load_cloud(path);
+    ASSERT_EQ(back.size(), c.size()) << name;
+    float err = 0;
+    for (size_t i = 0; i < c.size(); ++i) err = std::max(err, (back[i] - c[i]).cwiseAbs().maxCoeff());
+    EXPECT_LT(err, 1e-4f) << name;
+    fs::remove(path);
+  }
+}
+
+// Big-endian PLY with a face element (lists) before the vertices, and double coordinates.
+TEST(PointFile, PlyBigEndianWithListsBeforeVertices) {
+  std::string ply = "ply\nformat binary_big_endian 1.0\ncomment x\nelement face 2\nproperty list uchar int idx\n"
+                    "element vertex 2\nproperty double x\nproperty double y\nproperty double z\nproperty uchar r\nend_header\n";
+  auto be = [](const void* p, size_t n) { std::string s(static_cast<const char*>(p), n); std::reverse(s.begin(), s.end()); return s; };
+  for (int f = 0; f < 2; ++f) {
+    ply += char(2);
+    for (int k = 0; k < 2; ++k) { const int32_t v = k; ply += be(&v, 4); }
+  }
+  for (double v : {1.5, -2.0, 3.25, 4.0, 5.0, 6.0}) {
+    ply += be(&v, 8);
+    if (v == 3.25 || v == 6.0) ply += char(7);
+  }
+  const Cloud c = parse_ply(ply, "t.ply");
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_FLOAT_EQ(c[0].x(), 1.5f);
+  EXPECT_FLOAT_EQ(c[0].z(), 3.25f);
+  EXPECT_FLOAT_EQ(c[1].y(), 5.0f);
+}
+
+// All-NaN, all-Inf and empty scans are no scan: load_scan rejects them (callers skip them,
+// and `frame merge` turns a sequence of them into bad input).
+TEST_F(SequenceDir, ScansWithNoFinitePointAreRejected) {
+  write("poses.txt", std::string(kIdentity) + kIdentity + kIdentity);
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  write_scan(0, {nan, nan, nan, 0, nan, 1, 2, 0});
+  write_scan(1, {inf, 1, 1, 0, -inf, 2, 2, 0});
+  write_scan(2, {});
+  const Sequence s = open_sequence(dir.string());
+  for (size_t k = 0; k < 3; ++k) EXPECT_NE(error_of([&] { load_scan(s, k); }).find("no usable point"), std::string::npos) << k;
+  EXPECT_TRUE(load_cloud(s.scans[2]).empty());  // the file itself is well formed
+}
+
+TEST_F(SequenceDir, HugeTranslationPoseIsRejected) {
+  write("poses.txt", std::string(kIdentity) + "1 0 0 1e30 0 1 0 0 0 0 1 0\n");
+  write_scan(0, {1, 0, 0, 0});
+  write_scan(1, {1, 0, 0, 0});
+  const std::string e = error_of([&] { open_sequence(dir.string()); });
+  EXPECT_NE(e.find("poses.txt:2: "), std::string::npos) << e;
+  EXPECT_NE(e.find("translation"), std::string::npos) << e;
+  EXPECT_FALSE(parse_pose_line("1 0 0 1e30 0 1 0 0 0 0 1 0").has_value());
+}
+
+TEST_F(SequenceDir, SensorCalibAndTimesValuesAreChecked) {
+  write("poses.txt", kIdentity);
+  write_scan(0, {1, 0, 0, 0});
+  for (const auto& [yaml, expect] : std::vector<std::pair<std::string, std::string>>{
+           {"max_range_m: .nan\n", "sensor.yaml:1: max_range_m must be a finite number"},
+           {"max_range_m: .inf\n", "max_range_m must be a finite"},
+           {"beams: 100000\n", "beams must be 0"},
+           {"vfov_min_deg: -200\n", "vfov_min_deg must be"},
+           {"beams: [[[[[[[[[[[[[[[[[[[[1]]]]]]]]]]]]]]]]]]]\n", "nested deeper"},
+           {"range_noise_m: -1\n", "range_noise_m must be"}}) {
+    write("sensor.yaml", yaml);
+    EXPECT_NE(error_of([&] { open_sequence(dir.string()); }).find(expect), std::string::npos) << yaml;
+  }
+  fs::remove(dir / "sensor.yaml");
+  write("calib.txt", "Tr: 1 0 0 1e30 0 1 0 0 0 0 1 0\n");
+  EXPECT_NE(error_of([&] { open_sequence(dir.string()); }).find("calib.txt:1: Tr:"), std::string::npos);
+  write("calib.txt", "Tr: 1 0 0 500 0 1 0 0 0 0 1 0\n");
+  EXPECT_NE(error_of([&] { open_sequence(dir.string()); }).find("sensor-to-sensor"), std::string::npos);
+  write("calib.txt", "Tr: 1 0 0 nan 0 1 0 0 0 0 1 0\n");
+  EXPECT_NE(error_of([&] { open_sequence(dir.string()); }).find("Tr: needs 12 numbers"), std::string::npos);
+  fs::remove(dir / "calib.txt");
+  write("poses.txt", std::string(kIdentity) + kIdentity);
+  write_scan(1, {1, 0, 0, 0});
+  write("times.txt", "1.0\n0.5\n");
+  EXPECT_NE(error_of([&] { open_sequence(dir.string()); }).find("times.txt:2: times go backwards"), std::string::npos);
 }
 
 }  // namespace

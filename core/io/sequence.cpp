@@ -1,8 +1,8 @@
 #include "core/io/sequence.hpp"
 
 #include "core/io/pcl_cloud_io.hpp"
-
-#include <yaml-cpp/yaml.h>
+#include "core/io/point_file.hpp"
+#include "core/io/text_readers.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -19,119 +19,6 @@ namespace frame {
 
 namespace {
 
-std::string at(const std::string& file, size_t line) { return file + ":" + std::to_string(line) + ": "; }
-
-// Rows of R must be orthonormal within float-text precision; anything else is not a pose.
-bool is_rotation(const Eigen::Matrix3d& R) {
-  return (R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-3 && R.determinant() > 0.0;
-}
-
-std::vector<double> numbers(const std::string& line, bool* ok) {
-  std::istringstream in(line);
-  std::vector<double> v;
-  std::string tok;
-  *ok = true;
-  while (in >> tok) {
-    char* end = nullptr;
-    const double x = std::strtod(tok.c_str(), &end);
-    if (end == tok.c_str() || *end != '\0' || !std::isfinite(x)) *ok = false;
-    v.push_back(x);
-  }
-  return v;
-}
-
-Pose pose_from12(const std::vector<double>& v, size_t offset) {
-  Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 4; ++c) M(r, c) = v[offset + 4 * r + c];
-  Pose T;
-  T.matrix() = M;
-  return T;
-}
-
-// Calls f(line_number, numbers) for every non-blank line of a text file of numbers;
-// a token that is not a number is an error naming the file and the line.
-template <class F>
-void for_each_number_line(std::ifstream& in, const std::string& file, F&& f) {
-  std::string line;
-  size_t n = 0;
-  while (std::getline(in, line)) {
-    ++n;
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    bool ok = false;
-    const auto v = numbers(line, &ok);
-    if (!ok) throw InputError(at(file, n) + "not a number in \"" + line.substr(0, 60) + "\"");
-    f(n, v);
-  }
-}
-
-std::vector<Pose> read_poses(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) throw InputError(file + ": cannot open (a sequence needs poses.txt)");
-  std::vector<Pose> poses;
-  for_each_number_line(in, file, [&](size_t n, const std::vector<double>& v) {
-    if (v.size() != 12) throw InputError(at(file, n) + "expected 12 numbers (3x4 row-major pose), got " + std::to_string(v.size()));
-    const Pose T = pose_from12(v, 0);
-    if (!is_rotation(T.linear())) throw InputError(at(file, n) + "the 3x3 part is not a rotation matrix");
-    poses.push_back(T);
-  });
-  if (poses.empty()) throw InputError(file + ": no poses");
-  return poses;
-}
-
-std::optional<Pose> read_calib_tr(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) return std::nullopt;
-  std::string line;
-  size_t n = 0;
-  while (std::getline(in, line)) {
-    ++n;
-    if (line.rfind("Tr:", 0) != 0) continue;
-    bool ok = false;
-    const auto v = numbers(line.substr(3), &ok);
-    if (!ok || v.size() != 12) throw InputError(at(file, n) + "Tr: needs 12 numbers");
-    const Pose T = pose_from12(v, 0);
-    if (!is_rotation(T.linear())) throw InputError(at(file, n) + "Tr: the 3x3 part is not a rotation matrix");
-    return T;
-  }
-  throw InputError(file + ": no \"Tr:\" line");
-}
-
-std::vector<double> read_times(const std::string& file, size_t expected) {
-  std::ifstream in(file);
-  std::vector<double> t;
-  for_each_number_line(in, file, [&](size_t n, const std::vector<double>& v) {
-    if (v.size() != 1) throw InputError(at(file, n) + "expected one time in seconds");
-    t.push_back(v[0]);
-  });
-  if (t.size() != expected)
-    throw InputError(file + ": " + std::to_string(t.size()) + " times for " + std::to_string(expected) + " poses");
-  return t;
-}
-
-SensorInfo read_sensor_yaml(const std::string& file) {
-  SensorInfo s;
-  s.estimated = false;
-  try {
-    const YAML::Node y = YAML::LoadFile(file);
-    if (!y.IsMap()) throw InputError(file + ": expected a map of sensor keys");
-    for (const auto& kv : y) {
-      const std::string key = kv.first.as<std::string>();
-      if (key == "beams") s.beams = kv.second.as<int>();
-      else if (key == "vfov_min_deg") s.vfov_min_deg = kv.second.as<double>();
-      else if (key == "vfov_max_deg") s.vfov_max_deg = kv.second.as<double>();
-      else if (key == "max_range_m") s.max_range_m = kv.second.as<double>();
-      else if (key == "name" || key == "horizontal_resolution_deg" || key == "range_noise_m") continue;
-      else throw InputError(file + ": unknown key \"" + key + "\" (known: beams, vfov_min_deg, vfov_max_deg, max_range_m, name)");
-    }
-  } catch (const YAML::Exception& e) {
-    throw InputError(file + ":" + std::to_string(e.mark.line + 1) + ": " + e.msg);
-  }
-  if (s.beams < 0 || s.vfov_min_deg >= s.vfov_max_deg || s.max_range_m <= 0)
-    throw InputError(file + ": inconsistent sensor (beams >= 0, vfov_min_deg < vfov_max_deg, max_range_m > 0)");
-  return s;
-}
-
 std::string scan_name(size_t k) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%06zu", k);
@@ -139,15 +26,6 @@ std::string scan_name(size_t k) {
 }
 
 }  // namespace
-
-std::optional<Pose> parse_pose_line(const std::string& line) {
-  bool ok = false;
-  const auto v = numbers(line, &ok);
-  if (!ok || v.size() != 12) return std::nullopt;
-  const Pose T = pose_from12(v, 0);
-  if (!is_rotation(T.linear())) return std::nullopt;
-  return T;
-}
 
 std::string format_pose_line(const Pose& T) {
   std::ostringstream out;
@@ -161,14 +39,18 @@ Sequence open_sequence(const std::string& dir) {
   if (!fs::is_directory(dir)) throw InputError(dir + ": not a directory (expected a sequence directory with poses.txt)");
   Sequence seq;
   seq.dir = dir;
-  seq.poses = read_poses(dir + "/poses.txt");
-  if (const auto Tr = read_calib_tr(dir + "/calib.txt")) {
+  const std::string poses = dir + "/poses.txt";
+  if (!fs::exists(poses)) throw InputError(poses + ": cannot open (a sequence needs poses.txt)");
+  seq.poses = parse_poses(read_file_bounded(poses, kMaxSequenceTextBytes), poses);
+  if (const std::string calib = dir + "/calib.txt"; fs::exists(calib)) {
+    const Pose Tr = parse_calib_tr(read_file_bounded(calib, kMaxSmallTextBytes), calib);
     // KITTI poses are of the left camera: T_velo = Tr^-1 * P * Tr.
-    for (auto& P : seq.poses) P = Tr->inverse() * P * *Tr;
+    for (auto& P : seq.poses) P = Tr.inverse() * P * Tr;
   }
-  if (fs::exists(dir + "/times.txt")) seq.times = read_times(dir + "/times.txt", seq.poses.size());
-  if (fs::exists(dir + "/sensor.yaml")) {
-    seq.sensor = read_sensor_yaml(dir + "/sensor.yaml");
+  if (const std::string times = dir + "/times.txt"; fs::exists(times))
+    seq.times = parse_times(read_file_bounded(times, kMaxSequenceTextBytes), times, seq.poses.size());
+  if (const std::string sensor = dir + "/sensor.yaml"; fs::exists(sensor)) {
+    seq.sensor = parse_sensor_yaml(read_file_bounded(sensor, kMaxSmallTextBytes), sensor);
     seq.has_sensor_yaml = true;
   }
 
@@ -197,37 +79,21 @@ Sequence open_sequence(const std::string& dir) {
 
 Cloud load_cloud(const std::string& path) {
   const std::string ext = fs::path(path).extension().string();
-  if (ext == ".pcd") return read_pcl_cloud(path, false);
-  if (ext == ".ply") return read_pcl_cloud(path, true);
-  if (ext != ".bin") throw InputError(path + ": unknown point-cloud extension (.bin, .pcd, .ply)");
-
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
-  if (!in) throw InputError(path + ": cannot open");
-  const auto bytes = static_cast<size_t>(in.tellg());
-  if (bytes % 16 != 0)
-    throw InputError(path + ": truncated (" + std::to_string(bytes) + " bytes is not a whole number of 16-byte x y z intensity points)");
-  std::vector<float> raw(bytes / 4);
-  in.seekg(0);
-  in.read(reinterpret_cast<char*>(raw.data()), static_cast<std::streamsize>(bytes));
-  if (!in) throw InputError(path + ": read error");
-  Cloud out;
-  out.reserve(bytes / 16);
-  size_t absurd = 0;
-  for (size_t i = 0; i + 3 < raw.size(); i += 4) {
-    const Eigen::Vector3f p(raw[i], raw[i + 1], raw[i + 2]);
-    if (!p.allFinite()) continue;
-    // No LiDAR returns from 10 km: such values are bytes that are not float points.
-    if (p.cwiseAbs().maxCoeff() > 1e4f) { ++absurd; continue; }
-    out.push_back(p);
-  }
-  if (absurd * 10 > bytes / 16 + 10)
-    throw InputError(path + ": corrupt (" + std::to_string(absurd) + " of " + std::to_string(bytes / 16) + " points are not plausible coordinates)");
-  return out;
+  Cloud (*parse)(std::string_view, const std::string&) = nullptr;
+  if (ext == ".pcd") parse = parse_pcd;
+  else if (ext == ".ply") parse = parse_ply;
+  else if (ext == ".bin") parse = parse_kitti_bin;
+  else throw InputError(path + ": unknown point-cloud extension (.bin, .pcd, .ply)");
+  return parse(read_file_bounded(path, kMaxCloudFileBytes), path);
 }
 
 Cloud load_scan(const Sequence& seq, size_t k) {
   if (k >= seq.scans.size()) throw InputError(seq.dir + ": scan " + std::to_string(k) + " out of range");
-  return load_cloud(seq.scans[k]);
+  Cloud c = load_cloud(seq.scans[k]);
+  // A scan with no finite point is no scan (empty, all-NaN, all-Inf): it is skipped as a
+  // corrupt one is, so that a sequence of them is bad input, not "no overlap".
+  if (c.empty()) throw InputError(seq.scans[k] + ": no usable point (empty, or every point is NaN or Inf)");
+  return c;
 }
 
 void write_file_atomic(const std::string& path, const std::string& contents) {

@@ -37,11 +37,12 @@ struct Sequence {
 // Throws InputError naming the file and the line.
 Sequence open_sequence(const std::string& dir);
 
-// Reads scan k. A truncated or corrupt file throws InputError (callers skip it with a
-// warning); non-finite points are dropped, never passed on.
+// Reads scan k. A truncated or corrupt file, or one with no finite point, throws InputError
+// (callers skip it with a warning); non-finite points are dropped, never passed on.
 Cloud load_scan(const Sequence& seq, size_t k);
 
-// Reads one point-cloud file (.bin KITTI, .pcd, .ply) by its extension.
+// Reads one point-cloud file (.bin KITTI, .pcd, .ply) by its extension, through the
+// validating readers of point_file.hpp (no third-party reader sees the bytes).
 Cloud load_cloud(const std::string& path);
 
 // Writes a binary PCD atomically (temp file + rename).
