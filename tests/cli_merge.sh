@@ -53,4 +53,70 @@ set -e
 [ "$rc" -eq 2 ] || fail "missing directory: exit $rc, expected 2"
 [ "$rc2" -eq 2 ] || fail "bad range: exit $rc2, expected 2"
 "$FRAME" merge --help | grep -q -- "--out" || fail "--help does not document --out"
+
+# ---- files, exit codes: a sequence that yields no usable point is bad input (2), never
+# "no overlap" (3) or an empty success (0); every message names the file.
+FRAMED="$(dirname "$FRAME")/framed"
+"$FRAME" --help | grep -q "2 bad input or config, 3 no overlap" || fail "frame --help does not list the exit codes"
+if [ -x "$FRAMED" ]; then
+  "$FRAMED" --help | grep -q "4 forced stop" || fail "framed --help does not list the exit codes"
+fi
+identity='1 0 0 0 0 1 0 0 0 0 1 0'
+# bad_seq NAME FORMAT: a 3-scan sequence in $dir/NAME (velodyne/*.bin or scans/*.pcd).
+bad_seq() {
+  local d="$dir/$1"
+  rm -rf "$d"; mkdir -p "$d/velodyne" "$d/scans"
+  for k in 0 1 2; do echo "$identity"; done >"$d/poses.txt"
+}
+expect_exit() {  # expect_exit CODE PATTERN LABEL -- command...
+  local want=$1 pattern=$2 label=$3; shift 4
+  set +e; "$@" >"$dir/out.txt" 2>"$dir/err"; local got=$?; set -e
+  [ "$got" -eq "$want" ] || fail "$label: exit $got, expected $want: $(tail -3 "$dir/err")"
+  grep -q -- "$pattern" "$dir/err" || fail "$label: stderr does not say \"$pattern\": $(tail -3 "$dir/err")"
+}
+# All-NaN, all-Inf and empty .bin scans.
+bad_seq nan
+for k in 0 1 2; do python3 -c "import struct,sys; sys.stdout.buffer.write(struct.pack('<400f', *([float('nan')]*400)))" >"$dir/nan/velodyne/00000$k.bin"; done
+bad_seq inf
+for k in 0 1 2; do python3 -c "import struct,sys; sys.stdout.buffer.write(struct.pack('<400f', *([float('inf'), float('-inf'), 1, 0]*100)))" >"$dir/inf/velodyne/00000$k.bin"; done
+bad_seq empty
+for k in 0 1 2; do : >"$dir/empty/velodyne/00000$k.bin"; done
+for s in nan inf empty; do
+  expect_exit 2 "$dir/$s: no usable scan" "merge of an all-$s sequence" -- "$FRAME" merge "$dir/$s" "$dir/$s"
+  grep -q "000000.bin: no usable point" "$dir/err" || fail "all-$s: the scan file is not named: $(tail -2 "$dir/err")"
+  expect_exit 2 "$dir/$s: no usable scan" "describe of an all-$s sequence" -- "$FRAME" describe "$dir/$s"
+  grep -q keyframes "$dir/out.txt" && fail "describe of an all-$s sequence printed a descriptor set"
+done
+# A PCD without x/y/z.
+bad_seq noxyz
+for k in 0 1 2; do
+  printf 'VERSION 0.7\nFIELDS a b c\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n1 2 3\n' >"$dir/noxyz/scans/00000$k.pcd"
+done
+expect_exit 2 "scans/000000.pcd: no x, y and z" "merge of PCDs without x y z" -- "$FRAME" merge "$dir/noxyz" "$dir/noxyz"
+# The issue's crash: POINTS 2000000000 in a 1 kB PCD. Fails at once, in bounded memory
+# (a 4 GiB address-space cap: the old reader needed 23.7 GB), naming the file.
+bad_seq huge
+for k in 0 1 2; do
+  { printf 'VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2000000000\nHEIGHT 1\nPOINTS 2000000000\nDATA binary\n'
+    head -c 900 /dev/urandom; } >"$dir/huge/scans/00000$k.pcd"
+done
+t0=$(date +%s%N)
+expect_exit 2 "scans/000000.pcd: truncated" "merge of a lying PCD header" -- bash -c 'ulimit -v 4194304; exec "$@"' _ "$FRAME" merge "$dir/huge" "$dir/huge"
+ms=$(( ($(date +%s%N) - t0) / 1000000 ))
+[ "$ms" -lt 5000 ] || fail "a lying PCD header took $ms ms to reject"
+expect_exit 2 "no usable scan" "describe of a lying PCD header" -- bash -c 'ulimit -v 4194304; exec "$@"' _ "$FRAME" describe "$dir/huge"
+# A truncated PLY.
+bad_seq ply
+for k in 0 1 2; do
+  { printf 'ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\nproperty float z\nend_header\n'
+    head -c 600 /dev/zero; } >"$dir/ply/scans/00000$k.ply"
+done
+expect_exit 2 "scans/000000.ply: truncated" "merge of truncated PLYs" -- "$FRAME" merge "$dir/ply" "$dir/ply"
+# A pose with a 1e30 translation.
+bad_seq far
+cp "$dir/sim/robot1/velodyne/000000.bin" "$dir/far/velodyne/000000.bin"
+cp "$dir/sim/robot1/velodyne/000001.bin" "$dir/far/velodyne/000001.bin"
+cp "$dir/sim/robot1/velodyne/000002.bin" "$dir/far/velodyne/000002.bin"
+printf '%s\n1 0 0 1e30 0 1 0 0 0 0 1 0\n%s\n' "$identity" "$identity" >"$dir/far/poses.txt"
+expect_exit 2 "poses.txt:2: .*translation" "merge with a 1e30 pose" -- "$FRAME" merge "$dir/far" "$dir/sim/robot2"
 echo "cli_merge: ok"
