@@ -20,6 +20,15 @@ if(FRAME_NATIVE)
   add_compile_options(-march=native)
 endif()
 
+# Fuzzing: a separate build tree (scripts/fuzz.sh: ./build-fuzz, CC=clang CXX=clang++)
+# configured with FRAME_FUZZ=ON builds only the libFuzzer targets of tests/fuzz and the
+# sources they parse with, instrumented; nothing else (no tests, bench, DDS or PCL).
+option(FRAME_FUZZ "Build only the libFuzzer targets (clang; see scripts/fuzz.sh)" OFF)
+if(FRAME_FUZZ)
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
+
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(nanoflann REQUIRED)

@@ -450,5 +450,24 @@ TEST_F(SequenceDir, SensorCalibAndTimesValuesAreChecked) {
   EXPECT_NE(error_of([&] { open_sequence(dir.string()); }).find("times.txt:2: times go backwards"), std::string::npos);
 }
 
+// The fuzzers' seed corpus (tests/fuzz/make_corpus.py) holds every PCD/PLY variant the
+// readers accept; each must read as points, or the fuzzers start from rejected inputs.
+TEST(PointFile, FuzzSeedCorpusReads) {
+  size_t n = 0;
+  for (const char* target : {"fuzz_pcd", "fuzz_ply", "fuzz_scan_bin"}) {
+    const fs::path d = fs::path(FRAME_SOURCE_DIR) / "tests/fuzz/corpus" / target;
+    for (const auto& e : fs::directory_iterator(d)) {
+      const std::string bytes = read_file_bounded(e.path().string(), 1 << 20);
+      const std::string t = target;
+      const Cloud c = t == "fuzz_pcd" ? parse_pcd(bytes, e.path().string())
+                      : t == "fuzz_ply" ? parse_ply(bytes, e.path().string())
+                                        : parse_kitti_bin(bytes, e.path().string());
+      EXPECT_FALSE(c.empty()) << e.path();
+      ++n;
+    }
+  }
+  EXPECT_GE(n, 14u);
+}
+
 }  // namespace
 }  // namespace frame

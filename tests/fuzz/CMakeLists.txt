@@ -1,0 +1,62 @@
+# libFuzzer targets (FRAME_FUZZ=ON, clang only; scripts/fuzz.sh builds ./build-fuzz and runs
+# them). Each target links only the sources it exercises, compiled with
+# -fsanitize=fuzzer-no-link,address,undefined; a UBSan finding aborts like a crash.
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "FRAME_FUZZ needs clang (libFuzzer): configure with CC=clang CXX=clang++ (scripts/fuzz.sh does)")
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(Threads REQUIRED)
+add_compile_definitions(FRAME_VERSION="${PROJECT_VERSION}")
+
+set(FRAME_FUZZ_SANITIZE -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer -g)
+set(FRAME_FUZZ_ROOT ${PROJECT_SOURCE_DIR})
+
+# fuzz_lib(NAME SOURCES...): an instrumented static library of project sources.
+function(fuzz_lib name)
+  add_library(${name} STATIC ${ARGN})
+  target_include_directories(${name} PUBLIC ${FRAME_FUZZ_ROOT})
+  target_compile_options(${name} PRIVATE ${FRAME_FUZZ_SANITIZE} ${FRAME_WARNINGS})
+  target_link_libraries(${name} PUBLIC Eigen3::Eigen yaml-cpp Threads::Threads)
+endfunction()
+
+# fuzz_target(NAME LIBS...): tests/fuzz/NAME.cpp, linked with libFuzzer's main.
+function(fuzz_target name)
+  add_executable(${name} ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cpp)
+  target_compile_options(${name} PRIVATE ${FRAME_FUZZ_SANITIZE} ${FRAME_WARNINGS})
+  target_link_libraries(${name} PRIVATE ${ARGN})
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+  set_property(GLOBAL APPEND PROPERTY FRAME_FUZZ_TARGETS ${name})
+endfunction()
+
+# The sequence readers, from memory (core/io/point_file.hpp, core/io/text_readers.hpp).
+fuzz_lib(frame_fuzz_io ${FRAME_FUZZ_ROOT}/core/io/point_file.cpp ${FRAME_FUZZ_ROOT}/core/io/text_readers.cpp)
+fuzz_target(fuzz_poses frame_fuzz_io)
+fuzz_target(fuzz_scan_bin frame_fuzz_io)
+fuzz_target(fuzz_pcd frame_fuzz_io)
+fuzz_target(fuzz_ply frame_fuzz_io)
+fuzz_target(fuzz_sensor_yaml frame_fuzz_io)
+
+# The robot config parser (frame::parse_config).
+fuzz_lib(frame_fuzz_config ${FRAME_FUZZ_ROOT}/config/config.cpp)
+fuzz_target(fuzz_config frame_fuzz_config)
+
+# Wire messages and the submap reassembler (tests/fuzz/fuzz_wire.cpp, another owner): the
+# transport sources that decode and validate what comes from the network.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_wire.cpp)
+  set(_wire)
+  foreach(src submap_codec.cpp validate.cpp)
+    if(EXISTS ${FRAME_FUZZ_ROOT}/transport/${src})
+      list(APPEND _wire ${FRAME_FUZZ_ROOT}/transport/${src})
+    endif()
+  endforeach()
+  fuzz_lib(frame_fuzz_transport ${_wire})
+  fuzz_target(fuzz_wire frame_fuzz_transport)
+endif()
+
+# `cmake --build build-fuzz` builds exactly these; scripts/fuzz.sh runs what is listed here.
+get_property(_targets GLOBAL PROPERTY FRAME_FUZZ_TARGETS)
+string(REPLACE ";" "\n" _list "${_targets}")
+file(WRITE ${CMAKE_BINARY_DIR}/fuzz_targets.txt "${_list}\n")

@@ -1,0 +1,98 @@
+# FRAME robot configuration: the built-in defaults, every key written out.
+# A robot's file only needs the keys it changes (usually robot_id, network.domain_id,
+# input). Equal to DaemonConfig{} in config/config.hpp (tests/test_config_parse.cpp checks
+# it). Meaning, units and valid ranges: config/SCHEMA.md. Unknown keys are errors.
+
+robot_id: "robot"           # unique in the swarm: letters, digits, '_' and '-'
+state_dir: ""               # where results.json is persisted; "" = none. Relative to this file.
+log_level: "info"           # trace debug info warn error critical off
+
+network:
+  backend: "fastdds"        # fastdds | cyclonedds | inproc (in-process, tests only)
+  domain_id: 0              # DDS domain, 0..232
+  interfaces: ["lo"]        # loopback only: nothing leaves the machine unless you name a real interface
+  peers: []                 # unicast peers ("127.0.0.1" or "host:port"): Cyclone Peers / Fast DDS initial peers
+  discovery_server: ""      # Fast DDS discovery server "ip:port"; "" = simple (multicast) discovery
+  history_depth: 64         # samples kept per key: bounds the memory of keyed histories
+
+input:
+  source: "api"             # replay | dds | api (keyframes pushed by the embedding program)
+  sequence: ""              # replay: sequence directory (poses.txt + velodyne/); relative to this file
+  rate_hz: 2                # replay: keyframes per second, as if exploring live
+  first: 0                  # replay: first keyframe
+  last: end                 # replay: one past the last keyframe, or end
+
+daemon:
+  map_voxel_m: 0.1          # voxel of the accumulated own map (m)
+  batch_size: 10            # keyframe descriptors per DescriptorBatch
+  batch_period_s: 1         # a partial batch is published after this long (s)
+  status_period_s: 1        # heartbeat period (s)
+  peer_timeout_s: 10        # a peer silent this long is reported lost (s)
+  min_keyframes: 5          # keyframes both robots need before a first merge
+  remerge_growth: 0.25      # merge again when either map grew by this fraction (keyframes)
+  submap_timeout_s: 2       # one attempt of a sphere request (s)
+  submap_retries: 2         # attempts after the first one
+  submap_max_points: 200000 # a sphere reply is bounded: larger spheres are voxel-thinned
+  submap_voxel_m: 0         # replies are thinned to this voxel (m); 0 = sphere.voxel_m
+  compose: true             # publish transforms composed through a third robot
+
+descriptor:
+  backend: "fourier"        # descriptor backend: every robot of a swarm must use the same
+  sectors: 120              # azimuth bins of the range image (<= 128)
+  rows: 16                  # elevation bins of the band (1 deg each)
+  band_deg: 10              # the levelled band every sensor sees: [max(-band_deg, band_floor_deg), band_deg]
+  band_floor_deg: -6        # keeps the band above the ground's grazing returns
+  max_range_m: 60
+  min_range_m: 0.8
+
+candidates:
+  neighbors_per_query: 3    # own neighbours looked up per peer descriptor
+  max_candidates: 12        # candidate pairs kept after spreading
+  min_separation_m: 5       # two candidates closer than this in both maps are one place
+  yaw_hypotheses: 2         # yaw peaks of w tried per pair (a tunnel looks alike both ways)
+
+sphere:
+  r: 10                     # sphere radius around each matched keyframe (m)
+  voxel_m: 0.25             # downsampling of both spheres before registration (m)
+  refine_r: 25              # final refinement of the accepted T12 on larger spheres (m); 0 = off
+  refine_voxel_m: 0.5       # their downsampling (m)
+
+coarse:
+  search_xy_m: 8            # translation search half-width around T0 (m)
+  search_z_m: 1.5
+  yaw_search_deg: 6         # yaw search half-width around the descriptor's yaw
+  yaw_step_deg: 2           # at the coarsest level; each finer level halves it
+  voxel_m: 0.5              # occupancy voxel of the coarsest level (m); each finer level halves it
+  levels: 2
+  support_m: 2              # a source point in target-free space near target data costs as much as a hit earns
+  candidates: 6             # peaks of the coarsest level refined at the finer ones
+  max_source_points: 1500   # source points scored per hypothesis at the finest level
+  threads: 0                # 0 = OpenMP default
+
+gicp:
+  k_neighbors: 20
+  plane_eps: 0.001          # covariance eigenvalues become (eps, 1, 1)
+  max_correspondence_m: 1
+  max_iterations: 20
+  rotation_eps_rad: 0.0001
+  translation_eps_m: 0.001
+  threads: 0                # 0 = OpenMP default
+
+verify:
+  max_refined: 12           # candidates refined with GICP, at most
+  settle_support: 1         # stop refining once this many agree and none disagrees
+  min_support: 1            # independent candidates that must agree with the winner (0 = thresholds alone)
+  max_rmse_m: 0.35
+  min_inlier_ratio: 0.45    # over the common volume of the two spheres
+  inlier_m: 0.3             # a peer point with an own point this close is an inlier (m)
+  max_surface_rms_m: 0.05   # inliers' RMS distance to the own surface: the fine-scale fit (m)
+  min_eigenvalue: 0.9       # per inlier: rejects degenerate (tunnel-axis) alignments
+  agree_translation_m: 0.5  # two independent candidates must agree this well
+  agree_rotation_deg: 2
+  independent_m: 5
+  confirmations: 2                 # predicted spheres that may back a lone passing candidate
+  confirm_lead_eigenvalue: 3       # a confirmation in a tunnel counts for a lead conditioned this well
+  confirm_lead_inlier_ratio: 0.95  # ... and explains this much of its common volume
+  confirm_min_look_alike_q: 0.45   # ... and only where the own map has no look-alike of the place (q distance)
+  path_clearance_m: 0.2            # the peer path under T12 keeps this clear of own points (m)
+  max_path_collisions: 2           # ... save this many samples (a wall crossing is 3-4)
