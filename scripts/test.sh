@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
-# The README's test command: set-up, build, then every test (ctest). Tests that need the
+# The README's test command: set-up, build (./build and the fuzz targets in ./build-fuzz),
+# then every test (ctest), the short fuzz run among them. Tests that need the
 # real data in ../shared/data skip with a message when it is absent.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 bash "$root/scripts/build.sh"
+# The libFuzzer targets (./build-fuzz, clang): ctest's fuzz_short runs them ~30 s in all.
+bash "$root/scripts/fuzz.sh" --build-only
 cd "$root/build"
 ctest --output-on-failure -j"$(nproc)" "$@"

@@ -37,3 +37,13 @@ file(GLOB FRAME_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cma
 foreach(f ${FRAME_SCRIPT_TESTS})
   include(${f})
 endforeach()
+
+# files, exit codes, fuzzing
+# fuzz_short: each libFuzzer target of the FRAME_FUZZ=ON tree for its share of 30 s, from
+# the seed corpus alone (scripts/test.sh builds that tree before ctest). It fails, naming
+# what is missing, when the targets were not built, and when a target ran nothing.
+set(FRAME_FUZZ_BUILD_DIR "${PROJECT_SOURCE_DIR}/build-fuzz" CACHE PATH
+  "The FRAME_FUZZ=ON build tree (clang) whose targets the fuzz_short test runs")
+add_test(NAME fuzz_short COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh --no-build --fresh --total 30
+  --build-dir ${FRAME_FUZZ_BUILD_DIR})
+set_tests_properties(fuzz_short PROPERTIES TIMEOUT 180 LABELS fuzz)
