@@ -54,3 +54,31 @@ endif()
 if(FRAME_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# ---- install and package -----------------------------------------------------------------
+# `cmake --install build --prefix P`: framed (sbin), frame (bin), the unit
+# (lib/systemd/system), defaults and examples (share/frame), SCHEMA.md (share/doc/frame),
+# framed(8) and frame(1). `cpack -G DEB` in build: the Debian package of the same files.
+include(GNUInstallDirs)
+add_subdirectory(man)
+add_subdirectory(systemd)
+
+set(CPACK_GENERATOR DEB)
+set(CPACK_PACKAGE_NAME frame)
+set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "FRAME: merges the 3D LiDAR maps of a robot swarm (framed daemon, frame CLI)")
+set(CPACK_PACKAGE_CONTACT "FRAME maintainers <frame@localhost>")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+# cpack installs with CMAKE_INSTALL_PREFIX /usr and DESTDIR its staging directory, so the unit
+# rewritten at install time (systemd/CMakeLists.txt) names /usr/sbin/framed.
+set(CPACK_STRIP_FILES ON)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION misc)
+set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
+# Depends: from the shared libraries framed and frame link (dpkg-shlibdeps, dpkg-dev).
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+# No maintainer scripts: the unit runs with DynamicUser=yes and StateDirectory=, so systemd
+# creates the user and /var/lib/frame/NAME when an instance starts; installing creates
+# nothing. (No automatic daemon-reload or enable either: the operator enables an instance
+# for a config, see README "Install on a robot".)
+include(CPack)

@@ -19,3 +19,9 @@ add_executable(framed framed_main.cpp)
 target_link_libraries(framed PRIVATE frame_daemon_lib CLI11::CLI11 PkgConfig::SYSTEMD)
 target_compile_options(framed PRIVATE ${FRAME_WARNINGS})
 
+
+# framed is a system daemon started by systemd (framed(8)): sbin, as systemd/framed@.service
+# says; frame is the user's command: bin.
+include(GNUInstallDirs)
+install(TARGETS framed RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})
+install(TARGETS frame RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -4,7 +4,7 @@
 #   FRAME_SIM=./frame-sim docker compose -f docker/compose.yaml up --build
 # Network: host networking and the configs' interfaces: [lo] keep DDS on this machine's
 # loopback (nothing leaves it). Results: `frame results --domain 42` on the host, or the
-# volumes' results.json.
+# volumes' results.json. Health: `docker compose ps` (the image's HEALTHCHECK).
 name: frame-swarm
 
 x-robot: &robot
@@ -14,7 +14,12 @@ x-robot: &robot
   image: frame:latest
   network_mode: host
   ipc: host            # Fast DDS shared-memory transport between the containers
-  restart: on-failure
+  # Back after a crash (exit 1) and after a reboot. A bad config or input (exit 2) would
+  # restart forever under any docker policy but `no` (none excludes an exit code), so the
+  # entrypoint parks the container on exit 2: up, unhealthy, the reason once in
+  # `docker compose logs`, not restarted (docker/hold-on-bad-config.sh).
+  restart: unless-stopped
+  entrypoint: ["/usr/local/libexec/frame/hold-on-bad-config", "/usr/sbin/framed"]
   stop_grace_period: 5s
 
 services:

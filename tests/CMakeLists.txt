@@ -37,3 +37,9 @@ file(GLOB FRAME_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cma
 foreach(f ${FRAME_SCRIPT_TESTS})
   include(${f})
 endforeach()
+
+# install and package: cmake --install, cpack -G DEB, dpkg -x, systemd-analyze verify --root
+# with the man page, the extracted binaries (tests/install_package.sh).
+add_test(NAME install_package
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_package.sh ${PROJECT_BINARY_DIR} ${PROJECT_VERSION})
+set_tests_properties(install_package PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
