@@ -47,3 +47,9 @@ set(FRAME_FUZZ_BUILD_DIR "${PROJECT_SOURCE_DIR}/build-fuzz" CACHE PATH
 add_test(NAME fuzz_short COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh --no-build --fresh --total 30
   --build-dir ${FRAME_FUZZ_BUILD_DIR})
 set_tests_properties(fuzz_short PROPERTIES TIMEOUT 180 LABELS fuzz)
+
+# install and package: cmake --install, cpack -G DEB, dpkg -x, systemd-analyze verify --root
+# with the man page, the extracted binaries (tests/install_package.sh).
+add_test(NAME install_package
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_package.sh ${PROJECT_BINARY_DIR} ${PROJECT_VERSION})
+set_tests_properties(install_package PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
