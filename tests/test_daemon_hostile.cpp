@@ -225,15 +225,26 @@ TEST_P(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
   }
   // Nothing forged is believed: no result about "ghost", none from "evil", B is not
   // "collided", and what A saw of B's results is B's own.
+  ASSERT_TRUE(eventually([&] {
+    for (const auto& m : pair.a->swarm_results())
+      if (m.robot_id == B && m.peer_id == A && m.status == "merged") return true;
+    return false;
+  }, 10.0)) << "B's own result reaches A";
   for (const auto& m : pair.a->swarm_results()) {
     EXPECT_NE(m.peer_id, "ghost");
     EXPECT_NE(m.robot_id, "evil");
-    if (m.robot_id == B) {
-      EXPECT_LT(from_pose12(m.T_own_peer).translation().norm(), 100.0) << "the forged 123 m result was adopted";
+    if (m.robot_id == B && m.peer_id == A) {
+      // What A holds as B's result is B's own, not the forged one 123 m off.
+      const auto own = pair.merged(1);
+      ASSERT_TRUE(own);
+      EXPECT_LT(translation_error(from_pose12(own->T_own_peer), from_pose12(m.T_own_peer)), 1e-6);
     }
   }
-  for (const auto& p : pair.a->peers())
-    if (p.robot_id == B) EXPECT_EQ(p.state, PeerState::Active) << p.reason;
+  for (const auto& p : pair.a->peers()) {
+    if (p.robot_id == B) {
+      EXPECT_EQ(p.state, PeerState::Active) << p.reason;
+    }
+  }
 
   const DaemonStats s = pair.a->stats();
   EXPECT_GT(s.dropped_of(MessageKind::status, DropReason::impostor), 0u);
