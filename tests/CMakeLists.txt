@@ -37,3 +37,20 @@ file(GLOB FRAME_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cma
 foreach(f ${FRAME_SCRIPT_TESTS})
   include(${f})
 endforeach()
+
+# mixed vendors and faults
+# test_mixed_vendors (picked up by the test_*.cpp glob above) starts framed daemons and
+# tests/transport_peer processes of both vendors.
+if(TARGET test_mixed_vendors)
+  if(TARGET framed)
+    add_dependencies(test_mixed_vendors framed)
+  endif()
+  # The passive Cyclone listener uses Cyclone's generated C types directly.
+  if(TARGET frame_idl_cyclone)
+    target_link_libraries(test_mixed_vendors PRIVATE frame_idl_cyclone)
+  endif()
+  if(TARGET transport_peer AND TARGET frame_idl_cyclone)
+    add_dependencies(test_mixed_vendors transport_peer)
+    target_compile_definitions(test_mixed_vendors PRIVATE FRAME_TRANSPORT_PEER="$<TARGET_FILE:transport_peer>")
+  endif()
+endif()
