@@ -54,3 +54,12 @@ if(TARGET test_mixed_vendors)
     target_compile_definitions(test_mixed_vendors PRIVATE FRAME_TRANSPORT_PEER="$<TARGET_FILE:transport_peer>")
   endif()
 endif()
+# The fault suite (issue #9 part 8): loss, kill -9 and six mixed daemons in network
+# namespaces it creates; skipped (77) with the reason when the machine does not allow them
+# (not root, no `ip netns add`, no nft). Serial: its timings are part of its report.
+if(TARGET framed AND TARGET frame)
+  add_test(NAME fault_suite COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault/fault_suite.sh
+           ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/fault_report.txt)
+  set_tests_properties(fault_suite PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1200 RUN_SERIAL TRUE
+                       LABELS fault)
+endif()

@@ -1,0 +1,295 @@
+#!/usr/bin/env bash
+# FRAME fault suite (issue #9 part 8): framed daemons in network namespaces this script
+# creates, joined by one veth pair, under faults:
+#   loss    20 % and 50 % UDP loss (nftables, each datagram crossing the veth dropped with
+#           that probability; 0 % as the reference), Fast DDS pair and Cyclone pair:
+#           both robots must merge with each other;
+#   kill    the responder killed with SIGKILL while the requester fetches its spheres,
+#           restarted on the same state directory: both must merge after the restart;
+#   six     six daemons, 4 Fast DDS + 2 Cyclone, three in each namespace: every pair
+#           merged or composed.
+# A pair counts when its T12 is within 0.10 m / 0.5 deg of the simulation's ground truth.
+# One report line a case: `tried N survived N lost N` plus the figures; exit 0 when every
+# case survived, 1 when one was lost, 77 (ctest SKIP_RETURN_CODE) when the machine does
+# not allow network namespaces (the reason is printed).
+#
+#   tests/fault/fault_suite.sh BUILD_DIR [REPORT_FILE]
+#   FAULT_CASES="loss kill six"  (default: all)   FAULT_TRIES=1  (runs a case)
+#   FAULT_LOSS="0 20 50"  (loss percentages of the loss case)
+#
+# THE NETWORK RULE: the daemons run only inside the two namespaces made here; their only
+# interfaces are lo and one end of the veth pair, whose other end is in the other
+# namespace (nothing is attached to the host's namespace). An nftables output rule in each
+# namespace drops every packet to an address other than 127.0.0.0/8 and the two veth
+# addresses (multicast discovery included: discovery goes through unicast `peers`), and
+# every IPv6 packet that does not leave through lo. Both namespaces are deleted on every
+# exit path (trap).
+set -uo pipefail
+
+BUILD=$(cd "${1:?usage: fault_suite.sh BUILD_DIR [REPORT_FILE]}" && pwd)
+REPORT=${2:-}
+HERE=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+CASES=${FAULT_CASES:-loss kill six}
+TRIES=${FAULT_TRIES:-1}
+LOSSES=${FAULT_LOSS:-0 20 50}
+FRAME="$BUILD/daemon/frame"
+FRAMED="$BUILD/daemon/framed"
+
+skip() { echo "fault_suite: SKIPPED: $*" >&2; exit 77; }
+die() { echo "fault_suite: ERROR: $*" >&2; exit 1; }
+
+# ---- can this machine do it? ------------------------------------------------------------
+[ -x "$FRAMED" ] && [ -x "$FRAME" ] || die "framed/frame not built in $BUILD"
+[ "$(id -u)" -eq 0 ] || skip "needs root to create network namespaces (running as uid $(id -u))"
+command -v ip >/dev/null || skip "iproute2 ('ip') is not installed"
+command -v nft >/dev/null || skip "nftables ('nft') is not installed"
+command -v python3 >/dev/null || skip "python3 is not installed"
+
+# Names and addresses from the pid: two runs never share a namespace, a subnet or a DDS
+# domain (Fast DDS shared memory is per host, and namespaces with the same addresses
+# would look like one host to it).
+TAG="f$$"
+NS_A="frame-fault-$$-a"
+NS_B="frame-fault-$$-b"
+IF_A="${TAG}a"   # interface names: at most 15 characters
+IF_B="${TAG}b"
+NET="10.201.$(( $$ % 250 ))"
+ADDR_A="$NET.1"
+ADDR_B="$NET.2"
+DOMAIN=$(( 100 + $$ % 120 ))
+WORK=$(mktemp -d "${TMPDIR:-/tmp}/frame_fault_$$.XXXXXX")
+KEYFRAMES=60
+RATE_HZ=20
+MIN_KEYFRAMES=20
+
+pids=()
+created=()
+cleanup() {
+  local p ns
+  for p in "${pids[@]}"; do kill -KILL "$p" 2>/dev/null; done
+  for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
+  for ns in "${created[@]}"; do ip netns del "$ns" 2>/dev/null; done
+  if [ "${keep_work:-0}" = 1 ]; then echo "fault_suite: logs kept in $WORK" >&2; else rm -rf "$WORK"; fi
+}
+trap cleanup EXIT
+trap 'exit 130' INT
+trap 'exit 143' TERM
+
+# ---- the two namespaces -----------------------------------------------------------------
+err=$(ip netns add "$NS_A" 2>&1) || skip "'ip netns add' failed: $err"
+created+=("$NS_A")
+ip netns add "$NS_B" || die "ip netns add $NS_B"
+created+=("$NS_B")
+# Both ends are created directly inside the namespaces: never an interface in the host's.
+ip link add "$IF_A" netns "$NS_A" type veth peer name "$IF_B" netns "$NS_B" || die "veth pair"
+for side in A B; do
+  ns_var=NS_$side; if_var=IF_$side; addr_var=ADDR_$side
+  ns=${!ns_var}; ifn=${!if_var}; addr=${!addr_var}
+  ip -n "$ns" link set lo up || die "lo up in $ns"
+  ip -n "$ns" addr add "$addr/24" dev "$ifn" || die "address on $ifn"
+  ip -n "$ns" link set "$ifn" up || die "$ifn up"
+  ip netns exec "$ns" nft -f - <<EOF || die "nftables in $ns"
+table inet frame_fault {
+  chain guard {
+    type filter hook output priority 0; policy accept;
+    oifname "lo" accept
+    ip daddr { 127.0.0.0/8, $ADDR_A, $ADDR_B } accept
+    counter drop comment "elsewhere"
+  }
+  chain loss {
+    type filter hook input priority 0; policy accept;
+  }
+}
+EOF
+done
+
+# Loss on input from the veth, in both namespaces: each UDP datagram that crosses it (after
+# reassembly: a fragmented datagram is lost whole, as one lost fragment would lose it) is
+# counted, then dropped with probability pct %.
+set_loss() {
+  local pct=$1 side ns ifn
+  for side in A B; do
+    ns_var=NS_$side; if_var=IF_$side; ns=${!ns_var}; ifn=${!if_var}
+    ip netns exec "$ns" nft flush chain inet frame_fault loss
+    ip netns exec "$ns" nft add rule inet frame_fault loss iifname "$ifn" meta l4proto udp counter \
+      comment '"seen"'
+    if [ "$pct" -gt 0 ]; then
+      ip netns exec "$ns" nft add rule inet frame_fault loss iifname "$ifn" meta l4proto udp \
+        numgen random mod 100 '<' "$pct" counter drop comment '"lost"'
+    fi
+  done
+}
+# Packets counted so far by the rules of CHAIN whose comment is WHAT, over both namespaces
+# (counters restart with set_loss).
+counted() {
+  local chain=$1 what=$2 total=0 n side
+  for side in A B; do
+    ns_var=NS_$side
+    n=$(ip netns exec "${!ns_var}" nft list chain inet frame_fault "$chain" 2>/dev/null |
+        grep "comment \"$what\"" | sed -n 's/.*counter packets \([0-9]*\).*/\1/p' | awk '{s+=$1} END {print s+0}')
+    total=$(( total + n ))
+  done
+  echo "$total"
+}
+
+# ---- simulated robots -------------------------------------------------------------------
+"$FRAME" simulate --out "$WORK/sim" --robots 6 --keyframes "$KEYFRAMES" --seed 13 --overlap 0.4 \
+  --sensors vlp16 --quiet >/dev/null || die "frame simulate failed"
+GT="$WORK/sim/ground_truth.yaml"
+
+# start_daemon CASE ROBOT BACKEND SIDE -> sets $started_pid
+start_daemon() {
+  local case=$1 robot=$2 backend=$3 side=$4 ns_var=NS_$4 if_var=IF_$4
+  local dir="$WORK/$case"
+  mkdir -p "$dir"
+  cat > "$dir/$robot.yaml" <<EOF
+robot_id: $robot
+state_dir: $dir/state_$robot
+log_level: info
+network: {backend: $backend, domain_id: $DOMAIN, interfaces: [${!if_var}], peers: ["$ADDR_A", "$ADDR_B"]}
+input: {source: replay, sequence: $WORK/sim/$robot, rate_hz: $RATE_HZ}
+daemon: {status_period_s: 0.5, batch_period_s: 0.5, min_keyframes: $MIN_KEYFRAMES, remerge_growth: 0.5, peer_timeout_s: 10, submap_timeout_s: 3}
+EOF
+  ip netns exec "${!ns_var}" "$FRAMED" --config "$dir/$robot.yaml" >> "$dir/$robot.log" 2>&1 &
+  started_pid=$!
+  pids+=("$started_pid")
+}
+
+# Every pid given still runs (none aborted or exited by itself).
+all_alive() { local p; for p in "$@"; do kill -0 "$p" 2>/dev/null || return 1; done; }
+# SIGTERM, wait, and forget the pids (a reaped pid may be reused: never signal it again).
+stop_daemons() {
+  local p q keep=()
+  for p in "$@"; do kill -TERM "$p" 2>/dev/null; done
+  for p in "$@"; do wait "$p" 2>/dev/null; done
+  forget "$@"
+}
+forget() {
+  local p q keep=() gone
+  for q in "${pids[@]}"; do
+    gone=0
+    for p in "$@"; do [ "$p" = "$q" ] && gone=1; done
+    [ "$gone" = 1 ] || keep+=("$q")
+  done
+  pids=("${keep[@]}")
+}
+
+report_lines=()
+lost_total=0
+report() {
+  local line
+  line=$(printf '%-28s tried %d survived %d lost %d  %s' "$1" "$2" "$3" $(( $2 - $3 )) "$4")
+  echo "REPORT $line"
+  report_lines+=("$line")
+  lost_total=$(( lost_total + $2 - $3 ))
+}
+
+# ---- cases ------------------------------------------------------------------------------
+# loss PCT BACKEND: robot1 in A, robot2 in B.
+case_loss() {
+  local pct=$1 backend=$2 try survived=0 figures="" out p1 p2 rc
+  for (( try = 1; try <= TRIES; try++ )); do
+    local case="loss${pct}_${backend}_$try"
+    set_loss "$pct"
+    start_daemon "$case" robot1 "$backend" A; p1=$started_pid
+    start_daemon "$case" robot2 "$backend" B; p2=$started_pid
+    out=$(python3 "$HERE/merges.py" "$GT" 150 "$WORK/$case/state_robot1:robot1" "$WORK/$case/state_robot2:robot2")
+    rc=$?
+    all_alive "$p1" "$p2" || { rc=1; out="$out"$'\n'"a daemon ended by itself"; }
+    local seen drop
+    seen=$(counted loss seen); drop=$(counted loss lost)
+    stop_daemons "$p1" "$p2"
+    echo "$out" | sed "s/^/  [$case] /"
+    local secs
+    secs=$(echo "$out" | sed -n 's/^ELAPSED //p')
+    local measured="n/a"
+    [ "$seen" -gt 0 ] && measured=$(awk -v d="$drop" -v r="$seen" 'BEGIN {printf "%.1f", 100 * d / r}')
+    figures+="merge ${secs}s (dropped ${drop} of ${seen} datagrams: ${measured} %) "
+    [ "$rc" -eq 0 ] && survived=$(( survived + 1 ))
+  done
+  set_loss 0
+  report "loss ${pct}% ${backend}" "$TRIES" "$survived" "$figures"
+}
+
+# kill BACKEND: robot3 (requester) in A, robot4 (responder) in B; robot4 is killed with
+# SIGKILL while robot3 fetches its spheres, and restarted after 1 s.
+case_kill() {
+  local backend=$1 try survived=0 figures="" p3 p4 t0 out rc mid
+  for (( try = 1; try <= TRIES; try++ )); do
+    local case="kill_${backend}_$try" dir="$WORK/kill_${backend}_$try"
+    start_daemon "$case" robot3 "$backend" A; p3=$started_pid
+    start_daemon "$case" robot4 "$backend" B; p4=$started_pid
+    # "merge with robot4 queued": robot3 is about to request robot4's spheres.
+    t0=$SECONDS
+    until grep -q "merge with robot4 queued" "$dir/robot3.log" 2>/dev/null || (( SECONDS - t0 > 60 )); do
+      sleep 0.05
+    done
+    sleep 0.2
+    # Mid-transfer means: robot3 has no result for robot4 yet when robot4 dies.
+    mid=$(python3 - "$dir/state_robot3/results.json" <<'PY'
+import json, sys
+try:
+    r = json.load(open(sys.argv[1])).get("results", [])
+except (OSError, ValueError):
+    r = []
+print("no" if any(x.get("peer") == "robot4" and x.get("status") in ("merged", "composed") for x in r) else "yes")
+PY
+)
+    kill -KILL "$p4"; wait "$p4" 2>/dev/null; forget "$p4"
+    sleep 1
+    local restart=$SECONDS
+    start_daemon "$case" robot4 "$backend" B; p4=$started_pid
+    out=$(python3 "$HERE/merges.py" "$GT" 90 "$dir/state_robot3:robot3" "$dir/state_robot4:robot4")
+    rc=$?
+    all_alive "$p3" "$p4" || { rc=1; out="$out"$'\n'"a daemon ended by itself"; }
+    stop_daemons "$p3" "$p4"
+    echo "$out" | sed "s/^/  [$case] /"
+    figures+="killed mid-transfer: $mid, both merged $(echo "$out" | sed -n 's/^ELAPSED //p')s after the restart "
+    [ "$rc" -eq 0 ] && [ "$mid" = yes ] && survived=$(( survived + 1 ))
+    [ "$mid" = yes ] || echo "  [$case] robot3 had its result before the kill: not a mid-transfer kill, counted lost"
+  done
+  report "kill -9 ${backend}" "$TRIES" "$survived" "$figures"
+}
+
+# six: 4 Fast DDS + 2 Cyclone, robots 1-3 in A, 4-6 in B.
+case_six() {
+  local try survived=0 figures="" ps=() args=() i out rc
+  local vendors=(fastdds cyclonedds fastdds fastdds cyclonedds fastdds)
+  for (( try = 1; try <= TRIES; try++ )); do
+    local case="six_$try"
+    ps=(); args=()
+    for i in 1 2 3 4 5 6; do
+      local side=A; [ "$i" -gt 3 ] && side=B
+      start_daemon "$case" "robot$i" "${vendors[$((i - 1))]}" "$side"; ps+=("$started_pid")
+      args+=("$WORK/$case/state_robot$i:robot$i")
+    done
+    out=$(python3 "$HERE/merges.py" "$GT" 150 "${args[@]}")
+    rc=$?
+    all_alive "${ps[@]}" || { rc=1; out="$out"$'\n'"a daemon ended by itself"; }
+    stop_daemons "${ps[@]}"
+    echo "$out" | sed "s/^/  [$case] /"
+    figures+="30 directed results in $(echo "$out" | sed -n 's/^ELAPSED //p')s "
+    [ "$rc" -eq 0 ] && survived=$(( survived + 1 ))
+  done
+  report "six daemons 4 fastdds+2 cyclone" "$TRIES" "$survived" "$figures"
+}
+
+echo "fault_suite: namespaces $NS_A ($IF_A $ADDR_A) and $NS_B ($IF_B $ADDR_B), DDS domain $DOMAIN, work $WORK"
+for c in $CASES; do
+  case $c in
+    loss)
+      for backend in fastdds cyclonedds; do
+        for pct in $LOSSES; do case_loss "$pct" "$backend"; done
+      done ;;
+    kill) for backend in fastdds cyclonedds; do case_kill "$backend"; done ;;
+    six) case_six ;;
+    *) die "unknown case '$c' (loss kill six)" ;;
+  esac
+done
+
+echo "fault_suite: packets the guard kept from any other destination: $(counted guard elsewhere)"
+echo "== fault suite report =="
+printf '%s\n' "${report_lines[@]}"
+if [ -n "$REPORT" ]; then printf '%s\n' "${report_lines[@]}" > "$REPORT"; fi
+if [ "$lost_total" -gt 0 ]; then keep_work=1; exit 1; fi
+exit 0
