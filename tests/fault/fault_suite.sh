@@ -2,10 +2,11 @@
 # FRAME fault suite (issue #9 part 8): framed daemons in network namespaces this script
 # creates, joined by one veth pair, under faults:
 #   loss    20 % and 50 % UDP loss (nftables, each datagram crossing the veth dropped with
-#           that probability; 0 % as the reference), Fast DDS pair and Cyclone pair:
-#           both robots must merge with each other;
+#           that probability; 0 % as the reference), a Fast DDS pair, a Cyclone pair and a
+#           mixed pair: both robots must merge with each other;
 #   kill    the responder killed with SIGKILL while the requester fetches its spheres,
-#           restarted on the same state directory: both must merge after the restart;
+#           restarted on the same state directory (Fast DDS pair, Cyclone pair, Cyclone
+#           requester with a Fast DDS responder): both must merge after the restart;
 #   six     six daemons, 4 Fast DDS + 2 Cyclone, three in each namespace: every pair
 #           merged or composed.
 # A pair counts when its T12 is within 0.10 m / 0.5 deg of the simulation's ground truth.
@@ -15,7 +16,7 @@
 #
 #   tests/fault/fault_suite.sh BUILD_DIR [REPORT_FILE]
 #   FAULT_CASES="loss kill six"  (default: all)   FAULT_TRIES=1  (runs a case)
-#   FAULT_LOSS="0 20 50"  (loss percentages of the loss case)
+#   FAULT_LOSS="0 20 50"  (loss percentages of the loss case)   FAULT_BUDGET_S=150
 #
 # THE NETWORK RULE: the daemons run only inside the two namespaces made here; their only
 # interfaces are lo and one end of the veth pair, whose other end is in the other
@@ -32,6 +33,7 @@ HERE=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 CASES=${FAULT_CASES:-loss kill six}
 TRIES=${FAULT_TRIES:-1}
 LOSSES=${FAULT_LOSS:-0 20 50}
+BUDGET_S=${FAULT_BUDGET_S:-150}   # a case's merges must all hold within this (s)
 FRAME="$BUILD/daemon/frame"
 FRAMED="$BUILD/daemon/framed"
 
@@ -107,26 +109,41 @@ done
 # reassembly: a fragmented datagram is lost whole, as one lost fragment would lose it) is
 # counted, then dropped with probability pct %.
 set_loss() {
-  local pct=$1 side ns ifn
+  local pct=$1 side ns ifn match
+  [[ "$pct" =~ ^[0-9]+$ ]] && [ "$pct" -le 100 ] || die "loss '$pct' is not a percentage 0..100"
+  # numgen random mod 100 gives 0..99; 100 % is every datagram.
+  match=(numgen random mod 100 '<' "$pct")
+  [ "$pct" -eq 100 ] && match=()
   for side in A B; do
     ns_var=NS_$side; if_var=IF_$side; ns=${!ns_var}; ifn=${!if_var}
-    ip netns exec "$ns" nft flush chain inet frame_fault loss
+    ip netns exec "$ns" nft flush chain inet frame_fault loss || die "nft flush in $ns"
     ip netns exec "$ns" nft add rule inet frame_fault loss iifname "$ifn" meta l4proto udp counter \
-      comment '"seen"'
+      comment '"seen"' || die "nft counter rule in $ns"
     if [ "$pct" -gt 0 ]; then
       ip netns exec "$ns" nft add rule inet frame_fault loss iifname "$ifn" meta l4proto udp \
-        numgen random mod 100 '<' "$pct" counter drop comment '"lost"'
+        "${match[@]}" counter drop comment '"lost"' || die "nft loss rule in $ns"
     fi
   done
 }
-# Packets counted so far by the rules of CHAIN whose comment is WHAT, over both namespaces
-# (counters restart with set_loss).
-counted() {
-  local chain=$1 what=$2 total=0 n side
+# "SEEN LOST": the packets counted so far by the loss chain's rules, over both namespaces,
+# each namespace's two counters read in one listing (counters restart with set_loss).
+loss_counts() {
+  local seen=0 lost=0 side listing
   for side in A B; do
     ns_var=NS_$side
-    n=$(ip netns exec "${!ns_var}" nft list chain inet frame_fault "$chain" 2>/dev/null |
-        grep "comment \"$what\"" | sed -n 's/.*counter packets \([0-9]*\).*/\1/p' | awk '{s+=$1} END {print s+0}')
+    listing=$(ip netns exec "${!ns_var}" nft list chain inet frame_fault loss 2>/dev/null)
+    seen=$(( seen + $(echo "$listing" | grep 'comment "seen"' | sed -n 's/.*counter packets \([0-9]*\).*/\1/p' | awk '{s+=$1} END {print s+0}') ))
+    lost=$(( lost + $(echo "$listing" | grep 'comment "lost"' | sed -n 's/.*counter packets \([0-9]*\).*/\1/p' | awk '{s+=$1} END {print s+0}') ))
+  done
+  echo "$seen $lost"
+}
+# Packets the guards dropped (any destination but loopback and the veth addresses).
+guard_drops() {
+  local total=0 side n
+  for side in A B; do
+    ns_var=NS_$side
+    n=$(ip netns exec "${!ns_var}" nft list chain inet frame_fault guard 2>/dev/null |
+        sed -n 's/.*counter packets \([0-9]*\).*/\1/p' | awk '{s+=$1} END {print s+0}')
     total=$(( total + n ))
   done
   echo "$total"
@@ -185,40 +202,44 @@ report() {
 }
 
 # ---- cases ------------------------------------------------------------------------------
-# loss PCT BACKEND: robot1 in A, robot2 in B.
+# loss PCT BACKEND_A BACKEND_B: robot1 in A, robot2 in B.
 case_loss() {
-  local pct=$1 backend=$2 try survived=0 figures="" out p1 p2 rc
+  local pct=$1 backend_a=$2 backend_b=$3 try survived=0 figures="" out p1 p2 rc
+  local name=$backend_a; [ "$backend_b" = "$backend_a" ] || name="$backend_a+$backend_b"
   for (( try = 1; try <= TRIES; try++ )); do
-    local case="loss${pct}_${backend}_$try"
+    local case="loss${pct}_${name}_$try"
     set_loss "$pct"
-    start_daemon "$case" robot1 "$backend" A; p1=$started_pid
-    start_daemon "$case" robot2 "$backend" B; p2=$started_pid
-    out=$(python3 "$HERE/merges.py" "$GT" 150 "$WORK/$case/state_robot1:robot1" "$WORK/$case/state_robot2:robot2")
+    start_daemon "$case" robot1 "$backend_a" A; p1=$started_pid
+    start_daemon "$case" robot2 "$backend_b" B; p2=$started_pid
+    out=$(python3 "$HERE/merges.py" "$GT" "$BUDGET_S" "$WORK/$case/state_robot1:robot1" "$WORK/$case/state_robot2:robot2")
     rc=$?
     all_alive "$p1" "$p2" || { rc=1; out="$out"$'\n'"a daemon ended by itself"; }
     local seen drop
-    seen=$(counted loss seen); drop=$(counted loss lost)
+    read -r seen drop < <(loss_counts)
     stop_daemons "$p1" "$p2"
     echo "$out" | sed "s/^/  [$case] /"
     local secs
     secs=$(echo "$out" | sed -n 's/^ELAPSED //p')
     local measured="n/a"
     [ "$seen" -gt 0 ] && measured=$(awk -v d="$drop" -v r="$seen" 'BEGIN {printf "%.1f", 100 * d / r}')
-    figures+="merge ${secs}s (dropped ${drop} of ${seen} datagrams: ${measured} %) "
+    local took="merge ${secs}s"
+    [ "$rc" -eq 0 ] || took="no merge within ${BUDGET_S}s"
+    figures+="$took (dropped ${drop} of ${seen} datagrams: ${measured} %) "
     [ "$rc" -eq 0 ] && survived=$(( survived + 1 ))
   done
   set_loss 0
-  report "loss ${pct}% ${backend}" "$TRIES" "$survived" "$figures"
+  report "loss ${pct}% ${name}" "$TRIES" "$survived" "$figures"
 }
 
-# kill BACKEND: robot3 (requester) in A, robot4 (responder) in B; robot4 is killed with
-# SIGKILL while robot3 fetches its spheres, and restarted after 1 s.
+# kill BACKEND_A BACKEND_B: robot3 (requester) in A, robot4 (responder) in B; robot4 is
+# killed with SIGKILL while robot3 fetches its spheres, and restarted after 1 s.
 case_kill() {
-  local backend=$1 try survived=0 figures="" p3 p4 t0 out rc mid
+  local backend_a=$1 backend_b=$2 try survived=0 figures="" p3 p4 t0 out rc mid
+  local name=$backend_a; [ "$backend_b" = "$backend_a" ] || name="$backend_a+$backend_b"
   for (( try = 1; try <= TRIES; try++ )); do
-    local case="kill_${backend}_$try" dir="$WORK/kill_${backend}_$try"
-    start_daemon "$case" robot3 "$backend" A; p3=$started_pid
-    start_daemon "$case" robot4 "$backend" B; p4=$started_pid
+    local case="kill_${name}_$try" dir="$WORK/kill_${name}_$try"
+    start_daemon "$case" robot3 "$backend_a" A; p3=$started_pid
+    start_daemon "$case" robot4 "$backend_b" B; p4=$started_pid
     # "merge with robot4 queued": robot3 is about to request robot4's spheres.
     t0=$SECONDS
     until grep -q "merge with robot4 queued" "$dir/robot3.log" 2>/dev/null || (( SECONDS - t0 > 60 )); do
@@ -237,18 +258,21 @@ PY
 )
     kill -KILL "$p4"; wait "$p4" 2>/dev/null; forget "$p4"
     sleep 1
-    local restart=$SECONDS
-    start_daemon "$case" robot4 "$backend" B; p4=$started_pid
-    out=$(python3 "$HERE/merges.py" "$GT" 90 "$dir/state_robot3:robot3" "$dir/state_robot4:robot4")
+    start_daemon "$case" robot4 "$backend_b" B; p4=$started_pid
+    out=$(python3 "$HERE/merges.py" "$GT" "$BUDGET_S" "$dir/state_robot3:robot3" "$dir/state_robot4:robot4")
     rc=$?
     all_alive "$p3" "$p4" || { rc=1; out="$out"$'\n'"a daemon ended by itself"; }
     stop_daemons "$p3" "$p4"
     echo "$out" | sed "s/^/  [$case] /"
-    figures+="killed mid-transfer: $mid, both merged $(echo "$out" | sed -n 's/^ELAPSED //p')s after the restart "
+    if [ "$rc" -eq 0 ]; then
+      figures+="killed mid-transfer: $mid, both merged $(echo "$out" | sed -n 's/^ELAPSED //p')s after the restart "
+    else
+      figures+="killed mid-transfer: $mid, no merge within ${BUDGET_S}s of the restart "
+    fi
     [ "$rc" -eq 0 ] && [ "$mid" = yes ] && survived=$(( survived + 1 ))
     [ "$mid" = yes ] || echo "  [$case] robot3 had its result before the kill: not a mid-transfer kill, counted lost"
   done
-  report "kill -9 ${backend}" "$TRIES" "$survived" "$figures"
+  report "kill -9 ${name}" "$TRIES" "$survived" "$figures"
 }
 
 # six: 4 Fast DDS + 2 Cyclone, robots 1-3 in A, 4-6 in B.
@@ -263,12 +287,16 @@ case_six() {
       start_daemon "$case" "robot$i" "${vendors[$((i - 1))]}" "$side"; ps+=("$started_pid")
       args+=("$WORK/$case/state_robot$i:robot$i")
     done
-    out=$(python3 "$HERE/merges.py" "$GT" 150 "${args[@]}")
+    out=$(python3 "$HERE/merges.py" "$GT" "$BUDGET_S" "${args[@]}")
     rc=$?
     all_alive "${ps[@]}" || { rc=1; out="$out"$'\n'"a daemon ended by itself"; }
     stop_daemons "${ps[@]}"
     echo "$out" | sed "s/^/  [$case] /"
-    figures+="30 directed results in $(echo "$out" | sed -n 's/^ELAPSED //p')s "
+    if [ "$rc" -eq 0 ]; then
+      figures+="30 directed results in $(echo "$out" | sed -n 's/^ELAPSED //p')s "
+    else
+      figures+="$(echo "$out" | grep -c ': none\|(OFF)') of 30 directed results missing or off after ${BUDGET_S}s "
+    fi
     [ "$rc" -eq 0 ] && survived=$(( survived + 1 ))
   done
   report "six daemons 4 fastdds+2 cyclone" "$TRIES" "$survived" "$figures"
@@ -278,16 +306,16 @@ echo "fault_suite: namespaces $NS_A ($IF_A $ADDR_A) and $NS_B ($IF_B $ADDR_B), D
 for c in $CASES; do
   case $c in
     loss)
-      for backend in fastdds cyclonedds; do
-        for pct in $LOSSES; do case_loss "$pct" "$backend"; done
+      for pair in "fastdds fastdds" "cyclonedds cyclonedds" "fastdds cyclonedds"; do
+        for pct in $LOSSES; do case_loss "$pct" $pair; done
       done ;;
-    kill) for backend in fastdds cyclonedds; do case_kill "$backend"; done ;;
+    kill) for pair in "fastdds fastdds" "cyclonedds cyclonedds" "cyclonedds fastdds"; do case_kill $pair; done ;;
     six) case_six ;;
     *) die "unknown case '$c' (loss kill six)" ;;
   esac
 done
 
-echo "fault_suite: packets the guard kept from any other destination: $(counted guard elsewhere)"
+echo "fault_suite: packets the guard kept from any other destination: $(guard_drops)"
 echo "== fault suite report =="
 printf '%s\n' "${report_lines[@]}"
 if [ -n "$REPORT" ]; then printf '%s\n' "${report_lines[@]}" > "$REPORT"; fi
