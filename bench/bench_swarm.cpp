@@ -1,0 +1,239 @@
+// Ten peers against one daemon (issue #9 part 8): real `framed` processes on loopback DDS.
+//   BM_TenPeersOneDaemon/P   one target daemon and P peer daemons started together; manual
+//                            time = wall time until the target holds an accurate T12 for
+//                            every peer (manual time, one iteration).
+//   counters                 target_cpu_s (user + system, /proc/PID/stat), target_rss_mib
+//                            (VmHWM), latency_median_ms / latency_max_ms (the target's
+//                            event-to-T12 of its first `merged` record a peer), merged
+//                            (peers with an accurate T12 at the end), sphere_requests_served.
+// The robots: one simulated route (vlp16, 1 m keyframes); the target replays all of it, each
+// peer a disjoint stretch, so that every peer overlaps the target and no two peers overlap
+// (what the target does is what is measured). Vendors: the target on Fast DDS, the peers
+// alternate Fast DDS and Cyclone (FRAME_BENCH_VENDORS=fastdds|cyclonedds|mixed).
+// framed is looked up next to this binary (../daemon/framed) or in $FRAMED.
+//
+// THE NETWORK RULE: every daemon is bound to loopback (interfaces: [lo]); the domain id
+// derives from the pid.
+#include "core/common/types.hpp"
+#include "sim/simulate.hpp"
+
+#include <benchmark/benchmark.h>
+#include <nlohmann/json.hpp>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace {
+
+constexpr int kKeyframesPerPeer = 20;   // one peer's stretch of the route (keyframes, 1 m each)
+constexpr double kRateHz = 20.0;        // replay speed (keyframes/s)
+constexpr int kMinKeyframes = 10;       // below a peer's stretch, so that merges start early
+constexpr double kBudgetS = 240.0;      // wall budget of one run
+constexpr double kTolT = 0.10, kTolRdeg = 0.5;  // an accurate T12 (tests/test_daemon_swarm.cpp)
+
+double steady() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+std::string framed_path() {
+  if (const char* e = std::getenv("FRAMED")) return e;
+  std::error_code ec;
+  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
+  return (self.parent_path().parent_path() / "daemon" / "framed").string();
+}
+
+class Daemon {
+ public:
+  Daemon(const std::string& id, const std::string& backend, const fs::path& seq, size_t first, size_t last,
+         int domain, const fs::path& dir)
+      : state_(dir / ("state_" + id)) {
+    const fs::path cfg = dir / (id + ".yaml");
+    std::ofstream(cfg) << "robot_id: " << id << "\nstate_dir: " << state_.string() << "\nlog_level: warn\n"
+                       << "network: {backend: " << backend << ", domain_id: " << domain << ", interfaces: [lo]}\n"
+                       << "input: {source: replay, sequence: " << seq.string() << ", rate_hz: " << kRateHz
+                       << ", first: " << first << ", last: " << last << "}\n"
+                       << "daemon: {status_period_s: 0.5, batch_period_s: 0.5, min_keyframes: " << kMinKeyframes
+                       << ", remerge_growth: 0.5, peer_timeout_s: 20, submap_timeout_s: 5}\n";
+    const std::string exe = framed_path(), log = (dir / (id + ".log")).string();
+    std::vector<std::string> args{exe, "--config", cfg.string()};
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    const int rc = posix_spawn(&pid_, exe.c_str(), &fa, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&fa);
+    if (rc != 0) throw std::runtime_error("cannot start " + exe);
+  }
+  ~Daemon() {
+    if (pid_ <= 0) return;
+    ::kill(pid_, SIGTERM);
+    for (int i = 0; i < 300; ++i) {
+      if (::waitpid(pid_, nullptr, WNOHANG) == pid_) return;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    ::kill(pid_, SIGKILL);
+    ::waitpid(pid_, nullptr, 0);
+  }
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  // Reaps the process once it has ended (its pid is then never signalled again).
+  bool running() {
+    if (pid_ > 0 && ::waitpid(pid_, nullptr, WNOHANG) == pid_) pid_ = -1;
+    return pid_ > 0;
+  }
+  json state() const {
+    std::ifstream in(state_ / "results.json");
+    if (!in) return json();
+    try {
+      return json::parse(in);
+    } catch (...) {
+      return json();
+    }
+  }
+  // CPU seconds and peak RSS (MiB) from /proc.
+  std::pair<double, double> cpu_and_peak_mib() const {
+    if (pid_ <= 0) return {0, 0};
+    std::ifstream st("/proc/" + std::to_string(pid_) + "/stat");
+    std::string s((std::istreambuf_iterator<char>(st)), {});
+    double cpu = 0;
+    const auto close = s.rfind(')');
+    if (close != std::string::npos) {
+      std::istringstream rest(s.substr(close + 2));
+      std::string f;
+      long long ut = 0, stt = 0;
+      for (int i = 3; i <= 15 && rest >> f; ++i) {
+        if (i == 14) ut = std::stoll(f);
+        if (i == 15) stt = std::stoll(f);
+      }
+      cpu = static_cast<double>(ut + stt) / static_cast<double>(sysconf(_SC_CLK_TCK));
+    }
+    std::ifstream status("/proc/" + std::to_string(pid_) + "/status");
+    std::string line;
+    double hwm = 0;
+    while (std::getline(status, line))
+      if (line.rfind("VmHWM:", 0) == 0) hwm = std::stod(line.substr(6)) / 1024.0;
+    return {cpu, hwm};
+  }
+
+ private:
+  fs::path state_;
+  pid_t pid_ = -1;
+};
+
+// Peers and the target share one map frame (one route): an accurate T12 is the identity.
+bool accurate(const json& r) {
+  if (!(r["status"] == "merged" || r["status"] == "composed")) return false;
+  const auto& T = r["T_own_peer"];
+  if (!T.is_array() || T.size() != 12) return false;
+  frame::Pose P = frame::Pose::Identity();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) P.linear()(i, j) = T[i * 4 + j].get<double>();
+    P.translation()(i) = T[i * 4 + 3].get<double>();
+  }
+  const frame::Pose I = frame::Pose::Identity();
+  return frame::translation_error(I, P) <= kTolT && frame::rotation_error_deg(I, P) <= kTolRdeg;
+}
+
+int accurate_peers(const json& st, const std::vector<std::string>& peers) {
+  if (!st.is_object()) return 0;
+  int n = 0;
+  for (const auto& p : peers)
+    for (const auto& r : st["results"])
+      if (r["peer"] == p && accurate(r)) { ++n; break; }
+  return n;
+}
+
+void BM_TenPeersOneDaemon(benchmark::State& state) {
+  const int peers = static_cast<int>(state.range(0));
+  if (!fs::exists(framed_path())) {
+    state.SkipWithError(("framed not found at " + framed_path() + " (set FRAMED)").c_str());
+    return;
+  }
+  const char* v = std::getenv("FRAME_BENCH_VENDORS");
+  const std::string vendors = v ? v : "mixed";
+  const fs::path dir = fs::temp_directory_path() / ("frame_bench_swarm_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  frame::sim::SimConfig c;
+  c.robots = 1;
+  c.keyframes = peers * kKeyframesPerPeer;
+  c.seed = 13;
+  c.sensors = {"vlp16"};
+  c.platforms = {"ground"};
+  frame::sim::write_simulation(frame::sim::plan_simulation(c), (dir / "sim").string());
+  const fs::path seq = dir / "sim" / "robot1";
+  const int domain = 100 + static_cast<int>(::getpid() % 120);
+
+  for (auto _ : state) {
+    std::vector<std::string> ids;
+    std::vector<std::unique_ptr<Daemon>> ds;
+    const double t0 = steady();
+    ds.push_back(std::make_unique<Daemon>("target", "fastdds", seq, 0, static_cast<size_t>(c.keyframes), domain, dir));
+    for (int p = 0; p < peers; ++p) {
+      const std::string backend =
+          vendors == "mixed" ? (p % 2 ? "cyclonedds" : "fastdds") : vendors;
+      ids.push_back("peer" + std::to_string(p + 1));
+      ds.push_back(std::make_unique<Daemon>(ids.back(), backend, seq, static_cast<size_t>(p * kKeyframesPerPeer),
+                                            static_cast<size_t>((p + 1) * kKeyframesPerPeer), domain, dir));
+    }
+    double done = -1;
+    bool alive = true;
+    while (steady() - t0 < kBudgetS) {
+      for (auto& d : ds) alive = alive && d->running();
+      if (!alive) break;
+      if (accurate_peers(ds[0]->state(), ids) == peers) { done = steady() - t0; break; }
+      std::this_thread::sleep_for(std::chrono::milliseconds(250));
+    }
+    const json st = ds[0]->state();
+    const auto [cpu, mib] = ds[0]->cpu_and_peak_mib();
+    std::vector<double> lat;
+    const json merges = st.is_object() && st.contains("merges") ? st["merges"] : json::array();
+    for (const auto& p : ids)
+      for (const auto& m : merges)
+        if (m["peer"] == p && m["status"] == "merged") { lat.push_back(m["latency_ms"].get<double>()); break; }
+    std::sort(lat.begin(), lat.end());
+    state.SetIterationTime(done > 0 ? done : kBudgetS);
+    state.counters["merged"] = accurate_peers(st, ids);
+    state.counters["target_cpu_s"] = cpu;
+    state.counters["target_rss_mib"] = mib;
+    state.counters["latency_median_ms"] = lat.empty() ? 0.0 : lat[lat.size() / 2];
+    state.counters["latency_max_ms"] = lat.empty() ? 0.0 : lat.back();
+    state.counters["sphere_requests_served"] =
+        st.is_object() && st.contains("stats") ? st["stats"].value("sphere_requests_served", 0.0) : 0.0;
+    if (!alive) state.SkipWithError("a daemon ended by itself (logs in the bench's temp directory)");
+    else if (done < 0) state.SkipWithError("the target did not merge with every peer within the budget");
+  }
+  if (!state.error_occurred()) fs::remove_all(dir);
+  else std::fprintf(stderr, "logs kept in %s\n", dir.c_str());
+}
+
+}  // namespace
+
+BENCHMARK(BM_TenPeersOneDaemon)->Arg(10)->Iterations(1)->UseManualTime()->Unit(benchmark::kSecond);
+
+BENCHMARK_MAIN();
