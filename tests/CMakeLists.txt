@@ -60,6 +60,6 @@ endif()
 if(TARGET framed AND TARGET frame)
   add_test(NAME fault_suite COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault/fault_suite.sh
            ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/fault_report.txt)
-  set_tests_properties(fault_suite PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1200 RUN_SERIAL TRUE
+  set_tests_properties(fault_suite PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1800 RUN_SERIAL TRUE
                        LABELS fault)
 endif()

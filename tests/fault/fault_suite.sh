@@ -16,7 +16,8 @@
 #
 #   tests/fault/fault_suite.sh BUILD_DIR [REPORT_FILE]
 #   FAULT_CASES="loss kill six"  (default: all)   FAULT_TRIES=1  (runs a case)
-#   FAULT_LOSS="0 20 50"  (loss percentages of the loss case)   FAULT_BUDGET_S=150
+#   FAULT_LOSS="0 20 50"  (loss percentages of the loss case)   FAULT_BUDGET_S=150 (a case)
+#   FAULT_DEADLINE_S=1500 (the whole run)
 #
 # THE NETWORK RULE: the daemons run only inside the two namespaces made here; their only
 # interfaces are lo and one end of the veth pair, whose other end is in the other
@@ -34,6 +35,9 @@ CASES=${FAULT_CASES:-loss kill six}
 TRIES=${FAULT_TRIES:-1}
 LOSSES=${FAULT_LOSS:-0 20 50}
 BUDGET_S=${FAULT_BUDGET_S:-150}   # a case's merges must all hold within this (s)
+# The whole run ends by itself before ctest's TIMEOUT (1800 s) could kill it without its
+# trap: a case that would start later is reported lost, a case's budget is cut to fit.
+DEADLINE_S=${FAULT_DEADLINE_S:-1500}
 FRAME="$BUILD/daemon/frame"
 FRAMED="$BUILD/daemon/framed"
 
@@ -78,6 +82,11 @@ trap 'exit 130' INT
 trap 'exit 143' TERM
 
 # ---- the two namespaces -----------------------------------------------------------------
+# Namespaces of an earlier run that was killed before its trap ran (its pid is gone).
+for old in $(ip netns list 2>/dev/null | sed -n 's/^\(frame-fault-[0-9]*-[ab]\).*/\1/p'); do
+  old_pid=${old#frame-fault-}; old_pid=${old_pid%-*}
+  kill -0 "$old_pid" 2>/dev/null || { ip netns del "$old" && echo "fault_suite: removed stale namespace $old"; }
+done
 err=$(ip netns add "$NS_A" 2>&1) || skip "'ip netns add' failed: $err"
 created+=("$NS_A")
 ip netns add "$NS_B" || die "ip netns add $NS_B"
@@ -191,27 +200,42 @@ forget() {
   pids=("${keep[@]}")
 }
 
+# The budget of the next case (s): BUDGET_S, less when the deadline is near; 0 = no time.
+case_budget() {
+  local left=$(( DEADLINE_S - SECONDS - 30 ))
+  [ "$left" -lt 10 ] && { echo 0; return; }
+  [ "$left" -lt "$BUDGET_S" ] && { echo "$left"; return; }
+  echo "$BUDGET_S"
+}
+
 report_lines=()
 lost_total=0
+# report NAME TRIED SURVIVED FIGURES: TRIES - TRIED tries did not run (the deadline): a
+# failure of the suite as much as a lost one.
 report() {
-  local line
+  local line not_run=$(( TRIES - $2 ))
   line=$(printf '%-28s tried %d survived %d lost %d  %s' "$1" "$2" "$3" $(( $2 - $3 )) "$4")
+  [ "$not_run" -gt 0 ] && line+=" (not run: $not_run)"
   echo "REPORT $line"
   report_lines+=("$line")
-  lost_total=$(( lost_total + $2 - $3 ))
+  lost_total=$(( lost_total + TRIES - $3 ))
 }
 
 # ---- cases ------------------------------------------------------------------------------
 # loss PCT BACKEND_A BACKEND_B: robot1 in A, robot2 in B.
 case_loss() {
+  local tried=0
   local pct=$1 backend_a=$2 backend_b=$3 try survived=0 figures="" out p1 p2 rc
   local name=$backend_a; [ "$backend_b" = "$backend_a" ] || name="$backend_a+$backend_b"
   for (( try = 1; try <= TRIES; try++ )); do
-    local case="loss${pct}_${name}_$try"
+    local case="loss${pct}_${name}_$try" budget
+    budget=$(case_budget)
+    [ "$budget" -gt 0 ] || { figures+="the suite's deadline (${DEADLINE_S}s) was reached "; continue; }
+    tried=$(( tried + 1 ))
     set_loss "$pct"
     start_daemon "$case" robot1 "$backend_a" A; p1=$started_pid
     start_daemon "$case" robot2 "$backend_b" B; p2=$started_pid
-    out=$(python3 "$HERE/merges.py" "$GT" "$BUDGET_S" "$WORK/$case/state_robot1:robot1" "$WORK/$case/state_robot2:robot2")
+    out=$(python3 "$HERE/merges.py" "$GT" "$budget" "$WORK/$case/state_robot1:robot1" "$WORK/$case/state_robot2:robot2")
     rc=$?
     all_alive "$p1" "$p2" || { rc=1; out="$out"$'\n'"a daemon ended by itself"; }
     local seen drop
@@ -223,21 +247,25 @@ case_loss() {
     local measured="n/a"
     [ "$seen" -gt 0 ] && measured=$(awk -v d="$drop" -v r="$seen" 'BEGIN {printf "%.1f", 100 * d / r}')
     local took="merge ${secs}s"
-    [ "$rc" -eq 0 ] || took="no merge within ${BUDGET_S}s"
+    [ "$rc" -eq 0 ] || took="no merge within ${budget}s"
     figures+="$took (dropped ${drop} of ${seen} datagrams: ${measured} %) "
     [ "$rc" -eq 0 ] && survived=$(( survived + 1 ))
   done
   set_loss 0
-  report "loss ${pct}% ${name}" "$TRIES" "$survived" "$figures"
+  report "loss ${pct}% ${name}" "$tried" "$survived" "$figures"
 }
 
 # kill BACKEND_A BACKEND_B: robot3 (requester) in A, robot4 (responder) in B; robot4 is
 # killed with SIGKILL while robot3 fetches its spheres, and restarted after 1 s.
 case_kill() {
+  local tried=0
   local backend_a=$1 backend_b=$2 try survived=0 figures="" p3 p4 t0 out rc mid
   local name=$backend_a; [ "$backend_b" = "$backend_a" ] || name="$backend_a+$backend_b"
   for (( try = 1; try <= TRIES; try++ )); do
-    local case="kill_${name}_$try" dir="$WORK/kill_${name}_$try"
+    local case="kill_${name}_$try" dir="$WORK/kill_${name}_$try" budget
+    budget=$(case_budget)
+    [ "$budget" -gt 0 ] || { figures+="the suite's deadline (${DEADLINE_S}s) was reached "; continue; }
+    tried=$(( tried + 1 ))
     start_daemon "$case" robot3 "$backend_a" A; p3=$started_pid
     start_daemon "$case" robot4 "$backend_b" B; p4=$started_pid
     # "merge with robot4 queued": robot3 is about to request robot4's spheres.
@@ -259,7 +287,7 @@ PY
     kill -KILL "$p4"; wait "$p4" 2>/dev/null; forget "$p4"
     sleep 1
     start_daemon "$case" robot4 "$backend_b" B; p4=$started_pid
-    out=$(python3 "$HERE/merges.py" "$GT" "$BUDGET_S" "$dir/state_robot3:robot3" "$dir/state_robot4:robot4")
+    out=$(python3 "$HERE/merges.py" "$GT" "$budget" "$dir/state_robot3:robot3" "$dir/state_robot4:robot4")
     rc=$?
     all_alive "$p3" "$p4" || { rc=1; out="$out"$'\n'"a daemon ended by itself"; }
     stop_daemons "$p3" "$p4"
@@ -267,27 +295,31 @@ PY
     if [ "$rc" -eq 0 ]; then
       figures+="killed mid-transfer: $mid, both merged $(echo "$out" | sed -n 's/^ELAPSED //p')s after the restart "
     else
-      figures+="killed mid-transfer: $mid, no merge within ${BUDGET_S}s of the restart "
+      figures+="killed mid-transfer: $mid, no merge within ${budget}s of the restart "
     fi
     [ "$rc" -eq 0 ] && [ "$mid" = yes ] && survived=$(( survived + 1 ))
     [ "$mid" = yes ] || echo "  [$case] robot3 had its result before the kill: not a mid-transfer kill, counted lost"
   done
-  report "kill -9 ${name}" "$TRIES" "$survived" "$figures"
+  report "kill -9 ${name}" "$tried" "$survived" "$figures"
 }
 
 # six: 4 Fast DDS + 2 Cyclone, robots 1-3 in A, 4-6 in B.
 case_six() {
+  local tried=0
   local try survived=0 figures="" ps=() args=() i out rc
   local vendors=(fastdds cyclonedds fastdds fastdds cyclonedds fastdds)
   for (( try = 1; try <= TRIES; try++ )); do
-    local case="six_$try"
+    local case="six_$try" budget
+    budget=$(case_budget)
+    [ "$budget" -gt 0 ] || { figures+="the suite's deadline (${DEADLINE_S}s) was reached "; continue; }
+    tried=$(( tried + 1 ))
     ps=(); args=()
     for i in 1 2 3 4 5 6; do
       local side=A; [ "$i" -gt 3 ] && side=B
       start_daemon "$case" "robot$i" "${vendors[$((i - 1))]}" "$side"; ps+=("$started_pid")
       args+=("$WORK/$case/state_robot$i:robot$i")
     done
-    out=$(python3 "$HERE/merges.py" "$GT" "$BUDGET_S" "${args[@]}")
+    out=$(python3 "$HERE/merges.py" "$GT" "$budget" "${args[@]}")
     rc=$?
     all_alive "${ps[@]}" || { rc=1; out="$out"$'\n'"a daemon ended by itself"; }
     stop_daemons "${ps[@]}"
@@ -295,11 +327,11 @@ case_six() {
     if [ "$rc" -eq 0 ]; then
       figures+="30 directed results in $(echo "$out" | sed -n 's/^ELAPSED //p')s "
     else
-      figures+="$(echo "$out" | grep -c ': none\|(OFF)') of 30 directed results missing or off after ${BUDGET_S}s "
+      figures+="$(echo "$out" | grep -c ': none\|(OFF)') of 30 directed results missing or off after ${budget}s "
     fi
     [ "$rc" -eq 0 ] && survived=$(( survived + 1 ))
   done
-  report "six daemons 4 fastdds+2 cyclone" "$TRIES" "$survived" "$figures"
+  report "six daemons 4 fastdds+2 cyclone" "$tried" "$survived" "$figures"
 }
 
 echo "fault_suite: namespaces $NS_A ($IF_A $ADDR_A) and $NS_B ($IF_B $ADDR_B), DDS domain $DOMAIN, work $WORK"
