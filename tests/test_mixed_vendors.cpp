@@ -44,6 +44,12 @@ constexpr double kJoinDelayS = 0.3;
 constexpr int kKeyframes = 60;
 constexpr double kRateHz = 20.0;
 constexpr int kMinKeyframes = 20;
+// Wall budgets until every pair holds (s): here six daemons took 13-30 s and three 6-8 s on
+// the shared 2-core machine; about three times that, for a loaded CI.
+constexpr double kBudgetSixS = 90.0;
+constexpr double kBudgetThreeS = 60.0;
+// Bare transports: deliveries take well under a second on loopback (s).
+constexpr double kDeliveryBudgetS = 15.0;
 
 class MixedVendors : public ::testing::Test {
  protected:
@@ -99,15 +105,16 @@ class MixedVendors : public ::testing::Test {
 }  // namespace
 
 TEST_F(MixedVendors, FourFastDdsTwoCycloneEveryPairMerges) {
-  run({"fastdds", "cyclonedds", "fastdds", "fastdds", "cyclonedds", "fastdds"}, 0.0, 0, 90.0, "4fast+2cyclone");
+  run({"fastdds", "cyclonedds", "fastdds", "fastdds", "cyclonedds", "fastdds"}, 0.0, 0, kBudgetSixS,
+      "4fast+2cyclone");
 }
 
 TEST_F(MixedVendors, OneFastDdsTwoCycloneStartedTogether) {
-  run({"fastdds", "cyclonedds", "cyclonedds"}, 0.0, 1, 60.0, "1fast+2cyclone");
+  run({"fastdds", "cyclonedds", "cyclonedds"}, 0.0, 1, kBudgetThreeS, "1fast+2cyclone");
 }
 
 TEST_F(MixedVendors, CycloneJoinsShortlyAfterFastDds) {
-  run({"fastdds", "cyclonedds", "cyclonedds"}, kJoinDelayS, 2, 60.0, "cyclone+0.3s");
+  run({"fastdds", "cyclonedds", "cyclonedds"}, kJoinDelayS, 2, kBudgetThreeS, "cyclone+0.3s");
 }
 
 // ---- bare transports: the Fast DDS process must live and relay -----------------------------
@@ -270,7 +277,7 @@ TEST(MixedVendorsTransport, FastDdsRelaysTwoCycloneParticipantsJoiningLater) {
   // Both echoes: of the other Cyclone process's history and of this process's own batch.
   const double t0 = steady();
   bool both = false;
-  while (!both && steady() - t0 < 15.0) {
+  while (!both && steady() - t0 < kDeliveryBudgetS) {
     t->publish(frame::test::sample_batch(b, 0, 5));
     both = got.wait([&] { return has_robot(got.descriptors, "echo:" + a) && has_robot(got.descriptors, "echo:" + b); },
                     1.0);
@@ -302,7 +309,7 @@ TEST(MixedVendorsTransport, FastDdsServesAPassiveCycloneListener) {
   CycloneListener listener(domain);
   const double t0 = steady();
   bool got = false;
-  while (!got && steady() - t0 < 15.0 && fast.running()) {
+  while (!got && steady() - t0 < kDeliveryBudgetS && fast.running()) {
     got = listener.seen("echo:" + a);
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
