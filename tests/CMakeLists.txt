@@ -53,3 +53,29 @@ set_tests_properties(fuzz_short PROPERTIES TIMEOUT 180 LABELS fuzz)
 add_test(NAME install_package
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_package.sh ${PROJECT_BINARY_DIR} ${PROJECT_VERSION})
 set_tests_properties(install_package PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# mixed vendors and faults
+# test_mixed_vendors (picked up by the test_*.cpp glob above) starts framed daemons and
+# tests/transport_peer processes of both vendors.
+if(TARGET test_mixed_vendors)
+  if(TARGET framed)
+    add_dependencies(test_mixed_vendors framed)
+  endif()
+  # The passive Cyclone listener uses Cyclone's generated C types directly.
+  if(TARGET frame_idl_cyclone)
+    target_link_libraries(test_mixed_vendors PRIVATE frame_idl_cyclone)
+  endif()
+  if(TARGET transport_peer AND TARGET frame_idl_cyclone)
+    add_dependencies(test_mixed_vendors transport_peer)
+    target_compile_definitions(test_mixed_vendors PRIVATE FRAME_TRANSPORT_PEER="$<TARGET_FILE:transport_peer>")
+  endif()
+endif()
+# The fault suite (issue #9 part 8): loss, kill -9 and six mixed daemons in network
+# namespaces it creates; skipped (77) with the reason when the machine does not allow them
+# (not root, no `ip netns add`, no nft). Serial: its timings are part of its report.
+if(TARGET framed AND TARGET frame)
+  add_test(NAME fault_suite COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault/fault_suite.sh
+           ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/fault_report.txt)
+  set_tests_properties(fault_suite PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1800 RUN_SERIAL TRUE
+                       LABELS fault)
+endif()
