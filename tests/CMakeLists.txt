@@ -37,3 +37,10 @@ file(GLOB FRAME_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cma
 foreach(f ${FRAME_SCRIPT_TESTS})
   include(${f})
 endforeach()
+
+# wire validation: tests/test_wire_validate.cpp (built by the glob above) checks
+# transport/validate.hpp, the reassembler and SubmapClient (frame_daemon_lib) and the
+# delivery threads of all three backends.
+if(TARGET test_wire_validate)
+  target_link_libraries(test_wire_validate PRIVATE frame_transport frame_daemon_lib)
+endif()

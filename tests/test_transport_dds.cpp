@@ -170,6 +170,16 @@ void expect_echo_of_everything(Transport& a, Collector& ca, const std::string& r
   EXPECT_TRUE(got_merge) << "merge result";
   EXPECT_TRUE(got_kf) << "keyframe";
 
+  // Every message names its writer's participant as on_participant named it.
+  {
+    std::lock_guard<std::mutex> l(ca.m);
+    ASSERT_FALSE(ca.origins.empty());
+    for (const auto& o : ca.origins) {
+      EXPECT_EQ(o.participant.size(), 32u) << o.participant;
+      EXPECT_TRUE(ca.participants.count(o.participant)) << "origin " << o.participant << " is no participant seen";
+    }
+  }
+
   // The echoed chunks reassemble to the submap.
   SubmapReassembler re(77);
   {
@@ -335,6 +345,50 @@ TEST_P(DdsPair, ParticipantAppearsAndLeaves) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Transport, DdsPair, testing::ValuesIn(kPairs), pair_name);
+
+// Origin: a Fast DDS and a Cyclone receiver name the writer of one message with the same
+// string, which is the id both reported for that participant through on_participant; a
+// writer of either vendor.
+TEST(TransportDds, OriginIsTheSameStringOnBothVendors) {
+  for (const char* writer_backend : {"fastdds", "cyclonedds"}) {
+    SCOPED_TRACE(writer_backend);
+    const int domain = test_domain(std::string(writer_backend) == "fastdds" ? 90 : 91);
+    Collector cf, cc, cx;
+    auto f = make_transport(dds_config("fastdds", domain));
+    auto c = make_transport(dds_config("cyclonedds", domain));
+    auto x = make_transport(dds_config(writer_backend, domain));
+    f->start(cf.handlers());
+    c->start(cc.handlers());
+    x->start(cx.handlers());
+    ASSERT_TRUE(cf.wait([&] { return cf.alive_participants() == 2; }, 10));
+    ASSERT_TRUE(cc.wait([&] { return cc.alive_participants() == 2; }, 10));
+    // Reliable, volatile: published until both readers have matched and received it.
+    const auto request = sample_request(tag("origin"), 5);
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+    bool got = false;
+    while (!got && std::chrono::steady_clock::now() < end) {
+      x->publish(request);
+      got = cf.wait([&] { return !cf.requests.empty(); }, 0.5) && cc.wait([&] { return !cc.requests.empty(); }, 0.5);
+    }
+    ASSERT_TRUE(got) << "request not received by both";
+    {
+      // Released before stop(): the delivery threads still report participants leaving.
+      std::lock_guard<std::mutex> lf(cf.m);
+      std::lock_guard<std::mutex> lc(cc.m);
+      const std::string from_f = cf.origins.at(0).participant, from_c = cc.origins.at(0).participant;
+      EXPECT_EQ(from_f, from_c) << "Fast DDS and Cyclone name one writer differently";
+      EXPECT_EQ(from_f.size(), 32u);
+      // A participant it reported, and not itself: so the writer (f and c do not publish).
+      EXPECT_TRUE(cf.participants.count(from_f)) << from_f;
+      EXPECT_TRUE(cc.participants.count(from_c)) << from_c;
+      for (const auto& o : cf.origins) EXPECT_EQ(o.participant, from_f);
+      for (const auto& o : cc.origins) EXPECT_EQ(o.participant, from_c);
+    }
+    x->stop();
+    c->stop();
+    f->stop();
+  }
+}
 
 // THE NETWORK RULE, checked on the wire: a raw Fast DDS observer (itself loopback-only)
 // records the locators that participants of both backends announce in SPDP; every one must

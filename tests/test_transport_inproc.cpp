@@ -70,6 +70,12 @@ TEST(TransportInproc, EveryMessageTypeArrives) {
   for (std::size_t i = 0; i < chunks.size(); ++i) EXPECT_TRUE(same(cb.chunks[i], chunks[i]));
   EXPECT_TRUE(same(cb.merges[0], merge));
   EXPECT_TRUE(same(cb.keyframes[0], kf));
+  // Every message names its publisher, as on_participant did.
+  ASSERT_EQ(cb.participants.size(), 1u);
+  const std::string a_id = cb.participants.begin()->first;
+  EXPECT_EQ(a_id.rfind("inproc:" + std::to_string(domain) + ":", 0), 0u) << a_id;
+  ASSERT_EQ(cb.origins.size(), 5u + chunks.size());
+  for (const auto& o : cb.origins) EXPECT_EQ(o.participant, a_id);
   // No self-delivery; a does not subscribe to keyframes either.
   std::lock_guard<std::mutex> la(ca.m);
   EXPECT_TRUE(ca.descriptors.empty());

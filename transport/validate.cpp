@@ -96,7 +96,9 @@ const char* to_string(WireCheck c) {
 std::string describe(const WireRejection& r) {
   auto num = [](double x) {
     char buf[48];
-    std::snprintf(buf, sizeof buf, "%.9g", x);
+    // Integers (sizes, counts, indices) in full: 4294967295, not 4.29e+09.
+    if (std::isfinite(x) && x == std::floor(x) && std::abs(x) < 1e15) std::snprintf(buf, sizeof buf, "%.0f", x);
+    else std::snprintf(buf, sizeof buf, "%.6g", x);
     return std::string(buf);
   };
   const std::string v = num(r.value), lim = num(r.limit);
@@ -125,8 +127,9 @@ std::string describe(const WireRejection& r) {
     case WireCheck::keyframe_index: what = "keyframe " + v + " outside 0.." + lim; break;
     case WireCheck::radius: what = "radius " + v + " m outside (0, " + lim + "] m"; break;
     case WireCheck::chunk_count:
-      what = v + " chunks: 1.." + lim + " allowed (at most one a point, at least total/" +
-             std::to_string(kMaxChunkPoints) + ")";
+      what = v + " chunks for its total_points: at most " + lim + " (one a point, " +
+             std::to_string(kMaxChunkPoints) + " points a chunk for the largest sphere), at least total/" +
+             std::to_string(kMaxChunkPoints);
       break;
     case WireCheck::chunk_index: what = "chunk " + v + " of " + lim; break;
     case WireCheck::total_points: what = v + " points in the sphere (allowed 0.." + lim + ")"; break;
@@ -278,7 +281,7 @@ R validate(const MergeResultMsg& m, const WireLimits& l) {
       const std::size_t end = m.via.find(',', begin);
       const std::string id = m.via.substr(begin, end == std::string::npos ? std::string::npos : end - begin);
       if (++hops > l.max_via_hops) return reject(WireCheck::via, static_cast<double>(hops), static_cast<double>(l.max_via_hops), "via");
-      if (auto r = validate_robot_id(id, "via", l)) return r;
+      if (auto r = validate_robot_id(id, "via", l)) return reject(WireCheck::via, r->value, r->limit, "via");
       if (end == std::string::npos) break;
       begin = end + 1;
     }
