@@ -511,3 +511,117 @@ TEST(TransportDds, FastddsDiscoveryServer) {
   }
   fdds::DomainParticipantFactory::get_instance()->delete_participant(server);
 }
+
+// A payload that does not deserialise (here: truncated, as a hostile participant can send
+// under the right type name) is not delivered as a half-read message, and the messages
+// after it are still delivered, on both vendors (each drops it inside the library).
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TopicDataType.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+
+namespace {
+
+struct RawBytes {
+  std::vector<uint8_t> bytes;
+};
+
+// Writes RawBytes as the whole serialized payload, encapsulation header included.
+class RawType final : public eprosima::fastdds::dds::TopicDataType {
+ public:
+  explicit RawType(const char* name) {
+    setName(name);
+    m_typeSize = 1024;
+    m_isGetKeyDefined = false;
+  }
+  bool serialize(void* data, eprosima::fastrtps::rtps::SerializedPayload_t* p) override {
+    const auto& b = static_cast<RawBytes*>(data)->bytes;
+    if (b.size() > p->max_size) return false;
+    std::memcpy(p->data, b.data(), b.size());
+    p->length = static_cast<uint32_t>(b.size());
+    return true;
+  }
+  bool deserialize(eprosima::fastrtps::rtps::SerializedPayload_t*, void*) override { return false; }
+  std::function<uint32_t()> getSerializedSizeProvider(void* data) override {
+    const auto n = static_cast<uint32_t>(static_cast<RawBytes*>(data)->bytes.size());
+    return [n] { return n; };
+  }
+  void* createData() override { return new RawBytes(); }
+  void deleteData(void* d) override { delete static_cast<RawBytes*>(d); }
+  bool getKey(void*, eprosima::fastrtps::rtps::InstanceHandle_t*, bool) override { return false; }
+};
+
+}  // namespace
+
+TEST(TransportDds, UndeserialisablePayloadIsDroppedAndDeliveryGoesOn) {
+  namespace fdds = eprosima::fastdds::dds;
+  for (const char* receiver : {"fastdds", "cyclonedds"}) {
+    SCOPED_TRACE(receiver);
+    const bool fast = std::string(receiver) == "fastdds";
+    const int domain = test_domain(fast ? 92 : 93);
+    Collector cr, ch;
+    auto r = make_transport(dds_config(receiver, domain));
+    auto h = make_transport(dds_config("fastdds", domain));
+    r->start(cr.handlers());
+    h->start(ch.handlers());
+
+    // The hostile participant: loopback only, one writer of raw bytes on frame/submap_request.
+    fdds::DomainParticipantQos q = fdds::PARTICIPANT_QOS_DEFAULT;
+    q.transport().use_builtin_transports = false;
+    auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
+    udp->interfaceWhiteList.push_back("127.0.0.1");
+    q.transport().user_transports.push_back(udp);
+    auto* factory = fdds::DomainParticipantFactory::get_instance();
+    auto* evil = factory->create_participant(domain, q);
+    ASSERT_NE(evil, nullptr);
+    fdds::TypeSupport type(new RawType("frame::idl::SubmapRequest"));
+    ASSERT_EQ(type.register_type(evil), ReturnCode_t::RETCODE_OK);
+    auto* topic = evil->create_topic("frame/submap_request", "frame::idl::SubmapRequest", fdds::TOPIC_QOS_DEFAULT);
+    auto* pub = evil->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
+    fdds::DataWriterQos wq = fdds::DATAWRITER_QOS_DEFAULT;
+    wq.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+    wq.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
+    auto* writer = pub->create_datawriter(topic, wq);
+    ASSERT_NE(writer, nullptr);
+    ASSERT_TRUE(cr.wait([&] { return cr.alive_participants() == 2; }, 10));
+
+    // First a well-formed request from the hostile writer, until it arrives (matched).
+    const RawBytes good{{0x00, 0x01, 0x00, 0x00, 2, 0, 0, 0, 'a', 0, 0, 0, 2, 0, 0, 0, 'b', 0, 0, 0,
+                         5, 0, 0, 0, 1, 0, 0, 0, 0x00, 0x00, 0x20, 0x41}};  // a -> b, id 5, kf 1, 10 m
+    auto is_good = [](const SubmapRequest& m) {
+      return m.requester == "a" && m.responder == "b" && m.request_id == 5 && m.keyframe == 1 && m.radius == 10.f;
+    };
+    bool matched = false;
+    for (int i = 0; i < 40 && !matched; ++i) {
+      RawBytes g = good;
+      writer->write(&g);
+      matched = cr.wait([&] { return !cr.requests.empty(); }, 0.25);
+    }
+    ASSERT_TRUE(matched) << "the hostile writer never reached the reader";
+    // Then a valid CDR little-endian header and a string claiming 2^31-1 bytes in a
+    // 10-byte payload: the generated code stops and reports false on a half-read sample.
+    RawBytes bad{{0x00, 0x01, 0x00, 0x00, 0xff, 0xff, 0xff, 0x7f, 'x', 'y'}};
+    for (int i = 0; i < 20; ++i) writer->write(&bad);
+    // An honest request after it still arrives.
+    const auto honest = sample_request(tag("after-bad"), 7);
+    bool got = false;
+    for (int i = 0; i < 40 && !got; ++i) {
+      h->publish(honest);
+      got = cr.wait([&] { return has(cr.requests, honest); }, 0.25);
+    }
+    EXPECT_TRUE(got) << "no delivery after the bad payload";
+    EXPECT_EQ(r->counters().handler_faults, 0u);
+    {
+      std::lock_guard<std::mutex> l(cr.m);
+      for (const auto& m : cr.requests)
+        EXPECT_TRUE(same(m, honest) || is_good(m)) << "a half-read request was delivered: '" << m.requester << "'";
+    }
+    r->stop();
+    h->stop();
+    evil->delete_contained_entities();
+    factory->delete_participant(evil);
+  }
+}

@@ -234,6 +234,62 @@ Origin origin_of(const dds::SampleInfo& info) {
   return Origin{guid_string(participant)};
 }
 
+// Set on the thread where a sample failed to deserialise (CheckedType below); the Reader
+// clears it before each take and drops the sample it took if it is set afterwards.
+thread_local bool t_deserialize_failed = false;
+
+// The generated type, except that deserialize() never throws and never leaves a half-read
+// sample. The generated code catches only fastcdr's NotEnoughMemoryException (a truncated
+// payload: it returns false, and Fast DDS 2.9 drops the sample). Anything else, e.g. the
+// std::bad_alloc of a sequence whose claimed length passes fastcdr's one-byte-an-element
+// check but not memory, would leave take_next_sample with the sample still at the head
+// of the history (failing every later take) or, when Fast DDS deserialises on its receive
+// thread to compute the key of a keyed sample sent without a key hash, end the process.
+// Here any failure gives a default sample, false (Fast DDS drops it) and
+// t_deserialize_failed (the Reader drops and counts it, should a take still return it).
+template <class Idl>
+class CheckedType final : public dds::TopicDataType {
+ public:
+  explicit CheckedType(dds::TopicDataType* inner) : inner_(inner) {
+    setName(inner_->getName());
+    m_typeSize = inner_->m_typeSize;
+    m_isGetKeyDefined = inner_->m_isGetKeyDefined;
+    auto_fill_type_object(inner_->auto_fill_type_object());
+    auto_fill_type_information(inner_->auto_fill_type_information());
+  }
+  bool serialize(void* data, rtps::SerializedPayload_t* payload) override { return inner_->serialize(data, payload); }
+  bool deserialize(rtps::SerializedPayload_t* payload, void* data) override {
+    bool ok = false;
+    try {
+      ok = inner_->deserialize(payload, data);
+    } catch (...) {
+      ok = false;
+    }
+    if (!ok) {
+      t_deserialize_failed = true;
+      try {
+        *static_cast<Idl*>(data) = Idl();
+      } catch (...) {
+      }
+    }
+    return ok;
+  }
+  std::function<uint32_t()> getSerializedSizeProvider(void* data) override {
+    return inner_->getSerializedSizeProvider(data);
+  }
+  void* createData() override { return inner_->createData(); }
+  void deleteData(void* data) override { inner_->deleteData(data); }
+  bool getKey(void* data, rtps::InstanceHandle_t* handle, bool force_md5) override {
+    return inner_->getKey(data, handle, force_md5);
+  }
+  bool is_bounded() const override { return inner_->is_bounded(); }
+  bool is_plain() const override { return inner_->is_plain(); }
+  bool construct_sample(void* memory) const override { return inner_->construct_sample(memory); }
+
+ private:
+  std::unique_ptr<dds::TopicDataType> inner_;
+};
+
 // What a receive thread tells the transport about faults it absorbed.
 struct ReceiveFaults {
   std::atomic<uint64_t> count{0};
@@ -272,9 +328,14 @@ class Reader final : public ReaderBase {
       try {
         Idl sample;
         dds::SampleInfo info;
+        t_deserialize_failed = false;
         if (r->take_next_sample(&sample, &info) != ReturnCode_t::RETCODE_OK) return;
         faults_in_a_row = 0;
         if (!info.valid_data) continue;
+        if (t_deserialize_failed) {
+          faults_->add(topic_, "the payload does not deserialise");
+          continue;
+        }
         // Also delivered locally by DDS: drop what this participant published itself.
         if (info.sample_identity.writer_guid().guidPrefix == self_) continue;
         sink_(from_idl(sample), origin_of(info));
@@ -458,7 +519,7 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
                            const TopicQos& tq, std::function<void(const Msg&, const Origin&)> handler,
                            bool subscribe) {
     Endpoints e;
-    dds::TypeSupport type(type_ptr);
+    dds::TypeSupport type(new CheckedType<Idl>(type_ptr));
     if (type.register_type(participant_) != ReturnCode_t::RETCODE_OK) fail(std::string("type of ") + name);
     e.topic = participant_->create_topic(name, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
     if (!e.topic) fail(std::string("topic ") + name);
