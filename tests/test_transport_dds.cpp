@@ -12,7 +12,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cmath>
+#include <cstdlib>
+#include <new>
 
 #include "test_transport_common.hpp"
 #include "transport/cyclone/cyclone_transport.hpp"
@@ -532,10 +535,10 @@ struct RawBytes {
 // Writes RawBytes as the whole serialized payload, encapsulation header included.
 class RawType final : public eprosima::fastdds::dds::TopicDataType {
  public:
-  explicit RawType(const char* name) {
+  RawType(const char* name, bool keyed = false, uint32_t max_size = 1024) {
     setName(name);
-    m_typeSize = 1024;
-    m_isGetKeyDefined = false;
+    m_typeSize = max_size;
+    m_isGetKeyDefined = keyed;
   }
   bool serialize(void* data, eprosima::fastrtps::rtps::SerializedPayload_t* p) override {
     const auto& b = static_cast<RawBytes*>(data)->bytes;
@@ -551,7 +554,42 @@ class RawType final : public eprosima::fastdds::dds::TopicDataType {
   }
   void* createData() override { return new RawBytes(); }
   void deleteData(void* d) override { delete static_cast<RawBytes*>(d); }
-  bool getKey(void*, eprosima::fastrtps::rtps::InstanceHandle_t*, bool) override { return false; }
+  bool getKey(void*, eprosima::fastrtps::rtps::InstanceHandle_t* h, bool) override {
+    if (!m_isGetKeyDefined) return false;
+    for (int i = 0; i < 16; ++i) h->value[i] = static_cast<uint8_t>(i + 1);  // one instance
+    return true;
+  }
+};
+
+// A loopback-only raw participant with one writer of RawBytes.
+struct HostileWriter {
+  eprosima::fastdds::dds::DomainParticipant* participant = nullptr;
+  eprosima::fastdds::dds::DataWriter* writer = nullptr;
+  HostileWriter(int domain, const char* topic_name, const char* type_name, bool keyed, uint32_t max_size,
+                bool transient_local) {
+    namespace fdds = eprosima::fastdds::dds;
+    fdds::DomainParticipantQos q = fdds::PARTICIPANT_QOS_DEFAULT;
+    q.transport().use_builtin_transports = false;
+    auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
+    udp->interfaceWhiteList.push_back("127.0.0.1");
+    q.transport().user_transports.push_back(udp);
+    participant = fdds::DomainParticipantFactory::get_instance()->create_participant(domain, q);
+    if (!participant) return;
+    fdds::TypeSupport type(new RawType(type_name, keyed, max_size));
+    if (type.register_type(participant) != ReturnCode_t::RETCODE_OK) return;
+    auto* topic = participant->create_topic(topic_name, type_name, fdds::TOPIC_QOS_DEFAULT);
+    auto* pub = participant->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
+    if (!topic || !pub) return;
+    fdds::DataWriterQos wq = fdds::DATAWRITER_QOS_DEFAULT;
+    wq.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+    wq.durability().kind = transient_local ? fdds::TRANSIENT_LOCAL_DURABILITY_QOS : fdds::VOLATILE_DURABILITY_QOS;
+    writer = pub->create_datawriter(topic, wq);
+  }
+  ~HostileWriter() {
+    if (!participant) return;
+    participant->delete_contained_entities();
+    eprosima::fastdds::dds::DomainParticipantFactory::get_instance()->delete_participant(participant);
+  }
 };
 
 }  // namespace
@@ -624,4 +662,72 @@ TEST(TransportDds, UndeserialisablePayloadIsDroppedAndDeliveryGoesOn) {
     evil->delete_contained_entities();
     factory->delete_participant(evil);
   }
+}
+
+// ---- the largest single allocation while g_track is set (this binary only) -------------
+// GCC cannot see that the replaced operator new below is malloc-based and warns at every
+// inlined delete; the pairing is correct.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
+namespace {
+std::atomic<bool> g_track{false};
+std::atomic<std::size_t> g_largest{0};
+}  // namespace
+void* operator new(std::size_t n) {
+  if (g_track.load(std::memory_order_relaxed)) {
+    std::size_t cur = g_largest.load();
+    while (n > cur && !g_largest.compare_exchange_weak(cur, n)) {
+    }
+  }
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+// A 1 MB DescriptorBatch payload claiming a million keyframes: fastcdr accepts the claim (one
+// byte an element) and would allocate ~152 bytes a keyframe before finding the payload
+// short. The Fast DDS backend refuses the claim before deserialising: counted as a receive
+// fault, no large allocation, and an honest batch after it is delivered.
+TEST(TransportDds, OverlongKeyframeClaimAllocatesNothingLarge) {
+  const int domain = test_domain(94);
+  Collector cr, ch;
+  auto r = make_transport(dds_config("fastdds", domain));
+  auto h = make_transport(dds_config("fastdds", domain));
+  r->start(cr.handlers());
+  h->start(ch.handlers());
+  HostileWriter evil(domain, "frame/descriptors", "frame::idl::DescriptorBatch", true, 2u << 20, true);
+  ASSERT_NE(evil.writer, nullptr);
+  ASSERT_TRUE(cr.wait([&] { return cr.alive_participants() == 2; }, 10));
+  RawBytes amp{{0x00, 0x01, 0x00, 0x00}};
+  auto u32 = [&](uint32_t v) { for (int i = 0; i < 4; ++i) amp.bytes.push_back(static_cast<uint8_t>(v >> (8 * i))); };
+  u32(2); amp.bytes.insert(amp.bytes.end(), {'x', 0, 0, 0});  // robot_id "x"
+  u32(0);                                                     // batch
+  u32(2); amp.bytes.insert(amp.bytes.end(), {'f', 0, 0, 0});  // backend "f"
+  u32(1000000);                                               // keyframes claimed
+  amp.bytes.resize(amp.bytes.size() + 1000000, 0);
+  g_largest = 0;
+  g_track = true;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+  while (r->counters().receive_faults == 0 && std::chrono::steady_clock::now() < end) {
+    evil.writer->write(&amp);
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  const std::size_t largest = g_largest.load();
+  g_track = false;
+  EXPECT_GE(r->counters().receive_faults, 1u) << "the forged batch was never refused";
+  EXPECT_LT(largest, std::size_t{16} << 20) << "one allocation of " << largest << " bytes";
+  const auto honest = sample_batch(tag("after-amp"), 3, 5);
+  bool got = false;
+  for (int i = 0; i < 40 && !got; ++i) {
+    h->publish(honest);
+    got = cr.wait([&] { return has(cr.descriptors, honest); }, 0.25);
+  }
+  EXPECT_TRUE(got) << "no delivery after the forged batch";
+  r->stop();
+  h->stop();
 }

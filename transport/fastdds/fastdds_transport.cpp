@@ -27,6 +27,8 @@
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
+#include <fastcdr/Cdr.h>
+#include <fastcdr/FastBuffer.h>
 
 #include <spdlog/spdlog.h>
 
@@ -35,6 +37,7 @@
 #include "transport/dispatcher.hpp"
 #include "transport/net_util.hpp"
 #include "transport/topics.hpp"
+#include "transport/validate.hpp"
 
 namespace frame::transport {
 namespace {
@@ -235,7 +238,7 @@ Origin origin_of(const dds::SampleInfo& info) {
 }
 
 // Set on the thread where a sample failed to deserialise (CheckedType below); the Reader
-// clears it before each take and drops the sample it took if it is set afterwards.
+// clears it before each take and, when it is set afterwards, counts a dropped sample.
 thread_local bool t_deserialize_failed = false;
 
 // The generated type, except that deserialize() never throws and never leaves a half-read
@@ -247,6 +250,25 @@ thread_local bool t_deserialize_failed = false;
 // thread to compute the key of a keyed sample sent without a key hash, end the process.
 // Here any failure gives a default sample, false (Fast DDS drops it) and
 // t_deserialize_failed (the Reader drops and counts it, should a take still return it).
+// What a payload claims, checked before the generated code allocates from it. fastcdr
+// checks a sequence's length only against one byte an element; a KeyframeDescriptor takes
+// ~152 bytes in memory, so a 1 MB DescriptorBatch claiming a million keyframes allocated
+// 152 MB. The other types' sequences hold 2- or 4-byte numbers: at most 4x their payload.
+template <class Idl>
+bool plausible(const rtps::SerializedPayload_t&) {
+  return true;
+}
+template <>
+bool plausible<idl::DescriptorBatch>(const rtps::SerializedPayload_t& p) {
+  eprosima::fastcdr::FastBuffer buffer(reinterpret_cast<char*>(p.data), p.length);
+  eprosima::fastcdr::Cdr cdr(buffer, eprosima::fastcdr::Cdr::DEFAULT_ENDIAN, eprosima::fastcdr::Cdr::DDS_CDR);
+  cdr.read_encapsulation();
+  std::string robot_id, backend;
+  uint32_t batch = 0, keyframes = 0;
+  cdr >> robot_id >> batch >> backend >> keyframes;
+  return keyframes <= WireLimits{}.max_batch_keyframes;
+}
+
 template <class Idl>
 class CheckedType final : public dds::TopicDataType {
  public:
@@ -261,7 +283,7 @@ class CheckedType final : public dds::TopicDataType {
   bool deserialize(rtps::SerializedPayload_t* payload, void* data) override {
     bool ok = false;
     try {
-      ok = inner_->deserialize(payload, data);
+      ok = plausible<Idl>(*payload) && inner_->deserialize(payload, data);
     } catch (...) {
       ok = false;
     }
@@ -329,13 +351,15 @@ class Reader final : public ReaderBase {
         Idl sample;
         dds::SampleInfo info;
         t_deserialize_failed = false;
-        if (r->take_next_sample(&sample, &info) != ReturnCode_t::RETCODE_OK) return;
-        faults_in_a_row = 0;
-        if (!info.valid_data) continue;
+        const ReturnCode_t rc = r->take_next_sample(&sample, &info);
         if (t_deserialize_failed) {
+          // Fast DDS dropped it (rc is not OK) or, should it not, it is dropped here.
           faults_->add(topic_, "the payload does not deserialise");
           continue;
         }
+        if (rc != ReturnCode_t::RETCODE_OK) return;
+        faults_in_a_row = 0;
+        if (!info.valid_data) continue;
         // Also delivered locally by DDS: drop what this participant published itself.
         if (info.sample_identity.writer_guid().guidPrefix == self_) continue;
         sink_(from_idl(sample), origin_of(info));
