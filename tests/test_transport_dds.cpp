@@ -517,7 +517,8 @@ TEST(TransportDds, FastddsDiscoveryServer) {
 
 // A payload that does not deserialise (here: truncated, as a hostile participant can send
 // under the right type name) is not delivered as a half-read message, and the messages
-// after it are still delivered, on both vendors (each drops it inside the library).
+// after it are still delivered, on both vendors (Fast DDS: dropped after CheckedType reports
+// the failure, and counted; Cyclone drops it inside the library).
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
@@ -643,6 +644,12 @@ TEST(TransportDds, UndeserialisablePayloadIsDroppedAndDeliveryGoesOn) {
     // 10-byte payload: the generated code stops and reports false on a half-read sample.
     RawBytes bad{{0x00, 0x01, 0x00, 0x00, 0xff, 0xff, 0xff, 0x7f, 'x', 'y'}};
     for (int i = 0; i < 20; ++i) writer->write(&bad);
+    if (fast) {
+      // Fast DDS drops it after our CheckedType reported the failure: counted.
+      for (int i = 0; i < 100 && r->counters().receive_faults == 0; ++i)
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      EXPECT_GE(r->counters().receive_faults, 1u);
+    }
     // An honest request after it still arrives.
     const auto honest = sample_request(tag("after-bad"), 7);
     bool got = false;
