@@ -351,7 +351,8 @@ void visit_config(V& v, C& c) {
   v.field("remerge_growth", d.remerge_growth, positive());
   v.field("submap_timeout_s", d.submap_timeout_s, positive());
   v.field("submap_retries", d.submap_retries, int_range(0, 100));
-  v.field("submap_max_points", d.submap_max_points, int_range(100, 100000000));
+  // At most the points a requester accepts in one sphere (transport::WireLimits).
+  v.field("submap_max_points", d.submap_max_points, int_range(100, 1 << 20));
   v.field("submap_voxel_m", d.submap_voxel_m, in_range(0.0, 10));
   v.field("compose", d.compose);
   v.field("retry_unanswered_s", d.retry_unanswered_s, positive());

@@ -78,4 +78,10 @@ if(TARGET framed AND TARGET frame)
            ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/fault_report.txt)
   set_tests_properties(fault_suite PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1800 RUN_SERIAL TRUE
                        LABELS fault)
+
+# wire validation: tests/test_wire_validate.cpp (built by the glob above) checks
+# transport/validate.hpp, the reassembler and SubmapClient (frame_daemon_lib) and the
+# delivery threads of all three backends.
+if(TARGET test_wire_validate)
+  target_link_libraries(test_wire_validate PRIVATE frame_transport frame_daemon_lib)
 endif()

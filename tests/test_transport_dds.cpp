@@ -12,7 +12,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cmath>
+#include <cstdlib>
+#include <new>
 
 #include "test_transport_common.hpp"
 #include "transport/cyclone/cyclone_transport.hpp"
@@ -169,6 +172,16 @@ void expect_echo_of_everything(Transport& a, Collector& ca, const std::string& r
   for (std::size_t i = 0; i < chunks.size(); ++i) EXPECT_TRUE(got_chunk[i]) << "chunk " << i;
   EXPECT_TRUE(got_merge) << "merge result";
   EXPECT_TRUE(got_kf) << "keyframe";
+
+  // Every message names its writer's participant as on_participant named it.
+  {
+    std::lock_guard<std::mutex> l(ca.m);
+    ASSERT_FALSE(ca.origins.empty());
+    for (const auto& o : ca.origins) {
+      EXPECT_EQ(o.participant.size(), 32u) << o.participant;
+      EXPECT_TRUE(ca.participants.count(o.participant)) << "origin " << o.participant << " is no participant seen";
+    }
+  }
 
   // The echoed chunks reassemble to the submap.
   SubmapReassembler re(77);
@@ -336,6 +349,50 @@ TEST_P(DdsPair, ParticipantAppearsAndLeaves) {
 
 INSTANTIATE_TEST_SUITE_P(Transport, DdsPair, testing::ValuesIn(kPairs), pair_name);
 
+// Origin: a Fast DDS and a Cyclone receiver name the writer of one message with the same
+// string, which is the id both reported for that participant through on_participant; a
+// writer of either vendor.
+TEST(TransportDds, OriginIsTheSameStringOnBothVendors) {
+  for (const char* writer_backend : {"fastdds", "cyclonedds"}) {
+    SCOPED_TRACE(writer_backend);
+    const int domain = test_domain(std::string(writer_backend) == "fastdds" ? 90 : 91);
+    Collector cf, cc, cx;
+    auto f = make_transport(dds_config("fastdds", domain));
+    auto c = make_transport(dds_config("cyclonedds", domain));
+    auto x = make_transport(dds_config(writer_backend, domain));
+    f->start(cf.handlers());
+    c->start(cc.handlers());
+    x->start(cx.handlers());
+    ASSERT_TRUE(cf.wait([&] { return cf.alive_participants() == 2; }, 10));
+    ASSERT_TRUE(cc.wait([&] { return cc.alive_participants() == 2; }, 10));
+    // Reliable, volatile: published until both readers have matched and received it.
+    const auto request = sample_request(tag("origin"), 5);
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+    bool got = false;
+    while (!got && std::chrono::steady_clock::now() < end) {
+      x->publish(request);
+      got = cf.wait([&] { return !cf.requests.empty(); }, 0.5) && cc.wait([&] { return !cc.requests.empty(); }, 0.5);
+    }
+    ASSERT_TRUE(got) << "request not received by both";
+    {
+      // Released before stop(): the delivery threads still report participants leaving.
+      std::lock_guard<std::mutex> lf(cf.m);
+      std::lock_guard<std::mutex> lc(cc.m);
+      const std::string from_f = cf.origins.at(0).participant, from_c = cc.origins.at(0).participant;
+      EXPECT_EQ(from_f, from_c) << "Fast DDS and Cyclone name one writer differently";
+      EXPECT_EQ(from_f.size(), 32u);
+      // A participant it reported, and not itself: so the writer (f and c do not publish).
+      EXPECT_TRUE(cf.participants.count(from_f)) << from_f;
+      EXPECT_TRUE(cc.participants.count(from_c)) << from_c;
+      for (const auto& o : cf.origins) EXPECT_EQ(o.participant, from_f);
+      for (const auto& o : cc.origins) EXPECT_EQ(o.participant, from_c);
+    }
+    x->stop();
+    c->stop();
+    f->stop();
+  }
+}
+
 // THE NETWORK RULE, checked on the wire: a raw Fast DDS observer (itself loopback-only)
 // records the locators that participants of both backends announce in SPDP; every one must
 // be loopback (127/8), the RTPS multicast group, or shared memory.
@@ -456,4 +513,228 @@ TEST(TransportDds, FastddsDiscoveryServer) {
     b->stop();
   }
   fdds::DomainParticipantFactory::get_instance()->delete_participant(server);
+}
+
+// A payload that does not deserialise (here: truncated, as a hostile participant can send
+// under the right type name) is not delivered as a half-read message, and the messages
+// after it are still delivered, on both vendors (Fast DDS: dropped after CheckedType reports
+// the failure, and counted; Cyclone drops it inside the library).
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TopicDataType.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+
+namespace {
+
+struct RawBytes {
+  std::vector<uint8_t> bytes;
+};
+
+// Writes RawBytes as the whole serialized payload, encapsulation header included.
+class RawType final : public eprosima::fastdds::dds::TopicDataType {
+ public:
+  RawType(const char* name, bool keyed = false, uint32_t max_size = 1024) {
+    setName(name);
+    m_typeSize = max_size;
+    m_isGetKeyDefined = keyed;
+  }
+  bool serialize(void* data, eprosima::fastrtps::rtps::SerializedPayload_t* p) override {
+    const auto& b = static_cast<RawBytes*>(data)->bytes;
+    if (b.size() > p->max_size) return false;
+    std::memcpy(p->data, b.data(), b.size());
+    p->length = static_cast<uint32_t>(b.size());
+    return true;
+  }
+  bool deserialize(eprosima::fastrtps::rtps::SerializedPayload_t*, void*) override { return false; }
+  std::function<uint32_t()> getSerializedSizeProvider(void* data) override {
+    const auto n = static_cast<uint32_t>(static_cast<RawBytes*>(data)->bytes.size());
+    return [n] { return n; };
+  }
+  void* createData() override { return new RawBytes(); }
+  void deleteData(void* d) override { delete static_cast<RawBytes*>(d); }
+  bool getKey(void*, eprosima::fastrtps::rtps::InstanceHandle_t* h, bool) override {
+    if (!m_isGetKeyDefined) return false;
+    for (int i = 0; i < 16; ++i) h->value[i] = static_cast<uint8_t>(i + 1);  // one instance
+    return true;
+  }
+};
+
+// A loopback-only raw participant with one writer of RawBytes.
+struct HostileWriter {
+  eprosima::fastdds::dds::DomainParticipant* participant = nullptr;
+  eprosima::fastdds::dds::DataWriter* writer = nullptr;
+  HostileWriter(int domain, const char* topic_name, const char* type_name, bool keyed, uint32_t max_size,
+                bool transient_local) {
+    namespace fdds = eprosima::fastdds::dds;
+    fdds::DomainParticipantQos q = fdds::PARTICIPANT_QOS_DEFAULT;
+    q.transport().use_builtin_transports = false;
+    auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
+    udp->interfaceWhiteList.push_back("127.0.0.1");
+    q.transport().user_transports.push_back(udp);
+    participant = fdds::DomainParticipantFactory::get_instance()->create_participant(domain, q);
+    if (!participant) return;
+    fdds::TypeSupport type(new RawType(type_name, keyed, max_size));
+    if (type.register_type(participant) != ReturnCode_t::RETCODE_OK) return;
+    auto* topic = participant->create_topic(topic_name, type_name, fdds::TOPIC_QOS_DEFAULT);
+    auto* pub = participant->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
+    if (!topic || !pub) return;
+    fdds::DataWriterQos wq = fdds::DATAWRITER_QOS_DEFAULT;
+    wq.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+    wq.durability().kind = transient_local ? fdds::TRANSIENT_LOCAL_DURABILITY_QOS : fdds::VOLATILE_DURABILITY_QOS;
+    writer = pub->create_datawriter(topic, wq);
+  }
+  ~HostileWriter() {
+    if (!participant) return;
+    participant->delete_contained_entities();
+    eprosima::fastdds::dds::DomainParticipantFactory::get_instance()->delete_participant(participant);
+  }
+};
+
+}  // namespace
+
+TEST(TransportDds, UndeserialisablePayloadIsDroppedAndDeliveryGoesOn) {
+  namespace fdds = eprosima::fastdds::dds;
+  for (const char* receiver : {"fastdds", "cyclonedds"}) {
+    SCOPED_TRACE(receiver);
+    const bool fast = std::string(receiver) == "fastdds";
+    const int domain = test_domain(fast ? 92 : 93);
+    Collector cr, ch;
+    auto r = make_transport(dds_config(receiver, domain));
+    auto h = make_transport(dds_config("fastdds", domain));
+    r->start(cr.handlers());
+    h->start(ch.handlers());
+
+    // The hostile participant: loopback only, one writer of raw bytes on frame/submap_request.
+    fdds::DomainParticipantQos q = fdds::PARTICIPANT_QOS_DEFAULT;
+    q.transport().use_builtin_transports = false;
+    auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
+    udp->interfaceWhiteList.push_back("127.0.0.1");
+    q.transport().user_transports.push_back(udp);
+    auto* factory = fdds::DomainParticipantFactory::get_instance();
+    auto* evil = factory->create_participant(domain, q);
+    ASSERT_NE(evil, nullptr);
+    fdds::TypeSupport type(new RawType("frame::idl::SubmapRequest"));
+    ASSERT_EQ(type.register_type(evil), ReturnCode_t::RETCODE_OK);
+    auto* topic = evil->create_topic("frame/submap_request", "frame::idl::SubmapRequest", fdds::TOPIC_QOS_DEFAULT);
+    auto* pub = evil->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
+    fdds::DataWriterQos wq = fdds::DATAWRITER_QOS_DEFAULT;
+    wq.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+    wq.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
+    auto* writer = pub->create_datawriter(topic, wq);
+    ASSERT_NE(writer, nullptr);
+    ASSERT_TRUE(cr.wait([&] { return cr.alive_participants() == 2; }, 10));
+
+    // First a well-formed request from the hostile writer, until it arrives (matched).
+    const RawBytes good{{0x00, 0x01, 0x00, 0x00, 2, 0, 0, 0, 'a', 0, 0, 0, 2, 0, 0, 0, 'b', 0, 0, 0,
+                         5, 0, 0, 0, 1, 0, 0, 0, 0x00, 0x00, 0x20, 0x41}};  // a -> b, id 5, kf 1, 10 m
+    auto is_good = [](const SubmapRequest& m) {
+      return m.requester == "a" && m.responder == "b" && m.request_id == 5 && m.keyframe == 1 && m.radius == 10.f;
+    };
+    bool matched = false;
+    for (int i = 0; i < 40 && !matched; ++i) {
+      RawBytes g = good;
+      writer->write(&g);
+      matched = cr.wait([&] { return !cr.requests.empty(); }, 0.25);
+    }
+    ASSERT_TRUE(matched) << "the hostile writer never reached the reader";
+    // Then a valid CDR little-endian header and a string claiming 2^31-1 bytes in a
+    // 10-byte payload: the generated code stops and reports false on a half-read sample.
+    RawBytes bad{{0x00, 0x01, 0x00, 0x00, 0xff, 0xff, 0xff, 0x7f, 'x', 'y'}};
+    for (int i = 0; i < 20; ++i) writer->write(&bad);
+    if (fast) {
+      // Fast DDS drops it after our CheckedType reported the failure: counted.
+      for (int i = 0; i < 100 && r->counters().receive_faults == 0; ++i)
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      EXPECT_GE(r->counters().receive_faults, 1u);
+    }
+    // An honest request after it still arrives.
+    const auto honest = sample_request(tag("after-bad"), 7);
+    bool got = false;
+    for (int i = 0; i < 40 && !got; ++i) {
+      h->publish(honest);
+      got = cr.wait([&] { return has(cr.requests, honest); }, 0.25);
+    }
+    EXPECT_TRUE(got) << "no delivery after the bad payload";
+    EXPECT_EQ(r->counters().handler_faults, 0u);
+    {
+      std::lock_guard<std::mutex> l(cr.m);
+      for (const auto& m : cr.requests)
+        EXPECT_TRUE(same(m, honest) || is_good(m)) << "a half-read request was delivered: '" << m.requester << "'";
+    }
+    r->stop();
+    h->stop();
+    evil->delete_contained_entities();
+    factory->delete_participant(evil);
+  }
+}
+
+// ---- the largest single allocation while g_track is set (this binary only) -------------
+// GCC cannot see that the replaced operator new below is malloc-based and warns at every
+// inlined delete; the pairing is correct.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
+namespace {
+std::atomic<bool> g_track{false};
+std::atomic<std::size_t> g_largest{0};
+}  // namespace
+void* operator new(std::size_t n) {
+  if (g_track.load(std::memory_order_relaxed)) {
+    std::size_t cur = g_largest.load();
+    while (n > cur && !g_largest.compare_exchange_weak(cur, n)) {
+    }
+  }
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+// A 1 MB DescriptorBatch payload claiming a million keyframes: fastcdr accepts the claim (one
+// byte an element) and would allocate ~152 bytes a keyframe before finding the payload
+// short. The Fast DDS backend refuses the claim before deserialising: counted as a receive
+// fault, no large allocation, and an honest batch after it is delivered.
+TEST(TransportDds, OverlongKeyframeClaimAllocatesNothingLarge) {
+  const int domain = test_domain(94);
+  Collector cr, ch;
+  auto r = make_transport(dds_config("fastdds", domain));
+  auto h = make_transport(dds_config("fastdds", domain));
+  r->start(cr.handlers());
+  h->start(ch.handlers());
+  HostileWriter evil(domain, "frame/descriptors", "frame::idl::DescriptorBatch", true, 2u << 20, true);
+  ASSERT_NE(evil.writer, nullptr);
+  ASSERT_TRUE(cr.wait([&] { return cr.alive_participants() == 2; }, 10));
+  RawBytes amp{{0x00, 0x01, 0x00, 0x00}};
+  auto u32 = [&](uint32_t v) { for (int i = 0; i < 4; ++i) amp.bytes.push_back(static_cast<uint8_t>(v >> (8 * i))); };
+  u32(2); amp.bytes.insert(amp.bytes.end(), {'x', 0, 0, 0});  // robot_id "x"
+  u32(0);                                                     // batch
+  u32(2); amp.bytes.insert(amp.bytes.end(), {'f', 0, 0, 0});  // backend "f"
+  u32(1000000);                                               // keyframes claimed
+  amp.bytes.resize(amp.bytes.size() + 1000000, 0);
+  g_largest = 0;
+  g_track = true;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+  while (r->counters().receive_faults == 0 && std::chrono::steady_clock::now() < end) {
+    evil.writer->write(&amp);
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  const std::size_t largest = g_largest.load();
+  g_track = false;
+  EXPECT_GE(r->counters().receive_faults, 1u) << "the forged batch was never refused";
+  EXPECT_LT(largest, std::size_t{16} << 20) << "one allocation of " << largest << " bytes";
+  const auto honest = sample_batch(tag("after-amp"), 3, 5);
+  bool got = false;
+  for (int i = 0; i < 40 && !got; ++i) {
+    h->publish(honest);
+    got = cr.wait([&] { return has(cr.descriptors, honest); }, 0.25);
+  }
+  EXPECT_TRUE(got) << "no delivery after the forged batch";
+  r->stop();
+  h->stop();
 }
