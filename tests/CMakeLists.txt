@@ -78,6 +78,7 @@ if(TARGET framed AND TARGET frame)
            ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/fault_report.txt)
   set_tests_properties(fault_suite PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1800 RUN_SERIAL TRUE
                        LABELS fault)
+endif()
 
 # wire validation: tests/test_wire_validate.cpp (built by the glob above) checks
 # transport/validate.hpp, the reassembler and SubmapClient (frame_daemon_lib) and the
