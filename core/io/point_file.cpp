@@ -66,8 +66,14 @@ class HeaderLines {
     if (pos_ >= bytes_.size()) return std::nullopt;
     if (pos_ >= kMaxPointHeaderBytes)
       fail(name_, "header longer than " + std::to_string(kMaxPointHeaderBytes) + " bytes (not a point-cloud header)");
-    size_t eol = bytes_.find('\n', pos_);
-    if (eol == std::string_view::npos) eol = bytes_.size();
+    // Look for the end of the line only as far as a header may go: a file of one endless
+    // line is refused without scanning or splitting all of it.
+    size_t eol = bytes_.substr(0, kMaxPointHeaderBytes + 1).find('\n', pos_);
+    if (eol == std::string_view::npos) {
+      if (bytes_.size() > kMaxPointHeaderBytes)
+        fail(name_, "header longer than " + std::to_string(kMaxPointHeaderBytes) + " bytes (not a point-cloud header)");
+      eol = bytes_.size();
+    }
     std::string_view line = bytes_.substr(pos_, eol - pos_);
     pos_ = std::min(eol + 1, bytes_.size());
     ++line_;
@@ -279,6 +285,9 @@ Cloud parse_pcd(std::string_view bytes, const std::string& name) {
       fail(name, "corrupt: " + std::to_string(unpacked) + " uncompressed bytes declared, the header's points need " + std::to_string(need));
     if (need > uint64_t{packed} * kMaxLzfExpansion)
       fail(name, "corrupt: " + std::to_string(packed) + " compressed bytes cannot hold " + std::to_string(need));
+    if (need > kMaxCloudFileBytes)
+      fail(name, "decompressed, " + std::to_string(need) + " bytes: more than the " + std::to_string(kMaxCloudFileBytes) +
+                     " a point-cloud file may hold");
     std::vector<char> raw(need);
     if (!lzf_decode(body.substr(8, packed), raw)) fail(name, "corrupt: the compressed data does not decode");
     // Field-major: every point's x, then every y, ...

@@ -28,7 +28,8 @@ constexpr size_t kMaxPointFields = 256;
 constexpr size_t kMaxFieldCount = 4096;
 constexpr size_t kMaxPointBytes = 64 * 1024;
 // LZF (PCD binary_compressed) produces at most 264 bytes from a 3-byte back-reference: a
-// declared uncompressed size beyond 88x the compressed bytes present cannot be real.
+// declared uncompressed size beyond 88x the compressed bytes present cannot be real, and
+// none beyond kMaxCloudFileBytes is accepted.
 constexpr size_t kMaxLzfExpansion = 88;
 
 // Each throws InputError "<name>: <what is wrong>" (with ":<line>" for text formats).
