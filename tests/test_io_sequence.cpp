@@ -469,5 +469,17 @@ TEST(PointFile, FuzzSeedCorpusReads) {
   EXPECT_GE(n, 14u);
 }
 
+// A real PCD (../shared/data/hdl32_pair, written by PCL: x y z intensity, binary).
+TEST(PointFile, ReadsRealHdl32Pcd) {
+  FRAME_REQUIRE_DATA("hdl32_pair/source.pcd");
+  const Cloud c = load_cloud(test::data_path("hdl32_pair/source.pcd"));
+  EXPECT_GT(c.size(), 60000u);
+  EXPECT_LE(c.size(), 69792u);  // the header's POINTS, less the NaN returns
+  Eigen::Vector3f lo = c[0], hi = c[0];
+  for (const auto& p : c) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  EXPECT_GT((hi - lo).maxCoeff(), 20.0f);   // a LiDAR scan spans tens of metres
+  EXPECT_LT((hi - lo).maxCoeff(), 500.0f);
+}
+
 }  // namespace
 }  // namespace frame
