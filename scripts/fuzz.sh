@@ -15,7 +15,8 @@
 #                 run does not depend on earlier ones; otherwise new inputs accumulate in
 #                 BUILD_DIR/corpus/<target>/ between runs.
 # Findings go to BUILD_DIR/artifacts/<target>/ (crash-*, leak-*, timeout-*, oom-*): rerun
-# one with `BUILD_DIR/tests/fuzz/<target> <file>`. Exit 1 when a target crashed, did not
+# one with `BUILD_DIR/tests/fuzz/<target> <file>`, and once fixed (or to report it) add it
+# to tests/fuzz/regressions/<target>/, which every run replays first. Exit 1 when a target crashed, did not
 # run, or is missing.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -34,7 +35,7 @@ while [ $# -gt 0 ]; do
     --no-build) mode=run_only; shift ;;
     --build-dir) build=$2; shift 2 ;;
     --fresh) fresh=1; shift ;;
-    -h|--help) sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "fuzz.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -74,6 +75,22 @@ for t in "${names[@]}"; do
   if [ ! -x "$bin" ]; then
     echo "fuzz.sh: FAIL: $bin is not built" >&2
     rows+=("$(printf '%-18s %12s %8s %8s %8s  %s' "$t" - - - - "NOT BUILT")"); status=1; continue
+  fi
+  # Every input a fuzzer once crashed on (tests/fuzz/regressions/<target>/) runs first,
+  # once each: a fixed finding stays fixed, an open one fails every run, not one in ten.
+  regress="$root/tests/fuzz/regressions/$t"
+  if [ -d "$regress" ] && [ -n "$(ls -A "$regress")" ]; then
+    set +e
+    "$bin" "$regress"/* >"$build/$t.regressions.log" 2>&1
+    rc=$?
+    set -e
+    if [ "$rc" -ne 0 ]; then
+      echo "fuzz.sh: FAIL: $t crashes on a known finding in $regress (log $build/$t.regressions.log):" >&2
+      grep -m4 -E 'Running: |ERROR: |SUMMARY: |runtime error|what\(\)' "$build/$t.regressions.log" >&2 || true
+      rows+=("$(printf '%-18s %12s %8s %8s %8s  %s' "$t" - - - 1 "KNOWN FINDING NOT FIXED: $regress")")
+      status=1
+      continue
+    fi
   fi
   seeds="$root/tests/fuzz/corpus/$t"
   work="$work_root/$t"
