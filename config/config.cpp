@@ -134,7 +134,11 @@ class Parser {
 
   void check_unknown() {
     for (const auto& kv : top().node) {
-      const std::string k = kv.first.as<std::string>();
+      // A key that is a list or a mapping ("? [a]: 1") is no config key (and not a string).
+      if (!kv.first.IsScalar())
+        throw ConfigError(file_, key("?"), "a key must be a name, not a list or mapping (line " +
+                                              std::to_string(kv.first.Mark().line + 1) + ")");
+      const std::string k = kv.first.Scalar();
       if (!seen_.back().count(k)) throw ConfigError(file_, key(k), "unknown key");
     }
   }
