@@ -74,6 +74,10 @@ expect_exit() {  # expect_exit CODE PATTERN LABEL -- command...
   [ "$got" -eq "$want" ] || fail "$label: exit $got, expected $want: $(tail -3 "$dir/err")"
   grep -q -- "$pattern" "$dir/err" || fail "$label: stderr does not say \"$pattern\": $(tail -3 "$dir/err")"
 }
+# The same command on a good sequence succeeds (so that the exit-2 checks below can fail).
+"$FRAME" describe "$dir/sim/robot1" --range 0:5 >"$dir/describe.json" || fail "describe of a good sequence failed"
+python3 -c "import json,sys; assert len(json.load(open(sys.argv[1]))['keyframes']) == 5" "$dir/describe.json" ||
+  fail "describe of 5 good scans did not print 5 keyframes"
 # All-NaN, all-Inf and empty .bin scans.
 bad_seq nan
 for k in 0 1 2; do python3 -c "import struct,sys; sys.stdout.buffer.write(struct.pack('<400f', *([float('nan')]*400)))" >"$dir/nan/velodyne/00000$k.bin"; done
