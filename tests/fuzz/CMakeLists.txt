@@ -53,6 +53,9 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_wire.cpp)
     endif()
   endforeach()
   fuzz_lib(frame_fuzz_transport ${_wire})
+  # The dispatcher (transport/dispatcher.hpp) logs the faults it absorbs.
+  find_package(spdlog REQUIRED)
+  target_link_libraries(frame_fuzz_transport PUBLIC spdlog::spdlog)
   fuzz_target(fuzz_wire frame_fuzz_transport)
 endif()
 
