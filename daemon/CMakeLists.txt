@@ -1,7 +1,7 @@
 # frame_daemon_lib: the daemon (Daemon, peers, sphere client, replay, swarm view, PNG),
 # `framed` (the service) and `frame` (the CLI).
 add_library(frame_daemon_lib STATIC
-  daemon.cpp peers.cpp submap_client.cpp replay.cpp swarm_view.cpp topdown_png.cpp)
+  daemon.cpp peers.cpp state_store.cpp submap_client.cpp replay.cpp swarm_view.cpp topdown_png.cpp)
 target_link_libraries(frame_daemon_lib PUBLIC frame_core frame_config frame_transport
   spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads PRIVATE PNG::PNG)
 target_compile_options(frame_daemon_lib PRIVATE ${FRAME_WARNINGS})

@@ -3,6 +3,7 @@
 #include "core/io/sequence.hpp"
 #include "core/scan/sensor.hpp"
 #include "core/submap/voxel.hpp"
+#include "daemon/state_store.hpp"
 #include "daemon/submap_client.hpp"
 #include "transport/submap_codec.hpp"
 
@@ -83,6 +84,7 @@ struct Daemon::Impl {
         start_time(Clock::now()),
         log(spdlog::default_logger()->clone(c.robot_id)) {
     own.map = VoxelMap(c.daemon.map_voxel_m);
+    restore_state();  // restart without loss
   }
 
   const DaemonConfig& config;
@@ -234,6 +236,7 @@ struct Daemon::Impl {
       kd.keyframe = static_cast<int>(own.keyframes.size());
       own.map.insert(k.scan, k.T_map_sensor);
       own.keyframes.push_back(kd);
+      snapshot_sensor = sensor;  // restart without loss: the sensor the snapshot's descriptors used
       n_keyframes = own.keyframes.size();
       n_points = own.map.size();
     }
@@ -303,6 +306,7 @@ struct Daemon::Impl {
   }
 
   void flush_batch(double t, double& last_flush) {
+    if (hold_restored && !release_restored(t)) return;  // restart without loss
     transport::DescriptorBatch b;
     {
       std::lock_guard<std::mutex> lock(mutex);
@@ -543,6 +547,111 @@ struct Daemon::Impl {
     }
   }
 
+  // ---- restart without loss (daemon/state_store.hpp) --------------------------------
+  // At construction the snapshot (own keyframes and map) and results.json are read back; the
+  // restored descriptors and results are published again, since peers may have restarted
+  // too. persist() saves the snapshot when the keyframes changed since the last save.
+
+  std::optional<SensorInfo> snapshot_sensor;  // written under map_mutex by the ingest thread
+  size_t snapshot_keyframes = 0;              // keyframes in keyframes.bin (as loaded or last saved)
+  bool snapshot_saved = false;                // keyframes.bin matches snapshot_keyframes
+  // A peer that knew our previous instance resets what it holds of us when our new Status
+  // reaches it: descriptors arriving before that would be thrown away. So the restored
+  // batches and results wait until a peer has been heard for two heartbeats (by then our
+  // Status has reached it), or the peer timeout passed with nobody heard (late joiners get
+  // them from the transient-local history).
+  bool hold_restored = false;
+  double restored_peer_heard_at = -1.0;
+  std::vector<transport::MergeResultMsg> restored_results;
+
+  void restore_state() {
+    if (config.state_dir.empty()) return;
+    std::error_code ec;
+    if (!std::filesystem::is_directory(config.state_dir, ec)) return;
+    if (const size_t n = remove_stale_temporaries(config.state_dir))
+      log->warn("state: removed {} temporary file(s) a killed write left in {}", n, config.state_dir);
+    const auto report = [&](const LoadReport& r, const char* what) {
+      if (r.status == LoadStatus::moved_aside) {
+        ++stats.state_files_moved_aside;
+        log->error("state: {} is {} ({}): moved aside to {}; starting without its {}", r.file, to_string(r.problem),
+                   r.detail, r.moved_to.empty() ? "(nowhere, ignored)" : r.moved_to, what);
+      }
+      for (const auto& d : r.dropped) log->warn("state: {}: dropped {}", r.file, d);
+    };
+    Snapshot snap;
+    const LoadReport rs = load_snapshot(config.state_dir, config.robot_id, backend->name(), config.daemon.map_voxel_m, &snap);
+    report(rs, "keyframes and map");
+    if (rs.status == LoadStatus::loaded) {
+      own.keyframes = std::move(snap.keyframes);
+      own.map.insert(snap.map_points);
+      if (snap.sensor) sensor = snapshot_sensor = snap.sensor;
+      for (const auto& kd : own.keyframes) {
+        transport::KeyframeDescriptorMsg m;
+        m.keyframe = kd.keyframe;
+        m.pose = to_pose12(kd.T_map_sensor);
+        m.q = kd.d.q;
+        m.w = kd.d.w;
+        batch.push_back(std::move(m));
+      }
+      snapshot_keyframes = own.keyframes.size();
+      snapshot_saved = true;
+      stats.keyframes = stats.restored_keyframes = own.keyframes.size();
+      stats.map_points = stats.restored_map_points = own.map.size();
+    }
+    std::vector<transport::MergeResultMsg> loaded;
+    const LoadReport rr = load_results(config.state_dir, config.robot_id, &loaded, &records);
+    report(rr, "results");
+    for (const auto& m : loaded) {
+      results[m.peer_id] = m;
+      if (m.status == "merged") graph.add(m);
+    }
+    restored_results = loaded;
+    stats.restored_results = loaded.size();
+    stats.restored_merges = records.size();
+    stats.merges = records.size();
+    hold_restored = !own.keyframes.empty() || !restored_results.empty();
+    log->info("state: restored {} keyframes, {} map points, {} results, {} merge records from {}",
+              stats.restored_keyframes, stats.restored_map_points, stats.restored_results, stats.restored_merges,
+              config.state_dir);
+  }
+
+  // Whether the restored batches may go out now; publishes the restored results when so.
+  bool release_restored(double t) {
+    std::vector<transport::MergeResultMsg> out;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (restored_peer_heard_at < 0 && !peers.peers().empty()) restored_peer_heard_at = t;
+      const bool heard = restored_peer_heard_at >= 0 && t - restored_peer_heard_at >= 2.0 * config.daemon.status_period_s;
+      if (!heard && t < config.daemon.peer_timeout_s) return false;
+      hold_restored = false;
+      for (const auto& r : restored_results) {
+        auto cur = results.find(r.peer_id);
+        if (cur != results.end() && cur->second.stamp == r.stamp) out.push_back(r);  // not replaced meanwhile
+      }
+      restored_results.clear();
+    }
+    for (const auto& r : out) transport->publish(r);
+    log->info("state: published the restored descriptors and {} restored results", out.size());
+    return true;
+  }
+
+  void save_snapshot_if_changed() {
+    Snapshot s;
+    {
+      std::shared_lock<std::shared_mutex> lock(map_mutex);
+      if (snapshot_saved && own.keyframes.size() == snapshot_keyframes) return;
+      s.keyframes = own.keyframes;
+      s.map_points = own.map.points();
+      s.sensor = snapshot_sensor;
+    }
+    s.robot_id = config.robot_id;
+    s.backend = backend->name();
+    s.voxel_m = config.daemon.map_voxel_m;
+    save_snapshot(config.state_dir, s);
+    snapshot_keyframes = s.keyframes.size();
+    snapshot_saved = true;
+  }
+
   // ---- state ------------------------------------------------------------------------
 
   std::string state_json() const {
@@ -586,9 +695,10 @@ struct Daemon::Impl {
   void persist() {
     try {
       std::filesystem::create_directories(config.state_dir);
-      write_file_atomic(config.state_dir + "/results.json", state_json());
+      save_snapshot_if_changed();  // restart without loss
+      write_state_file_atomic(config.state_dir + "/" + kResultsFile, state_json());
     } catch (const std::exception& e) {
-      log->error("cannot write {}/results.json: {}", config.state_dir, e.what());
+      log->error("cannot write the state in {}: {}", config.state_dir, e.what());
     }
   }
 };

@@ -52,6 +52,12 @@ struct DaemonStats {
   uint64_t sphere_requests_served = 0;
   uint64_t merges = 0;
   uint64_t results_published = 0;
+  // Restart without loss: what was read back from state_dir at construction.
+  size_t restored_keyframes = 0;        // from keyframes.bin (the replay resumes after them)
+  size_t restored_map_points = 0;
+  size_t restored_results = 0;          // from results.json, published again
+  size_t restored_merges = 0;           // merge history records from results.json
+  uint64_t state_files_moved_aside = 0; // corrupt, truncated or another robot's: not trusted
 };
 
 class Daemon {
