@@ -37,3 +37,13 @@ file(GLOB FRAME_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cma
 foreach(f ${FRAME_SCRIPT_TESTS})
   include(${f})
 endforeach()
+
+# restart without loss: kill -9 at random points of ingest, merge and persist of two real
+# framed processes on loopback Cyclone DDS; after each restart the state files parse and
+# nothing persisted is lost, and the run ends with the results of a run without kills.
+# RUN_SERIAL: it times kills against the daemons' phases, which a loaded CPU stretches.
+if(TARGET frame AND TARGET framed AND TARGET frame_idl_cyclone)
+  add_test(NAME restart_kill9
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/restart_kill9.sh $<TARGET_FILE:frame> $<TARGET_FILE:framed> cyclonedds)
+  set_tests_properties(restart_kill9 PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE)
+endif()
