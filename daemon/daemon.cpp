@@ -635,8 +635,17 @@ struct Daemon::Impl {
     return true;
   }
 
+  // A snapshot rewrites the whole map: on a large map, one every persist (2 s) would take
+  // the service thread (heartbeats, sphere replies) and the disk. Each save waits this many
+  // times the last one's duration, so snapshots take at most ~10 % of the service thread;
+  // a stop (running false) always saves.
+  static constexpr double kSnapshotDutyFactor = 10.0;
+  double next_snapshot_time = 0.0;
+
   void save_snapshot_if_changed() {
+    if (running && now() < next_snapshot_time) return;
     Snapshot s;
+    const auto t0 = Clock::now();
     {
       std::shared_lock<std::shared_mutex> lock(map_mutex);
       if (snapshot_saved && own.keyframes.size() == snapshot_keyframes) return;
@@ -650,6 +659,16 @@ struct Daemon::Impl {
     save_snapshot(config.state_dir, s);
     snapshot_keyframes = s.keyframes.size();
     snapshot_saved = true;
+    const double took_s = std::chrono::duration<double>(Clock::now() - t0).count();
+    next_snapshot_time = now() + kSnapshotDutyFactor * took_s;
+    std::error_code ec;
+    const auto bytes = std::filesystem::file_size(config.state_dir + "/" + kSnapshotFile, ec);
+    log->debug("state: snapshot of {} keyframes and {} map points, {} bytes in {:.1f} ms", s.keyframes.size(),
+               s.map_points.size(), ec ? 0 : bytes, took_s * 1e3);
+    std::lock_guard<std::mutex> lock(mutex);
+    ++stats.snapshots_saved;
+    stats.snapshot_bytes = ec ? 0 : static_cast<uint64_t>(bytes);
+    stats.snapshot_save_ms = took_s * 1e3;
   }
 
   // ---- state ------------------------------------------------------------------------

@@ -58,6 +58,9 @@ struct DaemonStats {
   size_t restored_results = 0;          // from results.json, published again
   size_t restored_merges = 0;           // merge history records from results.json
   uint64_t state_files_moved_aside = 0; // corrupt, truncated or another robot's: not trusted
+  uint64_t snapshots_saved = 0;         // keyframes.bin writes (only when keyframes changed)
+  uint64_t snapshot_bytes = 0;          // size of the last one
+  double snapshot_save_ms = 0.0;        // copy + encode + write + fsync of the last one
 };
 
 class Daemon {

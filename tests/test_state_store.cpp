@@ -23,6 +23,8 @@
 #include <random>
 #include <thread>
 
+#include <csignal>
+#include <sys/wait.h>
 #include <unistd.h>
 
 using namespace frame;
@@ -364,6 +366,33 @@ TEST(StateStore, AtomicWriteReplacesWholeFile) {
   EXPECT_THROW(write_state_file_atomic(dir.path + "/no/such/dir/f", "x"), std::runtime_error);
 }
 
+// A writer killed at a random instant leaves the old file or the new one, whole.
+TEST(StateStore, KillDuringAtomicWritesLeavesOldOrNewFile) {
+  TempDir dir;
+  const std::string p = dir.path + "/" + kSnapshotFile;
+  const std::string a(1 << 20, 'a'), b(3 << 20, 'b');
+  write_state_file_atomic(p, a);
+  std::mt19937 rng(11);
+  int saw_a = 0, saw_b = 0;
+  for (int i = 0; i < 20; ++i) {
+    const pid_t child = ::fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      for (int k = 0;; ++k) write_state_file_atomic(p, k % 2 ? a : b);
+    }
+    std::this_thread::sleep_for(std::chrono::microseconds(std::uniform_int_distribution<int>(2000, 30000)(rng)));
+    ::kill(child, SIGKILL);
+    int status = 0;
+    ::waitpid(child, &status, 0);
+    const std::string got = read_bytes(p);
+    ASSERT_TRUE(got == a || got == b) << "try " << i << ": " << got.size() << " bytes, neither file";
+    (got == a ? saw_a : saw_b)++;
+    EXPECT_EQ(remove_stale_temporaries(dir.path) <= 1, true);
+  }
+  EXPECT_EQ(dir.files(), std::vector<std::string>{kSnapshotFile});
+  std::printf("kills: %d left the 1 MiB file, %d the 3 MiB one\n", saw_a, saw_b);
+}
+
 // ---- results.json --------------------------------------------------------------------
 
 namespace {
@@ -569,6 +598,17 @@ TEST(StateStore, RestartedDaemonContinuesFromItsStateAndPublishesItAgain) {
     for (int k = 0; k < 12; ++k) d.add_keyframe(ring_scan(0.3 * k), at(k), k, &sensor);
     ASSERT_TRUE(d.wait_ingested(20.0));
     map_points = d.stats().map_points;
+    // Saved once the keyframes are in, and not again while nothing changes (results.json
+    // is persisted every 2 s).
+    ASSERT_TRUE(eventually([&] { return d.stats().snapshots_saved >= 1; }, 5.0));
+    ASSERT_TRUE(eventually([&] {
+      Snapshot s;
+      return load_snapshot(dir.path, "robot1", "fourier", 0.1, &s).status == LoadStatus::loaded && s.keyframes.size() == 12;
+    }, 5.0));
+    const uint64_t saved = d.stats().snapshots_saved;
+    EXPECT_GE(d.stats().snapshot_bytes, map_points * 12) << "the map points are 12 bytes each";
+    std::this_thread::sleep_for(std::chrono::milliseconds(4500));
+    EXPECT_EQ(d.stats().snapshots_saved, saved) << "the snapshot was rewritten with nothing changed";
     d.stop();
   }
   // A result as a merge would have left it, plus one that is not a rigid pose.
