@@ -127,7 +127,7 @@ PY
 "$FRAME" simulate --robots 2 --sensors vlp16,os1-64 --keyframes $KEYFRAMES --overlap 0.5 --seed 21 --quiet \
   --out "$dir/sim" >/dev/null
 
-write_config() {  # run robot domain
+write_config() {  # run robot domain rate_hz
   mkdir -p "$dir/$1/state/$2" "$dir/$1/logs"
   # min_keyframes = the whole sequence: merges run on the full maps, so a run with kills
   # can be compared with one without.
@@ -135,7 +135,7 @@ write_config() {  # run robot domain
 robot_id: $2
 state_dir: $dir/$1/state/$2
 network: {backend: $BACKEND, domain_id: $3, interfaces: [lo]}
-input: {source: replay, sequence: $dir/sim/$2, rate_hz: $RATE}
+input: {source: replay, sequence: $dir/sim/$2, rate_hz: $4}
 daemon: {min_keyframes: $KEYFRAMES, status_period_s: 0.5, peer_timeout_s: 4, submap_timeout_s: 1, submap_retries: 1}
 EOF
 }
@@ -149,17 +149,24 @@ start() {  # run robot
 }
 declare -A LOG=()
 
-# Settled: every replay finished, a merged result for the peer, no merge queued without
-# its result, and so for 3 s in a row.
+# Settled: every replay finished, a merged result for the peer and all its descriptors, no
+# merge queued without its result, and so for 3 s in a row.
 settled_once() {  # run
   local r peer
   for r in "${ROBOTS[@]}"; do
     peer=$([ "$r" = robot1 ] && echo robot2 || echo robot1)
     kill -0 "${PID[$r]}" 2>/dev/null || fail "$r exited (see ${LOG[$r]}): $(tail -3 "${LOG[$r]}")"
     grep -q "replay finished" "${LOG[$r]}" || return 1
-    grep -q "state: published the restored\|restored 0 keyframes, .* 0 results" "${LOG[$r]}" || return 1
-    python3 -c "import json,sys; j=json.load(open(sys.argv[1])); sys.exit(0 if any(x['peer']==sys.argv[2] and x['status']=='merged' for x in j['results']) else 1)" \
-      "$dir/$1/state/$r/results.json" "$peer" 2>/dev/null || return 1
+    # A merged result for the peer, and the peer's whole descriptor set held (a restarted
+    # robot's descriptors must reach the peer after its restart was noticed there).
+    python3 - "$dir/$1/state/$r/results.json" "$peer" "$KEYFRAMES" 2>/dev/null <<'PY' || return 1
+import json, sys
+j = json.load(open(sys.argv[1]))
+peer, n = sys.argv[2], int(sys.argv[3])
+merged = any(x["peer"] == peer and x["status"] == "merged" for x in j["results"])
+held = any(p["robot"] == peer and p["state"] == "active" and p["keyframes"] == n for p in j["peers"])
+sys.exit(0 if merged and held else 1)
+PY
     [ "$(grep -c "merge with .* queued" "${LOG[$r]}")" = "$(grep -c "T12 \|no overlap with\|merge with .* failed" "${LOG[$r]}")" ] || return 1
   done
 }
@@ -178,13 +185,15 @@ stop_all() {
 
 D1=$((150 + RANDOM % 40)); D2=$((190 + RANDOM % 40))
 say "run without kills ($BACKEND, domain $D1)"
-for r in "${ROBOTS[@]}"; do write_config base "$r" "$D1"; start base "$r"; done
+# The run without kills replays fast: with min_keyframes the whole sequence, its results
+# do not depend on the rate.
+for r in "${ROBOTS[@]}"; do write_config base "$r" "$D1" 20; start base "$r"; done
 wait_settled base 90
 stop_all
 say "baseline settled after $(( $(date +%s) - t_begin )) s"
 
 say "run with $TRIES kill -9 ($BACKEND, domain $D2, seed $SEED)"
-for r in "${ROBOTS[@]}"; do write_config kill "$r" "$D2"; start kill "$r"; done
+for r in "${ROBOTS[@]}"; do write_config kill "$r" "$D2" $RATE; start kill "$r"; done
 phases=(ingest merge merge persist)
 declare -A HIT=()
 for ((i = 1; i <= TRIES; i++)); do
@@ -212,13 +221,16 @@ for ((i = 1; i <= TRIES; i++)); do
       grep -q "replay finished" "${LOG[$victim]}" && hit="ingest(after its end)"
       kill -9 "$pid" ;;
     merge)
-      # A merge of either robot queued after the latest start (a restart queues one on both).
+      # A merge in flight on either robot (the victim merging, or serving the spheres of the
+      # other's merge); a restart queues one on the restarted robot at least.
       t0=$(date +%s)
       hit="merge(none queued)"
-      while [ $(( $(date +%s) - t0 )) -lt 20 ]; do
-        q=$(grep -c "merge with .* queued" "${LOG[$victim]}" || true)
-        d=$(grep -c "T12 \|no overlap with\|merge with .* failed" "${LOG[$victim]}" || true)
-        if [ "$q" -gt "$d" ]; then hit=merge; break; fi
+      while [ $(( $(date +%s) - t0 )) -lt 6 ] && [ "$hit" != merge ]; do
+        for r in "$victim" "$other"; do
+          q=$(grep -c "merge with .* queued" "${LOG[$r]}" || true)
+          d=$(grep -c "T12 \|no overlap with\|merge with .* failed" "${LOG[$r]}" || true)
+          if [ "$q" -gt "$d" ]; then hit=merge; fi
+        done
         sleep 0.05
       done
       sleep "0.$((RANDOM % 5))"
@@ -244,6 +256,7 @@ PY
   HIT[$hit]=$(( ${HIT[$hit]:-0} + 1 ))
   persisted=$(python3 "$dir/check_state.py" "$state") || fail "try $i: state of $victim unreadable after kill -9 ($hit)"
   left=$(ls "$state" | grep -c "\.tmp\." || true)
+  restarts_seen=$(grep -c "peer $victim restarted" "${LOG[$other]}" || true)
   start kill "$victim"
   t0=$(date +%s)
   until grep -q "state: restored" "${LOG[$victim]}"; do
@@ -254,7 +267,34 @@ PY
   [ "$restored" -ge "$persisted" ] || fail "try $i: $victim restored $restored keyframes, $persisted were persisted"
   ls "$state" | grep -q "\.tmp\.$pid\$" && fail "try $i: the killed process's temporary file is still there"
   ls "$dir"/kill/state/*/ | grep -q "\.corrupt-" && fail "try $i: a state file was found corrupt: $(grep -h "moved aside" "$dir"/kill/logs/*.log)"
-  echo "try $i: kill -9 $victim ($hit): $persisted keyframes persisted, $left temporary file(s) left, restored $restored"
+  # The peer must hold the restarted robot's whole descriptor set again: it resets what it
+  # holds of a robot when it notices the restart, so what it holds afterwards came from the
+  # restarted process (a results.json of the peer written after the reset says how many).
+  back=""
+  if [ "$restored" -eq $KEYFRAMES ]; then
+    t0=$(date +%s%3N)
+    until [ "$(grep -c "peer $victim restarted" "${LOG[$other]}" || true)" -gt "$restarts_seen" ]; do
+      [ $(( $(date +%s%3N) - t0 )) -lt 20000 ] || fail "try $i: $other did not notice $victim's restart within 20 s"
+      sleep 0.05
+    done
+    python3 - "$dir/kill/state/$other/results.json" "$victim" $KEYFRAMES "$(date +%s.%N)" <<'PY' ||
+import json, os, sys, time
+path, victim, n, seen = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4])
+end = time.time() + 20
+while time.time() < end:
+    try:
+        if os.stat(path).st_mtime > seen:
+            j = json.load(open(path))
+            if any(p["robot"] == victim and p["keyframes"] == n for p in j["peers"]): sys.exit(0)
+    except (OSError, ValueError):
+        pass
+    time.sleep(0.1)
+sys.exit(1)
+PY
+      fail "try $i: $other did not get $victim's $KEYFRAMES descriptors back within 20 s of noticing its restart"
+    back=", $other holds its $KEYFRAMES descriptors again $(( $(date +%s%3N) - t0 )) ms after the restart"
+  fi
+  echo "try $i: kill -9 $victim ($hit): $persisted keyframes persisted, $left temporary file(s) left, restored $restored$back"
 done
 summary=""
 for h in "${!HIT[@]}"; do summary+="$h ${HIT[$h]}, "; done
