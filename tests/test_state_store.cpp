@@ -665,6 +665,70 @@ TEST(StateStore, RestartedDaemonContinuesFromItsStateAndPublishesItAgain) {
   EXPECT_EQ(s.sensor->beams, 5);
 }
 
+// A peer that knew the previous instance resets what it holds of the robot when the new
+// instance's Status reaches it: the restored descriptors must come after that Status, not
+// before (on DDS, reliable transient-local batches can overtake a best-effort heartbeat).
+TEST(StateStore, RestoredDescriptorsFollowTheNewInstancesHeartbeat) {
+  TempDir dir;
+  const SensorInfo sensor = test_sensor();
+  {
+    const int domain = next_domain();
+    const DaemonConfig c = config_for("robot1", domain, dir.path);
+    Daemon d(c, transport::make_transport(c.transport));
+    d.start();
+    for (int k = 0; k < 10; ++k) d.add_keyframe(ring_scan(0.3 * k), at(k), k, &sensor);
+    ASSERT_TRUE(d.wait_ingested(20.0));
+    d.stop();
+  }
+  const int domain = next_domain();
+  // A peer on the bus: heartbeats as robot2, and counts robot1's heartbeats until its first
+  // descriptor batch.
+  transport::TransportConfig tc;
+  tc.backend = "inproc";
+  tc.domain_id = domain;
+  auto peer = transport::make_transport(tc);
+  std::mutex m;
+  int statuses = 0, statuses_before_batch = -1;
+  transport::Handlers h;
+  h.on_status = [&](const transport::Status& s) {
+    std::lock_guard<std::mutex> l(m);
+    if (s.robot_id == "robot1") ++statuses;
+  };
+  h.on_descriptors = [&](const transport::DescriptorBatch& b) {
+    std::lock_guard<std::mutex> l(m);
+    if (b.robot_id == "robot1" && statuses_before_batch < 0) statuses_before_batch = statuses;
+  };
+  peer->start(h);
+  std::atomic<bool> beat{true};
+  std::thread heart([&] {
+    while (beat) {
+      transport::Status s;
+      s.robot_id = "robot2";
+      s.version = FRAME_VERSION;
+      s.descriptor_backend = "fourier";
+      s.instance = 42;
+      peer->publish(s);
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+  });
+  const DaemonConfig c = config_for("robot1", domain, dir.path);
+  Daemon d(c, transport::make_transport(c.transport));
+  ASSERT_EQ(d.stats().restored_keyframes, 10u);
+  d.start();
+  const bool got = eventually([&] {
+    std::lock_guard<std::mutex> l(m);
+    return statuses_before_batch >= 0;
+  }, 5.0);
+  beat = false;
+  heart.join();
+  d.stop();
+  peer->stop();
+  ASSERT_TRUE(got) << "the restored descriptors were never published";
+  // The hold ends two heartbeat periods after a peer was heard: by then at least two
+  // heartbeats of the new instance went out.
+  EXPECT_GE(statuses_before_batch, 2);
+}
+
 TEST(StateStore, DaemonMovesACorruptSnapshotAsideAndStartsEmpty) {
   TempDir dir;
   write_bytes(dir.path + "/keyframes.bin", "FRAMEKF");
