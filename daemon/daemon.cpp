@@ -568,6 +568,7 @@ struct Daemon::Impl {
     if (config.state_dir.empty()) return;
     std::error_code ec;
     if (!std::filesystem::is_directory(config.state_dir, ec)) return;
+    const auto t0 = Clock::now();
     if (const size_t n = remove_stale_temporaries(config.state_dir))
       log->warn("state: removed {} temporary file(s) a killed write left in {}", n, config.state_dir);
     const auto report = [&](const LoadReport& r, const char* what) {
@@ -610,9 +611,9 @@ struct Daemon::Impl {
     stats.restored_merges = records.size();
     stats.merges = records.size();
     hold_restored = !own.keyframes.empty() || !restored_results.empty();
-    log->info("state: restored {} keyframes, {} map points, {} results, {} merge records from {}",
+    log->info("state: restored {} keyframes, {} map points, {} results, {} merge records from {} in {:.0f} ms",
               stats.restored_keyframes, stats.restored_map_points, stats.restored_results, stats.restored_merges,
-              config.state_dir);
+              config.state_dir, std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
   }
 
   // Whether the restored batches may go out now; publishes the restored results when so.

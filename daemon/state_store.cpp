@@ -134,7 +134,13 @@ bool read_file(const std::string& path, uintmax_t max_bytes, std::string* out, s
     *why = std::to_string(st.st_size) + " bytes is more than the " + std::to_string(max_bytes) + " accepted";
     return false;
   }
-  out->resize(static_cast<size_t>(st.st_size));
+  try {
+    out->resize(static_cast<size_t>(st.st_size));
+  } catch (const std::exception&) {  // bad_alloc / length_error: more than this machine holds
+    ::close(fd);
+    *why = std::to_string(st.st_size) + " bytes do not fit in memory";
+    return false;
+  }
   size_t got = 0;
   while (got < out->size()) {
     const ssize_t n = ::read(fd, &(*out)[got], out->size() - got);
