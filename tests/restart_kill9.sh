@@ -257,6 +257,7 @@ PY
   persisted=$(python3 "$dir/check_state.py" "$state") || fail "try $i: state of $victim unreadable after kill -9 ($hit)"
   left=$(ls "$state" | grep -c "\.tmp\." || true)
   restarts_seen=$(grep -c "peer $victim restarted" "${LOG[$other]}" || true)
+  knew=$(grep -c "discovered peer $victim\|peer $victim restarted" "${LOG[$other]}" || true)
   start kill "$victim"
   t0=$(date +%s)
   until grep -q "state: restored" "${LOG[$victim]}"; do
@@ -273,7 +274,8 @@ PY
   back=""
   if [ "$restored" -eq $KEYFRAMES ]; then
     t0=$(date +%s%3N)
-    until [ "$(grep -c "peer $victim restarted" "${LOG[$other]}" || true)" -gt "$restarts_seen" ]; do
+    # (A peer that never heard the killed process has nothing of it to reset.)
+    until [ "$knew" = 0 ] || [ "$(grep -c "peer $victim restarted" "${LOG[$other]}" || true)" -gt "$restarts_seen" ]; do
       [ $(( $(date +%s%3N) - t0 )) -lt 20000 ] || fail "try $i: $other did not notice $victim's restart within 20 s"
       sleep 0.05
     done
