@@ -580,7 +580,9 @@ struct Daemon::Impl {
       for (const auto& d : r.dropped) log->warn("state: {}: dropped {}", r.file, d);
     };
     Snapshot snap;
-    const LoadReport rs = load_snapshot(config.state_dir, config.robot_id, backend->name(), config.daemon.map_voxel_m, &snap);
+    const LoadReport rs = load_snapshot(config.state_dir, config.robot_id,
+                                        descriptor_identity(backend->name(), config.merge.descriptor),
+                                        config.daemon.map_voxel_m, &snap);
     report(rs, "keyframes and map");
     if (rs.status == LoadStatus::loaded) {
       own.keyframes = std::move(snap.keyframes);
@@ -655,7 +657,7 @@ struct Daemon::Impl {
       s.sensor = snapshot_sensor;
     }
     s.robot_id = config.robot_id;
-    s.backend = backend->name();
+    s.backend = descriptor_identity(backend->name(), config.merge.descriptor);
     s.voxel_m = config.daemon.map_voxel_m;
     save_snapshot(config.state_dir, s);
     snapshot_keyframes = s.keyframes.size();

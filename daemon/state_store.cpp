@@ -14,6 +14,7 @@
 #include <ctime>
 #include <filesystem>
 #include <limits>
+#include <sstream>
 #include <stdexcept>
 
 #include <fcntl.h>
@@ -366,9 +367,16 @@ size_t remove_stale_temporaries(const std::string& dir) {
 
 // ---- keyframes.bin -------------------------------------------------------------------
 
+std::string descriptor_identity(const std::string& backend_name, const DescriptorConfig& c) {
+  std::ostringstream o;
+  o << backend_name << " sectors=" << c.sectors << " rows=" << c.rows << " band_deg=" << c.band_deg
+    << " band_floor_deg=" << c.band_floor_deg << " range_m=" << c.min_range_m << ".." << c.max_range_m;
+  return o.str();
+}
+
 std::string encode_snapshot(const Snapshot& s) {
-  if (s.robot_id.size() > kMaxIdLength || s.backend.size() > kMaxIdLength)
-    throw std::invalid_argument("snapshot: robot id or backend name longer than 64");
+  if (s.robot_id.size() > kMaxIdLength || s.backend.size() > kMaxBackendLength)
+    throw std::invalid_argument("snapshot: robot id or descriptor identity too long");
   const uint32_t q_dim = s.keyframes.empty() ? 0 : static_cast<uint32_t>(s.keyframes[0].d.q.size());
   const uint32_t w_dim = s.keyframes.empty() ? 0 : static_cast<uint32_t>(s.keyframes[0].d.w.size());
   if (q_dim > kMaxDescriptorDim || w_dim > kMaxDescriptorDim)
@@ -446,7 +454,7 @@ LoadReport load_snapshot(const std::string& dir, const std::string& robot_id, co
   uint8_t has_sensor = 0, estimated = 0;
   SensorInfo si;
   uint32_t payload_crc = 0, header_crc = 0;
-  bool ok = in.get_string(&s.robot_id, kMaxIdLength) && in.get_string(&s.backend, kMaxIdLength) && in.get(&q_dim) &&
+  bool ok = in.get_string(&s.robot_id, kMaxIdLength) && in.get_string(&s.backend, kMaxBackendLength) && in.get(&q_dim) &&
             in.get(&w_dim) && in.get(&s.voxel_m) && in.get(&n_kf) && in.get(&n_pts) && in.get(&has_sensor) &&
             in.get(&si.beams) && in.get(&si.vfov_min_deg) && in.get(&si.vfov_max_deg) && in.get(&si.max_range_m) &&
             in.get(&estimated) && in.get(&payload_bytes) && in.get(&payload_crc);

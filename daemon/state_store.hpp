@@ -26,6 +26,7 @@
 #pragma once
 
 #include "core/common/types.hpp"
+#include "core/descriptor/descriptor.hpp"
 #include "daemon/daemon.hpp"
 #include "transport/transport.hpp"
 
@@ -39,8 +40,11 @@ namespace frame::daemon {
 inline constexpr const char* kResultsFile = "results.json";
 inline constexpr const char* kSnapshotFile = "keyframes.bin";
 inline constexpr uint32_t kSnapshotVersion = 1;
-// Longest robot id (config/SCHEMA.md: 1-64 chars) and descriptor backend name accepted.
+// Longest robot id accepted (config/SCHEMA.md: 1-64 chars).
 inline constexpr size_t kMaxIdLength = 64;
+// Longest descriptor identity accepted: the backend's name and the parameters its
+// descriptors depend on (descriptor_identity()).
+inline constexpr size_t kMaxBackendLength = 256;
 // No descriptor vector is larger than this (the default backend: q 64, w 240 floats);
 // a header claiming more is corrupt, not a future backend.
 inline constexpr uint32_t kMaxDescriptorDim = 65536;
@@ -66,12 +70,17 @@ struct LoadReport {
 // What keyframes.bin holds.
 struct Snapshot {
   std::string robot_id;
-  std::string backend;        // descriptor backend name
+  std::string backend;        // descriptor_identity() of the backend the descriptors came from
   double voxel_m = 0.1;       // the voxel map's voxel size
   std::vector<KeyframeDescriptor> keyframes;  // keyframe k has index k
   Cloud map_points;           // VoxelMap::points(): one centroid a voxel
   std::optional<SensorInfo> sensor;  // the sensor the descriptors were computed with
 };
+
+// What restored descriptors must have been computed with to be comparable with new ones:
+// the backend's name and the descriptor parameters (sectors, rows, band, ranges). Two
+// configs that differ here produce descriptors of another size or meaning.
+std::string descriptor_identity(const std::string& backend_name, const DescriptorConfig& c);
 
 // The byte image of a snapshot (what save_snapshot writes). Throws std::invalid_argument
 // when the snapshot cannot be read back (ids too long, q/w sizes differ between keyframes,
@@ -81,7 +90,8 @@ std::string encode_snapshot(const Snapshot& s);
 // Writes dir/keyframes.bin atomically. Throws std::runtime_error on an I/O failure.
 void save_snapshot(const std::string& dir, const Snapshot& s);
 
-// Reads dir/keyframes.bin. Every allocation is bounded by the file's real size before it
+// Reads dir/keyframes.bin; `backend_name` is compared with the snapshot's backend field as
+// is (the daemon passes descriptor_identity()). Every allocation is bounded by the file's real size before it
 // is made. A file that fails any check is moved aside and `out` is left empty.
 LoadReport load_snapshot(const std::string& dir, const std::string& robot_id, const std::string& backend_name,
                          double map_voxel_m, Snapshot* out);

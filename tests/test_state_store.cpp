@@ -603,7 +603,7 @@ TEST(StateStore, RestartedDaemonContinuesFromItsStateAndPublishesItAgain) {
     ASSERT_TRUE(eventually([&] { return d.stats().snapshots_saved >= 1; }, 5.0));
     ASSERT_TRUE(eventually([&] {
       Snapshot s;
-      return load_snapshot(dir.path, "robot1", "fourier", 0.1, &s).status == LoadStatus::loaded && s.keyframes.size() == 12;
+      return load_snapshot(dir.path, "robot1", descriptor_identity("fourier", DescriptorConfig{}), 0.1, &s).status == LoadStatus::loaded && s.keyframes.size() == 12;
     }, 5.0));
     const uint64_t saved = d.stats().snapshots_saved;
     EXPECT_GE(d.stats().snapshot_bytes, map_points * 12) << "the map points are 12 bytes each";
@@ -659,7 +659,7 @@ TEST(StateStore, RestartedDaemonContinuesFromItsStateAndPublishesItAgain) {
   EXPECT_EQ(j["results"].size(), 1u);
   EXPECT_EQ(j["merges"].size(), 1u) << "the merge history survives the restart";
   Snapshot s;
-  ASSERT_EQ(load_snapshot(dir.path, "robot1", "fourier", 0.1, &s).status, LoadStatus::loaded);
+  ASSERT_EQ(load_snapshot(dir.path, "robot1", descriptor_identity("fourier", DescriptorConfig{}), 0.1, &s).status, LoadStatus::loaded);
   EXPECT_EQ(s.keyframes.size(), 15u);
   ASSERT_TRUE(s.sensor.has_value());
   EXPECT_EQ(s.sensor->beams, 5);
@@ -727,6 +727,30 @@ TEST(StateStore, RestoredDescriptorsFollowTheNewInstancesHeartbeat) {
   // The hold ends two heartbeat periods after a peer was heard: by then at least two
   // heartbeats of the new instance went out.
   EXPECT_GE(statuses_before_batch, 2);
+}
+
+// Descriptors computed with other parameters are not comparable with new ones: a restart
+// with another descriptor.sectors does not restore them.
+TEST(StateStore, DaemonWithOtherDescriptorParametersDoesNotRestore) {
+  TempDir dir;
+  const SensorInfo sensor = test_sensor();
+  DaemonConfig c = config_for("robot1", next_domain(), dir.path);
+  {
+    Daemon d(c, transport::make_transport(c.transport));
+    d.start();
+    for (int k = 0; k < 6; ++k) d.add_keyframe(ring_scan(0.3 * k), at(k), k, &sensor);
+    ASSERT_TRUE(d.wait_ingested(20.0));
+    d.stop();
+  }
+  {
+    Daemon d(c, transport::make_transport(c.transport));
+    EXPECT_EQ(d.stats().restored_keyframes, 6u);
+  }
+  c.merge.descriptor.sectors = 90;
+  Daemon d(c, transport::make_transport(c.transport));
+  EXPECT_EQ(d.stats().restored_keyframes, 0u);
+  EXPECT_EQ(d.stats().state_files_moved_aside, 1u);
+  EXPECT_EQ(descriptor_identity("fourier", c.merge.descriptor), "fourier sectors=90 rows=16 band_deg=10 band_floor_deg=-6 range_m=0.8..60");
 }
 
 TEST(StateStore, DaemonMovesACorruptSnapshotAsideAndStartsEmpty) {
