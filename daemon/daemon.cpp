@@ -643,6 +643,9 @@ struct Daemon::Impl {
   // times the last one's duration, so snapshots take at most ~10 % of the service thread;
   // a stop (running false) always saves.
   static constexpr double kSnapshotDutyFactor = 10.0;
+  // A failed write (disk full, read-only) is retried after this long (s), not at every
+  // persist, which would log an error every 2 s.
+  static constexpr double kSnapshotRetryS = 30.0;
   double next_snapshot_time = 0.0;
 
   void save_snapshot_if_changed() {
@@ -717,10 +720,18 @@ struct Daemon::Impl {
   void persist() {
     try {
       std::filesystem::create_directories(config.state_dir);
-      save_snapshot_if_changed();  // restart without loss
+      // restart without loss: a snapshot that cannot be written (disk full) must not keep
+      // results.json from being written, hence its own try.
+      try {
+        save_snapshot_if_changed();
+      } catch (const std::exception& e) {
+        next_snapshot_time = now() + kSnapshotRetryS;
+        log->error("cannot write {}/{}: {}; retrying in {:.0f} s", config.state_dir, kSnapshotFile, e.what(),
+                   kSnapshotRetryS);
+      }
       write_state_file_atomic(config.state_dir + "/" + kResultsFile, state_json());
     } catch (const std::exception& e) {
-      log->error("cannot write the state in {}: {}", config.state_dir, e.what());
+      log->error("cannot write {}/{}: {}", config.state_dir, kResultsFile, e.what());
     }
   }
 };

@@ -753,6 +753,23 @@ TEST(StateStore, DaemonWithOtherDescriptorParametersDoesNotRestore) {
   EXPECT_EQ(descriptor_identity("fourier", c.merge.descriptor), "fourier sectors=90 rows=16 band_deg=10 band_floor_deg=-6 range_m=0.8..60");
 }
 
+// A snapshot that cannot be written (here its temporary path is taken by a directory, as a
+// full disk would fail it) does not keep results.json from being written.
+TEST(StateStore, UnwritableSnapshotStillWritesResults) {
+  TempDir dir;
+  fs::create_directories(dir.path + "/" + kSnapshotFile + ".tmp." + std::to_string(::getpid()));
+  const SensorInfo sensor = test_sensor();
+  const DaemonConfig c = config_for("robot1", next_domain(), dir.path);
+  Daemon d(c, transport::make_transport(c.transport));
+  d.start();
+  for (int k = 0; k < 3; ++k) d.add_keyframe(ring_scan(0.3 * k), at(k), k, &sensor);
+  ASSERT_TRUE(d.wait_ingested(20.0));
+  d.stop();
+  EXPECT_FALSE(fs::exists(dir.path + "/" + kSnapshotFile));
+  ASSERT_TRUE(fs::exists(dir.path + "/results.json"));
+  EXPECT_EQ(nlohmann::json::parse(read_bytes(dir.path + "/results.json"))["keyframes"], 3);
+}
+
 TEST(StateStore, DaemonMovesACorruptSnapshotAsideAndStartsEmpty) {
   TempDir dir;
   write_bytes(dir.path + "/keyframes.bin", "FRAMEKF");
