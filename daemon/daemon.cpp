@@ -6,6 +6,7 @@
 #include "core/submap/voxel.hpp"
 #include "daemon/identity.hpp"
 #include "daemon/sphere_queue.hpp"
+#include "daemon/state_store.hpp"
 #include "daemon/submap_client.hpp"
 #include "transport/submap_codec.hpp"
 #include "transport/validate.hpp"
@@ -24,6 +25,7 @@
 #include <set>
 #include <shared_mutex>
 #include <thread>
+#include <variant>
 
 namespace frame::daemon {
 
@@ -120,6 +122,21 @@ struct QueuedKeyframe {
   std::optional<SensorInfo> sensor;
 };
 
+// A message that speaks as a robot, as heard (kept aside while its speaker's claim waits).
+using Heard = std::variant<transport::Status, transport::DescriptorBatch, transport::MergeResultMsg>;
+// Kept aside a (robot id, participant): a restart's statuses, its first descriptor batches
+// (a 1000-keyframe map in batches of 10 is 100) and results, for the peer timeout.
+constexpr size_t kHeldBackMessages = 256;
+// ... and at most these bytes of it (a batch may hold up to 10k keyframes on the wire).
+constexpr size_t kHeldBackBytes = 16u << 20;
+
+size_t heard_bytes(const Heard& m) {
+  if (const auto* b = std::get_if<transport::DescriptorBatch>(&m)) return transport::wire_bytes(*b);
+  return 256;  // a Status or a MergeResult: a few hundred bytes
+}
+// Participants kept aside a robot id: a restart or two, and an impostor or two.
+constexpr size_t kHeldBackParticipants = 4;
+
 // A sphere computed for one request, reused for an identical one.
 struct CachedSphere {
   int keyframe = -1;
@@ -148,6 +165,7 @@ struct Daemon::Impl {
       std::lock_guard<std::mutex> lock(mutex);
       return identity.speaks_for(robot, from.participant);
     });
+    restore_state();  // restart without loss
   }
 
   const DaemonConfig& config;
@@ -181,6 +199,13 @@ struct Daemon::Impl {
   ResultGraph graph;
   std::map<std::string, transport::MergeResultMsg> results;  // own current result per peer
   std::map<std::pair<std::string, std::string>, transport::MergeResultMsg> swarm;  // seen on the bus
+  // What participants that do not hold the id they speak as said (hear_locked), by id and
+  // participant: bounded, and used only if that participant takes the id over.
+  struct HeldBack {
+    std::deque<Heard> messages;
+    size_t bytes = 0;
+  };
+  std::map<std::string, std::map<std::string, HeldBack>> held_back;
   // Results about robots not heard of yet (transient-local replay may bring them first).
   std::map<std::pair<std::string, std::string>, transport::MergeResultMsg> unconfirmed;
   std::vector<MergeRecord> records;
@@ -220,18 +245,91 @@ struct Daemon::Impl {
     drop_locked(kind, why, from, speaks_as, detail);
   }
 
-  // The identity check of every message that speaks as a robot: true when it may be used.
-  bool admit_locked(MessageKind kind, const std::string& robot_id, const transport::Origin& from) {
+  // A message that speaks as a robot: its speaker is checked (daemon/identity.hpp), then it
+  // is used. One from a participant that does not hold the id is an impostor's, or a
+  // restarted robot's whose old participant DDS has not reported gone yet: it is counted
+  // and kept aside (bounded), and used if that participant takes the id over, so that a
+  // restart loses none of the descriptors it sent meanwhile (transient-local history is
+  // delivered once).
+  void hear_locked(MessageKind kind, const std::string& robot_id, const transport::Origin& from, Heard msg) {
     const Claim c = identity.claim(robot_id, from.participant, now());
     switch (c) {
-      case Claim::accepted: return true;
-      case Claim::own_id: drop_locked(kind, DropReason::own_id, from, robot_id); return false;
-      case Claim::not_in_swarm: drop_locked(kind, DropReason::not_in_swarm, from, robot_id); return false;
-      case Claim::impostor:
+      case Claim::accepted: break;
+      case Claim::own_id: return drop_locked(kind, DropReason::own_id, from, robot_id);
+      case Claim::not_in_swarm: return drop_locked(kind, DropReason::not_in_swarm, from, robot_id);
+      case Claim::impostor: {
         drop_locked(kind, DropReason::impostor, from, robot_id, "held by participant " + identity.holder(robot_id));
-        return false;
+        auto& challengers = held_back[robot_id];
+        if (!challengers.count(from.participant) && challengers.size() >= kHeldBackParticipants) return;
+        auto& q = challengers[from.participant];
+        const size_t bytes = heard_bytes(msg);
+        if (bytes > kHeldBackBytes) return;
+        q.bytes += bytes;
+        q.messages.push_back(std::move(msg));
+        while (q.messages.size() > kHeldBackMessages || q.bytes > kHeldBackBytes) {
+          q.bytes -= heard_bytes(q.messages.front());
+          q.messages.pop_front();
+        }
+        return;
+      }
     }
-    return false;
+    auto it = held_back.find(robot_id);
+    if (it != held_back.end()) {
+      // This participant holds the id now: what it said while it did not is heard first,
+      // statuses before the rest (a new instance's status resets what is kept of the old).
+      std::deque<Heard> earlier;
+      if (auto q = it->second.find(from.participant); q != it->second.end()) earlier = std::move(q->second.messages);
+      held_back.erase(it);
+      for (auto& m : earlier)
+        if (std::holds_alternative<transport::Status>(m)) use_locked(m, from);
+      if (std::holds_alternative<transport::Status>(msg)) use_locked(msg, from);
+      for (auto& m : earlier)
+        if (!std::holds_alternative<transport::Status>(m)) use_locked(m, from);
+      if (!std::holds_alternative<transport::Status>(msg)) use_locked(msg, from);
+      return;
+    }
+    use_locked(msg, from);
+  }
+
+  void use_locked(const Heard& msg, const transport::Origin& from) {
+    if (const auto* s = std::get_if<transport::Status>(&msg)) {
+      log_event(peers.on_status(*s, now()));
+      promote_unconfirmed_locked();
+    } else if (const auto* b = std::get_if<transport::DescriptorBatch>(&msg)) {
+      use_descriptors_locked(*b, from);
+    } else if (const auto* r = std::get_if<transport::MergeResultMsg>(&msg)) {
+      use_result_locked(*r, from);
+    }
+  }
+
+  void use_descriptors_locked(const transport::DescriptorBatch& b, const transport::Origin& from) {
+    // Same backend, other sizes: not comparable, and merge_maps would fail on them. An
+    // other backend is reported incompatible by the peer table.
+    if (b.backend == backend->name())
+      for (const auto& k : b.keyframes)
+        if (k.q.size() != static_cast<size_t>(backend->q_size()) || k.w.size() != static_cast<size_t>(backend->w_size()))
+          return drop_locked(MessageKind::descriptors, DropReason::wrong_dims, from, b.robot_id,
+                             "keyframe " + std::to_string(k.keyframe) + " has q " + std::to_string(k.q.size()) +
+                                 " / w " + std::to_string(k.w.size()) + ", expected " +
+                                 std::to_string(backend->q_size()) + " / " + std::to_string(backend->w_size()));
+    log_event(peers.on_descriptors(b, transport::wire_bytes(b), now()));
+    promote_unconfirmed_locked();
+  }
+
+  void use_result_locked(const transport::MergeResultMsg& r, const transport::Origin& from) {
+    if (r.peer_id == r.robot_id || !identity.in_swarm(r.peer_id))
+      return drop_locked(MessageKind::merge_result, DropReason::not_in_swarm, from, r.robot_id,
+                         "about \"" + r.peer_id + "\"");
+    if (!known_robot_locked(r.peer_id)) {
+      const bool first = unconfirmed.count({r.robot_id, r.peer_id}) == 0;
+      unconfirmed[{r.robot_id, r.peer_id}] = r;
+      if (first)
+        drop_locked(MessageKind::merge_result, DropReason::unknown_robot, from, r.robot_id,
+                    "about \"" + r.peer_id + "\", kept aside until it is heard");
+      return;
+    }
+    swarm[{r.robot_id, r.peer_id}] = r;
+    graph.add(r);
   }
 
   // Results kept aside until the robots they name are heard of.
@@ -274,27 +372,14 @@ struct Daemon::Impl {
         log_event(peers.on_status(s, now()));
         return;
       }
-      if (!admit_locked(MessageKind::status, s.robot_id, from)) return;
-      log_event(peers.on_status(s, now()));
-      promote_unconfirmed_locked();
+      hear_locked(MessageKind::status, s.robot_id, from, Heard{s});
     };
     h.on_descriptors = [this](const transport::DescriptorBatch& b, const transport::Origin& from) {
       if (const auto bad = transport::validate(b))
         return drop(MessageKind::descriptors, DropReason::invalid, from, b.robot_id, transport::describe(*bad));
       std::lock_guard<std::mutex> lock(mutex);
       if (b.robot_id == config.robot_id) return;  // another process with our id: reported by on_status
-      if (!admit_locked(MessageKind::descriptors, b.robot_id, from)) return;
-      // Same backend, other sizes: not comparable, and merge_maps would fail on them. An
-      // other backend is reported incompatible by the peer table.
-      if (b.backend == backend->name())
-        for (const auto& k : b.keyframes)
-          if (k.q.size() != static_cast<size_t>(backend->q_size()) || k.w.size() != static_cast<size_t>(backend->w_size()))
-            return drop_locked(MessageKind::descriptors, DropReason::wrong_dims, from, b.robot_id,
-                               "keyframe " + std::to_string(k.keyframe) + " has q " + std::to_string(k.q.size()) +
-                                   " / w " + std::to_string(k.w.size()) + ", expected " +
-                                   std::to_string(backend->q_size()) + " / " + std::to_string(backend->w_size()));
-      log_event(peers.on_descriptors(b, transport::wire_bytes(b), now()));
-      promote_unconfirmed_locked();
+      hear_locked(MessageKind::descriptors, b.robot_id, from, Heard{b});
     };
     h.on_submap_request = [this](const transport::SubmapRequest& r, const transport::Origin& from) {
       if (r.responder != config.robot_id) return;
@@ -333,20 +418,7 @@ struct Daemon::Impl {
         return drop(MessageKind::merge_result, DropReason::invalid, from, r.robot_id, transport::describe(*bad));
       std::lock_guard<std::mutex> lock(mutex);
       // Only the robot a result names speaks for it: robot_id is its author.
-      if (!admit_locked(MessageKind::merge_result, r.robot_id, from)) return;
-      if (r.peer_id == r.robot_id || !identity.in_swarm(r.peer_id))
-        return drop_locked(MessageKind::merge_result, DropReason::not_in_swarm, from, r.robot_id,
-                           "about \"" + r.peer_id + "\"");
-      if (!known_robot_locked(r.peer_id)) {
-        const bool first = unconfirmed.count({r.robot_id, r.peer_id}) == 0;
-        unconfirmed[{r.robot_id, r.peer_id}] = r;
-        if (first)
-          drop_locked(MessageKind::merge_result, DropReason::unknown_robot, from, r.robot_id,
-                      "about \"" + r.peer_id + "\", kept aside until it is heard");
-        return;
-      }
-      swarm[{r.robot_id, r.peer_id}] = r;
-      graph.add(r);
+      hear_locked(MessageKind::merge_result, r.robot_id, from, Heard{r});
     };
     h.on_keyframe = [this](const transport::KeyframeMsg& k, const transport::Origin& from) {
       if (k.robot_id != config.robot_id) return;
@@ -433,6 +505,7 @@ struct Daemon::Impl {
       kd.keyframe = static_cast<int>(own.keyframes.size());
       own.map.insert(k.scan, k.T_map_sensor);
       own.keyframes.push_back(kd);
+      snapshot_sensor = sensor;  // restart without loss: the sensor the snapshot's descriptors used
       n_keyframes = own.keyframes.size();
       n_points = own.map.size();
     }
@@ -489,6 +562,7 @@ struct Daemon::Impl {
   }
 
   void flush_batch(double t, double& last_flush) {
+    if (hold_restored && !release_restored(t)) return;  // restart without loss
     transport::DescriptorBatch b;
     {
       std::lock_guard<std::mutex> lock(mutex);
@@ -788,6 +862,136 @@ struct Daemon::Impl {
     }
   }
 
+  // ---- restart without loss (daemon/state_store.hpp) --------------------------------
+  // At construction the snapshot (own keyframes and map) and results.json are read back; the
+  // restored descriptors and results are published again, since peers may have restarted
+  // too. persist() saves the snapshot when the keyframes changed since the last save.
+
+  std::optional<SensorInfo> snapshot_sensor;  // written under map_mutex by the ingest thread
+  size_t snapshot_keyframes = 0;              // keyframes in keyframes.bin (as loaded or last saved)
+  bool snapshot_saved = false;                // keyframes.bin matches snapshot_keyframes
+  // A peer that knew our previous instance resets what it holds of us when our new Status
+  // reaches it: descriptors arriving before that would be thrown away. So the restored
+  // batches and results wait until a peer has been heard for two heartbeats (by then our
+  // Status has reached it), or the peer timeout passed with nobody heard (late joiners get
+  // them from the transient-local history).
+  bool hold_restored = false;
+  double restored_peer_heard_at = -1.0;
+  std::vector<transport::MergeResultMsg> restored_results;
+
+  void restore_state() {
+    if (config.state_dir.empty()) return;
+    std::error_code ec;
+    if (!std::filesystem::is_directory(config.state_dir, ec)) return;
+    const auto t0 = Clock::now();
+    if (const size_t n = remove_stale_temporaries(config.state_dir))
+      log->warn("state: removed {} temporary file(s) a killed write left in {}", n, config.state_dir);
+    const auto report = [&](const LoadReport& r, const char* what) {
+      if (r.status == LoadStatus::moved_aside) {
+        ++stats.state_files_moved_aside;
+        log->error("state: {} is {} ({}): moved aside to {}; starting without its {}", r.file, to_string(r.problem),
+                   r.detail, r.moved_to.empty() ? "(nowhere, ignored)" : r.moved_to, what);
+      }
+      for (const auto& d : r.dropped) log->warn("state: {}: dropped {}", r.file, d);
+    };
+    Snapshot snap;
+    const LoadReport rs = load_snapshot(config.state_dir, config.robot_id,
+                                        descriptor_identity(backend->name(), config.merge.descriptor),
+                                        config.daemon.map_voxel_m, &snap);
+    report(rs, "keyframes and map");
+    if (rs.status == LoadStatus::loaded) {
+      own.keyframes = std::move(snap.keyframes);
+      own.map.insert(snap.map_points);
+      if (snap.sensor) sensor = snapshot_sensor = snap.sensor;
+      for (const auto& kd : own.keyframes) {
+        transport::KeyframeDescriptorMsg m;
+        m.keyframe = kd.keyframe;
+        m.pose = to_pose12(kd.T_map_sensor);
+        m.q = kd.d.q;
+        m.w = kd.d.w;
+        batch.push_back(std::move(m));
+      }
+      snapshot_keyframes = own.keyframes.size();
+      snapshot_saved = true;
+      stats.keyframes = stats.restored_keyframes = own.keyframes.size();
+      stats.map_points = stats.restored_map_points = own.map.size();
+    }
+    std::vector<transport::MergeResultMsg> loaded;
+    const LoadReport rr = load_results(config.state_dir, config.robot_id, &loaded, &records);
+    report(rr, "results");
+    for (const auto& m : loaded) {
+      results[m.peer_id] = m;
+      if (m.status == "merged") graph.add(m);
+    }
+    restored_results = loaded;
+    stats.restored_results = loaded.size();
+    stats.restored_merges = records.size();
+    stats.merges = records.size();
+    hold_restored = !own.keyframes.empty() || !restored_results.empty();
+    log->info("state: restored {} keyframes, {} map points, {} results, {} merge records from {} in {:.0f} ms",
+              stats.restored_keyframes, stats.restored_map_points, stats.restored_results, stats.restored_merges,
+              config.state_dir, std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+  }
+
+  // Whether the restored batches may go out now; publishes the restored results when so.
+  bool release_restored(double t) {
+    std::vector<transport::MergeResultMsg> out;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (restored_peer_heard_at < 0 && !peers.peers().empty()) restored_peer_heard_at = t;
+      const bool heard = restored_peer_heard_at >= 0 && t - restored_peer_heard_at >= 2.0 * config.daemon.status_period_s;
+      if (!heard && t < config.daemon.peer_timeout_s) return false;
+      hold_restored = false;
+      for (const auto& r : restored_results) {
+        auto cur = results.find(r.peer_id);
+        if (cur != results.end() && cur->second.stamp == r.stamp) out.push_back(r);  // not replaced meanwhile
+      }
+      restored_results.clear();
+    }
+    for (const auto& r : out) transport->publish(r);
+    log->info("state: published the restored descriptors and {} restored results", out.size());
+    return true;
+  }
+
+  // A snapshot rewrites the whole map: on a large map, one every persist (2 s) would take
+  // the service thread (heartbeats, sphere replies) and the disk. Each save waits this many
+  // times the last one's duration, so snapshots take at most ~10 % of the service thread;
+  // a stop (running false) always saves.
+  static constexpr double kSnapshotDutyFactor = 10.0;
+  // A failed write (disk full, read-only) is retried after this long (s), not at every
+  // persist, which would log an error every 2 s.
+  static constexpr double kSnapshotRetryS = 30.0;
+  double next_snapshot_time = 0.0;
+
+  void save_snapshot_if_changed() {
+    if (running && now() < next_snapshot_time) return;
+    Snapshot s;
+    const auto t0 = Clock::now();
+    {
+      std::shared_lock<std::shared_mutex> lock(map_mutex);
+      if (snapshot_saved && own.keyframes.size() == snapshot_keyframes) return;
+      s.keyframes = own.keyframes;
+      s.map_points = own.map.points();
+      s.sensor = snapshot_sensor;
+    }
+    s.robot_id = config.robot_id;
+    s.backend = descriptor_identity(backend->name(), config.merge.descriptor);
+    s.voxel_m = config.daemon.map_voxel_m;
+    save_snapshot(config.state_dir, s);
+    snapshot_keyframes = s.keyframes.size();
+    snapshot_saved = true;
+    const double took_s = std::chrono::duration<double>(Clock::now() - t0).count();
+    next_snapshot_time = now() + kSnapshotDutyFactor * took_s;
+    std::error_code ec;
+    const auto bytes = std::filesystem::file_size(config.state_dir + "/" + kSnapshotFile, ec);
+    log->debug("state: snapshot of {} keyframes and {} map points, {} bytes in {:.1f} ms", s.keyframes.size(),
+               s.map_points.size(), ec ? 0 : bytes, took_s * 1e3);
+    std::lock_guard<std::mutex> lock(mutex);
+    ++stats.snapshots_saved;
+    stats.snapshot_bytes = ec ? 0 : static_cast<uint64_t>(bytes);
+    stats.snapshot_save_ms = took_s * 1e3;
+  }
+
   // ---- persist thread ---------------------------------------------------------------
 
   void persist_loop() {
@@ -867,9 +1071,18 @@ struct Daemon::Impl {
     if (config.state_dir.empty()) return;
     try {
       std::filesystem::create_directories(config.state_dir);
-      write_file_atomic(config.state_dir + "/results.json", state_json());
+      // A snapshot that cannot be written (disk full) must not keep results.json from
+      // being written, hence its own try.
+      try {
+        save_snapshot_if_changed();
+      } catch (const std::exception& e) {
+        next_snapshot_time = now() + kSnapshotRetryS;
+        log->error("cannot write {}/{}: {}; retrying in {:.0f} s", config.state_dir, kSnapshotFile, e.what(),
+                   kSnapshotRetryS);
+      }
+      write_state_file_atomic(config.state_dir + "/" + kResultsFile, state_json());
     } catch (const std::exception& e) {
-      log->error("cannot write {}/results.json: {}", config.state_dir, e.what());
+      log->error("cannot write {}/{}: {}", config.state_dir, kResultsFile, e.what());
     }
   }
 };

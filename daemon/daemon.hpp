@@ -88,6 +88,15 @@ struct DaemonStats {
   uint64_t dropped_of(MessageKind k, DropReason r) const {
     return dropped[static_cast<size_t>(k)][static_cast<size_t>(r)];
   }
+  // Restart without loss: what was read back from state_dir at construction.
+  size_t restored_keyframes = 0;        // from keyframes.bin (the replay resumes after them)
+  size_t restored_map_points = 0;
+  size_t restored_results = 0;          // from results.json, published again
+  size_t restored_merges = 0;           // merge history records from results.json
+  uint64_t state_files_moved_aside = 0; // corrupt, truncated or another robot's: not trusted
+  uint64_t snapshots_saved = 0;         // keyframes.bin writes (only when keyframes changed)
+  uint64_t snapshot_bytes = 0;          // size of the last one
+  double snapshot_save_ms = 0.0;        // copy + encode + write + fsync of the last one
 };
 
 class Daemon {

@@ -86,3 +86,13 @@ endif()
 if(TARGET test_wire_validate)
   target_link_libraries(test_wire_validate PRIVATE frame_transport frame_daemon_lib)
 endif()
+
+# restart without loss: kill -9 at random points of ingest, merge and persist of two real
+# framed processes on loopback Cyclone DDS; after each restart the state files parse and
+# nothing persisted is lost, and the run ends with the results of a run without kills.
+# RUN_SERIAL: it times kills against the daemons' phases, which a loaded CPU stretches.
+if(TARGET frame AND TARGET framed AND TARGET frame_idl_cyclone)
+  add_test(NAME restart_kill9
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/restart_kill9.sh $<TARGET_FILE:frame> $<TARGET_FILE:framed> cyclonedds)
+  set_tests_properties(restart_kill9 PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE)
+endif()

@@ -317,3 +317,59 @@ TEST_P(DaemonHostile, SilentFakeRobotCostsOneTimeout) {
 
 INSTANTIATE_TEST_SUITE_P(Backends, DaemonHostile, ::testing::Values("inproc", "cyclonedds", "fastdds"),
                          [](const ::testing::TestParamInfo<std::string>& i) { return i.param; });
+
+// A robot restarted with kill -9: its old participant is silent but not reported gone, so
+// its new participant is not believed until the old one's claim runs out (peer_timeout_s).
+// What the new one said meanwhile (its transient-local descriptors, delivered once) is kept
+// aside and used when it takes the id over: the restart loses nothing.
+TEST(DaemonRestartedPeer, WhatItSaidBeforeTakingItsIdBackIsNotLost) {
+  const int domain = next_domain("inproc");
+  auto c = config_for("a", domain, "inproc");
+  c.daemon.min_keyframes = 1000;  // no merge: the test is about what a holds of b
+  Daemon a(c, transport::make_transport(c.transport));
+  a.start();
+  auto descriptors = make_descriptor_backend(MergeConfig{}.descriptor);
+  auto batch_of = [&](int first, int n) {
+    transport::DescriptorBatch d;
+    d.robot_id = "b";
+    d.backend = descriptors->name();
+    d.batch = static_cast<uint32_t>(first);
+    for (int k = first; k < first + n; ++k) {
+      transport::KeyframeDescriptorMsg m;
+      m.keyframe = k;
+      m.pose = to_pose12(Pose::Identity());
+      m.q.assign(descriptors->q_size(), 0.5f);
+      m.w.assign(descriptors->w_size(), 0.5f);
+      d.keyframes.push_back(std::move(m));
+    }
+    return d;
+  };
+  auto keyframes_of_b = [&] {
+    for (const auto& p : a.peers())
+      if (p.robot_id == "b") return static_cast<int>(p.status_keyframes);
+    return -1;
+  };
+  // The old b: heard, then silent (its process killed; its participant lingers).
+  // Statuses claim no keyframes: what a reports of b is then the descriptors it holds.
+  Attacker old_b(domain, "inproc");
+  auto old_st = status_as("b", 1);
+  old_st.keyframes = 0;
+  old_b.t->publish(old_st);
+  old_b.t->publish(batch_of(0, 5));
+  ASSERT_TRUE(eventually([&] { return keyframes_of_b() == 5; }, 5.0));
+  // The new b: a new instance, its restored 20 descriptors at once, then heartbeats.
+  Attacker new_b(domain, "inproc");
+  auto st = status_as("b", 2);
+  st.keyframes = 0;
+  new_b.t->publish(st);
+  new_b.t->publish(batch_of(0, 10));
+  new_b.t->publish(batch_of(10, 10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_EQ(keyframes_of_b(), 5) << "while the old participant holds the id, the new one is not believed";
+  EXPECT_GT(a.stats().dropped_of(MessageKind::descriptors, DropReason::impostor), 0u);
+  ASSERT_TRUE(eventually([&] {
+    new_b.t->publish(st);  // heartbeats, until the old claim runs out (peer_timeout_s 2 s)
+    return keyframes_of_b() == 20;
+  }, 10.0)) << "b's descriptors sent before it took its id back were lost: " << keyframes_of_b();
+  a.stop();
+}
