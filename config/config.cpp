@@ -332,6 +332,16 @@ void visit_config(V& v, C& c) {
   v.field("discovery_server", c.transport.discovery_server);
   v.field("history_depth", c.transport.history_depth, int_range(1, 100000));
   v.end();
+  v.begin("security");
+  auto& s = c.transport.security;
+  v.field("enabled", s.enabled);
+  v.field("identity_ca", s.identity_ca);
+  v.field("certificate", s.certificate);
+  v.field("private_key", s.private_key);
+  v.field("permissions_ca", s.permissions_ca);
+  v.field("governance", s.governance);
+  v.field("permissions", s.permissions);
+  v.end();
   v.begin("input");
   v.field("source", c.input.source, one_of({"replay", "dds", "api"}));
   v.field("sequence", c.input.sequence);
@@ -372,6 +382,26 @@ void resolve(std::string& p, const std::string& base_dir) {
   if (path.is_relative()) p = (std::filesystem::path(base_dir) / path).lexically_normal().string();
 }
 
+// Security enabled: every file must be there and readable now, not at the first handshake.
+void check_security_files(transport::SecurityConfig& s, const std::string& file, const std::string& base_dir) {
+  const std::pair<const char*, std::string*> files[] = {
+      {"identity_ca", &s.identity_ca},       {"certificate", &s.certificate},
+      {"private_key", &s.private_key},       {"permissions_ca", &s.permissions_ca},
+      {"governance", &s.governance},         {"permissions", &s.permissions}};
+  for (const auto& [key, path] : files) {
+    resolve(*path, base_dir);
+    if (!s.enabled) continue;
+    const std::string k = std::string("security.") + key;
+    if (path->empty()) throw ConfigError(file, k, "required when security.enabled is true");
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(*path, ec))
+      throw ConfigError(file, k, "\"" + *path + "\" is not a file");
+    std::ifstream in(*path, std::ios::binary);
+    if (!in || in.peek() == std::ifstream::traits_type::eof())
+      throw ConfigError(file, k, "cannot read \"" + *path + "\" (or it is empty)");
+  }
+}
+
 }  // namespace
 
 ConfigError::ConfigError(const std::string& file, const std::string& key, const std::string& reason)
@@ -394,8 +424,10 @@ DaemonConfig parse_config(const std::string& yaml, const std::string& file, cons
     throw ConfigError(file, "input.last", "must be greater than input.first");
   resolve(c.input.sequence, base_dir);
   resolve(c.state_dir, base_dir);
+  check_security_files(c.transport.security, file, base_dir);
   c.transport.subscribe_keyframes = c.input.source == "dds";
   c.transport.participant_name = "framed-" + c.robot_id;
+  c.transport.robot_id = c.robot_id;
   return c;
 }
 

@@ -15,6 +15,15 @@ network:
   discovery_server: ""      # Fast DDS discovery server "ip:port"; "" = simple (multicast) discovery
   history_depth: 64         # samples kept per key: bounds the memory of keyed histories
 
+security:                   # DDS Security (README "Securing a swarm"); files from `frame security add-robot`
+  enabled: false            # true: authenticated, encrypted, access-controlled; needs every file below
+  identity_ca: ""           # swarm CA certificate (PEM) that signs the robots' certificates
+  certificate: ""           # this robot's certificate (PEM), subject CN=<robot_id>,O=<swarm>
+  private_key: ""           # this robot's private key (PEM, mode 0600)
+  permissions_ca: ""        # CA certificate that signed governance and permissions (the swarm CA)
+  governance: ""            # S/MIME-signed governance document
+  permissions: ""           # S/MIME-signed permissions of this robot
+
 input:
   source: "api"             # replay | dds | api (keyframes pushed by the embedding program)
   sequence: ""              # replay: sequence directory (poses.txt + velodyne/); relative to this file

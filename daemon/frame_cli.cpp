@@ -9,6 +9,10 @@
 
 #include <iostream>
 
+namespace frame::cli {
+void add_security_commands(CLI::App& app, Status& status);  // security init/add-robot (cmd_security.cpp)
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"FRAME: merges the 3D LiDAR maps of a team of robots, with no initial guess.", "frame"};
   app.set_version_flag("--version", std::string("frame ") + FRAME_VERSION);
@@ -16,6 +20,7 @@ int main(int argc, char** argv) {
   spdlog::set_default_logger(spdlog::stderr_color_mt("frame"));
   frame::cli::Status status;
   frame::cli::register_commands(app, status);
+  frame::cli::add_security_commands(app, status);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -43,6 +43,7 @@ void apply(const Options& o, frame::DaemonConfig& c) {
   if (!o.robot_id.empty()) {
     c.robot_id = o.robot_id;
     c.transport.participant_name = "framed-" + o.robot_id;
+    c.transport.robot_id = o.robot_id;  // secured: the partition it publishes in
   }
   if (o.domain >= 0) c.transport.domain_id = o.domain;
   if (!o.backend.empty()) c.transport.backend = o.backend;

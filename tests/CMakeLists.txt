@@ -37,3 +37,13 @@ file(GLOB FRAME_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cma
 foreach(f ${FRAME_SCRIPT_TESTS})
   include(${f})
 endforeach()
+
+# DDS security: tests/test_security.cpp runs `frame security` and starts
+# tests/security_peer.cpp for the other participants (one a process, as robots are).
+if(TARGET test_security AND TARGET frame_idl_fastdds AND TARGET frame)
+  add_executable(security_peer ${CMAKE_CURRENT_SOURCE_DIR}/security_peer.cpp)
+  target_link_libraries(security_peer PRIVATE frame_transport frame_idl_fastdds Threads::Threads)
+  target_compile_options(security_peer PRIVATE ${FRAME_WARNINGS})
+  add_dependencies(test_security security_peer frame)
+  target_compile_definitions(test_security PRIVATE FRAME_SECURITY_PEER="$<TARGET_FILE:security_peer>")
+endif()

@@ -5,6 +5,7 @@ add_library(frame_transport STATIC
   transport.cpp
   submap_codec.cpp
   net_util.cpp
+  security.cpp
   inproc/inproc_transport.cpp)
 target_include_directories(frame_transport PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(frame_transport PUBLIC Eigen3::Eigen Threads::Threads)

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -104,6 +105,26 @@ struct Handlers {
   std::function<void(const std::string& participant, bool alive)> on_participant;
 };
 
+// DDS Security (OMG DDS Security 1.1 builtin plugins: PKI-DH authentication,
+// Access-Permissions access control, AES-GCM-GMAC cryptography). Paths are local files;
+// `frame security init/add-robot` writes them. transport/README.md "DDS Security".
+struct SecurityCounters {
+  std::atomic<uint64_t> identity_mismatch{0};
+};
+struct SecurityConfig {
+  bool enabled = false;
+  std::string identity_ca;     // PEM certificate of the swarm CA that signs robot certificates
+  std::string certificate;     // PEM certificate of this robot (subject CN=<robot_id>,O=<swarm>)
+  std::string private_key;     // PEM private key of `certificate` (mode 0600)
+  std::string permissions_ca;  // PEM certificate of the CA that signs governance and permissions
+  std::string governance;      // S/MIME-signed governance document
+  std::string permissions;     // S/MIME-signed permissions document of this robot
+  // Samples dropped because their publisher field (robot_id / requester / responder) is
+  // not the partition they arrived on: a certified robot speaking for another. Shared by
+  // copies of the config, so whoever built the transport can read it.
+  std::shared_ptr<SecurityCounters> counters = std::make_shared<SecurityCounters>();
+};
+
 struct TransportConfig {
   std::string backend = "fastdds";  // "fastdds" | "cyclonedds" | "inproc"
   int domain_id = 0;
@@ -115,6 +136,13 @@ struct TransportConfig {
   std::string participant_name = "framed";
   bool subscribe_keyframes = false;           // listen on frame/keyframes
   int history_depth = 64;                     // bounds memory of keyed histories
+  // With security enabled, every writer publishes in the partition `robot_id` (which the
+  // robot's permissions allow it alone) and there is one reader a topic for each robot of
+  // `swarm_robots` (partition = that id); a sample whose publisher field is not its
+  // partition is dropped and counted. Without security: no partitions, both unused.
+  std::string robot_id;
+  std::vector<std::string> swarm_robots;      // config swarm.robots
+  SecurityConfig security;
 };
 
 class Transport {

@@ -14,6 +14,7 @@
 #include "frame.h"
 #include "transport/dispatcher.hpp"
 #include "transport/net_util.hpp"
+#include "transport/security.hpp"
 #include "transport/topics.hpp"
 
 namespace frame::transport {
@@ -198,13 +199,16 @@ class CycloneTransport;
 
 struct ReaderCtx {
   CycloneTransport* self = nullptr;
-  void (*take)(CycloneTransport*, dds_entity_t) = nullptr;
+  void (*take)(CycloneTransport*, dds_entity_t, const std::string&) = nullptr;
+  std::string partition;  // secured: samples must name it as their publisher; "" = none
 };
 
 class CycloneTransport final : public Transport {
  public:
   explicit CycloneTransport(const TransportConfig& config)
-      : config_(config), xml_(cyclone_config_xml(config)) {}
+      : config_(config), xml_(cyclone_config_xml(config)) {
+    check_security(config_);
+  }
   ~CycloneTransport() override { stop(); }
 
   std::string backend() const override { return "cyclonedds"; }
@@ -215,7 +219,7 @@ class CycloneTransport final : public Transport {
     handlers_ = handlers;
     dispatcher_.start();
     acquire_domain(config_.domain_id, xml_);
-    participant_ = dds_create_participant(static_cast<dds_domainid_t>(config_.domain_id), nullptr, nullptr);
+    participant_ = create_participant();
     if (participant_ < 0) {
       const dds_return_t rc = participant_;
       participant_ = 0;
@@ -227,6 +231,7 @@ class CycloneTransport final : public Transport {
     if (dds_get_guid(participant_, &g) == DDS_RETCODE_OK) self_guid_ = guid_string(g);
 
     try {
+      create_publisher_subscribers();
       const int depth = std::max(1, config_.history_depth);
       descriptors_ = make_endpoints(&frame_idl_DescriptorBatch_desc, kTopicDescriptors,
                                     descriptor_qos(depth), &take<frame_idl_DescriptorBatch>, true);
@@ -242,7 +247,7 @@ class CycloneTransport final : public Transport {
                                   &take<frame_idl_KeyframeInput>, config_.subscribe_keyframes);
 
       // Remote participants: the DCPSParticipant builtin topic (includes existing ones).
-      builtin_ctx_ = std::make_unique<ReaderCtx>(ReaderCtx{this, &take_participants});
+      builtin_ctx_ = std::make_unique<ReaderCtx>(ReaderCtx{this, &take_participants, {}});
       dds_listener_t* l = dds_create_listener(builtin_ctx_.get());
       dds_lset_data_available(l, &on_data);
       participants_reader_ = dds_create_reader(participant_, DDS_BUILTIN_TOPIC_DCPSPARTICIPANT, nullptr, l);
@@ -341,34 +346,87 @@ class CycloneTransport final : public Transport {
 
  private:
   struct Endpoints {
-    dds_entity_t topic = 0, writer = 0, reader = 0;
-    std::unique_ptr<ReaderCtx> ctx;
+    dds_entity_t topic = 0, writer = 0;
+    std::vector<dds_entity_t> readers;             // one a subscriber (partition)
+    std::vector<std::unique_ptr<ReaderCtx>> ctxs;  // their listeners' arguments
   };
+  struct PartitionSubscriber {
+    dds_entity_t subscriber = 0;
+    std::string partition;  // "" = unsecured, no partition
+  };
+
+  // Secured: the builtin plugins' properties on this participant's QoS (not in the
+  // domain's XML, which all transports of a domain in one process share: each may hold
+  // another robot's identity).
+  dds_entity_t create_participant() {
+    const auto domain = static_cast<dds_domainid_t>(config_.domain_id);
+    if (!config_.security.enabled) return dds_create_participant(domain, nullptr, nullptr);
+    dds_qos_t* q = dds_create_qos();
+    for (const auto& [name, value] : cyclone_security_properties(config_.security))
+      dds_qset_prop(q, name.c_str(), value.c_str());
+    const dds_entity_t p = dds_create_participant(domain, q, nullptr);
+    dds_delete_qos(q);
+    return p;
+  }
+
+  // Secured: writers in the own robot's partition, a subscriber a swarm robot.
+  // Unsecured: the participant's default publisher and subscriber (no partition).
+  void create_publisher_subscribers() {
+    if (!config_.security.enabled) {
+      publisher_ = participant_;
+      subscribers_.push_back({participant_, std::string()});
+      return;
+    }
+    dds_qos_t* q = dds_create_qos();
+    const char* own[] = {config_.robot_id.c_str()};
+    dds_qset_partition(q, 1, own);
+    publisher_ = dds_create_publisher(participant_, q, nullptr);
+    dds_delete_qos(q);
+    if (publisher_ < 0) fail("publisher in partition " + config_.robot_id, publisher_);
+    for (const auto& robot : reader_partitions(config_)) {
+      dds_qos_t* sq = dds_create_qos();
+      const char* part[] = {robot.c_str()};
+      dds_qset_partition(sq, 1, part);
+      const dds_entity_t sub = dds_create_subscriber(participant_, sq, nullptr);
+      dds_delete_qos(sq);
+      if (sub < 0) fail("subscriber of partition " + robot, sub);
+      subscribers_.push_back({sub, robot});
+    }
+  }
 
   [[noreturn]] static void fail(const std::string& what, dds_return_t rc) {
     throw std::runtime_error("cyclonedds: cannot create " + what + ": " + dds_strretcode(rc));
   }
 
   Endpoints make_endpoints(const dds_topic_descriptor_t* desc, const char* name, const TopicQos& tq,
-                           void (*taker)(CycloneTransport*, dds_entity_t), bool subscribe) {
+                           void (*taker)(CycloneTransport*, dds_entity_t, const std::string&),
+                           bool subscribe) {
     Endpoints e;
     e.topic = dds_create_topic(participant_, desc, name, nullptr, nullptr);
     if (e.topic < 0) fail(std::string("topic ") + name, e.topic);
     dds_qos_t* q = make_qos(tq);
-    e.writer = dds_create_writer(participant_, e.topic, q, nullptr);
+    // Secured: refused when the permissions do not allow this robot's partition.
+    e.writer = dds_create_writer(publisher_, e.topic, q, nullptr);
     if (e.writer < 0) {
       dds_delete_qos(q);
-      fail(std::string("writer of ") + name, e.writer);
+      fail(std::string("writer of ") + name +
+               (config_.security.enabled ? " in partition " + config_.robot_id : std::string()),
+           e.writer);
     }
     if (subscribe) {
-      e.ctx = std::make_unique<ReaderCtx>(ReaderCtx{this, taker});
-      dds_listener_t* l = dds_create_listener(e.ctx.get());
-      dds_lset_data_available(l, &on_data);
-      e.reader = dds_create_reader(participant_, e.topic, q, l);
-      dds_delete_listener(l);
-      if (e.reader < 0) {
-        dds_delete_qos(q);
-        fail(std::string("reader of ") + name, e.reader);
+      for (const auto& ps : subscribers_) {
+        e.ctxs.push_back(std::make_unique<ReaderCtx>(ReaderCtx{this, taker, ps.partition}));
+        dds_listener_t* l = dds_create_listener(e.ctxs.back().get());
+        dds_lset_data_available(l, &on_data);
+        const dds_entity_t r = dds_create_reader(ps.subscriber, e.topic, q, l);
+        dds_delete_listener(l);
+        if (r < 0) {
+          dds_delete_qos(q);
+          fail(std::string("reader of ") + name +
+                   (ps.partition.empty() ? std::string() : " in partition " + ps.partition),
+               r);
+        }
+        e.readers.push_back(r);
       }
     }
     dds_delete_qos(q);
@@ -388,6 +446,8 @@ class CycloneTransport final : public Transport {
     // Deleting the participant deletes its readers; their listeners are gone afterwards.
     dds_delete(participant_);
     participant_ = 0;
+    publisher_ = 0;
+    subscribers_.clear();
     release_domain(config_.domain_id);
     for (auto* e : {&descriptors_, &status_, &requests_, &chunks_, &merges_, &keyframes_}) *e = Endpoints{};
     participants_reader_ = 0;
@@ -397,19 +457,23 @@ class CycloneTransport final : public Transport {
 
   static void on_data(dds_entity_t reader, void* arg) {
     auto* ctx = static_cast<ReaderCtx*>(arg);
-    ctx->take(ctx->self, reader);
+    ctx->take(ctx->self, reader, ctx->partition);
   }
 
   template <class C>
-  static void take(CycloneTransport* self, dds_entity_t reader) {
+  static void take(CycloneTransport* self, dds_entity_t reader, const std::string& partition) {
     constexpr int kMax = 16;
     void* samples[kMax] = {};
     dds_sample_info_t infos[kMax];
     for (;;) {
       const dds_return_t n = dds_take(reader, samples, infos, kMax, kMax);
       if (n <= 0) break;
-      for (int i = 0; i < n; ++i)
-        if (infos[i].valid_data) self->dispatch(from_c(*static_cast<const C*>(samples[i])));
+      for (int i = 0; i < n; ++i) {
+        if (!infos[i].valid_data) continue;
+        auto m = from_c(*static_cast<const C*>(samples[i]));
+        if (publisher_matches_partition(m, partition, self->config_.security.counters.get()))
+          self->dispatch(std::move(m));
+      }
       dds_return_loan(reader, samples, n);
       if (n < kMax) break;
     }
@@ -434,7 +498,7 @@ class CycloneTransport final : public Transport {
     dispatcher_.post([this, m = std::move(m)] { if (handlers_.on_keyframe) handlers_.on_keyframe(m); });
   }
 
-  static void take_participants(CycloneTransport* self, dds_entity_t reader) {
+  static void take_participants(CycloneTransport* self, dds_entity_t reader, const std::string&) {
     constexpr int kMax = 16;
     void* samples[kMax] = {};
     dds_sample_info_t infos[kMax];
@@ -476,6 +540,8 @@ class CycloneTransport final : public Transport {
   Dispatcher dispatcher_;
   std::shared_mutex mutex_;
   dds_entity_t participant_ = 0;
+  dds_entity_t publisher_ = 0;
+  std::vector<PartitionSubscriber> subscribers_;
   std::string self_guid_;
   Endpoints descriptors_, status_, requests_, chunks_, merges_, keyframes_;
   dds_entity_t participants_reader_ = 0;

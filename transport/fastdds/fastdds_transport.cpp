@@ -31,6 +31,7 @@
 #include "framePubSubTypes.h"
 #include "transport/dispatcher.hpp"
 #include "transport/net_util.hpp"
+#include "transport/security.hpp"
 #include "transport/topics.hpp"
 
 namespace frame::transport {
@@ -233,8 +234,11 @@ class ReaderBase : public dds::DataReaderListener {
 template <class Idl, class Msg>
 class Reader final : public ReaderBase {
  public:
-  Reader(const rtps::GuidPrefix_t& self, std::function<void(Msg&&)> sink)
-      : self_(self), sink_(std::move(sink)) {}
+  // `partition`: the secured case (samples must name it as their publisher); "" = none.
+  Reader(const rtps::GuidPrefix_t& self, std::function<void(Msg&&)> sink,
+         std::string partition = {}, std::shared_ptr<SecurityCounters> counters = {})
+      : self_(self), sink_(std::move(sink)), partition_(std::move(partition)),
+        counters_(std::move(counters)) {}
 
   void on_data_available(dds::DataReader* r) override {
     Idl sample;
@@ -243,13 +247,17 @@ class Reader final : public ReaderBase {
       if (!info.valid_data) continue;
       // Also delivered locally by DDS: drop what this participant published itself.
       if (info.sample_identity.writer_guid().guidPrefix == self_) continue;
-      sink_(from_idl(sample));
+      Msg m = from_idl(sample);
+      if (!publisher_matches_partition(m, partition_, counters_.get())) continue;
+      sink_(std::move(m));
     }
   }
 
  private:
   rtps::GuidPrefix_t self_;
   std::function<void(Msg&&)> sink_;
+  std::string partition_;
+  std::shared_ptr<SecurityCounters> counters_;
 };
 
 class FastddsTransport final : public Transport, public dds::DomainParticipantListener {
@@ -259,6 +267,7 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
     addresses_ = interface_addresses(config_.interfaces);
     for (const auto& p : config_.peers) parse_host_port(p);
     if (!config_.discovery_server.empty()) parse_host_port(config_.discovery_server);
+    check_security(config_);
   }
   ~FastddsTransport() override { stop(); }
 
@@ -278,9 +287,23 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
                                std::to_string(config_.domain_id));
     }
     self_ = participant_->guid().guidPrefix;
-    publisher_ = participant_->create_publisher(dds::PUBLISHER_QOS_DEFAULT);
-    subscriber_ = participant_->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT);
-    if (!publisher_ || !subscriber_) fail("publisher/subscriber");
+    // Secured: writers in the own robot's partition, a subscriber a swarm robot.
+    dds::PublisherQos pq = dds::PUBLISHER_QOS_DEFAULT;
+    if (config_.security.enabled) pq.partition().push_back(config_.robot_id.c_str());
+    publisher_ = participant_->create_publisher(pq);
+    if (config_.security.enabled) {
+      for (const auto& robot : reader_partitions(config_)) {
+        dds::SubscriberQos sq = dds::SUBSCRIBER_QOS_DEFAULT;
+        sq.partition().push_back(robot.c_str());
+        dds::Subscriber* sub = participant_->create_subscriber(sq);
+        if (!sub) fail("subscriber of partition " + robot);
+        subscribers_.push_back({sub, robot});
+      }
+    } else {
+      dds::Subscriber* sub = participant_->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT);
+      if (sub) subscribers_.push_back({sub, std::string()});
+    }
+    if (!publisher_ || subscribers_.empty()) fail("publisher/subscriber");
 
     const int depth = std::max(1, config_.history_depth);
     descriptors_ = make_endpoints<idl::DescriptorBatch, DescriptorBatch>(
@@ -308,11 +331,14 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
     std::unique_lock<std::shared_mutex> lock(mutex_);
     if (!participant_) return;
     for (auto* e : {&descriptors_, &status_, &requests_, &chunks_, &merges_, &keyframes_})
-      if (e->reader && e->reader->reader) e->reader->reader->set_listener(nullptr);
+      for (auto& r : e->readers)
+        if (r && r->reader) r->reader->set_listener(nullptr);
     participant_->set_listener(nullptr);
     participant_->delete_contained_entities();
     dds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
     participant_ = nullptr;
+    publisher_ = nullptr;
+    subscribers_.clear();
     for (auto* e : {&descriptors_, &status_, &requests_, &chunks_, &merges_, &keyframes_})
       *e = Endpoints{};
   }
@@ -344,8 +370,16 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
   struct Endpoints {
     dds::Topic* topic = nullptr;
     dds::DataWriter* writer = nullptr;
-    std::unique_ptr<ReaderBase> reader;
+    std::vector<std::unique_ptr<ReaderBase>> readers;  // one a subscriber (partition)
   };
+  struct PartitionSubscriber {
+    dds::Subscriber* subscriber = nullptr;
+    std::string partition;  // "" = unsecured, no partition
+  };
+
+  static std::string partition_label(const std::string& partition) {
+    return partition.empty() ? std::string() : " in partition " + partition;
+  }
 
   [[noreturn]] void fail(const std::string& what) {
     throw std::runtime_error("fastdds: cannot create " + what);
@@ -354,6 +388,9 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
   dds::DomainParticipantQos participant_qos() const {
     dds::DomainParticipantQos q = dds::PARTICIPANT_QOS_DEFAULT;
     q.name(config_.participant_name);
+    if (config_.security.enabled)
+      for (const auto& [name, value] : fastdds_security_properties(config_.security))
+        q.properties().properties().emplace_back(name, value);
     // THE NETWORK RULE: only the configured interfaces (default loopback), no builtin
     // transports (they would bind every interface).
     q.transport().use_builtin_transports = false;
@@ -413,7 +450,8 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
     wq.reliable_writer_qos().times.heartbeatPeriod = {0, 200 * 1000 * 1000};
     wq.reliability().max_blocking_time = {5, 0};
     e.writer = publisher_->create_datawriter(e.topic, wq);
-    if (!e.writer) fail(std::string("writer of ") + name);
+    // Secured: refused when the permissions do not allow this robot's partition.
+    if (!e.writer) fail(std::string("writer of ") + name + partition_label(config_.security.enabled ? config_.robot_id : ""));
 
     if (subscribe) {
       dds::DataReaderQos rq = dds::DATAREADER_QOS_DEFAULT;
@@ -424,11 +462,14 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
           if (handler) handler(m);
         });
       };
-      auto reader = std::make_unique<Reader<Idl, Msg>>(self_, std::move(sink));
-      reader->reader = subscriber_->create_datareader(e.topic, rq, reader.get(),
-                                                      dds::StatusMask::data_available());
-      if (!reader->reader) fail(std::string("reader of ") + name);
-      e.reader = std::move(reader);
+      for (const auto& ps : subscribers_) {
+        auto reader = std::make_unique<Reader<Idl, Msg>>(self_, sink, ps.partition,
+                                                         config_.security.counters);
+        reader->reader = ps.subscriber->create_datareader(e.topic, rq, reader.get(),
+                                                          dds::StatusMask::data_available());
+        if (!reader->reader) fail(std::string("reader of ") + name + partition_label(ps.partition));
+        e.readers.push_back(std::move(reader));
+      }
     }
     return e;
   }
@@ -450,7 +491,7 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
   dds::DomainParticipant* participant_ = nullptr;
   rtps::GuidPrefix_t self_;
   dds::Publisher* publisher_ = nullptr;
-  dds::Subscriber* subscriber_ = nullptr;
+  std::vector<PartitionSubscriber> subscribers_;
   Endpoints descriptors_, status_, requests_, chunks_, merges_, keyframes_;
 };
 

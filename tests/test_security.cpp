@@ -1,0 +1,405 @@
+// DDS Security on both vendors (README "Securing a swarm"): `frame security init/add-robot`
+// make a swarm CA, robot certificates and signed documents; secured transports exchange
+// messages (Fast DDS, Cyclone, mixed); a participant without credentials or with another
+// CA's reads nothing and injects nothing; a certified robot cannot speak for another.
+// The other participants run in their own processes (tests/security_peer.cpp), as robots
+// do. Everything on loopback (the default interfaces).
+#include <gtest/gtest.h>
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include "config/config.hpp"
+#include "test_transport_common.hpp"
+
+extern char** environ;
+
+using namespace frame::test;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kFrame = FRAME_BINARY_DIR "/daemon/frame";
+const std::vector<std::string> kSwarm{"robot1", "robot2", "robot3"};
+
+// Runs a shell command (only our own binaries and openssl on temp files); output with stderr.
+int sh(const std::string& cmd, std::string* out = nullptr) {
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) return -1;
+  std::string o;
+  std::array<char, 4096> buf{};
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) o.append(buf.data(), n);
+  const int st = pclose(p);
+  if (out) *out = o;
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+struct Files {
+  std::string ca, cert, key, pca, gov, perm;
+};
+
+// Two swarms of the same name made by `frame security`: the real one (robot1..3) and
+// another CA's (robot3), plus robot2's real certificate with permissions of its own making
+// (signed by the other CA, allowing it to publish everywhere).
+struct Setup {
+  fs::path root, real, other;
+  std::string error;  // non-empty when the setup failed (every test then fails with it)
+
+  Setup() {
+    root = fs::temp_directory_path() / ("frame-test-security-" + std::to_string(getpid()));
+    fs::remove_all(root);
+    real = root / "real";
+    other = root / "other";
+    std::string out;
+    const std::vector<std::string> cmds{
+        kFrame + " security init --dir " + real.string() + " --swarm testswarm",
+        kFrame + " security add-robot robot1 --dir " + real.string(),
+        kFrame + " security add-robot robot2 --dir " + real.string(),
+        kFrame + " security add-robot robot3 --dir " + real.string(),
+        kFrame + " security init --dir " + other.string() + " --swarm testswarm",
+        kFrame + " security add-robot robot3 --dir " + other.string(),
+        kFrame + " security add-robot robot2 --dir " + other.string()};
+    for (const auto& c : cmds) {
+      if (sh(c, &out) != 0) {
+        error = c + ": " + out;
+        return;
+      }
+    }
+    // robot2's forged permissions: the other CA's document for robot2, edited to publish in
+    // every partition and re-signed by the other CA.
+    const fs::path xml = other / "robot2" / "permissions.xml";
+    std::string doc = slurp(xml);
+    const std::string from = "<partition>robot2</partition></partitions>\n        </publish>";
+    const auto at = doc.find(from);
+    if (at == std::string::npos) {
+      error = "permissions.xml has no publish partition robot2";
+      return;
+    }
+    doc.replace(at, std::string("<partition>robot2</partition>").size(), "<partition>*</partition>");
+    std::ofstream(root / "forged.xml") << doc;
+    const std::string sign = "openssl smime -sign -text -in " + (root / "forged.xml").string() +
+                             " -out " + (root / "forged.p7s").string() + " -signer " +
+                             (other / "ca.pem").string() + " -inkey " + (other / "ca.key").string();
+    if (sh(sign, &out) != 0) error = sign + ": " + out;
+  }
+  ~Setup() { fs::remove_all(root); }
+
+  Files robot(const fs::path& swarm, const std::string& r) const {
+    return {(swarm / "ca.pem").string(),          (swarm / r / "cert.pem").string(),
+            (swarm / r / "key.pem").string(),     (swarm / "ca.pem").string(),
+            (swarm / "governance.p7s").string(), (swarm / r / "permissions.p7s").string()};
+  }
+  // robot2's real identity, the other CA as its permissions CA and its forged permissions.
+  Files forged_robot2() const {
+    Files f = robot(real, "robot2");
+    f.pca = (other / "ca.pem").string();
+    f.gov = (other / "governance.p7s").string();
+    f.perm = (root / "forged.p7s").string();
+    return f;
+  }
+};
+
+const Setup& setup() {
+  static Setup s;
+  return s;
+}
+
+TransportConfig secured(const std::string& backend, int domain, const std::string& robot, const Files& f) {
+  TransportConfig c;
+  c.backend = backend;
+  c.domain_id = domain;
+  c.robot_id = robot;
+  c.participant_name = "test_security-" + robot;
+  c.swarm_robots = kSwarm;
+  c.security.enabled = true;
+  c.security.identity_ca = f.ca;
+  c.security.certificate = f.cert;
+  c.security.private_key = f.key;
+  c.security.permissions_ca = f.pca;
+  c.security.governance = f.gov;
+  c.security.permissions = f.perm;
+  return c;
+}
+
+std::string join(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += (s.empty() ? "" : ",") + x;
+  return s;
+}
+
+// A participant in another process (tests/security_peer.cpp); output() waits for its end.
+class Peer {
+ public:
+  Peer(const std::string& backend, int domain, const std::string& robot, const Files* f,
+       const std::vector<std::string>& claims, double seconds, bool raw = false) {
+    std::vector<std::string> args{FRAME_SECURITY_PEER, "backend=" + backend, "domain=" + std::to_string(domain),
+                                  "robot=" + robot, "seconds=" + std::to_string(seconds),
+                                  "claims=" + join(claims), "swarm=" + join(kSwarm)};
+    if (raw) args.push_back("raw=1");
+    if (f) {
+      for (const auto& [k, v] : std::vector<std::pair<std::string, std::string>>{
+               {"ca", f->ca}, {"cert", f->cert}, {"key", f->key}, {"pca", f->pca}, {"gov", f->gov}, {"perm", f->perm}})
+        args.push_back(k + "=" + v);
+    }
+    int out[2];
+    if (pipe(out) != 0) throw std::runtime_error("pipe");
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_adddup2(&fa, out[1], 1);
+    posix_spawn_file_actions_addclose(&fa, out[0]);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    if (posix_spawn(&pid_, FRAME_SECURITY_PEER, &fa, nullptr, argv.data(), environ) != 0)
+      throw std::runtime_error("cannot start " FRAME_SECURITY_PEER);
+    posix_spawn_file_actions_destroy(&fa);
+    close(out[1]);
+    fd_ = out[0];
+  }
+  ~Peer() { output(); }
+
+  const std::string& output() {
+    if (fd_ < 0) return out_;
+    std::array<char, 4096> buf{};
+    ssize_t n;
+    while ((n = read(fd_, buf.data(), buf.size())) > 0) out_.append(buf.data(), static_cast<size_t>(n));
+    close(fd_);
+    fd_ = -1;
+    int st = 0;
+    waitpid(pid_, &st, 0);
+    return out_;
+  }
+  bool got(const std::string& line) { return output().find("got " + line + "\n") != std::string::npos; }
+  bool got_anything() { return output().find("got ") != std::string::npos; }
+
+ private:
+  pid_t pid_ = -1;
+  int fd_ = -1;
+  std::string out_;
+};
+
+bool has(Collector& c, const std::string& robot) {
+  std::lock_guard<std::mutex> l(c.m);
+  for (const auto& d : c.descriptors)
+    if (d.robot_id == robot) return true;
+  for (const auto& m : c.merges)
+    if (m.robot_id == robot) return true;
+  return false;
+}
+
+// Publishes robot's batch and result every 300 ms while `f` waits (the tests' clock).
+template <class Pred>
+bool publish_until(Transport& t, const std::string& robot, double seconds, Pred done) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  uint32_t batch = 0;
+  while (std::chrono::steady_clock::now() < end) {
+    t.publish(sample_batch(robot, batch++, 3));
+    t.publish(sample_merge(robot, "robot9"));
+    if (done()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  }
+  return done();
+}
+
+// ---- frame security ---------------------------------------------------------------------
+
+TEST(SecurityCli, InitAndAddRobotMakeAVerifiableSwarm) {
+  const Setup& s = setup();
+  ASSERT_EQ(s.error, "");
+  const fs::path r1 = s.real / "robot1";
+  for (const fs::path& p : {s.real / "ca.key", r1 / "key.pem"}) {
+    struct stat st {};
+    ASSERT_EQ(stat(p.c_str(), &st), 0) << p;
+    EXPECT_EQ(st.st_mode & 0777, 0600u) << p << " is a private key";
+  }
+  std::string out;
+  EXPECT_EQ(sh("openssl verify -CAfile " + (s.real / "ca.pem").string() + " " + (r1 / "cert.pem").string(), &out), 0) << out;
+  // Another CA's robot does not chain to this CA.
+  EXPECT_NE(sh("openssl verify -CAfile " + (s.real / "ca.pem").string() + " " + (s.other / "robot3/cert.pem").string(), &out), 0) << out;
+  EXPECT_EQ(sh("openssl x509 -noout -subject -nameopt RFC2253 -in " + (r1 / "cert.pem").string(), &out), 0);
+  EXPECT_NE(out.find("CN=robot1,O=testswarm"), std::string::npos) << out;
+  for (const fs::path& doc : {s.real / "governance.p7s", r1 / "permissions.p7s"}) {
+    EXPECT_EQ(sh("openssl smime -verify -in " + doc.string() + " -CAfile " + (s.real / "ca.pem").string() + " -out /dev/null", &out), 0)
+        << doc << ": " << out;
+  }
+  const std::string perm = slurp(r1 / "permissions.xml");
+  EXPECT_NE(perm.find("<subject_name>CN=robot1,O=testswarm</subject_name>"), std::string::npos);
+  EXPECT_NE(perm.find("<publish>\n          <topics><topic>frame/*</topic></topics>\n          <partitions><partition>robot1</partition></partitions>"),
+            std::string::npos) << perm;
+  EXPECT_NE(slurp(s.real / "governance.xml").find("<allow_unauthenticated_participants>false"), std::string::npos);
+
+  // Refusals: an existing CA is never replaced, an existing robot neither; no CA; bad name.
+  const std::string ca_before = slurp(s.real / "ca.pem");
+  EXPECT_EQ(sh(kFrame + " security init --dir " + s.real.string(), &out), 2) << out;
+  EXPECT_NE(out.find("refusing to replace"), std::string::npos) << out;
+  EXPECT_EQ(slurp(s.real / "ca.pem"), ca_before);
+  EXPECT_EQ(sh(kFrame + " security add-robot robot1 --dir " + s.real.string(), &out), 2) << out;
+  EXPECT_EQ(sh(kFrame + " security add-robot robot9 --dir " + (s.root / "nothing").string(), &out), 2) << out;
+  EXPECT_NE(out.find("holds no swarm CA"), std::string::npos) << out;
+  EXPECT_EQ(sh(kFrame + " security add-robot 'robot*' --dir " + s.real.string(), &out), 2) << out;
+  // Nothing half-made is left behind by the refusals.
+  for (const auto& e : fs::directory_iterator(s.real))
+    EXPECT_EQ(e.path().filename().string().rfind(".frame-security", 0), std::string::npos) << e.path();
+  EXPECT_FALSE(fs::exists(s.real / "robot9"));
+}
+
+TEST(SecurityConfig, PrintedKeysParseAndAMissingFileIsNamed) {
+  const Setup& s = setup();
+  ASSERT_EQ(s.error, "");
+  const std::string keys = slurp(s.real / "robot1" / "security.yaml");
+  const frame::DaemonConfig c = frame::parse_config("robot_id: robot1\n" + keys, "robot1.yaml");
+  EXPECT_TRUE(c.transport.security.enabled);
+  EXPECT_EQ(c.transport.security.certificate, (s.real / "robot1" / "cert.pem").string());
+  EXPECT_EQ(c.transport.robot_id, "robot1");
+
+  std::string broken = keys;
+  const std::string cert = (s.real / "robot1" / "cert.pem").string();
+  broken.replace(broken.find(cert), cert.size(), (s.root / "missing.pem").string());
+  try {
+    frame::parse_config("robot_id: robot1\n" + broken, "robot1.yaml");
+    FAIL() << "a missing certificate was accepted";
+  } catch (const frame::ConfigError& e) {
+    EXPECT_EQ(e.key(), "security.certificate");
+    EXPECT_NE(std::string(e.what()).find("missing.pem"), std::string::npos) << e.what();
+  }
+  // Disabled: the paths are not needed.
+  EXPECT_NO_THROW(frame::parse_config("security:\n  enabled: false\n  certificate: /nonexistent\n", "x.yaml"));
+}
+
+// ---- secured transports -------------------------------------------------------------------
+
+struct Pair {
+  const char* parent;
+  const char* peer;
+};
+class SecuredPair : public ::testing::TestWithParam<Pair> {};
+
+// robot1 here, robot2 in another process: both read each other's batch and result.
+TEST_P(SecuredPair, ExchangeDescriptorsAndResults) {
+  const Setup& s = setup();
+  ASSERT_EQ(s.error, "");
+  const int domain = test_domain(11);
+  const auto t0 = std::chrono::steady_clock::now();
+  Collector got;
+  auto t = make_transport(secured(GetParam().parent, domain, "robot1", s.robot(s.real, "robot1")));
+  t->start(got.handlers());
+  const Files f2 = s.robot(s.real, "robot2");
+  Peer peer(GetParam().peer, domain, "robot2", &f2, {"robot2"}, 20.0);
+  double first_s = -1;
+  const bool ok = publish_until(*t, "robot1", 20.0, [&] {
+    if (first_s < 0 && has(got, "robot2"))
+      first_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::lock_guard<std::mutex> l(got.m);
+    bool d = false, m = false;
+    for (const auto& x : got.descriptors) d = d || (x.robot_id == "robot2" && x.keyframes.size() == 3);
+    for (const auto& x : got.merges) m = m || x.robot_id == "robot2";
+    return d && m;
+  });
+  // Keep publishing until the peer ends, so that it sees ours too.
+  publish_until(*t, "robot1", 20.0, [] { return false; });
+  const std::string out = peer.output();
+  EXPECT_TRUE(ok) << GetParam().parent << " robot1 got nothing of " << GetParam().peer << " robot2; peer: " << out;
+  EXPECT_TRUE(peer.got("descriptors robot1")) << out;
+  EXPECT_TRUE(peer.got("merge robot1")) << out;
+  std::printf("[ figure ] secured %s <- %s: first sample %.2f s after start\n", GetParam().parent, GetParam().peer, first_s);
+  t->stop();
+}
+
+INSTANTIATE_TEST_SUITE_P(Vendors, SecuredPair,
+                         ::testing::Values(Pair{"fastdds", "fastdds"}, Pair{"cyclonedds", "cyclonedds"},
+                                           Pair{"fastdds", "cyclonedds"}, Pair{"cyclonedds", "fastdds"}),
+                         [](const auto& i) { return std::string(i.param.parent) + "_" + i.param.peer; });
+
+class SecuredSwarm : public ::testing::TestWithParam<const char*> {};
+
+// robot1 (here) publishes; robot2 is the control that must read it. A raw Fast DDS
+// participant without credentials that reads every partition, and robot3 of another CA,
+// read none of it; what they publish (claiming robot3) reaches neither robot1 nor robot2.
+TEST_P(SecuredSwarm, StrangersReadNothingAndInjectNothing) {
+  const Setup& s = setup();
+  ASSERT_EQ(s.error, "");
+  const int domain = test_domain(23);
+  const std::string backend = GetParam();
+  Collector got;
+  auto t = make_transport(secured(backend, domain, "robot1", s.robot(s.real, "robot1")));
+  t->start(got.handlers());
+  const Files f2 = s.robot(s.real, "robot2"), f3 = s.robot(s.other, "robot3");
+  Peer control(backend, domain, "robot2", &f2, {"robot2"}, 12.0);
+  Peer raw("fastdds", domain, "robot3", nullptr, {"robot3"}, 12.0, /*raw=*/true);
+  Peer other_ca(backend, domain, "robot3", &f3, {"robot3"}, 12.0);
+  publish_until(*t, "robot1", 13.0, [] { return false; });
+  EXPECT_TRUE(control.got("descriptors robot1")) << control.output();
+  EXPECT_TRUE(has(got, "robot2")) << "the control robot2 was not heard";
+  EXPECT_NE(raw.output().find("started"), std::string::npos) << raw.output();
+  EXPECT_FALSE(raw.got_anything()) << "no credentials: " << raw.output();
+  EXPECT_NE(other_ca.output().find("started"), std::string::npos) << other_ca.output();
+  EXPECT_FALSE(other_ca.got_anything()) << "another CA: " << other_ca.output();
+  EXPECT_FALSE(has(got, "robot3")) << "a stranger's message was delivered";
+  EXPECT_FALSE(control.got("merge robot3")) << control.output();
+  t->stop();
+}
+
+// robot2, certified, publishes batches and results claiming robot1 (and its own): robot3
+// gets robot2's own, none as robot1, and counts the drops. A robot2 configured as robot1
+// cannot even create its writers (its permissions); one that signed itself permissions
+// with another CA is rejected by the others (it reaches nobody).
+TEST_P(SecuredSwarm, ARobotCannotSpeakForAnother) {
+  const Setup& s = setup();
+  ASSERT_EQ(s.error, "");
+  const int domain = test_domain(37);
+  const std::string backend = GetParam();
+
+  auto as_robot1 = make_transport(secured(backend, domain, "robot1", s.robot(s.real, "robot2")));
+  try {
+    as_robot1->start(Handlers{});
+    ADD_FAILURE() << "robot2's certificate created writers in partition robot1";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("partition robot1"), std::string::npos) << e.what();
+  }
+  as_robot1.reset();
+
+  Collector got;
+  TransportConfig c3 = secured(backend, domain, "robot3", s.robot(s.real, "robot3"));
+  auto t = make_transport(c3);
+  t->start(got.handlers());
+  const Files f2 = s.robot(s.real, "robot2"), forged = s.forged_robot2();
+  Peer liar(backend, domain, "robot2", &f2, {"robot1", "robot2"}, 10.0);
+  Peer forger(backend, domain, "robot1", &forged, {"robot1"}, 10.0);
+  const bool heard = got.wait([&] {
+    for (const auto& x : got.descriptors) if (x.robot_id == "robot2") return true;
+    return false;
+  }, 15.0);
+  liar.output();
+  forger.output();
+  EXPECT_TRUE(heard) << "robot2's own messages never arrived: " << liar.output();
+  EXPECT_FALSE(has(got, "robot1")) << "a message claiming robot1 was delivered";
+  EXPECT_GT(c3.security.counters->identity_mismatch.load(), 0u)
+      << "the claims never arrived at all: the check was not exercised";
+  EXPECT_NE(forger.output().find("started"), std::string::npos)
+      << "the forger must get past its own checks for this to test the others': " << forger.output();
+  t->stop();
+}
+
+INSTANTIATE_TEST_SUITE_P(Vendors, SecuredSwarm, ::testing::Values("fastdds", "cyclonedds"));
+
+}  // namespace
