@@ -46,9 +46,9 @@ namespace fs = std::filesystem;
 
 // Certificates and permissions of a swarm are valid this long unless --days says otherwise.
 constexpr int kDefaultValidityDays = 3650;
-// The governance and every permissions document cover all domain ids the config accepts
-// (network.domain_id: 0..232).
-constexpr int kMaxDomainId = 232;
+// The governance and every permissions document cover domain ids 0..230: Cyclone 0.10's
+// access control parser refuses larger ones (the config accepts up to 232 unsecured).
+constexpr int kMaxDomainId = 230;
 constexpr const char* kCaKey = "ca.key";
 constexpr const char* kCaCert = "ca.pem";
 constexpr const char* kSwarmName = "swarm.name";

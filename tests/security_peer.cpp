@@ -62,11 +62,13 @@ namespace dds = eprosima::fastdds::dds;
 template <class Idl>
 struct RawListener : dds::DataReaderListener {
   std::string topic;
+  eprosima::fastrtps::rtps::GuidPrefix_t self;  // its own samples come back: not news
   void on_data_available(dds::DataReader* r) override {
     Idl x;
     dds::SampleInfo info;
     while (r->take_next_sample(&x, &info) == ReturnCode_t::RETCODE_OK)
-      if (info.valid_data) got(topic + " " + x.robot_id());
+      if (info.valid_data && info.sample_identity.writer_guid().guidPrefix != self)
+        got(topic + " " + x.robot_id());
   }
 };
 
@@ -103,6 +105,7 @@ int run_raw(int domain, const std::vector<std::string>& claims, double seconds) 
   lb.topic = "descriptors";
   RawListener<frame::idl::MergeResult> lm;
   lm.topic = "merge";
+  lb.self = lm.self = p->guid().guidPrefix;
   sub->create_datareader(topic_b, rq, &lb);
   sub->create_datareader(topic_m, rq, &lm);
   dds::DataWriterQos dq = dds::DATAWRITER_QOS_DEFAULT;

@@ -61,11 +61,11 @@ struct Files {
 // Two swarms of the same name made by `frame security`: the real one (robot1..3) and
 // another CA's (robot3), plus robot2's real certificate with permissions of its own making
 // (signed by the other CA, allowing it to publish everywhere).
-struct Setup {
+struct Swarms {
   fs::path root, real, other;
   std::string error;  // non-empty when the setup failed (every test then fails with it)
 
-  Setup() {
+  Swarms() {
     root = fs::temp_directory_path() / ("frame-test-security-" + std::to_string(getpid()));
     fs::remove_all(root);
     real = root / "real";
@@ -102,7 +102,7 @@ struct Setup {
                              (other / "ca.pem").string() + " -inkey " + (other / "ca.key").string();
     if (sh(sign, &out) != 0) error = sign + ": " + out;
   }
-  ~Setup() { fs::remove_all(root); }
+  ~Swarms() { fs::remove_all(root); }
 
   Files robot(const fs::path& swarm, const std::string& r) const {
     return {(swarm / "ca.pem").string(),          (swarm / r / "cert.pem").string(),
@@ -119,8 +119,8 @@ struct Setup {
   }
 };
 
-const Setup& setup() {
-  static Setup s;
+const Swarms& swarms() {
+  static Swarms s;
   return s;
 }
 
@@ -224,10 +224,10 @@ bool publish_until(Transport& t, const std::string& robot, double seconds, Pred 
 // ---- frame security ---------------------------------------------------------------------
 
 TEST(SecurityCli, InitAndAddRobotMakeAVerifiableSwarm) {
-  const Setup& s = setup();
+  const Swarms& s = swarms();
   ASSERT_EQ(s.error, "");
   const fs::path r1 = s.real / "robot1";
-  for (const fs::path& p : {s.real / "ca.key", r1 / "key.pem"}) {
+  for (const fs::path& p : std::vector<fs::path>{s.real / "ca.key", r1 / "key.pem"}) {
     struct stat st {};
     ASSERT_EQ(stat(p.c_str(), &st), 0) << p;
     EXPECT_EQ(st.st_mode & 0777, 0600u) << p << " is a private key";
@@ -238,7 +238,7 @@ TEST(SecurityCli, InitAndAddRobotMakeAVerifiableSwarm) {
   EXPECT_NE(sh("openssl verify -CAfile " + (s.real / "ca.pem").string() + " " + (s.other / "robot3/cert.pem").string(), &out), 0) << out;
   EXPECT_EQ(sh("openssl x509 -noout -subject -nameopt RFC2253 -in " + (r1 / "cert.pem").string(), &out), 0);
   EXPECT_NE(out.find("CN=robot1,O=testswarm"), std::string::npos) << out;
-  for (const fs::path& doc : {s.real / "governance.p7s", r1 / "permissions.p7s"}) {
+  for (const fs::path& doc : std::vector<fs::path>{s.real / "governance.p7s", r1 / "permissions.p7s"}) {
     EXPECT_EQ(sh("openssl smime -verify -in " + doc.string() + " -CAfile " + (s.real / "ca.pem").string() + " -out /dev/null", &out), 0)
         << doc << ": " << out;
   }
@@ -264,7 +264,7 @@ TEST(SecurityCli, InitAndAddRobotMakeAVerifiableSwarm) {
 }
 
 TEST(SecurityConfig, PrintedKeysParseAndAMissingFileIsNamed) {
-  const Setup& s = setup();
+  const Swarms& s = swarms();
   ASSERT_EQ(s.error, "");
   const std::string keys = slurp(s.real / "robot1" / "security.yaml");
   const frame::DaemonConfig c = frame::parse_config("robot_id: robot1\n" + keys, "robot1.yaml");
@@ -289,14 +289,21 @@ TEST(SecurityConfig, PrintedKeysParseAndAMissingFileIsNamed) {
 // ---- secured transports -------------------------------------------------------------------
 
 struct Pair {
-  const char* parent;
-  const char* peer;
+  const char* parent;  // robot1, in this process
+  const char* peer;    // robot2, in another
+  bool exchange;       // what Debian's vendors do (README "Securing a swarm")
 };
 class SecuredPair : public ::testing::TestWithParam<Pair> {};
 
 // robot1 here, robot2 in another process: both read each other's batch and result.
+// Mixed vendors: the participant whose (security-adjusted, i.e. certificate-subject
+// derived) GUID decides begins the handshake, here robot2. Cyclone beginning works; Fast
+// DDS 2.9.1 beginning does not (it offers DH+MODP-2048-256 and Cyclone 0.10 answers
+// "Begin handshake reply failed: Failed to convert octet sequence to ASN1 integer"), so
+// cyclonedds robot1 / fastdds robot2 exchange nothing, in either direction, ever: that is
+// asserted, the three other pairs being the proof that the same test can see an exchange.
 TEST_P(SecuredPair, ExchangeDescriptorsAndResults) {
-  const Setup& s = setup();
+  const Swarms& s = swarms();
   ASSERT_EQ(s.error, "");
   const int domain = test_domain(11);
   const auto t0 = std::chrono::steady_clock::now();
@@ -304,9 +311,10 @@ TEST_P(SecuredPair, ExchangeDescriptorsAndResults) {
   auto t = make_transport(secured(GetParam().parent, domain, "robot1", s.robot(s.real, "robot1")));
   t->start(got.handlers());
   const Files f2 = s.robot(s.real, "robot2");
-  Peer peer(GetParam().peer, domain, "robot2", &f2, {"robot2"}, 20.0);
+  constexpr double kPeerSeconds = 10.0;  // discovery takes < 1 s unloaded; margin for a loaded machine
+  Peer peer(GetParam().peer, domain, "robot2", &f2, {"robot2"}, kPeerSeconds);
   double first_s = -1;
-  const bool ok = publish_until(*t, "robot1", 20.0, [&] {
+  const bool ok = publish_until(*t, "robot1", kPeerSeconds, [&] {
     if (first_s < 0 && has(got, "robot2"))
       first_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::lock_guard<std::mutex> l(got.m);
@@ -316,8 +324,16 @@ TEST_P(SecuredPair, ExchangeDescriptorsAndResults) {
     return d && m;
   });
   // Keep publishing until the peer ends, so that it sees ours too.
-  publish_until(*t, "robot1", 20.0, [] { return false; });
+  const double left = kPeerSeconds - std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  publish_until(*t, "robot1", left + 0.5, [] { return false; });
   const std::string out = peer.output();
+  if (!GetParam().exchange) {
+    EXPECT_FALSE(has(got, "robot2")) << "the vendors now interoperate here: update README and this test";
+    EXPECT_FALSE(peer.got_anything()) << out;
+    EXPECT_NE(out.find("started"), std::string::npos) << out;
+    t->stop();
+    return;
+  }
   EXPECT_TRUE(ok) << GetParam().parent << " robot1 got nothing of " << GetParam().peer << " robot2; peer: " << out;
   EXPECT_TRUE(peer.got("descriptors robot1")) << out;
   EXPECT_TRUE(peer.got("merge robot1")) << out;
@@ -326,8 +342,9 @@ TEST_P(SecuredPair, ExchangeDescriptorsAndResults) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Vendors, SecuredPair,
-                         ::testing::Values(Pair{"fastdds", "fastdds"}, Pair{"cyclonedds", "cyclonedds"},
-                                           Pair{"fastdds", "cyclonedds"}, Pair{"cyclonedds", "fastdds"}),
+                         ::testing::Values(Pair{"fastdds", "fastdds", true}, Pair{"cyclonedds", "cyclonedds", true},
+                                           Pair{"fastdds", "cyclonedds", true},
+                                           Pair{"cyclonedds", "fastdds", false}),
                          [](const auto& i) { return std::string(i.param.parent) + "_" + i.param.peer; });
 
 class SecuredSwarm : public ::testing::TestWithParam<const char*> {};
@@ -336,7 +353,7 @@ class SecuredSwarm : public ::testing::TestWithParam<const char*> {};
 // participant without credentials that reads every partition, and robot3 of another CA,
 // read none of it; what they publish (claiming robot3) reaches neither robot1 nor robot2.
 TEST_P(SecuredSwarm, StrangersReadNothingAndInjectNothing) {
-  const Setup& s = setup();
+  const Swarms& s = swarms();
   ASSERT_EQ(s.error, "");
   const int domain = test_domain(23);
   const std::string backend = GetParam();
@@ -364,7 +381,7 @@ TEST_P(SecuredSwarm, StrangersReadNothingAndInjectNothing) {
 // cannot even create its writers (its permissions); one that signed itself permissions
 // with another CA is rejected by the others (it reaches nobody).
 TEST_P(SecuredSwarm, ARobotCannotSpeakForAnother) {
-  const Setup& s = setup();
+  const Swarms& s = swarms();
   ASSERT_EQ(s.error, "");
   const int domain = test_domain(37);
   const std::string backend = GetParam();

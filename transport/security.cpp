@@ -13,6 +13,9 @@ namespace {
 // DDS partition names are fnmatch patterns: a robot id with one of these would match
 // other robots' partitions.
 constexpr const char* kPartitionWildcards = "*?[]\\";
+// The documents of `frame security` cover domains 0..230, the most Cyclone 0.10's access
+// control parser accepts in a governance or permissions document.
+constexpr int kMaxSecuredDomainId = 230;
 
 void check_partition_name(const std::string& what, const std::string& id) {
   if (id.empty()) throw std::invalid_argument("security: " + what + " is empty (a partition needs a name)");
@@ -45,6 +48,10 @@ void check_security(const TransportConfig& c) {
   check_file("permissions_ca", s.permissions_ca);
   check_file("governance", s.governance);
   check_file("permissions", s.permissions);
+  if (c.domain_id < 0 || c.domain_id > kMaxSecuredDomainId)
+    throw std::invalid_argument("security: domain_id " + std::to_string(c.domain_id) +
+                                " is outside 0.." + std::to_string(kMaxSecuredDomainId) +
+                                ", the domains a governance document can name");
   check_partition_name("robot_id", c.robot_id);
   if (c.swarm_robots.empty())
     throw std::invalid_argument("security: swarm.robots is empty: a secured transport reads one "
@@ -57,6 +64,10 @@ std::string file_uri(const std::string& path) {
 }
 
 Properties fastdds_security_properties(const SecurityConfig& s) {
+  // Fast DDS 2.9 accepts only "file://" + path ("Unsupported URI format" otherwise).
+  const auto file_uri = [](const std::string& p) {
+    return "file://" + std::filesystem::absolute(p).lexically_normal().string();
+  };
   const std::string auth = "dds.sec.auth.builtin.PKI-DH.";
   const std::string access = "dds.sec.access.builtin.Access-Permissions.";
   return {

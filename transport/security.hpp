@@ -25,7 +25,8 @@ using Properties = std::vector<std::pair<std::string, std::string>>;
 // Throws std::invalid_argument naming the field and the file.
 void check_security(const TransportConfig& config);
 
-// "file:" + absolute path, the URI form both vendors' builtin plugins read.
+// "file:" + absolute path, the URI form Cyclone's builtin plugins read (Fast DDS's want
+// "file://" + path).
 std::string file_uri(const std::string& path);
 
 // Participant properties of the builtin plugins: Fast DDS 2.9 (PropertyPolicy) and
