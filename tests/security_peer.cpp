@@ -2,7 +2,8 @@
 // publishes a DescriptorBatch and a MergeResult for each robot id it claims, every
 // 300 ms, and prints each (topic, publisher field) it receives once:
 //   started | start failed: WHAT | got descriptors ROBOT | got merge ROBOT
-// Arguments key=value: backend domain robot seconds claims=a,b swarm=a,b,c and, to
+// Arguments key=value: backend domain robot seconds claims=a,b swarm=a,b,c [keyframes=3
+// a batch] and, to
 // enable security, ca cert key pca gov perm (file paths). Loopback only (the default).
 // raw=1: an attacker without credentials written with Fast DDS's own API, not FRAME's
 // transport: it reads every partition ("*") and writes in the partition of the robot it
@@ -160,6 +161,7 @@ int main(int argc, char** argv) {
   }
   const double seconds = std::stod(a["seconds"]);
   const std::vector<std::string> claims = split(a["claims"]);
+  const int keyframes = a.count("keyframes") ? std::stoi(a["keyframes"]) : 3;
   if (a["raw"] == "1") return run_raw(c.domain_id, claims, seconds);
 
   Handlers h;
@@ -181,7 +183,7 @@ int main(int argc, char** argv) {
   while (std::chrono::steady_clock::now() < end) {
     for (const auto& who : claims) {
       try {
-        t->publish(sample_batch(who, batch, 3));
+        t->publish(sample_batch(who, batch, keyframes));
         t->publish(sample_merge(who, "robot9"));
       } catch (const std::exception& e) {
         std::fprintf(stderr, "security_peer: publish failed: %s\n", e.what());

@@ -417,6 +417,36 @@ TEST_P(SecuredSwarm, ARobotCannotSpeakForAnother) {
   t->stop();
 }
 
+// The latency security adds: from starting the other robot's process to the first of its
+// samples here, with and without security (printed for README "Securing a swarm").
+TEST(SecurityCost, FirstSampleWithAndWithoutSecurity) {
+  const Swarms& s = swarms();
+  ASSERT_EQ(s.error, "");
+  for (const std::string backend : {"fastdds", "cyclonedds"}) {
+    for (const bool secure : {false, true}) {
+      const int domain = test_domain(secure ? 51 : 53);
+      TransportConfig c = secured(backend, domain, "robot1", s.robot(s.real, "robot1"));
+      c.security.enabled = secure;
+      Collector got;
+      auto t = make_transport(c);
+      t->start(got.handlers());
+      const Files f2 = s.robot(s.real, "robot2");
+      const auto t0 = std::chrono::steady_clock::now();
+      Peer peer(backend, domain, "robot2", secure ? &f2 : nullptr, {"robot2"}, 5.0);
+      const bool ok = got.wait([&] {
+        for (const auto& x : got.descriptors) if (x.robot_id == "robot2") return true;
+        return false;
+      }, 5.0);
+      const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      EXPECT_TRUE(ok) << backend << (secure ? " secured" : " plain") << ": " << peer.output();
+      std::printf("[ figure ] %s %s: first DescriptorBatch %.3f s after starting the peer process\n",
+                  backend.c_str(), secure ? "secured" : "plain  ", dt);
+      peer.output();
+      t->stop();
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Vendors, SecuredSwarm, ::testing::Values("fastdds", "cyclonedds"));
 
 }  // namespace
