@@ -9,6 +9,7 @@ PKGS=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev nlohmann-json3-dev libsystemd-dev libtbb-dev libpng-dev
   iproute2 nftables systemd python3
+  openssl
 )
 missing=()
 for p in "${PKGS[@]}"; do
