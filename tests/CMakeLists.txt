@@ -40,9 +40,10 @@ endforeach()
 
 # DDS security: tests/test_security.cpp runs `frame security` and starts
 # tests/security_peer.cpp for the other participants (one a process, as robots are).
-if(TARGET test_security AND TARGET frame_idl_fastdds AND TARGET frame)
+if(TARGET test_security AND TARGET frame_idl_fastdds AND TARGET frame AND TARGET frame_sim)
   add_executable(security_peer ${CMAKE_CURRENT_SOURCE_DIR}/security_peer.cpp)
-  target_link_libraries(security_peer PRIVATE frame_transport frame_idl_fastdds Threads::Threads)
+  target_link_libraries(security_peer PRIVATE frame_daemon_lib frame_sim frame_config frame_transport
+    frame_idl_fastdds Threads::Threads)
   target_compile_options(security_peer PRIVATE ${FRAME_WARNINGS})
   add_dependencies(test_security security_peer frame)
   target_compile_definitions(test_security PRIVATE FRAME_SECURITY_PEER="$<TARGET_FILE:security_peer>")

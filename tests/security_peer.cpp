@@ -5,6 +5,8 @@
 // Arguments key=value: backend domain robot seconds claims=a,b swarm=a,b,c [keyframes=3
 // a batch] and, to
 // enable security, ca cert key pca gov perm (file paths). Loopback only (the default).
+// mode=daemon: robot `robot`'s daemon of tests/security_daemon.hpp; prints
+//   merged ROBOT <- PEER accurate|inaccurate T_ERR_M R_ERR_DEG | not merged
 // raw=1: an attacker without credentials written with Fast DDS's own API, not FRAME's
 // transport: it reads every partition ("*") and writes in the partition of the robot it
 // claims, so only authentication can keep it out.
@@ -32,6 +34,7 @@
 
 #include "frame.h"
 #include "framePubSubTypes.h"
+#include "security_daemon.hpp"
 #include "test_transport_common.hpp"
 #include "transport/topics.hpp"
 
@@ -163,6 +166,29 @@ int main(int argc, char** argv) {
   const std::vector<std::string> claims = split(a["claims"]);
   const int keyframes = a.count("keyframes") ? std::stoi(a["keyframes"]) : 3;
   if (a["raw"] == "1") return run_raw(c.domain_id, claims, seconds);
+  if (a["mode"] == "daemon") {
+    try {
+      const frame::sim::SimOutput simout = secured_swarm_sim();
+      size_t index = simout.robots.size();
+      for (size_t i = 0; i < simout.robots.size(); ++i)
+        if (simout.robots[i].name == c.robot_id) index = i;
+      if (index == simout.robots.size()) {
+        std::printf("start failed: no simulated robot %s\n", c.robot_id.c_str());
+        return 0;
+      }
+      const SecuredMerge m = run_secured_daemon(simout, index, c, seconds, 3.0);
+      if (m.merged)
+        std::printf("merged %s <- %s %s %.3f m %.3f deg after %.1f s\n", c.robot_id.c_str(), m.peer.c_str(),
+                    m.t_err_m < 0.10 && m.r_err_deg < 0.5 ? "accurate" : "inaccurate", m.t_err_m, m.r_err_deg,
+                    m.seconds);
+      else
+        std::printf("not merged\n");
+    } catch (const std::exception& e) {
+      std::printf("start failed: %s\n", e.what());
+    }
+    std::fflush(stdout);
+    return 0;
+  }
 
   Handlers h;
   h.on_descriptors = [](const DescriptorBatch& m) { got("descriptors " + m.robot_id); };

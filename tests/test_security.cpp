@@ -22,6 +22,7 @@
 #include <thread>
 
 #include "config/config.hpp"
+#include "security_daemon.hpp"
 #include "test_transport_common.hpp"
 
 extern char** environ;
@@ -151,11 +152,13 @@ std::string join(const std::vector<std::string>& v) {
 class Peer {
  public:
   Peer(const std::string& backend, int domain, const std::string& robot, const Files* f,
-       const std::vector<std::string>& claims, double seconds, bool raw = false) {
+       const std::vector<std::string>& claims, double seconds, bool raw = false,
+       const std::string& extra = "") {
     std::vector<std::string> args{FRAME_SECURITY_PEER, "backend=" + backend, "domain=" + std::to_string(domain),
                                   "robot=" + robot, "seconds=" + std::to_string(seconds),
                                   "claims=" + join(claims), "swarm=" + join(kSwarm)};
     if (raw) args.push_back("raw=1");
+    if (!extra.empty()) args.push_back(extra);
     if (f) {
       for (const auto& [k, v] : std::vector<std::pair<std::string, std::string>>{
                {"ca", f->ca}, {"cert", f->cert}, {"key", f->key}, {"pca", f->pca}, {"gov", f->gov}, {"perm", f->perm}})
@@ -339,6 +342,33 @@ TEST_P(SecuredPair, ExchangeDescriptorsAndResults) {
   EXPECT_TRUE(peer.got("merge robot1")) << out;
   std::printf("[ figure ] secured %s <- %s: first sample %.2f s after start\n", GetParam().parent, GetParam().peer, first_s);
   t->stop();
+}
+
+// A secured swarm merges: robot1's daemon here, robot2's in another process, each on its
+// vendor; the transform is checked against the simulation's ground truth on both sides.
+TEST_P(SecuredPair, TwoDaemonsMerge) {
+  if (!GetParam().exchange) GTEST_SKIP() << "this pair does not authenticate (ExchangeDescriptorsAndResults)";
+  const Swarms& s = swarms();
+  ASSERT_EQ(s.error, "");
+  const int domain = test_domain(61);
+  const Files f2 = s.robot(s.real, "robot2");
+  constexpr double kTimeoutS = 120.0;  // simulation ~20 s and merge ~10 s on this loaded machine
+  // The peer simulates the same (seeded) world meanwhile.
+  Peer peer(GetParam().peer, domain, "robot2", &f2, {}, kTimeoutS, false, "mode=daemon");
+  const frame::sim::SimOutput simout = secured_swarm_sim();
+  ASSERT_EQ(simout.robots[0].name, "robot1");
+  ASSERT_EQ(simout.robots[1].name, "robot2");
+  const SecuredMerge m = run_secured_daemon(simout, 0, secured(GetParam().parent, domain, "robot1", s.robot(s.real, "robot1")),
+                                            kTimeoutS, 3.0);
+  const std::string out = peer.output();
+  std::printf("[ figure ] secured %s robot1 <- %s robot2: merged %d after %.1f s, %.3f m %.3f deg; peer: %s",
+              GetParam().parent, GetParam().peer, m.merged, m.seconds, m.t_err_m, m.r_err_deg, out.c_str());
+  EXPECT_TRUE(m.merged) << "robot1 did not merge; peer: " << out;
+  EXPECT_EQ(m.peer, "robot2");
+  EXPECT_LT(m.t_err_m, 0.10);
+  EXPECT_LT(m.r_err_deg, 0.5);
+  EXPECT_NE(out.find("merged robot2 <- robot1"), std::string::npos) << out;
+  EXPECT_NE(out.find("accurate"), std::string::npos) << out;
 }
 
 INSTANTIATE_TEST_SUITE_P(Vendors, SecuredPair,
