@@ -346,8 +346,8 @@ TEST_P(SecuredPair, ExchangeDescriptorsAndResults) {
 
 // A secured swarm merges: robot1's daemon here, robot2's in another process, each on its
 // vendor; the transform is checked against the simulation's ground truth on both sides.
-TEST_P(SecuredPair, TwoDaemonsMerge) {
-  if (!GetParam().exchange) GTEST_SKIP() << "this pair does not authenticate (ExchangeDescriptorsAndResults)";
+class SecuredDaemons : public ::testing::TestWithParam<Pair> {};
+TEST_P(SecuredDaemons, TwoRobotsMerge) {
   const Swarms& s = swarms();
   ASSERT_EQ(s.error, "");
   const int domain = test_domain(61);
@@ -375,6 +375,11 @@ INSTANTIATE_TEST_SUITE_P(Vendors, SecuredPair,
                          ::testing::Values(Pair{"fastdds", "fastdds", true}, Pair{"cyclonedds", "cyclonedds", true},
                                            Pair{"fastdds", "cyclonedds", true},
                                            Pair{"cyclonedds", "fastdds", false}),
+                         [](const auto& i) { return std::string(i.param.parent) + "_" + i.param.peer; });
+// The pairs that authenticate (see ExchangeDescriptorsAndResults for the one that does not).
+INSTANTIATE_TEST_SUITE_P(Vendors, SecuredDaemons,
+                         ::testing::Values(Pair{"fastdds", "fastdds", true}, Pair{"cyclonedds", "cyclonedds", true},
+                                           Pair{"fastdds", "cyclonedds", true}),
                          [](const auto& i) { return std::string(i.param.parent) + "_" + i.param.peer; });
 
 class SecuredSwarm : public ::testing::TestWithParam<const char*> {};
