@@ -296,6 +296,7 @@ struct Pair {
   const char* peer;    // robot2, in another
   bool exchange;       // what Debian's vendors do (README "Securing a swarm")
 };
+void PrintTo(const Pair& p, std::ostream* os) { *os << p.parent << " robot1, " << p.peer << " robot2"; }
 class SecuredPair : public ::testing::TestWithParam<Pair> {};
 
 // robot1 here, robot2 in another process: both read each other's batch and result.
@@ -482,6 +483,7 @@ TEST(SecurityCost, FirstSampleWithAndWithoutSecurity) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Vendors, SecuredSwarm, ::testing::Values("fastdds", "cyclonedds"));
+INSTANTIATE_TEST_SUITE_P(Vendors, SecuredSwarm, ::testing::Values("fastdds", "cyclonedds"),
+                         [](const auto& i) { return std::string(i.param); });
 
 }  // namespace
