@@ -210,7 +210,7 @@ bool has(Collector& c, const std::string& robot) {
   return false;
 }
 
-// Publishes robot's batch and result every 300 ms while `f` waits (the tests' clock).
+// Publishes robot's batch and result every 300 ms until done() or `seconds` pass.
 template <class Pred>
 bool publish_until(Transport& t, const std::string& robot, double seconds, Pred done) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
