@@ -291,6 +291,37 @@ TEST(SecurityConfig, PrintedKeysParseAndAMissingFileIsNamed) {
 
 // ---- secured transports -------------------------------------------------------------------
 
+// A secured transport that could not hold its promises is refused before any socket exists.
+TEST(SecurityTransport, RefusesWhatItCannotSecure) {
+  const Swarms& s = swarms();
+  ASSERT_EQ(s.error, "");
+  auto refused = [](TransportConfig c, const std::string& expect) {
+    for (const char* backend : {"fastdds", "cyclonedds"}) {
+      c.backend = backend;
+      try {
+        make_transport(c);
+        ADD_FAILURE() << backend << " accepted a config that should fail with: " << expect;
+      } catch (const std::invalid_argument& e) {
+        EXPECT_NE(std::string(e.what()).find(expect), std::string::npos) << backend << ": " << e.what();
+      }
+    }
+  };
+  const TransportConfig good = secured("fastdds", test_domain(71), "robot1", s.robot(s.real, "robot1"));
+  TransportConfig c = good;
+  c.security.private_key = (s.root / "missing.pem").string();
+  refused(c, "security.private_key: " + c.security.private_key + ": no such file");
+  c = good;
+  c.swarm_robots.clear();
+  refused(c, "swarm.robots is empty");
+  c = good;
+  c.swarm_robots.push_back("robot*");
+  refused(c, "partition wildcard");
+  c = good;
+  c.domain_id = 231;
+  refused(c, "outside 0..230");
+}
+
+
 struct Pair {
   const char* parent;  // robot1, in this process
   const char* peer;    // robot2, in another
