@@ -61,19 +61,12 @@ struct DaemonParams {
   int sphere_queue_per_requester = 4; // sphere requests queued a requester (oldest dropped)
 };
 
-// Who is in the swarm.
-struct SwarmParams {
-  // The allow-list of robot ids; messages speaking as any other id are dropped and counted.
-  // Empty: any well-formed id is heard.
-  std::vector<std::string> robots;
-};
 
 struct DaemonConfig {
   std::string robot_id = "robot";
   transport::TransportConfig transport;  // backend, domain_id, interfaces, peers, ...
   InputConfig input;
   DaemonParams daemon;
-  SwarmParams swarm;
   MergeConfig merge;                     // descriptor, candidates, sphere, coarse, gicp, verify
   std::string state_dir;                 // empty: no persisted state
   std::string log_level = "info";        // trace debug info warn error critical off

@@ -110,7 +110,7 @@ PeerPolicy peer_policy(const DaemonParams& d) {
 
 IdentityPolicy identity_policy(const DaemonConfig& c) {
   IdentityPolicy p;
-  p.swarm = c.swarm.robots;
+  p.swarm = c.transport.swarm_robots;
   p.release_after_s = c.daemon.peer_timeout_s;
   return p;
 }

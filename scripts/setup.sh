@@ -11,6 +11,7 @@ PKGS=(
   iproute2 nftables systemd python3
   clang llvm
   help2man man-db dpkg-dev file
+  openssl
 )
 missing=()
 for p in "${PKGS[@]}"; do

@@ -7,6 +7,7 @@ add_library(frame_transport STATIC
   submap_codec.cpp
   validate.cpp
   net_util.cpp
+  security.cpp
   inproc/inproc_transport.cpp)
 target_include_directories(frame_transport PUBLIC ${PROJECT_SOURCE_DIR})
 # spdlog: the delivery thread logs the handler faults and drops it absorbs (dispatcher.hpp).
