@@ -191,8 +191,8 @@ int main(int argc, char** argv) {
   }
 
   Handlers h;
-  h.on_descriptors = [](const DescriptorBatch& m) { got("descriptors " + m.robot_id); };
-  h.on_merge_result = [](const MergeResultMsg& m) { got("merge " + m.robot_id); };
+  h.on_descriptors = [](const DescriptorBatch& m, const Origin&) { got("descriptors " + m.robot_id); };
+  h.on_merge_result = [](const MergeResultMsg& m, const Origin&) { got("merge " + m.robot_id); };
   std::unique_ptr<Transport> t;
   try {
     t = make_transport(c);
