@@ -43,3 +43,9 @@ endforeach()
 add_test(NAME install_package
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_package.sh ${PROJECT_BINARY_DIR} ${PROJECT_VERSION})
 set_tests_properties(install_package PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+# framed under the unit's sandbox, through systemd-run to a private user manager in its own
+# namespaces (tests/systemd_sandbox.sh; skipped where no user manager can run).
+add_test(NAME systemd_sandbox
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/systemd_sandbox.sh ${PROJECT_SOURCE_DIR}/systemd/framed@.service
+          $<TARGET_FILE:framed> ${PROJECT_SOURCE_DIR}/config/defaults.yaml)
+set_tests_properties(systemd_sandbox PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
