@@ -14,8 +14,9 @@ work="${FRAME_CONTAINER_WORK:-/var/tmp/frame-container}"
 mirror="${FRAME_DEBIAN_MIRROR:-http://deb.debian.org/debian}"
 base=localhost/frame-base:bookworm
 image=localhost/frame:latest
-# Shared machines: the build yields to everything else.
-renice -n 19 $$ >/dev/null
+# Shared machines: the build yields to interactive work (nice 10; at 19 a loaded 2-core
+# machine starved podman's layer commit to 1 MB/s).
+renice -n 10 $$ >/dev/null
 
 step_t0=0
 step() { step_t0=$(date +%s); echo "== $*"; }
@@ -23,6 +24,7 @@ done_step() { echo "== $1: $(( $(date +%s) - step_t0 )) s"; }
 
 [ "$(id -u)" -eq 0 ] || { echo "container.sh: run as root" >&2; exit 2; }
 
+mkdir -p "$work"
 step "packages: debootstrap podman"
 missing=()
 for p in debootstrap podman; do
@@ -31,7 +33,7 @@ done
 if [ ${#missing[@]} -gt 0 ]; then
   apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-    -o DPkg::Lock::Timeout=600 "${missing[@]}"
+    -o DPkg::Lock::Timeout=600 "${missing[@]}" > "$work/apt.log" 2>&1 || { tail -20 "$work/apt.log"; exit 1; }
 fi
 done_step "packages"
 

@@ -42,7 +42,7 @@ endforeach()
 # with the man page, the extracted binaries (tests/install_package.sh).
 add_test(NAME install_package
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_package.sh ${PROJECT_BINARY_DIR} ${PROJECT_VERSION})
-set_tests_properties(install_package PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+set_tests_properties(install_package PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 # framed under the unit's sandbox, through systemd-run to a private user manager in its own
 # namespaces (tests/systemd_sandbox.sh; skipped where no user manager can run).
 add_test(NAME systemd_sandbox

@@ -164,7 +164,7 @@ for _ in $(seq 60); do
 done
 for r in "${robots[@]}"; do
   state=$(systemctl --user show -p ActiveState --value "framed-$r")
-  status=$(grep '^STATUS=' "$tmp/notify/$r.txt" | tail -1)
+  status=$(grep '^STATUS=' "$tmp/notify/$r.txt" | tail -1 || true)
   echo "framed-$r: $state, status '$status', $(peers_of "$r") peers"
   [ "$state" = active ] || { tail -20 "$tmp/$r.log"; fail "framed-$r is $state under the sandbox"; }
   notified "$r" '^READY=1' || fail "framed-$r sent no READY=1 under the sandbox"
