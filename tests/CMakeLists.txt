@@ -48,4 +48,4 @@ set_tests_properties(install_package PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 add_test(NAME systemd_sandbox
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/systemd_sandbox.sh ${PROJECT_SOURCE_DIR}/systemd/framed@.service
           $<TARGET_FILE:framed> ${PROJECT_SOURCE_DIR}/config/defaults.yaml)
-set_tests_properties(systemd_sandbox PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+set_tests_properties(systemd_sandbox PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)

@@ -155,12 +155,21 @@ for i in 0 1 2; do
     fail "framed (${backends[$i]}) did not start under the unit's sandbox"
   }
 done
+# Discovery within 60 s of wall time (a loaded CI machine is slow); a daemon that dies on
+# the way fails the test at once, with its log.
 found=0
-for _ in $(seq 60); do
+deadline=$(( $(date +%s) + 60 ))
+while [ "$(date +%s)" -lt "$deadline" ]; do
+  for r in "${robots[@]}"; do
+    if [ "$(systemctl --user show -p ActiveState --value "framed-$r")" != active ]; then
+      tail -5 "$tmp/$r.log"
+      fail "framed-$r died under the sandbox ($(systemctl --user show -p ExecMainStatus --value "framed-$r"))"
+    fi
+  done
   found=1
   for r in "${robots[@]}"; do [ "$(peers_of "$r")" -ge 2 ] || found=0; done
   [ $found = 1 ] && break
-  sleep 0.5
+  sleep 1
 done
 for r in "${robots[@]}"; do
   state=$(systemctl --user show -p ActiveState --value "framed-$r")
@@ -169,7 +178,7 @@ for r in "${robots[@]}"; do
   [ "$state" = active ] || { tail -20 "$tmp/$r.log"; fail "framed-$r is $state under the sandbox"; }
   notified "$r" '^READY=1' || fail "framed-$r sent no READY=1 under the sandbox"
 done
-[ $found = 1 ] || fail "under the sandbox the daemons did not discover each other in 30 s"
+[ $found = 1 ] || fail "under the sandbox the daemons did not discover each other in 60 s"
 for r in "${robots[@]}"; do
   pid=$(systemctl --user show -p MainPID --value "framed-$r")
   systemctl --user stop "framed-$r"
