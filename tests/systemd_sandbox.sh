@@ -21,10 +21,10 @@
 # test. The IP allow list is checked both ways: with IPAddressAllow= removed the daemons
 # must not find each other (where this kernel enforces IPAddressDeny= at all).
 #
-# Seen on this machine: in 2 of 14 runs the Fast DDS daemon aborted right after discovering a
+# Seen on this machine: in 2 of 9 runs with the whole unit, the Fast DDS daemon aborted after discovering a
 # Cyclone peer, in Debian's libfastrtps 2.9 (built with assertions):
 # "OutputTrafficManager.hpp:87: set_statistics_message_data: Assertion `it != collection_.end()'"
-# (both with the IP allow list applied; 0 of 2 runs without it: too few to blame it). framed
+# (0 of 2 runs without the IP allow list: too few to blame it). framed
 # dies then, so the test fails, with that line from the daemon's log.
 #
 # Usage: systemd_sandbox.sh UNIT_FILE FRAMED CONFIG. Exit 77 (skipped) when no user manager
