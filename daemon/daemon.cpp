@@ -1012,6 +1012,8 @@ struct Daemon::Impl {
     const auto tc = transport->counters();
     s.transport_handler_faults = tc.handler_faults;
     s.transport_dropped = tc.dropped;
+    if (config.transport.security.counters)
+      s.security_identity_mismatch = config.transport.security.counters->identity_mismatch.load();
     return s;
   }
 
@@ -1063,6 +1065,7 @@ struct Daemon::Impl {
                   {"keyframes_rejected", s.keyframes_rejected},
                   {"transport_handler_faults", s.transport_handler_faults},
                   {"transport_dropped", s.transport_dropped},
+                  {"security_identity_mismatch", s.security_identity_mismatch},
                   {"dropped", dropped}};
     return j.dump(1);
   }

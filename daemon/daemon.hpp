@@ -83,6 +83,8 @@ struct DaemonStats {
   uint64_t merge_faults = 0;               // a merge that threw (logged; retried on growth)
   uint64_t transport_handler_faults = 0;   // a handler that threw on the delivery thread
   uint64_t transport_dropped = 0;          // deliveries dropped by the transport's bounded queue
+  uint64_t security_identity_mismatch = 0; // secured: a sample naming another robot than the
+                                           // partition (certificate) it came from
 
   uint64_t dropped_total() const;
   uint64_t dropped_of(MessageKind k, DropReason r) const {
