@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # ctest systemd_sandbox: framed still works under the unit's own sandbox. The [Service]
-# properties of systemd/framed@.service are applied with `systemd-run` to three built framed
-# (one Fast DDS, two Cyclone DDS). Each must send READY=1 on its NOTIFY_SOCKET, discover the
-# other two (results.json) and keep running; then SIGTERM stops each with exit 0.
+# properties of systemd/framed@.service are applied with `systemd-run` to two built framed
+# (Fast DDS and Cyclone DDS). Each must send READY=1 on its NOTIFY_SOCKET, discover the other
+# (results.json) and keep running; then SIGTERM stops each with exit 0.
 #
 # Where: a private systemd user manager started by this test, in its own mount and network
 # namespaces (only loopback: DDS cannot leave; the host's systemd, if any, is never touched).
@@ -20,12 +20,6 @@
 # not testable here. A property under which /bin/true runs and framed does not fails the
 # test. The IP allow list is checked both ways: with IPAddressAllow= removed the daemons
 # must not find each other (where this kernel enforces IPAddressDeny= at all).
-#
-# Seen on this machine: in 2 of 9 runs with the whole unit, the Fast DDS daemon aborted after discovering a
-# Cyclone peer, in Debian's libfastrtps 2.9 (built with assertions):
-# "OutputTrafficManager.hpp:87: set_statistics_message_data: Assertion `it != collection_.end()'"
-# (0 of 2 runs without the IP allow list: too few to blame it). framed
-# dies then, so the test fails, with that line from the daemon's log.
 #
 # Usage: systemd_sandbox.sh UNIT_FILE FRAMED CONFIG. Exit 77 (skipped) when no user manager
 # can run here (not root, no unshare, no systemd).
@@ -146,15 +140,22 @@ stop_all() {
   for r in "$@"; do systemctl --user stop "framed-$r" 2>/dev/null || true; done
   for r in "$@"; do systemctl --user reset-failed "framed-$r" 2>/dev/null || true; done
 }
-# One Fast DDS daemon, not two: DynamicUser= gives each instance its own uid, and Fast DDS
-# 2.9 creates its shared-memory segments 0644, so two Fast DDS participants of different
-# users on one host cannot reach each other at all (seen here: each found only the Cyclone
-# daemon). A robot runs one framed; its peers are on other hosts (UDP).
-robots=(sa sb sc)
-backends=(fastdds cyclonedds cyclonedds)
+# One Fast DDS daemon and one Cyclone DDS daemon, each must find the other:
+# - not two Fast DDS: DynamicUser= gives each instance its own uid, and Fast DDS 2.9 creates
+#   its shared-memory segments 0644, so two Fast DDS participants of different users on one
+#   host cannot reach each other at all (seen here: each found only the Cyclone daemon). A
+#   robot runs one framed; its peers are on other hosts (UDP).
+# - not two Cyclone DDS: a Fast DDS framed next to two Cyclone DDS framed aborts in Debian's
+#   libfastrtps 2.9 (built with assertions), with or without any sandbox, in or out of a
+#   network namespace: "OutputTrafficManager.hpp:87: set_statistics_message_data: Assertion
+#   `it != collection_.end()' failed" (plain framed on loopback: 12 of 16 runs; with one
+#   Cyclone peer 0 of 5, with two Fast DDS and one Cyclone 0 of 3). A transport bug, not the
+#   sandbox's.
+robots=(sa sb)
+backends=(fastdds cyclonedds)
 
 # ---- 1. under every applicable property: started, discovers the two others, stops with 0
-for i in 0 1 2; do
+for i in "${!robots[@]}"; do
   start "${robots[$i]}" "${backends[$i]}" "${applied[@]}" || {
     systemctl --user status "framed-${robots[$i]}" --no-pager 2>&1 | tail -5
     tail -20 "$tmp/${robots[$i]}.log"
@@ -173,7 +174,7 @@ while [ "$(date +%s)" -lt "$deadline" ]; do
     fi
   done
   found=1
-  for r in "${robots[@]}"; do [ "$(peers_of "$r")" -ge 2 ] || found=0; done
+  for r in "${robots[@]}"; do [ "$(peers_of "$r")" -ge $(( ${#robots[@]} - 1 )) ] || found=0; done
   [ $found = 1 ] && break
   sleep 1
 done
@@ -193,17 +194,17 @@ for r in "${robots[@]}"; do
   notified "$r" '^STOPPING=1' || fail "framed-$r sent no STOPPING=1"
 done
 stop_all "${robots[@]}"
-echo "ok: 3 daemons under the sandbox discovered each other and stopped with 0"
+echo "ok: ${#robots[@]} daemons (${backends[*]}) under the sandbox discovered each other and stopped with 0"
 
 # ---- 2. the IP allow list is what lets them talk: without it, no discovery
 no_allow=()
 for p in "${applied[@]}"; do [[ "$p" == IPAddressAllow=* ]] || no_allow+=("$p"); done
 if printf '%s\n' "${applied[@]}" | grep -q '^IPAddressDeny='; then
   rm -rf "$tmp/state/"*
-  for i in 0 2; do start "${robots[$i]}" "${backends[$i]}" "${no_allow[@]}" || fail "framed-${robots[$i]} did not start"; done
+  for i in "${!robots[@]}"; do start "${robots[$i]}" "${backends[$i]}" "${no_allow[@]}" || fail "framed-${robots[$i]} did not start"; done
   sleep 8
-  a=$(peers_of sa); c=$(peers_of sc)
-  stop_all sa sc
+  a=$(peers_of sa); c=$(peers_of sb)
+  stop_all "${robots[@]}"
   if [ "$a" = 0 ] && [ "$c" = 0 ]; then
     echo "ok: with IPAddressDeny=any and no IPAddressAllow= the daemons find no peer (the filter is live)"
   else
