@@ -5,7 +5,7 @@
 #include "core/scan/sensor.hpp"
 #include "core/submap/voxel.hpp"
 #include "daemon/identity.hpp"
-#include "daemon/sphere_queue.hpp"
+#include "daemon/sphere_server.hpp"
 #include "daemon/state_store.hpp"
 #include "daemon/submap_client.hpp"
 #include "transport/submap_codec.hpp"
@@ -70,10 +70,6 @@ using Clock = std::chrono::steady_clock;
 // The first drop of a (sender, kind, reason) is logged, then one in this many: a flood is
 // visible in the log without drowning it.
 constexpr uint64_t kDropLogEvery = 100;
-// Spheres kept for identical requests from different requesters (an export while peers
-// merge): a few, since each is at most submap_max_points.
-constexpr size_t kSphereCacheEntries = 4;
-
 double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
@@ -115,6 +111,16 @@ IdentityPolicy identity_policy(const DaemonConfig& c) {
   return p;
 }
 
+SphereServerParams sphere_params(const DaemonConfig& c) {
+  SphereServerParams p;
+  p.max_radius_m = static_cast<float>(c.daemon.max_sphere_radius_m);
+  p.map_voxel_m = c.daemon.map_voxel_m;
+  p.thin_voxel_m = c.daemon.submap_voxel_m > 0 ? c.daemon.submap_voxel_m : c.merge.sphere.voxel_m;
+  p.max_points = static_cast<size_t>(c.daemon.submap_max_points);
+  p.queue.max_per_requester = static_cast<size_t>(c.daemon.sphere_queue_per_requester);
+  return p;
+}
+
 struct QueuedKeyframe {
   Cloud scan;
   Pose T_map_sensor;
@@ -137,15 +143,6 @@ size_t heard_bytes(const Heard& m) {
 // Participants kept aside a robot id: a restart or two, and an impostor or two.
 constexpr size_t kHeldBackParticipants = 4;
 
-// A sphere computed for one request, reused for an identical one.
-struct CachedSphere {
-  int keyframe = -1;
-  float radius = 0.0f;
-  size_t map_keyframes = 0;  // the own map's size when cut: a grown map cuts anew
-  Cloud points;
-  Eigen::Vector3d center = Eigen::Vector3d::Zero();
-};
-
 }  // namespace
 struct Daemon::Impl {
   Impl(const DaemonConfig& c, uint64_t inst, std::unique_ptr<transport::Transport> t)
@@ -155,10 +152,11 @@ struct Daemon::Impl {
         backend(make_descriptor_backend(c.merge.descriptor)),
         peers(c.robot_id, inst, FRAME_VERSION, backend->name(), peer_policy(c.daemon)),
         identity(c.robot_id, identity_policy(c)),
-        sphere_queue(SphereQueuePolicy{static_cast<size_t>(c.daemon.sphere_queue_per_requester)}),
         client(c.robot_id, [this](const transport::SubmapRequest& r) { transport->publish(r); }),
         start_time(Clock::now()),
-        log(spdlog::default_logger()->clone(c.robot_id)) {
+        log(spdlog::default_logger()->clone(c.robot_id)),
+        spheres(sphere_params(c), sphere_source(),
+                [this](const transport::SubmapChunk& chunk) { transport->publish(chunk); }, log) {
     own.map = VoxelMap(c.daemon.map_voxel_m);
     // A reply is believed only from the participant that speaks for its responder.
     client.set_speaks_for([this](const std::string& robot, const transport::Origin& from) {
@@ -175,7 +173,7 @@ struct Daemon::Impl {
 
   std::atomic<bool> running{false};
   std::atomic<uint64_t> keyframes_rejected{0};  // bad pose or points: logged and dropped
-  std::thread ingest_thread, heartbeat_thread, sphere_thread, persist_thread;
+  std::thread ingest_thread, heartbeat_thread, persist_thread;
   std::vector<std::thread> merge_threads;
 
   // Ingest queue.
@@ -216,15 +214,11 @@ struct Daemon::Impl {
   bool state_dirty = true;
   std::function<void(const MergeRecord&)> on_merge;
 
-  // Serving spheres.
-  std::mutex sphere_mutex;
-  std::condition_variable sphere_cv;
-  SphereRequestQueue sphere_queue;
-  std::deque<CachedSphere> sphere_cache;  // sphere thread only
 
   SubmapClient client;
   Clock::time_point start_time;
   std::shared_ptr<spdlog::logger> log;
+  SphereServer spheres;  // after log and the map: it uses both
 
   double now() const { return std::chrono::duration<double>(Clock::now() - start_time).count(); }
 
@@ -395,17 +389,8 @@ struct Daemon::Impl {
         if (r.requester == config.robot_id || (!holder.empty() && holder != from.participant))
           return drop_locked(MessageKind::submap_request, DropReason::impostor, from, r.requester);
       }
-      Enqueue e;
-      {
-        std::lock_guard<std::mutex> lock(sphere_mutex);
-        e = sphere_queue.push(r);
-      }
-      if (e == Enqueue::refused) return drop(MessageKind::submap_request, DropReason::queue_full, from, r.requester);
-      if (e == Enqueue::coalesced || e == Enqueue::replaced_oldest) {
-        std::lock_guard<std::mutex> lock(mutex);
-        ++(e == Enqueue::coalesced ? stats.sphere_requests_coalesced : stats.sphere_requests_replaced);
-      }
-      sphere_cv.notify_one();
+      if (spheres.submit(r) == Enqueue::refused)
+        drop(MessageKind::submap_request, DropReason::queue_full, from, r.requester);
     };
     h.on_submap_chunk = [this](const transport::SubmapChunk& c, const transport::Origin& from) {
       if (c.requester != config.robot_id) return;
@@ -633,92 +618,21 @@ struct Daemon::Impl {
     return out;
   }
 
-  // ---- sphere thread: the peers' requests, in turn, bounded ---------------------------
+  // ---- serving spheres (daemon/sphere_server.hpp) -------------------------------------
 
-  void sphere_loop() {
-    while (true) {
-      std::optional<transport::SubmapRequest> r;
-      {
-        std::unique_lock<std::mutex> lock(sphere_mutex);
-        sphere_cv.wait(lock, [&] { return !running || !sphere_queue.empty(); });
-        if (!running) return;
-        r = sphere_queue.pop();
-      }
-      if (!r) continue;
-      try {
-        serve(*r);
-      } catch (const std::exception& e) {
-        log->error("sphere request {} from {}: {}", r->request_id, r->requester, e.what());
-      }
-    }
-  }
-
-  // The sphere a request asks for, thinned to the resolution the requester registers at
-  // (it downsamples to sphere.voxel_m anyway) and bounded: a huge sphere gets coarser
-  // voxels until it fits. Identical requests share one cut.
-  const CachedSphere& cut_sphere(int keyframe, float radius) {
-    size_t map_keyframes = 0;
-    {
+  SphereSource sphere_source() {
+    SphereSource src;
+    src.keyframes = [this] {
       std::shared_lock<std::shared_mutex> lock(map_mutex);
-      map_keyframes = own.keyframes.size();
-    }
-    for (const auto& c : sphere_cache)
-      if (c.keyframe == keyframe && c.radius == radius && c.map_keyframes == map_keyframes) return c;
-    CachedSphere c;
-    c.keyframe = keyframe;
-    c.radius = radius;
-    {
+      return own.keyframes.size();
+    };
+    src.cut = [this](int keyframe, float radius) -> std::optional<std::pair<Eigen::Vector3d, Cloud>> {
       std::shared_lock<std::shared_mutex> lock(map_mutex);
-      c.map_keyframes = own.keyframes.size();
-      if (keyframe >= 0 && static_cast<size_t>(keyframe) < own.keyframes.size()) {
-        c.center = own.keyframes[keyframe].T_map_sensor.translation();
-        c.points = own.map.sphere(c.center, radius);
-      }
-    }
-    double voxel = config.daemon.map_voxel_m;
-    const double thin = config.daemon.submap_voxel_m > 0 ? config.daemon.submap_voxel_m : config.merge.sphere.voxel_m;
-    if (thin > voxel) {
-      voxel = thin;
-      c.points = voxel_downsample(c.points, voxel);
-    }
-    while (c.points.size() > static_cast<size_t>(config.daemon.submap_max_points)) {
-      voxel *= 1.5;
-      c.points = voxel_downsample(c.points, voxel);
-    }
-    sphere_cache.push_front(std::move(c));
-    if (sphere_cache.size() > kSphereCacheEntries) sphere_cache.pop_back();
-    return sphere_cache.front();
-  }
-
-  // Answers a peer's sphere request from the own map: chunked, bounded, checksummed.
-  void serve(transport::SubmapRequest r) {
-    const float max_r = static_cast<float>(config.daemon.max_sphere_radius_m);
-    if (r.radius > max_r) {
-      log->debug("sphere request {} from {}: radius {:.1f} m clamped to {:.1f} m", r.request_id, r.requester,
-                 r.radius, max_r);
-      r.radius = max_r;
-      std::lock_guard<std::mutex> lock(mutex);
-      ++stats.sphere_radius_clamped;
-    }
-    size_t known_keyframes = 0;
-    {
-      std::shared_lock<std::shared_mutex> lock(map_mutex);
-      known_keyframes = own.keyframes.size();
-    }
-    if (r.keyframe < 0 || static_cast<size_t>(r.keyframe) >= known_keyframes)
-      log->warn("sphere request {} from {}: no keyframe {}; answering empty", r.request_id, r.requester, r.keyframe);
-    const CachedSphere& sphere = cut_sphere(r.keyframe, r.radius);
-    const auto chunks = transport::encode_submap(sphere.points, sphere.center, r.radius, r);
-    size_t bytes = 0;
-    for (const auto& c : chunks) {
-      bytes += transport::wire_bytes(c);
-      transport->publish(c);
-    }
-    log->debug("served sphere {} to {}: keyframe {}, r {:.1f} m, {} points, {} chunks, {} bytes", r.request_id,
-               r.requester, r.keyframe, r.radius, sphere.points.size(), chunks.size(), bytes);
-    std::lock_guard<std::mutex> lock(mutex);
-    stats.submap_bytes_sent += bytes;
-    ++stats.sphere_requests_served;
+      if (keyframe < 0 || static_cast<size_t>(keyframe) >= own.keyframes.size()) return std::nullopt;
+      const Eigen::Vector3d center = own.keyframes[keyframe].T_map_sensor.translation();
+      return std::make_pair(center, own.map.sphere(center, radius));
+    };
+    return src;
   }
 
   // ---- merge workers ----------------------------------------------------------------
@@ -1009,6 +923,12 @@ struct Daemon::Impl {
   DaemonStats stats_snapshot_locked() const {
     DaemonStats s = stats;
     s.keyframes_rejected = keyframes_rejected;
+    const SphereServerCounters sc = spheres.counters();
+    s.sphere_requests_served = sc.served;
+    s.submap_bytes_sent = sc.bytes_sent;
+    s.sphere_requests_coalesced = sc.coalesced;
+    s.sphere_requests_replaced = sc.replaced;
+    s.sphere_radius_clamped = sc.radius_clamped;
     const auto tc = transport->counters();
     s.transport_handler_faults = tc.handler_faults;
     s.transport_dropped = tc.dropped;
@@ -1100,10 +1020,10 @@ Daemon::~Daemon() { stop(); }
 
 void Daemon::start() {
   if (impl_->running.exchange(true)) return;
+  impl_->spheres.start();  // before the transport: a request may come with the first sample
   impl_->transport->start(impl_->handlers());
   impl_->ingest_thread = std::thread([this] { impl_->ingest_loop(); });
   impl_->heartbeat_thread = std::thread([this] { impl_->heartbeat_loop(); });
-  impl_->sphere_thread = std::thread([this] { impl_->sphere_loop(); });
   impl_->persist_thread = std::thread([this] { impl_->persist_loop(); });
   for (int i = 0; i < config_.daemon.merge_workers; ++i)
     impl_->merge_threads.emplace_back([this] { impl_->merge_loop(); });
@@ -1124,11 +1044,8 @@ void Daemon::stop() {
     impl_->merge_cv.notify_all();
     impl_->persist_cv.notify_all();
   }
-  {
-    std::lock_guard<std::mutex> l3(impl_->sphere_mutex);
-    impl_->sphere_cv.notify_all();
-  }
-  for (auto* t : {&impl_->ingest_thread, &impl_->heartbeat_thread, &impl_->sphere_thread, &impl_->persist_thread})
+  impl_->spheres.stop();
+  for (auto* t : {&impl_->ingest_thread, &impl_->heartbeat_thread, &impl_->persist_thread})
     if (t->joinable()) t->join();
   for (auto& t : impl_->merge_threads)
     if (t.joinable()) t.join();

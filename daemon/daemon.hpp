@@ -5,8 +5,8 @@
 //   heartbeat thread (every 50 ms): Status heartbeat, DescriptorBatch when batch_size is
 //       reached or the batch period passed, peer liveness, merge triggers, composition.
 //       Nothing heavy runs here, so a peer never sees this robot go silent under load.
-//   sphere thread: the peers' SubmapRequests, one bounded queue a requester served in turn
-//       (daemon/sphere_queue.hpp), radius clamped, thinned, chunked, checksummed
+//   sphere thread (daemon/sphere_server.hpp): the peers' SubmapRequests, one bounded queue
+//       a requester served in turn, radius clamped, thinned, chunked, checksummed
 //   merge workers (daemon.merge_workers): merge_maps(own snapshot, peer descriptors, sphere
 //       request over DDS) -> MergeResultMsg (replaced only by a better one). Each works
 //       with one peer; a peer that answers no sphere costs one request's timeout.

@@ -1,0 +1,127 @@
+#include "daemon/sphere_server.hpp"
+
+#include "core/submap/voxel.hpp"
+#include "transport/submap_codec.hpp"
+
+#include <spdlog/spdlog.h>
+
+namespace frame::daemon {
+
+namespace {
+// Spheres kept for identical requests from different requesters (an export while peers
+// merge): a few, since each is at most max_points.
+constexpr size_t kCacheEntries = 4;
+}  // namespace
+
+SphereServer::SphereServer(SphereServerParams params, SphereSource source, Publish publish,
+                           std::shared_ptr<spdlog::logger> log)
+    : params_(params), source_(std::move(source)), publish_(std::move(publish)), log_(std::move(log)),
+      queue_(params.queue) {}
+
+SphereServer::~SphereServer() { stop(); }
+
+void SphereServer::start() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (running_) return;
+  running_ = true;
+  thread_ = std::thread([this] { run(); });
+}
+
+void SphereServer::stop() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    running_ = false;
+    queue_.clear();
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+Enqueue SphereServer::submit(const transport::SubmapRequest& r) {
+  Enqueue e;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!running_) return Enqueue::refused;
+    e = queue_.push(r);
+    if (e == Enqueue::coalesced) ++counters_.coalesced;
+    if (e == Enqueue::replaced_oldest) ++counters_.replaced;
+  }
+  if (e != Enqueue::refused) cv_.notify_one();
+  return e;
+}
+
+SphereServerCounters SphereServer::counters() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return counters_;
+}
+
+void SphereServer::run() {
+  while (true) {
+    std::optional<transport::SubmapRequest> r;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      cv_.wait(lock, [&] { return !running_ || !queue_.empty(); });
+      if (!running_) return;
+      r = queue_.pop();
+    }
+    if (!r) continue;
+    try {
+      serve(*r);
+    } catch (const std::exception& e) {
+      log_->error("sphere request {} from {}: {}", r->request_id, r->requester, e.what());
+    }
+  }
+}
+
+const SphereServer::Cut& SphereServer::cut(int keyframe, float radius) {
+  const size_t map_keyframes = source_.keyframes();
+  for (const auto& c : cache_)
+    if (c.keyframe == keyframe && c.radius == radius && c.map_keyframes == map_keyframes) return c;
+  Cut c;
+  c.keyframe = keyframe;
+  c.radius = radius;
+  c.map_keyframes = map_keyframes;
+  if (auto s = source_.cut(keyframe, radius)) {
+    c.center = s->first;
+    c.points = std::move(s->second);
+  }
+  double voxel = params_.map_voxel_m;
+  if (params_.thin_voxel_m > voxel) {
+    voxel = params_.thin_voxel_m;
+    c.points = voxel_downsample(c.points, voxel);
+  }
+  while (c.points.size() > params_.max_points) {
+    voxel *= 1.5;
+    c.points = voxel_downsample(c.points, voxel);
+  }
+  cache_.push_front(std::move(c));
+  if (cache_.size() > kCacheEntries) cache_.pop_back();
+  return cache_.front();
+}
+
+void SphereServer::serve(transport::SubmapRequest r) {
+  bool clamped = false;
+  if (r.radius > params_.max_radius_m) {
+    r.radius = params_.max_radius_m;
+    clamped = true;
+  }
+  const bool known = r.keyframe >= 0 && static_cast<size_t>(r.keyframe) < source_.keyframes();
+  // Logged at debug: a requester may ask for as many unknown keyframes as it likes.
+  if (!known) log_->debug("sphere request {} from {}: no keyframe {}; answering empty", r.request_id, r.requester, r.keyframe);
+  const Cut& sphere = cut(r.keyframe, r.radius);
+  const auto chunks = transport::encode_submap(sphere.points, sphere.center, r.radius, r);
+  size_t bytes = 0;
+  for (const auto& c : chunks) {
+    bytes += transport::wire_bytes(c);
+    publish_(c);
+  }
+  log_->debug("served sphere {} to {}: keyframe {}, r {:.1f} m, {} points, {} chunks, {} bytes", r.request_id,
+              r.requester, r.keyframe, r.radius, sphere.points.size(), chunks.size(), bytes);
+  std::lock_guard<std::mutex> lock(mutex_);
+  counters_.bytes_sent += bytes;
+  ++counters_.served;
+  counters_.radius_clamped += clamped ? 1 : 0;
+  counters_.unknown_keyframe += known ? 0 : 1;
+}
+
+}  // namespace frame::daemon
