@@ -279,7 +279,7 @@ TEST(MixedVendorsTransport, FastDdsRelaysTwoCycloneParticipantsJoiningLater) {
   bool both = false;
   while (!both && steady() - t0 < kDeliveryBudgetS) {
     t->publish(frame::test::sample_batch(b, 0, 5));
-    both = got.wait([&] { return has_robot(got.descriptors, "echo:" + a) && has_robot(got.descriptors, "echo:" + b); },
+    both = got.wait([&] { return has_robot(got.descriptors, "echo-" + a) && has_robot(got.descriptors, "echo-" + b); },
                     1.0);
     if (!fast.running()) break;
   }
@@ -310,7 +310,7 @@ TEST(MixedVendorsTransport, FastDdsServesAPassiveCycloneListener) {
   const double t0 = steady();
   bool got = false;
   while (!got && steady() - t0 < kDeliveryBudgetS && fast.running()) {
-    got = listener.seen("echo:" + a);
+    got = listener.seen("echo-" + a);
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   const bool alive = fast.running();
