@@ -59,6 +59,28 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_wire.cpp)
   fuzz_target(fuzz_wire frame_fuzz_transport)
 endif()
 
+# Fast DDS's CDR decoders of the wire types (tests/fuzz/fuzz_cdr.cpp): the fastddsgen code
+# of idl/frame.idl, instrumented, against Debian's libfastrtps/libfastcdr.
+find_program(FASTDDSGEN_EXECUTABLE fastddsgen)
+find_package(fastrtps QUIET)
+find_package(fastcdr QUIET)
+if(FASTDDSGEN_EXECUTABLE AND fastrtps_FOUND AND fastcdr_FOUND AND TARGET frame_fuzz_transport)
+  set(_gen ${CMAKE_BINARY_DIR}/idl/fastdds)
+  add_custom_command(
+    OUTPUT ${_gen}/frame.h ${_gen}/frame.cxx ${_gen}/framePubSubTypes.h ${_gen}/framePubSubTypes.cxx
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${_gen}
+    COMMAND ${FASTDDSGEN_EXECUTABLE} -replace -d ${_gen} ${FRAME_FUZZ_ROOT}/idl/frame.idl
+    DEPENDS ${FRAME_FUZZ_ROOT}/idl/frame.idl
+    COMMENT "fastddsgen: frame.idl -> ${_gen}"
+    VERBATIM)
+  fuzz_lib(frame_fuzz_cdr ${_gen}/frame.cxx ${_gen}/framePubSubTypes.cxx)
+  # The generated code is third-party style: no project warnings on it.
+  target_compile_options(frame_fuzz_cdr PRIVATE -w)
+  target_include_directories(frame_fuzz_cdr SYSTEM PUBLIC ${_gen})
+  target_link_libraries(frame_fuzz_cdr PUBLIC fastrtps fastcdr frame_fuzz_transport)
+  fuzz_target(fuzz_cdr frame_fuzz_cdr)
+endif()
+
 # `cmake --build build-fuzz` builds exactly these; scripts/fuzz.sh runs what is listed here.
 get_property(_targets GLOBAL PROPERTY FRAME_FUZZ_TARGETS)
 string(REPLACE ";" "\n" _list "${_targets}")

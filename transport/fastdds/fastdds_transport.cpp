@@ -35,6 +35,7 @@
 #include "frame.h"
 #include "framePubSubTypes.h"
 #include "transport/dispatcher.hpp"
+#include "transport/fastdds/cdr_plausible.hpp"
 #include "transport/net_util.hpp"
 #include "transport/security.hpp"
 #include "transport/topics.hpp"
@@ -251,25 +252,6 @@ thread_local bool t_deserialize_failed = false;
 // thread to compute the key of a keyed sample sent without a key hash, end the process.
 // Here any failure gives a default sample, false (Fast DDS drops it) and
 // t_deserialize_failed (the Reader drops and counts it, should a take still return it).
-// What a payload claims, checked before the generated code allocates from it. fastcdr
-// checks a sequence's length only against one byte an element; a KeyframeDescriptor takes
-// ~152 bytes in memory, so a 1 MB DescriptorBatch claiming a million keyframes allocated
-// 152 MB. The other types' sequences hold 2- or 4-byte numbers: at most 4x their payload.
-template <class Idl>
-bool plausible(const rtps::SerializedPayload_t&) {
-  return true;
-}
-template <>
-bool plausible<idl::DescriptorBatch>(const rtps::SerializedPayload_t& p) {
-  eprosima::fastcdr::FastBuffer buffer(reinterpret_cast<char*>(p.data), p.length);
-  eprosima::fastcdr::Cdr cdr(buffer, eprosima::fastcdr::Cdr::DEFAULT_ENDIAN, eprosima::fastcdr::Cdr::DDS_CDR);
-  cdr.read_encapsulation();
-  std::string robot_id, backend;
-  uint32_t batch = 0, keyframes = 0;
-  cdr >> robot_id >> batch >> backend >> keyframes;
-  return keyframes <= WireLimits{}.max_batch_keyframes;
-}
-
 template <class Idl>
 class CheckedType final : public dds::TopicDataType {
  public:

@@ -1,0 +1,37 @@
+// What a Fast DDS payload claims, checked before the fastddsgen-generated code allocates
+// from it: the receive path (CheckedType in fastdds_transport.cpp) and the CDR fuzz target
+// (tests/fuzz/fuzz_cdr.cpp) ask the same question.
+#pragma once
+
+#include <fastcdr/Cdr.h>
+#include <fastcdr/FastBuffer.h>
+#include <fastdds/rtps/common/SerializedPayload.h>
+
+#include <cstdint>
+#include <string>
+
+#include "frame.h"
+#include "transport/validate.hpp"
+
+namespace frame::transport {
+
+// What a payload claims, checked before the generated code allocates from it. fastcdr
+// checks a sequence's length only against one byte an element; a KeyframeDescriptor takes
+// ~152 bytes in memory, so a 1 MB DescriptorBatch claiming a million keyframes allocated
+// 152 MB. The other types' sequences hold 2- or 4-byte numbers: at most 4x their payload.
+template <class Idl>
+inline bool plausible(const eprosima::fastrtps::rtps::SerializedPayload_t&) {
+  return true;
+}
+template <>
+inline bool plausible<idl::DescriptorBatch>(const eprosima::fastrtps::rtps::SerializedPayload_t& p) {
+  eprosima::fastcdr::FastBuffer buffer(reinterpret_cast<char*>(p.data), p.length);
+  eprosima::fastcdr::Cdr cdr(buffer, eprosima::fastcdr::Cdr::DEFAULT_ENDIAN, eprosima::fastcdr::Cdr::DDS_CDR);
+  cdr.read_encapsulation();
+  std::string robot_id, backend;
+  uint32_t batch = 0, keyframes = 0;
+  cdr >> robot_id >> batch >> backend >> keyframes;
+  return keyframes <= WireLimits{}.max_batch_keyframes;
+}
+
+}  // namespace frame::transport
