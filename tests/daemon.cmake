@@ -8,6 +8,12 @@ if(TARGET framed)
   set_tests_properties(systemd_unit_verify PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 60)
 endif()
 
+# A stop that cannot finish exits 4 (forced stop), a clean one 0.
+if(TARGET framed)
+  add_test(NAME framed_forced_stop COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/framed_forced_stop.sh $<TARGET_FILE:framed>)
+  set_tests_properties(framed_forced_stop PROPERTIES TIMEOUT 60)
+endif()
+
 # framed's config handling: the shipped defaults and examples check; a missing file is an
 # error (exit 2) that names it.
 if(TARGET framed)
