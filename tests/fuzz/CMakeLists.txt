@@ -81,6 +81,26 @@ if(FASTDDSGEN_EXECUTABLE AND fastrtps_FOUND AND fastcdr_FOUND AND TARGET frame_f
   fuzz_target(fuzz_cdr frame_fuzz_cdr)
 endif()
 
+# Cyclone DDS's CDR decoders of the wire types (tests/fuzz/fuzz_cyclone_cdr.cpp): the idlc
+# code of idl/frame.idl against Debian's libddsc.
+find_program(CYCLONE_IDLC_EXECUTABLE idlc)
+find_package(CycloneDDS QUIET)
+if(CYCLONE_IDLC_EXECUTABLE AND CycloneDDS_FOUND)
+  set(_cgen ${CMAKE_BINARY_DIR}/idl/cyclone)
+  add_custom_command(
+    OUTPUT ${_cgen}/frame.h ${_cgen}/frame.c
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${_cgen}
+    COMMAND ${CYCLONE_IDLC_EXECUTABLE} -o ${_cgen} ${FRAME_FUZZ_ROOT}/idl/frame.idl
+    DEPENDS ${FRAME_FUZZ_ROOT}/idl/frame.idl
+    COMMENT "idlc: frame.idl -> ${_cgen}"
+    VERBATIM)
+  add_library(frame_fuzz_cyclone_idl STATIC ${_cgen}/frame.c)
+  target_compile_options(frame_fuzz_cyclone_idl PRIVATE ${FRAME_FUZZ_SANITIZE} -w)
+  target_include_directories(frame_fuzz_cyclone_idl SYSTEM PUBLIC ${_cgen})
+  target_link_libraries(frame_fuzz_cyclone_idl PUBLIC CycloneDDS::ddsc)
+  fuzz_target(fuzz_cyclone_cdr frame_fuzz_cyclone_idl)
+endif()
+
 # `cmake --build build-fuzz` builds exactly these; scripts/fuzz.sh runs what is listed here.
 get_property(_targets GLOBAL PROPERTY FRAME_FUZZ_TARGETS)
 string(REPLACE ";" "\n" _list "${_targets}")
