@@ -605,8 +605,11 @@ TEST(StateStore, RestartedDaemonContinuesFromItsStateAndPublishesItAgain) {
       Snapshot s;
       return load_snapshot(dir.path, "robot1", descriptor_identity("fourier", DescriptorConfig{}), 0.1, &s).status == LoadStatus::loaded && s.keyframes.size() == 12;
     }, 5.0));
+    // The file can be visible before the stats of its save are (a first save may also have
+    // caught only the first keyframes): wait for the stats of the whole one.
+    EXPECT_TRUE(eventually([&] { return d.stats().snapshot_bytes >= map_points * 12; }, 5.0))
+        << "the map points are 12 bytes each: " << d.stats().snapshot_bytes << " bytes";
     const uint64_t saved = d.stats().snapshots_saved;
-    EXPECT_GE(d.stats().snapshot_bytes, map_points * 12) << "the map points are 12 bytes each";
     std::this_thread::sleep_for(std::chrono::milliseconds(4500));
     EXPECT_EQ(d.stats().snapshots_saved, saved) << "the snapshot was rewritten with nothing changed";
     d.stop();
