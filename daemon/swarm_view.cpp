@@ -1,6 +1,7 @@
 #include "daemon/swarm_view.hpp"
 
 #include "core/submap/voxel.hpp"
+#include "transport/validate.hpp"
 
 #include <unistd.h>
 
@@ -29,8 +30,10 @@ SwarmView::~SwarmView() { stop(); }
 double SwarmView::now() const { return steady_now() - t0_; }
 
 void SwarmView::start() {
+  // What the CLI hears is untrusted too: an invalid message is not stored (transport/validate.hpp).
   transport::Handlers h;
   h.on_status = [this](const transport::Status& s, const transport::Origin&) {
+    if (transport::validate(s)) return;
     std::lock_guard<std::mutex> lock(mutex_);
     SwarmRobot& r = robots_[s.robot_id];
     r.status = s;
@@ -38,12 +41,14 @@ void SwarmView::start() {
     r.instances[s.instance] = r.last_seen;
   };
   h.on_descriptors = [this](const transport::DescriptorBatch& b, const transport::Origin&) {
+    if (transport::validate(b)) return;
     std::lock_guard<std::mutex> lock(mutex_);
     SwarmRobot& r = robots_[b.robot_id];
     if (r.status.robot_id.empty()) r.status.robot_id = b.robot_id, r.status.descriptor_backend = b.backend;
     for (const auto& k : b.keyframes) r.keyframes[k.keyframe] = from_pose12(k.pose);
   };
   h.on_merge_result = [this](const transport::MergeResultMsg& m, const transport::Origin&) {
+    if (transport::validate(m)) return;
     std::lock_guard<std::mutex> lock(mutex_);
     results_[{m.robot_id, m.peer_id}] = m;
   };

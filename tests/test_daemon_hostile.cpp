@@ -3,6 +3,7 @@
 // malformed messages, floods sphere requests, and plays a robot that never answers. Two
 // honest daemons must still merge, in their usual time, and publish only their own results.
 #include "daemon/daemon.hpp"
+#include "daemon/swarm_view.hpp"
 #include "sim/simulate.hpp"
 
 #include <gtest/gtest.h>
@@ -372,4 +373,28 @@ TEST(DaemonRestartedPeer, WhatItSaidBeforeTakingItsIdBackIsNotLost) {
     return keyframes_of_b() == 20;
   }, 10.0)) << "b's descriptors sent before it took its id back were lost: " << keyframes_of_b();
   a.stop();
+}
+
+// `frame peers` / `frame results` (SwarmView) listen to the bus too: a NaN result or a
+// malformed status is not stored or shown, a valid one is.
+TEST(SwarmViewHostile, InvalidMessagesAreNotStored) {
+  const int domain = next_domain("inproc");
+  transport::TransportConfig c;
+  c.backend = "inproc";
+  c.domain_id = domain;
+  SwarmView view(c);
+  view.start();
+  Attacker evil(domain, "inproc");
+  auto nan = result_as("robot1", "robot2");
+  nan.rmse_m = std::numeric_limits<double>::quiet_NaN();
+  evil.t->publish(nan);
+  auto bad_status = status_as("robot 9", 1);  // a space is no robot-id character
+  evil.t->publish(bad_status);
+  evil.t->publish(result_as("robot3", "robot4"));
+  ASSERT_TRUE(eventually([&] { return view.results().size() == 1; }, 5.0)) << "the valid result is shown";
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  ASSERT_EQ(view.results().size(), 1u);
+  EXPECT_EQ(view.results()[0].robot_id, "robot3");
+  EXPECT_EQ(view.robots().count("robot 9"), 0u);
+  view.stop();
 }
