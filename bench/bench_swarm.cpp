@@ -148,13 +148,11 @@ class Daemon {
 // Peers and the target share one map frame (one route): an accurate T12 is the identity.
 bool accurate(const json& r) {
   if (!(r["status"] == "merged" || r["status"] == "composed")) return false;
-  const auto& T = r["T_own_peer"];
-  if (!T.is_array() || T.size() != 12) return false;
+  const auto& T = r["T_own_peer"];  // 4x4 row-major (daemon/transform_json.hpp)
+  if (!T.is_array() || T.size() != 4) return false;
   frame::Pose P = frame::Pose::Identity();
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) P.linear()(i, j) = T[i * 4 + j].get<double>();
-    P.translation()(i) = T[i * 4 + 3].get<double>();
-  }
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) P.matrix()(i, j) = T[i][j].get<double>();
   const frame::Pose I = frame::Pose::Identity();
   return frame::translation_error(I, P) <= kTolT && frame::rotation_error_deg(I, P) <= kTolRdeg;
 }
@@ -164,7 +162,7 @@ int accurate_peers(const json& st, const std::vector<std::string>& peers) {
   int n = 0;
   for (const auto& p : peers)
     for (const auto& r : st["results"])
-      if (r["peer"] == p && accurate(r)) { ++n; break; }
+      if (r["peer_id"] == p && accurate(r)) { ++n; break; }
   return n;
 }
 

@@ -5,6 +5,7 @@
 #include "core/scan/sensor.hpp"
 #include "core/submap/voxel.hpp"
 #include "daemon/identity.hpp"
+#include "daemon/message_json.hpp"
 #include "daemon/sphere_server.hpp"
 #include "daemon/state_store.hpp"
 #include "daemon/submap_client.hpp"
@@ -81,12 +82,9 @@ uint64_t random_instance() {
   return ((hi << 32) | lo) ^ (t * 0x9E3779B97F4A7C15ull);
 }
 
-nlohmann::json result_json(const transport::MergeResultMsg& r) {
-  return {{"robot", r.robot_id}, {"peer", r.peer_id}, {"status", r.status},
-          {"T_own_peer", r.T_own_peer}, {"own_keyframe", r.own_keyframe}, {"peer_keyframe", r.peer_keyframe},
-          {"fitness", r.fitness}, {"rmse_m", r.rmse_m}, {"inlier_ratio", r.inlier_ratio},
-          {"min_eigenvalue", r.min_eigenvalue}, {"stamp", r.stamp}, {"via", r.via}};
-}
+// A result as the wire carries it: every field of MergeResult by its IDL name, T_own_peer in
+// the 4x4 transform shape (daemon/message_json.hpp); load_results() reads it back.
+nlohmann::json result_json(const transport::MergeResultMsg& r) { return message_json(r); }
 
 // Two transforms equal for republishing purposes (1 cm, 0.05 deg).
 bool same_transform(const transport::Pose12& a, const transport::Pose12& b) {

@@ -1,7 +1,9 @@
 #include "daemon/state_store.hpp"
 
 #include "core/common/pose_check.hpp"
+#include "daemon/message_json.hpp"
 #include "daemon/peers.hpp"
+#include "transport/validate.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -185,17 +187,6 @@ bool get_finite(const nlohmann::json& j, const char* key, double* v, std::string
   return true;
 }
 
-bool get_index(const nlohmann::json& j, const char* key, int32_t* v, std::string* why) {
-  auto it = j.find(key);
-  if (it == j.end() || !it->is_number_integer() || it->get<int64_t>() < -1 ||
-      it->get<int64_t>() > std::numeric_limits<int32_t>::max()) {
-    *why = std::string(key) + " is not a keyframe index (-1 or more)";
-    return false;
-  }
-  *v = static_cast<int32_t>(it->get<int64_t>());
-  return true;
-}
-
 bool get_count(const nlohmann::json& j, const char* key, uint64_t* v, std::string* why) {
   auto it = j.find(key);
   if (it == j.end() || !(it->is_number_unsigned() || (it->is_number_integer() && it->get<int64_t>() >= 0))) {
@@ -216,28 +207,19 @@ bool get_text(const nlohmann::json& j, const char* key, std::string* v, std::str
   return true;
 }
 
-// One entry of "results", or why it is dropped.
+// One entry of "results", or why it is dropped. Its fields are the message's
+// (daemon/message_json.hpp); files written before that named robot_id and peer_id "robot"
+// and "peer", and held T_own_peer as a flat 12-number list: both still read.
 bool parse_result(const nlohmann::json& e, const std::string& robot_id, transport::MergeResultMsg* r,
                   std::string* why) {
-  if (!e.is_object()) return *why = "not an object", false;
-  if (!get_text(e, "robot", &r->robot_id, why) || !get_text(e, "peer", &r->peer_id, why) ||
-      !get_text(e, "status", &r->status, why) || !get_text(e, "via", &r->via, why))
-    return false;
+  static const std::vector<std::pair<std::string, std::string>> kOldKeys = {{"robot_id", "robot"}, {"peer_id", "peer"}};
+  if (!message_from_json(e, r, why, kOldKeys)) return false;
   if (r->robot_id != robot_id) return *why = "a result of robot \"" + r->robot_id + "\", not of this robot", false;
   if (!valid_robot_id(r->peer_id) || r->peer_id == robot_id) return *why = "the peer id is not a valid other robot", false;
   if (!parse_status(r->status)) return *why = "unknown status \"" + r->status + "\"", false;
-  if (r->via.size() > 16 * (kMaxIdLength + 1)) return *why = "via is too long", false;
-  auto T = e.find("T_own_peer");
-  if (T == e.end() || !T->is_array() || T->size() != 12) return *why = "T_own_peer is not 12 numbers", false;
-  for (size_t i = 0; i < 12; ++i) {
-    if (!(*T)[i].is_number()) return *why = "T_own_peer is not finite", false;
-    r->T_own_peer[i] = (*T)[i].get<double>();
-  }
-  if (auto p = pose_problem(from_pose12(r->T_own_peer))) return *why = std::string("T_own_peer: ") + describe(*p), false;
-  return get_index(e, "own_keyframe", &r->own_keyframe, why) && get_index(e, "peer_keyframe", &r->peer_keyframe, why) &&
-         get_finite(e, "fitness", &r->fitness, why) && get_finite(e, "rmse_m", &r->rmse_m, why) &&
-         get_finite(e, "inlier_ratio", &r->inlier_ratio, why) &&
-         get_finite(e, "min_eigenvalue", &r->min_eigenvalue, why) && get_finite(e, "stamp", &r->stamp, why);
+  // What a peer would check before storing it, since it is published again.
+  if (auto v = transport::validate(*r)) return *why = transport::describe(*v), false;
+  return true;
 }
 
 // One entry of "merges" (the history: what is reported, not what is published).
@@ -549,7 +531,9 @@ LoadReport load_results(const std::string& dir, const std::string& robot_id,
     transport::MergeResultMsg m;
     std::string reason;
     if (!parse_result(e, robot_id, &m, &reason)) {
-      const std::string peer = e.is_object() && e.contains("peer") && e["peer"].is_string() ? e["peer"].get<std::string>() : "?";
+      std::string peer = "?";
+      for (const char* key : {"peer_id", "peer"})
+        if (peer == "?" && e.is_object() && e.contains(key) && e[key].is_string()) peer = e[key].get<std::string>();
       r.dropped.push_back("result about " + peer + ": " + reason);
       continue;
     }

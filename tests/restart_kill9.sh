@@ -77,8 +77,8 @@ cat > "$dir/compare.py" <<'PY'
 import json, math, re, sys
 def load(d, r):
     j = json.load(open(f"{d}/{r}/results.json"))
-    return {x["peer"]: x for x in j["results"]}, j["keyframes"]
-def mat(p): return [list(p[0:4]), list(p[4:8]), list(p[8:12]), [0, 0, 0, 1]]
+    return {x["peer_id"]: x for x in j["results"]}, j["keyframes"]
+def mat(p): return [list(row) for row in p]  # 4x4 row-major (daemon/transform_json.hpp)
 def mul(A, B): return [[sum(A[i][k] * B[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
 def inv(T):
     R = [[T[j][i] for j in range(3)] for i in range(3)]
@@ -163,7 +163,7 @@ settled_once() {  # run
 import json, sys
 j = json.load(open(sys.argv[1]))
 peer, n = sys.argv[2], int(sys.argv[3])
-merged = any(x["peer"] == peer and x["status"] == "merged" for x in j["results"])
+merged = any(x["peer_id"] == peer and x["status"] == "merged" for x in j["results"])
 held = any(p["robot"] == peer and p["state"] == "active" and p["keyframes"] == n for p in j["peers"])
 sys.exit(0 if merged and held else 1)
 PY

@@ -182,12 +182,11 @@ class Framed {
 
 using Daemons = std::vector<std::unique_ptr<Framed>>;
 
-inline Pose pose_of(const json& T12) {
+// T_own_peer as results.json holds it: the 4x4 transform shape (daemon/transform_json.hpp).
+inline Pose pose_of(const json& T44) {
   Pose T = Pose::Identity();
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) T.linear()(r, c) = T12.at(r * 4 + c).get<double>();
-    T.translation()(r) = T12.at(r * 4 + 3).get<double>();
-  }
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) T.matrix()(r, c) = T44.at(r).at(c).get<double>();
   return T;
 }
 
@@ -195,7 +194,7 @@ inline Pose pose_of(const json& T12) {
 inline std::optional<json> result_of(const json& state, const std::string& peer) {
   if (!state.is_object()) return std::nullopt;
   for (const auto& r : state["results"])
-    if (r["peer"] == peer && (r["status"] == "merged" || r["status"] == "composed")) return r;
+    if (r["peer_id"] == peer && (r["status"] == "merged" || r["status"] == "composed")) return r;
   return std::nullopt;
 }
 

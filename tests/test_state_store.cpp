@@ -5,6 +5,7 @@
 // publishes them again, and a replay resumes after the restored keyframes.
 #include "core/submap/voxel.hpp"
 #include "daemon/daemon.hpp"
+#include "daemon/message_json.hpp"
 #include "daemon/peers.hpp"
 #include "daemon/replay.hpp"
 #include "daemon/state_store.hpp"
@@ -473,6 +474,53 @@ TEST(StateStore, ResultsReadBackAndBadEntriesDropped) {
   EXPECT_EQ(history[0].sphere_requests, 4);
   EXPECT_EQ(history[1].result.peer_id, "robot10");
   EXPECT_TRUE(fs::exists(dir.path + "/results.json")) << "a sound file with bad entries is not moved";
+}
+
+// results.json as the daemon writes it: every MergeResult field under its IDL name and
+// T_own_peer in the 4x4 transform shape (daemon/message_json.hpp), read back field for field.
+// A result in the shape of older files (robot / peer keys, T_own_peer a flat 12-list, as
+// good_result() writes it) in the same file still restores.
+TEST(StateStore, ResultsInTheMessageShapeReadBackAndOldShapeStillReads) {
+  TempDir dir;
+  transport::MergeResultMsg m;
+  m.robot_id = "robot1";
+  m.peer_id = "robot2";
+  m.status = "composed";
+  m.T_own_peer = {0.0, -1.0, 0.0, 3.5, 1.0, 0.0, 0.0, -2.0, 0.0, 0.0, 1.0, 0.25};
+  m.own_keyframe = -1;
+  m.peer_keyframe = -1;
+  m.fitness = 0.875;
+  m.rmse_m = 0.0625;
+  m.inlier_ratio = 0.5;
+  m.min_eigenvalue = 12.25;
+  m.stamp = 1.75e9;
+  m.via = "robot4,robot5";
+  const nlohmann::json e = message_json(m);
+  EXPECT_EQ(e.size(), 12u) << e.dump();
+  EXPECT_EQ(e["robot_id"], "robot1");
+  EXPECT_EQ(e["peer_id"], "robot2");
+  EXPECT_EQ(e["T_own_peer"], transform_json(from_pose12(m.T_own_peer)));
+  EXPECT_EQ(e["T_own_peer"][3], nlohmann::json::array({0.0, 0.0, 0.0, 1.0}));
+  EXPECT_EQ(e["T_own_peer"][0][3], 3.5);
+  nlohmann::json sheared = e;
+  sheared["peer_id"] = "robot6";
+  sheared["T_own_peer"][0][1] = -1.5;  // not a rotation
+  nlohmann::json no_via = e;
+  no_via["peer_id"] = "robot7";
+  no_via.erase("via");
+  write_bytes(dir.path + "/results.json",
+              state_with(nlohmann::json::array({e, good_result("robot3"), sheared, no_via})).dump(1));
+  std::vector<transport::MergeResultMsg> results;
+  const LoadReport r = load_results(dir.path, "robot1", &results);
+  ASSERT_EQ(r.status, LoadStatus::loaded) << r.detail;
+  ASSERT_EQ(results.size(), 2u);
+  EXPECT_EQ(transport::first_difference(results[0], m), "");
+  EXPECT_EQ(results[1].peer_id, "robot3");
+  EXPECT_EQ(results[1].T_own_peer[3], 3.5);
+  EXPECT_EQ(results[1].T_own_peer[4], 1.0);
+  ASSERT_EQ(r.dropped.size(), 2u);
+  EXPECT_NE(r.dropped[0].find("robot6: T_own_peer: the pose's 3x3 part is not a rotation"), std::string::npos) << r.dropped[0];
+  EXPECT_NE(r.dropped[1].find("robot7: via is missing"), std::string::npos) << r.dropped[1];
 }
 
 TEST(StateStore, CorruptOrForeignResultsFileIsMovedAside) {

@@ -99,42 +99,11 @@ inline KeyframeMsg sample_keyframe(const std::string& robot, int points) {
   return k;
 }
 
-inline bool same(const KeyframeDescriptorMsg& a, const KeyframeDescriptorMsg& b) {
-  return a.keyframe == b.keyframe && a.pose == b.pose && a.q == b.q && a.w == b.w;
-}
-inline bool same(const DescriptorBatch& a, const DescriptorBatch& b) {
-  if (a.robot_id != b.robot_id || a.batch != b.batch || a.backend != b.backend ||
-      a.keyframes.size() != b.keyframes.size())
-    return false;
-  for (std::size_t i = 0; i < a.keyframes.size(); ++i)
-    if (!same(a.keyframes[i], b.keyframes[i])) return false;
-  return true;
-}
-inline bool same(const Status& a, const Status& b) {
-  return a.robot_id == b.robot_id && a.version == b.version &&
-         a.descriptor_backend == b.descriptor_backend && a.keyframes == b.keyframes &&
-         a.map_points == b.map_points && a.instance == b.instance && a.stamp == b.stamp;
-}
-inline bool same(const SubmapRequest& a, const SubmapRequest& b) {
-  return a.requester == b.requester && a.responder == b.responder &&
-         a.request_id == b.request_id && a.keyframe == b.keyframe && a.radius == b.radius;
-}
-inline bool same(const SubmapChunk& a, const SubmapChunk& b) {
-  return a.requester == b.requester && a.responder == b.responder &&
-         a.request_id == b.request_id && a.chunk == b.chunk && a.chunk_count == b.chunk_count &&
-         a.total_points == b.total_points && a.center == b.center && a.scale == b.scale &&
-         a.xyz == b.xyz && a.crc32 == b.crc32;
-}
-inline bool same(const MergeResultMsg& a, const MergeResultMsg& b) {
-  return a.robot_id == b.robot_id && a.peer_id == b.peer_id && a.status == b.status &&
-         a.T_own_peer == b.T_own_peer && a.own_keyframe == b.own_keyframe &&
-         a.peer_keyframe == b.peer_keyframe && a.fitness == b.fitness && a.rmse_m == b.rmse_m &&
-         a.inlier_ratio == b.inlier_ratio && a.min_eigenvalue == b.min_eigenvalue &&
-         a.stamp == b.stamp && a.via == b.via;
-}
-inline bool same(const KeyframeMsg& a, const KeyframeMsg& b) {
-  return a.robot_id == b.robot_id && a.keyframe == b.keyframe && a.pose == b.pose &&
-         a.stamp == b.stamp && a.xyz == b.xyz;
+// Field-wise equality from the messages' field list (transport/messages.hpp):
+// EXPECT_EQ(first_difference(a, b), "") names the first field that differs.
+template <class Msg>
+bool same(const Msg& a, const Msg& b) {
+  return first_difference(a, b).empty();
 }
 
 // Everything a transport received, thread-safe, with waiting.

@@ -64,12 +64,12 @@ TEST(TransportInproc, EveryMessageTypeArrives) {
            cb.chunks.size() == chunks.size() && cb.merges.size() == 1 && cb.keyframes.size() == 1;
   }));
   std::lock_guard<std::mutex> l(cb.m);
-  EXPECT_TRUE(same(cb.descriptors[0], batch));
-  EXPECT_TRUE(same(cb.status[0], status));
-  EXPECT_TRUE(same(cb.requests[0], request));
-  for (std::size_t i = 0; i < chunks.size(); ++i) EXPECT_TRUE(same(cb.chunks[i], chunks[i]));
-  EXPECT_TRUE(same(cb.merges[0], merge));
-  EXPECT_TRUE(same(cb.keyframes[0], kf));
+  EXPECT_EQ(first_difference(cb.descriptors[0], batch), "");
+  EXPECT_EQ(first_difference(cb.status[0], status), "");
+  EXPECT_EQ(first_difference(cb.requests[0], request), "");
+  for (std::size_t i = 0; i < chunks.size(); ++i) EXPECT_EQ(first_difference(cb.chunks[i], chunks[i]), "") << i;
+  EXPECT_EQ(first_difference(cb.merges[0], merge), "");
+  EXPECT_EQ(first_difference(cb.keyframes[0], kf), "");
   // Every message names its publisher, as on_participant did.
   ASSERT_EQ(cb.participants.size(), 1u);
   const std::string a_id = cb.participants.begin()->first;
@@ -185,12 +185,52 @@ TEST(TransportInproc, HandlersMayPublishFromCallbacks) {
   EXPECT_EQ(ca.chunks[0].total_points, 1u);
 }
 
+// publish() before start() and after stop() neither throws nor reaches anyone, and what was
+// published before start() is not kept for late joiners either. A publication while started
+// is the control: the listener does hear that one.
 TEST(TransportInproc, PublishBeforeStartAndAfterStopIsNoop) {
-  Collector c;
-  auto a = make_transport(inproc_config(test_domain(7)));
-  a->publish(sample_status("x"));
-  a->start(c.handlers());
+  const int domain = test_domain(7);
+  Collector cl, ca, cj;
+  auto listener = make_transport(inproc_config(domain));
+  listener->start(cl.handlers());
+  auto a = make_transport(inproc_config(domain));
+  EXPECT_NO_THROW(a->publish(sample_status("before")));
+  EXPECT_NO_THROW(a->publish(sample_batch("before", 1, 2)));
+  EXPECT_NO_THROW(a->publish(sample_merge("before", "peer")));
+
+  a->start(ca.handlers());
+  a->publish(sample_status("during"));
+  ASSERT_TRUE(cl.wait([&] { return cl.status.size() == 1; })) << "the control did not arrive";
+  // A late joiner gets a's transient-local history: there is none.
+  auto joiner = make_transport(inproc_config(domain));
+  joiner->start(cj.handlers());
+  ASSERT_TRUE(cj.wait([&] { return cj.alive_participants() == 2; }));
+
   a->stop();
-  a->publish(sample_status("x"));
-  a->stop();
+  EXPECT_NO_THROW(a->publish(sample_status("after")));
+  EXPECT_NO_THROW(a->publish(sample_batch("after", 2, 2)));
+  EXPECT_NO_THROW(a->publish(sample_merge("after", "peer")));
+  EXPECT_NO_THROW(a->stop());
+  // Delivery is asynchronous: leave time for a wrong delivery to show, and a sample that
+  // follows on the same path proves the earlier ones were not merely late.
+  auto late = make_transport(inproc_config(domain));
+  late->start(Handlers{});
+  late->publish(sample_status("marker"));
+  ASSERT_TRUE(cl.wait([&] { return cl.status.size() == 2; }));
+  ASSERT_TRUE(cj.wait([&] { return cj.status.size() == 1; }));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+
+  std::lock_guard<std::mutex> l(cl.m);
+  std::lock_guard<std::mutex> lj(cj.m);
+  std::lock_guard<std::mutex> la(ca.m);
+  ASSERT_EQ(cl.status.size(), 2u);
+  EXPECT_EQ(cl.status[0].robot_id, "during");
+  EXPECT_EQ(cl.status[1].robot_id, "marker");
+  EXPECT_TRUE(cl.descriptors.empty());
+  EXPECT_TRUE(cl.merges.empty());
+  ASSERT_EQ(cj.status.size(), 1u);
+  EXPECT_EQ(cj.status[0].robot_id, "marker");
+  EXPECT_TRUE(cj.descriptors.empty()) << "a pre-start batch was kept for late joiners";
+  EXPECT_TRUE(cj.merges.empty()) << "a pre-start result was kept for late joiners";
+  EXPECT_TRUE(ca.status.empty() && ca.descriptors.empty() && ca.merges.empty()) << "a heard itself";
 }

@@ -16,6 +16,7 @@
 #include <limits>
 #include <new>
 #include <set>
+#include <type_traits>
 
 #include "core/common/pose_check.hpp"
 #include "daemon/submap_client.hpp"
@@ -110,6 +111,29 @@ struct Case {
   WireCheck expected;
 };
 
+template <class T>
+struct is_struct_sequence : std::false_type {};
+template <class T>
+struct is_struct_sequence<std::vector<T>> : std::bool_constant<is_wire_struct_v<T>> {};
+
+// Does a rejection's field ("robot_id", "keyframes[].q") name a field of Msg's list in
+// transport/messages.hpp? Validation is written by hand, but with the list's names.
+template <class Msg>
+bool names_a_field(const std::string& path) {
+  const std::size_t nested = path.find("[].");
+  const std::string head = path.substr(0, nested);
+  bool found = false;
+  Msg m{};
+  for_each_field(m, [&](const char* name, const auto& f) {
+    using F = std::decay_t<decltype(f)>;
+    if (head != name) return;
+    if (nested == std::string::npos) found = true;
+    else if constexpr (is_struct_sequence<F>::value)
+      found = names_a_field<typename F::value_type>(path.substr(nested + 3));
+  });
+  return found;
+}
+
 template <class Msg>
 void expect_cases(const Msg& valid, const std::vector<Case<Msg>>& cases) {
   ASSERT_FALSE(validate(valid)) << describe(*validate(valid));
@@ -120,6 +144,7 @@ void expect_cases(const Msg& valid, const std::vector<Case<Msg>>& cases) {
     ASSERT_TRUE(r) << c.name << ": accepted";
     EXPECT_EQ(r->check, c.expected) << c.name << ": got " << to_string(r->check) << " (" << describe(*r) << ")";
     EXPECT_NE(describe(*r).find(to_string(r->check)), std::string::npos) << describe(*r);
+    EXPECT_TRUE(names_a_field<Msg>(r->field)) << c.name << ": field \"" << r->field << "\" is not in the message's list";
   }
 }
 

@@ -1,4 +1,5 @@
-// A transport's delivery thread: backends hand received messages to it, it calls the user's
+// A transport's delivery thread: backends hand received messages to it (deliver(), the one
+// way a message reaches its handler, the same in every backend), it calls the user's
 // handlers in arrival order. Handlers thus never run on a DDS receive thread, so they may
 // publish (even large, blocking writes) without stalling the acknowledgements that the
 // receive thread has to process.
@@ -18,11 +19,13 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <type_traits>
 #include <utility>
 
 #include <spdlog/spdlog.h>
 
 #include "transport/transport.hpp"
+#include "transport/wire.hpp"
 
 namespace frame::transport {
 
@@ -34,26 +37,6 @@ constexpr std::size_t kMaxQueuedJobs = 10000;
 // 10 keyframes x 1.3 kB, plus spheres); 256 MiB is 8x that and ~80 keyframe scans of 3 MB,
 // yet a flood cannot take more of the daemon's memory than this.
 constexpr std::size_t kMaxQueuedBytes = std::size_t{256} << 20;
-
-// Approximate memory of a message held in the queue (its heap payload and the struct).
-inline std::size_t payload_bytes(const DescriptorBatch& m) {
-  std::size_t n = sizeof m + m.robot_id.size() + m.backend.size();
-  for (const auto& k : m.keyframes) n += sizeof k + 4 * (k.q.size() + k.w.size());
-  return n;
-}
-inline std::size_t payload_bytes(const Status& m) {
-  return sizeof m + m.robot_id.size() + m.version.size() + m.descriptor_backend.size();
-}
-inline std::size_t payload_bytes(const SubmapRequest& m) {
-  return sizeof m + m.requester.size() + m.responder.size();
-}
-inline std::size_t payload_bytes(const SubmapChunk& m) {
-  return sizeof m + m.requester.size() + m.responder.size() + 2 * m.xyz.size();
-}
-inline std::size_t payload_bytes(const MergeResultMsg& m) {
-  return sizeof m + m.robot_id.size() + m.peer_id.size() + m.status.size() + m.via.size();
-}
-inline std::size_t payload_bytes(const KeyframeMsg& m) { return sizeof m + m.robot_id.size() + 4 * m.xyz.size(); }
 
 // Logs the 1st to 10th event, then the 16th, 32nd, 64th, ...: a flood of faults is seen
 // in the log without filling it.
@@ -67,11 +50,43 @@ class Dispatcher {
   Dispatcher& operator=(const Dispatcher&) = delete;
   ~Dispatcher() { stop(); }
 
-  void start() {
+  // `handlers` are kept until the next start(); the thread calls them, nothing else does.
+  void start(Handlers handlers) {
     std::lock_guard<std::mutex> lock(mutex_);
     if (thread_.joinable()) return;
+    handlers_ = std::move(handlers);
     quit_ = false;
     thread_ = std::thread([this] { run(); });
+  }
+  void start() { start(Handlers{}); }
+
+  // Queues `m` for its handler (Wire<Msg>::handler; none set: dropped when its turn comes).
+  // Returns what post() returns. Never throws.
+  template <class Msg>
+  bool deliver(Msg&& m, Origin&& o) noexcept {
+    using M = std::decay_t<Msg>;
+    try {
+      const std::size_t bytes = payload_bytes(m);
+      return post(Wire<M>::handler_name, bytes, [this, m = std::forward<Msg>(m), o = std::move(o)] {
+        const auto& handler = handlers_.*Wire<M>::handler;
+        if (handler) handler(m, o);
+      });
+    } catch (...) {
+      // Only copying the message into the job can throw (bad_alloc): it is lost.
+      ++dropped_;
+      return false;
+    }
+  }
+  // Queues the news of a remote participant (Handlers::on_participant). Never throws.
+  bool participant(std::string id, bool alive) noexcept {
+    try {
+      return post("on_participant", 0, [this, id = std::move(id), alive] {
+        if (handlers_.on_participant) handlers_.on_participant(id, alive);
+      });
+    } catch (...) {
+      ++dropped_;
+      return false;
+    }
   }
 
   // Drops what is still queued. Called from a handler, it does not wait for itself.
@@ -164,6 +179,7 @@ class Dispatcher {
   }
 
   std::string name_;
+  Handlers handlers_;  // written by start() before the thread runs, read by the thread only
   std::mutex mutex_;
   std::condition_variable cv_;
   std::deque<Job> queue_;

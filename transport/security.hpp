@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "transport/transport.hpp"
+#include "transport/wire.hpp"
 
 namespace frame::transport {
 
@@ -37,14 +38,12 @@ Properties cyclone_security_properties(const SecurityConfig& s);
 // The partitions a secured transport reads: every swarm robot once, and its own id.
 std::vector<std::string> reader_partitions(const TransportConfig& config);
 
-// The field of each message naming the robot that published it: it must equal the
-// partition the sample arrived on.
-inline const std::string& publisher_of(const DescriptorBatch& m) { return m.robot_id; }
-inline const std::string& publisher_of(const Status& m) { return m.robot_id; }
-inline const std::string& publisher_of(const SubmapRequest& m) { return m.requester; }
-inline const std::string& publisher_of(const SubmapChunk& m) { return m.responder; }
-inline const std::string& publisher_of(const MergeResultMsg& m) { return m.robot_id; }
-inline const std::string& publisher_of(const KeyframeMsg& m) { return m.robot_id; }
+// The field of each message naming the robot that published it (FRAME_WIRE_MESSAGES):
+// it must equal the partition the sample arrived on.
+template <class Msg>
+const std::string& publisher_of(const Msg& m) {
+  return Wire<Msg>::publisher(m);
+}
 
 // True when a sample read on `partition` may be delivered (and counts it when not).
 // An empty partition is the unsecured case: no check.

@@ -17,84 +17,12 @@
 #include <string>
 #include <vector>
 
+#include "transport/messages.hpp"
+
 namespace frame::transport {
 
-using Pose12 = std::array<double, 12>;  // 3x4 row-major [R | t]
-
-struct KeyframeDescriptorMsg {
-  int32_t keyframe = 0;
-  Pose12 pose{};                  // T_map_sensor in the publisher's own map frame
-  std::vector<float> q;
-  std::vector<float> w;
-};
-
-// Topic frame/descriptors: reliable, transient-local, keyed by (robot_id, batch).
-struct DescriptorBatch {
-  std::string robot_id;
-  uint32_t batch = 0;             // consecutive batches of one robot
-  std::string backend;            // descriptor backend name: peers must use the same one
-  std::vector<KeyframeDescriptorMsg> keyframes;
-};
-
-// Topic frame/status: best-effort heartbeat, keyed by robot_id.
-struct Status {
-  std::string robot_id;
-  std::string version;            // software version (incompatible majors are refused)
-  std::string descriptor_backend;
-  uint32_t keyframes = 0;
-  uint64_t map_points = 0;
-  uint64_t instance = 0;          // random at start: two processes with one id collide
-  double stamp = 0.0;             // seconds since the epoch
-};
-
-// Topic frame/submap_request: reliable, volatile.
-struct SubmapRequest {
-  std::string requester;
-  std::string responder;
-  uint32_t request_id = 0;
-  int32_t keyframe = 0;           // the responder's keyframe at the sphere's centre
-  float radius = 10.0f;
-};
-
-// Topic frame/submap_reply: reliable, volatile, one sample a chunk. Points are int16
-// offsets from `center` times `scale` (metres); crc32 covers this chunk's xyz.
-struct SubmapChunk {
-  std::string requester;
-  std::string responder;
-  uint32_t request_id = 0;
-  uint32_t chunk = 0;
-  uint32_t chunk_count = 0;
-  uint32_t total_points = 0;
-  std::array<double, 3> center{};
-  float scale = 0.001f;
-  std::vector<int16_t> xyz;       // 3 a point
-  uint32_t crc32 = 0;
-};
-
-// Topic frame/merge_result: reliable, transient-local, keyed by (robot_id, peer_id).
-struct MergeResultMsg {
-  std::string robot_id;           // the own robot (target frame)
-  std::string peer_id;            // the peer robot (source frame)
-  std::string status;             // "merged", "no_overlap", "composed"
-  Pose12 T_own_peer{};
-  int32_t own_keyframe = -1;
-  int32_t peer_keyframe = -1;
-  double fitness = 0.0;
-  double rmse_m = 0.0;
-  double inlier_ratio = 0.0;
-  double min_eigenvalue = 0.0;
-  double stamp = 0.0;
-  std::string via;                // for composed results: the robot it went through
-};
-
-// Topic frame/keyframes: a SLAM process (or bridge) feeding the daemon. Reliable, volatile.
-struct KeyframeMsg {
-  std::string robot_id;
-  int32_t keyframe = 0;
-  Pose12 pose{};
-  double stamp = 0.0;
-  std::vector<float> xyz;         // sensor-frame points, 3 floats each
-};
+// The messages (DescriptorBatch, Status, SubmapRequest, SubmapChunk, MergeResultMsg,
+// KeyframeMsg) and their fields: transport/messages.hpp, the one list.
 
 // Who published a received sample: the remote WRITER's participant, as the transport saw it
 // on the wire. Robot ids inside messages are claims; this is what the caller checks them
@@ -107,17 +35,17 @@ struct Origin {
   std::string participant;
 };
 
+// One handler a message (FRAME_WIRE_MESSAGES: on_descriptors, on_status, on_submap_request,
+// on_submap_chunk, on_merge_result, on_keyframe), called as handler(message, origin).
+#define FRAME_DECLARE_HANDLER(Msg, Idl, topic, handler, ...) \
+  std::function<void(const Msg&, const Origin&)> handler;
 struct Handlers {
-  std::function<void(const DescriptorBatch&, const Origin&)> on_descriptors;
-  std::function<void(const Status&, const Origin&)> on_status;
-  std::function<void(const SubmapRequest&, const Origin&)> on_submap_request;
-  std::function<void(const SubmapChunk&, const Origin&)> on_submap_chunk;
-  std::function<void(const MergeResultMsg&, const Origin&)> on_merge_result;
-  std::function<void(const KeyframeMsg&, const Origin&)> on_keyframe;
+  FRAME_WIRE_MESSAGES(FRAME_DECLARE_HANDLER)
   // A remote participant appeared (true) or left (false); the string is the backend's
   // identifier of it (GUID), not a robot id: robot ids come with the first Status.
   std::function<void(const std::string& participant, bool alive)> on_participant;
 };
+#undef FRAME_DECLARE_HANDLER
 
 // What a transport's delivery path has absorbed instead of dying (see counters()).
 struct TransportCounters {
@@ -176,12 +104,10 @@ class Transport {
   virtual void start(const Handlers& handlers) = 0;
   virtual void stop() = 0;
 
-  virtual void publish(const DescriptorBatch& m) = 0;
-  virtual void publish(const Status& m) = 0;
-  virtual void publish(const SubmapRequest& m) = 0;
-  virtual void publish(const SubmapChunk& m) = 0;
-  virtual void publish(const MergeResultMsg& m) = 0;
-  virtual void publish(const KeyframeMsg& m) = 0;
+  // One overload a message of FRAME_WIRE_MESSAGES.
+#define FRAME_DECLARE_PUBLISH(Msg, ...) virtual void publish(const Msg& m) = 0;
+  FRAME_WIRE_MESSAGES(FRAME_DECLARE_PUBLISH)
+#undef FRAME_DECLARE_PUBLISH
 
   // Totals since construction; thread-safe.
   virtual TransportCounters counters() const = 0;

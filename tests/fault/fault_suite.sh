@@ -281,7 +281,7 @@ try:
     r = json.load(open(sys.argv[1])).get("results", [])
 except (OSError, ValueError):
     r = []
-print("no" if any(x.get("peer") == "robot4" and x.get("status") in ("merged", "composed") for x in r) else "yes")
+print("no" if any(x.get("peer_id") == "robot4" and x.get("status") in ("merged", "composed") for x in r) else "yes")
 PY
 )
     kill -KILL "$p4"; wait "$p4" 2>/dev/null; forget "$p4"

@@ -54,8 +54,8 @@ def inverse_rigid(t):
     return [r[0] + [p[0]], r[1] + [p[1]], r[2] + [p[2]], [0.0, 0.0, 0.0, 1.0]]
 
 
-def errors(gt, t12):
-    t = [t12[0:4], t12[4:8], t12[8:12], [0.0, 0.0, 0.0, 1.0]]
+def errors(gt, t):
+    # t: T_own_peer as results.json holds it, 4x4 row-major (daemon/transform_json.hpp).
     d = matmul(inverse_rigid(gt), t)
     te = math.sqrt(sum(d[i][3] ** 2 for i in range(3)))
     c = max(-1.0, min(1.0, (d[0][0] + d[1][1] + d[2][2] - 1.0) / 2.0))
@@ -74,13 +74,13 @@ def check(gt, robots):
     """(all pairs ok, lines)."""
     ok, lines = True, []
     for state_dir, robot in robots:
-        results = {r.get("peer"): r for r in read_results(state_dir)
+        results = {r.get("peer_id"): r for r in read_results(state_dir)
                    if r.get("status") in ("merged", "composed")}
         for _, peer in robots:
             if peer == robot:
                 continue
             r = results.get(peer)
-            if r is None or len(r.get("T_own_peer", [])) != 12:
+            if r is None or len(r.get("T_own_peer", [])) != 4:
                 ok = False
                 lines.append(f"{robot} <- {peer}: none")
                 continue

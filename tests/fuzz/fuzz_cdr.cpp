@@ -17,6 +17,7 @@
 #include "frame.h"
 #include "framePubSubTypes.h"
 #include "transport/fastdds/cdr_plausible.hpp"
+#include "transport/fastdds/idl_map.hpp"
 #include "transport/validate.hpp"
 
 using namespace frame::transport;
@@ -61,30 +62,11 @@ void feed(const uint8_t* data, size_t size, Map&& map) {
   if (r) (void)describe(*r);
 }
 
-DescriptorBatch map_batch(const idl::DescriptorBatch& d) {
-  DescriptorBatch m;
-  m.robot_id = d.robot_id();
-  m.batch = d.batch();
-  m.backend = d.backend();
-  for (const auto& x : d.keyframes()) m.keyframes.push_back({x.keyframe(), x.pose(), x.q(), x.w()});
-  return m;
-}
-Status map_status(const idl::RobotStatus& d) {
-  return {d.robot_id(), d.version(), d.descriptor_backend(), d.keyframes(), d.map_points(), d.instance(), d.stamp()};
-}
-SubmapRequest map_request(const idl::SubmapRequest& d) {
-  return {d.requester(), d.responder(), d.request_id(), d.keyframe(), d.radius()};
-}
-SubmapChunk map_chunk(const idl::SubmapChunk& d) {
-  return {d.requester(), d.responder(), d.request_id(), d.chunk(), d.chunk_count(), d.total_points(),
-          d.center(), d.scale(), d.xyz(), d.crc32()};
-}
-MergeResultMsg map_merge(const idl::MergeResult& d) {
-  return {d.robot_id(), d.peer_id(), d.status(), d.T_own_peer(), d.own_keyframe(), d.peer_keyframe(),
-          d.fitness(), d.rmse_m(), d.inlier_ratio(), d.min_eigenvalue(), d.stamp(), d.via()};
-}
-KeyframeMsg map_keyframe(const idl::KeyframeInput& d) {
-  return {d.robot_id(), d.keyframe(), d.pose(), d.stamp(), d.xyz()};
+// The backend's own mapping (transport/fastdds/idl_map.hpp), so what is validated here is
+// what the backend would deliver.
+template <class Msg>
+Msg map(const typename fastdds_map::IdlOf<Msg>::type& d) {
+  return fastdds_map::from_idl<Msg>(d);
 }
 
 struct Report {
@@ -102,12 +84,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   ++data;
   --size;
   switch (which) {
-    case 0: feed<idl::DescriptorBatchPubSubType, idl::DescriptorBatch>(data, size, map_batch); break;
-    case 1: feed<idl::RobotStatusPubSubType, idl::RobotStatus>(data, size, map_status); break;
-    case 2: feed<idl::SubmapRequestPubSubType, idl::SubmapRequest>(data, size, map_request); break;
-    case 3: feed<idl::SubmapChunkPubSubType, idl::SubmapChunk>(data, size, map_chunk); break;
-    case 4: feed<idl::MergeResultPubSubType, idl::MergeResult>(data, size, map_merge); break;
-    default: feed<idl::KeyframeInputPubSubType, idl::KeyframeInput>(data, size, map_keyframe); break;
+    case 0: feed<idl::DescriptorBatchPubSubType, idl::DescriptorBatch>(data, size, map<DescriptorBatch>); break;
+    case 1: feed<idl::RobotStatusPubSubType, idl::RobotStatus>(data, size, map<Status>); break;
+    case 2: feed<idl::SubmapRequestPubSubType, idl::SubmapRequest>(data, size, map<SubmapRequest>); break;
+    case 3: feed<idl::SubmapChunkPubSubType, idl::SubmapChunk>(data, size, map<SubmapChunk>); break;
+    case 4: feed<idl::MergeResultPubSubType, idl::MergeResult>(data, size, map<MergeResultMsg>); break;
+    default: feed<idl::KeyframeInputPubSubType, idl::KeyframeInput>(data, size, map<KeyframeMsg>); break;
   }
   return 0;
 }

@@ -3,12 +3,14 @@
 // reader a topic, a DCPSParticipant builtin reader for on_participant.
 #include "transport/cyclone/cyclone_transport.hpp"
 
+#include <array>
 #include <atomic>
 #include <cstdio>
 #include <map>
 #include <mutex>
 #include <shared_mutex>
 #include <stdexcept>
+#include <type_traits>
 
 #include <dds/dds.h>
 #include <spdlog/spdlog.h>
@@ -18,118 +20,93 @@
 #include "transport/net_util.hpp"
 #include "transport/security.hpp"
 #include "transport/topics.hpp"
+#include "transport/wire.hpp"
 
 namespace frame::transport {
 namespace {
 
 // ---- plain messages <-> generated C types ------------------------------------------------
-// Outgoing samples borrow the message's buffers (nothing is copied before dds_write).
+// Field by field by name (d.name <-> m.name) for every struct of transport/messages.hpp, so a
+// field that the IDL lacks or spells differently does not compile. Outgoing samples borrow
+// the message's buffers (nothing is copied before dds_write); a sequence of structs is built
+// in a Borrowed, which lives until the write has returned.
 
-char* cstr(const std::string& s) { return const_cast<char*>(s.c_str()); }
+struct Borrowed {
+  std::vector<std::shared_ptr<void>> keep;
+};
 
+#define FRAME_DECLARE_C_MAP(Msg, Idl, ...)                    \
+  void to_c(frame_idl_##Idl& d, const Msg& m, Borrowed& b); \
+  void from_c(Msg& m, const frame_idl_##Idl& d);
+FRAME_WIRE_STRUCTS(FRAME_DECLARE_C_MAP)
+#undef FRAME_DECLARE_C_MAP
+
+void to_c_field(char*& d, const std::string& s, Borrowed&) { d = const_cast<char*>(s.c_str()); }
+template <class T, std::size_t N>
+void to_c_field(T (&d)[N], const std::array<T, N>& s, Borrowed&) {
+  for (std::size_t i = 0; i < N; ++i) d[i] = s[i];
+}
 template <class Seq, class T>
-Seq borrow(const std::vector<T>& v) {
-  Seq s{};
-  s._maximum = s._length = static_cast<uint32_t>(v.size());
-  s._buffer = const_cast<T*>(v.data());
-  s._release = false;
-  return s;
-}
-
-template <class T, class Seq>
-std::vector<T> copy_seq(const Seq& s) {
-  return s._length ? std::vector<T>(s._buffer, s._buffer + s._length) : std::vector<T>{};
-}
-
-template <std::size_t N>
-std::array<double, N> copy_arr(const double (&a)[N]) {
-  std::array<double, N> out{};
-  for (std::size_t i = 0; i < N; ++i) out[i] = a[i];
-  return out;
-}
-template <std::size_t N>
-void put_arr(double (&dst)[N], const std::array<double, N>& src) {
-  for (std::size_t i = 0; i < N; ++i) dst[i] = src[i];
-}
-
-std::string str(const char* s) { return s ? std::string(s) : std::string(); }
-
-DescriptorBatch from_c(const frame_idl_DescriptorBatch& d) {
-  DescriptorBatch m;
-  m.robot_id = str(d.robot_id);
-  m.batch = d.batch;
-  m.backend = str(d.backend);
-  m.keyframes.reserve(d.keyframes._length);
-  for (uint32_t i = 0; i < d.keyframes._length; ++i) {
-    const auto& x = d.keyframes._buffer[i];
-    KeyframeDescriptorMsg k;
-    k.keyframe = x.keyframe;
-    k.pose = copy_arr(x.pose);
-    k.q = copy_seq<float>(x.q);
-    k.w = copy_seq<float>(x.w);
-    m.keyframes.push_back(std::move(k));
+void to_c_field(Seq& d, const std::vector<T>& s, Borrowed& b) {
+  using Elem = std::remove_pointer_t<decltype(d._buffer)>;
+  d._maximum = d._length = static_cast<uint32_t>(s.size());
+  d._release = false;
+  if constexpr (std::is_same_v<Elem, T>) {
+    d._buffer = const_cast<T*>(s.data());
+  } else {
+    auto v = std::make_shared<std::vector<Elem>>(s.size());
+    for (std::size_t i = 0; i < s.size(); ++i) to_c((*v)[i], s[i], b);
+    d._buffer = v->data();
+    b.keep.push_back(std::move(v));
   }
-  return m;
 }
-Status from_c(const frame_idl_RobotStatus& d) {
-  Status m;
-  m.robot_id = str(d.robot_id);
-  m.version = str(d.version);
-  m.descriptor_backend = str(d.descriptor_backend);
-  m.keyframes = d.keyframes;
-  m.map_points = d.map_points;
-  m.instance = d.instance;
-  m.stamp = d.stamp;
-  return m;
+template <class T>
+std::enable_if_t<std::is_arithmetic_v<T>> to_c_field(T& d, const T& s, Borrowed&) {
+  d = s;
 }
-SubmapRequest from_c(const frame_idl_SubmapRequest& d) {
-  SubmapRequest m;
-  m.requester = str(d.requester);
-  m.responder = str(d.responder);
-  m.request_id = d.request_id;
-  m.keyframe = d.keyframe;
-  m.radius = d.radius;
-  return m;
+
+void from_c_field(std::string& m, const char* d) { m = d ? std::string(d) : std::string(); }
+template <class T, std::size_t N>
+void from_c_field(std::array<T, N>& m, const T (&d)[N]) {
+  for (std::size_t i = 0; i < N; ++i) m[i] = d[i];
 }
-SubmapChunk from_c(const frame_idl_SubmapChunk& d) {
-  SubmapChunk m;
-  m.requester = str(d.requester);
-  m.responder = str(d.responder);
-  m.request_id = d.request_id;
-  m.chunk = d.chunk;
-  m.chunk_count = d.chunk_count;
-  m.total_points = d.total_points;
-  m.center = copy_arr(d.center);
-  m.scale = d.scale;
-  m.xyz = copy_seq<int16_t>(d.xyz);
-  m.crc32 = d.crc32;
-  return m;
+template <class T, class Seq>
+void from_c_field(std::vector<T>& m, const Seq& s) {
+  m.clear();
+  if (!s._length) return;
+  if constexpr (is_wire_struct_v<T>) {
+    m.resize(s._length);
+    for (uint32_t i = 0; i < s._length; ++i) from_c(m[i], s._buffer[i]);
+  } else {
+    m.assign(s._buffer, s._buffer + s._length);
+  }
 }
-MergeResultMsg from_c(const frame_idl_MergeResult& d) {
-  MergeResultMsg m;
-  m.robot_id = str(d.robot_id);
-  m.peer_id = str(d.peer_id);
-  m.status = str(d.status);
-  m.T_own_peer = copy_arr(d.T_own_peer);
-  m.own_keyframe = d.own_keyframe;
-  m.peer_keyframe = d.peer_keyframe;
-  m.fitness = d.fitness;
-  m.rmse_m = d.rmse_m;
-  m.inlier_ratio = d.inlier_ratio;
-  m.min_eigenvalue = d.min_eigenvalue;
-  m.stamp = d.stamp;
-  m.via = str(d.via);
-  return m;
+template <class T>
+std::enable_if_t<std::is_arithmetic_v<T>> from_c_field(T& m, const T& d) {
+  m = d;
 }
-KeyframeMsg from_c(const frame_idl_KeyframeInput& d) {
-  KeyframeMsg m;
-  m.robot_id = str(d.robot_id);
-  m.keyframe = d.keyframe;
-  m.pose = copy_arr(d.pose);
-  m.stamp = d.stamp;
-  m.xyz = copy_seq<float>(d.xyz);
-  return m;
-}
+
+#define FRAME_TO_C_FIELD(type, name, init) to_c_field(d.name, m.name, b);
+#define FRAME_FROM_C_FIELD(type, name, init) from_c_field(m.name, d.name);
+#define FRAME_DEFINE_C_MAP(Msg, Idl, ...)                                                                   \
+  void to_c(frame_idl_##Idl& d, const Msg& m, [[maybe_unused]] Borrowed& b) { FRAME_FIELDS_##Msg(FRAME_TO_C_FIELD) } \
+  void from_c(Msg& m, const frame_idl_##Idl& d) { FRAME_FIELDS_##Msg(FRAME_FROM_C_FIELD) }
+FRAME_WIRE_STRUCTS(FRAME_DEFINE_C_MAP)
+#undef FRAME_DEFINE_C_MAP
+#undef FRAME_TO_C_FIELD
+#undef FRAME_FROM_C_FIELD
+
+// The generated C type of each message (frame_idl_<IDL struct>) and its topic descriptor.
+template <class Msg>
+struct COf;
+#define FRAME_DEFINE_C_OF(Msg, Idl, ...)                                     \
+  template <>                                                                \
+  struct COf<Msg> {                                                          \
+    using type = frame_idl_##Idl;                                            \
+    static const dds_topic_descriptor_t* desc() { return &frame_idl_##Idl##_desc; } \
+  };
+FRAME_WIRE_MESSAGES(FRAME_DEFINE_C_OF)
+#undef FRAME_DEFINE_C_OF
 
 std::string guid_string(const dds_guid_t& g) {
   char buf[33];
@@ -184,7 +161,7 @@ void release_domain(int id) {
 dds_qos_t* make_qos(const TopicQos& t) {
   dds_qos_t* q = dds_create_qos();
   dds_qset_reliability(q, t.reliable ? DDS_RELIABILITY_RELIABLE : DDS_RELIABILITY_BEST_EFFORT,
-                       DDS_SECS(5));
+                       DDS_SECS(kWriterMaxBlockingS));
   dds_qset_durability(q, t.transient_local ? DDS_DURABILITY_TRANSIENT_LOCAL : DDS_DURABILITY_VOLATILE);
   if (t.keep_all) {
     dds_qset_history(q, DDS_HISTORY_KEEP_ALL, 0);
@@ -218,8 +195,7 @@ class CycloneTransport final : public Transport {
   void start(const Handlers& handlers) override {
     std::unique_lock<std::shared_mutex> lock(mutex_);
     if (participant_ > 0) return;
-    handlers_ = handlers;
-    dispatcher_.start();
+    dispatcher_.start(handlers);
     acquire_domain(config_.domain_id, xml_);
     participant_ = create_participant();
     if (participant_ < 0) {
@@ -234,19 +210,11 @@ class CycloneTransport final : public Transport {
 
     try {
       create_publisher_subscribers();
-      const int depth = std::max(1, config_.history_depth);
-      descriptors_ = make_endpoints(&frame_idl_DescriptorBatch_desc, kTopicDescriptors,
-                                    descriptor_qos(depth), &take<frame_idl_DescriptorBatch>, true);
-      status_ = make_endpoints(&frame_idl_RobotStatus_desc, kTopicStatus, status_qos(),
-                               &take<frame_idl_RobotStatus>, true);
-      requests_ = make_endpoints(&frame_idl_SubmapRequest_desc, kTopicSubmapRequest, request_qos(),
-                                 &take<frame_idl_SubmapRequest>, true);
-      chunks_ = make_endpoints(&frame_idl_SubmapChunk_desc, kTopicSubmapReply, reply_qos(),
-                               &take<frame_idl_SubmapChunk>, true);
-      merges_ = make_endpoints(&frame_idl_MergeResult_desc, kTopicMergeResult, merge_qos(),
-                               &take<frame_idl_MergeResult>, true);
-      keyframes_ = make_endpoints(&frame_idl_KeyframeInput_desc, kTopicKeyframes, keyframe_qos(depth),
-                                  &take<frame_idl_KeyframeInput>, config_.subscribe_keyframes);
+      for_each_message([this](auto tag) {
+        using Msg = typename decltype(tag)::type;
+        endpoints_[Wire<Msg>::index] = make_endpoints(COf<Msg>::desc(), Wire<Msg>::topic, Wire<Msg>::qos(config_),
+                                                      &take<Msg>, Wire<Msg>::subscribed(config_));
+      });
 
       // Remote participants: the DCPSParticipant builtin topic (includes existing ones).
       builtin_ctx_ = std::make_unique<ReaderCtx>(ReaderCtx{this, &take_participants, {}});
@@ -270,88 +238,17 @@ class CycloneTransport final : public Transport {
     teardown();
   }
 
-  void publish(const DescriptorBatch& m) override {
-    std::vector<frame_idl_KeyframeDescriptor> kfs(m.keyframes.size());
-    for (std::size_t i = 0; i < kfs.size(); ++i) {
-      const auto& k = m.keyframes[i];
-      kfs[i].keyframe = k.keyframe;
-      put_arr(kfs[i].pose, k.pose);
-      kfs[i].q = borrow<dds_sequence_float>(k.q);
-      kfs[i].w = borrow<dds_sequence_float>(k.w);
-    }
-    frame_idl_DescriptorBatch d{};
-    d.robot_id = cstr(m.robot_id);
-    d.batch = m.batch;
-    d.backend = cstr(m.backend);
-    d.keyframes = borrow<dds_sequence_frame_idl_KeyframeDescriptor>(kfs);
-    write(descriptors_, &d);
-  }
-  void publish(const Status& m) override {
-    frame_idl_RobotStatus d{};
-    d.robot_id = cstr(m.robot_id);
-    d.version = cstr(m.version);
-    d.descriptor_backend = cstr(m.descriptor_backend);
-    d.keyframes = m.keyframes;
-    d.map_points = m.map_points;
-    d.instance = m.instance;
-    d.stamp = m.stamp;
-    write(status_, &d);
-  }
-  void publish(const SubmapRequest& m) override {
-    frame_idl_SubmapRequest d{};
-    d.requester = cstr(m.requester);
-    d.responder = cstr(m.responder);
-    d.request_id = m.request_id;
-    d.keyframe = m.keyframe;
-    d.radius = m.radius;
-    write(requests_, &d);
-  }
-  void publish(const SubmapChunk& m) override {
-    frame_idl_SubmapChunk d{};
-    d.requester = cstr(m.requester);
-    d.responder = cstr(m.responder);
-    d.request_id = m.request_id;
-    d.chunk = m.chunk;
-    d.chunk_count = m.chunk_count;
-    d.total_points = m.total_points;
-    put_arr(d.center, m.center);
-    d.scale = m.scale;
-    d.xyz = borrow<dds_sequence_short>(m.xyz);
-    d.crc32 = m.crc32;
-    write(chunks_, &d);
-  }
-  void publish(const MergeResultMsg& m) override {
-    frame_idl_MergeResult d{};
-    d.robot_id = cstr(m.robot_id);
-    d.peer_id = cstr(m.peer_id);
-    d.status = cstr(m.status);
-    put_arr(d.T_own_peer, m.T_own_peer);
-    d.own_keyframe = m.own_keyframe;
-    d.peer_keyframe = m.peer_keyframe;
-    d.fitness = m.fitness;
-    d.rmse_m = m.rmse_m;
-    d.inlier_ratio = m.inlier_ratio;
-    d.min_eigenvalue = m.min_eigenvalue;
-    d.stamp = m.stamp;
-    d.via = cstr(m.via);
-    write(merges_, &d);
-  }
+#define FRAME_OVERRIDE_PUBLISH(Msg, ...) \
+  void publish(const Msg& m) override { send(m); }
+  FRAME_WIRE_MESSAGES(FRAME_OVERRIDE_PUBLISH)
+#undef FRAME_OVERRIDE_PUBLISH
+
   TransportCounters counters() const override {
     TransportCounters c;
     c.handler_faults = dispatcher_.handler_faults();
     c.dropped = dispatcher_.dropped();
     c.receive_faults = receive_faults_.load();
     return c;
-  }
-
-  void publish(const KeyframeMsg& m) override {
-    frame_idl_KeyframeInput d{};
-    d.robot_id = cstr(m.robot_id);
-    d.keyframe = m.keyframe;
-    put_arr(d.pose, m.pose);
-    d.stamp = m.stamp;
-    d.xyz = borrow<dds_sequence_float>(m.xyz);
-    write(keyframes_, &d);
   }
 
  private:
@@ -443,6 +340,14 @@ class CycloneTransport final : public Transport {
     return e;
   }
 
+  template <class Msg>
+  void send(const Msg& m) {
+    typename COf<Msg>::type d{};
+    Borrowed borrowed;
+    to_c(d, m, borrowed);
+    write(endpoints_[Wire<Msg>::index], &d);
+  }
+
   void write(const Endpoints& e, const void* sample) {
     std::shared_lock<std::shared_mutex> lock(mutex_);
     if (participant_ <= 0 || e.writer <= 0) return;
@@ -459,7 +364,7 @@ class CycloneTransport final : public Transport {
     publisher_ = 0;
     subscribers_.clear();
     release_domain(config_.domain_id);
-    for (auto* e : {&descriptors_, &status_, &requests_, &chunks_, &merges_, &keyframes_}) *e = Endpoints{};
+    for (auto& e : endpoints_) e = Endpoints{};
     participants_reader_ = 0;
     builtin_ctx_.reset();
     known_.clear();
@@ -475,7 +380,7 @@ class CycloneTransport final : public Transport {
   // Runs on a Cyclone receive thread: nothing may escape it (the C library cannot unwind
   // an exception; it would end the process). A sample that throws while being mapped is
   // counted and dropped; the loan is returned whatever happens.
-  template <class C>
+  template <class Msg>
   static void take(CycloneTransport* self, dds_entity_t reader, const std::string& partition) {
     constexpr int kMax = 16;
     void* samples[kMax] = {};
@@ -486,9 +391,10 @@ class CycloneTransport final : public Transport {
       for (int i = 0; i < n; ++i) {
         if (!infos[i].valid_data) continue;
         try {
-          auto m = from_c(*static_cast<const C*>(samples[i]));
+          Msg m;
+          from_c(m, *static_cast<const typename COf<Msg>::type*>(samples[i]));
           if (publisher_matches_partition(m, partition, self->config_.security.counters.get()))
-            self->dispatch(std::move(m), self->origin_of(reader, infos[i].publication_handle));
+            self->dispatcher_.deliver(std::move(m), self->origin_of(reader, infos[i].publication_handle));
         } catch (const std::exception& e) {
           self->receive_fault(e.what());
         } catch (...) {
@@ -530,21 +436,6 @@ class CycloneTransport final : public Transport {
     return Origin{id};
   }
 
-  template <class Msg>
-  void post(const char* what, Msg&& m, Origin&& o,
-            std::function<void(const Msg&, const Origin&)> Handlers::*handler) {
-    const std::size_t bytes = payload_bytes(m);
-    dispatcher_.post(what, bytes, [this, handler, m = std::move(m), o = std::move(o)] {
-      if (handlers_.*handler) (handlers_.*handler)(m, o);
-    });
-  }
-  void dispatch(DescriptorBatch&& m, Origin&& o) { post(kTopicDescriptors, std::move(m), std::move(o), &Handlers::on_descriptors); }
-  void dispatch(Status&& m, Origin&& o) { post(kTopicStatus, std::move(m), std::move(o), &Handlers::on_status); }
-  void dispatch(SubmapRequest&& m, Origin&& o) { post(kTopicSubmapRequest, std::move(m), std::move(o), &Handlers::on_submap_request); }
-  void dispatch(SubmapChunk&& m, Origin&& o) { post(kTopicSubmapReply, std::move(m), std::move(o), &Handlers::on_submap_chunk); }
-  void dispatch(MergeResultMsg&& m, Origin&& o) { post(kTopicMergeResult, std::move(m), std::move(o), &Handlers::on_merge_result); }
-  void dispatch(KeyframeMsg&& m, Origin&& o) { post(kTopicKeyframes, std::move(m), std::move(o), &Handlers::on_keyframe); }
-
   static void take_participants(CycloneTransport* self, dds_entity_t reader, const std::string&) {
     constexpr int kMax = 16;
     void* samples[kMax] = {};
@@ -573,9 +464,7 @@ class CycloneTransport final : public Transport {
               continue;
             }
           }
-          self->dispatcher_.post("on_participant", 0, [self, id, alive] {
-            if (self->handlers_.on_participant) self->handlers_.on_participant(id, alive);
-          });
+          self->dispatcher_.participant(id, alive);
         } catch (...) {
           self->receive_fault("participant discovery: could not queue the event");
         }
@@ -587,14 +476,13 @@ class CycloneTransport final : public Transport {
 
   TransportConfig config_;
   std::string xml_;
-  Handlers handlers_;
   Dispatcher dispatcher_;
   std::shared_mutex mutex_;
   dds_entity_t participant_ = 0;
   dds_entity_t publisher_ = 0;
   std::vector<PartitionSubscriber> subscribers_;
   std::string self_guid_;
-  Endpoints descriptors_, status_, requests_, chunks_, merges_, keyframes_;
+  std::array<Endpoints, kWireMessageCount> endpoints_;  // by Wire<Msg>::index
   dds_entity_t participants_reader_ = 0;
   std::unique_ptr<ReaderCtx> builtin_ctx_;
   std::mutex known_mutex_;
@@ -638,9 +526,14 @@ std::string cyclone_config_xml(const TransportConfig& config) {
   x += "</Interfaces><AllowMulticast>true</AllowMulticast>";
   // Loopback has a 64 kB MTU: large datagrams, fewer of them (default: 14720 B).
   if (loopback_only(names)) x += "<MaxMessageSize>65000B</MaxMessageSize>";
+  // Participant settings (transport/topics.hpp), the same as Fast DDS's.
   x += "</General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-       "<MaxAutoParticipantIndex>32</MaxAutoParticipantIndex>"
-       "<LeaseDuration>5s</LeaseDuration>";
+       "<MaxAutoParticipantIndex>32</MaxAutoParticipantIndex>";
+  x += "<LeaseDuration>" + std::to_string(kDiscoveryLeaseS) + "s</LeaseDuration>";
+  x += "<SPDPInterval>" + std::to_string(kDiscoveryAnnouncementS) + "s</SPDPInterval>";
+  x += std::string("<SPDPMulticastAddress>") + kDiscoveryMulticastAddress + "</SPDPMulticastAddress>";
+  x += "<Ports><Base>" + std::to_string(kRtpsPortBase) + "</Base><DomainGain>" + std::to_string(kRtpsDomainGain) +
+       "</DomainGain></Ports>";
   if (!config.peers.empty()) {
     x += "<Peers>";
     for (const auto& p : config.peers) {
@@ -649,8 +542,11 @@ std::string cyclone_config_xml(const TransportConfig& config) {
     }
     x += "</Peers>";
   }
-  x += "</Discovery><Internal><SocketReceiveBufferSize min=\"default\" max=\"4MB\"/></Internal>"
-       "</Domain></CycloneDDS>";
+  const std::string buffer = std::to_string(kSocketBufferBytes) + "B";
+  x += "</Discovery><Internal><HeartbeatInterval>" + std::to_string(kHeartbeatPeriodMs) + "ms</HeartbeatInterval>";
+  x += "<SocketReceiveBufferSize min=\"default\" max=\"" + buffer + "\"/>";
+  x += "<SocketSendBufferSize min=\"default\" max=\"" + buffer + "\"/>";
+  x += "</Internal></Domain></CycloneDDS>";
   return x;
 }
 

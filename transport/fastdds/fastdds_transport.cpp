@@ -4,6 +4,7 @@
 // is bound to or sent from another interface. Set programmatically, not through XML.
 #include "transport/fastdds/fastdds_transport.hpp"
 
+#include <array>
 #include <atomic>
 #include <cstdio>
 #include <mutex>
@@ -36,10 +37,12 @@
 #include "framePubSubTypes.h"
 #include "transport/dispatcher.hpp"
 #include "transport/fastdds/cdr_plausible.hpp"
+#include "transport/fastdds/idl_map.hpp"
 #include "transport/net_util.hpp"
 #include "transport/security.hpp"
 #include "transport/topics.hpp"
 #include "transport/validate.hpp"
+#include "transport/wire.hpp"
 
 namespace frame::transport {
 namespace {
@@ -48,163 +51,9 @@ namespace dds = eprosima::fastdds::dds;
 namespace rtps = eprosima::fastrtps::rtps;
 namespace idl = frame::idl;
 
-// ---- plain messages <-> generated types ---------------------------------------------
-
-idl::DescriptorBatch to_idl(const DescriptorBatch& m) {
-  idl::DescriptorBatch d;
-  d.robot_id(m.robot_id);
-  d.batch(m.batch);
-  d.backend(m.backend);
-  d.keyframes().reserve(m.keyframes.size());
-  for (const auto& k : m.keyframes) {
-    idl::KeyframeDescriptor x;
-    x.keyframe(k.keyframe);
-    x.pose(k.pose);
-    x.q(k.q);
-    x.w(k.w);
-    d.keyframes().push_back(std::move(x));
-  }
-  return d;
-}
-DescriptorBatch from_idl(const idl::DescriptorBatch& d) {
-  DescriptorBatch m;
-  m.robot_id = d.robot_id();
-  m.batch = d.batch();
-  m.backend = d.backend();
-  m.keyframes.reserve(d.keyframes().size());
-  for (const auto& x : d.keyframes()) {
-    KeyframeDescriptorMsg k;
-    k.keyframe = x.keyframe();
-    k.pose = x.pose();
-    k.q = x.q();
-    k.w = x.w();
-    m.keyframes.push_back(std::move(k));
-  }
-  return m;
-}
-
-idl::RobotStatus to_idl(const Status& m) {
-  idl::RobotStatus d;
-  d.robot_id(m.robot_id);
-  d.version(m.version);
-  d.descriptor_backend(m.descriptor_backend);
-  d.keyframes(m.keyframes);
-  d.map_points(m.map_points);
-  d.instance(m.instance);
-  d.stamp(m.stamp);
-  return d;
-}
-Status from_idl(const idl::RobotStatus& d) {
-  Status m;
-  m.robot_id = d.robot_id();
-  m.version = d.version();
-  m.descriptor_backend = d.descriptor_backend();
-  m.keyframes = d.keyframes();
-  m.map_points = d.map_points();
-  m.instance = d.instance();
-  m.stamp = d.stamp();
-  return m;
-}
-
-idl::SubmapRequest to_idl(const SubmapRequest& m) {
-  idl::SubmapRequest d;
-  d.requester(m.requester);
-  d.responder(m.responder);
-  d.request_id(m.request_id);
-  d.keyframe(m.keyframe);
-  d.radius(m.radius);
-  return d;
-}
-SubmapRequest from_idl(const idl::SubmapRequest& d) {
-  SubmapRequest m;
-  m.requester = d.requester();
-  m.responder = d.responder();
-  m.request_id = d.request_id();
-  m.keyframe = d.keyframe();
-  m.radius = d.radius();
-  return m;
-}
-
-idl::SubmapChunk to_idl(const SubmapChunk& m) {
-  idl::SubmapChunk d;
-  d.requester(m.requester);
-  d.responder(m.responder);
-  d.request_id(m.request_id);
-  d.chunk(m.chunk);
-  d.chunk_count(m.chunk_count);
-  d.total_points(m.total_points);
-  d.center(m.center);
-  d.scale(m.scale);
-  d.xyz(m.xyz);
-  d.crc32(m.crc32);
-  return d;
-}
-SubmapChunk from_idl(const idl::SubmapChunk& d) {
-  SubmapChunk m;
-  m.requester = d.requester();
-  m.responder = d.responder();
-  m.request_id = d.request_id();
-  m.chunk = d.chunk();
-  m.chunk_count = d.chunk_count();
-  m.total_points = d.total_points();
-  m.center = d.center();
-  m.scale = d.scale();
-  m.xyz = d.xyz();
-  m.crc32 = d.crc32();
-  return m;
-}
-
-idl::MergeResult to_idl(const MergeResultMsg& m) {
-  idl::MergeResult d;
-  d.robot_id(m.robot_id);
-  d.peer_id(m.peer_id);
-  d.status(m.status);
-  d.T_own_peer(m.T_own_peer);
-  d.own_keyframe(m.own_keyframe);
-  d.peer_keyframe(m.peer_keyframe);
-  d.fitness(m.fitness);
-  d.rmse_m(m.rmse_m);
-  d.inlier_ratio(m.inlier_ratio);
-  d.min_eigenvalue(m.min_eigenvalue);
-  d.stamp(m.stamp);
-  d.via(m.via);
-  return d;
-}
-MergeResultMsg from_idl(const idl::MergeResult& d) {
-  MergeResultMsg m;
-  m.robot_id = d.robot_id();
-  m.peer_id = d.peer_id();
-  m.status = d.status();
-  m.T_own_peer = d.T_own_peer();
-  m.own_keyframe = d.own_keyframe();
-  m.peer_keyframe = d.peer_keyframe();
-  m.fitness = d.fitness();
-  m.rmse_m = d.rmse_m();
-  m.inlier_ratio = d.inlier_ratio();
-  m.min_eigenvalue = d.min_eigenvalue();
-  m.stamp = d.stamp();
-  m.via = d.via();
-  return m;
-}
-
-idl::KeyframeInput to_idl(const KeyframeMsg& m) {
-  idl::KeyframeInput d;
-  d.robot_id(m.robot_id);
-  d.keyframe(m.keyframe);
-  d.pose(m.pose);
-  d.stamp(m.stamp);
-  d.xyz(m.xyz);
-  return d;
-}
-KeyframeMsg from_idl(const idl::KeyframeInput& d) {
-  KeyframeMsg m;
-  m.robot_id = d.robot_id();
-  m.keyframe = d.keyframe();
-  m.pose = d.pose();
-  m.stamp = d.stamp();
-  m.xyz = d.xyz();
-  return m;
-}
+using fastdds_map::from_idl;
+using fastdds_map::IdlOf;
+using fastdds_map::to_idl;
 
 std::string guid_string(const rtps::GUID_t& g) {
   char buf[33];
@@ -309,7 +158,7 @@ struct ReceiveFaults {
   }
 };
 
-// One reader a topic; dispatches samples of type Idl to a handler of type Msg.
+// One reader a topic; hands samples of type Idl, mapped to Msg, to `sink`.
 class ReaderBase : public dds::DataReaderListener {
  public:
   dds::DataReader* reader = nullptr;
@@ -348,7 +197,7 @@ class Reader final : public ReaderBase {
         if (!info.valid_data) continue;
         // Also delivered locally by DDS: drop what this participant published itself.
         if (info.sample_identity.writer_guid().guidPrefix == self_) continue;
-        Msg m = from_idl(sample);
+        Msg m = from_idl<Msg>(sample);
         if (!publisher_matches_partition(m, partition_, counters_.get())) continue;
         sink_(std::move(m), origin_of(info));
       } catch (const std::exception& e) {
@@ -386,8 +235,7 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
   void start(const Handlers& handlers) override {
     std::unique_lock<std::shared_mutex> lock(mutex_);
     if (participant_) return;
-    handlers_ = handlers;
-    dispatcher_.start();
+    dispatcher_.start(handlers);
     auto* factory = dds::DomainParticipantFactory::get_instance();
     participant_ = factory->create_participant(config_.domain_id, participant_qos(), this,
                                                dds::StatusMask::none());
@@ -415,24 +263,10 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
     }
     if (!publisher_ || subscribers_.empty()) fail("publisher/subscriber");
 
-    const int depth = std::max(1, config_.history_depth);
-    descriptors_ = make_endpoints<idl::DescriptorBatch, DescriptorBatch>(
-        kTopicDescriptors, new idl::DescriptorBatchPubSubType(), descriptor_qos(depth),
-        handlers_.on_descriptors, true);
-    status_ = make_endpoints<idl::RobotStatus, Status>(
-        kTopicStatus, new idl::RobotStatusPubSubType(), status_qos(), handlers_.on_status, true);
-    requests_ = make_endpoints<idl::SubmapRequest, SubmapRequest>(
-        kTopicSubmapRequest, new idl::SubmapRequestPubSubType(), request_qos(),
-        handlers_.on_submap_request, true);
-    chunks_ = make_endpoints<idl::SubmapChunk, SubmapChunk>(
-        kTopicSubmapReply, new idl::SubmapChunkPubSubType(), reply_qos(),
-        handlers_.on_submap_chunk, true);
-    merges_ = make_endpoints<idl::MergeResult, MergeResultMsg>(
-        kTopicMergeResult, new idl::MergeResultPubSubType(), merge_qos(),
-        handlers_.on_merge_result, true);
-    keyframes_ = make_endpoints<idl::KeyframeInput, KeyframeMsg>(
-        kTopicKeyframes, new idl::KeyframeInputPubSubType(), keyframe_qos(depth),
-        handlers_.on_keyframe, config_.subscribe_keyframes);
+    for_each_message([this](auto tag) {
+      using Msg = typename decltype(tag)::type;
+      endpoints_[Wire<Msg>::index] = make_endpoints<Msg>();
+    });
   }
 
   void stop() override {
@@ -440,8 +274,8 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
     dispatcher_.stop();
     std::unique_lock<std::shared_mutex> lock(mutex_);
     if (!participant_) return;
-    for (auto* e : {&descriptors_, &status_, &requests_, &chunks_, &merges_, &keyframes_})
-      for (auto& r : e->readers)
+    for (auto& e : endpoints_)
+      for (auto& r : e.readers)
         if (r && r->reader) r->reader->set_listener(nullptr);
     participant_->set_listener(nullptr);
     participant_->delete_contained_entities();
@@ -449,16 +283,13 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
     participant_ = nullptr;
     publisher_ = nullptr;
     subscribers_.clear();
-    for (auto* e : {&descriptors_, &status_, &requests_, &chunks_, &merges_, &keyframes_})
-      *e = Endpoints{};
+    for (auto& e : endpoints_) e = Endpoints{};
   }
 
-  void publish(const DescriptorBatch& m) override { write(descriptors_, to_idl(m)); }
-  void publish(const Status& m) override { write(status_, to_idl(m)); }
-  void publish(const SubmapRequest& m) override { write(requests_, to_idl(m)); }
-  void publish(const SubmapChunk& m) override { write(chunks_, to_idl(m)); }
-  void publish(const MergeResultMsg& m) override { write(merges_, to_idl(m)); }
-  void publish(const KeyframeMsg& m) override { write(keyframes_, to_idl(m)); }
+#define FRAME_OVERRIDE_PUBLISH(Msg, ...) \
+  void publish(const Msg& m) override { write(endpoints_[Wire<Msg>::index], to_idl(m)); }
+  FRAME_WIRE_MESSAGES(FRAME_OVERRIDE_PUBLISH)
+#undef FRAME_OVERRIDE_PUBLISH
 
   TransportCounters counters() const override {
     TransportCounters c;
@@ -480,9 +311,7 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
       default: return;
     }
     try {
-      dispatcher_.post("on_participant", 0, [this, id = guid_string(info.info.m_guid), alive] {
-        if (handlers_.on_participant) handlers_.on_participant(id, alive);
-      });
+      dispatcher_.participant(guid_string(info.info.m_guid), alive);
     } catch (...) {
       receive_faults_.add("participant discovery", "could not queue the event");
     }
@@ -518,8 +347,8 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
     q.transport().use_builtin_transports = false;
     auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
     for (const auto& a : addresses_) udp->interfaceWhiteList.push_back(a);
-    udp->sendBufferSize = 4 * 1024 * 1024;
-    udp->receiveBufferSize = 4 * 1024 * 1024;
+    udp->sendBufferSize = kSocketBufferBytes;
+    udp->receiveBufferSize = kSocketBufferBytes;
     udp->maxInitialPeersRange = 16;
     q.transport().user_transports.push_back(udp);
     q.transport().user_transports.push_back(
@@ -541,8 +370,9 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
     if (!config_.peers.empty()) {
       // Explicit initial peers replace the default (multicast) list: keep multicast too.
       rtps::Locator_t mc;
-      rtps::IPLocator::setIPv4(mc, 239, 255, 0, 1);
-      mc.port = static_cast<uint32_t>(7400 + 250 * config_.domain_id);
+      const auto* g = kDiscoveryMulticastGroup;
+      rtps::IPLocator::setIPv4(mc, g[0], g[1], g[2], g[3]);
+      mc.port = static_cast<uint32_t>(discovery_multicast_port(config_.domain_id));
       b.initialPeersList.push_back(mc);
       for (const auto& p : config_.peers) {
         const HostPort hp = parse_host_port(p);
@@ -558,31 +388,34 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
       eprosima::fastdds::rtps::get_server_client_default_guidPrefix(0, server.guidPrefix);
       rtps::Locator_t l;
       rtps::IPLocator::setIPv4(l, hp.host);
-      l.port = hp.port ? hp.port : 11811;
+      l.port = hp.port ? hp.port : kDiscoveryServerPort;
       server.metatrafficUnicastLocatorList.push_back(l);
       b.discovery_config.discoveryProtocol = rtps::DiscoveryProtocol_t::CLIENT;
       b.discovery_config.m_DiscoveryServers.push_back(server);
     }
-    // Leaves are noticed within a few seconds when a peer dies without saying goodbye.
-    b.discovery_config.leaseDuration = {10, 0};
-    b.discovery_config.leaseDuration_announcementperiod = {2, 0};
+    b.discovery_config.leaseDuration = {kDiscoveryLeaseS, 0};
+    b.discovery_config.leaseDuration_announcementperiod = {kDiscoveryAnnouncementS, 0};
     return q;
   }
 
-  template <class Idl, class Msg>
-  Endpoints make_endpoints(const char* name, eprosima::fastdds::dds::TopicDataType* type_ptr,
-                           const TopicQos& tq, std::function<void(const Msg&, const Origin&)> handler,
-                           bool subscribe) {
+  // The topic, writer and readers of message Msg (its row of FRAME_WIRE_MESSAGES).
+  template <class Msg>
+  Endpoints make_endpoints() {
+    using Idl = typename IdlOf<Msg>::type;
+    const char* name = Wire<Msg>::topic;
+    const TopicQos tq = Wire<Msg>::qos(config_);
+    const bool subscribe = Wire<Msg>::subscribed(config_);
     Endpoints e;
-    dds::TypeSupport type(new CheckedType<Idl>(type_ptr));
+    dds::TypeSupport type(new CheckedType<Idl>(new typename IdlOf<Msg>::pubsub()));
     if (type.register_type(participant_) != ReturnCode_t::RETCODE_OK) fail(std::string("type of ") + name);
     e.topic = participant_->create_topic(name, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
     if (!e.topic) fail(std::string("topic ") + name);
 
     dds::DataWriterQos wq = dds::DATAWRITER_QOS_DEFAULT;
     apply(wq, tq);
-    wq.reliable_writer_qos().times.heartbeatPeriod = {0, 200 * 1000 * 1000};
-    wq.reliability().max_blocking_time = {5, 0};
+    wq.reliable_writer_qos().times.heartbeatPeriod = {kHeartbeatPeriodMs / 1000,
+                                                      (kHeartbeatPeriodMs % 1000) * 1000u * 1000u};
+    wq.reliability().max_blocking_time = {kWriterMaxBlockingS, 0};
     e.writer = publisher_->create_datawriter(e.topic, wq);
     // Secured: refused when the permissions do not allow this robot's partition.
     if (!e.writer) fail(std::string("writer of ") + name + partition_label(config_.security.enabled ? config_.robot_id : ""));
@@ -591,12 +424,7 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
       dds::DataReaderQos rq = dds::DATAREADER_QOS_DEFAULT;
       apply(rq, tq);
       // Received samples go to the dispatcher thread, which calls the handler.
-      auto sink = [this, handler, name](Msg&& m, Origin&& o) {
-        const std::size_t bytes = payload_bytes(m);
-        dispatcher_.post(name, bytes, [handler, m = std::move(m), o = std::move(o)] {
-          if (handler) handler(m, o);
-        });
-      };
+      auto sink = [this](Msg&& m, Origin&& o) { dispatcher_.deliver(std::move(m), std::move(o)); };
       for (const auto& ps : subscribers_) {
         auto reader = std::make_unique<Reader<Idl, Msg>>(name, self_, &receive_faults_, sink, ps.partition,
                                                          config_.security.counters);
@@ -620,7 +448,6 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
 
   TransportConfig config_;
   std::vector<std::string> addresses_;
-  Handlers handlers_;
   Dispatcher dispatcher_;
   ReceiveFaults receive_faults_;
   std::shared_mutex mutex_;
@@ -628,7 +455,7 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
   rtps::GuidPrefix_t self_;
   dds::Publisher* publisher_ = nullptr;
   std::vector<PartitionSubscriber> subscribers_;
-  Endpoints descriptors_, status_, requests_, chunks_, merges_, keyframes_;
+  std::array<Endpoints, kWireMessageCount> endpoints_;  // by Wire<Msg>::index
 };
 
 }  // namespace

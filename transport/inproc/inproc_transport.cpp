@@ -1,11 +1,15 @@
 #include "transport/inproc/inproc_transport.hpp"
 
 #include "transport/dispatcher.hpp"
+#include "transport/topics.hpp"
+#include "transport/wire.hpp"
 
 #include <algorithm>
 #include <atomic>
 #include <condition_variable>
 #include <deque>
+#include <functional>
+#include <memory>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -38,7 +42,6 @@ class InprocTransport final : public Transport {
  public:
   explicit InprocTransport(const TransportConfig& config)
       : config_(config),
-        depth_(static_cast<std::size_t>(std::max(1, config.history_depth))),
         id_("inproc:" + std::to_string(config.domain_id) + ":" +
             std::to_string(g_next_participant.fetch_add(1))),
         dispatcher_("inproc") {}
@@ -49,21 +52,14 @@ class InprocTransport final : public Transport {
 
   void start(const Handlers& handlers) override {
     if (started_) return;
-    handlers_ = handlers;
-    dispatcher_.start();
+    dispatcher_.start(handlers);
     bus_ = &bus_for(config_.domain_id);
     std::lock_guard<std::mutex> lock(bus_->mutex);
     for (InprocTransport* other : bus_->members) {
       // Discovery first, then the other's transient-local history (as DDS does).
-      const std::string other_id = other->id_;
-      dispatcher_.post("on_participant", 0, [this, other_id] {
-        if (handlers_.on_participant) handlers_.on_participant(other_id, true);
-      });
+      dispatcher_.participant(other->id_, true);
       other->replay_history_to(*this);
-      const std::string my_id = id_;
-      other->dispatcher_.post("on_participant", 0, [other, my_id] {
-        if (other->handlers_.on_participant) other->handlers_.on_participant(my_id, true);
-      });
+      other->dispatcher_.participant(id_, true);
     }
     bus_->members.push_back(this);
     started_ = true;
@@ -75,39 +71,14 @@ class InprocTransport final : public Transport {
       std::lock_guard<std::mutex> lock(bus_->mutex);
       auto& m = bus_->members;
       m.erase(std::remove(m.begin(), m.end(), this), m.end());
-      const std::string my_id = id_;
-      for (InprocTransport* other : m) {
-        other->dispatcher_.post("on_participant", 0, [other, my_id] {
-          if (other->handlers_.on_participant) other->handlers_.on_participant(my_id, false);
-        });
-      }
+      for (InprocTransport* other : m) other->dispatcher_.participant(id_, false);
       // The writer's history dies with it (transient-local, not transient).
       std::lock_guard<std::mutex> hlock(history_mutex_);
-      descriptor_history_.clear();
-      descriptor_seqs_.clear();
-      merge_history_.clear();
+      history_.clear();
+      instances_.clear();
     }
     dispatcher_.stop();
     started_ = false;
-  }
-
-  void publish(const DescriptorBatch& m) override {
-    if (!started_) return;
-    auto sample = std::make_shared<const DescriptorBatch>(m);
-    std::lock_guard<std::mutex> lock(bus_->mutex);
-    {
-      std::lock_guard<std::mutex> hlock(history_mutex_);
-      const uint64_t seq = next_seq_++;
-      auto key = std::make_pair(m.robot_id, m.batch);
-      auto& seqs = descriptor_seqs_[key];
-      seqs.push_back(seq);
-      descriptor_history_[seq] = sample;
-      while (seqs.size() > depth_) {
-        descriptor_history_.erase(seqs.front());
-        seqs.pop_front();
-      }
-    }
-    broadcast([this, sample](InprocTransport& t) { t.deliver(*sample, id_); });
   }
 
   TransportCounters counters() const override {
@@ -117,40 +88,32 @@ class InprocTransport final : public Transport {
     return c;
   }
 
-  void publish(const Status& m) override { send(m); }
-  void publish(const SubmapRequest& m) override { send(m); }
-  void publish(const SubmapChunk& m) override { send(m); }
-
-  void publish(const MergeResultMsg& m) override {
-    if (!started_) return;
-    auto sample = std::make_shared<const MergeResultMsg>(m);
-    std::lock_guard<std::mutex> lock(bus_->mutex);
-    {
-      std::lock_guard<std::mutex> hlock(history_mutex_);
-      auto key = std::make_pair(m.robot_id, m.peer_id);
-      auto it = std::find_if(merge_history_.begin(), merge_history_.end(),
-                             [&](const auto& s) { return s.first == key; });
-      if (it != merge_history_.end()) merge_history_.erase(it);  // keep-last 1, a pair
-      merge_history_.emplace_back(key, sample);
-    }
-    broadcast([this, sample](InprocTransport& t) { t.deliver(*sample, id_); });
-  }
-
-  void publish(const KeyframeMsg& m) override {
-    if (!started_) return;
-    auto sample = std::make_shared<const KeyframeMsg>(m);
-    std::lock_guard<std::mutex> lock(bus_->mutex);
-    broadcast([this, sample](InprocTransport& t) {
-      if (t.config_.subscribe_keyframes) t.deliver(*sample, id_);
-    });
-  }
+#define FRAME_OVERRIDE_PUBLISH(Msg, ...) \
+  void publish(const Msg& m) override { send(m); }
+  FRAME_WIRE_MESSAGES(FRAME_OVERRIDE_PUBLISH)
+#undef FRAME_OVERRIDE_PUBLISH
 
  private:
+  // Every message as DDS would carry it with its QoS (Wire<Msg>): delivered to the other
+  // members that subscribe to it and, on a transient-local topic, kept for late joiners,
+  // the last `depth` samples an instance (the IDL's @key fields).
   template <class Msg>
   void send(const Msg& m) {
     if (!started_) return;
     auto sample = std::make_shared<const Msg>(m);
     std::lock_guard<std::mutex> lock(bus_->mutex);
+    const TopicQos qos = Wire<Msg>::qos(config_);
+    if (qos.transient_local) {
+      std::lock_guard<std::mutex> hlock(history_mutex_);
+      const uint64_t seq = next_seq_++;
+      auto& seqs = instances_[{Wire<Msg>::index, Wire<Msg>::key(m)}];
+      seqs.push_back(seq);
+      history_[seq] = [this, sample](InprocTransport& to) { to.deliver(*sample, id_); };
+      while (seqs.size() > static_cast<std::size_t>(std::max(1, qos.depth))) {
+        history_.erase(seqs.front());
+        seqs.pop_front();
+      }
+    }
     broadcast([this, sample](InprocTransport& t) { t.deliver(*sample, id_); });
   }
 
@@ -164,30 +127,19 @@ class InprocTransport final : public Transport {
   // Caller holds bus_->mutex; `to` is starting.
   void replay_history_to(InprocTransport& to) {
     std::lock_guard<std::mutex> hlock(history_mutex_);
-    for (const auto& [seq, sample] : descriptor_history_) to.deliver(*sample, id_);
-    for (const auto& [key, sample] : merge_history_) to.deliver(*sample, id_);
+    for (const auto& [seq, replay] : history_) replay(to);
   }
 
-  // Copies of the sample go to the delivery thread: handlers get a const reference to their
-  // own copy. `from` is the publishing transport's id.
+  // A copy of the sample goes to the delivery thread (Dispatcher::deliver, as in the DDS
+  // backends): handlers get a const reference to their own copy. `from` is the publisher's id.
+  // Dropped here when this transport does not subscribe to the topic (as DDS does).
   template <class Msg>
-  void deliver_to(const char* what, const Msg& m, const std::string& from,
-                  std::function<void(const Msg&, const Origin&)> Handlers::*handler) {
-    dispatcher_.post(what, payload_bytes(m), [this, handler, m, o = Origin{from}] {
-      if (handlers_.*handler) (handlers_.*handler)(m, o);
-    });
+  void deliver(const Msg& m, const std::string& from) {
+    if (Wire<Msg>::subscribed(config_)) dispatcher_.deliver(Msg(m), Origin{from});
   }
-  void deliver(const DescriptorBatch& m, const std::string& from) { deliver_to("on_descriptors", m, from, &Handlers::on_descriptors); }
-  void deliver(const Status& m, const std::string& from) { deliver_to("on_status", m, from, &Handlers::on_status); }
-  void deliver(const SubmapRequest& m, const std::string& from) { deliver_to("on_submap_request", m, from, &Handlers::on_submap_request); }
-  void deliver(const SubmapChunk& m, const std::string& from) { deliver_to("on_submap_chunk", m, from, &Handlers::on_submap_chunk); }
-  void deliver(const MergeResultMsg& m, const std::string& from) { deliver_to("on_merge_result", m, from, &Handlers::on_merge_result); }
-  void deliver(const KeyframeMsg& m, const std::string& from) { deliver_to("on_keyframe", m, from, &Handlers::on_keyframe); }
 
   TransportConfig config_;
-  std::size_t depth_;
   std::string id_;
-  Handlers handlers_;
   Bus* bus_ = nullptr;
   std::atomic<bool> started_{false};
 
@@ -195,10 +147,10 @@ class InprocTransport final : public Transport {
 
   std::mutex history_mutex_;
   uint64_t next_seq_ = 0;
-  std::map<uint64_t, std::shared_ptr<const DescriptorBatch>> descriptor_history_;
-  std::map<std::pair<std::string, uint32_t>, std::deque<uint64_t>> descriptor_seqs_;
-  std::vector<std::pair<std::pair<std::string, std::string>, std::shared_ptr<const MergeResultMsg>>>
-      merge_history_;
+  // Transient-local samples by sequence number (replay order), and the sequence numbers of
+  // each instance (message index, key), oldest first.
+  std::map<uint64_t, std::function<void(InprocTransport&)>> history_;
+  std::map<std::pair<std::size_t, std::string>, std::deque<uint64_t>> instances_;
 };
 
 }  // namespace
