@@ -50,10 +50,11 @@ inline constexpr int kDiscoveryLeaseS = 5;
 // SPDP packet (~0.5 kB) a second a participant. Fast DDS: leaseDuration_announcementperiod;
 // Cyclone: Discovery/SPDPInterval.
 inline constexpr int kDiscoveryAnnouncementS = 1;
-// Reliable writers' heartbeat period (milliseconds): a reader that lost the last samples of a
-// burst (the last chunk of a sphere) learns of them and asks again within this time. Fast
-// DDS's default is 3 s, Cyclone's 100 ms; 200 ms is 5 small packets a second a writer.
-inline constexpr int kHeartbeatPeriodMs = 200;
+// Reliable writers' heartbeat period (milliseconds), sent only while a writer has samples
+// not yet acknowledged: a reader that lost the last samples of a burst (the last chunk of a
+// sphere) learns of them and asks again within this time, and a deleted writer's lingering
+// samples are acknowledged sooner, so a stop is quicker. Cyclone's default; Fast DDS's is 3 s.
+inline constexpr int kHeartbeatPeriodMs = 100;
 // UDP socket buffers (bytes), send and receive: a sphere reply is a burst of chunks of up to
 // 96 KiB each (kMaxChunkPoints); the Linux default of 208 kB holds two of them. The kernel caps
 // it at net.core.rmem_max / wmem_max unless those are raised.
