@@ -68,6 +68,33 @@ Check<std::string> robot_id_check() {
   return [](const std::string& v) { return robot_id_problem(v); };
 }
 
+// A ROS topic name: letters, digits, '_' and '/', not starting with a digit (ROS 2's rules,
+// without namespaces' substitutions). `may_be_empty`: "" turns an output off.
+Check<std::string> ros_topic_check(bool may_be_empty) {
+  return [may_be_empty](const std::string& v) {
+    if (v.empty()) return may_be_empty ? std::string() : std::string("must not be empty");
+    if (v.size() > 200) return std::string("must be at most 200 characters");
+    for (char c : v)
+      if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '/'))
+        return "may only contain letters, digits, '_' and '/' (got \"" + v + "\")";
+    const size_t first = v.find_first_not_of('/');
+    if (first == std::string::npos || std::isdigit(static_cast<unsigned char>(v[first])))
+      return "must name a topic that does not start with a digit (got \"" + v + "\")";
+    if (v.find("//") != std::string::npos) return "must not contain \"//\" (got \"" + v + "\")";
+    return std::string();
+  };
+}
+// A tf frame name, with {robot} / {peer} placeholders.
+Check<std::string> frame_name_check() {
+  return [](const std::string& v) {
+    if (v.empty() || v.size() > 200) return std::string("must be 1 to 200 characters");
+    for (char c : v)
+      if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '/' || c == '{' || c == '}' || c == '-' || c == '.'))
+        return "may only contain letters, digits and _ / - . { } (got \"" + v + "\")";
+    return std::string();
+  };
+}
+
 // ---- parsing ------------------------------------------------------------------------
 
 class Parser {
@@ -348,11 +375,33 @@ void visit_config(V& v, C& c) {
   v.field("permissions", s.permissions);
   v.end();
   v.begin("input");
-  v.field("source", c.input.source, one_of({"replay", "dds", "api"}));
+  v.field("source", c.input.source, one_of({"replay", "dds", "api", "ros2"}));
   v.field("sequence", c.input.sequence);
   v.field("rate_hz", c.input.rate_hz, in_range(0.001, 10000));
   v.field("first", c.input.first);
   v.field("last", c.input.last);
+  v.end();
+  v.begin("ros2");
+  auto& r = c.ros2;
+  v.field("enabled", r.enabled);
+  v.field("backend", r.backend, one_of({"fastdds", "cyclonedds"}));
+  v.field("domain_id", r.domain_id, int_range(0, 232));
+  v.field("cloud_topic", r.cloud_topic, ros_topic_check(false));
+  v.field("cloud_reliable", r.cloud_reliable);
+  v.field("cloud_frame", r.cloud_frame, one_of({"map", "sensor"}));
+  v.field("pose_topic", r.pose_topic, ros_topic_check(false));
+  v.field("pose_type", r.pose_type, one_of({"odometry", "pose_stamped"}));
+  v.field("pose_reliable", r.pose_reliable);
+  v.field("stamp_tolerance_s", r.stamp_tolerance_s, in_range(0.0, 10.0));
+  v.field("keyframe_distance_m", r.keyframe_distance_m, in_range(0.0, 1000.0));
+  v.field("keyframe_angle_deg", r.keyframe_angle_deg, in_range(0.0, 360.0));
+  v.field("max_cloud_points", r.max_cloud_points, int_range(1000, 1 << 24));
+  v.field("map_frame", r.map_frame, frame_name_check());
+  v.field("peer_map_frame", r.peer_map_frame, frame_name_check());
+  v.field("tf_topic", r.tf_topic, ros_topic_check(true));
+  v.field("map_topic", r.map_topic, ros_topic_check(true));
+  v.field("map_period_s", r.map_period_s, in_range(0.1, 3600.0));
+  v.field("map_voxel_m", r.map_voxel_m, in_range(0.01, 10.0));
   v.end();
   v.begin("daemon");
   auto& d = c.daemon;
@@ -442,6 +491,8 @@ DaemonConfig parse_config(const std::string& yaml, const std::string& file, cons
     throw ConfigError(file, "input.sequence", "required when input.source is \"replay\"");
   if (c.input.last != SIZE_MAX && c.input.last <= c.input.first)
     throw ConfigError(file, "input.last", "must be greater than input.first");
+  if (c.input.source == "ros2" && !c.ros2.enabled)
+    throw ConfigError(file, "ros2.enabled", "must be true when input.source is \"ros2\"");
   resolve(c.input.sequence, base_dir);
   resolve(c.state_dir, base_dir);
   check_security_files(c.transport.security, file, base_dir);

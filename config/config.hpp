@@ -26,13 +26,42 @@ class ConfigError : public std::runtime_error {
 
 // Where keyframes come from.
 struct InputConfig {
-  std::string source = "api";  // "replay" | "dds" | "api"
+  std::string source = "api";  // "replay" | "dds" | "api" | "ros2"
   // replay: a sequence directory (core/io/sequence.hpp) played at `rate_hz` keyframes/s.
   std::string sequence;
   double rate_hz = 2.0;
   size_t first = 0;            // keyframe range [first, last) of the sequence
   size_t last = SIZE_MAX;      // "end" in YAML
   // dds: the topic frame/keyframes, filtered by this robot's id.
+  // ros2: a ROS 2 SLAM's cloud and pose topics (Ros2Config; needs ros2.enabled).
+};
+
+// Next to a ROS 2 SLAM (daemon/ros2_bridge.hpp, README "Running next to a ROS 2 SLAM"): a
+// participant of its own on the ROS 2 domain, bound to network.interfaces. Topic names are
+// ROS names ("/tf_static"; on DDS "rt/tf_static"). Frame names may hold {robot} (this
+// robot's id) and, for peer_map_frame, {peer}.
+struct Ros2Config {
+  bool enabled = false;                   // run the bridge (tf and map out; input if source: ros2)
+  std::string backend = "fastdds";        // fastdds | cyclonedds (independent of network.backend)
+  int domain_id = 0;                      // ROS_DOMAIN_ID of the SLAM
+  // Input (input.source: ros2).
+  std::string cloud_topic = "/cloud_registered";
+  bool cloud_reliable = false;            // a reliable reader never matches a best-effort writer
+  std::string cloud_frame = "map";        // map: registered cloud (LIO-SAM, FAST-LIO) | sensor
+  std::string pose_topic = "/Odometry";
+  std::string pose_type = "odometry";     // odometry (nav_msgs/Odometry) | pose_stamped
+  bool pose_reliable = false;
+  double stamp_tolerance_s = 0.01;        // a cloud and a pose pair when their stamps differ by <= this
+  double keyframe_distance_m = 1.0;       // a keyframe when moved this far since the last one,
+  double keyframe_angle_deg = 15.0;       // or turned this much
+  int max_cloud_points = 4194304;         // a cloud claiming more is dropped (too_many_points)
+  // Output.
+  std::string map_frame = "{robot}/map";  // this robot's map frame (tf parent, merged map frame)
+  std::string peer_map_frame = "{peer}/map";  // a peer's map frame (tf child)
+  std::string tf_topic = "/tf_static";    // TFMessage, reliable, transient-local, keep-last 1; "" = off
+  std::string map_topic = "/frame/map";   // PointCloud2 of the own map; "" = off
+  double map_period_s = 5.0;              // the map is published this often (s)
+  double map_voxel_m = 0.5;               // and thinned to this voxel (m)
 };
 
 // The daemon's own behaviour (what is not the merge engine's).
@@ -66,6 +95,7 @@ struct DaemonConfig {
   std::string robot_id = "robot";
   transport::TransportConfig transport;  // backend, domain_id, interfaces, peers, ...
   InputConfig input;
+  Ros2Config ros2;
   DaemonParams daemon;
   MergeConfig merge;                     // descriptor, candidates, sphere, coarse, gicp, verify
   std::string state_dir;                 // empty: no persisted state

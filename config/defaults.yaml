@@ -25,11 +25,32 @@ security:                   # DDS Security (README "Securing a swarm"); files fr
   permissions: ""           # S/MIME-signed permissions of this robot
 
 input:
-  source: "api"             # replay | dds | api (keyframes pushed by the embedding program)
+  source: "api"             # replay | dds | api (keyframes pushed by the embedding program) | ros2 (ros2: below)
   sequence: ""              # replay: sequence directory (poses.txt + velodyne/); relative to this file
   rate_hz: 2                # replay: keyframes per second, as if exploring live
   first: 0                  # replay: first keyframe
   last: end                 # replay: one past the last keyframe, or end
+
+ros2:                       # next to a ROS 2 SLAM (README "Running next to a ROS 2 SLAM")
+  enabled: false            # run the bridge: tf and map out, keyframes in when input.source is ros2
+  backend: "fastdds"        # fastdds | cyclonedds: the bridge's own participant
+  domain_id: 0              # the SLAM's ROS_DOMAIN_ID
+  cloud_topic: "/cloud_registered"  # sensor_msgs/PointCloud2 (DDS topic rt/cloud_registered)
+  cloud_reliable: false     # best-effort reader (matches best-effort and reliable writers)
+  cloud_frame: "map"        # map: registered cloud (LIO-SAM, FAST-LIO) | sensor: the pose's child frame
+  pose_topic: "/Odometry"   # nav_msgs/Odometry or geometry_msgs/PoseStamped
+  pose_type: "odometry"     # odometry | pose_stamped
+  pose_reliable: false
+  stamp_tolerance_s: 0.01   # a cloud and a pose pair when their header.stamp differ by at most this (s)
+  keyframe_distance_m: 1    # a paired cloud is a keyframe when moved this far (m)
+  keyframe_angle_deg: 15    # or turned this much (deg) since the last keyframe
+  max_cloud_points: 4194304 # a cloud claiming more points is dropped
+  map_frame: "{robot}/map"  # this robot's map frame: tf parent and the map's frame_id
+  peer_map_frame: "{peer}/map"  # a peer's map frame: tf child
+  tf_topic: "/tf_static"    # T12 as TFMessage, reliable, transient-local, keep-last 1; "" = off
+  map_topic: "/frame/map"   # the own map as PointCloud2; "" = off
+  map_period_s: 5           # published this often (s)
+  map_voxel_m: 0.5          # thinned to this voxel (m)
 
 daemon:
   map_voxel_m: 0.1          # voxel of the accumulated own map (m)

@@ -1114,6 +1114,11 @@ std::vector<transport::MergeResultMsg> Daemon::swarm_results() const {
   return out;
 }
 
+Cloud Daemon::map_points() const {
+  std::shared_lock<std::shared_mutex> lock(impl_->map_mutex);
+  return impl_->own.map.points();
+}
+
 void Daemon::set_on_merge(std::function<void(const MergeRecord&)> f) { impl_->on_merge = std::move(f); }
 
 std::string Daemon::state_json() const { return impl_->state_json(); }

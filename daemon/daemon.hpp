@@ -130,6 +130,7 @@ class Daemon {
   std::vector<transport::MergeResultMsg> results() const;  // own current results, by peer
   std::vector<MergeRecord> merge_log() const;              // every merge finished, in order
   std::vector<transport::MergeResultMsg> swarm_results() const;  // everything seen on the bus
+  Cloud map_points() const;  // the own map (map frame, daemon.map_voxel_m): the ROS 2 bridge's map
 
   // Called on the merge thread after every merge (published or not). Set before start().
   void set_on_merge(std::function<void(const MergeRecord&)> f);

@@ -7,6 +7,7 @@
 #include "core/io/sequence.hpp"
 #include "daemon/daemon.hpp"
 #include "daemon/replay.hpp"
+#include "daemon/ros2_bridge.hpp"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/sinks/stdout_color_sinks.h>
@@ -135,11 +136,17 @@ int main(int argc, char** argv) {
 
   std::unique_ptr<frame::daemon::Daemon> daemon;
   std::unique_ptr<frame::daemon::Replay> replay;
+  std::unique_ptr<frame::daemon::Ros2Bridge> ros2;
   try {
     daemon = std::make_unique<frame::daemon::Daemon>(config, frame::transport::make_transport(config.transport));
     if (config.input.source == "replay") replay = std::make_unique<frame::daemon::Replay>(*daemon, config.input);
     daemon->start();
     if (replay) replay->start();
+    // After the daemon: a Cyclone bridge on FRAME's own domain joins the domain it created.
+    if (config.ros2.enabled) {
+      ros2 = std::make_unique<frame::daemon::Ros2Bridge>(*daemon, config);
+      ros2->start();
+    }
   } catch (const frame::InputError& e) {
     spdlog::critical("{}", e.what());
     return frame::kExitBadInput;
@@ -198,6 +205,8 @@ int main(int argc, char** argv) {
     }
   });
   if (replay) replay->stop();
+  if (ros2) ros2->stop();
+  ros2.reset();  // its participant goes before the daemon's transport (a shared Cyclone domain)
   daemon->stop();
   stopped = true;
   guard.join();

@@ -43,3 +43,6 @@ if(CYCLONE_IDLC_EXECUTABLE)
 else()
   message(WARNING "idlc not found: the Cyclone DDS transport backend is not built")
 endif()
+
+# ROS 2 wire types (idl/ros2: h-ros2)
+add_subdirectory(ros2)

@@ -33,3 +33,6 @@ if(TARGET frame_idl_cyclone AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/cyclone/cyclo
   target_link_libraries(frame_transport PRIVATE frame_idl_cyclone)
   target_compile_definitions(frame_transport PRIVATE FRAME_HAVE_CYCLONEDDS=1)
 endif()
+
+# ROS 2 without ROS (transport/ros2)
+add_subdirectory(ros2)

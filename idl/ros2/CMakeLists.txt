@@ -1,0 +1,48 @@
+# ROS 2 wire types: idl/ros2/ros2_msgs.idl -> Fast DDS (fastddsgen) and Cyclone DDS (idlc)
+# code, each in its own folder (both tools write ros2_msgs.h), as idl/CMakeLists.txt does for
+# frame.idl.
+#
+# fastddsgen (2.3) refuses a member whose name equals a type of the same module but for its
+# case (IDL's rule: PoseStamped_'s member pose_ against geometry_msgs' type Pose_), which the
+# ROS 2 definitions have; idlc accepts them. Member names do not travel in plain CDR, so
+# fastddsgen gets a copy in which the members pose_, twist_ and transform_ are named pose_m_,
+# twist_m_ and transform_m_ (transport/ros2/fastdds_node.cpp uses those accessors). The type
+# names, which are what ROS 2 matches, are unchanged.
+set(FRAME_ROS2_IDL ${CMAKE_CURRENT_SOURCE_DIR}/ros2_msgs.idl)
+set(FRAME_ROS2_FASTDDS_DIR ${CMAKE_BINARY_DIR}/idl/ros2/fastdds)
+set(FRAME_ROS2_CYCLONE_DIR ${CMAKE_BINARY_DIR}/idl/ros2/cyclone)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${FRAME_ROS2_IDL})
+
+if(FASTDDSGEN_EXECUTABLE)
+  file(READ ${FRAME_ROS2_IDL} _idl)
+  string(REGEX REPLACE " (pose|twist|transform)_;" " \\1_m_;" _idl "${_idl}")
+  set(_fastdds_idl ${CMAKE_BINARY_DIR}/idl/ros2/fastddsgen_input/ros2_msgs.idl)
+  file(WRITE ${_fastdds_idl} "${_idl}")
+  set(_out
+    ${FRAME_ROS2_FASTDDS_DIR}/ros2_msgs.h ${FRAME_ROS2_FASTDDS_DIR}/ros2_msgs.cxx
+    ${FRAME_ROS2_FASTDDS_DIR}/ros2_msgsPubSubTypes.h ${FRAME_ROS2_FASTDDS_DIR}/ros2_msgsPubSubTypes.cxx)
+  add_custom_command(
+    OUTPUT ${_out}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${FRAME_ROS2_FASTDDS_DIR}
+    COMMAND ${FASTDDSGEN_EXECUTABLE} -replace -d ${FRAME_ROS2_FASTDDS_DIR} ${_fastdds_idl}
+    DEPENDS ${FRAME_ROS2_IDL} ${_fastdds_idl}
+    COMMENT "fastddsgen: ros2_msgs.idl -> ${FRAME_ROS2_FASTDDS_DIR}"
+    VERBATIM)
+  add_library(frame_ros2_idl_fastdds STATIC
+    ${FRAME_ROS2_FASTDDS_DIR}/ros2_msgs.cxx ${FRAME_ROS2_FASTDDS_DIR}/ros2_msgsPubSubTypes.cxx)
+  target_include_directories(frame_ros2_idl_fastdds SYSTEM PUBLIC ${FRAME_ROS2_FASTDDS_DIR})
+  target_link_libraries(frame_ros2_idl_fastdds PUBLIC fastrtps fastcdr)
+endif()
+
+if(CYCLONE_IDLC_EXECUTABLE)
+  add_custom_command(
+    OUTPUT ${FRAME_ROS2_CYCLONE_DIR}/ros2_msgs.h ${FRAME_ROS2_CYCLONE_DIR}/ros2_msgs.c
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${FRAME_ROS2_CYCLONE_DIR}
+    COMMAND ${CYCLONE_IDLC_EXECUTABLE} -o ${FRAME_ROS2_CYCLONE_DIR} ${FRAME_ROS2_IDL}
+    DEPENDS ${FRAME_ROS2_IDL}
+    COMMENT "idlc: ros2_msgs.idl -> ${FRAME_ROS2_CYCLONE_DIR}"
+    VERBATIM)
+  add_library(frame_ros2_idl_cyclone STATIC ${FRAME_ROS2_CYCLONE_DIR}/ros2_msgs.c)
+  target_include_directories(frame_ros2_idl_cyclone SYSTEM PUBLIC ${FRAME_ROS2_CYCLONE_DIR})
+  target_link_libraries(frame_ros2_idl_cyclone PUBLIC CycloneDDS::ddsc)
+endif()
