@@ -21,6 +21,7 @@
 namespace frame::transport::ros2 {
 
 std::unique_ptr<Node> make_cyclone_node(const NodeConfig& config);
+std::vector<std::string> cyclone_type_names();
 
 namespace {
 
@@ -354,5 +355,10 @@ class CycloneNode final : public Node {
 }  // namespace
 
 std::unique_ptr<Node> make_cyclone_node(const NodeConfig& config) { return std::make_unique<CycloneNode>(config); }
+
+std::vector<std::string> cyclone_type_names() {
+  return {Traits<PointCloud2>::desc()->m_typename, Traits<Odometry>::desc()->m_typename,
+          Traits<PoseStamped>::desc()->m_typename, Traits<TFMessage>::desc()->m_typename};
+}
 
 }  // namespace frame::transport::ros2

@@ -33,6 +33,7 @@
 namespace frame::transport::ros2 {
 
 std::unique_ptr<Node> make_fastdds_node(const NodeConfig& config);
+std::vector<std::string> fastdds_type_names();
 
 namespace {
 
@@ -446,5 +447,10 @@ class FastddsNode final : public Node {
 }  // namespace
 
 std::unique_ptr<Node> make_fastdds_node(const NodeConfig& config) { return std::make_unique<FastddsNode>(config); }
+
+std::vector<std::string> fastdds_type_names() {
+  return {sm::PointCloud2_PubSubType().getName(), nm::Odometry_PubSubType().getName(),
+          gm::PoseStamped_PubSubType().getName(), tm::TFMessage_PubSubType().getName()};
+}
 
 }  // namespace frame::transport::ros2

@@ -70,4 +70,9 @@ std::unique_ptr<Node> make_node(const NodeConfig& config);
 // Which backends this build has.
 bool have_backend(const std::string& backend);
 
+// The DDS type names a backend's generated code registers, in the order PointCloud2,
+// Odometry, PoseStamped, TFMessage (what a ROS 2 peer must see: ros2_msgs.hpp's kType*).
+// Throws std::invalid_argument for a backend that is not built.
+std::vector<std::string> registered_type_names(const std::string& backend);
+
 }  // namespace frame::transport::ros2
