@@ -254,17 +254,22 @@ struct Ros2Bridge::Impl {
     }
   }
 
+  // Every period, changed or not: a volatile subscriber (RViz) that joins later gets the
+  // map within one period. Rebuilt only when the daemon's map grew.
   void publish_map() {
     const Cloud pts = daemon.map_points();
-    if (pts.empty() || pts.size() == last_map_size) return;
-    last_map_size = pts.size();
-    VoxelMap thin(rc.map_voxel_m);
-    thin.insert(pts);
-    r2::Header h;
-    h.stamp = r2::from_seconds(last_stamp);
-    h.frame_id = map_frame;
+    if (pts.empty()) return;
+    if (pts.size() != last_map_size) {
+      last_map_size = pts.size();
+      VoxelMap thin(rc.map_voxel_m);
+      thin.insert(pts);
+      r2::Header h;
+      h.stamp = r2::from_seconds(last_stamp);
+      h.frame_id = map_frame;
+      map_msg = r2::encode_xyz(thin.points(), h);
+    }
     try {
-      node->publish(r2::dds_topic(rc.map_topic), r2::encode_xyz(thin.points(), h));
+      node->publish(r2::dds_topic(rc.map_topic), map_msg);
       std::lock_guard<std::mutex> lock(mutex);
       ++stats.maps_published;
     } catch (const std::exception& ex) {
@@ -290,6 +295,7 @@ struct Ros2Bridge::Impl {
   r2::KeyframeSelector selector;           // worker thread only
   r2::TFMessage last_tf;
   size_t last_map_size = 0;
+  r2::PointCloud2 map_msg;
   double last_stamp = 0.0;
 
   mutable std::mutex mutex;
