@@ -75,6 +75,8 @@ constexpr size_t kMaxQueuedClouds = 4;
 constexpr size_t kMaxQueuedPoses = 2000;
 // How often the worker looks at the daemon's results for tf (s).
 constexpr double kTfCheckPeriodS = 0.5;
+// How often a summary of the counters is logged, when they changed (s).
+constexpr double kSummaryPeriodS = 60.0;
 
 bool log_this_one(uint64_t n) { return n <= 3 || n % 100 == 0; }
 
@@ -142,12 +144,18 @@ struct Ros2Bridge::Impl {
   void run() {
     auto last_tf_check = std::chrono::steady_clock::now() - std::chrono::hours(1);
     auto last_map = std::chrono::steady_clock::now();
+    auto last_summary = std::chrono::steady_clock::now();
+    uint64_t summarised = 0;
     while (true) {
       std::deque<Event> batch;
       {
         std::unique_lock<std::mutex> lock(mutex);
         cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return stop_flag || !queue.empty(); });
-        if (stop_flag) return;
+        if (stop_flag) {
+          lock.unlock();
+          summarise(summarised);
+          return;
+        }
         batch.swap(queue);
         clouds_queued = 0;
       }
@@ -166,6 +174,10 @@ struct Ros2Bridge::Impl {
       if (!rc.map_topic.empty() && now - last_map >= std::chrono::duration<double>(rc.map_period_s)) {
         last_map = now;
         publish_map();
+      }
+      if (now - last_summary >= std::chrono::duration<double>(kSummaryPeriodS)) {
+        last_summary = now;
+        summarise(summarised);
       }
     }
   }
@@ -275,6 +287,28 @@ struct Ros2Bridge::Impl {
     } catch (const std::exception& ex) {
       fault("map", ex.what());
     }
+  }
+
+  void summarise(uint64_t& last_total) {
+    Ros2BridgeStats s;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      s = stats;
+    }
+    const uint64_t total = s.clouds_received + s.poses_received;
+    if (total == last_total) return;
+    last_total = total;
+    std::string reasons;
+    for (size_t e = 1; e < s.cloud_errors.size(); ++e)
+      if (s.cloud_errors[e]) reasons += fmt::format(" {} {}", r2::to_string(static_cast<r2::CloudError>(e)), s.cloud_errors[e]);
+    for (size_t e = 1; e < s.pose_errors.size(); ++e)
+      if (s.pose_errors[e]) reasons += fmt::format(" pose_{} {}", r2::to_string(static_cast<r2::PoseError>(e)), s.pose_errors[e]);
+    if (s.no_pose) reasons += fmt::format(" no_pose {}", s.no_pose);
+    if (s.queue_full + s.pair_queue_full) reasons += fmt::format(" queue_full {}", s.queue_full + s.pair_queue_full);
+    if (s.rejected) reasons += fmt::format(" rejected {}", s.rejected);
+    spdlog::info("ros2 bridge: {} clouds, {} poses, {} paired, {} keyframes, {} not moved enough; dropped {}{}{}",
+                 s.clouds_received, s.poses_received, s.paired, s.keyframes, s.not_moved, s.dropped(),
+                 reasons.empty() ? "" : ":", reasons);
   }
 
   void fault(const char* what, const char* why) {
