@@ -15,6 +15,11 @@ namespace frame::daemon {
 
 namespace r2 = transport::ros2;
 
+static_assert(static_cast<size_t>(r2::CloudError::no_valid_point) + 1 == std::tuple_size<decltype(Ros2BridgeStats::cloud_errors)>::value,
+              "Ros2BridgeStats::cloud_errors has one counter a CloudError");
+static_assert(static_cast<size_t>(r2::PoseError::bad_quaternion) + 1 == std::tuple_size<decltype(Ros2BridgeStats::pose_errors)>::value,
+              "Ros2BridgeStats::pose_errors has one counter a PoseError");
+
 uint64_t Ros2BridgeStats::dropped() const {
   uint64_t n = queue_full + no_pose + pair_queue_full + rejected;
   for (auto v : cloud_errors) n += v;

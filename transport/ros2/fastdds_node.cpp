@@ -368,11 +368,9 @@ class FastddsNode final : public Node {
     using Idl = typename Traits<Msg>::Idl;
     dds::TypeSupport type(new CheckedType<Idl>(new Type()));
     const std::string type_name = type.get_type_name();
-    if (!participant_->find_type(type_name).empty() ||
-        type.register_type(participant_) == ReturnCode_t::RETCODE_OK) {
-    } else {
-      throw std::runtime_error("ros2 fastdds: cannot register " + type_name);
-    }
+    const bool registered = !participant_->find_type(type_name).empty() ||
+                            type.register_type(participant_) == ReturnCode_t::RETCODE_OK;
+    if (!registered) throw std::runtime_error("ros2 fastdds: cannot register " + type_name);
     auto it = topics_.find(name);
     if (it != topics_.end()) {
       if (it->second->get_type_name() != type_name)
