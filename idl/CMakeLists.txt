@@ -44,5 +44,5 @@ else()
   message(WARNING "idlc not found: the Cyclone DDS transport backend is not built")
 endif()
 
-# ROS 2 wire types (idl/ros2: h-ros2)
+# ROS 2 wire types (idl/ros2/ros2_msgs.idl)
 add_subdirectory(ros2)
