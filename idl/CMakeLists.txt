@@ -43,3 +43,6 @@ if(CYCLONE_IDLC_EXECUTABLE)
 else()
   message(WARNING "idlc not found: the Cyclone DDS transport backend is not built")
 endif()
+
+# ROS 2 wire types (idl/ros2/ros2_msgs.idl)
+add_subdirectory(ros2)
