@@ -10,6 +10,7 @@ PKGS=(
   libcli11-dev libspdlog-dev nlohmann-json3-dev libsystemd-dev libtbb-dev libpng-dev
   iproute2 nftables systemd python3
   clang llvm
+  linux-perf
   help2man man-db dpkg-dev file
   openssl
 )
