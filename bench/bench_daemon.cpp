@@ -5,6 +5,7 @@
 //                        the peer's whole map (int16 xyz, 6 bytes a voxel) and their ratio.
 // CPU and memory of a daemon during a real multi-process swarm run are printed by
 // tests/test_daemon_swarm.cpp (Swarm.*), which reads /proc of each framed.
+#include "bench/bench_main.hpp"
 #include "daemon/daemon.hpp"
 #include "sim/simulate.hpp"
 
@@ -111,4 +112,4 @@ BENCHMARK(BM_EventToT12)->Arg(60)->Arg(120)->Arg(240)->Iterations(3)->UseManualT
 
 }  // namespace
 
-BENCHMARK_MAIN();
+FRAME_BENCHMARK_MAIN()

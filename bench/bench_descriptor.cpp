@@ -1,6 +1,7 @@
 // Descriptor extraction per scan: a real ~120k-point KITTI scan (kitti00/scans/000094.bin,
 // skipped with a message when the data is absent) and a synthetic scan of the same size
 // (always runs). Also the yaw estimate between two descriptors.
+#include "bench/bench_main.hpp"
 #include "core/descriptor/descriptor.hpp"
 #include "core/io/sequence.hpp"
 
@@ -75,4 +76,4 @@ BENCHMARK(BM_EstimateYaw)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
-BENCHMARK_MAIN();
+FRAME_BENCHMARK_MAIN()

@@ -4,6 +4,7 @@
 // includes everything after downsampling (covariances, k-d trees, iterations) for both.
 // Counters: ms of each, the time ratio pcl/frame, and both errors against the ground truth.
 // Also times estimate_offset on a balm sphere pair whose keyframes are ~4 m apart.
+#include "bench/bench_main.hpp"
 #include "bench/pcl_gicp_baseline.hpp"
 #include "core/io/frame_indexed.hpp"
 #include "core/io/sequence.hpp"
@@ -192,4 +193,4 @@ BENCHMARK(BM_EstimateOffset)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
-BENCHMARK_MAIN();
+FRAME_BENCHMARK_MAIN()

@@ -3,9 +3,16 @@
 #include "core/io/sequence.hpp"
 #include "core/pipeline/offline.hpp"
 
+#include "bench/bench_main.hpp"
+#include "core/common/thread_policy.hpp"
+
 #include <benchmark/benchmark.h>
 
+#include <atomic>
+#include <chrono>
 #include <filesystem>
+#include <thread>
+#include <vector>
 
 namespace {
 
@@ -62,6 +69,70 @@ void BM_MergeTotalBalm(benchmark::State& state) {
 }
 BENCHMARK(BM_MergeTotalBalm)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
+// A competing CPU load, as a SLAM on the same computer would be: one busy-loop thread a core,
+// at the merge's own priority, for as long as the object lives.
+class BusyLoad {
+ public:
+  explicit BusyLoad(unsigned n) {
+    for (unsigned i = 0; i < n; ++i)
+      threads_.emplace_back([this] {
+        uint64_t x = 0;
+        while (!stop_.load(std::memory_order_relaxed)) benchmark::DoNotOptimize(++x);
+      });
+  }
+  ~BusyLoad() {
+    stop_ = true;
+    for (auto& t : threads_) t.join();
+  }
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::vector<std::thread> threads_;
+};
+
+double merge_ms(const Balm& d, const DescriptorBackend& backend, const MergeConfig& config, MergeOutcome& m) {
+  const auto t0 = std::chrono::steady_clock::now();
+  m = merge_robot_maps(d.a, d.b, backend, config);
+  benchmark::DoNotOptimize(m.T_own_peer);
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// merge_total quiet and with a busy-loop thread on every core, alternately in every
+// iteration (the same machine state for both). Argument: the merge's OpenMP threads
+// (0 = default_threads()). Run it once with OMP_WAIT_POLICY=active in the environment to
+// see what spinning workers cost.
+void BM_MergeUnderLoad(benchmark::State& state) {
+  const Balm& d = balm();
+  if (!d.ok) {
+    state.SkipWithError("../shared/data/balm not found: skipping");
+    return;
+  }
+  const auto backend = make_descriptor_backend({});
+  MergeConfig config;
+  config.gicp.threads = config.coarse.threads = static_cast<int>(state.range(0));
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  std::vector<double> quiet, loaded;
+  MergeOutcome m;
+  merge_ms(d, *backend, config, m);  // warm-up: caches, page faults, OpenMP pool
+  for (auto _ : state) {
+    quiet.push_back(merge_ms(d, *backend, config, m));
+    BusyLoad load(cores);
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the load threads are running
+    loaded.push_back(merge_ms(d, *backend, config, m));
+  }
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? 0.0 : v[v.size() / 2];
+  };
+  state.counters["threads"] = threads_or_default(config.gicp.threads);
+  state.counters["passive_wait"] = passive_wait();
+  state.counters["quiet_ms"] = median(quiet);
+  state.counters["loaded_ms"] = median(loaded);
+  state.counters["loaded_over_quiet"] = median(loaded) / median(quiet);
+  state.counters["merged"] = m.status == MergeStatus::Merged;
+}
+BENCHMARK(BM_MergeUnderLoad)->Arg(0)->Arg(1)->Arg(2)->Iterations(7)->Unit(benchmark::kMillisecond);
+
 }  // namespace
 
-BENCHMARK_MAIN();
+FRAME_BENCHMARK_MAIN()

@@ -1,6 +1,7 @@
 // Simulator speed: a whole run (3 robots x 300 keyframes, vlp16, the brief's target of
 // "seconds on 2 cores"), single scans per sensor, world generation, and the dense
 // 1-5 M point maps used by the scale benchmarks.
+#include "bench/bench_main.hpp"
 #include "sim/simulate.hpp"
 
 #include <benchmark/benchmark.h>
@@ -78,4 +79,4 @@ BENCHMARK(BM_SampleWorldSurface)->Arg(1000000)->Arg(5000000)->Unit(benchmark::kM
 
 }  // namespace
 
-BENCHMARK_MAIN();
+FRAME_BENCHMARK_MAIN()

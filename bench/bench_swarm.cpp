@@ -14,6 +14,7 @@
 //
 // THE NETWORK RULE: every daemon is bound to loopback (interfaces: [lo]); the domain id
 // derives from the pid.
+#include "bench/bench_main.hpp"
 #include "core/common/types.hpp"
 #include "sim/simulate.hpp"
 
@@ -236,4 +237,4 @@ void BM_TenPeersOneDaemon(benchmark::State& state) {
 
 BENCHMARK(BM_TenPeersOneDaemon)->Arg(10)->Iterations(1)->UseManualTime()->Unit(benchmark::kSecond);
 
-BENCHMARK_MAIN();
+FRAME_BENCHMARK_MAIN()

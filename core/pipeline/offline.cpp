@@ -1,5 +1,6 @@
 #include "core/pipeline/offline.hpp"
 
+#include "core/common/thread_policy.hpp"
 #include "core/scan/sensor.hpp"
 
 #include <spdlog/spdlog.h>
@@ -40,7 +41,7 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
     std::vector<Descriptor> desc(n);
     std::vector<std::string> errors(n);
     const auto t0 = Clock::now();
-#pragma omp parallel for schedule(dynamic) num_threads(opt.threads > 0 ? opt.threads : omp_get_max_threads())
+#pragma omp parallel for schedule(dynamic) num_threads(threads_or_default(opt.threads))
     for (size_t i = 0; i < n; ++i) {
       try {
         scans[i] = scan_of(b + i);
@@ -54,7 +55,7 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
       for (size_t i = 0; i < n && !sensor_known; ++i)
         if (errors[i].empty() && scans[i].size() > 1000) { sensor = estimate_sensor(scans[i]); sensor_known = true; }
     }
-#pragma omp parallel for schedule(dynamic) num_threads(opt.threads > 0 ? opt.threads : omp_get_max_threads())
+#pragma omp parallel for schedule(dynamic) num_threads(threads_or_default(opt.threads))
     for (size_t i = 0; i < n; ++i)
       if (errors[i].empty()) desc[i] = backend.compute(scans[i], poses[b + i], sensor);
     const auto t2 = Clock::now();

@@ -1,5 +1,6 @@
 #include "core/registration/coarse.hpp"
 
+#include "core/common/thread_policy.hpp"
 #include "core/registration/occupancy_grid.hpp"
 
 #include <omp.h>
@@ -331,7 +332,7 @@ CoarseResult estimate_offset(const Cloud& target, const Cloud& source, const Pos
   s.config = config;
   s.config.levels = std::max(1, config.levels);
   s.config.candidates = std::max(1, config.candidates);
-  s.threads = config.threads > 0 ? config.threads : omp_get_max_threads();
+  s.threads = threads_or_default(config.threads);
   const Eigen::Matrix3f R = T_init.linear().cast<float>();
   const Eigen::Vector3f t = T_init.translation().cast<float>();
   s.placed.reserve(source.size());

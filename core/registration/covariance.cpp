@@ -1,5 +1,7 @@
 #include "core/registration/covariance.hpp"
 
+#include "core/common/thread_policy.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <omp.h>
 
@@ -34,7 +36,7 @@ Covariances estimate_covariances(const Cloud& points, const KdTree& tree, int k,
                                  int threads) {
   Covariances covs(points.size());
   const size_t kk = static_cast<size_t>(std::max(k, 1));
-  const int nt = threads > 0 ? threads : omp_get_max_threads();
+  const int nt = threads_or_default(threads);
 #pragma omp parallel num_threads(nt)
   {
     // One neighbour buffer a thread, allocated once.

@@ -4,6 +4,7 @@
 // atomics or critical sections in the loop).
 #pragma once
 
+#include "core/common/thread_policy.hpp"
 #include "core/registration/se3.hpp"
 
 #include <omp.h>
@@ -38,7 +39,7 @@ struct alignas(64) PaddedSystem {
 // Per-thread accumulators, sized once per registration and reused by every iteration.
 struct ReductionWorkspace {
   explicit ReductionWorkspace(int threads)
-      : threads(threads > 0 ? threads : omp_get_max_threads()), partial(this->threads) {}
+      : threads(threads_or_default(threads)), partial(this->threads) {}
   int threads;
   std::vector<PaddedSystem> partial;
 };

@@ -1,0 +1,37 @@
+// How FRAME's OpenMP loops share the CPU with the SLAM they run next to.
+//
+// Wait policy: an idle OpenMP worker must sleep (OMP_WAIT_POLICY=PASSIVE), not spin. With the
+// variable unset libgomp spins up to 300000 rounds (about 3 ms) at every barrier; GICP runs
+// two parallel regions an iteration with serial work between them, so a worker spins through
+// most of a registration, on a core the SLAM needs (and, on a loaded core, while the thread
+// it waits for is not running). libgomp reads the variable once, in its own constructor,
+// before main(): setenv() in main() is too late, and so is a .preinit_array entry (glibc's
+// own initialisation resets the environment after it). A program therefore sets it and
+// re-executes itself once: ensure_passive_wait(), first thing in main().
+//
+// Thread count: see default_threads().
+#pragma once
+
+namespace frame {
+
+// When OMP_WAIT_POLICY is unset: sets it to PASSIVE and re-executes the program
+// (/proc/self/exe, same argv); an OMP_WAIT_POLICY the user set is kept. Returns only when
+// nothing had to be done or the re-execution failed (then the default policy stays).
+// Call it before any thread exists.
+void ensure_passive_wait(char** argv);
+
+// Whether idle OpenMP workers sleep (OMP_WAIT_POLICY is PASSIVE), for benches and logs.
+bool passive_wait();
+
+// Threads an OpenMP region of the merge uses when its config says 0: OpenMP's default
+// (OMP_NUM_THREADS, else one a core). With passive waiting a region on a loaded core costs
+// about its fair share (bench/bench_merge BM_MergeUnderLoad, a busy-loop thread on every
+// core: loaded/quiet <= 2 with 1 and 2 threads alike on 2 cores), and on a quiet machine the
+// cores are used. A SLAM that wants its cores to itself sets OMP_NUM_THREADS or the configs'
+// `threads`.
+int default_threads();
+
+// `threads` when > 0, else default_threads().
+inline int threads_or_default(int threads) { return threads > 0 ? threads : default_threads(); }
+
+}  // namespace frame
