@@ -42,8 +42,12 @@ Covariances estimate_covariances(const Cloud& points, const KdTree& tree, int k,
     // One neighbour buffer a thread, allocated once.
     std::vector<uint32_t> idx(kk);
     std::vector<float> d2(kk);
+    // Points are visited in the tree's leaf order: consecutive queries then walk the same
+    // branches and leaves, which stay in cache.
+    const auto& order = tree.index.vAcc;
 #pragma omp for schedule(static)
-    for (int64_t i = 0; i < static_cast<int64_t>(points.size()); ++i) {
+    for (int64_t o = 0; o < static_cast<int64_t>(order.size()); ++o) {
+      const uint32_t i = order[o];
       const size_t n = knn(tree, points[i], kk, idx.data(), d2.data());
       covs[i] = regularized_covariance(points, idx.data(), n, plane_eps);
     }

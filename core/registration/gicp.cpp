@@ -42,25 +42,29 @@ struct Problem {
   const GicpCloud& source;
   float max_sq_dist;
   std::vector<int64_t> correspondence;  // target index of source point i, -1 = none
+  // M_i = (C_j + R C_i R^T)^-1 of point i at the last linearisation. The Levenberg-Marquardt
+  // trials of that iteration reuse it: it is the inverse of a 3x3 a point a trial otherwise,
+  // most of a trial's cost, and the trial only has to tell whether the step lowers the cost
+  // of the problem that was linearised (correspondences and weights fixed).
+  std::vector<Eigen::Matrix3d> mahalanobis;
   ReductionWorkspace ws;
 };
 
 // The GICP factor of source point i with target point j at transform T:
 // r = q_j - T p_i, M = (C_j + R C_i R^T)^-1, cost r^T M r, J = dr/dxi for T * exp(xi).
-// With build_system = false only the cost terms are added (the LM trial step).
-inline void add_factor(const Problem& pb, const Eigen::Isometry3d& T, size_t i, int64_t j,
-                       bool build_system, LinearSystem& sys) {
+// M is computed and stored for i.
+inline void add_factor(Problem& pb, const Eigen::Isometry3d& T, size_t i, int64_t j, LinearSystem& sys) {
   const Eigen::Matrix3d& R = T.linear();
   const Eigen::Vector3d p = pb.source.points[i].cast<double>();
   const Eigen::Vector3d r = pb.target.points[j].cast<double>() - (R * p + T.translation());
   const Eigen::Matrix3d C =
       pb.target.covs[j].cast<double>() + R * pb.source.covs[i].cast<double>() * R.transpose();
   const Eigen::Matrix3d M = C.inverse();
+  pb.mahalanobis[i] = M;
   const Eigen::Vector3d Mr = M * r;
   sys.error += r.dot(Mr);
   sys.sq_dist += r.squaredNorm();
   ++sys.inliers;
-  if (!build_system) return;
   Eigen::Matrix<double, 3, 6> J;
   J.leftCols<3>() = R * skew(p);  // d(-R exp(w) p)/dw = R [p]x
   J.rightCols<3>() = -R;
@@ -78,15 +82,18 @@ LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
     const int64_t j =
         nearest_within(*pb.target.tree, Rf * pb.source.points[i] + tf, pb.max_sq_dist, &d2);
     pb.correspondence[i] = j;
-    if (j >= 0) add_factor(pb, T, i, j, true, sys);
+    if (j >= 0) add_factor(pb, T, i, j, sys);
   });
 }
 
-// The cost at T with the correspondences of the last linearisation.
+// The cost at T with the correspondences and weights of the last linearisation.
 double cost_at(Problem& pb, const Eigen::Isometry3d& T) {
   return reduce_omp(pb.source.points.size(), pb.ws, [&](size_t i, LinearSystem& sys) {
            const int64_t j = pb.correspondence[i];
-           if (j >= 0) add_factor(pb, T, i, j, false, sys);
+           if (j < 0) return;
+           const Eigen::Vector3d r =
+               pb.target.points[j].cast<double>() - T * pb.source.points[i].cast<double>();
+           sys.error += r.dot(pb.mahalanobis[i] * r);
          })
       .error;
 }
@@ -118,13 +125,21 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
 
   const float max_d = static_cast<float>(config.max_correspondence_m);
   Problem pb{target, source, max_d * max_d, std::vector<int64_t>(source.points.size(), -1),
-             ReductionWorkspace(config.threads)};
+             std::vector<Eigen::Matrix3d>(source.points.size()), ReductionWorkspace(config.threads)};
 
   Eigen::Isometry3d T = T_init;
   double lambda = kInitLambda;
+  // The statistics come from the last linearisation when it was at T, or when the step
+  // taken after it was below the convergence epsilons (1e-4 rad / 1 mm in the merge: far
+  // below what the statistics resolve). Only a run that stops on max_iterations pays one
+  // more correspondence pass at its final T.
+  LinearSystem last;
+  bool last_at_T = false;
   for (int it = 0; it < config.max_iterations; ++it) {
     out.iterations = it + 1;
     const LinearSystem sys = linearize(pb, T);
+    last = sys;
+    last_at_T = true;
     if (sys.inliers < kMinInliers) break;
 
     // Levenberg-Marquardt: a step is taken only when it lowers the cost (with the
@@ -137,6 +152,7 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
       const Eigen::Isometry3d candidate = T * se3_exp(delta);
       if (cost_at(pb, candidate) <= sys.error) {
         T = candidate;
+        last_at_T = false;
         // Keep R a rotation: products of exp() drift off SO(3) in the last bits.
         T.linear() = Eigen::Quaterniond(T.linear()).normalized().toRotationMatrix();
         accepted = true;
@@ -154,7 +170,7 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
   }
 
   // Statistics (and H) at the final transform, with its own correspondences.
-  fill_statistics(linearize(pb, T), source.points.size(), out);
+  fill_statistics(last_at_T || out.converged ? last : linearize(pb, T), source.points.size(), out);
   out.T_target_source = T;
   return out;
 }
