@@ -33,45 +33,73 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
   bool sensor_known = sensor_in.has_value();
 
   // Scans are loaded and described in parallel a block at a time, then inserted in order:
-  // the map and the keyframe list come out the same whatever the thread count.
+  // the map and the keyframe list come out the same whatever the thread count. Inserting
+  // into the voxel map is serial (one index); it runs on one thread while the others read
+  // the next block, so loading costs about max(read, insert), not their sum.
+  struct Block {
+    size_t first = 0;
+    std::vector<Cloud> scans;
+    std::vector<VoxelMap::Prepared> moved;  // scans in the map frame, with their voxel keys
+    std::vector<Descriptor> desc;
+    std::vector<std::string> errors;
+  };
+  auto insert_block = [&](Block& blk) {
+    for (size_t i = 0; i < blk.scans.size(); ++i) {
+      if (!blk.errors[i].empty()) {
+        spdlog::warn("skipping scan {}: {}", blk.first + i, blk.errors[i]);
+        ++st.skipped_scans;
+        continue;
+      }
+      robot.map.insert(blk.moved[i]);
+      robot.keyframes.push_back({static_cast<int>(blk.first + i), opt.reframe * poses[blk.first + i], std::move(blk.desc[i])});
+    }
+    blk.scans.clear();
+    blk.moved.clear();
+  };
+  const int nt = threads_or_default(opt.threads);
   const size_t block = 16;
+  Block done;  // read and described, not inserted yet
   for (size_t b = first; b < last; b += block) {
     const size_t n = std::min(block, last - b);
-    std::vector<Cloud> scans(n);
-    std::vector<Descriptor> desc(n);
-    std::vector<std::string> errors(n);
+    Block cur;
+    cur.first = b;
+    cur.scans.resize(n);
+    cur.moved.resize(n);
+    cur.desc.resize(n);
+    cur.errors.resize(n);
     const auto t0 = Clock::now();
-#pragma omp parallel for schedule(dynamic) num_threads(threads_or_default(opt.threads))
-    for (size_t i = 0; i < n; ++i) {
-      try {
-        scans[i] = scan_of(b + i);
-        if (opt.scan_filter) scans[i] = opt.scan_filter(scans[i]);
-      } catch (const std::exception& e) {  // InputError: truncated/corrupt; never escapes OpenMP
-        errors[i] = e.what();
+#pragma omp parallel num_threads(nt)
+    {
+#pragma omp single nowait
+      insert_block(done);
+#pragma omp for schedule(dynamic)
+      for (size_t i = 0; i < n; ++i) {
+        try {
+          cur.scans[i] = scan_of(b + i);
+          if (opt.scan_filter) cur.scans[i] = opt.scan_filter(cur.scans[i]);
+        } catch (const std::exception& e) {  // InputError: truncated/corrupt; never escapes OpenMP
+          cur.errors[i] = e.what();
+        }
       }
     }
     const auto t1 = Clock::now();
     if (!sensor_known) {
       for (size_t i = 0; i < n && !sensor_known; ++i)
-        if (errors[i].empty() && scans[i].size() > 1000) { sensor = estimate_sensor(scans[i]); sensor_known = true; }
+        if (cur.errors[i].empty() && cur.scans[i].size() > 1000) { sensor = estimate_sensor(cur.scans[i]); sensor_known = true; }
     }
-#pragma omp parallel for schedule(dynamic) num_threads(threads_or_default(opt.threads))
+#pragma omp parallel for schedule(dynamic) num_threads(nt)
     for (size_t i = 0; i < n; ++i)
-      if (errors[i].empty()) desc[i] = backend.compute(scans[i], poses[b + i], sensor);
-    const auto t2 = Clock::now();
-    for (size_t i = 0; i < n; ++i) {
-      if (!errors[i].empty()) {
-        spdlog::warn("skipping scan {}: {}", b + i, errors[i]);
-        ++st.skipped_scans;
-        continue;
+      if (cur.errors[i].empty()) {
+        cur.desc[i] = backend.compute(cur.scans[i], poses[b + i], sensor);
+        cur.moved[i] = robot.map.prepare(cur.scans[i], opt.reframe * poses[b + i]);
       }
-      const Pose T = opt.reframe * poses[b + i];
-      robot.map.insert(scans[i], T);
-      robot.keyframes.push_back({static_cast<int>(b + i), T, std::move(desc[i])});
-    }
-    st.load_ms += ms(t1 - t0) + ms(Clock::now() - t2);
-    st.descriptors_ms += ms(t2 - t1);
+    st.load_ms += ms(t1 - t0);
+    st.descriptors_ms += ms(Clock::now() - t1);
+    done = std::move(cur);
   }
+  const auto t_last = Clock::now();
+  insert_block(done);
+  st.load_ms += ms(Clock::now() - t_last);
   st.keyframes = robot.keyframes.size();
   if (stats) *stats = st;
   return robot;

@@ -1,8 +1,27 @@
 #include "core/submap/voxel.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace frame {
+
+namespace {
+
+constexpr size_t kMinTable = 1024;
+
+// Fibonacci hashing: the voxel key's fields are small integers in fixed bit ranges, which a
+// multiplication spreads over the top bits; the slot is taken from those.
+inline size_t hash_slot(uint64_t key, size_t table_size) {
+  const int bits = __builtin_ctzll(static_cast<unsigned long long>(table_size));  // a power of two
+  return static_cast<size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - bits));
+}
+
+// Points are looked up this far ahead of their insertion (their table slot, then at half
+// the distance their cell): both are in cache when the point is added. A map's table is
+// tens of MB, so an access not prefetched is a cache miss.
+constexpr size_t kPrefetch = 16;
+
+}  // namespace
 
 Cloud voxel_downsample(const Cloud& points, double voxel_m) {
   if (voxel_m <= 0.0) return points;
@@ -15,53 +34,90 @@ VoxelMap::VoxelMap(double voxel_m) : voxel_(voxel_m), inv_voxel_(static_cast<flo
   if (!(voxel_m > 0.0)) throw std::invalid_argument("VoxelMap: voxel size must be > 0");
 }
 
-VoxelMap::VoxelMap(const VoxelMap& o) : voxel_(o.voxel_), inv_voxel_(o.inv_voxel_), chunks_(o.chunks_) { reindex(); }
+size_t VoxelMap::slot_of(uint64_t key) const {
+  const size_t mask = table_.size() - 1;
+  size_t i = hash_slot(key, table_.size());
+  while (table_[i].chunk != kEmpty && table_[i].key != key) i = (i + 1) & mask;
+  return i;
+}
 
-VoxelMap& VoxelMap::operator=(const VoxelMap& o) {
-  if (this != &o) {
-    voxel_ = o.voxel_, inv_voxel_ = o.inv_voxel_, chunks_ = o.chunks_;
-    reindex();
+const VoxelMap::Cell* VoxelMap::find(uint64_t key) const {
+  if (table_.empty()) return nullptr;
+  const Entry& e = table_[slot_of(key)];
+  return e.chunk == kEmpty ? nullptr : &chunks_[e.chunk].cells[e.cell];
+}
+
+void VoxelMap::grow(size_t min_size) {
+  size_t cap = std::max(kMinTable, table_.size());
+  while (cap < 2 * min_size) cap *= 2;
+  if (cap == table_.size()) return;
+  std::vector<Entry> old = std::move(table_);
+  table_.assign(cap, Entry{});
+  for (const Entry& e : old)
+    if (e.chunk != kEmpty) table_[slot_of(e.key)] = e;
+}
+
+VoxelMap::Prepared VoxelMap::prepare(const Cloud& scan, const Pose& T_map_sensor) const {
+  const Eigen::Matrix3f R = T_map_sensor.linear().cast<float>();
+  const Eigen::Vector3f t = T_map_sensor.translation().cast<float>();
+  Prepared out;
+  out.points.reserve(scan.size());
+  out.keys.reserve(scan.size());
+  for (const auto& p : scan) {
+    const Eigen::Vector3f q = R * p + t;
+    if (!q.allFinite()) continue;
+    out.points.push_back(q);
+    out.keys.push_back(voxel_key(q, inv_voxel_));
   }
-  return *this;
+  return out;
 }
 
-void VoxelMap::reindex() {
-  voxels_.clear();
-  voxels_.reserve(chunks_.size() * 64);
-  for (auto& [key, chunk] : chunks_)
-    for (uint32_t i = 0; i < chunk.cells.size(); ++i) voxels_[chunk.cells[i].key] = {&chunk, i};
-}
+void VoxelMap::insert(const Cloud& points_map) { insert(prepare(points_map, Pose::Identity())); }
 
-void VoxelMap::insert(const Cloud& points_map) {
+void VoxelMap::insert(const Cloud& scan, const Pose& T_map_sensor) { insert(prepare(scan, T_map_sensor)); }
+
+void VoxelMap::insert(const Prepared& scan) {
   constexpr float inv_chunk = 1.0f / kChunkM;
-  for (const auto& p : points_map) {
-    if (!p.allFinite()) continue;
-    auto [it, inserted] = voxels_.try_emplace(voxel_key(p, inv_voxel_), Slot{nullptr, 0});
-    if (inserted) {
-      Chunk& chunk = chunks_[voxel_key(p, inv_chunk)];
-      it->second = {&chunk, static_cast<uint32_t>(chunk.cells.size())};
-      chunk.cells.push_back({Eigen::Vector3f::Zero(), 0, it->first});
+  const Cloud& pts = scan.points;
+  const std::vector<uint64_t>& keys = scan.keys;
+  if (keys.size() != pts.size()) throw std::invalid_argument("VoxelMap::insert: keys and points differ in size");
+  grow(size_ + 1);
+  // Consecutive points of a scan mostly fall in the same chunk: its lookup is cached.
+  uint64_t last_chunk_key = 0;
+  uint32_t last_chunk = kEmpty;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    if (i + kPrefetch < keys.size()) __builtin_prefetch(&table_[hash_slot(keys[i + kPrefetch], table_.size())]);
+    if (i + kPrefetch / 2 < keys.size()) {
+      const Entry& ahead = table_[hash_slot(keys[i + kPrefetch / 2], table_.size())];
+      if (ahead.chunk != kEmpty) __builtin_prefetch(chunks_[ahead.chunk].cells.data() + ahead.cell);
     }
-    Cell& c = it->second.chunk->cells[it->second.index];
-    c.sum += p;
+    if (2 * (size_ + 1) > table_.size()) grow(size_ + 1);
+    Entry& e = table_[slot_of(keys[i])];
+    if (e.chunk == kEmpty) {
+      const uint64_t ck = voxel_key(pts[i], inv_chunk);
+      if (last_chunk == kEmpty || ck != last_chunk_key) {
+        const auto [it, added] = chunk_ids_.try_emplace(ck, static_cast<uint32_t>(chunks_.size()));
+        if (added) chunks_.emplace_back();
+        last_chunk = it->second, last_chunk_key = ck;
+      }
+      std::vector<Cell>& cells = chunks_[last_chunk].cells;
+      e = {keys[i], last_chunk, static_cast<uint32_t>(cells.size())};
+      cells.emplace_back();
+      ++size_;
+    }
+    Cell& c = chunks_[e.chunk].cells[e.cell];
+    c.sum += pts[i];
     ++c.n;
   }
 }
 
-void VoxelMap::insert(const Cloud& scan, const Pose& T_map_sensor) {
-  const Eigen::Matrix3f R = T_map_sensor.linear().cast<float>();
-  const Eigen::Vector3f t = T_map_sensor.translation().cast<float>();
-  Cloud moved;
-  moved.reserve(scan.size());
-  for (const auto& p : scan) moved.emplace_back(R * p + t);
-  insert(moved);
-}
-
 Cloud VoxelMap::points() const {
   Cloud out;
-  out.reserve(voxels_.size());
-  for (const auto& [key, chunk] : chunks_)
-    for (const Cell& c : chunk.cells) out.emplace_back(c.sum / static_cast<float>(c.n));
+  out.reserve(size_);
+  // Chunk by chunk: neighbouring points stay together (the k-d trees and samplers downstream
+  // see a spatially coherent order).
+  for (const auto& [key, id] : chunk_ids_)
+    for (const Cell& c : chunks_[id].cells) out.emplace_back(c.sum / static_cast<float>(c.n));
   return out;
 }
 
@@ -81,9 +137,9 @@ Cloud VoxelMap::sphere(const Eigen::Vector3d& center, double r) const {
         // Distance from the centre to the chunk's cube, padded by one voxel.
         const Eigen::Vector3f d = (lo - c).cwiseMax(c - lo - Eigen::Vector3f::Constant(kChunkM)).cwiseMax(0.0f);
         if (d.norm() > reach) continue;
-        const auto chunk = chunks_.find(voxel_key(lo + Eigen::Vector3f::Constant(0.5f * kChunkM), inv_chunk));
-        if (chunk == chunks_.end()) continue;
-        for (const Cell& cell : chunk->second.cells) {
+        const auto chunk = chunk_ids_.find(voxel_key(lo + Eigen::Vector3f::Constant(0.5f * kChunkM), inv_chunk));
+        if (chunk == chunk_ids_.end()) continue;
+        for (const Cell& cell : chunks_[chunk->second].cells) {
           const Eigen::Vector3f p = cell.sum / static_cast<float>(cell.n);
           if ((p - c).squaredNorm() <= r2) out.push_back(p);
         }
@@ -98,10 +154,9 @@ bool VoxelMap::occupied_near(const Eigen::Vector3f& p, float radius) const {
     for (int dy = -n; dy <= n; ++dy)
       for (int dz = -n; dz <= n; ++dz) {
         const Eigen::Vector3f q = p + Eigen::Vector3f(dx, dy, dz) * static_cast<float>(voxel_);
-        const auto it = voxels_.find(voxel_key(q, inv_voxel_));
-        if (it == voxels_.end()) continue;
-        const Cell& cell = it->second.chunk->cells[it->second.index];
-        if ((cell.sum / static_cast<float>(cell.n) - p).squaredNorm() <= r2) return true;
+        const Cell* cell = find(voxel_key(q, inv_voxel_));
+        if (!cell) continue;
+        if ((cell->sum / static_cast<float>(cell->n) - p).squaredNorm() <= r2) return true;
       }
   return false;
 }

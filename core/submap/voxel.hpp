@@ -10,11 +10,18 @@
 
 namespace frame {
 
+// floor(x) for finite x within int64 range. std::floor is a libm call on the baseline x86-64
+// target (no SSE4.1 round instruction), and keys are computed for every point loaded.
+inline int64_t floor_to_int(float x) {
+  const auto i = static_cast<int64_t>(x);  // truncates towards zero
+  return i - static_cast<int64_t>(x < static_cast<float>(i));
+}
+
 // Integer voxel coordinates packed in 64 bits (21 bits an axis, +-1e6 voxels).
 inline uint64_t voxel_key(const Eigen::Vector3f& p, float inv_voxel) {
-  const auto ix = static_cast<int64_t>(std::floor(p.x() * inv_voxel)) + (1 << 20);
-  const auto iy = static_cast<int64_t>(std::floor(p.y() * inv_voxel)) + (1 << 20);
-  const auto iz = static_cast<int64_t>(std::floor(p.z() * inv_voxel)) + (1 << 20);
+  const auto ix = floor_to_int(p.x() * inv_voxel) + (1 << 20);
+  const auto iy = floor_to_int(p.y() * inv_voxel) + (1 << 20);
+  const auto iz = floor_to_int(p.z() * inv_voxel) + (1 << 20);
   return (static_cast<uint64_t>(ix & 0x1FFFFF) << 42) | (static_cast<uint64_t>(iy & 0x1FFFFF) << 21) |
          static_cast<uint64_t>(iz & 0x1FFFFF);
 }
@@ -27,18 +34,23 @@ Cloud voxel_downsample(const Cloud& points, double voxel_m);
 class VoxelMap {
  public:
   explicit VoxelMap(double voxel_m = 0.1);
-  // Copies rebuild the index (it points into the chunks); moves keep it.
-  VoxelMap(const VoxelMap& other);
-  VoxelMap& operator=(const VoxelMap& other);
-  VoxelMap(VoxelMap&&) noexcept = default;
-  VoxelMap& operator=(VoxelMap&&) noexcept = default;
   double voxel_size() const { return voxel_; }
-  size_t size() const { return voxels_.size(); }
+  size_t size() const { return size_; }
 
   // Adds points already expressed in the map frame.
   void insert(const Cloud& points_map);
   // Adds a sensor-frame scan at pose T_map_sensor.
   void insert(const Cloud& scan, const Pose& T_map_sensor);
+
+  // A scan moved into the map frame with its voxel keys: the part of an insertion that does
+  // not touch the map, so that loaders run it on several threads (prepare() is const and
+  // thread-safe) and keep only the index updates serial.
+  struct Prepared {
+    Cloud points;                // map frame, finite points only
+    std::vector<uint64_t> keys;  // voxel_key of each point at this map's voxel size
+  };
+  Prepared prepare(const Cloud& scan, const Pose& T_map_sensor) const;
+  void insert(const Prepared& scan);
 
   Cloud points() const;
   // The paper's sphere S: every map point within r of center.
@@ -48,17 +60,27 @@ class VoxelMap {
   bool occupied_near(const Eigen::Vector3f& p, float radius) const;
 
  private:
-  struct Cell { Eigen::Vector3f sum = Eigen::Vector3f::Zero(); uint32_t n = 0; uint64_t key = 0; };
-  // Voxels are stored by coarse chunk, contiguous: a sphere visits only the chunks it
+  struct Cell { Eigen::Vector3f sum = Eigen::Vector3f::Zero(); uint32_t n = 0; };
+  // Cells are stored by coarse chunk, contiguous: a sphere visits only the chunks it
   // touches, so cutting it costs O(sphere), not O(map), on maps of millions of points.
   struct Chunk { std::vector<Cell> cells; };
-  struct Slot { Chunk* chunk; uint32_t index; };
+  // The voxel index: open addressing with linear probing over a power-of-two table, at most
+  // half full, from the voxel key to its chunk and cell. Loading a map is one probe a point
+  // (millions a map): a node-based std::unordered_map cost a dependent cache miss for the
+  // node on top of the cell's, and rehashing; here the slot and the cell are prefetched
+  // (bench/bench_load BM_InsertLegacy vs BM_InsertVoxelMap).
+  struct Entry { uint64_t key = 0; uint32_t chunk = kEmpty; uint32_t cell = 0; };
+  static constexpr uint32_t kEmpty = UINT32_MAX;
   static constexpr float kChunkM = 4.0f;
   double voxel_;
   float inv_voxel_;
-  std::unordered_map<uint64_t, Slot> voxels_;   // voxel key -> its cell
-  std::unordered_map<uint64_t, Chunk> chunks_;  // node-based: Chunk addresses are stable
-  void reindex();
+  size_t size_ = 0;
+  std::vector<Entry> table_;                          // voxel key -> chunk, cell
+  std::vector<Chunk> chunks_;                         // by chunk id
+  std::unordered_map<uint64_t, uint32_t> chunk_ids_;  // chunk key -> chunk id
+  size_t slot_of(uint64_t key) const;
+  const Cell* find(uint64_t key) const;
+  void grow(size_t min_size);
 };
 
 }  // namespace frame

@@ -1,0 +1,122 @@
+// Loading a robot's map: the balm split of `frame merge` (A = scans 0-114, B = 115-176).
+// BM_Insert*: the voxel-map insertion alone, on scans already in memory and in the map frame:
+//   Legacy = the node-based std::unordered_map index it replaced (kept here as the baseline),
+//   VoxelMap = core/submap/voxel's open-addressing index.
+// BM_BuildBalmSplit: build_robot_map for both robots from disk (read, descriptors, insert),
+//   with the counters load_ms / descriptors_ms it reports; argument = threads.
+#include "bench/bench_main.hpp"
+#include "core/io/sequence.hpp"
+#include "core/pipeline/offline.hpp"
+#include "core/submap/voxel.hpp"
+
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+#include <unordered_map>
+
+namespace {
+
+using namespace frame;
+
+std::string balm_dir() { return std::string(FRAME_DATA_DIR) + "/balm"; }
+
+// The index VoxelMap had before: one unordered_map node a voxel, pointing into its chunk.
+class LegacyVoxelMap {
+ public:
+  explicit LegacyVoxelMap(double voxel_m) : inv_voxel_(static_cast<float>(1.0 / voxel_m)) {}
+  void insert(const Cloud& points_map) {
+    constexpr float inv_chunk = 1.0f / 4.0f;
+    for (const auto& p : points_map) {
+      if (!p.allFinite()) continue;
+      auto [it, inserted] = voxels_.try_emplace(voxel_key(p, inv_voxel_), Slot{nullptr, 0});
+      if (inserted) {
+        Chunk& chunk = chunks_[voxel_key(p, inv_chunk)];
+        it->second = {&chunk, static_cast<uint32_t>(chunk.cells.size())};
+        chunk.cells.push_back({Eigen::Vector3f::Zero(), 0, it->first});
+      }
+      Cell& c = it->second.chunk->cells[it->second.index];
+      c.sum += p;
+      ++c.n;
+    }
+  }
+  size_t size() const { return voxels_.size(); }
+
+ private:
+  struct Cell { Eigen::Vector3f sum; uint32_t n; uint64_t key; };
+  struct Chunk { std::vector<Cell> cells; };
+  struct Slot { Chunk* chunk; uint32_t index; };
+  float inv_voxel_;
+  std::unordered_map<uint64_t, Slot> voxels_;
+  std::unordered_map<uint64_t, Chunk> chunks_;
+};
+
+// Every balm scan, in the map frame.
+const std::vector<Cloud>* scans_in_map() {
+  static const std::unique_ptr<std::vector<Cloud>> scans = []() -> std::unique_ptr<std::vector<Cloud>> {
+    if (!std::filesystem::exists(balm_dir() + "/poses.txt")) return nullptr;
+    const Sequence seq = open_sequence(balm_dir());
+    auto out = std::make_unique<std::vector<Cloud>>();
+    for (size_t k = 0; k < seq.size(); ++k) {
+      Cloud c = load_scan(seq, k);
+      for (auto& p : c) p = (seq.poses[k] * p.cast<double>()).cast<float>();
+      out->push_back(std::move(c));
+    }
+    return out;
+  }();
+  return scans.get();
+}
+
+template <class Map>
+void insert_all(benchmark::State& state) {
+  const auto* scans = scans_in_map();
+  if (!scans) {
+    state.SkipWithError("../shared/data/balm not found: skipping");
+    return;
+  }
+  size_t points = 0, voxels = 0;
+  for (auto _ : state) {
+    Map m(0.1);
+    points = 0;
+    for (const Cloud& c : *scans) m.insert(c), points += c.size();
+    voxels = m.size();
+    benchmark::DoNotOptimize(voxels);
+  }
+  state.counters["points"] = static_cast<double>(points);
+  state.counters["voxels"] = static_cast<double>(voxels);
+  state.counters["ns_a_point"] = benchmark::Counter(static_cast<double>(points), benchmark::Counter::kIsIterationInvariantRate |
+                                                                                    benchmark::Counter::kInvert);
+}
+void BM_InsertLegacy(benchmark::State& state) { insert_all<LegacyVoxelMap>(state); }
+void BM_InsertVoxelMap(benchmark::State& state) { insert_all<VoxelMap>(state); }
+BENCHMARK(BM_InsertLegacy)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_InsertVoxelMap)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+void BM_BuildBalmSplit(benchmark::State& state) {
+  if (!std::filesystem::exists(balm_dir() + "/poses.txt")) {
+    state.SkipWithError("../shared/data/balm not found: skipping");
+    return;
+  }
+  const Sequence seq = open_sequence(balm_dir());
+  const auto backend = make_descriptor_backend({});
+  BuildOptions a, b;
+  a.last = 115, b.first = 115;
+  a.threads = b.threads = static_cast<int>(state.range(0));
+  double load = 0, desc = 0;
+  for (auto _ : state) {
+    BuildStats sa, sb;
+    const RobotMap ra = build_robot_map(seq, *backend, a, &sa);
+    const RobotMap rb = build_robot_map(seq, *backend, b, &sb);
+    benchmark::DoNotOptimize(ra.map.size() + rb.map.size());
+    load += sa.load_ms + sb.load_ms;
+    desc += sa.descriptors_ms + sb.descriptors_ms;
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["threads"] = threads_or_default(a.threads);
+  state.counters["load_ms"] = load / n;
+  state.counters["descriptors_ms"] = desc / n;
+}
+BENCHMARK(BM_BuildBalmSplit)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+}  // namespace
+
+FRAME_BENCHMARK_MAIN()
