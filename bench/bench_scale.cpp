@@ -1,0 +1,137 @@
+// How the merge's costs grow with the map: synthetic robots of 1k, 10k and 100k keyframes.
+// Scans are not needed for these figures, so the keyframes are synthetic: poses along a
+// long random walk (a keyframe every 2 m), q a smooth function of the place (see
+// synthetic_robot), as a descriptor of a place is, and w of the real size (240 values). The maps hold no points, so every candidate stops at its
+// empty sphere and merge_total is what does not depend on the spheres: the index, the
+// queries, candidate selection.
+// Counters: index_build_ms, query_us (one k = 3 query, mean of 1000), merge_total_ms (both
+// robots N keyframes), descriptor_bytes (as frame merge counts them: id, pose, q, w),
+// index_bytes (the flat q copy the index holds), ns_a_keyframe for each.
+#include "bench/bench_main.hpp"
+#include "core/index/place_index.hpp"
+#include "core/pipeline/offline.hpp"
+
+#include <Eigen/QR>
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <map>
+#include <random>
+
+namespace {
+
+using namespace frame;
+
+constexpr int kQ = 64, kW = 240;
+
+// q of a place: 64 random planar waves of the position, of decaying amplitude (0.75^k: the
+// variance shares 0.44, 0.25, 0.14, 0.08, ... of the first principal axes, as measured on
+// the balm descriptors: 0.47, 0.22, 0.13, 0.05), turned by a random rotation (the variance
+// of real q is not along the axes either), plus noise; normalised.
+std::vector<KeyframeDescriptor> synthetic_robot(size_t n, uint64_t seed, uint64_t world_seed) {
+  // The same world (waves, rotation) for every robot; each robot its own walk.
+  std::mt19937_64 world(world_seed);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::vector<Eigen::Vector3f> waves(kQ);  // kx, ky, phase
+  for (auto& w : waves) w = Eigen::Vector3f(0.05f * g(world), 0.05f * g(world), 3.0f * g(world));
+  Eigen::MatrixXf random(kQ, kQ);
+  for (int i = 0; i < kQ * kQ; ++i) random.data()[i] = g(world);
+  const Eigen::MatrixXf rotation = Eigen::HouseholderQR<Eigen::MatrixXf>(random).householderQ();
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> turn(-0.3, 0.3);
+  std::vector<KeyframeDescriptor> out(n);
+  double x = 0, y = 0, heading = 0;
+  Eigen::VectorXf f(kQ);
+  for (size_t k = 0; k < n; ++k) {
+    heading += turn(rng);
+    x += 2.0 * std::cos(heading), y += 2.0 * std::sin(heading);
+    KeyframeDescriptor& kf = out[k];
+    kf.keyframe = static_cast<int>(k);
+    kf.T_map_sensor = Pose::Identity();
+    kf.T_map_sensor.translation() = Eigen::Vector3d(x, y, 0.0);
+    kf.T_map_sensor.linear() = Rz(heading);
+    for (int d = 0; d < kQ; ++d) {
+      const Eigen::Vector3f& w = waves[d];
+      f[d] = std::pow(0.75f, static_cast<float>(d)) *
+                 std::sin(w.x() * static_cast<float>(x) + w.y() * static_cast<float>(y) + w.z()) +
+             0.01f * g(rng);
+    }
+    const Eigen::VectorXf q = (rotation * f).normalized();
+    kf.d.q.assign(q.data(), q.data() + kQ);
+    kf.d.w.assign(kW, 0.0f);
+    for (float& v : kf.d.w) v = g(rng);
+  }
+  return out;
+}
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+struct Robots {
+  RobotMap own, peer;
+};
+
+const Robots& robots(size_t n) {
+  static std::map<size_t, Robots> cache;
+  auto it = cache.find(n);
+  if (it == cache.end()) {
+    Robots r;
+    r.own.keyframes = synthetic_robot(n, 1, 7);
+    r.peer.keyframes = synthetic_robot(n, 2, 7);
+    it = cache.emplace(n, std::move(r)).first;
+  }
+  return it->second;
+}
+
+// The place index alone: build over N own q, then 1000 queries (k = neighbors_per_query).
+void BM_IndexScale(benchmark::State& state) {
+  const size_t n = static_cast<size_t>(state.range(0));
+  const Robots& r = robots(n);
+  const MergeConfig config;
+  double build = 0, query = 0;
+  std::mt19937_64 rng(3);
+  for (auto _ : state) {
+    auto t0 = std::chrono::steady_clock::now();
+    const PlaceIndex index(r.own.keyframes);
+    build += ms_since(t0);
+    t0 = std::chrono::steady_clock::now();
+    constexpr int kQueries = 1000;
+    for (int i = 0; i < kQueries; ++i)
+      benchmark::DoNotOptimize(index.knn(r.peer.keyframes[rng() % n].d.q, config.candidates.neighbors_per_query));
+    query += ms_since(t0) * 1000.0 / kQueries;
+  }
+  const double it = static_cast<double>(state.iterations());
+  size_t desc = 0;
+  for (const auto& k : r.peer.keyframes) desc += 4 + 12 * 4 + 4 * (k.d.q.size() + k.d.w.size());
+  state.counters["keyframes"] = static_cast<double>(n);
+  state.counters["index_build_ms"] = build / it;
+  state.counters["query_us"] = query / it;
+  state.counters["descriptor_bytes"] = static_cast<double>(desc);
+  state.counters["index_bytes"] = static_cast<double>(n * kQ * sizeof(float));
+}
+BENCHMARK(BM_IndexScale)->Arg(1000)->Arg(10000)->Arg(100000)->Iterations(3)->Unit(benchmark::kMillisecond);
+
+// merge_total for two robots of N keyframes each (every peer q is queried).
+void BM_MergeScale(benchmark::State& state) {
+  const size_t n = static_cast<size_t>(state.range(0));
+  const Robots& r = robots(n);
+  const auto backend = make_descriptor_backend({});
+  const MergeConfig config;
+  double merge = 0, query = 0;
+  for (auto _ : state) {
+    const MergeOutcome m = merge_robot_maps(r.own, r.peer, *backend, config);
+    merge += m.timing.total_ms;
+    query += m.timing.query_ms;
+  }
+  const double it = static_cast<double>(state.iterations());
+  state.counters["keyframes"] = static_cast<double>(n);
+  state.counters["merge_total_ms"] = merge / it;
+  state.counters["query_ms"] = query / it;
+  state.counters["merge_us_a_keyframe"] = merge / it * 1e3 / static_cast<double>(n);
+}
+BENCHMARK(BM_MergeScale)->Arg(1000)->Arg(10000)->Iterations(1)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+FRAME_BENCHMARK_MAIN()
