@@ -30,5 +30,6 @@ endif()
 # frame merge end to end on a small simulation (exit codes, JSON fields, --out, bad input).
 if(TARGET frame)
   add_test(NAME cli_frame_merge COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_merge.sh $<TARGET_FILE:frame>)
+  add_test(NAME omp_passive_wait COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/omp_passive.sh $<TARGET_FILE:frame>)
   set_tests_properties(cli_frame_merge PROPERTIES TIMEOUT 300)
 endif()
