@@ -124,6 +124,9 @@ void place(const Cloud& sample, const Eigen::Vector3f& pivot, double yaw, const 
 // a contiguous run of grid bytes, so the inner loop is a vectorisable add. A point whose
 // window leaves the grid is skipped: the grid is padded by 2w + 1, so such a point cannot
 // reach a known cell anyway.
+// Most of the offset search's time is these adds: built for AVX2 as well as the baseline
+// target (the build does not assume the CPU), chosen at load time; the sums are the same.
+__attribute__((target_clones("avx2", "default")))
 void score_window(const OccupancyGrid& g, const Cloud& pts, const Eigen::Vector3i& w, WindowScores& out) {
   const int nx = 2 * w.x() + 1, ny = 2 * w.y() + 1, nz = 2 * w.z() + 1;
   const size_t n = static_cast<size_t>(nx) * ny * nz;
