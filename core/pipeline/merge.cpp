@@ -1,6 +1,7 @@
 #include "core/pipeline/merge.hpp"
 
 #include "core/index/place_index.hpp"
+#include "core/registration/kdtree.hpp"
 #include "core/verify/free_space.hpp"
 #include "core/verify/overlap.hpp"
 
@@ -83,17 +84,32 @@ struct Session {
   std::vector<Hypothesis> hypotheses;
   size_t submap_bytes = 0;
 
-  // Radius-r spheres fetched, by peer keyframe: candidates often share a peer keyframe,
-  // and a sphere should cross the network once a merge.
-  std::map<int, Cloud> peer_spheres;
+  // Spheres fetched, by peer keyframe and radius: candidates often share a peer keyframe,
+  // and a sphere should cross the network once a merge. Callers get a pointer into the
+  // cache (std::map nodes do not move), not a copy of the points.
+  std::map<std::pair<int, double>, Cloud> peer_spheres;
+  // Own keyframe positions, for the nearest own keyframe of a predicted place (built on
+  // first use: a k-d tree instead of a scan over every own keyframe).
+  Cloud own_positions;
+  std::unique_ptr<KdTree> own_position_tree;
 
-  std::optional<Cloud> fetch(int peer_keyframe, double r) {
-    const bool standard = r == config.sphere.r;
-    if (auto it = peer_spheres.find(peer_keyframe); standard && it != peer_spheres.end()) return it->second;
+  const Cloud* fetch(int peer_keyframe, double r) {
+    const auto key = std::make_pair(peer_keyframe, r);
+    if (auto it = peer_spheres.find(key); it != peer_spheres.end()) return &it->second;
     auto points = request(peer_keyframe, r);
-    if (points) submap_bytes += points->size() * kBytesPerPoint;
-    if (points && standard) peer_spheres.emplace(peer_keyframe, *points);
-    return points;
+    if (!points) return nullptr;
+    submap_bytes += points->size() * kBytesPerPoint;
+    return &peer_spheres.emplace(key, std::move(*points)).first->second;
+  }
+
+  // The own keyframe nearest to p within max_m, or -1.
+  int nearest_own_keyframe(const Eigen::Vector3d& p, double max_m) {
+    if (!own_position_tree) {
+      for (const auto& k : own.keyframes) own_positions.push_back(k.T_map_sensor.translation().cast<float>());
+      own_position_tree = std::make_unique<KdTree>(own_positions);
+    }
+    float d2 = 0.0f;
+    return static_cast<int>(nearest_within(*own_position_tree, p.cast<float>(), static_cast<float>(max_m * max_m), &d2));
   }
 };
 
@@ -175,7 +191,7 @@ std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& c
 // independent_m from its peer keyframe, mapped by its T12 within r/2 of an own keyframe
 // (so the own map holds data there). Best first: close to the own trajectory, and about
 // r from the first sphere, where most of the sphere is new.
-std::vector<std::pair<int, int>> confirmation_sites(const Session& s, const Hypothesis& h) {
+std::vector<std::pair<int, int>> confirmation_sites(Session& s, const Hypothesis& h) {
   const double r = s.config.sphere.r;
   struct Site { double score; int peer; int own; };
   std::vector<Site> sites;
@@ -184,13 +200,9 @@ std::vector<std::pair<int, int>> confirmation_sites(const Session& s, const Hypo
     const double d = (p - h.peer_position).norm();
     if (d < s.config.verify.independent_m || d > 2.0 * r) continue;
     const Eigen::Vector3d predicted = h.T_own_peer * p;
-    double nearest = std::numeric_limits<double>::infinity();
-    int own = -1;
-    for (size_t i = 0; i < s.own.keyframes.size(); ++i) {
-      const double e = (s.own.keyframes[i].T_map_sensor.translation() - predicted).norm();
-      if (e < nearest) nearest = e, own = static_cast<int>(i);
-    }
-    if (nearest > 0.5 * r) continue;
+    const int own = s.nearest_own_keyframe(predicted, 0.5 * r);
+    if (own < 0) continue;
+    const double nearest = (s.own.keyframes[own].T_map_sensor.translation() - predicted).norm();
     sites.push_back({nearest + std::abs(std::min(d, r) - r), static_cast<int>(j), own});
   }
   std::sort(sites.begin(), sites.end(), [](const Site& a, const Site& b) { return a.score < b.score; });
@@ -212,8 +224,15 @@ std::vector<std::pair<int, int>> confirmation_sites(const Session& s, const Hypo
 // sensor, so q compares well). Infinity when there is none.
 double own_look_alike_distance(const Session& s, int own_index) {
   const Eigen::Vector3d at = s.own.keyframes[own_index].T_map_sensor.translation();
-  for (const Neighbor& n : s.index.knn(s.own.keyframes[own_index].d.q, static_cast<int>(s.index.size())))
-    if ((s.own.keyframes[n.index].T_map_sensor.translation() - at).norm() > s.config.sphere.r) return n.distance;
+  // Nearest q first, k doubling: the answer is usually among the first few, and asking for
+  // every own keyframe at once made this linear in the map.
+  const int n_own = static_cast<int>(s.index.size());
+  for (int k = std::min(16, n_own), done = 0; done < n_own; done = k, k = std::min(2 * k, n_own)) {
+    const std::vector<Neighbor> nn = s.index.knn(s.own.keyframes[own_index].d.q, k);
+    for (size_t i = static_cast<size_t>(done); i < nn.size(); ++i)
+      if ((s.own.keyframes[nn[i].index].T_map_sensor.translation() - at).norm() > s.config.sphere.r) return nn[i].distance;
+    if (k == n_own) break;
+  }
   return std::numeric_limits<double>::infinity();
 }
 
@@ -322,7 +341,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   // 2. Refine the best few candidates; a lone passing one is checked where it predicts
   //    overlap. Stop as soon as one transform is confirmed and nothing disagrees.
   const auto t_reg = Clock::now();
-  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0, {}};
+  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0, {}, {}, {}};
   std::set<int> confirmed_tried;  // candidates whose confirmation sites were tried
   const int n_refine = std::min<int>(config.verify.max_refined, static_cast<int>(candidates.size()));
   for (int c = 0; c < n_refine; ++c) {
