@@ -3,6 +3,7 @@
 #include "test_util.hpp"
 
 #include <algorithm>
+#include <limits>
 #include <random>
 
 namespace frame {
@@ -73,6 +74,40 @@ TEST(VoxelMap, CopiesAreIndependent) {
   b.insert(Cloud{{9.0f, 9.0f, 9.0f}});
   EXPECT_EQ(a.size(), 2u);
   EXPECT_EQ(a.sphere(Eigen::Vector3d::Zero(), 20.0).size(), 2u);
+}
+
+}  // namespace
+}  // namespace frame
+
+namespace frame {
+namespace {
+
+// The loaders' path (prepare on worker threads, insert serially) builds the same map as a
+// plain insert, also past many index growths; a scan prepared for another voxel size is
+// refused, never inserted under the wrong keys.
+TEST(VoxelMap, PreparedInsertEqualsInsertAndChecksTheVoxelSize) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-30.0f, 30.0f);
+  Cloud scan(20000);
+  for (auto& p : scan) p = Eigen::Vector3f(u(rng), u(rng), 0.1f * u(rng));
+  scan.push_back(Eigen::Vector3f(std::numeric_limits<float>::quiet_NaN(), 0.0f, 0.0f));
+  Pose T = Pose::Identity();
+  T.linear() = Rz(0.7);
+  T.translation() = Eigen::Vector3d(3.0, -2.0, 0.5);
+  VoxelMap a(0.1), b(0.1);
+  for (int k = 0; k < 5; ++k) {
+    a.insert(scan, T);
+    b.insert(b.prepare(scan, T));
+  }
+  ASSERT_GT(a.size(), 10000u);
+  EXPECT_EQ(a.size(), b.size());
+  const Cloud pa = a.points(), pb = b.points();
+  ASSERT_EQ(pa.size(), pb.size());
+  for (size_t i = 0; i < pa.size(); ++i) EXPECT_TRUE(pa[i].isApprox(pb[i], 1e-6f)) << i;
+  for (const auto& p : pa) ASSERT_TRUE(b.occupied_near(p, 0.01f));
+  VoxelMap coarse(0.5);
+  EXPECT_THROW(b.insert(coarse.prepare(scan, T)), std::invalid_argument);
+  EXPECT_EQ(b.size(), a.size());
 }
 
 }  // namespace

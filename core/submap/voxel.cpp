@@ -61,6 +61,7 @@ VoxelMap::Prepared VoxelMap::prepare(const Cloud& scan, const Pose& T_map_sensor
   const Eigen::Matrix3f R = T_map_sensor.linear().cast<float>();
   const Eigen::Vector3f t = T_map_sensor.translation().cast<float>();
   Prepared out;
+  out.inv_voxel = inv_voxel_;
   out.points.reserve(scan.size());
   out.keys.reserve(scan.size());
   for (const auto& p : scan) {
@@ -81,6 +82,7 @@ void VoxelMap::insert(const Prepared& scan) {
   const Cloud& pts = scan.points;
   const std::vector<uint64_t>& keys = scan.keys;
   if (keys.size() != pts.size()) throw std::invalid_argument("VoxelMap::insert: keys and points differ in size");
+  if (scan.inv_voxel != inv_voxel_) throw std::invalid_argument("VoxelMap::insert: scan prepared for another voxel size");
   grow(size_ + 1);
   // Consecutive points of a scan mostly fall in the same chunk: its lookup is cached.
   uint64_t last_chunk_key = 0;

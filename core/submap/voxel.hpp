@@ -47,7 +47,8 @@ class VoxelMap {
   // thread-safe) and keep only the index updates serial.
   struct Prepared {
     Cloud points;                // map frame, finite points only
-    std::vector<uint64_t> keys;  // voxel_key of each point at this map's voxel size
+    std::vector<uint64_t> keys;  // voxel_key of each point at the preparing map's voxel size
+    float inv_voxel = 0.0f;      // that voxel size: insert() refuses another map's
   };
   Prepared prepare(const Cloud& scan, const Pose& T_map_sensor) const;
   void insert(const Prepared& scan);
