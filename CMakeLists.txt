@@ -39,6 +39,8 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+# zstd: the entropy coder of sphere replies (transport/submap_codec.hpp).
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 find_package(PNG REQUIRED)
 # PCL: point-cloud I/O (core/io/pcl_io.cpp) and the baseline GICP (bench/). Nowhere else.
 find_package(PCL 1.13 REQUIRED COMPONENTS common io registration kdtree search)

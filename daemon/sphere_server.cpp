@@ -13,6 +13,21 @@ namespace {
 constexpr size_t kCacheEntries = 4;
 }  // namespace
 
+ThinnedSphere thin_reply(Cloud points, const SphereServerParams& params) {
+  ThinnedSphere t;
+  t.points = std::move(points);
+  t.voxel_m = params.map_voxel_m;
+  if (params.thin_voxel_m > t.voxel_m) {
+    t.voxel_m = params.thin_voxel_m;
+    t.points = voxel_downsample(t.points, t.voxel_m);
+  }
+  while (t.points.size() > params.max_points) {
+    t.voxel_m *= 1.5;
+    t.points = voxel_downsample(t.points, t.voxel_m);
+  }
+  return t;
+}
+
 SphereServer::SphereServer(SphereServerParams params, SphereSource source, Publish publish,
                            std::shared_ptr<spdlog::logger> log)
     : params_(params), source_(std::move(source)), publish_(std::move(publish)), log_(std::move(log)),
@@ -85,15 +100,9 @@ const SphereServer::Cut& SphereServer::cut(int keyframe, float radius) {
     c.center = s->first;
     c.points = std::move(s->second);
   }
-  double voxel = params_.map_voxel_m;
-  if (params_.thin_voxel_m > voxel) {
-    voxel = params_.thin_voxel_m;
-    c.points = voxel_downsample(c.points, voxel);
-  }
-  while (c.points.size() > params_.max_points) {
-    voxel *= 1.5;
-    c.points = voxel_downsample(c.points, voxel);
-  }
+  ThinnedSphere t = thin_reply(std::move(c.points), params_);
+  c.points = std::move(t.points);
+  c.voxel_m = t.voxel_m;
   cache_.push_front(std::move(c));
   if (cache_.size() > kCacheEntries) cache_.pop_back();
   return cache_.front();
@@ -109,7 +118,9 @@ void SphereServer::serve(transport::SubmapRequest r) {
   // Logged at debug: a requester may ask for as many unknown keyframes as it likes.
   if (!known) log_->debug("sphere request {} from {}: no keyframe {}; answering empty", r.request_id, r.requester, r.keyframe);
   const Cut& sphere = cut(r.keyframe, r.radius);
-  const auto chunks = transport::encode_submap(sphere.points, sphere.center, r.radius, r);
+  transport::SubmapCoding coding;
+  coding.voxel_m = sphere.voxel_m;
+  const auto chunks = transport::encode_submap(sphere.points, sphere.center, r.radius, r, transport::kMaxChunkPoints, coding);
   size_t bytes = 0;
   for (const auto& c : chunks) {
     bytes += transport::wire_bytes(c);

@@ -31,6 +31,15 @@ struct SphereServerParams {
   SphereQueuePolicy queue;
 };
 
+// A reply's points: thinned to params.thin_voxel_m when coarser than the map's voxel, then
+// 1.5x coarser until at most params.max_points remain. voxel_m is what they were thinned to
+// (the codec quantises relative to it). `frame merge` counts its bytes with the same cut.
+struct ThinnedSphere {
+  Cloud points;
+  double voxel_m = 0.0;
+};
+ThinnedSphere thin_reply(Cloud points, const SphereServerParams& params);
+
 struct SphereServerCounters {
   uint64_t served = 0;
   uint64_t bytes_sent = 0;       // wire bytes of the replies
@@ -71,6 +80,7 @@ class SphereServer {
     size_t map_keyframes = 0;
     Eigen::Vector3d center = Eigen::Vector3d::Zero();
     Cloud points;
+    double voxel_m = 0.0;
   };
   void run();
   void serve(transport::SubmapRequest r);

@@ -107,6 +107,10 @@ void SubmapClient::on_chunk(const transport::SubmapChunk& chunk, const transport
                                                            : std::string("invalid"));
       break;
     case Add::bad_crc: reject(chunk, origin, "bad crc32"); break;
+    case Add::bad_payload:
+      reject(chunk, origin, std::string("payload does not decode: ") +
+                                transport::to_string(p.reassembler.last_payload_error()->check));
+      break;
     case Add::inconsistent: reject(chunk, origin, "inconsistent with the chunks received"); break;
     case Add::duplicate:
     case Add::other_request: break;

@@ -7,7 +7,7 @@ PKGS=(
   libeigen3-dev libpcl-dev libnanoflann-dev libyaml-cpp-dev
   libfastrtps-dev fastddsgen cyclonedds-dev cyclonedds-tools
   libgtest-dev libgmock-dev libbenchmark-dev
-  libcli11-dev libspdlog-dev nlohmann-json3-dev libsystemd-dev libtbb-dev libpng-dev
+  libcli11-dev libspdlog-dev nlohmann-json3-dev libsystemd-dev libtbb-dev libpng-dev libzstd-dev
   iproute2 nftables systemd python3
   clang llvm
   help2man man-db dpkg-dev file

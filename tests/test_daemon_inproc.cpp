@@ -160,7 +160,14 @@ TEST(DaemonInproc, HeartbeatDescriptorsAndSphereReplies) {
   EXPECT_GT(pts.size(), 100u);
   for (const auto& p : pts) EXPECT_LE((p.cast<double>() - Eigen::Vector3d(2.0, 0, 0)).norm(), 5.0 + 0.01);
   EXPECT_EQ(a->stats().sphere_requests_served, 1u);
-  EXPECT_GT(a->stats().submap_bytes_sent, pts.size() * 6);
+  // What it counts is what it sent: the wire bytes of the chunks (coded, fewer than 6 a point).
+  size_t sent = 0;
+  {
+    std::lock_guard<std::mutex> l(raw.m);
+    for (const auto& c : raw.chunks) sent += transport::wire_bytes(c);
+  }
+  EXPECT_EQ(a->stats().submap_bytes_sent, sent);
+  EXPECT_LT(a->stats().submap_bytes_sent, pts.size() * 6);
   a->stop();
 }
 

@@ -247,7 +247,8 @@ TEST(WireValidate, SubmapChunk) {
       C{"chunk index = count", [](auto& m) { m.chunk_count = 3; m.chunk = 3; }, WireCheck::chunk_index},
       C{"chunk index 0xFFFFFFFF", [](auto& m) { m.chunk = 0xFFFFFFFFu; }, WireCheck::chunk_index},
       C{"xyz not triples", [&](auto& m) { m.xyz.pop_back(); reseal(m); }, WireCheck::chunk_points},
-      C{"more points than the total", [&](auto& m) { m.total_points = 99; }, WireCheck::chunk_points},
+      // xyz longer than the total allows (a coded payload is at most 3 shorts a point).
+      C{"more points than the total", [&](auto& m) { m.total_points = static_cast<uint32_t>(m.xyz.size() / 3 - 1); }, WireCheck::chunk_points},
       C{"16385 points in a chunk", [&](auto& m) { m.total_points = 40000; m.chunk_count = 3; m.xyz.resize(3 * 16385, 1); reseal(m); }, WireCheck::chunk_points},
       C{"NaN scale", [](auto& m) { m.scale = std::nanf(""); }, WireCheck::scale},
       C{"zero scale", [](auto& m) { m.scale = 0.f; }, WireCheck::scale},

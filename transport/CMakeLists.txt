@@ -11,7 +11,7 @@ add_library(frame_transport STATIC
   inproc/inproc_transport.cpp)
 target_include_directories(frame_transport PUBLIC ${PROJECT_SOURCE_DIR})
 # spdlog: the delivery thread logs the handler faults and drops it absorbs (dispatcher.hpp).
-target_link_libraries(frame_transport PUBLIC Eigen3::Eigen Threads::Threads spdlog::spdlog)
+target_link_libraries(frame_transport PUBLIC Eigen3::Eigen Threads::Threads spdlog::spdlog PRIVATE PkgConfig::ZSTD)
 target_compile_options(frame_transport PRIVATE ${FRAME_WARNINGS})
 
 if(TARGET frame_idl_fastdds AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fastdds/fastdds_transport.cpp)

@@ -1,7 +1,32 @@
-// Spherical submaps on the wire: points become int16 offsets from the sphere's centre at a
-// scale chosen from the radius (1 mm up to 32 m, 2 mm up to 64 m, ...), split into chunks
-// of a bounded number of points, each with a crc32 of its xyz. The reassembler collects the
-// chunks of one request and decodes them back (error <= scale/2 a coordinate).
+// Spherical submaps on the wire.
+//
+// A reply is split into chunks of at most kMaxChunkPoints points, each with a crc32 of its
+// payload. The points are offsets from the sphere's centre in units of `scale` (1 mm up to
+// 32 m, 2 mm up to 64 m, ...; submap_scale()). The IDL's SubmapChunk.xyz (sequence<short>)
+// carries one of two payloads, told apart by total_points (the same in every chunk):
+//
+//  - total_points < kMinCodedPoints: raw, three int16 offsets a point (6 B a point).
+//  - otherwise coded: xyz holds bytes, two a short (byte 2i is the low byte of xyz[i]),
+//    zero-padded to a multiple of three shorts (6 bytes):
+//      u8 coding (SphereCoding), u8 step (quantisation step in scale units, >= 2),
+//      LEB128 varint n (points in this chunk, 1..kMaxChunkPoints), then the body:
+//      bitpack      u8 bits (1..15), then 3n zigzag(q) of `bits` bits each, LSB first
+//      quant_zstd   a zstd frame of 3n int16 q, in the order given
+//      delta_zstd   a zstd frame of 3n zigzag varint deltas of q from the previous point
+//                   (the first from 0), points in Morton order
+//      morton_zstd  a zstd frame of n varint deltas of the 48-bit Morton code of q + 2^15
+//                   (ascending; the first from 0)
+//    where q = round(offset / step) per axis (error <= step / 2 a coordinate) and
+//    |q * step| <= 32000 scale units. The encoder quantises at voxel / kStepsPerVoxel of
+//    the voxel the points were thinned to, and falls back to bitpack when a coding would
+//    not beat it: bitpack at step >= 2 is at most 15 bits an axis, so a coded chunk is
+//    never larger than the raw one (what validate(SubmapChunk) allows).
+// The coding was chosen by bench/bench_bytes.cpp (bytes and GICP accuracy, decoded vs raw
+// spheres on balm and KITTI); the decoder accepts every coding.
+//
+// The decoder treats the payload as hostile: every count, size and the zstd frame's
+// declared content size are checked against what the header allows before anything is
+// allocated, and a frame must decode to exactly that size (no bomb).
 #pragma once
 
 #include <cstddef>
@@ -18,11 +43,42 @@
 
 namespace frame::transport {
 
-constexpr uint32_t kMaxChunkPoints = 16384;  // 96 KiB of xyz a chunk
+constexpr uint32_t kMaxChunkPoints = 16384;  // 96 KiB of raw xyz a chunk
+
+// Spheres of fewer points are sent raw: a coded header would not fit in the 6 bytes a
+// point that validate(SubmapChunk) allows a chunk (and they are useless to a merge anyway).
+constexpr uint32_t kMinCodedPoints = 16;
+
+// Quantisation step = voxel / kStepsPerVoxel: error <= voxel / 16 a coordinate (16 mm at
+// the 0.25 m the replies are thinned to), a tenth of GICP's 0.3 m correspondence distance
+// and below the 2 cm the balm poses agree to. bench/bench_bytes.cpp measured 4, 8 and 16.
+constexpr int kStepsPerVoxel = 8;
+
+// zstd level: 3 encodes a 25 m sphere in a few ms on the responder; higher levels saved
+// little on quantised points (bench/bench_bytes.cpp).
+constexpr int kZstdLevel = 3;
+
+enum class SphereCoding : uint8_t {
+  bitpack = 1,
+  quant_zstd = 2,
+  delta_zstd = 3,
+  morton_zstd = 4,
+};
+const char* to_string(SphereCoding c);
+
+struct SubmapCoding {
+  double voxel_m = 0.0;  // voxel the points were thinned to (0: unknown, step = 2 scale units)
+  int steps_per_voxel = kStepsPerVoxel;
+  SphereCoding coding = SphereCoding::morton_zstd;
+  int zstd_level = kZstdLevel;
+};
 
 // Metres per int16 step for a sphere of `radius` metres: 1 mm for r <= 32 m, then the
 // smallest multiple of 1 mm that keeps every offset within +-32000.
 float submap_scale(float radius);
+
+// The quantisation step of a coded sphere, in scale units (2..255).
+int coded_step_units(float radius, const SubmapCoding& coding);
 
 // CRC-32 (IEEE 802.3, as zlib's crc32) of the little-endian bytes of xyz.
 uint32_t chunk_crc32(const std::vector<int16_t>& xyz);
@@ -33,18 +89,56 @@ uint32_t chunk_crc32(const std::vector<int16_t>& xyz);
 // requester/responder/request_id are copied from the request.
 std::vector<SubmapChunk> encode_submap(const Cloud& cloud, const Eigen::Vector3d& center,
                                        float radius, const SubmapRequest& request,
-                                       uint32_t max_points = kMaxChunkPoints);
+                                       uint32_t max_points = kMaxChunkPoints,
+                                       const SubmapCoding& coding = {});
 
 // Approximate bytes on the wire: CDR payload + RTPS DATA/DATA_FRAG headers + UDP/IPv4.
 std::size_t wire_bytes(const SubmapChunk& chunk);
 std::size_t wire_bytes(const DescriptorBatch& batch);
 
+// Bytes one reply of these points (already thinned, to voxel_m) costs on the wire: every
+// chunk's wire_bytes, coded as a daemon codes it. `frame merge` reports it, so that it counts
+// what the daemon would send (daemon/sphere_server.hpp thins the same way).
+std::size_t submap_wire_bytes(const Cloud& points, const Eigen::Vector3d& center, float radius,
+                              double voxel_m);
+
+// Why a coded payload was refused.
+enum class PayloadCheck {
+  header,       // shorter than its header, or an unknown coding
+  step,         // step < 2 scale units
+  count,        // n is 0, above kMaxChunkPoints, or more than the sphere still lacks
+  bits,         // bitpack bits outside 1..15
+  truncated,    // the body is longer than the payload
+  frame,        // not one zstd frame with a declared content size, or it does not decode
+  frame_size,   // the declared content size is not what n points can take (bomb)
+  body,         // a varint is malformed, or the body does not end where it should
+  range,        // a decoded offset is beyond 32000 scale units, or a Morton code beyond 48 bits
+  padding,      // bytes after the body other than the zero padding
+};
+const char* to_string(PayloadCheck c);
+
+struct PayloadError {
+  PayloadCheck check;
+  double value;  // what was seen
+  double limit;  // the bound it broke
+};
+
+// Decodes one chunk's payload to int16 offsets in scale units, three a point, for a sphere
+// of `total_points` of which at most `max_points` may still come. Raw payloads (total below
+// kMinCodedPoints) are returned as they are. Exposed for the bench and the fuzz target.
+struct DecodedChunk {
+  std::vector<int16_t> xyz;
+  std::optional<PayloadError> error;
+};
+DecodedChunk decode_chunk_payload(const std::vector<int16_t>& payload, uint32_t total_points,
+                                  uint32_t max_points);
+
 // Collects the chunks of one request_id. Every chunk is checked with validate() (the
 // limits given at construction) BEFORE anything is stored or allocated: a forged header
 // (chunk_count 0xFFFFFFFF, total_points 0xFFFFFFFF, ...) is rejected, and what the first
-// accepted chunk makes it allocate is bounded by max_sphere_chunks(limits). It does not
-// know who sent a chunk: binding chunks to the responder and its participant is the
-// caller's (daemon/submap_client.hpp).
+// accepted chunk makes it allocate is bounded by max_sphere_chunks(limits). Its payload is
+// then decoded (decode_chunk_payload). It does not know who sent a chunk: binding chunks to
+// the responder and its participant is the caller's (daemon/submap_client.hpp).
 class SubmapReassembler {
  public:
   enum class Add {
@@ -56,6 +150,7 @@ class SubmapReassembler {
     bad_crc,       // crc32 does not match xyz (rejected)
     inconsistent,  // count/total/centre/scale differ from the first chunk, or more points
                    // than total (rejected)
+    bad_payload,   // the coded payload does not decode (see last_payload_error())
   };
 
   explicit SubmapReassembler(uint32_t request_id, const WireLimits& limits = {})
@@ -77,6 +172,8 @@ class SubmapReassembler {
   uint32_t rejected() const { return rejected_; }
   // Why the last chunk returned Add::invalid (nullopt before any).
   const std::optional<WireRejection>& last_rejection() const { return last_rejection_; }
+  // Why the last chunk returned Add::bad_payload (nullopt before any).
+  const std::optional<PayloadError>& last_payload_error() const { return last_payload_error_; }
 
   // Points in the map frame, in chunk order (the chunks received so far when incomplete).
   Cloud points() const;
@@ -85,6 +182,7 @@ class SubmapReassembler {
   uint32_t request_id_;
   WireLimits limits_;
   std::optional<WireRejection> last_rejection_;
+  std::optional<PayloadError> last_payload_error_;
   std::string requester_, responder_;
   uint32_t chunk_count_ = 0;
   uint32_t total_points_ = 0;
@@ -93,7 +191,7 @@ class SubmapReassembler {
   uint32_t received_ = 0;
   uint32_t points_received_ = 0;
   uint32_t rejected_ = 0;
-  std::vector<std::vector<int16_t>> chunks_;
+  std::vector<std::vector<int16_t>> chunks_;  // decoded offsets in scale units
   std::vector<bool> have_;
 };
 

@@ -56,6 +56,10 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_wire.cpp)
   # The dispatcher (transport/dispatcher.hpp) logs the faults it absorbs.
   find_package(spdlog REQUIRED)
   target_link_libraries(frame_fuzz_transport PUBLIC spdlog::spdlog)
+  # The codec's entropy coder (transport/submap_codec.hpp); libzstd itself is not instrumented.
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+  target_link_libraries(frame_fuzz_transport PUBLIC PkgConfig::ZSTD)
   fuzz_target(fuzz_wire frame_fuzz_transport)
 endif()
 
