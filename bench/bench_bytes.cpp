@@ -41,10 +41,13 @@ struct Candidate {
   bool raw = false;  // the format before coding: int16 mm, 6 B a point, points as thinned
   SphereCoding coding = SphereCoding::morton_zstd;
   int steps_per_voxel = transport::kStepsPerVoxel;
+  bool flat = false;  // every reply at 0.25 m, the refinement sphere too
 };
 
 const std::vector<Candidate>& candidates() {
   static const std::vector<Candidate> c = {
+      {"raw_int16_flat", true, SphereCoding::bitpack, 0, true},
+      {"morton_v/8_flat", false, SphereCoding::morton_zstd, 8, true},
       {"raw_int16", true, SphereCoding::bitpack, 0},
       {"bitpack_v/8", false, SphereCoding::bitpack, 8},
       {"quant_zstd_v/8", false, SphereCoding::quant_zstd, 8},
@@ -163,8 +166,11 @@ void balm_merges() {
   }
   const auto backend = make_descriptor_backend({});
   const MergeConfig config;
-  daemon::SphereServerParams server;  // the daemon's defaults: 0.1 m map, 0.25 m replies
-  server.thin_voxel_m = config.sphere.voxel_m;
+  // The daemon's reply policy: 0.1 m map, 0.25 m replies, 0.5 m for the refinement sphere;
+  // "r_only" thins every reply to 0.25 m (the policy before the refinement sphere's voxel).
+  const daemon::SphereServerParams server = daemon::reply_params(config);
+  daemon::SphereServerParams flat = server;
+  flat.wide_radius_m = 1e9;
   for (const Split& sp : splits()) {
     const auto [desc_now, desc_packed] = descriptor_bytes(sp.b.keyframes);
     std::printf("[ figures ] balm split B from %zu: %zu + %zu keyframes, peer map %zu points = %.0f KiB at 6 B; "
@@ -186,7 +192,7 @@ void balm_merges() {
       const SphereRequest req = [&](int keyframe, double r) -> std::optional<Cloud> {
         if (keyframe < 0 || keyframe >= static_cast<int>(position.size()) || position[keyframe] < 0) return std::nullopt;
         const Eigen::Vector3d centre = sp.b.keyframes[position[keyframe]].T_map_sensor.translation();
-        const daemon::ThinnedSphere t = daemon::thin_reply(sp.b.map.sphere(centre, r), server);
+        const daemon::ThinnedSphere t = daemon::thin_reply(sp.b.map.sphere(centre, r), r, c.flat ? flat : server);
         Reply rep = send(c, t.points, centre, static_cast<float>(r), t.voxel_m);
         bytes += rep.bytes;
         points += t.points.size();
@@ -220,6 +226,7 @@ void kitti_pairs() {
   constexpr float kRadius = 25.0f;
   auto path = [&](int f) { return indexed_scan_path(kData + "/kitti00/scans", f); };
   for (const Candidate& c : candidates()) {
+    if (c.flat) continue;  // one 25 m sphere at 0.25 m: the policy does not apply
     std::vector<double> te, re;
     std::size_t bytes = 0, points = 0;
     for (const auto& p : pairs) {
@@ -311,7 +318,8 @@ const Sphere25& sphere25() {
     const RobotMap& b = splits().front().b;
     out.centre = b.keyframes[b.keyframes.size() / 2].T_map_sensor.translation();
     daemon::SphereServerParams server;
-    const auto t = daemon::thin_reply(b.map.sphere(out.centre, 25.0), server);
+    server.wide_radius_m = 30.0;  // timed at 0.25 m: the larger case
+    const auto t = daemon::thin_reply(b.map.sphere(out.centre, 25.0), 25.0, server);
     out.points = t.points;
     out.voxel = t.voxel_m;
     return out;
@@ -352,9 +360,9 @@ void BM_Decode(benchmark::State& state) {
   state.SetLabel(c.name);
 }
 
-// Candidate 0 (raw) is the format without coding: only the coded ones are timed.
-BENCHMARK(BM_Encode)->DenseRange(1, 6)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Decode)->DenseRange(1, 6)->Unit(benchmark::kMillisecond);
+// Candidates 0..2 are the raw format and the flat policy: only the coded ones are timed.
+BENCHMARK(BM_Encode)->DenseRange(3, 8)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Decode)->DenseRange(3, 8)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

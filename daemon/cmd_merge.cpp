@@ -6,6 +6,8 @@
 #include "core/io/exit_codes.hpp"
 #include "core/io/sequence.hpp"
 #include "core/pipeline/offline.hpp"
+#include "daemon/sphere_server.hpp"
+#include "transport/submap_codec.hpp"
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -49,12 +51,6 @@ json pose_json(const Pose& T) {
     m.push_back(row);
   }
   return m;
-}
-
-size_t descriptor_bytes(const std::vector<KeyframeDescriptor>& kfs) {
-  size_t b = 0;
-  for (const auto& k : kfs) b += 4 + 12 * 4 + 4 * (k.d.q.size() + k.d.w.size());  // id + pose + q + w
-  return b;
 }
 
 // The frame of a robot that starts where its first keyframe is: gravity-aligned, with the
@@ -120,7 +116,10 @@ int run_merge(const MergeOptions& o) {
   const RobotMap own = build_side(own_seq, *backend, own_opt, &own_stats);
   const RobotMap peer = build_side(peer_seq, *backend, peer_opt, &peer_stats);
 
-  const MergeOutcome m = merge_robot_maps(own, peer, *backend, config);
+  // Bytes as the peer's daemon would send them: its replies thinned and coded, the descriptors
+  // as broadcast (daemon/sphere_server.hpp, transport/submap_codec.hpp).
+  size_t submap_bytes = 0;
+  const MergeOutcome m = merge_maps(own, peer.keyframes, daemon::counted_peer(peer, daemon::reply_params(config), &submap_bytes), *backend, config);
 
   json j;
   j["status"] = to_string(m.status);
@@ -135,7 +134,7 @@ int run_merge(const MergeOptions& o) {
                     {"merge_total", m.timing.total_ms}};
   j["points"] = {{"own_map", own.map.size()}, {"peer_map", peer.map.size()},
                  {"own_sphere", m.own_sphere_points}, {"peer_sphere", m.peer_sphere_points}};
-  j["bytes"] = {{"descriptors", descriptor_bytes(peer.keyframes)}, {"submap", m.submap_bytes}};
+  j["bytes"] = {{"descriptors", transport::descriptor_wire_bytes(peer.keyframes)}, {"submap", submap_bytes}};
   j["candidates_tried"] = m.candidates_tried;
   j["reason"] = m.reason;
   j["skipped_scans"] = own_stats.skipped_scans + peer_stats.skipped_scans;

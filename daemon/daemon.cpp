@@ -112,7 +112,7 @@ IdentityPolicy identity_policy(const DaemonConfig& c) {
 }
 
 SphereServerParams sphere_params(const DaemonConfig& c) {
-  SphereServerParams p;
+  SphereServerParams p = reply_params(c.merge);
   p.max_radius_m = static_cast<float>(c.daemon.max_sphere_radius_m);
   p.map_voxel_m = c.daemon.map_voxel_m;
   p.thin_voxel_m = c.daemon.submap_voxel_m > 0 ? c.daemon.submap_voxel_m : c.merge.sphere.voxel_m;

@@ -5,6 +5,9 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <map>
+
 namespace frame::daemon {
 
 namespace {
@@ -13,12 +16,21 @@ namespace {
 constexpr size_t kCacheEntries = 4;
 }  // namespace
 
-ThinnedSphere thin_reply(Cloud points, const SphereServerParams& params) {
+SphereServerParams reply_params(const MergeConfig& merge) {
+  SphereServerParams p;
+  p.thin_voxel_m = merge.sphere.voxel_m;
+  p.wide_radius_m = merge.sphere.r;
+  p.wide_voxel_m = merge.sphere.refine_voxel_m;
+  return p;
+}
+
+ThinnedSphere thin_reply(Cloud points, double radius, const SphereServerParams& params) {
   ThinnedSphere t;
   t.points = std::move(points);
   t.voxel_m = params.map_voxel_m;
-  if (params.thin_voxel_m > t.voxel_m) {
-    t.voxel_m = params.thin_voxel_m;
+  const double thin = radius > params.wide_radius_m ? std::max(params.thin_voxel_m, params.wide_voxel_m) : params.thin_voxel_m;
+  if (thin > t.voxel_m) {
+    t.voxel_m = thin;
     t.points = voxel_downsample(t.points, t.voxel_m);
   }
   while (t.points.size() > params.max_points) {
@@ -26,6 +38,19 @@ ThinnedSphere thin_reply(Cloud points, const SphereServerParams& params) {
     t.points = voxel_downsample(t.points, t.voxel_m);
   }
   return t;
+}
+
+SphereRequest counted_peer(const RobotMap& peer, const SphereServerParams& params, size_t* bytes) {
+  std::map<int, Eigen::Vector3d> centre;
+  for (const auto& k : peer.keyframes) centre[k.keyframe] = k.T_map_sensor.translation();
+  return [&peer, params, bytes, centre = std::move(centre)](int keyframe, double r) -> std::optional<Cloud> {
+    const auto it = centre.find(keyframe);
+    if (it == centre.end()) return std::nullopt;
+    Cloud points = peer.map.sphere(it->second, r);
+    const ThinnedSphere t = thin_reply(points, r, params);
+    *bytes += transport::submap_wire_bytes(t.points, it->second, static_cast<float>(r), t.voxel_m);
+    return points;
+  };
 }
 
 SphereServer::SphereServer(SphereServerParams params, SphereSource source, Publish publish,
@@ -100,7 +125,7 @@ const SphereServer::Cut& SphereServer::cut(int keyframe, float radius) {
     c.center = s->first;
     c.points = std::move(s->second);
   }
-  ThinnedSphere t = thin_reply(std::move(c.points), params_);
+  ThinnedSphere t = thin_reply(std::move(c.points), radius, params_);
   c.points = std::move(t.points);
   c.voxel_m = t.voxel_m;
   cache_.push_front(std::move(c));

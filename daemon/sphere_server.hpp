@@ -7,6 +7,7 @@
 #pragma once
 
 #include "core/common/types.hpp"
+#include "core/pipeline/merge.hpp"
 #include "daemon/sphere_queue.hpp"
 #include "transport/transport.hpp"
 
@@ -27,18 +28,31 @@ struct SphereServerParams {
   float max_radius_m = 30.0f;   // daemon.max_sphere_radius_m
   double map_voxel_m = 0.1;     // the own map's voxel: replies are never finer
   double thin_voxel_m = 0.25;   // replies are thinned to this (the requester's sphere.voxel_m)
+  // A reply wider than the merge's sphere.r is its refinement sphere (sphere.refine_r), which
+  // the requester registers at sphere.refine_voxel_m: sent at that voxel, a quarter of the
+  // points (on balm 57k -> about 15k points, the largest part of a merge's bytes).
+  double wide_radius_m = 10.0;  // merge sphere.r
+  double wide_voxel_m = 0.5;    // merge sphere.refine_voxel_m
   size_t max_points = 200000;   // daemon.submap_max_points: coarser voxels until it fits
   SphereQueuePolicy queue;
 };
 
-// A reply's points: thinned to params.thin_voxel_m when coarser than the map's voxel, then
-// 1.5x coarser until at most params.max_points remain. voxel_m is what they were thinned to
-// (the codec quantises relative to it). `frame merge` counts its bytes with the same cut.
+// The reply policy a merge config implies (voxels and radii; the other fields default).
+SphereServerParams reply_params(const MergeConfig& merge);
+
+// A reply's points: thinned to params.thin_voxel_m (wide_voxel_m above wide_radius_m) when
+// coarser than the map's voxel, then 1.5x coarser until at most params.max_points remain.
+// voxel_m is what they were thinned to (the codec quantises relative to it).
 struct ThinnedSphere {
   Cloud points;
   double voxel_m = 0.0;
 };
-ThinnedSphere thin_reply(Cloud points, const SphereServerParams& params);
+ThinnedSphere thin_reply(Cloud points, double radius, const SphereServerParams& params);
+
+// `frame merge`'s peer: answers sphere requests from a recorded robot's map (its points within
+// r of the keyframe, as the offline merge does), and adds to *bytes what the peer's daemon
+// would send for each: thin_reply, then transport::submap_wire_bytes.
+SphereRequest counted_peer(const RobotMap& peer, const SphereServerParams& params, size_t* bytes);
 
 struct SphereServerCounters {
   uint64_t served = 0;

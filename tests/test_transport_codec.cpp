@@ -268,6 +268,12 @@ TEST(TransportCodec, RawSphereCountsChecked) {
   c.xyz.insert(c.xyz.end(), chunks[0].xyz.begin(), chunks[0].xyz.end());
   c.crc32 = chunk_crc32(c.xyz);
   EXPECT_EQ(re.add(c), SubmapReassembler::Add::inconsistent);
+  // An offset beyond the +-32000 units any encoder sends: refused, not decoded.
+  c = chunks[1];
+  c.xyz[4] = -32768;
+  c.crc32 = chunk_crc32(c.xyz);
+  EXPECT_EQ(re.add(c), SubmapReassembler::Add::bad_payload);
+  EXPECT_EQ(re.last_payload_error()->check, PayloadCheck::range);
   EXPECT_EQ(re.add(chunks[1]), SubmapReassembler::Add::accepted);
   EXPECT_EQ(re.add(chunks[2]), SubmapReassembler::Add::accepted);
   ASSERT_TRUE(re.complete());

@@ -352,6 +352,8 @@ DecodedChunk decode_chunk_payload(const std::vector<int16_t>& payload, uint32_t 
   if (total_points < kMinCodedPoints) {
     if (payload.size() % 3 != 0 || payload.size() / 3 > max_points)
       return fail(PayloadCheck::count, static_cast<double>(payload.size()), 3.0 * max_points);
+    for (int16_t v : payload)
+      if (v < -kMaxOffset || v > kMaxOffset) return fail(PayloadCheck::range, v, kMaxOffset);
     out.xyz = payload;
     return out;
   }
@@ -490,6 +492,25 @@ std::size_t submap_wire_bytes(const Cloud& points, const Eigen::Vector3d& center
   coding.voxel_m = voxel_m;
   std::size_t bytes = 0;
   for (const auto& c : encode_submap(points, center, radius, r, kMaxChunkPoints, coding)) bytes += wire_bytes(c);
+  return bytes;
+}
+
+std::size_t descriptor_wire_bytes(const std::vector<KeyframeDescriptor>& keyframes, std::size_t batch_size) {
+  batch_size = std::max<std::size_t>(1, batch_size);
+  std::size_t bytes = 0;
+  for (std::size_t i = 0; i < keyframes.size(); i += batch_size) {
+    DescriptorBatch b;
+    b.robot_id = "robot_2";  // ids and backend name of a typical length
+    b.backend = "fourier";
+    for (std::size_t k = i; k < std::min(keyframes.size(), i + batch_size); ++k) {
+      KeyframeDescriptorMsg m;
+      m.keyframe = keyframes[k].keyframe;
+      m.q = keyframes[k].d.q;
+      m.w = keyframes[k].d.w;
+      b.keyframes.push_back(std::move(m));
+    }
+    bytes += wire_bytes(b);
+  }
   return bytes;
 }
 

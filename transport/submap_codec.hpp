@@ -102,6 +102,11 @@ std::size_t wire_bytes(const DescriptorBatch& batch);
 std::size_t submap_wire_bytes(const Cloud& points, const Eigen::Vector3d& center, float radius,
                               double voxel_m);
 
+// Bytes a daemon broadcasts for these keyframes: DescriptorBatch messages of batch_size
+// keyframes (config daemon.batch_size), each keyframe's fields as the daemon fills them
+// (daemon/daemon.cpp), counted by wire_bytes(DescriptorBatch).
+std::size_t descriptor_wire_bytes(const std::vector<KeyframeDescriptor>& keyframes, std::size_t batch_size = 10);
+
 // Why a coded payload was refused.
 enum class PayloadCheck {
   header,       // shorter than its header, or an unknown coding

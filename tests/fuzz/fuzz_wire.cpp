@@ -5,13 +5,18 @@
 // so is a broken invariant (__builtin_trap below):
 //  - an accepted reassembly never holds more chunks than max_sphere_chunks() nor more
 //    points than its total, which is within max_sphere_points;
-//  - every reply encode_submap makes for a request that validate() accepts is accepted and
-//    reassembled completely (an honest responder is never refused).
+//  - every reply encode_submap makes for a request that validate() accepts, in every
+//    coding and quantisation step, is accepted and reassembled completely (an honest
+//    responder is never refused), to as many points as it sent, all within the radius;
+//  - a coded payload (decode_chunk_payload: header, bitpack body or a zstd frame whose
+//    content the fuzzer writes) decodes to exactly 3n offsets within +-32000 units, or is
+//    refused with a named check; it never allocates beyond what n points take.
 // Sources: tests/fuzz/fuzz_wire.cpp, transport/validate.cpp, transport/submap_codec.cpp.
 //   clang++ -std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -I. -I/usr/include/eigen3 \
-//     tests/fuzz/fuzz_wire.cpp transport/validate.cpp transport/submap_codec.cpp -o fuzz_wire
+//     tests/fuzz/fuzz_wire.cpp transport/validate.cpp transport/submap_codec.cpp -lzstd -o fuzz_wire
 //   ./fuzz_wire -max_total_time=60 -malloc_limit_mb=256
 #include <fuzzer/FuzzedDataProvider.h>
+#include <zstd.h>
 
 #include <cmath>
 #include <cstdint>
@@ -137,6 +142,10 @@ void reassemble(FuzzedDataProvider& in, const WireLimits& limits) {
       check(validate(c, limits).has_value());
       exercise(re.last_rejection());
     }
+    if (r == SubmapReassembler::Add::bad_payload) {
+      check(re.last_payload_error().has_value());
+      check(std::string(to_string(re.last_payload_error()->check)) != "unknown");
+    }
     if (r == SubmapReassembler::Add::accepted) {
       check(!validate(c, limits));
       check(re.chunks_received() == before + 1);
@@ -180,7 +189,11 @@ void round_trip(FuzzedDataProvider& in, const WireLimits& limits) {
     }
   }
   const uint32_t max_points = in.ConsumeBool() ? kMaxChunkPoints : in.ConsumeIntegralInRange<uint32_t>(1, kMaxChunkPoints);
-  const auto chunks = encode_submap(cloud, center, req.radius, req, max_points);
+  SubmapCoding coding;
+  coding.coding = static_cast<SphereCoding>(in.ConsumeIntegralInRange<int>(1, 4));
+  coding.voxel_m = in.ConsumeBool() ? 0.0 : in.ConsumeFloatingPointInRange<double>(0.0, 2.0);
+  coding.steps_per_voxel = in.ConsumeIntegralInRange<int>(0, 32);
+  const auto chunks = encode_submap(cloud, center, req.radius, req, max_points, coding);
   // More chunks than the largest sphere takes: only with a chunk size below the default.
   if (chunks.size() > max_sphere_chunks(limits)) {
     check(max_points < kMaxChunkPoints);
@@ -194,6 +207,46 @@ void round_trip(FuzzedDataProvider& in, const WireLimits& limits) {
     check(re.add(c) == SubmapReassembler::Add::accepted);
   }
   check(re.complete());
+  const frame::Cloud back = re.points();
+  check(back.size() == chunks.front().total_points);
+  // Within the radius, up to float rounding of map-frame coordinates (|centre| <= 1e6 m).
+  const double slack = 1e-6 * center.cwiseAbs().maxCoeff() * 4 + 1e-4;
+  for (const auto& p : back) check((p.cast<double>() - center).norm() <= req.radius + slack);
+}
+
+// A coded payload from the fuzzer's bytes: a header it chooses, then either raw bytes or a
+// zstd frame of raw bytes (so that the decoder's frame checks and varint parsing both see
+// fuzzer-controlled input).
+void decode_payload(FuzzedDataProvider& in) {
+  std::vector<uint8_t> b;
+  b.push_back(in.ConsumeIntegralInRange<uint8_t>(0, 5));  // coding, one beyond each end
+  b.push_back(in.ConsumeIntegral<uint8_t>());             // step
+  uint32_t n = in.ConsumeBool() ? in.ConsumeIntegralInRange<uint32_t>(0, 64) : in.ConsumeIntegral<uint32_t>() % (kMaxChunkPoints + 2);
+  while (n >= 0x80) b.push_back(static_cast<uint8_t>(n | 0x80)), n >>= 7;
+  b.push_back(static_cast<uint8_t>(n));
+  const bool framed = in.ConsumeBool();
+  const std::vector<uint8_t> body = in.ConsumeBytes<uint8_t>(in.ConsumeIntegralInRange<std::size_t>(0, 4096));
+  if (framed) {
+    std::vector<uint8_t> z(ZSTD_compressBound(body.size()));
+    const std::size_t zn = ZSTD_compress(z.data(), z.size(), body.data(), body.size(), 1);
+    if (ZSTD_isError(zn)) return;
+    b.insert(b.end(), z.begin(), z.begin() + static_cast<std::ptrdiff_t>(zn));
+  } else {
+    b.insert(b.end(), body.begin(), body.end());
+  }
+  b.resize(b.size() + in.ConsumeIntegralInRange<std::size_t>(0, 7), in.ConsumeBool() ? 0 : 1);
+  std::vector<int16_t> xyz((b.size() + 1) / 2);
+  for (std::size_t i = 0; i < b.size(); ++i)
+    xyz[i / 2] = static_cast<int16_t>(static_cast<uint16_t>(xyz[i / 2]) | (b[i] << (8 * (i % 2))));
+  const uint32_t total = in.ConsumeBool() ? 1000 : in.ConsumeIntegralInRange<uint32_t>(0, 1u << 20);
+  const DecodedChunk d = decode_chunk_payload(xyz, total, kMaxChunkPoints);
+  if (d.error) {
+    check(std::string(to_string(d.error->check)) != "unknown");
+    check(d.xyz.empty());
+    return;
+  }
+  check(d.xyz.size() % 3 == 0 && d.xyz.size() / 3 <= kMaxChunkPoints);
+  for (int16_t v : d.xyz) check(v >= -32000 && v <= 32000);
 }
 
 }  // namespace
@@ -201,7 +254,7 @@ void round_trip(FuzzedDataProvider& in, const WireLimits& limits) {
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   FuzzedDataProvider in(data, size);
   const WireLimits limits;
-  switch (in.ConsumeIntegralInRange<int>(0, 7)) {
+  switch (in.ConsumeIntegralInRange<int>(0, 8)) {
     case 0: {
       DescriptorBatch m;
       m.robot_id = any_string(in);
@@ -275,6 +328,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       break;
     }
     case 6: reassemble(in, limits); break;
+    case 7: decode_payload(in); break;
     default: round_trip(in, limits); break;
   }
   return 0;
