@@ -18,6 +18,7 @@
 #include "core/registration/gicp.hpp"
 #include "core/submap/voxel.hpp"
 #include "daemon/sphere_server.hpp"
+#include "sim/simulate.hpp"
 #include "transport/submap_codec.hpp"
 
 #include <benchmark/benchmark.h>
@@ -42,6 +43,7 @@ struct Candidate {
   SphereCoding coding = SphereCoding::morton_zstd;
   int steps_per_voxel = transport::kStepsPerVoxel;
   bool flat = false;  // every reply at 0.25 m, the refinement sphere too
+  int zstd_level = transport::kZstdLevel;
 };
 
 const std::vector<Candidate>& candidates() {
@@ -55,6 +57,7 @@ const std::vector<Candidate>& candidates() {
       {"morton_zstd_v/4", false, SphereCoding::morton_zstd, 4},
       {"morton_zstd_v/8", false, SphereCoding::morton_zstd, 8},
       {"morton_zstd_v/16", false, SphereCoding::morton_zstd, 16},
+      {"morton_v/8_zstd19", false, SphereCoding::morton_zstd, 8, false, 19},
   };
   return c;
 }
@@ -91,6 +94,7 @@ Reply send(const Candidate& c, const Cloud& points, const Eigen::Vector3d& centr
   coding.voxel_m = voxel;
   coding.coding = c.coding;
   coding.steps_per_voxel = c.steps_per_voxel;
+  coding.zstd_level = c.zstd_level;
   const auto chunks = transport::encode_submap(points, centre, radius, request(), transport::kMaxChunkPoints, coding);
   transport::SubmapReassembler re(1);
   for (const auto& k : chunks) {
@@ -251,35 +255,36 @@ void kitti_pairs() {
 
 // ---- descriptors --------------------------------------------------------------------
 
-void descriptors() {
-  if (!std::filesystem::exists(kData + "/balm/poses.txt")) return;
-  const Sequence seq = open_sequence(kData + "/balm");
-  const auto be = make_descriptor_backend({});
-  std::vector<Descriptor> f, q;
-  for (size_t k = 0; k < seq.size(); ++k) {
-    f.push_back(be->compute(load_scan(seq, k), seq.poses[k], {}));
-    Descriptor d;
-    d.q = unpack_q(pack_q(f.back().q)).values;
-    d.w = unpack_w(pack_w(f.back().w)).values;
-    q.push_back(d);
-  }
-  auto dist = [&](size_t i, size_t j) { return (seq.poses[i].translation() - seq.poses[j].translation()).norm(); };
-  auto recall = [&](const std::vector<Descriptor>& s, int& queries, int& h1, int& h5) {
+Descriptor packed(const Descriptor& d) {
+  Descriptor out;
+  out.q = unpack_q(pack_q(d.q)).values;
+  out.w = unpack_w(pack_w(d.w)).values;
+  return out;
+}
+
+// Recall@1/@5 of every query with a database place within near_m, and the yaw from w (float
+// vs packed) over pairs < 2 m apart: one line for one data set.
+void retrieval_figures(const char* name, const std::vector<Descriptor>& db, const std::vector<Eigen::Vector3d>& db_pos,
+                       const std::vector<Descriptor>& query, const std::vector<Eigen::Vector3d>& query_pos, double near_m,
+                       const DescriptorBackend& be) {
+  auto recall = [&](bool use_packed, int& queries, int& h1, int& h5) {
     queries = h1 = h5 = 0;
-    for (size_t b = 115; b < seq.size(); ++b) {
+    for (size_t b = 0; b < query.size(); ++b) {
       bool reachable = false;
-      for (size_t a = 0; a < 115; ++a) reachable |= dist(a, b) < 5.0;
+      for (const auto& p : db_pos) reachable |= (p - query_pos[b]).norm() < near_m;
       if (!reachable) continue;
       ++queries;
+      const Descriptor qb = use_packed ? packed(query[b]) : query[b];
       std::vector<std::pair<float, size_t>> ranked;
-      for (size_t a = 0; a < 115; ++a) {
+      for (size_t a = 0; a < db.size(); ++a) {
+        const Descriptor da = use_packed ? packed(db[a]) : db[a];
         float d2 = 0;
-        for (size_t i = 0; i < s[a].q.size(); ++i) d2 += (s[a].q[i] - s[b].q[i]) * (s[a].q[i] - s[b].q[i]);
+        for (size_t i = 0; i < da.q.size(); ++i) d2 += (da.q[i] - qb.q[i]) * (da.q[i] - qb.q[i]);
         ranked.emplace_back(d2, a);
       }
       std::sort(ranked.begin(), ranked.end());
-      for (size_t r = 0; r < 5; ++r)
-        if (dist(ranked[r].second, b) < 5.0) {
+      for (size_t r = 0; r < std::min<size_t>(5, ranked.size()); ++r)
+        if ((db_pos[ranked[r].second] - query_pos[b]).norm() < near_m) {
           h1 += r == 0;
           ++h5;
           break;
@@ -287,20 +292,57 @@ void descriptors() {
     }
   };
   int n = 0, f1 = 0, f5 = 0, q1 = 0, q5 = 0;
-  recall(f, n, f1, f5);
-  recall(q, n, q1, q5);
+  recall(false, n, f1, f5);
+  recall(true, n, q1, q5);
   std::vector<double> shift;
-  for (size_t i = 0; i < seq.size(); ++i)
-    for (size_t j = 0; j < seq.size(); ++j)
-      if (i != j && dist(i, j) < 2.0)
-        shift.push_back(std::abs(std::remainder(be->estimate_yaw(q[i], q[j]).yaw_rad - be->estimate_yaw(f[i], f[j]).yaw_rad,
-                                                2 * M_PI)) * 180 / M_PI);
-  std::printf("[ figures ] descriptors balm B->A (%d queries): recall@1 float %.3f packed %.3f, recall@5 float %.3f "
+  for (size_t i = 0; i < db.size(); ++i)
+    for (size_t j = 0; j < query.size(); ++j)
+      if ((db_pos[i] - query_pos[j]).norm() < 2.0) {
+        const double yf = be.estimate_yaw(db[i], query[j]).yaw_rad;
+        const double yq = be.estimate_yaw(packed(db[i]), packed(query[j])).yaw_rad;
+        shift.push_back(std::abs(std::remainder(yq - yf, 2 * M_PI)) * 180 / M_PI);
+      }
+  if (n == 0 || shift.empty()) return;
+  std::printf("[ figures ] descriptors %s (%d queries): recall@1 float %.3f packed %.3f, recall@5 float %.3f "
               "packed %.3f; yaw from packed w - float w over %zu pairs < 2 m: median %.3f max %.3f deg; "
               "q %zu -> %zu B, w %zu -> %zu B\n",
-              n, static_cast<double>(f1) / n, static_cast<double>(q1) / n, static_cast<double>(f5) / n,
+              name, n, static_cast<double>(f1) / n, static_cast<double>(q1) / n, static_cast<double>(f5) / n,
               static_cast<double>(q5) / n, shift.size(), median(shift), *std::max_element(shift.begin(), shift.end()),
-              4 * f[0].q.size(), packed_bytes(f[0].q.size()), 4 * f[0].w.size(), packed_bytes(f[0].w.size()));
+              4 * db[0].q.size(), packed_bytes(db[0].q.size()), 4 * db[0].w.size(), packed_bytes(db[0].w.size()));
+}
+
+void descriptors() {
+  const auto be = make_descriptor_backend({});
+  if (std::filesystem::exists(kData + "/balm/poses.txt")) {
+    const Sequence seq = open_sequence(kData + "/balm");
+    std::vector<Descriptor> f[2];
+    std::vector<Eigen::Vector3d> pos[2];
+    for (size_t k = 0; k < seq.size(); ++k) {
+      f[k >= 115].push_back(be->compute(load_scan(seq, k), seq.poses[k], {}));
+      pos[k >= 115].push_back(seq.poses[k].translation());
+    }
+    retrieval_figures("balm B->A", f[0], pos[0], f[1], pos[1], 5.0, *be);
+  }
+  // Two simulated robots sharing 40% of their path, vlp16 and os1-64 (world-frame positions).
+  sim::SimConfig c = sim::scenario_config("overlap", 21, 80);
+  c.sensors = {"vlp16", "os1-64"};
+  const sim::SimOutput s = sim::simulate(c);
+  std::vector<Descriptor> f[2];
+  std::vector<Eigen::Vector3d> pos[2];
+  for (size_t r = 0; r < 2; ++r) {
+    const sim::SimRobot& robot = s.robots[r];
+    SensorInfo sensor;
+    sensor.beams = robot.lidar.beams;
+    sensor.vfov_min_deg = robot.lidar.vfov_min_deg;
+    sensor.vfov_max_deg = robot.lidar.vfov_max_deg;
+    sensor.max_range_m = robot.lidar.max_range_m;
+    sensor.estimated = false;
+    for (size_t k = 0; k < robot.scans.size(); ++k) {
+      f[r].push_back(be->compute(robot.scans[k].points, robot.poses_gt[k], sensor));
+      pos[r].push_back(robot.T_world_sensor(k).translation());
+    }
+  }
+  retrieval_figures("sim overlap 2->1", f[0], pos[0], f[1], pos[1], 3.0, *be);
 }
 
 // ---- timings ------------------------------------------------------------------------
@@ -333,6 +375,7 @@ void BM_Encode(benchmark::State& state) {
   if (s.points.empty()) return state.SkipWithError("../shared/data/balm not found: skipping");
   transport::SubmapCoding coding;
   coding.voxel_m = s.voxel, coding.coding = c.coding, coding.steps_per_voxel = c.steps_per_voxel;
+  coding.zstd_level = c.zstd_level;
   std::size_t bytes = 0;
   for (auto _ : state) {
     const auto chunks = transport::encode_submap(s.points, s.centre, 25.0f, request(), transport::kMaxChunkPoints, coding);
@@ -361,8 +404,8 @@ void BM_Decode(benchmark::State& state) {
 }
 
 // Candidates 0..2 are the raw format and the flat policy: only the coded ones are timed.
-BENCHMARK(BM_Encode)->DenseRange(3, 8)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Decode)->DenseRange(3, 8)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Encode)->DenseRange(3, 9)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Decode)->DenseRange(3, 9)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

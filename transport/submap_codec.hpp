@@ -21,8 +21,12 @@
 //    the voxel the points were thinned to, and falls back to bitpack when a coding would
 //    not beat it: bitpack at step >= 2 is at most 15 bits an axis, so a coded chunk is
 //    never larger than the raw one (what validate(SubmapChunk) allows).
-// The coding was chosen by bench/bench_bytes.cpp (bytes and GICP accuracy, decoded vs raw
-// spheres on balm and KITTI); the decoder accepts every coding.
+// morton_zstd is the default: on the balm merges and the KITTI pairs (bench/bench_bytes.cpp,
+// merges run on the decoded spheres) it took the fewest bytes (about 1.6 B a point at v/8,
+// delta_zstd 1.7, quant_zstd 3.6, bitpack 3.8, raw 6) at the raw spheres' accuracy. Sorted
+// points make the entropy coder's job: the sphere is an octree walked in Morton order, and
+// a delta of Morton codes is the path from one occupied cell to the next. The decoder
+// accepts every coding.
 //
 // The decoder treats the payload as hostile: every count, size and the zstd frame's
 // declared content size are checked against what the header allows before anything is
@@ -54,8 +58,8 @@ constexpr uint32_t kMinCodedPoints = 16;
 // and below the 2 cm the balm poses agree to. bench/bench_bytes.cpp measured 4, 8 and 16.
 constexpr int kStepsPerVoxel = 8;
 
-// zstd level: 3 encodes a 25 m sphere in a few ms on the responder; higher levels saved
-// little on quantised points (bench/bench_bytes.cpp).
+// zstd level: 3 encodes a 25 m sphere in a few ms on the responder (bench/bench_bytes.cpp
+// times it against level 19).
 constexpr int kZstdLevel = 3;
 
 enum class SphereCoding : uint8_t {
