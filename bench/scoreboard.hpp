@@ -1,0 +1,421 @@
+// The merge-quality scoreboard (issue 13): groups of merges with known truth, each counted
+// as recall (merged within the group's tolerance, over the cases that truly overlap), wrong
+// merges, and the median and p90 of the errors of what merged. One header for the full
+// command (bench/bench_scoreboard.cpp) and its short form in the tests
+// (tests/test_scoreboard_short.cpp, tests/test_scoreboard_sweeps.cpp), so both judge alike.
+//
+// Groups:
+//   balm-same, balm-own16, balm-peer16, balm-far: two-robot splits of the real balm sequence
+//     at a random seam, random roles, the peer's frame moved by a random yaw in [-180, 180)
+//     and up to 100 m; own or peer thinned to 16 beams (+-15 deg); or keyframes dropped from
+//     one side until the nearest cross-robot keyframes are 4-6 m apart.
+//   drift-0.5%, drift-1%: the simulator's odometry drift, two robots, 30 % shared path. The
+//     error is against the start-frame truth, allowed to be as far off as the drift makes
+//     the two maps at the matched keyframes (plus the group tolerance).
+//   gallery: the simulator's gallery mode (no shared trajectory point).
+//   sweep-*: every ordered robot pair and own/peer prefix of a simulated run (what a daemon
+//     holds while the robots explore); a pair truly overlaps when some peer keyframe's
+//     sphere shares at least half its volume with an own keyframe's (ground truth).
+#pragma once
+
+#include "core/io/sequence.hpp"
+#include "core/pipeline/offline.hpp"
+#include "core/scan/sensor.hpp"
+#include "sim/simulate.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <random>
+#include <string>
+#include <unordered_set>
+#include <vector>
+
+namespace frame::scoreboard {
+
+// A merge further off than this is a wrong merge: the failure that must never happen.
+constexpr double kWrongTranslationM = 1.0;
+constexpr double kWrongRotationDeg = 2.0;
+
+// Two equal spheres of radius r share half their volume when their centres are 0.695 r
+// apart: (4r + d)(2r - d)^2 / (16 r^3) = 1/2.
+constexpr double kHalfVolumeFraction = 0.695;
+
+struct CaseResult {
+  std::string label;
+  bool overlaps = true;          // ground truth says the two sides share a place
+  MergeStatus status = MergeStatus::NoOverlap;
+  double te = 0, re = 0;         // error against the truth the group judges by (m, deg)
+  double allow_t = 0, allow_r = 0;  // within this is right
+  bool right = false, wrong = false;
+  std::string reason;
+  std::vector<std::string> hypotheses;  // one line each, for --diagnose
+};
+
+struct GroupResult {
+  std::string name;
+  double tol_t = 0.2, tol_r = 1.0;
+  std::vector<CaseResult> cases;
+
+  int overlapping() const { return count([](const CaseResult& c) { return c.overlaps; }); }
+  int right() const { return count([](const CaseResult& c) { return c.overlaps && c.right; }); }
+  int wrong() const { return count([](const CaseResult& c) { return c.wrong; }); }
+  int merged() const { return count([](const CaseResult& c) { return c.status == MergeStatus::Merged; }); }
+  double recall() const { return overlapping() ? static_cast<double>(right()) / overlapping() : 0.0; }
+  // Quantile q of the errors of the merged cases (translation or rotation).
+  double quantile(bool rotation, double q) const {
+    std::vector<double> v;
+    for (const CaseResult& c : cases)
+      if (c.status == MergeStatus::Merged) v.push_back(rotation ? c.re : c.te);
+    if (v.empty()) return NAN;
+    std::sort(v.begin(), v.end());
+    const double k = std::max(0.0, std::ceil(q * static_cast<double>(v.size())) - 1.0);
+    return v[std::min(v.size() - 1, static_cast<size_t>(k))];
+  }
+  int count(const std::function<bool(const CaseResult&)>& f) const {
+    return static_cast<int>(std::count_if(cases.begin(), cases.end(), f));
+  }
+};
+
+inline void print_header() {
+  std::printf("%-14s %7s %9s %7s %6s %6s %17s %17s %s\n", "group", "cases", "overlap", "right", "recall", "wrong",
+              "median T_e/R_e", "p90 T_e/R_e", "tolerance");
+}
+
+inline void print_group(const GroupResult& g) {
+  std::printf("%-14s %7zu %9d %7d %5.0f%% %6d %8.3f m/%5.2f° %8.3f m/%5.2f° %.2f m / %.1f deg%s\n", g.name.c_str(),
+              g.cases.size(), g.overlapping(), g.right(), 100.0 * g.recall(), g.wrong(), g.quantile(false, 0.5),
+              g.quantile(true, 0.5), g.quantile(false, 0.9), g.quantile(true, 0.9), g.tol_t, g.tol_r,
+              g.name.rfind("drift", 0) == 0 ? " + the drift at the match" : "");
+  std::fflush(stdout);
+}
+
+inline bool& diagnose() {
+  static bool on = false;
+  return on;
+}
+
+inline void print_case(const GroupResult& g, const CaseResult& c) {
+  if (diagnose() && !c.right)
+    for (const std::string& h : c.hypotheses) std::printf("    %s\n", h.c_str());
+  if (c.status == MergeStatus::Merged)
+    std::printf("  %s %s: T_e %.3f m R_e %.2f deg (allowed %.2f m / %.2f deg)%s%s\n", g.name.c_str(),
+                c.label.c_str(), c.te, c.re, c.allow_t, c.allow_r, c.right ? "" : " NOT RIGHT",
+                c.wrong ? " WRONG" : "");
+  else
+    std::printf("  %s %s: no_overlap%s (%s)\n", g.name.c_str(), c.label.c_str(), c.overlaps ? "" : " (truly none)",
+                c.reason.c_str());
+  std::fflush(stdout);
+}
+
+// Judges a merge against one truth: right within (allow_t, allow_r), wrong beyond the
+// wrong-merge bounds.
+inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, double allow_t, double allow_r) {
+  for (const Hypothesis& h : m.hypotheses) {
+    char buf[320];
+    std::snprintf(buf, sizeof buf,
+                  "%s own %d peer %d d_q %.3f yaw %.1f: T_e %.2f m R_e %.2f deg, rmse %.3f inl %.2f surf %.3f eig %.2f "
+                  "path %zu/%zu pts %zu/%zu %s",
+                  h.confirmation ? "confirm" : "cand", h.own_keyframe, h.peer_keyframe, h.descriptor_distance,
+                  h.yaw_deg, translation_error(truth, h.T_own_peer), rotation_error_deg(truth, h.T_own_peer),
+                  h.quality.rmse_m, h.quality.inlier_ratio, h.quality.surface_rms_m, h.quality.min_eigenvalue,
+                  h.quality.path_collisions, h.quality.path_samples, h.own_points, h.peer_points,
+                  h.passes ? "pass" : h.failed.c_str());
+    c.hypotheses.push_back(buf);
+  }
+  c.status = m.status;
+  c.reason = m.reason;
+  c.allow_t = allow_t, c.allow_r = allow_r;
+  if (m.status != MergeStatus::Merged) return;
+  c.te = translation_error(truth, m.T_own_peer);
+  c.re = rotation_error_deg(truth, m.T_own_peer);
+  c.right = c.te <= allow_t && c.re <= allow_r;
+  c.wrong = c.te > kWrongTranslationM || c.re > kWrongRotationDeg;
+}
+
+// ---------------------------------------------------------------------------- balm
+
+enum class BalmKind { Same, Own16, Peer16, Far };
+
+inline const char* balm_name(BalmKind k) {
+  switch (k) {
+    case BalmKind::Same: return "balm-same";
+    case BalmKind::Own16: return "balm-own16";
+    case BalmKind::Peer16: return "balm-peer16";
+    case BalmKind::Far: return "balm-far";
+  }
+  return "?";
+}
+
+// Every scan of the sequence, described once for the 64-beam sensor and once thinned to
+// 16 beams: descriptors depend only on a keyframe's roll and pitch, which no split or
+// reframing changes, so the splits only rebuild the maps.
+struct BalmData {
+  std::vector<Pose> poses;  // T_world_sensor
+  std::vector<Cloud> scans, scans16;
+  std::vector<Descriptor> d64, d16;
+};
+
+inline BalmData load_balm(const std::string& dir, const DescriptorBackend& backend) {
+  const Sequence seq = open_sequence(dir);
+  BalmData b;
+  const size_t n = seq.poses.size();
+  b.poses = seq.poses;
+  b.scans.resize(n), b.scans16.resize(n), b.d64.resize(n), b.d16.resize(n);
+#pragma omp parallel for schedule(dynamic)
+  for (size_t k = 0; k < n; ++k) {
+    b.scans[k] = load_scan(seq, k);
+    b.scans16[k] = thin_to_beams(b.scans[k], 16, -15.0, 15.0);
+    b.d64[k] = backend.compute(b.scans[k], b.poses[k], SensorInfo{});
+    b.d16[k] = backend.compute(b.scans16[k], b.poses[k], SensorInfo{});
+  }
+  return b;
+}
+
+// One robot of a split: keyframes `ids` (in order), 16 beams or 64, in the frame
+// X * inv(L_first), L_first the levelled frame of its first scan (as a LIO SLAM's).
+inline RobotMap balm_robot(const BalmData& b, const std::vector<size_t>& ids, bool thin, const Pose& X) {
+  RobotMap r;
+  r.map = VoxelMap(0.1);
+  const Pose frame = X * leveled_frame(b.poses[ids.front()]).inverse();
+  for (size_t k : ids) {
+    const Pose T = frame * b.poses[k];
+    r.map.insert(thin ? b.scans16[k] : b.scans[k], T);
+    r.keyframes.push_back({static_cast<int>(k), T, thin ? b.d16[k] : b.d64[k]});
+  }
+  return r;
+}
+
+inline Pose random_frame(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> yaw(-M_PI, M_PI), unit(-1.0, 1.0);
+  Eigen::Vector3d t;
+  do t = Eigen::Vector3d(unit(rng), unit(rng), 0.0); while (t.norm() > 1.0);
+  t *= 100.0;
+  t.z() = 5.0 * unit(rng);
+  Pose X = Pose::Identity();
+  X.linear() = Rz(yaw(rng));
+  X.translation() = t;
+  return X;
+}
+
+inline double nearest_between(const BalmData& b, const std::vector<size_t>& s, const std::vector<size_t>& t) {
+  double best = INFINITY;
+  for (size_t i : s)
+    for (size_t j : t) best = std::min(best, (b.poses[i].translation() - b.poses[j].translation()).norm());
+  return best;
+}
+
+// Fraction of the peer's 0.5 m voxels (world frame) that the own side also holds: the
+// ground truth of "these two maps share a place".
+inline double shared_voxels(const BalmData& b, const std::vector<size_t>& own, const std::vector<size_t>& peer,
+                            bool own16, bool peer16) {
+  auto voxels = [&](const std::vector<size_t>& ids, bool thin) {
+    std::unordered_set<uint64_t> v;
+    for (size_t k : ids) {
+      const Eigen::Isometry3f T = b.poses[k].cast<float>();
+      for (const auto& p : thin ? b.scans16[k] : b.scans[k]) v.insert(voxel_key(T * p, 2.0f));
+    }
+    return v;
+  };
+  const auto o = voxels(own, own16), p = voxels(peer, peer16);
+  size_t shared = 0;
+  for (uint64_t k : p) shared += o.count(k);
+  return p.empty() ? 0.0 : static_cast<double>(shared) / p.size();
+}
+
+struct BalmSplit {
+  std::vector<size_t> own, peer;
+  bool own16 = false, peer16 = false;
+  Pose X = Pose::Identity();  // the peer's frame moved: p_moved = X * p_peer
+  std::string label;
+};
+
+// A random split of kind k: a seam in [30, n - 30), A before it and B after, roles at
+// random. For Far, the keyframes of one side (at random) within d of the other side are
+// dropped, d uniform in [4, 6) m, and the split is redrawn unless the nearest cross-robot
+// keyframes end up 4-6 m apart with >= 20 keyframes left.
+inline BalmSplit random_balm_split(const BalmData& b, BalmKind kind, std::mt19937_64& rng) {
+  const size_t n = b.poses.size();
+  for (;;) {
+    std::uniform_int_distribution<size_t> seam_d(30, n - 30);
+    const size_t seam = seam_d(rng);
+    const bool a_is_own = std::uniform_int_distribution<int>(0, 1)(rng) == 1;
+    std::vector<size_t> A, B;
+    for (size_t k = 0; k < n; ++k) (k < seam ? A : B).push_back(k);
+    BalmSplit s;
+    s.own = a_is_own ? A : B;
+    s.peer = a_is_own ? B : A;
+    s.own16 = kind == BalmKind::Own16;
+    s.peer16 = kind == BalmKind::Peer16;
+    s.X = random_frame(rng);
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "seam %zu, own %s", seam, a_is_own ? "A" : "B");
+    s.label = buf;
+    if (kind == BalmKind::Far) {
+      const double d = std::uniform_real_distribution<double>(4.0, 6.0)(rng);
+      const bool thin_peer = std::uniform_int_distribution<int>(0, 1)(rng) == 1;
+      std::vector<size_t>& cut = thin_peer ? s.peer : s.own;
+      const std::vector<size_t>& other = thin_peer ? s.own : s.peer;
+      std::vector<size_t> kept;
+      for (size_t k : cut)
+        if (nearest_between(b, {k}, other) >= d) kept.push_back(k);
+      cut = kept;
+      if (cut.size() < 20) continue;
+      const double nearest = nearest_between(b, s.own, s.peer);
+      if (nearest < 4.0 || nearest > 6.0) continue;
+      std::snprintf(buf, sizeof buf, ", %s dropped to %zu keyframes, nearest %.2f m", thin_peer ? "peer" : "own",
+                    cut.size(), nearest);
+      s.label += buf;
+    }
+    // A split whose sides share less than this of the peer's voxels is not a case of the
+    // group (balm's figure-eight makes this rare).
+    if (shared_voxels(b, s.own, s.peer, s.own16, s.peer16) < 0.2) continue;
+    return s;
+  }
+}
+
+inline GroupResult run_balm_group(const BalmData& b, BalmKind kind, int cases, uint64_t seed,
+                                  const DescriptorBackend& backend, const MergeConfig& config, bool verbose) {
+  GroupResult g;
+  g.name = balm_name(kind);
+  g.tol_t = 0.20, g.tol_r = 1.0;
+  std::mt19937_64 rng(seed);
+  for (int i = 0; i < cases; ++i) {
+    const BalmSplit s = random_balm_split(b, kind, rng);
+    const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
+    const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
+    const Pose L_own = leveled_frame(b.poses[s.own.front()]), L_peer = leveled_frame(b.poses[s.peer.front()]);
+    const Pose truth = L_own.inverse() * L_peer * s.X.inverse();
+    const MergeOutcome m = merge_robot_maps(own, peer, backend, config);
+    CaseResult c;
+    c.label = s.label;
+    judge(c, m, truth, g.tol_t, g.tol_r);
+    g.cases.push_back(c);
+    if (verbose) print_case(g, c);
+  }
+  return g;
+}
+
+// ---------------------------------------------------------------------------- simulator
+
+// Robot r's side after its first n keyframes, with the poses it wrote (drift included).
+inline RobotMap sim_robot(const sim::SimOutput& s, size_t r, const DescriptorBackend& backend, size_t n = SIZE_MAX) {
+  const sim::SimRobot& robot = s.robots[r];
+  const std::vector<Pose> poses(robot.poses.begin(), robot.poses.begin() + std::min(n, robot.poses.size()));
+  SensorInfo sensor;
+  sensor.beams = robot.lidar.beams;
+  sensor.vfov_min_deg = robot.lidar.vfov_min_deg;
+  sensor.vfov_max_deg = robot.lidar.vfov_max_deg;
+  sensor.max_range_m = robot.lidar.max_range_m;
+  sensor.estimated = false;
+  return build_robot_map([&](size_t k) { return robot.scans[k].points; }, poses, sensor, backend, {});
+}
+
+// Whether robot a's first na keyframes and robot b's first nb share a place: a keyframe
+// pair whose spheres of radius r share at least half their volume (exact positions).
+inline bool truly_overlap(const sim::SimOutput& s, size_t a, size_t na, size_t b, size_t nb, double r) {
+  const double d = kHalfVolumeFraction * r;
+  for (size_t i = 0; i < std::min(na, s.robots[a].poses_gt.size()); ++i)
+    for (size_t j = 0; j < std::min(nb, s.robots[b].poses_gt.size()); ++j)
+      if ((s.robots[a].T_world_sensor(i).translation() - s.robots[b].T_world_sensor(j).translation()).norm() <= d)
+        return true;
+  return false;
+}
+
+// The map-to-map transform that the drifted maps really have at own keyframe i and peer
+// keyframe j: own drifted <- own exact <- world <- peer exact <- peer drifted.
+inline Pose local_truth(const sim::SimOutput& s, size_t own, int i, size_t peer, int j) {
+  const sim::SimRobot &o = s.robots[own], &p = s.robots[peer];
+  return o.poses[i] * o.poses_gt[i].inverse() * sim::ground_truth_between(s, own, peer) * p.poses_gt[j] *
+         p.poses[j].inverse();
+}
+
+// Two-robot simulated runs, one case each seed (own = robot 1, peer = robot 2). With drift
+// the error is against the start-frame truth, allowed as much more as the local truth at
+// the matched keyframes differs from it; a merge is wrong when it is off the local truth,
+// at the matched peer keyframe, by more than the wrong-merge bounds.
+inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& base, const std::vector<uint64_t>& seeds,
+                                 double tol_t, double tol_r, const DescriptorBackend& backend,
+                                 const MergeConfig& config, bool verbose) {
+  GroupResult g;
+  g.name = name;
+  g.tol_t = tol_t, g.tol_r = tol_r;
+  for (uint64_t seed : seeds) {
+    sim::SimConfig c = base;
+    c.seed = seed;
+    const sim::SimOutput s = sim::simulate(c);
+    const RobotMap own = sim_robot(s, 0, backend), peer = sim_robot(s, 1, backend);
+    const Pose truth = sim::ground_truth_between(s, 0, 1);
+    const MergeOutcome m = merge_robot_maps(own, peer, backend, config);
+    CaseResult cr;
+    cr.label = "seed " + std::to_string(seed);
+    cr.overlaps = truly_overlap(s, 0, SIZE_MAX, 1, SIZE_MAX, config.sphere.r);
+    double allow_t = tol_t, allow_r = tol_r;
+    if (m.status == MergeStatus::Merged && c.drift > 0) {
+      const Pose local = local_truth(s, 0, m.match.own_keyframe, 1, m.match.peer_keyframe);
+      allow_t += translation_error(truth, local);
+      allow_r += rotation_error_deg(truth, local);
+    }
+    judge(cr, m, truth, allow_t, allow_r);
+    if (m.status == MergeStatus::Merged && c.drift > 0) {
+      const Pose local = local_truth(s, 0, m.match.own_keyframe, 1, m.match.peer_keyframe);
+      const Eigen::Vector3d at = s.robots[1].poses[m.match.peer_keyframe].translation();
+      cr.wrong = (local * at - m.T_own_peer * at).norm() > kWrongTranslationM ||
+                 rotation_error_deg(local, m.T_own_peer) > kWrongRotationDeg;
+    }
+    g.cases.push_back(cr);
+    if (verbose) print_case(g, cr);
+  }
+  return g;
+}
+
+// Every ordered robot pair, every own/peer prefix of one simulated run, appended to g.
+inline void sweep_prefixes(GroupResult& g, const sim::SimOutput& s, const std::vector<size_t>& prefixes,
+                           const DescriptorBackend& backend, const MergeConfig& config, bool verbose,
+                           const std::string& tag) {
+  const size_t n = s.robots.size();
+  std::vector<std::vector<RobotMap>> maps(n);
+  for (size_t r = 0; r < n; ++r)
+    for (size_t k : prefixes) maps[r].push_back(sim_robot(s, r, backend, k));
+  for (size_t own = 0; own < n; ++own)
+    for (size_t peer = 0; peer < n; ++peer) {
+      if (own == peer) continue;
+      const Pose truth = sim::ground_truth_between(s, own, peer);
+      for (size_t i = 0; i < prefixes.size(); ++i)
+        for (size_t j = 0; j < prefixes.size(); ++j) {
+          CaseResult c;
+          c.label = tag + " robot" + std::to_string(own + 1) + "[0," + std::to_string(prefixes[i]) + ") <- robot" +
+                    std::to_string(peer + 1) + "[0," + std::to_string(prefixes[j]) + ")";
+          c.overlaps = truly_overlap(s, own, prefixes[i], peer, prefixes[j], config.sphere.r);
+          judge(c, merge_robot_maps(maps[own][i], maps[peer][j], backend, config), truth, g.tol_t, g.tol_r);
+          g.cases.push_back(c);
+          if (verbose && (c.status == MergeStatus::Merged || c.overlaps)) print_case(g, c);
+        }
+    }
+}
+
+inline sim::SimConfig sweep_config(uint64_t seed, sim::WorldType world, int robots, int keyframes) {
+  sim::SimConfig c;
+  c.seed = seed;
+  c.robots = robots;
+  c.sensors = {"vlp16", "os1-64", "vlp16-hires"};
+  c.keyframes = keyframes;
+  c.overlap = 0.4;
+  c.world.type = world;
+  return c;
+}
+
+// The drift and gallery groups' simulator settings: the CLI's defaults but for the mode,
+// the drift and a shorter run (two robots, 30 % shared path).
+inline sim::SimConfig pair_config(double drift, sim::PathMode mode, int keyframes) {
+  sim::SimConfig c;
+  c.robots = 2;
+  c.keyframes = keyframes;
+  c.overlap = 0.3;
+  c.drift = drift;
+  c.mode = mode;
+  return c;
+}
+
+}  // namespace frame::scoreboard

@@ -1,0 +1,81 @@
+// The short form of the merge-quality scoreboard (bench/bench_scoreboard, issue 13): a few
+// cases of every group, each asserting the issue's recall target as a fraction and no
+// wrong merge. The full groups (20 cases each) run with `bench/bench_scoreboard`.
+// Its seeds are not the full scoreboard's default, nor the other tests'.
+#include "bench/scoreboard.hpp"
+#include "test_util.hpp"
+
+#include <cmath>
+
+namespace frame {
+namespace {
+
+using namespace scoreboard;
+
+constexpr uint64_t kSeed = 7713;
+
+// At least floor(target * cases) of the truly overlapping cases merged right, none wrong.
+void expect_group(const GroupResult& g, double target) {
+  print_header();
+  print_group(g);
+  for (const CaseResult& c : g.cases)
+    EXPECT_FALSE(c.wrong) << g.name << " " << c.label << ": a wrong merge, T_e " << c.te << " m, R_e " << c.re
+                          << " deg";
+  ASSERT_GT(g.overlapping(), 0) << g.name << ": no case overlaps, nothing tested";
+  EXPECT_GE(g.right(), static_cast<int>(std::floor(target * g.overlapping() + 1e-9)))
+      << g.name << ": recall " << g.right() << "/" << g.overlapping() << " below the target " << target;
+}
+
+const BalmData& balm(const DescriptorBackend& backend) {
+  static const BalmData b = load_balm(test::data_path("balm"), backend);
+  return b;
+}
+
+class ScoreboardBalm : public ::testing::TestWithParam<BalmKind> {};
+
+TEST_P(ScoreboardBalm, RecallAndNeverWrong) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  const auto backend = make_descriptor_backend({});
+  const BalmKind kind = GetParam();
+  // Issue 13: 19/20 for one sensor and either side thinned, 18/20 with keyframes 4-6 m apart.
+  const double target = kind == BalmKind::Far ? 0.90 : 0.95;
+  expect_group(run_balm_group(balm(*backend), kind, 4, kSeed + static_cast<int>(kind), *backend, {}, true), target);
+}
+
+INSTANTIATE_TEST_SUITE_P(Groups, ScoreboardBalm,
+                         ::testing::Values(BalmKind::Same, BalmKind::Own16, BalmKind::Peer16, BalmKind::Far),
+                         [](const auto& info) {
+                           switch (info.param) {
+                             case BalmKind::Same: return std::string("Same");
+                             case BalmKind::Own16: return std::string("Own16Beams");
+                             case BalmKind::Peer16: return std::string("Peer16Beams");
+                             case BalmKind::Far: return std::string("Keyframes4to6mApart");
+                           }
+                           return std::string("Unknown");
+                         });
+
+// Issue 13: drift 0.5 % at least 18/20, 1 % at least 15/20 (error within the drift at the
+// matched keyframes), gallery 15/20 within 0.10 m / 0.5 deg.
+TEST(ScoreboardSim, Drift05Percent) {
+  const auto backend = make_descriptor_backend({});
+  expect_group(run_sim_pairs("drift-0.5%", pair_config(0.005, sim::PathMode::Overlap, 150), {kSeed, kSeed + 1, kSeed + 2},
+                             0.20, 1.0, *backend, {}, true),
+               0.90);
+}
+
+TEST(ScoreboardSim, Drift1Percent) {
+  const auto backend = make_descriptor_backend({});
+  expect_group(run_sim_pairs("drift-1%", pair_config(0.01, sim::PathMode::Overlap, 150), {kSeed + 3, kSeed + 4, kSeed + 5},
+                             0.20, 1.0, *backend, {}, true),
+               0.75);
+}
+
+TEST(ScoreboardSim, Gallery) {
+  const auto backend = make_descriptor_backend({});
+  expect_group(run_sim_pairs("gallery", pair_config(0.0, sim::PathMode::Gallery, 150), {kSeed + 6, kSeed + 7, kSeed + 8},
+                             0.10, 0.5, *backend, {}, true),
+               0.75);
+}
+
+}  // namespace
+}  // namespace frame
