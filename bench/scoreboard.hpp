@@ -42,6 +42,9 @@ constexpr double kWrongRotationDeg = 2.0;
 // apart: (4r + d)(2r - d)^2 / (16 r^3) = 1/2.
 constexpr double kHalfVolumeFraction = 0.695;
 
+// A candidate pairs the same place when the truth puts its keyframes this close.
+constexpr double kPlaceM = 5.0;
+
 struct CaseResult {
   std::string label;
   bool overlaps = true;          // ground truth says the two sides share a place
@@ -49,6 +52,10 @@ struct CaseResult {
   double te = 0, re = 0;         // error against the truth the group judges by (m, deg)
   double allow_t = 0, allow_r = 0;  // within this is right
   bool right = false, wrong = false;
+  // Retrieval: a refined candidate paired keyframes of the same place (the truth maps the
+  // peer keyframe within kPlaceM of the own one). Without one, verification had nothing
+  // right to accept; with one and no merge, verification (or the fit) refused it.
+  bool place_found = false;
   std::string reason;
   std::vector<std::string> hypotheses;  // one line each, for --diagnose
 };
@@ -61,6 +68,7 @@ struct GroupResult {
   int overlapping() const { return count([](const CaseResult& c) { return c.overlaps; }); }
   int right() const { return count([](const CaseResult& c) { return c.overlaps && c.right; }); }
   int wrong() const { return count([](const CaseResult& c) { return c.wrong; }); }
+  int place_found() const { return count([](const CaseResult& c) { return c.overlaps && c.place_found; }); }
   int merged() const { return count([](const CaseResult& c) { return c.status == MergeStatus::Merged; }); }
   double recall() const { return overlapping() ? static_cast<double>(right()) / overlapping() : 0.0; }
   // Quantile q of the errors of the merged cases (translation or rotation).
@@ -79,13 +87,13 @@ struct GroupResult {
 };
 
 inline void print_header() {
-  std::printf("%-14s %7s %9s %7s %6s %6s %17s %17s %s\n", "group", "cases", "overlap", "right", "recall", "wrong",
+  std::printf("%-15s %5s %7s %6s %6s %6s %6s %17s %17s %s\n", "group", "cases", "overlap", "place", "right", "recall", "wrong",
               "median T_e/R_e", "p90 T_e/R_e", "tolerance");
 }
 
 inline void print_group(const GroupResult& g) {
-  std::printf("%-14s %7zu %9d %7d %5.0f%% %6d %8.3f m/%5.2f° %8.3f m/%5.2f° %.2f m / %.1f deg%s\n", g.name.c_str(),
-              g.cases.size(), g.overlapping(), g.right(), 100.0 * g.recall(), g.wrong(), g.quantile(false, 0.5),
+  std::printf("%-15s %5zu %7d %6d %6d %5.0f%% %6d %8.3f m/%5.2f° %8.3f m/%5.2f° %.2f m / %.1f deg%s\n", g.name.c_str(),
+              g.cases.size(), g.overlapping(), g.place_found(), g.right(), 100.0 * g.recall(), g.wrong(), g.quantile(false, 0.5),
               g.quantile(true, 0.5), g.quantile(false, 0.9), g.quantile(true, 0.9), g.tol_t, g.tol_r,
               g.name.rfind("drift", 0) == 0 ? " + the drift at the match" : "");
   std::fflush(stdout);
@@ -123,6 +131,7 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
                   h.quality.path_collisions, h.quality.path_samples, h.own_points, h.peer_points,
                   h.passes ? "pass" : h.failed.c_str());
     c.hypotheses.push_back(buf);
+    if (!h.confirmation && (truth * h.peer_position - h.own_position).norm() <= kPlaceM) c.place_found = true;
   }
   c.status = m.status;
   c.reason = m.reason;
