@@ -79,19 +79,19 @@ int main(int argc, char** argv) {
   }
 
   // Simulator seeds: from the scoreboard seed, far from the tests' (5-21).
-  auto sim_seeds = [&](uint64_t group) {
+  auto sim_seeds = [&](uint64_t group, int n) {
     std::vector<uint64_t> s;
-    for (int i = 0; i < cases; ++i) s.push_back(1000 + (seed % 1000) * 100 + group * 10000 + i);
+    for (int i = 0; i < n; ++i) s.push_back(1000 + (seed % 1000) * 100 + group * 10000 + i);
     return s;
   };
   if (groups.count("drift-0.5%"))
-    done(run_sim_pairs("drift-0.5%", pair_config(0.005, sim::PathMode::Overlap, 150), sim_seeds(1), 0.20, 1.0,
+    done(run_sim_pairs("drift-0.5%", pair_config(0.005, sim::PathMode::Overlap, 120), sim_seeds(1, cases), 0.20, 1.0,
                        *backend, config, verbose));
   if (groups.count("drift-1%"))
-    done(run_sim_pairs("drift-1%", pair_config(0.01, sim::PathMode::Overlap, 150), sim_seeds(2), 0.20, 1.0, *backend,
+    done(run_sim_pairs("drift-1%", pair_config(0.01, sim::PathMode::Overlap, 120), sim_seeds(2, cases), 0.20, 1.0, *backend,
                        config, verbose));
   if (groups.count("gallery"))
-    done(run_sim_pairs("gallery", pair_config(0.0, sim::PathMode::Gallery, 150), sim_seeds(3), 0.10, 0.5, *backend,
+    done(run_sim_pairs("gallery", pair_config(0.0, sim::PathMode::Gallery, 120), sim_seeds(3, cases), 0.10, 0.5, *backend,
                        config, verbose));
 
   // The sweeps: a few runs each (a run is many prefix pairs), 0.10 m / 0.5 deg as the
@@ -99,14 +99,14 @@ int main(int argc, char** argv) {
   const int runs = std::max(1, cases / 10);
   if (groups.count("sweep-mine")) {
     GroupResult g{"sweep-mine", 0.10, 0.5, {}};
-    for (uint64_t s : std::vector<uint64_t>(sim_seeds(4).begin(), sim_seeds(4).begin() + runs))
+    for (uint64_t s : sim_seeds(4, runs))
       sweep_prefixes(g, sim::simulate(sweep_config(s, sim::WorldType::Mine, 3, 120)), {20, 40, 60, 80, 120}, *backend,
                      config, verbose, "seed " + std::to_string(s));
     done(g);
   }
   if (groups.count("sweep-grid")) {
     GroupResult g{"sweep-grid", 0.10, 0.5, {}};
-    for (uint64_t s : std::vector<uint64_t>(sim_seeds(5).begin(), sim_seeds(5).begin() + runs))
+    for (uint64_t s : sim_seeds(5, runs))
       sweep_prefixes(g, sim::simulate(sweep_config(s, sim::WorldType::Corridors, 3, 120)), {20, 60, 100}, *backend,
                      config, verbose, "seed " + std::to_string(s));
     done(g);
@@ -114,7 +114,7 @@ int main(int argc, char** argv) {
   if (groups.count("sweep-corridors")) {
     // Two robots, whole runs both ways (as tests/test_merge_sim's SelfSimilarCorridors).
     GroupResult g{"sweep-corridors", 0.10, 0.5, {}};
-    for (uint64_t s : std::vector<uint64_t>(sim_seeds(6).begin(), sim_seeds(6).begin() + std::max(1, cases / 2))) {
+    for (uint64_t s : sim_seeds(6, std::max(1, cases / 2))) {
       sim::SimConfig c = sweep_config(s, sim::WorldType::Corridors, 2, 120);
       c.sensors = {"vlp16", "os1-64"};
       sweep_prefixes(g, sim::simulate(c), {120}, *backend, config, verbose, "seed " + std::to_string(s));

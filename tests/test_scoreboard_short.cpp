@@ -58,21 +58,21 @@ INSTANTIATE_TEST_SUITE_P(Groups, ScoreboardBalm,
 // matched keyframes), gallery 15/20 within 0.10 m / 0.5 deg.
 TEST(ScoreboardSim, Drift05Percent) {
   const auto backend = make_descriptor_backend({});
-  expect_group(run_sim_pairs("drift-0.5%", pair_config(0.005, sim::PathMode::Overlap, 150), {kSeed, kSeed + 1, kSeed + 2},
+  expect_group(run_sim_pairs("drift-0.5%", pair_config(0.005, sim::PathMode::Overlap, 120), {kSeed, kSeed + 1, kSeed + 2},
                              0.20, 1.0, *backend, {}, true),
                0.90);
 }
 
 TEST(ScoreboardSim, Drift1Percent) {
   const auto backend = make_descriptor_backend({});
-  expect_group(run_sim_pairs("drift-1%", pair_config(0.01, sim::PathMode::Overlap, 150), {kSeed + 3, kSeed + 4, kSeed + 5},
+  expect_group(run_sim_pairs("drift-1%", pair_config(0.01, sim::PathMode::Overlap, 120), {kSeed + 3, kSeed + 4, kSeed + 5},
                              0.20, 1.0, *backend, {}, true),
                0.75);
 }
 
 TEST(ScoreboardSim, Gallery) {
   const auto backend = make_descriptor_backend({});
-  expect_group(run_sim_pairs("gallery", pair_config(0.0, sim::PathMode::Gallery, 150), {kSeed + 6, kSeed + 7, kSeed + 8},
+  expect_group(run_sim_pairs("gallery", pair_config(0.0, sim::PathMode::Gallery, 120), {kSeed + 6, kSeed + 7, kSeed + 8},
                              0.10, 0.5, *backend, {}, true),
                0.75);
 }
