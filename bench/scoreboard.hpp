@@ -359,7 +359,10 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
     const MergeOutcome m = merge_robot_maps(own, peer, backend, config);
     CaseResult cr;
     cr.label = "seed " + std::to_string(seed);
-    cr.overlaps = truly_overlap(s, 0, SIZE_MAX, 1, SIZE_MAX, config.sphere.r);
+    // Overlap and gallery modes make the two robots see a common place by construction;
+    // the sphere-volume rule would miss the gallery's (its robot stops >= 3 m before the
+    // main drift's wall, looking in: no keyframe within 0.695 r of robot 1's).
+    cr.overlaps = true;
     double allow_t = tol_t, allow_r = tol_r;
     if (m.status == MergeStatus::Merged && c.drift > 0) {
       const Pose local = local_truth(s, 0, m.match.own_keyframe, 1, m.match.peer_keyframe);
