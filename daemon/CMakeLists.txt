@@ -2,12 +2,12 @@
 # `framed` (the service) and `frame` (the CLI).
 add_library(frame_daemon_lib STATIC
   daemon.cpp peers.cpp identity.cpp sphere_queue.cpp sphere_server.cpp state_store.cpp submap_client.cpp replay.cpp swarm_view.cpp
-  topdown_png.cpp transform_json.cpp)
+  topdown_png.cpp transform_json.cpp preflight.cpp)
 target_link_libraries(frame_daemon_lib PUBLIC frame_core frame_config frame_transport
   spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads PRIVATE PNG::PNG)
 target_compile_options(frame_daemon_lib PRIVATE ${FRAME_WARNINGS})
 
-add_executable(frame frame_cli.cpp commands.cpp cmd_merge.cpp cmd_swarm.cpp cmd_security.cpp)
+add_executable(frame frame_cli.cpp commands.cpp cmd_merge.cpp cmd_swarm.cpp cmd_echo.cpp cmd_security.cpp)
 target_link_libraries(frame PRIVATE frame_core CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
 foreach(lib frame_sim frame_config frame_transport frame_daemon_lib)
   if(TARGET ${lib})

@@ -6,6 +6,7 @@
 #include "core/io/exit_codes.hpp"
 #include "core/io/sequence.hpp"
 #include "core/pipeline/offline.hpp"
+#include "daemon/transform_json.hpp"
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -39,16 +40,6 @@ Range parse_range(const std::string& s, const std::string& option) {
   }
   if (r.first >= r.last) throw InputError(option + ": FIRST must be smaller than LAST in \"" + s + "\"");
   return r;
-}
-
-json pose_json(const Pose& T) {
-  json m = json::array();
-  for (int r = 0; r < 4; ++r) {
-    json row = json::array();
-    for (int c = 0; c < 4; ++c) row.push_back(T.matrix()(r, c));
-    m.push_back(row);
-  }
-  return m;
 }
 
 size_t descriptor_bytes(const std::vector<KeyframeDescriptor>& kfs) {
@@ -124,7 +115,7 @@ int run_merge(const MergeOptions& o) {
 
   json j;
   j["status"] = to_string(m.status);
-  j["T_own_peer"] = pose_json(m.T_own_peer);
+  j["T_own_peer"] = daemon::transform_json(m.T_own_peer);
   j["match"] = {{"own_scan", m.match.own_keyframe}, {"peer_scan", m.match.peer_keyframe},
                 {"descriptor_distance", m.match.descriptor_distance}, {"yaw_deg", m.match.yaw_deg}};
   j["quality"] = {{"fitness", m.quality.fitness}, {"rmse_m", m.quality.rmse_m},
@@ -179,10 +170,8 @@ int run_describe(const DescribeOptions& o) {
   j["descriptors_ms"] = st.descriptors_ms;
   j["keyframes"] = json::array();
   for (const auto& kf : robot.keyframes) {
-    std::vector<double> pose;
-    for (int row = 0; row < 3; ++row)
-      for (int c = 0; c < 4; ++c) pose.push_back(kf.T_map_sensor.matrix()(row, c));
-    j["keyframes"].push_back({{"keyframe", kf.keyframe}, {"pose", pose}, {"q", kf.d.q}, {"w", kf.d.w}});
+    j["keyframes"].push_back({{"keyframe", kf.keyframe}, {"pose", daemon::transform_json(kf.T_map_sensor)},
+                              {"q", kf.d.q}, {"w", kf.d.w}});
   }
   const std::string text = j.dump();
   if (o.out.empty()) std::cout << text << std::endl;

@@ -1,11 +1,70 @@
 #include "daemon/commands.hpp"
 
+#include "config/config.hpp"
+#include "daemon/preflight.hpp"
+#include "core/io/sequence.hpp"
+
+#include <iostream>
+#include <stdexcept>
+
 namespace frame::cli {
 
 void register_commands(CLI::App& app, Status& status) {
   add_merge_commands(app, status);
   add_simulate_command(app, status);
   add_swarm_commands(app, status);
+  add_echo_command(app, status);
+}
+
+void add_net_options(CLI::App* cmd, NetOptions& o, bool wait_and_json) {
+  cmd->add_option("--config,-c", o.config, "Take the network section (backend, domain, interfaces, peers) "
+                                           "from this robot config");
+  cmd->add_option("--domain", o.domain, "DDS domain id (when no --config)")->capture_default_str()->check(CLI::Range(0, 232));
+  cmd->add_option("--backend", o.backend, "fastdds | cyclonedds (when no --config)")->capture_default_str();
+  if (wait_and_json) {
+    cmd->add_option("--wait", o.wait_s, "Seconds to listen before answering")->capture_default_str()->check(CLI::Range(0.0, 3600.0));
+    cmd->add_flag("--json", o.json_out, "Print JSON instead of a table");
+  }
+}
+
+transport::TransportConfig transport_config(const NetOptions& o, const CLI::App* cmd) {
+  transport::TransportConfig t;
+  if (!o.config.empty()) {
+    const DaemonConfig c = load_config(o.config);
+    check_network(c, o.config);
+    t = c.transport;
+    if (cmd->count("--domain")) t.domain_id = o.domain;
+    if (cmd->count("--backend")) t.backend = o.backend;
+  } else {
+    t.domain_id = o.domain;
+    t.backend = o.backend;
+  }
+  if (t.backend != "fastdds" && t.backend != "cyclonedds" && t.backend != "inproc")
+    throw InputError("--backend: \"" + t.backend + "\" is not one of fastdds, cyclonedds, inproc");
+  t.subscribe_keyframes = false;
+  return t;
+}
+
+std::string describe_network(const transport::TransportConfig& t) {
+  return "domain " + std::to_string(t.domain_id) + " (" + t.backend + ")";
+}
+
+int run_guarded(const char* command, const std::function<int()>& body) {
+  try {
+    return body();
+  } catch (const ConfigError& e) {
+    std::cerr << "frame " << command << ": error: " << e.what() << std::endl;
+    return kExitBadInput;
+  } catch (const InputError& e) {
+    std::cerr << "frame " << command << ": error: " << e.what() << std::endl;
+    return kExitBadInput;
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "frame " << command << ": error: " << e.what() << std::endl;
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::cerr << "frame " << command << ": " << e.what() << std::endl;
+    return kExitRuntime;
+  }
 }
 
 }  // namespace frame::cli

@@ -1,6 +1,6 @@
 // `frame`: the command-line tool. Each subcommand lives in its own file and registers
 // itself here: merge/describe (cmd_merge.cpp), simulate (sim/), peers/results/export
-// (cmd_swarm.cpp).
+// (cmd_swarm.cpp), echo (cmd_echo.cpp), security (cmd_security.cpp).
 #include "core/io/exit_codes.hpp"
 #include "daemon/commands.hpp"
 
@@ -23,6 +23,8 @@ int main(int argc, char** argv) {
   frame::cli::Status status;
   frame::cli::register_commands(app, status);
   frame::cli::add_security_commands(app, status);
+  // Every subcommand's --help (and so frame(1)) lists the exit codes.
+  for (CLI::App* sub : app.get_subcommands({})) sub->footer(frame::exit_codes_help());
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

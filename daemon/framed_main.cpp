@@ -6,6 +6,7 @@
 #include "core/io/exit_codes.hpp"
 #include "core/io/sequence.hpp"
 #include "daemon/daemon.hpp"
+#include "daemon/preflight.hpp"
 #include "daemon/replay.hpp"
 
 #include <CLI/CLI.hpp>
@@ -90,7 +91,9 @@ int main(int argc, char** argv) {
   app.add_option("--sequence", o.sequence, "Replay this sequence directory (sets input.source: replay)");
   app.add_option("--rate", o.rate_hz, "Override input.rate_hz");
   app.add_option("--state-dir", o.state_dir, "Override state_dir");
-  app.add_flag("--check-config", o.check, "Print the effective config and exit (2 if invalid)");
+  app.add_flag("--check-config", o.check,
+               "Print the effective config and exit: 2 if invalid or if its network section does not fit this host "
+               "(an interface without an IPv4 address); the replay sequence is opened at start");
   app.add_option("--run-for", o.run_for_s, "Stop by itself after this many seconds (0 = until SIGTERM)");
   try {
     app.parse(argc, argv);
@@ -116,6 +119,8 @@ int main(int argc, char** argv) {
   try {
     config = frame::load_config(o.config);
     apply(o, config);
+    // What the file names on this host (interfaces, peers): bad config, exit 2, not a fault at start.
+    frame::daemon::check_network(config, o.config);
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
     notify("STATUS=bad config");
@@ -132,6 +137,17 @@ int main(int argc, char** argv) {
   // Each daemon logs under its robot id.
   auto robot_logger = logger->clone(config.robot_id);
   spdlog::set_default_logger(robot_logger);
+
+  // The replay sequence is opened at start, not by --check-config: a config is checked where
+  // it is written, and its sequence may be mounted only where it runs.
+  try {
+    if (o.sequence.empty()) frame::daemon::check_input(config, o.config);
+    else frame::daemon::check_input(config, "framed command line", "--sequence");
+  } catch (const frame::ConfigError& e) {
+    spdlog::critical("{}", e.what());
+    notify("STATUS=bad config");
+    return frame::kExitBadInput;
+  }
 
   std::unique_ptr<frame::daemon::Daemon> daemon;
   std::unique_ptr<frame::daemon::Replay> replay;

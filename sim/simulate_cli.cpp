@@ -44,7 +44,7 @@ int run_simulate(SimulateOptions& o) {
     sim::validate(c);
   } catch (const std::invalid_argument& e) {
     std::cerr << "frame simulate: " << e.what() << "\n";
-    return 2;
+    return kExitBadInput;
   }
   const auto t0 = Clock::now();
   sim::SimOutput s;
@@ -53,13 +53,13 @@ int run_simulate(SimulateOptions& o) {
   } catch (const std::exception& e) {
     // The layout cannot hold the requested paths: a bad combination of options.
     std::cerr << "frame simulate: " << e.what() << "\n";
-    return 2;
+    return kExitBadInput;
   }
   try {
     sim::write_simulation(s, o.out);
   } catch (const std::exception& e) {
     std::cerr << "frame simulate: " << e.what() << "\n";
-    return 1;
+    return kExitRuntime;
   }
   const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
   if (!o.quiet) {
@@ -70,7 +70,7 @@ int run_simulate(SimulateOptions& o) {
                 << r.poses.size() << " keyframes -> " << o.out << "/" << r.name << "\n";
     std::cout << "ground truth: " << o.out << "/ground_truth.yaml (" << secs << " s)\n";
   }
-  return 0;
+  return kExitOk;
 }
 
 }  // namespace

@@ -16,7 +16,8 @@ enum ExitCode : int {
 
 // For --help footers.
 inline const char* exit_codes_help() {
-  return "Exit codes: 0 ok (merge: merged), 1 runtime fault, 2 bad input or config, 3 no overlap (merge), "
+  return "Exit codes: 0 ok (merge: merged), 1 runtime fault, 2 bad input or config, 3 no overlap (merge; export: a "
+         "robot heard but linked by no result), "
          "4 forced stop (framed: the stop took longer than its grace period).";
 }
 
