@@ -336,6 +336,7 @@ void visit_config(V& v, C& c) {
   v.field("peers", c.transport.peers);
   v.field("discovery_server", c.transport.discovery_server);
   v.field("history_depth", c.transport.history_depth, int_range(1, 100000));
+  v.field("shared_memory", c.transport.shared_memory);
   v.end();
   v.begin("security");
   auto& s = c.transport.security;

@@ -14,6 +14,7 @@ network:
   peers: []                 # unicast peers ("127.0.0.1" or "host:port"): Cyclone Peers / Fast DDS initial peers
   discovery_server: ""      # Fast DDS discovery server "ip:port"; "" = simple (multicast) discovery
   history_depth: 64         # samples kept per key: bounds the memory of keyed histories
+  shared_memory: true       # false: Fast DDS sends every sample over UDP too on one host (Wireshark sees it)
 
 security:                   # DDS Security (README "Securing a swarm"); files from `frame security add-robot`
   enabled: false            # true: authenticated, encrypted, access-controlled; needs every file below

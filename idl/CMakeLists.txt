@@ -12,17 +12,22 @@ if(FASTDDSGEN_EXECUTABLE)
     ${FRAME_IDL_FASTDDS_DIR}/frame.h
     ${FRAME_IDL_FASTDDS_DIR}/frame.cxx
     ${FRAME_IDL_FASTDDS_DIR}/framePubSubTypes.h
-    ${FRAME_IDL_FASTDDS_DIR}/framePubSubTypes.cxx)
+    ${FRAME_IDL_FASTDDS_DIR}/framePubSubTypes.cxx
+    ${FRAME_IDL_FASTDDS_DIR}/frameTypeObject.h
+    ${FRAME_IDL_FASTDDS_DIR}/frameTypeObject.cxx)
+  # -typeobject: the writers announce XTypes type information, as Cyclone's do, and the
+  # participants' type lookup servers answer with the TypeObjects (transport/README.md).
   add_custom_command(
     OUTPUT ${_fastdds_out}
     COMMAND ${CMAKE_COMMAND} -E make_directory ${FRAME_IDL_FASTDDS_DIR}
-    COMMAND ${FASTDDSGEN_EXECUTABLE} -replace -d ${FRAME_IDL_FASTDDS_DIR} ${FRAME_IDL}
+    COMMAND ${FASTDDSGEN_EXECUTABLE} -replace -typeobject -d ${FRAME_IDL_FASTDDS_DIR} ${FRAME_IDL}
     DEPENDS ${FRAME_IDL}
     COMMENT "fastddsgen: frame.idl -> ${FRAME_IDL_FASTDDS_DIR}"
     VERBATIM)
   add_library(frame_idl_fastdds STATIC
     ${FRAME_IDL_FASTDDS_DIR}/frame.cxx
-    ${FRAME_IDL_FASTDDS_DIR}/framePubSubTypes.cxx)
+    ${FRAME_IDL_FASTDDS_DIR}/framePubSubTypes.cxx
+    ${FRAME_IDL_FASTDDS_DIR}/frameTypeObject.cxx)
   target_include_directories(frame_idl_fastdds SYSTEM PUBLIC ${FRAME_IDL_FASTDDS_DIR})
   target_link_libraries(frame_idl_fastdds PUBLIC fastrtps fastcdr)
 else()

@@ -12,6 +12,7 @@ PKGS=(
   clang llvm
   help2man man-db dpkg-dev file
   openssl
+  tshark tcpdump
 )
 missing=()
 for p in "${PKGS[@]}"; do

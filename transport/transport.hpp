@@ -158,6 +158,10 @@ struct TransportConfig {
   std::string participant_name = "framed";
   bool subscribe_keyframes = false;           // listen on frame/keyframes
   int history_depth = 64;                     // bounds memory of keyed histories
+  // false: no shared-memory transport, every sample crosses UDP (and Wireshark sees it).
+  // Fast DDS uses shared memory between participants of one host by default; Cyclone uses
+  // none here (it would need iceoryx), the switch only says so in its XML.
+  bool shared_memory = true;
   // With security enabled, every writer publishes in the partition `robot_id` (which the
   // robot's permissions allow it alone) and there is one reader a topic for each robot of
   // `swarm_robots` (partition = that id); a sample whose publisher field is not its

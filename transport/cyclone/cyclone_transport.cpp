@@ -649,8 +649,9 @@ std::string cyclone_config_xml(const TransportConfig& config) {
     }
     x += "</Peers>";
   }
-  x += "</Discovery><Internal><SocketReceiveBufferSize min=\"default\" max=\"4MB\"/></Internal>"
-       "</Domain></CycloneDDS>";
+  x += "</Discovery><Internal><SocketReceiveBufferSize min=\"default\" max=\"4MB\"/></Internal>";
+  if (!config.shared_memory) x += "<SharedMemory><Enable>false</Enable></SharedMemory>";
+  x += "</Domain></CycloneDDS>";
   return x;
 }
 

@@ -522,8 +522,8 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
     udp->receiveBufferSize = 4 * 1024 * 1024;
     udp->maxInitialPeersRange = 16;
     q.transport().user_transports.push_back(udp);
-    q.transport().user_transports.push_back(
-        std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
+    if (config_.shared_memory)
+      q.transport().user_transports.push_back(std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
     // Remote multicast locators are not kept (transport/README.md, "Mixed vendors").
     // libfastrtps 2.9.1 opens an output channel only for the locators that the "all
     // readers" selection picks; when two remote readers share a multicast locator that
@@ -574,6 +574,12 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
                            const TopicQos& tq, std::function<void(const Msg&, const Origin&)> handler,
                            bool subscribe) {
     Endpoints e;
+    // No type information in discovery, on purpose (tests/test_monitoring.cpp): Cyclone DDS
+    // 0.10 rejects Fast DDS 2.9.1's TYPE_INFORMATION parameter, and with it the endpoint (no
+    // mixed-vendor match); a complete TYPE_OBJECT makes Fast DDS 2.9.1 participants without
+    // FRAME's types crash in TypeObjectFactory. transport/README.md "Monitoring".
+    type_ptr->auto_fill_type_information(false);
+    type_ptr->auto_fill_type_object(false);
     dds::TypeSupport type(new CheckedType<Idl>(type_ptr));
     if (type.register_type(participant_) != ReturnCode_t::RETCODE_OK) fail(std::string("type of ") + name);
     e.topic = participant_->create_topic(name, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
