@@ -37,8 +37,18 @@ FRAMED="$BUILD/daemon/framed"
 say "simulating ${#ROBOTS[@]} robots ($KEYFRAMES keyframes each; vlp16, os1-64, vlp16-hires) -> $OUT/sim"
 rm -rf "$OUT/sim" "$OUT/state" "$OUT/logs"
 mkdir -p "$OUT/logs" "$OUT/state" "$OUT/config"
+SENSORS=(vlp16 os1-64 vlp16-hires)
 "$FRAME" simulate --out "$OUT/sim" --robots 3 --keyframes "$KEYFRAMES" --seed "$SEED" --overlap 0.4 \
-  --sensors vlp16,os1-64,vlp16-hires --quiet
+  --sensors "$(IFS=,; echo "${SENSORS[*]}")" --quiet &
+sim_pid=$!
+sim_start=$(date +%s)
+# Progress while it raycasts: the scans written so far.
+while kill -0 "$sim_pid" 2>/dev/null; do
+  sleep 2
+  n=$(find "$OUT/sim" -name '*.bin' 2>/dev/null | wc -l)
+  echo "  simulating: $n / $((3 * KEYFRAMES)) scans written ($(( $(date +%s) - sim_start )) s)"
+done
+wait "$sim_pid" || { say "frame simulate failed"; exit 1; }
 
 pids=()
 cleanup() {
@@ -69,11 +79,18 @@ tail -q -n +1 -F --pid=$$ "${logs[@]}" 2>/dev/null |
   sed -u -E 's/^\[[0-9-]+ ([0-9:.]+)\] /\1 /' &
 tail_pid=$!
 
-# Done when every robot has a T12 (merged or composed) for both of its peers.
+# Done when every robot has a T12 (merged or composed) for both of its peers, its replay is
+# over (no keyframe can trigger a re-merge) and every merge it queued has ended (a T12 or a
+# "no overlap" line): not while re-merges are still running.
 have_all() {
   for r in "${ROBOTS[@]}"; do
-    n=$(grep -oE "(T12|composed) $r <- robot[0-9]+" "$OUT/logs/$r.log" 2>/dev/null | awk '{print $NF}' | sort -u | wc -l)
+    log="$OUT/logs/$r.log"
+    n=$(grep -oE "(T12|composed) $r <- robot[0-9]+" "$log" 2>/dev/null | awk '{print $NF}' | sort -u | wc -l)
     [ "$n" -ge 2 ] || return 1
+    grep -q "replay done" "$log" || return 1
+    queued=$(grep -cE "merge with .* queued" "$log")
+    ended=$(grep -cE "T12 $r <- |no overlap with " "$log")
+    [ "$ended" -ge "$queued" ] || return 1
   done
 }
 start=$(date +%s)
@@ -96,11 +113,12 @@ say "frame peers / frame results (read over DDS as one more participant)"
 "$FRAME" results --domain "$DOMAIN" --wait 2
 
 say "exporting the merged map"
-"$FRAME" export "$OUT/merged.pcd" --domain "$DOMAIN" --wait 3 --frame robot1 --png "$OUT/maps_before_after.png"
+labels=(); for i in 0 1 2; do labels+=(--label "${ROBOTS[$i]}=${SENSORS[$i]}, ${VENDORS[$i]}"); done
+"$FRAME" export "$OUT/merged.pcd" --domain "$DOMAIN" --wait 3 --frame robot1 --png "$OUT/maps_before_after.png" "${labels[@]}"
 
 say "ground truth (the simulator's) for comparison: $OUT/sim/ground_truth.yaml"
 say "stopping the daemons (SIGTERM)"
 cleanup
 pids=()
 trap - EXIT
-say "done: $OUT/merged.pcd, $OUT/maps_before_after.png (left: each map in its own frame; right: merged)"
+say "done: $OUT/merged.pcd, $OUT/maps_before_after.png (left: each map in its own frame; middle: merged; right: the overlap zoomed in, a horizontal slice)"
