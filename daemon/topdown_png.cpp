@@ -57,14 +57,16 @@ constexpr Glyph kFont[] = {
     {'%', {0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03}}, {'\'', {0x0C, 0x04, 0x08, 0x00, 0x00, 0x00, 0x00}},
     {'<', {0x02, 0x04, 0x08, 0x10, 0x08, 0x04, 0x02}}, {'>', {0x08, 0x04, 0x02, 0x01, 0x02, 0x04, 0x08}},
     {'!', {0x04, 0x04, 0x04, 0x04, 0x04, 0x00, 0x04}}, {'?', {0x0E, 0x11, 0x01, 0x02, 0x04, 0x00, 0x04}},
-    {'|', {0x04, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04}},
+    {'|', {0x04, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04}}, {';', {0x00, 0x0C, 0x0C, 0x00, 0x0C, 0x04, 0x08}},
 };
 
 const Glyph& glyph(char c) {
   if (c >= 'a' && c <= 'z') c = static_cast<char>(c - 'a' + 'A');
   for (const auto& g : kFont)
     if (g.c == c) return g;
-  return kFont[sizeof(kFont) / sizeof(kFont[0]) - 2];  // '?'
+  for (const auto& g : kFont)
+    if (g.c == '?') return g;
+  return kFont[0];
 }
 
 class Image {
@@ -111,6 +113,7 @@ struct View {
   float cx = 0, cy = 0;          // metres at the panel's centre
   float px_per_m = 1;
   float zlo = -1e30f, zhi = 1e30f;
+  int dot = 1;                   // a point is dot x dot pixels (the zoom's sparse slice: 2)
 };
 
 View fit(const Panel& p, int size) {
@@ -140,10 +143,13 @@ void draw_points(Image& img, int x0, int y0, int size, const Panel& panel, const
       if (p.z() < view.zlo || p.z() > view.zhi) continue;
       const long u = std::lround(size / 2.0f + (p.x() - view.cx) * view.px_per_m);
       const long v = std::lround(size / 2.0f - (p.y() - view.cy) * view.px_per_m);
-      if (u < 0 || v < 0 || u >= size || v >= size) continue;
-      const size_t i = static_cast<size_t>(v) * size + static_cast<size_t>(u);
-      if (count[i] < 65535) ++count[i];
-      mask[i] |= 1u << (li % 32);
+      for (long dv = 0; dv < view.dot; ++dv)
+        for (long du = 0; du < view.dot; ++du) {
+          if (u + du < 0 || v + dv < 0 || u + du >= size || v + dv >= size) continue;
+          const size_t i = static_cast<size_t>(v + dv) * size + static_cast<size_t>(u + du);
+          if (count[i] < 65535) ++count[i];
+          mask[i] |= 1u << (li % 32);
+        }
     }
   for (int v = 0; v < size; ++v)
     for (int u = 0; u < size; ++u) {
@@ -244,6 +250,7 @@ void write_before_after_png(const std::string& path, const Panel& before, const 
     View vz;
     vz.cx = box.centre.x(), vz.cy = box.centre.y();
     vz.px_per_m = static_cast<float>(size / o.zoom_m);
+    vz.dot = 2;
     std::vector<float> zs;
     const float h = static_cast<float>(o.zoom_m / 2);
     for (const auto& l : after.layers)

@@ -74,9 +74,11 @@ done
 
 # Progress: the daemons' own log lines about discovery and merges, as they happen.
 logs=(); for r in "${ROBOTS[@]}"; do logs+=("$OUT/logs/$r.log"); done
-tail -q -n +1 -F --pid=$$ "${logs[@]}" 2>/dev/null |
+# Its own process group, so that the whole pipeline is stopped at once (idle daemons write no
+# line that would end tail and grep by SIGPIPE).
+setsid bash -c 'tail -q -n +1 -F --pid="$0" "${@}" 2>/dev/null |
   grep --line-buffered -E "discovered peer|merge with .* queued|T12 |composed |no overlap|lost|collision|error" |
-  sed -u -E 's/^\[[0-9-]+ ([0-9:.]+)\] /\1 /' &
+  sed -u -E "s/^\[[0-9-]+ ([0-9:.]+)\] /\1 /"' "$$" "${logs[@]}" &
 tail_pid=$!
 
 # Done when every robot has a T12 (merged or composed) for both of its peers, its replay is
@@ -96,7 +98,7 @@ have_all() {
 start=$(date +%s)
 until have_all; do
   if [ $(( $(date +%s) - start )) -ge "$TIMEOUT" ]; then
-    kill "$tail_pid" 2>/dev/null || true
+    kill -- -"$tail_pid" 2>/dev/null || true
     say "timeout after ${TIMEOUT}s: not every robot merged with every peer (see $OUT/logs)"
     break
   fi
@@ -104,7 +106,7 @@ until have_all; do
   sleep 1
 done
 sleep 1
-kill "$tail_pid" 2>/dev/null || true
+kill -- -"$tail_pid" 2>/dev/null || true
 wait "$tail_pid" 2>/dev/null || true
 say "merges done in $(( $(date +%s) - start )) s"
 
