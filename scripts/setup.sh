@@ -13,6 +13,7 @@ PKGS=(
   linux-perf
   help2man man-db dpkg-dev file
   openssl
+  tshark tcpdump
 )
 missing=()
 for p in "${PKGS[@]}"; do

@@ -546,7 +546,9 @@ std::string cyclone_config_xml(const TransportConfig& config) {
   x += "</Discovery><Internal><HeartbeatInterval>" + std::to_string(kHeartbeatPeriodMs) + "ms</HeartbeatInterval>";
   x += "<SocketReceiveBufferSize min=\"default\" max=\"" + buffer + "\"/>";
   x += "<SocketSendBufferSize min=\"default\" max=\"" + buffer + "\"/>";
-  x += "</Internal></Domain></CycloneDDS>";
+  x += "</Internal>";
+  if (!config.shared_memory) x += "<SharedMemory><Enable>false</Enable></SharedMemory>";
+  x += "</Domain></CycloneDDS>";
   return x;
 }
 
