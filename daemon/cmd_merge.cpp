@@ -6,6 +6,7 @@
 #include "core/io/exit_codes.hpp"
 #include "core/io/sequence.hpp"
 #include "core/pipeline/offline.hpp"
+#include "daemon/decision_json.hpp"
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -127,8 +128,11 @@ int run_merge(const MergeOptions& o) {
   j["T_own_peer"] = pose_json(m.T_own_peer);
   j["match"] = {{"own_scan", m.match.own_keyframe}, {"peer_scan", m.match.peer_keyframe},
                 {"descriptor_distance", m.match.descriptor_distance}, {"yaw_deg", m.match.yaw_deg}};
+  // inlier_ratio: over the common volume of the two spheres (Quality::common_inlier_ratio).
   j["quality"] = {{"fitness", m.quality.fitness}, {"rmse_m", m.quality.rmse_m},
-                  {"inlier_ratio", m.quality.inlier_ratio}, {"min_eigenvalue", m.quality.min_eigenvalue}};
+                  {"inlier_ratio", m.quality.common_inlier_ratio}, {"gicp_inlier_ratio", m.quality.gicp_inlier_ratio},
+                  {"min_eigenvalue", m.quality.min_eigenvalue}, {"surface_rms_m", m.quality.surface_rms_m},
+                  {"path_collisions", m.quality.path_collisions}};
   j["timing_ms"] = {{"load", own_stats.load_ms + peer_stats.load_ms},
                     {"descriptors", own_stats.descriptors_ms + peer_stats.descriptors_ms},
                     {"query", m.timing.query_ms}, {"registration", m.timing.registration_ms},
@@ -137,7 +141,8 @@ int run_merge(const MergeOptions& o) {
                  {"own_sphere", m.own_sphere_points}, {"peer_sphere", m.peer_sphere_points}};
   j["bytes"] = {{"descriptors", descriptor_bytes(peer.keyframes)}, {"submap", m.submap_bytes}};
   j["candidates_tried"] = m.candidates_tried;
-  j["reason"] = m.reason;
+  j["reason"] = describe(m.decision);
+  j["decision"] = daemon::decision_json(m.decision);
   j["skipped_scans"] = own_stats.skipped_scans + peer_stats.skipped_scans;
   const std::string text = j.dump(2);
 

@@ -4,6 +4,7 @@
 #include "core/io/sequence.hpp"
 #include "core/scan/sensor.hpp"
 #include "core/submap/voxel.hpp"
+#include "daemon/decision_json.hpp"
 #include "daemon/identity.hpp"
 #include "daemon/sphere_server.hpp"
 #include "daemon/state_store.hpp"
@@ -715,7 +716,8 @@ struct Daemon::Impl {
     const auto t0 = Clock::now();
     const MergeOutcome out = merge_maps(snapshot, peer_desc, sphere, *backend, config.merge);
     rec.merge_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-    rec.reason = out.reason;
+    rec.reason = describe(out.decision);
+    rec.decision = out.decision;
 
     transport::MergeResultMsg& m = rec.result;
     m.robot_id = config.robot_id;
@@ -726,7 +728,7 @@ struct Daemon::Impl {
     m.peer_keyframe = out.match.peer_keyframe;
     m.fitness = out.quality.fitness;
     m.rmse_m = out.quality.rmse_m;
-    m.inlier_ratio = out.quality.inlier_ratio;
+    m.inlier_ratio = out.quality.common_inlier_ratio;
     m.min_eigenvalue = out.quality.min_eigenvalue;
     m.stamp = wall_seconds();
 
@@ -958,7 +960,7 @@ struct Daemon::Impl {
                             {"map_points", p.map_points}, {"merges", p.merges},
                             {"participant", identity.holder(id)}});
     j["merges"] = nlohmann::json::array();
-    for (const auto& r : records)
+    for (const auto& r : records) {
       j["merges"].push_back({{"peer", r.result.peer_id}, {"status", r.result.status}, {"published", r.published},
                              {"trigger", r.trigger}, {"latency_ms", r.latency_ms}, {"merge_ms", r.merge_ms},
                              {"descriptor_bytes", r.descriptor_bytes}, {"submap_bytes", r.submap_bytes},
@@ -966,6 +968,8 @@ struct Daemon::Impl {
                              {"own_map_points", r.own_map_points}, {"peer_map_points", r.peer_map_points},
                              {"sphere_requests", r.sphere_requests}, {"sphere_answered", r.sphere_answered},
                              {"reason", r.reason}});
+      if (r.decision) j["merges"].back()["decision"] = decision_json(*r.decision);
+    }
     const DaemonStats s = stats_snapshot_locked();
     nlohmann::json dropped = nlohmann::json::object();
     for (size_t k = 0; k < static_cast<size_t>(MessageKind::count); ++k)

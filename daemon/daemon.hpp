@@ -27,6 +27,7 @@
 #include <array>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -45,7 +46,8 @@ struct MergeRecord {
   size_t own_map_points = 0;
   size_t peer_map_points = 0;        // from the peer's Status
   int sphere_requests = 0, sphere_answered = 0;
-  std::string reason;                // merge_maps' reason
+  std::string reason;                // describe(decision): one line for logs
+  std::optional<Decision> decision;  // why accepted or refused (not kept across a restart)
 };
 
 // Why a received message was not used. Counted per message kind in DaemonStats::dropped.

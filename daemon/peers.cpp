@@ -1,5 +1,7 @@
 #include "daemon/peers.hpp"
 
+#include "core/verify/verify.hpp"
+
 #include <algorithm>
 #include <deque>
 #include <set>
@@ -238,7 +240,7 @@ double result_score(const transport::MergeResultMsg& r, double max_rmse_m) {
   if (r.status == "merged") base = 2.0;
   else if (r.status == "composed") base = 1.0;
   else return 0.0;
-  const double q = r.inlier_ratio - r.rmse_m / (2.0 * std::max(max_rmse_m, 1e-6));
+  const double q = fit_score(r.inlier_ratio, r.rmse_m, max_rmse_m);  // core/verify's one ranking rule
   return base + std::clamp(q, -0.99, 0.99) * 0.5;
 }
 

@@ -127,7 +127,8 @@ class PeerTable {
 // ---- results ----------------------------------------------------------------------
 
 // A result's score for "replace only by a better one": merged beats composed beats
-// no_overlap; two merged results compare by inlier_ratio - rmse / (2 max_rmse).
+// no_overlap; two merged results compare by core/verify's fit_score (the one rule used
+// wherever a better fit is chosen).
 double result_score(const transport::MergeResultMsg& r, double max_rmse_m);
 bool better_result(const transport::MergeResultMsg& candidate, const transport::MergeResultMsg* current,
                    double max_rmse_m);

@@ -76,7 +76,7 @@ Tally run_seeds(const RobotMap& a, const RobotMap& b, const Pose& T_a_b, const D
     t.sum_ms += m.timing.total_ms;
     if (m.status != MergeStatus::Merged) {
       ++t.no_overlap;
-      std::cout << "seed " << seed << ": no overlap (" << m.reason << ")\n";
+      std::cout << "seed " << seed << ": no overlap (" << describe(m.decision) << ")\n";
       continue;
     }
     const double te = translation_error(truth, m.T_own_peer), re = rotation_error_deg(truth, m.T_own_peer);
@@ -138,10 +138,10 @@ TEST(MergeBalm, DifferentPlacesGiveNoOverlap) {
   ASSERT_GE(kitti.keyframes.size(), 7u);
   const MergeConfig config;
   const MergeOutcome ab = merge_robot_maps(r.a, kitti, *backend, config);
-  EXPECT_EQ(ab.status, MergeStatus::NoOverlap) << ab.reason;
+  EXPECT_EQ(ab.status, MergeStatus::NoOverlap) << describe(ab.decision);
   const MergeOutcome ba = merge_robot_maps(kitti, r.b, *backend, config);
-  EXPECT_EQ(ba.status, MergeStatus::NoOverlap) << ba.reason;
-  std::cout << "balm vs kitti: " << ab.reason << "\nkitti vs balm: " << ba.reason << "\n";
+  EXPECT_EQ(ba.status, MergeStatus::NoOverlap) << describe(ba.decision);
+  std::cout << "balm vs kitti: " << describe(ab.decision) << "\nkitti vs balm: " << describe(ba.decision) << "\n";
 }
 
 }  // namespace

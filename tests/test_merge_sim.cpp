@@ -44,20 +44,20 @@ RobotMap merged(const RobotMap& own, const RobotMap& peer, const Pose& T_own_pee
 // Never a wrong merge: a merge must be within the tolerance; "no overlap" is reported.
 void expect_not_wrong(const MergeOutcome& m, const Pose& truth, const std::string& what) {
   if (m.status != MergeStatus::Merged) {
-    std::cout << what << ": no overlap (" << m.reason << ") -- issue #3 target not met here\n";
+    std::cout << what << ": no overlap (" << describe(m.decision) << ") -- issue #3 target not met here\n";
     return;
   }
   const double te = translation_error(truth, m.T_own_peer), re = rotation_error_deg(truth, m.T_own_peer);
-  std::cout << what << ": T_e " << te << " m, R_e " << re << " deg (" << m.reason << ")\n";
+  std::cout << what << ": T_e " << te << " m, R_e " << re << " deg (" << describe(m.decision) << ")\n";
   EXPECT_LE(te, 0.10) << what;
   EXPECT_LE(re, 0.5) << what;
 }
 
 void expect_recovers(const MergeOutcome& m, const Pose& truth, const std::string& what) {
-  ASSERT_EQ(m.status, MergeStatus::Merged) << what << ": " << m.reason;
+  ASSERT_EQ(m.status, MergeStatus::Merged) << what << ": " << describe(m.decision);
   const double te = translation_error(truth, m.T_own_peer), re = rotation_error_deg(truth, m.T_own_peer);
   std::cout << what << ": T_e " << te << " m, R_e " << re << " deg, " << m.timing.total_ms << " ms, match "
-            << m.match.own_keyframe << "/" << m.match.peer_keyframe << " (" << m.reason << ")\n";
+            << m.match.own_keyframe << "/" << m.match.peer_keyframe << " (" << describe(m.decision) << ")\n";
   EXPECT_LE(te, 0.10) << what;
   EXPECT_LE(re, 0.5) << what;
 }
@@ -153,8 +153,8 @@ Sweep sweep_prefixes(const sim::SimOutput& s, const std::vector<size_t>& prefixe
           const double te = translation_error(truth, m.T_own_peer), re = rotation_error_deg(truth, m.T_own_peer);
           const std::string what = "robot" + std::to_string(own + 1) + "[0," + std::to_string(prefixes[i]) +
                                    ") <- robot" + std::to_string(peer + 1) + "[0," + std::to_string(prefixes[j]) + ")";
-          EXPECT_LE(te, 0.10) << what << " is a wrong merge (" << m.reason << ")";
-          EXPECT_LE(re, 0.5) << what << " is a wrong merge (" << m.reason << ")";
+          EXPECT_LE(te, 0.10) << what << " is a wrong merge (" << describe(m.decision) << ")";
+          EXPECT_LE(re, 0.5) << what << " is a wrong merge (" << describe(m.decision) << ")";
           const bool right = te <= 0.10 && re <= 0.5;
           out.right += right;
           out.whole_runs += right && i + 1 == prefixes.size() && j + 1 == prefixes.size();
@@ -218,7 +218,7 @@ TEST(MergeSim, RobotsThatNeverSeeTheSamePlace) {
   const MergeOutcome m = merge_robot_maps(a, b, *backend, {});
   EXPECT_EQ(m.status, MergeStatus::NoOverlap)
       << "published a transform with T_e " << translation_error(sim::ground_truth_between(s, 0, 1), m.T_own_peer);
-  std::cout << "disjoint: " << m.reason << "\n";
+  std::cout << "disjoint: " << describe(m.decision) << "\n";
 }
 
 }  // namespace

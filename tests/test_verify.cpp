@@ -7,6 +7,7 @@
 #include "test_util.hpp"
 
 #include <cmath>
+#include <limits>
 
 namespace frame {
 namespace {
@@ -18,25 +19,69 @@ Hypothesis hyp(int id, double x_m, double tx, double inliers = 0.8, double eig =
   h.T_own_peer.translation() = Eigen::Vector3d(tx, 0, 0);
   h.own_position = Eigen::Vector3d(x_m, 0, 0);
   h.peer_position = Eigen::Vector3d(0, x_m, 0);
-  h.quality = {rmse * rmse, rmse, inliers, eig};
+  h.quality.fitness = rmse * rmse;
+  h.quality.rmse_m = rmse;
+  h.quality.common_inlier_ratio = inliers;
+  h.quality.min_eigenvalue = eig;
   return h;
 }
 
 std::vector<Hypothesis> checked(std::vector<Hypothesis> hs, const VerifyConfig& c) {
-  for (auto& h : hs) check_thresholds(h, c);
+  for (auto& h : hs) judge(h, c);
   return hs;
+}
+
+// The checks of a verdict that are not ok.
+std::vector<Check> failed(const Hypothesis& h) {
+  std::vector<Check> out;
+  for (const CheckResult& r : h.verdict.checks)
+    if (!r.ok()) out.push_back(r.check);
+  return out;
 }
 
 TEST(Verify, ThresholdsRejectDegenerateAndPoorFits) {
   const VerifyConfig c;
   auto hs = checked({hyp(0, 0, 0, 0.8, 0.001), hyp(1, 0, 0, 0.1), hyp(2, 0, 0, 0.8, 1.0, 1.0)}, c);
-  for (const auto& h : hs) EXPECT_FALSE(h.passes);
-  EXPECT_NE(hs[0].failed.find("eigenvalue"), std::string::npos);
-  EXPECT_NE(hs[1].failed.find("inlier"), std::string::npos);
-  EXPECT_NE(hs[2].failed.find("rmse"), std::string::npos);
+  for (const auto& h : hs) EXPECT_FALSE(h.passes());
+  EXPECT_EQ(failed(hs[0]), std::vector<Check>{Check::min_eigenvalue});
+  EXPECT_EQ(failed(hs[1]), std::vector<Check>{Check::common_inlier_ratio});
+  EXPECT_EQ(failed(hs[2]), std::vector<Check>{Check::rmse});
   const Decision d = decide(hs, c);
   EXPECT_EQ(d.accepted, -1);
-  EXPECT_NE(d.reason.find("no candidate passed"), std::string::npos);
+  EXPECT_EQ(d.outcome, Outcome::none_passed);
+  EXPECT_GE(d.closest, 0);
+  EXPECT_EQ(d.verdict.failures(), 1);
+}
+
+TEST(Verify, VerdictRecordsEveryCheckNotOnlyTheFirstFailure) {
+  const VerifyConfig c;
+  Hypothesis h = hyp(0, 0, 0, 0.1, 0.2, 0.5);  // poor inliers, degenerate, loose
+  h.quality.surface_rms_m = 0.02;
+  h.quality.path_collisions = 5;
+  judge(h, c);
+  EXPECT_EQ(failed(h), (std::vector<Check>{Check::rmse, Check::common_inlier_ratio, Check::path_collisions,
+                                           Check::min_eigenvalue}));
+  const CheckResult& eig = h.verdict[Check::min_eigenvalue];
+  EXPECT_EQ(eig.check, Check::min_eigenvalue);
+  EXPECT_DOUBLE_EQ(eig.value, 0.2);
+  EXPECT_DOUBLE_EQ(eig.limit, c.min_eigenvalue);
+  EXPECT_EQ(eig.bound, Bound::at_least);
+  EXPECT_NEAR(eig.margin(), 0.2 - c.min_eigenvalue, 1e-12);
+  EXPECT_EQ(eig.waiver, Waiver::none);
+  const CheckResult& surface = h.verdict[Check::surface_rms];
+  EXPECT_TRUE(surface.passed);
+  EXPECT_NEAR(surface.margin(), c.max_surface_rms_m - 0.02, 1e-12);
+  EXPECT_DOUBLE_EQ(h.verdict[Check::path_collisions].value, 5.0);
+}
+
+TEST(Verify, OneRankingRulePrefersPassingThenExplainedThenTight) {
+  const VerifyConfig c;
+  auto hs = checked({hyp(0, 0, 0, 0.99, 0.1), hyp(1, 0, 0, 0.6), hyp(2, 0, 0, 0.6, 1.0, 0.2)}, c);
+  EXPECT_TRUE(better(hs[1], hs[0], c)) << "a fit that passes beats one that does not, however many inliers";
+  EXPECT_TRUE(better(hs[1], hs[2], c)) << "the same inliers, tighter";
+  EXPECT_FALSE(better(hs[2], hs[1], c));
+  EXPECT_DOUBLE_EQ(fit_score(0.9, 0.0, c.max_rmse_m), 0.9);
+  EXPECT_DOUBLE_EQ(fit_score(1.0, c.max_rmse_m, c.max_rmse_m), 0.5);
 }
 
 TEST(Verify, LoneCandidateNeedsConfirmation) {
@@ -44,7 +89,11 @@ TEST(Verify, LoneCandidateNeedsConfirmation) {
   const auto hs = checked({hyp(0, 0, 5.0), hyp(1, 20, 9.0, 0.1)}, c);
   const Decision d = decide(hs, c);
   EXPECT_EQ(d.accepted, -1) << "one fit with no independent confirmation is published by default";
-  EXPECT_NE(d.reason.find("unconfirmed"), std::string::npos);
+  EXPECT_EQ(d.outcome, Outcome::unconfirmed);
+  EXPECT_TRUE(d.support_rule.applied);
+  EXPECT_FALSE(d.support_rule.passed);
+  EXPECT_DOUBLE_EQ(d.support_rule.value, 1.0);
+  EXPECT_DOUBLE_EQ(d.support_rule.limit, 2.0);
   c.min_support = 0;  // thresholds alone
   const Decision alone = decide(hs, c);
   EXPECT_EQ(alone.accepted, 0);
@@ -56,7 +105,15 @@ TEST(Verify, IndependentAgreementIsAccepted) {
   const auto hs = checked({hyp(0, 0, 5.0), hyp(1, 20, 5.1)}, c);
   const Decision d = decide(hs, c);
   EXPECT_GE(d.accepted, 0);
+  EXPECT_EQ(d.outcome, Outcome::accepted);
   EXPECT_EQ(d.support, 1);
+  ASSERT_EQ(d.supporters.size(), 2u);
+  EXPECT_EQ(d.supporters[0].hypothesis, d.accepted) << "the lead comes first";
+  EXPECT_TRUE(d.supporters[0].independent && d.supporters[1].independent);
+  EXPECT_FALSE(d.supporters[1].confirmation);
+  EXPECT_TRUE(d.support_rule.passed);
+  EXPECT_DOUBLE_EQ(d.support_rule.margin(), 0.0);
+  EXPECT_TRUE(d.rival_rule.passed);
 }
 
 TEST(Verify, DisagreeingIndependentPlacesAreAmbiguous) {
@@ -65,7 +122,10 @@ TEST(Verify, DisagreeingIndependentPlacesAreAmbiguous) {
   const auto hs = checked({hyp(0, 0, 5.0), hyp(1, 30, 12.0)}, c);
   const Decision d = decide(hs, c);
   EXPECT_EQ(d.accepted, -1);
-  EXPECT_NE(d.reason.find("ambiguous"), std::string::npos);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous);
+  EXPECT_EQ(d.groups, 2);
+  EXPECT_FALSE(d.rival_rule.passed);
+  EXPECT_DOUBLE_EQ(d.rival_rule.limit, kRivalEvidenceFactor * 1.0);
 }
 
 TEST(Verify, AgreementOutvotesOneRivalOnlyByMoreThanTwice) {
@@ -73,6 +133,7 @@ TEST(Verify, AgreementOutvotesOneRivalOnlyByMoreThanTwice) {
   // Two agreeing places against one: a corridor grid turned by 90 deg did this, so no.
   const auto two = checked({hyp(0, 0, 5.0, 0.7), hyp(1, 30, 5.1, 0.75), hyp(2, 60, 12.0, 0.9)}, c);
   EXPECT_EQ(decide(two, c).accepted, -1);
+  EXPECT_EQ(decide(two, c).outcome, Outcome::ambiguous);
   const auto three = checked({hyp(0, 0, 5.0, 0.7), hyp(1, 30, 5.1, 0.75), hyp(3, 90, 5.05, 0.72),
                               hyp(2, 60, 12.0, 0.9)}, c);
   const Decision d = decide(three, c);
@@ -85,7 +146,11 @@ TEST(Verify, SamePlaceDoesNotCountAsIndependentSupport) {
   const VerifyConfig c;
   // Two hits on the same two spheres agreeing, against one rival: 1 vs 1 independent.
   const auto hs = checked({hyp(0, 0, 5.0), hyp(1, 1.0, 5.05), hyp(2, 40, 12.0)}, c);
-  EXPECT_EQ(decide(hs, c).accepted, -1);
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.accepted, -1);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous);
+  ASSERT_EQ(d.supporters.size(), 2u);
+  EXPECT_FALSE(d.supporters[1].independent) << "the same two spheres are no second opinion";
 }
 
 // A confirmation is a fit of the lead's T12 on a predicted sphere, new data only.
@@ -101,37 +166,61 @@ TEST(Verify, TunnelConfirmationCountsOnlyForAStrongLead) {
   auto strong = checked({hyp(0, 0, 5.0, 0.99, 7.0)}, c)[0];
   // Its confirmation lies along a straight tunnel: low eigenvalue, everything else fine.
   Hypothesis along = confirmation_of(strong, 10, 0.55);
-  check_confirmation(along, strong, c);
-  EXPECT_TRUE(along.passes) << along.failed;
+  judge_confirmation(along, strong, c);
+  EXPECT_TRUE(along.passes()) << describe(decide({along}, c));
+  EXPECT_FALSE(along.verdict[Check::min_eigenvalue].passed) << "the failure is recorded";
+  EXPECT_EQ(along.verdict[Check::min_eigenvalue].waiver, Waiver::strong_lead) << "and waived, with why";
   const Decision d = decide({strong, along}, c);
-  EXPECT_EQ(d.accepted, 0) << "the lead is published, not its confirmation: " << d.reason;
+  EXPECT_EQ(d.accepted, 0) << "the lead is published, not its confirmation: " << describe(d);
   EXPECT_EQ(d.support, 1);
+  ASSERT_EQ(d.supporters.size(), 2u);
+  EXPECT_FALSE(d.supporters[0].confirmation);
+  EXPECT_TRUE(d.supporters[1].confirmation) << "the decision marks which supporters were confirmations";
 
   // A look-alike junction of smooth corridors: conditioned, but explaining only 85 %.
   auto lookalike = checked({hyp(0, 0, 5.0, 0.85, 6.7)}, c)[0];
   Hypothesis along2 = confirmation_of(lookalike, 10, 0.55);
-  check_confirmation(along2, lookalike, c);
-  EXPECT_FALSE(along2.passes);
+  judge_confirmation(along2, lookalike, c);
+  EXPECT_FALSE(along2.passes());
+  EXPECT_EQ(along2.verdict[Check::min_eigenvalue].waiver, Waiver::none);
   EXPECT_EQ(decide({lookalike, along2}, c).accepted, -1);
 
   // A weakly conditioned lead needs a confirmation that is conditioned itself.
   auto weak = checked({hyp(0, 0, 5.0, 0.99, 1.2)}, c)[0];
   Hypothesis along3 = confirmation_of(weak, 10, 0.55), room = confirmation_of(weak, 10, 4.0);
-  check_confirmation(along3, weak, c);
-  check_confirmation(room, weak, c);
-  EXPECT_FALSE(along3.passes);
-  EXPECT_TRUE(room.passes) << room.failed;
+  judge_confirmation(along3, weak, c);
+  judge_confirmation(room, weak, c);
+  EXPECT_FALSE(along3.passes());
+  EXPECT_TRUE(room.passes());
+  EXPECT_EQ(room.verdict[Check::min_eigenvalue].waiver, Waiver::none) << "nothing waived that passed";
 }
 
 TEST(Verify, ConfirmationsAloneAreNeverPublished) {
   const VerifyConfig c;
   auto lead = checked({hyp(0, 0, 5.0, 0.3)}, c)[0];  // fails: too few inliers
   Hypothesis a = confirmation_of(lead, 10, 4.0), b = confirmation_of(lead, 25, 4.0);
-  check_confirmation(a, lead, c);
-  check_confirmation(b, lead, c);
-  ASSERT_TRUE(a.passes && b.passes);
+  judge_confirmation(a, lead, c);
+  judge_confirmation(b, lead, c);
+  ASSERT_TRUE(a.passes() && b.passes());
   const Decision d = decide({lead, a, b}, c);
-  EXPECT_EQ(d.accepted, -1) << d.reason;
+  EXPECT_EQ(d.accepted, -1) << describe(d);
+  EXPECT_EQ(d.outcome, Outcome::only_confirmations);
+}
+
+TEST(Verify, LookAlikeGateIsARuleWithValueAndLimit) {
+  const VerifyConfig c;
+  const RuleResult near = look_alike_gate(0.2, c), far = look_alike_gate(0.8, c);
+  EXPECT_EQ(near.rule, Rule::look_alike);
+  EXPECT_TRUE(near.applied);
+  EXPECT_FALSE(near.passed);
+  EXPECT_DOUBLE_EQ(near.limit, c.confirm_min_look_alike_q);
+  EXPECT_TRUE(far.passed);
+  EXPECT_TRUE(look_alike_gate(std::numeric_limits<double>::infinity(), c).passed) << "no look-alike at all";
+  // The decision carries its lead's gate.
+  auto hs = checked({hyp(0, 0, 5.0), hyp(1, 20, 5.1)}, c);
+  hs[0].look_alike = far;
+  hs[1].look_alike = far;
+  EXPECT_TRUE(decide(hs, c).look_alike.applied);
 }
 
 // A robot does not drive through walls: the peer path under T12 must keep clear of own points.
@@ -164,9 +253,9 @@ TEST(FreeSpace, PeerPathThroughOwnWallsIsCounted) {
   Hypothesis h = hyp(0, 0, 0, 0.99, 5.0);
   h.quality.path_samples = bad.samples;
   h.quality.path_collisions = bad.collisions;
-  check_thresholds(h, VerifyConfig{});
-  EXPECT_FALSE(h.passes);
-  EXPECT_NE(h.failed.find("path"), std::string::npos) << h.failed;
+  judge(h, VerifyConfig{});
+  EXPECT_FALSE(h.passes());
+  EXPECT_EQ(failed(h), std::vector<Check>{Check::path_collisions});
   // A gap in the keyframes is not sampled: the robot may have gone round.
   const std::vector<Eigen::Vector3d> gap{{0, 0, 1}, {10, 0, 1}};
   EXPECT_EQ(check_peer_path(own, gap, across, 0.2).samples, 2u);
@@ -221,9 +310,9 @@ TEST(Verify, ThresholdsRejectAPoorSurfaceFit) {
   hs[0].quality.surface_rms_m = 0.02;
   hs[1].quality.surface_rms_m = 0.09;
   hs = checked(hs, c);
-  EXPECT_TRUE(hs[0].passes) << hs[0].failed;
-  EXPECT_FALSE(hs[1].passes);
-  EXPECT_NE(hs[1].failed.find("surface"), std::string::npos);
+  EXPECT_TRUE(hs[0].passes());
+  EXPECT_FALSE(hs[1].passes());
+  EXPECT_EQ(failed(hs[1]), std::vector<Check>{Check::surface_rms});
 }
 
 KeyframeDescriptor kf(int id, double x, std::vector<float> q) {

@@ -55,9 +55,12 @@ struct PeerSphere {
 void fit(const OwnSphere& own, const PeerSphere& peer, const Pose& start, const GicpConfig& gc, Hypothesis& h) {
   const GicpResult g = align_gicp(*own.gicp, *peer.gicp, start, gc);
   h.T_own_peer = g.T_target_source;
-  h.quality = quality_of(g);
+  h.quality.fitness = g.fitness;
+  h.quality.rmse_m = g.rmse_m;
+  h.quality.gicp_inlier_ratio = g.inlier_ratio;
+  h.quality.min_eigenvalue = g.min_eigenvalue;
   const OverlapStats ov = own.overlap->check(peer.points, g.T_target_source);
-  h.quality.inlier_ratio = ov.ratio;
+  h.quality.common_inlier_ratio = ov.ratio;
   h.quality.surface_rms_m = ov.surface_rms_m;
 }
 
@@ -97,15 +100,19 @@ struct Session {
   }
 };
 
-// The peer's path under T12 (core/verify/free_space). It samples the whole path, so it is
-// measured only for a fit that passes everything else; the thresholds then run again.
+// The peer's path under T12 (core/verify/free_space): a few hundred voxel look-ups a
+// fit, measured for every fit so that its verdict has every check.
 void measure_path(const Session& s, Hypothesis& h) {
   const PathCheck pc = check_peer_path(s.own.map, s.peer_path, h.T_own_peer, s.config.verify.path_clearance_m);
   h.quality.path_samples = pc.samples;
   h.quality.path_collisions = pc.collisions;
 }
 
-// One candidate pair: T0 for each yaw peak of w, offset search, GICP; the best fit is kept.
+Hypothesis finish_candidate(const Session& s, int c, const Candidate& cand, const OwnSphere& os, const PeerSphere& ps,
+                            Hypothesis best);
+
+// One candidate pair: T0 for each yaw peak of w, offset search, GICP; the better fit
+// (core/verify's one ranking rule) is kept.
 // A tunnel seen from its two ends correlates both ways: the alignment that constrains the
 // translation best wins (the wrong one slides along the tunnel axis, its eigenvalue low).
 std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& cand) {
@@ -137,20 +144,27 @@ std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& c
                                          SphereRegion{os.centre, config.sphere.r})});
     best_coarse = std::max(best_coarse, starts.back().coarse.score);
   }
-  Hypothesis best;
-  double best_score = -1.0;
+  std::optional<Hypothesis> best;
   for (const Start& st : starts) {
     spdlog::debug("candidate {}: yaw peak {:.1f} deg, offset search {:.2f}", c, st.yaw.yaw_rad * 180 / M_PI,
                   st.coarse.score);
     if (st.coarse.score < kGicpCoarseFraction * best_coarse) continue;
     Hypothesis h;
     fit(os, ps, st.coarse.T_target_source, config.gicp, h);
-    const double score = h.quality.inlier_ratio * h.quality.min_eigenvalue;
-    if (score <= best_score) continue;
-    best_score = score;
-    best = h;
-    best.yaw_deg = st.yaw.yaw_rad * 180.0 / M_PI;
+    h.yaw_deg = st.yaw.yaw_rad * 180.0 / M_PI;
+    measure_path(s, h);
+    judge(h, config.verify);
+    if (!best || better(h, *best, config.verify)) best = h;
   }
+  if (!best) return std::nullopt;
+  return finish_candidate(s, c, cand, os, ps, std::move(*best));
+}
+
+// Names a candidate's fit and logs it.
+Hypothesis finish_candidate(const Session& s, int c, const Candidate& cand, const OwnSphere& os, const PeerSphere& ps,
+                            Hypothesis best) {
+  const KeyframeDescriptor& kf_own = s.own.keyframes[cand.own];
+  const KeyframeDescriptor& kf_peer = s.peer[cand.peer];
   best.candidate = c;
   best.own_keyframe = kf_own.keyframe;
   best.peer_keyframe = kf_peer.keyframe;
@@ -159,15 +173,10 @@ std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& c
   best.peer_position = kf_peer.T_map_sensor.translation();
   best.own_points = os.points.size();
   best.peer_points = ps.points.size();
-  check_thresholds(best, config.verify);
-  if (best.passes) {
-    measure_path(s, best);
-    check_thresholds(best, config.verify);
-  }
   spdlog::debug("candidate {} (own {}, peer {}, d={:.3f}, yaw={:.1f}): rmse {:.3f}, inliers {:.2f}, surface {:.3f}, "
-                "eig {:.3f} -> {}", c, best.own_keyframe, best.peer_keyframe, cand.distance, best.yaw_deg,
-                best.quality.rmse_m, best.quality.inlier_ratio, best.quality.surface_rms_m, best.quality.min_eigenvalue,
-                best.passes ? "pass" : best.failed);
+                "eig {:.3f}, path {} -> {} failure(s)", c, best.own_keyframe, best.peer_keyframe, cand.distance,
+                best.yaw_deg, best.quality.rmse_m, best.quality.common_inlier_ratio, best.quality.surface_rms_m,
+                best.quality.min_eigenvalue, best.quality.path_collisions, best.verdict.failures());
   return best;
 }
 
@@ -248,49 +257,81 @@ std::optional<Hypothesis> confirm_at(Session& s, const Hypothesis& h, int peer_i
   c.peer_position = kf_peer.T_map_sensor.translation();
   c.own_points = os.points.size();
   c.peer_points = ps.points.size();
-  check_confirmation(c, h, config.verify);
-  if (c.passes) {
-    measure_path(s, c);
-    check_confirmation(c, h, config.verify);
-  }
-  spdlog::debug("confirmation of candidate {} at peer keyframe {}: inliers {:.2f}, surface {:.3f}, eig {:.3f} -> {}",
-                h.candidate, c.peer_keyframe, c.quality.inlier_ratio, c.quality.surface_rms_m,
-                c.quality.min_eigenvalue, c.passes ? "pass" : c.failed);
+  measure_path(s, c);
+  judge_confirmation(c, h, config.verify);
+  spdlog::debug("confirmation of candidate {} at peer keyframe {}: inliers {:.2f}, surface {:.3f}, eig {:.3f} -> {} "
+                "failure(s)", h.candidate, c.peer_keyframe, c.quality.common_inlier_ratio, c.quality.surface_rms_m,
+                c.quality.min_eigenvalue, c.verdict.failures());
   return c;
 }
 
-bool settled(const Decision& d, const VerifyConfig& config) {
-  return d.accepted >= 0 && d.rivals == 0 && d.support >= config.settle_support;
+// The lead of `d`, unbacked and unopposed, tested where its T12 predicts overlap. A
+// prediction continues a look-alike as well as the place: where the own map repeats itself
+// (the look-alike gate), only independent candidates confirm.
+Decision confirm_lead(Session& s, const std::vector<Candidate>& candidates, Decision d) {
+  Hypothesis& lead = s.hypotheses[d.best];
+  lead.look_alike = look_alike_gate(own_look_alike_distance(s, candidates[lead.candidate].own), s.config.verify);
+  if (!lead.look_alike.passed) {
+    spdlog::debug("candidate {}: own place has a look-alike (q distance {:.3f}): no predicted confirmation",
+                  lead.candidate, lead.look_alike.value);
+    return decide(s.hypotheses, s.config.verify);
+  }
+  const Hypothesis lead_copy = lead;  // s.hypotheses grows below
+  for (const auto& [peer_index, own_index] : confirmation_sites(s, lead_copy)) {
+    if (auto cf = confirm_at(s, lead_copy, peer_index, own_index)) s.hypotheses.push_back(std::move(*cf));
+    d = decide(s.hypotheses, s.config.verify);
+    if (settled(d, s.config.verify)) break;
+  }
+  return decide(s.hypotheses, s.config.verify);
 }
 
 // Re-aligns an accepted T12 on larger, coarser spheres (more lever arm for the rotation).
 // The result replaces T12 only when it stays within the agreement bounds of it: this
 // step refines, it never decides.
-void refine(Session& s, MergeOutcome& out) {
+Pose refine_accepted(Session& s, const Hypothesis& h) {
   const SphereConfig& sc = s.config.sphere;
-  if (sc.refine_r <= sc.r) return;
+  if (sc.refine_r <= sc.r) return h.T_own_peer;
   const auto own_kf = std::find_if(s.own.keyframes.begin(), s.own.keyframes.end(),
-                                   [&](const KeyframeDescriptor& k) { return k.keyframe == out.match.own_keyframe; });
+                                   [&](const KeyframeDescriptor& k) { return k.keyframe == h.own_keyframe; });
   const auto peer_kf = std::find_if(s.peer.begin(), s.peer.end(),
-                                    [&](const KeyframeDescriptor& k) { return k.keyframe == out.match.peer_keyframe; });
-  if (own_kf == s.own.keyframes.end() || peer_kf == s.peer.end()) return;
-  const auto peer_points = s.fetch(out.match.peer_keyframe, sc.refine_r);
-  if (!peer_points) return;
+                                    [&](const KeyframeDescriptor& k) { return k.keyframe == h.peer_keyframe; });
+  if (own_kf == s.own.keyframes.end() || peer_kf == s.peer.end()) return h.T_own_peer;
+  const auto peer_points = s.fetch(h.peer_keyframe, sc.refine_r);
+  if (!peer_points) return h.T_own_peer;
   const Cloud src = voxel_downsample(*peer_points, sc.refine_voxel_m);
   const Cloud dst = voxel_downsample(s.own.map.sphere(own_kf->T_map_sensor.translation(), sc.refine_r), sc.refine_voxel_m);
-  if (src.size() < kMinSpherePoints || dst.size() < kMinSpherePoints) return;
+  if (src.size() < kMinSpherePoints || dst.size() < kMinSpherePoints) return h.T_own_peer;
   GicpConfig gc = s.config.gicp;
   gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * sc.refine_voxel_m);
-  const GicpResult g = align_gicp(dst, src, out.T_own_peer, gc);
-  if (!agree(g.T_target_source, out.T_own_peer, peer_kf->T_map_sensor.translation(), s.config.verify)) {
+  const GicpResult g = align_gicp(dst, src, h.T_own_peer, gc);
+  if (!agree(g.T_target_source, h.T_own_peer, peer_kf->T_map_sensor.translation(), s.config.verify)) {
     spdlog::debug("refinement moved T12 beyond the agreement bounds: kept the sphere result");
-    return;
+    return h.T_own_peer;
   }
-  out.T_own_peer = g.T_target_source;
+  return g.T_target_source;
 }
 
 MergeMatch match_of(const Hypothesis& h) {
   return {h.own_keyframe, h.peer_keyframe, h.descriptor_distance, h.yaw_deg};
+}
+
+// The outcome as reported: the accepted fit's figures, or those of the closest one.
+MergeOutcome report(MergeOutcome out, std::vector<Hypothesis> hypotheses, const Decision& d, Clock::time_point t_start) {
+  const int shown = d.merged() ? d.accepted : d.best >= 0 ? d.best : d.closest;
+  if (shown >= 0) {
+    const Hypothesis& h = hypotheses[shown];
+    out.quality = h.quality;
+    out.match = match_of(h);
+    out.own_sphere_points = h.own_points;
+    out.peer_sphere_points = h.peer_points;
+  }
+  out.status = d.merged() ? MergeStatus::Merged : MergeStatus::NoOverlap;
+  out.decision = d;
+  out.candidates_tried = static_cast<int>(std::count_if(hypotheses.begin(), hypotheses.end(),
+                                                        [](const Hypothesis& h) { return !h.confirmation; }));
+  out.hypotheses = std::move(hypotheses);
+  out.timing.total_ms = ms_since(t_start);
+  return out;
 }
 
 }  // namespace
@@ -309,70 +350,30 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   const auto t_start = Clock::now();
   MergeOutcome out;
   if (own.keyframes.empty() || peer.empty()) {
-    out.reason = own.keyframes.empty() ? "own map has no keyframes" : "peer has no keyframes";
-    out.timing.total_ms = ms_since(t_start);
-    return out;
+    Decision none;
+    none.outcome = Outcome::no_keyframes;
+    return report(std::move(out), {}, none, t_start);
   }
 
-  // 1. Place index over the OWN q, queried with every peer q.
-  const PlaceIndex index(own.keyframes);
-  const std::vector<Candidate> candidates = find_candidates(index, own.keyframes, peer, config.candidates);
+  const PlaceIndex index(own.keyframes);                                          // own q
+  const auto candidates = find_candidates(index, own.keyframes, peer, config.candidates);
   out.timing.query_ms = ms_since(t_start);
 
-  // 2. Refine the best few candidates; a lone passing one is checked where it predicts
-  //    overlap. Stop as soon as one transform is confirmed and nothing disagrees.
   const auto t_reg = Clock::now();
   Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0, {}};
-  std::set<int> confirmed_tried;  // candidates whose confirmation sites were tried
+  Decision d = decide(s.hypotheses, config.verify);
+  std::set<int> confirmed;  // candidates whose predicted spheres were tried
   const int n_refine = std::min<int>(config.verify.max_refined, static_cast<int>(candidates.size()));
-  for (int c = 0; c < n_refine; ++c) {
-    if (auto h = refine_candidate(s, c, candidates[c])) s.hypotheses.push_back(std::move(*h));
-    else continue;
-    Decision d = decide(s.hypotheses, config.verify);
-    if (settled(d, config.verify)) break;
-    // The best passing hypothesis, unbacked and unopposed: test its prediction.
-    if (d.best >= 0 && d.rivals == 0 && !confirmed_tried.count(s.hypotheses[d.best].candidate)) {
-      const Hypothesis lead = s.hypotheses[d.best];
-      confirmed_tried.insert(lead.candidate);
-      // A prediction continues a look-alike as well as the place: where the own map repeats
-      // itself, only independent candidates confirm.
-      const double look_alike = own_look_alike_distance(s, candidates[lead.candidate].own);
-      const bool distinct = look_alike >= config.verify.confirm_min_look_alike_q;
-      if (!distinct)
-        spdlog::debug("candidate {}: own place has a look-alike (q distance {:.3f}): no predicted confirmation",
-                      lead.candidate, look_alike);
-      for (const auto& [peer_index, own_index] : distinct ? confirmation_sites(s, lead) : std::vector<std::pair<int, int>>{}) {
-        if (auto cf = confirm_at(s, lead, peer_index, own_index)) s.hypotheses.push_back(std::move(*cf));
-        d = decide(s.hypotheses, config.verify);
-        if (settled(d, config.verify)) break;
-      }
-      if (settled(d, config.verify)) break;
-    }
+  for (int c = 0; c < n_refine && !settled(d, config.verify); ++c) {
+    if (auto h = refine_candidate(s, c, candidates[c])) s.hypotheses.push_back(std::move(*h));  // fit, judge
+    d = decide(s.hypotheses, config.verify);                                                      // decide
+    if (wants_confirmation(d, config.verify) && confirmed.insert(s.hypotheses[d.best].candidate).second)
+      d = confirm_lead(s, candidates, d);                                  // fit, judge, decide where it predicts
   }
-  out.candidates_tried = static_cast<int>(std::count_if(s.hypotheses.begin(), s.hypotheses.end(),
-                                                        [](const Hypothesis& h) { return !h.confirmation; }));
-
-  // 3. Verification decides.
-  const Decision d = decide(s.hypotheses, config.verify);
-  out.reason = d.reason;
-  if (d.accepted >= 0) {
-    const Hypothesis& h = s.hypotheses[d.accepted];
-    out.status = MergeStatus::Merged;
-    out.T_own_peer = h.T_own_peer;
-    out.quality = h.quality;
-    out.match = match_of(h);
-    out.own_sphere_points = h.own_points;
-    out.peer_sphere_points = h.peer_points;
-    refine(s, out);
-  } else if (!s.hypotheses.empty()) {
-    out.match = match_of(s.hypotheses.front());
-    out.quality = s.hypotheses.front().quality;
-  }
+  if (d.merged()) out.T_own_peer = refine_accepted(s, s.hypotheses[d.accepted]);  // larger spheres, never decides
   out.submap_bytes = s.submap_bytes;
-  out.hypotheses = std::move(s.hypotheses);
   out.timing.registration_ms = ms_since(t_reg);
-  out.timing.total_ms = ms_since(t_start);
-  return out;
+  return report(std::move(out), std::move(s.hypotheses), d, t_start);
 }
 
 }  // namespace frame

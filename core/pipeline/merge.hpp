@@ -2,9 +2,10 @@
 // own k-d tree of q queried with the peer's q -> K candidate pairs -> T0 from the keyframe
 // poses and the yaw of w -> peer sphere requested around the peer keyframe -> offset
 // estimated -> GICP -> verification -> T12 or "no overlap".
-// Verification (core/verify/) wants a second, independent opinion: another candidate that
-// agrees, or, for a lone passing one, a fit where its T12 predicts more overlap (one more
-// peer sphere, new data only). The 25 m refinement comes last and never decides.
+// This file fetches, cuts and fits; core/verify/ judges every fit and decides. It wants a
+// second, independent opinion: another candidate that agrees, or, for a lone passing one,
+// a fit where its T12 predicts more overlap (one more peer sphere, new data only). The
+// 25 m refinement comes last and never decides.
 #pragma once
 
 #include "core/candidates/candidates.hpp"
@@ -85,14 +86,14 @@ struct MergeOutcome {
   MergeStatus status = MergeStatus::NoOverlap;
   Pose T_own_peer = Pose::Identity();  // maps peer-map points into the own map
   MergeMatch match;
-  Quality quality;
+  Quality quality;               // of the accepted fit (no overlap: of the closest one)
   MergeTiming timing;
   size_t own_sphere_points = 0;
   size_t peer_sphere_points = 0;
   size_t submap_bytes = 0;       // bytes of the peer spheres that were requested
   int candidates_tried = 0;
-  std::string reason;            // why no overlap, or which checks passed
-  std::vector<Hypothesis> hypotheses;  // every refined candidate, for diagnostics
+  Decision decision;             // why merged or not (core/verify); indices into `hypotheses`
+  std::vector<Hypothesis> hypotheses;  // every fit judged (candidates and confirmations)
 };
 
 MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescriptor>& peer,

@@ -1,50 +1,84 @@
 #include "core/verify/verify.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <sstream>
 
 namespace frame {
 
-Quality quality_of(const GicpResult& r) {
-  return {r.fitness, r.rmse_m, r.inlier_ratio, r.min_eigenvalue};
+bool Verdict::passes() const {
+  return std::all_of(checks.begin(), checks.end(), [](const CheckResult& c) { return c.ok(); });
 }
 
-void check_thresholds(Hypothesis& h, const VerifyConfig& c) {
-  std::ostringstream why;
-  if (h.quality.rmse_m > c.max_rmse_m)
-    why << "rmse " << h.quality.rmse_m << " m > " << c.max_rmse_m;
-  else if (h.quality.inlier_ratio < c.min_inlier_ratio)
-    why << "inlier ratio " << h.quality.inlier_ratio << " < " << c.min_inlier_ratio;
-  else if (h.quality.surface_rms_m > c.max_surface_rms_m)
-    why << "surface rms " << h.quality.surface_rms_m << " m > " << c.max_surface_rms_m << " (a look-alike place?)";
-  else if (h.quality.path_collisions > static_cast<size_t>(c.max_path_collisions))
-    why << "the peer's path runs into own surfaces (" << h.quality.path_collisions << " of " << h.quality.path_samples
-        << " samples within " << c.path_clearance_m << " m)";
-  else if (h.quality.min_eigenvalue < c.min_eigenvalue)
-    why << "min eigenvalue " << h.quality.min_eigenvalue << " < " << c.min_eigenvalue << " (degenerate, e.g. a straight tunnel)";
-  h.failed = why.str();
-  h.passes = h.failed.empty();
+int Verdict::failures() const {
+  return static_cast<int>(std::count_if(checks.begin(), checks.end(), [](const CheckResult& c) { return !c.ok(); }));
 }
 
-void check_confirmation(Hypothesis& c, const Hypothesis& lead, const VerifyConfig& config) {
-  VerifyConfig borrowed = config;
-  const bool strong = lead.quality.min_eigenvalue >= config.confirm_lead_eigenvalue &&
-                      lead.quality.inlier_ratio >= config.confirm_lead_inlier_ratio;
-  if (strong) borrowed.min_eigenvalue = 0.0;
-  check_thresholds(c, borrowed);
+namespace {
+
+CheckResult evaluate(Check check, double value, double limit, Bound bound) {
+  CheckResult r;
+  r.check = check;
+  r.value = value;
+  r.limit = limit;
+  r.bound = bound;
+  r.passed = bound == Bound::at_most ? value <= limit : value >= limit;
+  return r;
+}
+
+Verdict verdict_of(const Quality& q, const VerifyConfig& c) {
+  Verdict v;
+  auto set = [&](Check check, double value, double limit, Bound bound) {
+    v.checks[static_cast<size_t>(check)] = evaluate(check, value, limit, bound);
+  };
+  set(Check::rmse, q.rmse_m, c.max_rmse_m, Bound::at_most);
+  set(Check::common_inlier_ratio, q.common_inlier_ratio, c.min_inlier_ratio, Bound::at_least);
+  set(Check::surface_rms, q.surface_rms_m, c.max_surface_rms_m, Bound::at_most);
+  set(Check::path_collisions, static_cast<double>(q.path_collisions), c.max_path_collisions, Bound::at_most);
+  set(Check::min_eigenvalue, q.min_eigenvalue, c.min_eigenvalue, Bound::at_least);
+  return v;
+}
+
+}  // namespace
+
+void judge(Hypothesis& h, const VerifyConfig& c) { h.verdict = verdict_of(h.quality, c); }
+
+bool strong_lead(const Hypothesis& lead, const VerifyConfig& c) {
+  return lead.quality.min_eigenvalue >= c.confirm_lead_eigenvalue &&
+         lead.quality.common_inlier_ratio >= c.confirm_lead_inlier_ratio;
+}
+
+void judge_confirmation(Hypothesis& h, const Hypothesis& lead, const VerifyConfig& c) {
+  h.verdict = verdict_of(h.quality, c);
+  CheckResult& eig = h.verdict.checks[static_cast<size_t>(Check::min_eigenvalue)];
+  if (!eig.passed && strong_lead(lead, c)) eig.waiver = Waiver::strong_lead;
+}
+
+double fit_score(double common_inlier_ratio, double rmse_m, double max_rmse_m) {
+  return common_inlier_ratio - rmse_m / (2.0 * std::max(max_rmse_m, 1e-6));
+}
+
+bool better(const Hypothesis& a, const Hypothesis& b, const VerifyConfig& c) {
+  if (a.passes() != b.passes()) return a.passes();
+  return fit_score(a.quality.common_inlier_ratio, a.quality.rmse_m, c.max_rmse_m) >
+         fit_score(b.quality.common_inlier_ratio, b.quality.rmse_m, c.max_rmse_m);
 }
 
 bool agree(const Pose& a, const Pose& b, const Eigen::Vector3d& at, const VerifyConfig& c) {
   return (a * at - b * at).norm() <= c.agree_translation_m && rotation_error_deg(a, b) <= c.agree_rotation_deg;
 }
 
-namespace {
-
-// Better first: more of the peer sphere explained, then tighter.
-bool better(const Hypothesis& a, const Hypothesis& b) {
-  if (a.quality.inlier_ratio != b.quality.inlier_ratio) return a.quality.inlier_ratio > b.quality.inlier_ratio;
-  return a.quality.rmse_m < b.quality.rmse_m;
+RuleResult look_alike_gate(double look_alike_q, const VerifyConfig& c) {
+  RuleResult r;
+  r.rule = Rule::look_alike;
+  r.value = look_alike_q;
+  r.limit = c.confirm_min_look_alike_q;
+  r.applied = true;
+  r.passed = look_alike_q >= r.limit;
+  return r;
 }
+
+namespace {
 
 bool independent(const Hypothesis& a, const Hypothesis& b, double m) {
   return (a.own_position - b.own_position).norm() > m || (a.peer_position - b.peer_position).norm() > m;
@@ -52,80 +86,170 @@ bool independent(const Hypothesis& a, const Hypothesis& b, double m) {
 
 // Hypotheses of a group that are mutually independent (greedy, best first): agreement
 // between two candidates that cut the same two spheres is no second opinion.
-int independent_count(const std::vector<const Hypothesis*>& group, double m) {
+std::vector<bool> independent_members(const std::vector<const Hypothesis*>& group, double m) {
   std::vector<const Hypothesis*> kept;
-  for (const Hypothesis* h : group)
-    if (std::all_of(kept.begin(), kept.end(), [&](const Hypothesis* k) { return independent(*h, *k, m); }))
-      kept.push_back(h);
-  return static_cast<int>(kept.size());
+  std::vector<bool> out;
+  for (const Hypothesis* h : group) {
+    const bool ind = std::all_of(kept.begin(), kept.end(), [&](const Hypothesis* k) { return independent(*h, *k, m); });
+    if (ind) kept.push_back(h);
+    out.push_back(ind);
+  }
+  return out;
 }
+
+int count(const std::vector<bool>& v) { return static_cast<int>(std::count(v.begin(), v.end(), true)); }
 
 }  // namespace
 
 Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c) {
   Decision d;
+  d.hypotheses = static_cast<int>(hypotheses.size());
+  auto index_of = [&](const Hypothesis* h) { return static_cast<int>(h - hypotheses.data()); };
   std::vector<const Hypothesis*> passing;
   for (const auto& h : hypotheses)
-    if (h.passes) passing.push_back(&h);
+    if (h.passes()) passing.push_back(&h);
   if (passing.empty()) {
-    std::ostringstream why;
-    why << "no candidate passed verification";
-    const auto best = std::min_element(hypotheses.begin(), hypotheses.end(), better);
-    if (best != hypotheses.end()) why << " (best: " << best->failed << ")";
-    d.reason = why.str();
+    d.outcome = hypotheses.empty() ? Outcome::no_hypotheses : Outcome::none_passed;
+    const auto closest = std::min_element(hypotheses.begin(), hypotheses.end(), [&](const Hypothesis& a, const Hypothesis& b) {
+      if (a.verdict.failures() != b.verdict.failures()) return a.verdict.failures() < b.verdict.failures();
+      return better(a, b, c);
+    });
+    if (closest != hypotheses.end()) d.closest = index_of(&*closest), d.verdict = closest->verdict;
     return d;
   }
-  std::sort(passing.begin(), passing.end(), [](const Hypothesis* a, const Hypothesis* b) { return better(*a, *b); });
+  std::stable_sort(passing.begin(), passing.end(), [&](const Hypothesis* a, const Hypothesis* b) { return better(*a, *b, c); });
 
   // Greedy clustering by agreement, best hypothesis first: each group is one transform.
   std::vector<std::vector<const Hypothesis*>> groups;
   for (const Hypothesis* h : passing) {
-    auto g = std::find_if(groups.begin(), groups.end(),
-                          [&](const auto& grp) {
-                            const Hypothesis& g = *grp.front();
-                            return agree(g.T_own_peer, h->T_own_peer, g.peer_position, c) &&
-                                   agree(g.T_own_peer, h->T_own_peer, h->peer_position, c);
-                          });
+    auto g = std::find_if(groups.begin(), groups.end(), [&](const auto& grp) {
+      const Hypothesis& g = *grp.front();
+      return agree(g.T_own_peer, h->T_own_peer, g.peer_position, c) && agree(g.T_own_peer, h->T_own_peer, h->peer_position, c);
+    });
     if (g == groups.end()) groups.push_back({h});
     else g->push_back(h);
   }
+  std::vector<std::vector<bool>> members(groups.size());
   std::vector<int> evidence(groups.size());
-  for (size_t i = 0; i < groups.size(); ++i) evidence[i] = independent_count(groups[i], c.independent_m);
+  for (size_t i = 0; i < groups.size(); ++i) {
+    members[i] = independent_members(groups[i], c.independent_m);
+    evidence[i] = count(members[i]);
+  }
   const size_t top = static_cast<size_t>(std::max_element(evidence.begin(), evidence.end()) - evidence.begin());
-
-  int rivals = 0;  // independent hypotheses of the strongest group that disagrees
   for (size_t i = 0; i < groups.size(); ++i)
-    if (i != top) rivals = std::max(rivals, evidence[i]);
+    if (i != top) d.rivals = std::max(d.rivals, evidence[i]);
+  d.groups = static_cast<int>(groups.size());
 
-  d.rivals = rivals;
-  // The transform published is a candidate's: a confirmation only backs one.
+  // The transform published is a candidate's: a confirmation only backs one. The lead
+  // comes first in the supporters.
   const auto lead = std::find_if(groups[top].begin(), groups[top].end(), [](const Hypothesis* h) { return !h->confirmation; });
-  std::ostringstream why;
+  if (lead != groups[top].end()) d.supporters.push_back({index_of(*lead), (*lead)->candidate, false, (*lead)->own_keyframe,
+                                                         (*lead)->peer_keyframe, members[top][lead - groups[top].begin()], (*lead)->verdict});
+  for (size_t k = 0; k < groups[top].size(); ++k) {
+    const Hypothesis* h = groups[top][k];
+    if (lead != groups[top].end() && h == *lead) continue;
+    d.supporters.push_back({index_of(h), h->candidate, h->confirmation, h->own_keyframe, h->peer_keyframe, members[top][k], h->verdict});
+  }
   if (lead == groups[top].end()) {
-    d.reason = "only confirmation fits pass";
+    d.outcome = Outcome::only_confirmations;
+    d.verdict = groups[top].front()->verdict;
     return d;
   }
-  d.best = static_cast<int>(*lead - hypotheses.data());
-  // Two places disagreeing is exactly the self-similar tunnel: publish only when one
-  // transform is backed by more than twice the independent evidence of any other (2 vs 1
-  // published a 90 deg turn of the corridor grid: its junctions are alike every way).
-  if (rivals > 0 && evidence[top] <= 2 * rivals) {
-    why << "ambiguous: " << groups.size() << " disagreeing transforms pass the thresholds (" << evidence[top]
-        << " vs " << rivals << " independent candidates)";
-    d.reason = why.str();
-    return d;
-  }
-  if (evidence[top] < 1 + c.min_support) {
-    why << "unconfirmed: " << evidence[top] - 1 << " independent candidate(s) agree, " << c.min_support << " needed";
-    d.reason = why.str();
-    return d;
-  }
-  d.accepted = d.best;
+  d.best = index_of(*lead);
+  d.verdict = (*lead)->verdict;
+  d.look_alike = (*lead)->look_alike;
   d.support = evidence[top] - 1;
-  why << "passed thresholds; " << d.support << " independent candidate(s) agree";
-  if (rivals > 0) why << ", " << rivals << " disagreeing candidate(s) outvoted";
-  d.reason = why.str();
+
+  d.rival_rule.applied = true;
+  d.rival_rule.strict = true;
+  d.rival_rule.value = evidence[top];
+  d.rival_rule.limit = kRivalEvidenceFactor * d.rivals;
+  d.rival_rule.passed = d.rivals == 0 || evidence[top] > kRivalEvidenceFactor * d.rivals;
+  d.support_rule.applied = true;
+  d.support_rule.value = evidence[top];
+  d.support_rule.limit = 1 + c.min_support;
+  d.support_rule.passed = evidence[top] >= 1 + c.min_support;
+  if (!d.rival_rule.passed) d.outcome = Outcome::ambiguous;
+  else if (!d.support_rule.passed) d.outcome = Outcome::unconfirmed;
+  else d.outcome = Outcome::accepted, d.accepted = d.best;
   return d;
+}
+
+bool settled(const Decision& d, const VerifyConfig& c) {
+  return d.merged() && d.rivals == 0 && d.support >= c.settle_support;
+}
+
+bool wants_confirmation(const Decision& d, const VerifyConfig& c) {
+  return d.best >= 0 && d.rivals == 0 && !settled(d, c);
+}
+
+const char* to_string(Check c) {
+  switch (c) {
+    case Check::rmse: return "rmse_m";
+    case Check::common_inlier_ratio: return "common_inlier_ratio";
+    case Check::surface_rms: return "surface_rms_m";
+    case Check::path_collisions: return "path_collisions";
+    case Check::min_eigenvalue: return "min_eigenvalue";
+  }
+  return "?";
+}
+
+const char* to_string(Bound b) { return b == Bound::at_most ? "at_most" : "at_least"; }
+
+const char* to_string(Waiver w) {
+  switch (w) {
+    case Waiver::none: return "none";
+    case Waiver::strong_lead: return "strong_lead";
+  }
+  return "?";
+}
+
+const char* to_string(Rule r) {
+  switch (r) {
+    case Rule::support: return "support";
+    case Rule::rivals: return "rivals";
+    case Rule::look_alike: return "look_alike";
+  }
+  return "?";
+}
+
+const char* to_string(Outcome o) {
+  switch (o) {
+    case Outcome::accepted: return "accepted";
+    case Outcome::no_keyframes: return "no_keyframes";
+    case Outcome::no_hypotheses: return "no_hypotheses";
+    case Outcome::none_passed: return "none_passed";
+    case Outcome::only_confirmations: return "only_confirmations";
+    case Outcome::ambiguous: return "ambiguous";
+    case Outcome::unconfirmed: return "unconfirmed";
+  }
+  return "?";
+}
+
+std::string describe(const Decision& d) {
+  std::ostringstream s;
+  s << to_string(d.outcome);
+  switch (d.outcome) {
+    case Outcome::accepted:
+      s << ": " << d.support << " independent hypothesis(es) agree";
+      if (d.rivals > 0) s << ", " << d.rivals << " disagreeing outvoted";
+      break;
+    case Outcome::ambiguous:
+      s << ": " << d.groups << " disagreeing transforms pass (" << d.rival_rule.value << " vs " << d.rivals
+        << " independent hypotheses, more than " << kRivalEvidenceFactor << "x needed)";
+      break;
+    case Outcome::unconfirmed:
+      s << ": " << d.support << " independent hypothesis(es) agree, " << d.support_rule.limit - 1 << " needed";
+      break;
+    case Outcome::none_passed: {
+      s << ": " << d.hypotheses << " fit(s), the closest failed";
+      for (const CheckResult& r : d.verdict.checks)
+        if (!r.ok()) s << " " << to_string(r.check) << " " << r.value << (r.bound == Bound::at_most ? " > " : " < ") << r.limit;
+      break;
+    }
+    default: break;
+  }
+  return s.str();
 }
 
 }  // namespace frame

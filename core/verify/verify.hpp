@@ -1,8 +1,14 @@
 // Verification decides: a wrong transform published as a merge is the worst failure.
+// This is the one owner of the accept/refuse decision. The merge loop (core/pipeline/)
+// fetches, cuts and fits; here every fit is judged (a Verdict: every check, its value, its
+// limit, pass or fail, waived or not and why) and the fits together are decided on (a
+// Decision: the supporting hypotheses, the rules that accepted or refused, their margins).
+// Statuses are enums; to_string() is for the JSON seam and the logs only.
 #pragma once
 
 #include "core/registration/gicp.hpp"
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -14,7 +20,7 @@ struct VerifyConfig {
   int min_support = 1;              // independent hypotheses that must agree with the winner:
                                     // a lone fit, however good, is no merge (0 = thresholds alone)
   double max_rmse_m = 0.35;         // GICP RMSE over its correspondences (< max_correspondence_m)
-  double min_inlier_ratio = 0.45;   // over the common volume of the two spheres
+  double min_inlier_ratio = 0.45;   // Quality::common_inlier_ratio, over the common volume
   double inlier_m = 0.3;            // a peer point with an own point this close is an inlier
   // The inliers' RMS distance to the own surface. A look-alike place fits at inlier_m, but
   // not at the scale of the wall's roughness, which never repeats. Measured: simulated mine
@@ -37,17 +43,18 @@ struct VerifyConfig {
   // did: every other one fitted a tunnel stretch (eigenvalue 0.53-0.67).
   int confirmations = 2;
   // A confirmation fitted in a straight stretch fails min_eigenvalue: only its lead holds
-  // T12 along the axis there, and it checks the other five directions. It counts only for
-  // a strong lead: conditioned and explaining its common volume this well. Measured: right
-  // leads with a 16-beam balm peer 6.3-7.5 and 0.99 (their confirmations 0.55-0.57, in
-  // corridors); wrong leads that passed: balm <= 2.1, look-alike junctions of the smooth
-  // corridor world 5.3-6.7 but at inlier ratios 0.83-0.86.
+  // T12 along the axis there, and it checks the other five directions. The check is waived
+  // (Waiver::strong_lead) only for a strong lead: conditioned and explaining its common
+  // volume this well. Measured: right leads with a 16-beam balm peer 6.3-7.5 and 0.99
+  // (their confirmations 0.55-0.57, in corridors); wrong leads that passed: balm <= 2.1,
+  // look-alike junctions of the smooth corridor world 5.3-6.7 but at inlier ratios 0.83-0.86.
   double confirm_lead_eigenvalue = 3.0;
   double confirm_lead_inlier_ratio = 0.95;
-  // Predicted spheres continue a look-alike as well as the place, so they are tried only
-  // where the own map holds no look-alike of the lead's place: no own keyframe more than r
-  // away has a q closer than this. Measured (default descriptor): balm's right leads 0.55-1.0;
-  // wrong leads of the corridor grid 0.07-0.36, which predicted spheres had confirmed.
+  // The look-alike gate (look_alike_gate()): predicted spheres continue a look-alike as well
+  // as the place, so they are tried only where the own map holds no look-alike of the
+  // lead's place: no own keyframe more than r away has a q closer than this. Measured
+  // (default descriptor): balm's right leads 0.55-1.0; wrong leads of the corridor grid
+  // 0.07-0.36, which predicted spheres had confirmed.
   double confirm_min_look_alike_q = 0.45;
   // The peer's path under T12 must keep path_clearance_m clear of own points: a robot does
   // not drive through walls. A crossing is 3-4 samples (0.1 m apart); more than
@@ -57,14 +64,71 @@ struct VerifyConfig {
   int max_path_collisions = 2;
 };
 
+// The rival rule: when two disagreeing transforms both pass, the winner needs more than
+// this many times the independent hypotheses of the strongest rival (unit: independent
+// hypotheses per rival's). Two places disagreeing is exactly the self-similar tunnel; 2 vs 1
+// published a 90 deg turn of the corridor grid, whose junctions are alike every way.
+inline constexpr int kRivalEvidenceFactor = 2;
+
+// What one fit measured. Each ratio has one meaning.
 struct Quality {
-  double fitness = 0.0;
-  double rmse_m = 0.0;
-  double inlier_ratio = 0.0;
-  double min_eigenvalue = 0.0;
+  double fitness = 0.0;             // GICP: mean squared distance over its correspondences (m^2)
+  double rmse_m = 0.0;              // GICP: RMS distance over its correspondences (m)
+  double gicp_inlier_ratio = 0.0;   // GICP: source points with a correspondence / all source points
+  double common_inlier_ratio = 0.0; // peer points within inlier_m of an own point / peer points
+                                    // inside the own sphere (core/verify/overlap.hpp)
+  double min_eigenvalue = 0.0;      // GICP Hessian's smallest eigenvalue per inlier
   double surface_rms_m = 0.0;       // inliers' distance to the own surface (see overlap.hpp)
   size_t path_samples = 0;          // the peer's path under T12 (see free_space.hpp)
   size_t path_collisions = 0;       // of its samples, those that run into own surfaces
+};
+
+// The checks of one fit, in the order they are reported.
+enum class Check { rmse, common_inlier_ratio, surface_rms, path_collisions, min_eigenvalue };
+inline constexpr size_t kCheckCount = 5;
+enum class Bound { at_most, at_least };  // value <= limit, value >= limit
+enum class Waiver {
+  none,
+  // min_eigenvalue of a confirmation whose lead is strong (VerifyConfig::confirm_lead_*):
+  // a predicted sphere in a straight stretch checks the five directions its lead does not need.
+  strong_lead,
+};
+
+struct CheckResult {
+  Check check = Check::rmse;
+  double value = 0.0;
+  double limit = 0.0;
+  Bound bound = Bound::at_most;
+  bool passed = false;              // value within limit
+  Waiver waiver = Waiver::none;     // a failure that does not count, and why
+  bool ok() const { return passed || waiver != Waiver::none; }
+  // How far inside the limit, in the check's unit (negative: outside).
+  double margin() const { return bound == Bound::at_most ? limit - value : value - limit; }
+};
+
+// Every check of one fit, each evaluated (not only up to the first failure).
+struct Verdict {
+  std::array<CheckResult, kCheckCount> checks{};
+  bool passes() const;
+  int failures() const;             // checks that are not ok
+  const CheckResult& operator[](Check c) const { return checks[static_cast<size_t>(c)]; }
+};
+
+// A rule applied to the hypotheses together, with its value and limit (unit: independent
+// hypotheses, or q distance for the look-alike gate).
+enum class Rule {
+  support,     // the winner's independent hypotheses >= 1 + min_support
+  rivals,      // the winner's > kRivalEvidenceFactor x the strongest rival group's
+  look_alike,  // the lead's own place has no look-alike: q distance >= confirm_min_look_alike_q
+};
+struct RuleResult {
+  Rule rule = Rule::support;
+  double value = 0.0;
+  double limit = 0.0;
+  bool strict = false;              // value > limit (else value >= limit)
+  bool applied = false;             // false: not reached (no passing lead)
+  bool passed = false;
+  double margin() const { return value - limit; }
 };
 
 struct Hypothesis {
@@ -80,32 +144,91 @@ struct Hypothesis {
   Eigen::Vector3d own_position = Eigen::Vector3d::Zero();   // own sphere centre, own map frame
   Eigen::Vector3d peer_position = Eigen::Vector3d::Zero();  // peer sphere centre, peer map frame
   Quality quality;
-  bool passes = false;              // thresholds alone
-  std::string failed;               // the first threshold it failed
+  Verdict verdict;                  // set by judge() / judge_confirmation()
+  RuleResult look_alike{Rule::look_alike};  // the look-alike gate, when the merge loop applied it
+  bool passes() const { return verdict.passes(); }
 };
 
-Quality quality_of(const GicpResult& r);
-// Applies the thresholds to one hypothesis (sets passes / failed).
-void check_thresholds(Hypothesis& h, const VerifyConfig& config);
-// The same for a confirmation of `lead` (see confirm_lead_eigenvalue).
-void check_confirmation(Hypothesis& c, const Hypothesis& lead, const VerifyConfig& config);
+// Evaluates every check of h's quality (sets h.verdict).
+void judge(Hypothesis& h, const VerifyConfig& config);
+// The same for a confirmation of `lead`: min_eigenvalue is waived for a strong lead.
+void judge_confirmation(Hypothesis& c, const Hypothesis& lead, const VerifyConfig& config);
+bool strong_lead(const Hypothesis& lead, const VerifyConfig& config);
+
+// The one rule for "which fit is better", used wherever one is chosen: the yaw peaks of a
+// candidate, the lead of an agreeing group, the daemon's published result. A fit that
+// passes verification beats one that does not; then the higher fit_score.
+// fit_score: the share of the common volume explained, less the GICP RMSE as a share of
+// twice its limit (so a fit at the RMSE limit loses half an inlier ratio): an inlier ratio
+// alone ties between fits that explain everything, an RMSE alone prefers a fit of a
+// sliver. Unitless, in [-0.5, 1] for a fit within the RMSE limit.
+double fit_score(double common_inlier_ratio, double rmse_m, double max_rmse_m);
+bool better(const Hypothesis& a, const Hypothesis& b, const VerifyConfig& config);
+
 // Two T12 agree when they rotate alike and move the peer's data alike: the translation is
 // compared where the data is (at `at`, a point of the peer map), not at the peer map's
 // origin, which may lie 100 m away and turn a 0.3 deg difference into 0.5 m.
 bool agree(const Pose& a, const Pose& b, const Eigen::Vector3d& at, const VerifyConfig& config);
 
-struct Decision {
-  int accepted = -1;                // index into `hypotheses`, -1 = no overlap
-  int best = -1;                    // the best candidate of the strongest group, accepted or not
-  int support = 0;                  // further independent hypotheses that agree with it
-  int rivals = 0;                   // independent hypotheses of the strongest disagreeing group
-  std::string reason;
+// The look-alike gate: may the lead be confirmed on spheres its own T12 predicts?
+// look_alike_q: distance from the lead's own q to that of the nearest own keyframe more
+// than r away (infinity when none).
+RuleResult look_alike_gate(double look_alike_q, const VerifyConfig& config);
+
+enum class Outcome {
+  accepted,
+  no_keyframes,          // one side has no keyframes yet
+  no_hypotheses,         // no candidate could be fitted (no peer sphere, too few points)
+  none_passed,           // every fit failed a check
+  only_confirmations,    // the strongest group has no candidate of its own to publish
+  ambiguous,             // disagreeing transforms pass: the rival rule refused
+  unconfirmed,           // the support rule refused: too few independent hypotheses agree
 };
 
-// Picks the hypothesis to publish, or none. It must pass the thresholds. Passing
-// hypotheses are grouped by agreement; a wrong place of a self-similar tunnel gives its own
-// transform, while the right places agree on one. When a disagreeing group exists, the
-// winner needs more than twice its independent hypotheses, else the answer is no overlap.
+struct Supporter {
+  int hypothesis = -1;              // index into the hypotheses decided on
+  int candidate = -1;
+  bool confirmation = false;
+  int own_keyframe = -1, peer_keyframe = -1;
+  bool independent = false;         // counted in the evidence (apart from those already counted)
+  Verdict verdict;                  // its checks (a confirmation's may carry a waiver)
+};
+
+struct Decision {
+  Outcome outcome = Outcome::no_hypotheses;
+  int accepted = -1;                // index into the hypotheses, -1 = no overlap
+  int best = -1;                    // the lead of the strongest group, accepted or not
+  int closest = -1;                 // none passed: the fit closest to passing (fewest failures)
+  int support = 0;                  // further independent hypotheses that agree with `best`
+  int rivals = 0;                   // independent hypotheses of the strongest disagreeing group
+  int groups = 0;                   // disagreeing transforms that pass
+  int hypotheses = 0;               // fits decided on (candidates and confirmations)
+  std::vector<Supporter> supporters;  // the strongest group, lead first
+  RuleResult support_rule{Rule::support};
+  RuleResult rival_rule{Rule::rivals};
+  RuleResult look_alike{Rule::look_alike};  // `best`'s, when the merge loop applied it
+  Verdict verdict;                  // `best`'s verdict, else `closest`'s (else empty)
+  bool merged() const { return outcome == Outcome::accepted; }
+};
+
+// Picks the hypothesis to publish, or none. It must pass every check. Passing hypotheses
+// are grouped by agreement; a wrong place of a self-similar tunnel gives its own transform,
+// while the right places agree on one. The strongest group must pass the rival rule and
+// the support rule.
 Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& config);
+
+// The merge loop stops refining once the decision cannot change for the better: accepted,
+// unopposed, with settle_support independent hypotheses behind it.
+bool settled(const Decision& d, const VerifyConfig& config);
+// A lead worth testing where it predicts overlap: passing, unopposed, not settled.
+bool wants_confirmation(const Decision& d, const VerifyConfig& config);
+
+const char* to_string(Check c);
+const char* to_string(Bound b);
+const char* to_string(Waiver w);
+const char* to_string(Rule r);
+const char* to_string(Outcome o);
+// One line for logs and test messages (the JSON is daemon/decision_json.hpp).
+std::string describe(const Decision& d);
 
 }  // namespace frame
