@@ -143,6 +143,8 @@ int run_merge(const MergeOptions& o) {
   j["candidates_tried"] = m.candidates_tried;
   j["reason"] = describe(m.decision);
   j["decision"] = daemon::decision_json(m.decision);
+  j["refinement"] = {{"fits", m.refinement.fits}, {"used", m.refinement.used},
+                     {"spread_m", m.refinement.spread_m}, {"spread_deg", m.refinement.spread_deg}};
   j["skipped_scans"] = own_stats.skipped_scans + peer_stats.skipped_scans;
   const std::string text = j.dump(2);
 

@@ -80,8 +80,16 @@ Tally run_seeds(const RobotMap& a, const RobotMap& b, const Pose& T_a_b, const D
       continue;
     }
     const double te = translation_error(truth, m.T_own_peer), re = rotation_error_deg(truth, m.T_own_peer);
+    // The error where the data is (at the matched peer keyframe), beside the one at the
+    // peer map's origin (up to 100 m away), and the rotation error's axis.
+    Eigen::Vector3d at = Eigen::Vector3d::Zero();
+    for (const auto& k : moved.keyframes)
+      if (k.keyframe == m.match.peer_keyframe) at = k.T_map_sensor.translation();
+    const Eigen::AngleAxisd dR(truth.linear() * m.T_own_peer.linear().transpose());
     std::cout << "seed " << seed << ": T_e " << te << " m, R_e " << re << " deg, match " << m.match.own_keyframe
-              << "/" << m.match.peer_keyframe << ", " << m.timing.total_ms << " ms\n";
+              << "/" << m.match.peer_keyframe << ", " << m.timing.total_ms << " ms; at the match "
+              << (truth * at - m.T_own_peer * at).transpose() << " m, axis " << dR.axis().transpose() << ", |t_X| "
+              << X.translation().norm() << " m\n";
     if (te <= 0.20 && re <= 1.0) {
       ++t.recovered;
       t.worst_t = std::max(t.worst_t, te), t.worst_r = std::max(t.worst_r, re);

@@ -7,6 +7,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <map>
 #include <set>
@@ -285,30 +286,62 @@ Decision confirm_lead(Session& s, const std::vector<Candidate>& candidates, Deci
   return decide(s.hypotheses, s.config.verify);
 }
 
-// Re-aligns an accepted T12 on larger, coarser spheres (more lever arm for the rotation).
-// The result replaces T12 only when it stays within the agreement bounds of it: this
-// step refines, it never decides.
-Pose refine_accepted(Session& s, const Hypothesis& h) {
+// Mean of poses that agree (rotations within degrees): normalised quaternion mean and
+// translation mean; exact to first order for rotations this close.
+Pose mean_pose(const std::vector<Pose>& poses) {
+  const Eigen::Quaterniond q0(poses.front().linear());
+  Eigen::Vector4d q = Eigen::Vector4d::Zero();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  for (const Pose& p : poses) {
+    Eigen::Quaterniond qi(p.linear());
+    if (qi.dot(q0) < 0) qi.coeffs() *= -1.0;
+    q += qi.coeffs();
+    t += p.translation();
+  }
+  Pose out = Pose::Identity();
+  out.linear() = Eigen::Quaterniond(q.normalized()).toRotationMatrix();
+  out.translation() = t / static_cast<double>(poses.size());
+  return out;
+}
+
+// Re-aligns an accepted T12 on larger, coarser spheres (more lever arm for the rotation),
+// once per voxel size of the ladder (SphereConfig::refine_voxels), each from the sphere
+// result; the fits within the agreement bounds of it are averaged. This step refines, it
+// never decides: with no fit within the bounds T12 stays the sphere result.
+Refinement refine_accepted(Session& s, const Hypothesis& h) {
+  Refinement out;
+  out.T_own_peer = h.T_own_peer;
   const SphereConfig& sc = s.config.sphere;
-  if (sc.refine_r <= sc.r) return h.T_own_peer;
+  if (sc.refine_r <= sc.r) return out;
   const auto own_kf = std::find_if(s.own.keyframes.begin(), s.own.keyframes.end(),
                                    [&](const KeyframeDescriptor& k) { return k.keyframe == h.own_keyframe; });
   const auto peer_kf = std::find_if(s.peer.begin(), s.peer.end(),
                                     [&](const KeyframeDescriptor& k) { return k.keyframe == h.peer_keyframe; });
-  if (own_kf == s.own.keyframes.end() || peer_kf == s.peer.end()) return h.T_own_peer;
+  if (own_kf == s.own.keyframes.end() || peer_kf == s.peer.end()) return out;
   const auto peer_points = s.fetch(h.peer_keyframe, sc.refine_r);
-  if (!peer_points) return h.T_own_peer;
-  const Cloud src = voxel_downsample(*peer_points, sc.refine_voxel_m);
-  const Cloud dst = voxel_downsample(s.own.map.sphere(own_kf->T_map_sensor.translation(), sc.refine_r), sc.refine_voxel_m);
-  if (src.size() < kMinSpherePoints || dst.size() < kMinSpherePoints) return h.T_own_peer;
-  GicpConfig gc = s.config.gicp;
-  gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * sc.refine_voxel_m);
-  const GicpResult g = align_gicp(dst, src, h.T_own_peer, gc);
-  if (!agree(g.T_target_source, h.T_own_peer, peer_kf->T_map_sensor.translation(), s.config.verify)) {
-    spdlog::debug("refinement moved T12 beyond the agreement bounds: kept the sphere result");
-    return h.T_own_peer;
+  if (!peer_points) return out;
+  const Cloud own_points = s.own.map.sphere(own_kf->T_map_sensor.translation(), sc.refine_r);
+  const Eigen::Vector3d at = peer_kf->T_map_sensor.translation();
+  std::vector<Pose> fits;
+  for (const double voxel : refine_voxels(sc)) {
+    const Cloud src = voxel_downsample(*peer_points, voxel);
+    const Cloud dst = voxel_downsample(own_points, voxel);
+    if (src.size() < kMinSpherePoints || dst.size() < kMinSpherePoints) continue;
+    GicpConfig gc = s.config.gicp;
+    gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * voxel);
+    const Pose T = align_gicp(dst, src, h.T_own_peer, gc).T_target_source;
+    ++out.fits;
+    if (agree(T, h.T_own_peer, at, s.config.verify)) fits.push_back(T);
+    else spdlog::debug("refinement at {:.2f} m moved T12 beyond the agreement bounds: not used", voxel);
   }
-  return g.T_target_source;
+  out.used = static_cast<int>(fits.size());
+  if (fits.empty()) return out;
+  out.T_own_peer = mean_pose(fits);
+  for (const Pose& T : fits) {
+    out.spread_m = std::max(out.spread_m, (T * at - out.T_own_peer * at).norm());
+    out.spread_deg = std::max(out.spread_deg, rotation_error_deg(T, out.T_own_peer));
+  }
+  return out;
 }
 
 MergeMatch match_of(const Hypothesis& h) {
@@ -335,6 +368,11 @@ MergeOutcome report(MergeOutcome out, std::vector<Hypothesis> hypotheses, const 
 }
 
 }  // namespace
+
+std::vector<double> refine_voxels(const SphereConfig& sc) {
+  if (sc.refine_voxel_m <= 0.0) return {};
+  return {sc.refine_voxel_m / std::sqrt(2.0), sc.refine_voxel_m, sc.refine_voxel_m * std::sqrt(2.0)};
+}
 
 const char* to_string(MergeStatus s) { return s == MergeStatus::Merged ? "merged" : "no_overlap"; }
 
@@ -370,7 +408,8 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
     if (wants_confirmation(d, config.verify) && confirmed.insert(s.hypotheses[d.best].candidate).second)
       d = confirm_lead(s, candidates, d);                                  // fit, judge, decide where it predicts
   }
-  if (d.merged()) out.T_own_peer = refine_accepted(s, s.hypotheses[d.accepted]);  // larger spheres, never decides
+  if (d.merged()) out.refinement = refine_accepted(s, s.hypotheses[d.accepted]);  // larger spheres, never decides
+  out.T_own_peer = out.refinement.T_own_peer;
   out.submap_bytes = s.submap_bytes;
   out.timing.registration_ms = ms_since(t_reg);
   return report(std::move(out), std::move(s.hypotheses), d, t_start);

@@ -25,14 +25,12 @@ struct SphereConfig {
   double r = 10.0;        // sphere radius (m) around each matched keyframe
   double voxel_m = 0.25;  // downsampling of both spheres before registration
   // Final refinement of the accepted T12 on larger, coarser spheres: a 10 m sphere pins
-  // the rotation to ~0.3 deg, which is 0.5 m at 100 m from the keyframe. On balm (20 random
-  // frames, mean rotation error): 20 m at 0.5 m 0.10 deg, 25 m at 0.5 m 0.08 deg, 25 m at
-  // 0.7 m 0.06 deg; finer voxels did worse (0.16 deg at 0.3-0.4 m). On the simulated mine
-  // (exact truth, 145 merges of prefixes) 0.7 m voxels biased some fits: 25 m at 0.7 m
-  // mean 0.017 deg, worst 0.13 m at the peer origin; 25 m at 0.5 m 0.008 deg, worst 0.04 m.
-  // The voxel size matters more than it should: at 0.6 m one simulated pair came out 0.5 m /
-  // 0.48 deg off (0.03 m before refinement), within the agreement bounds that guard it.
-  // 0 disables it.
+  // the rotation to ~0.3 deg, which is 0.5 m at 100 m from the keyframe. One fit at one
+  // voxel size depended on that size more than it should (simulated mine: 0.6 m put one
+  // pair 0.5 m / 0.48 deg off, 0.03 m before refinement; balm: 0.3-0.4 m 0.16 deg, 0.5 m
+  // 0.08, 0.7 m 0.06 deg, mean of 20 frames), so it is fitted at each size of a ladder
+  // around refine_voxel_m (refine_voxels()) and the fits within the agreement bounds are
+  // averaged; MergeOutcome::refinement reports their spread. 0 disables it.
   double refine_r = 25.0;
   double refine_voxel_m = 0.5;
 };
@@ -82,6 +80,19 @@ struct MergeTiming {
   double total_ms = 0.0;         // the paper's TIME: descriptors in memory -> T12
 };
 
+// The final refinement of an accepted T12 (SphereConfig::refine_*).
+struct Refinement {
+  Pose T_own_peer = Pose::Identity();  // the mean of the fits used, else the sphere result
+  int fits = 0;                        // voxel sizes fitted
+  int used = 0;                        // of those, within the agreement bounds of the sphere result
+  double spread_m = 0.0;               // largest distance of a fit used from the mean, at the peer keyframe
+  double spread_deg = 0.0;             // largest rotation of a fit used from the mean
+};
+
+// The voxel sizes the refinement fits at: refine_voxel_m / sqrt(2), refine_voxel_m,
+// refine_voxel_m * sqrt(2) (none when 0).
+std::vector<double> refine_voxels(const SphereConfig& sphere);
+
 struct MergeOutcome {
   MergeStatus status = MergeStatus::NoOverlap;
   Pose T_own_peer = Pose::Identity();  // maps peer-map points into the own map
@@ -92,6 +103,7 @@ struct MergeOutcome {
   size_t peer_sphere_points = 0;
   size_t submap_bytes = 0;       // bytes of the peer spheres that were requested
   int candidates_tried = 0;
+  Refinement refinement;         // of the accepted T12 (T_own_peer is its result)
   Decision decision;             // why merged or not (core/verify); indices into `hypotheses`
   std::vector<Hypothesis> hypotheses;  // every fit judged (candidates and confirmations)
 };
