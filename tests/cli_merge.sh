@@ -29,6 +29,13 @@ for k in ["own_map", "peer_map", "own_sphere", "peer_sphere"]: assert k in r["po
 for k in ["descriptors", "submap"]: assert k in r["bytes"], k
 rc = int(sys.argv[2])
 assert (r["status"] == "merged") == (rc == 0), (r["status"], rc)
+# The decision says why: accepted exactly when merged, every check with value and limit.
+d = r["decision"]
+assert (d["outcome"] == "accepted") == (r["status"] == "merged"), (d["outcome"], r["status"])
+for c in d["checks"]:
+    for k in ["check", "value", "limit", "bound", "passed", "waiver", "margin"]: assert k in c, k
+if r["status"] == "merged":
+    assert len(d["checks"]) == 5 and d["supporters"] and not d["supporters"][0]["confirmation"], d
 T = r["T_own_peer"]
 assert len(T) == 4 and all(len(row) == 4 for row in T)
 print("status", r["status"], "merge_total_ms", r["timing_ms"]["merge_total"], r.get("reason", ""))
