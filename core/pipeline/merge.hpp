@@ -26,11 +26,14 @@ struct SphereConfig {
   double voxel_m = 0.25;  // downsampling of both spheres before registration
   // Final refinement of the accepted T12 on larger, coarser spheres: a 10 m sphere pins
   // the rotation to ~0.3 deg, which is 0.5 m at 100 m from the keyframe. One fit at one
-  // voxel size depended on that size more than it should (simulated mine: 0.6 m put one
-  // pair 0.5 m / 0.48 deg off, 0.03 m before refinement; balm: 0.3-0.4 m 0.16 deg, 0.5 m
-  // 0.08, 0.7 m 0.06 deg, mean of 20 frames), so it is fitted at each size of a ladder
-  // around refine_voxel_m (refine_voxels()) and the fits within the agreement bounds are
-  // averaged; MergeOutcome::refinement reports their spread. 0 disables it.
+  // voxel size depended on that size more than it should, and the best size differs by
+  // map: balm (20 frames) wants coarse voxels (0.3-0.4 m 0.16 deg, 0.5 m 0.08, 0.7 m
+  // 0.06 deg mean), the simulated mine (exact truth) fine ones (0.6 m put one pair 0.5 m /
+  // 0.48 deg off, 0.03 m before refinement). So it is fitted at each size of a ladder
+  // around refine_voxel_m (refine_voxels(): x 1/sqrt 2, 1, sqrt 2) and the fits within
+  // the agreement bounds of the sphere result are averaged; MergeOutcome::refinement
+  // reports their spread. A narrower ladder (x 2^-1/4 .. 2^1/4) brought balm to 17/20
+  // within 0.20 m / 1 deg (0.10 deg median). 0 disables it.
   double refine_r = 25.0;
   double refine_voxel_m = 0.5;
 };
