@@ -76,12 +76,20 @@ Tally run_seeds(const RobotMap& a, const RobotMap& b, const Pose& T_a_b, const D
     t.sum_ms += m.timing.total_ms;
     if (m.status != MergeStatus::Merged) {
       ++t.no_overlap;
-      std::cout << "seed " << seed << ": no overlap (" << m.reason << ")\n";
+      std::cout << "seed " << seed << ": no overlap (" << describe(m.decision) << ")\n";
       continue;
     }
     const double te = translation_error(truth, m.T_own_peer), re = rotation_error_deg(truth, m.T_own_peer);
+    // The error where the data is (at the matched peer keyframe), beside the one at the
+    // peer map's origin (up to 100 m away), and the rotation error's axis.
+    Eigen::Vector3d at = Eigen::Vector3d::Zero();
+    for (const auto& k : moved.keyframes)
+      if (k.keyframe == m.match.peer_keyframe) at = k.T_map_sensor.translation();
+    const Eigen::AngleAxisd dR(truth.linear() * m.T_own_peer.linear().transpose());
     std::cout << "seed " << seed << ": T_e " << te << " m, R_e " << re << " deg, match " << m.match.own_keyframe
-              << "/" << m.match.peer_keyframe << ", " << m.timing.total_ms << " ms\n";
+              << "/" << m.match.peer_keyframe << ", " << m.timing.total_ms << " ms; at the match "
+              << (truth * at - m.T_own_peer * at).transpose() << " m, axis " << dR.axis().transpose() << ", |t_X| "
+              << X.translation().norm() << " m\n";
     if (te <= 0.20 && re <= 1.0) {
       ++t.recovered;
       t.worst_t = std::max(t.worst_t, te), t.worst_r = std::max(t.worst_r, re);
@@ -138,10 +146,10 @@ TEST(MergeBalm, DifferentPlacesGiveNoOverlap) {
   ASSERT_GE(kitti.keyframes.size(), 7u);
   const MergeConfig config;
   const MergeOutcome ab = merge_robot_maps(r.a, kitti, *backend, config);
-  EXPECT_EQ(ab.status, MergeStatus::NoOverlap) << ab.reason;
+  EXPECT_EQ(ab.status, MergeStatus::NoOverlap) << describe(ab.decision);
   const MergeOutcome ba = merge_robot_maps(kitti, r.b, *backend, config);
-  EXPECT_EQ(ba.status, MergeStatus::NoOverlap) << ba.reason;
-  std::cout << "balm vs kitti: " << ab.reason << "\nkitti vs balm: " << ba.reason << "\n";
+  EXPECT_EQ(ba.status, MergeStatus::NoOverlap) << describe(ba.decision);
+  std::cout << "balm vs kitti: " << describe(ab.decision) << "\nkitti vs balm: " << describe(ba.decision) << "\n";
 }
 
 }  // namespace
