@@ -117,6 +117,14 @@ inline void print_case(const GroupResult& g, const CaseResult& c) {
   std::fflush(stdout);
 }
 
+// The checks a fit failed, by name ("rmse,min_eigenvalue"), for the diagnosis lines.
+inline std::string failed_checks(const Verdict& v) {
+  std::string out;
+  for (size_t i = 0; i < kCheckCount; ++i)
+    if (!v.checks[i].ok()) out += (out.empty() ? "" : ",") + std::string(to_string(static_cast<Check>(i)));
+  return out;
+}
+
 // Judges a merge against one truth: right within (allow_t, allow_r), wrong beyond the
 // wrong-merge bounds.
 inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, double allow_t, double allow_r) {
@@ -127,14 +135,14 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
                   "path %zu/%zu pts %zu/%zu %s",
                   h.confirmation ? "confirm" : "cand", h.own_keyframe, h.peer_keyframe, h.descriptor_distance,
                   h.yaw_deg, translation_error(truth, h.T_own_peer), rotation_error_deg(truth, h.T_own_peer),
-                  h.quality.rmse_m, h.quality.inlier_ratio, h.quality.surface_rms_m, h.quality.min_eigenvalue,
+                  h.quality.rmse_m, h.quality.common_inlier_ratio, h.quality.surface_rms_m, h.quality.min_eigenvalue,
                   h.quality.path_collisions, h.quality.path_samples, h.own_points, h.peer_points,
-                  h.passes ? "pass" : h.failed.c_str());
+                  h.passes() ? "pass" : failed_checks(h.verdict).c_str());
     c.hypotheses.push_back(buf);
     if (!h.confirmation && (truth * h.peer_position - h.own_position).norm() <= kPlaceM) c.place_found = true;
   }
   c.status = m.status;
-  c.reason = m.reason;
+  c.reason = describe(m.decision);
   c.allow_t = allow_t, c.allow_r = allow_r;
   if (m.status != MergeStatus::Merged) return;
   c.te = translation_error(truth, m.T_own_peer);
