@@ -105,19 +105,31 @@ json summary(const tp::SubmapRequest& m) {
 json summary(const tp::SubmapChunk& m) {
   char crc[16];
   std::snprintf(crc, sizeof crc, "%08x", m.crc32);
+  const auto problem = tp::validate(m);
+  // Points as the requester would decode them (the payload is coded: transport/submap_codec.hpp);
+  // a chunk that fails validation is not decoded.
+  json points = nullptr, payload_error = nullptr;
+  if (!problem) {
+    const tp::DecodedChunk d = tp::decode_chunk_payload(m.xyz, m.total_points, m.total_points);
+    if (d.error)
+      payload_error = {{"check", tp::to_string(d.error->check)}, {"value", d.error->value}, {"limit", d.error->limit}};
+    else
+      points = d.xyz.size() / 3;
+  }
   return {{"requester", m.requester},
           {"responder", m.responder},
           {"request_id", m.request_id},
           {"chunk", m.chunk},
           {"chunk_count", m.chunk_count},
           {"total_points", m.total_points},
-          {"points", m.xyz.size() / 3},
+          {"points", points},
+          {"payload_error", payload_error},
           {"bytes", tp::wire_bytes(m)},
           {"center", m.center},
           {"scale_m", m.scale},
           {"crc32", crc},
           {"crc_ok", tp::chunk_crc32(m.xyz) == m.crc32},
-          {"valid", check_json(tp::validate(m))}};
+          {"valid", check_json(problem)}};
 }
 
 json summary(const tp::MergeResultMsg& m) {

@@ -100,6 +100,7 @@ struct Ros2Bridge::Impl {
     nc.backend = rc.backend;
     nc.domain_id = rc.domain_id;
     nc.interfaces = c.transport.interfaces;
+    nc.shared_memory = c.transport.shared_memory;
     nc.name = "framed-" + c.robot_id + "-ros2";
     node = r2::make_node(nc);
     if (!rc.tf_topic.empty()) node->advertise_tf(r2::dds_topic(rc.tf_topic), r2::tf_static_qos());

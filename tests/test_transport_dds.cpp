@@ -540,6 +540,11 @@ class RawType final : public eprosima::fastdds::dds::TopicDataType {
     setName(name);
     m_typeSize = max_size;
     m_isGetKeyDefined = keyed;
+    // As FRAME's own writers: no type information in discovery. The generated FRAME types in
+    // this process register their TypeObjects under the same names, and Cyclone 0.10 refuses
+    // an endpoint that announces Fast DDS 2.9.1's TYPE_INFORMATION (transport/README.md).
+    auto_fill_type_information(false);
+    auto_fill_type_object(false);
   }
   bool serialize(void* data, eprosima::fastrtps::rtps::SerializedPayload_t* p) override {
     const auto& b = static_cast<RawBytes*>(data)->bytes;

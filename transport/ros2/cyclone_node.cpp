@@ -193,6 +193,7 @@ class CycloneNode final : public Node {
     TransportConfig tc;
     tc.domain_id = c.domain_id;
     tc.interfaces = c.interfaces;
+    tc.shared_memory = c.shared_memory;
     const std::string xml = cyclone_config_xml(tc);  // throws on a bad interface
     const dds_entity_t d = dds_create_domain(static_cast<dds_domainid_t>(c.domain_id), xml.c_str());
     if (d >= 0) domain_ = d;

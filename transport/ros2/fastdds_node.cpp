@@ -3,6 +3,7 @@
 // under ROS 2's type names. Transports as the FRAME backend: UDPv4 whitelisted to the
 // configured interfaces (default lo) plus shared memory, builtin transports off.
 #include "transport/ros2/node.hpp"
+#include "transport/topics.hpp"
 
 #include <map>
 #include <mutex>
@@ -296,10 +297,11 @@ class FastddsNode final : public Node {
     q.transport().use_builtin_transports = false;
     auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
     for (const auto& a : addresses_) udp->interfaceWhiteList.push_back(a);
-    udp->sendBufferSize = 4 * 1024 * 1024;
-    udp->receiveBufferSize = 4 * 1024 * 1024;
+    udp->sendBufferSize = kSocketBufferBytes;
+    udp->receiveBufferSize = kSocketBufferBytes;
     q.transport().user_transports.push_back(udp);
-    q.transport().user_transports.push_back(std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
+    if (c.shared_memory)
+      q.transport().user_transports.push_back(std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
     // As the FRAME backend (fastdds_transport.cpp): no remote multicast locator is kept,
     // which avoids libfastrtps 2.9.1's assert on a Cyclone participant's multicast locator.
     q.allocation().locators.max_multicast_locators = 0;

@@ -25,6 +25,7 @@ struct NodeConfig {
   int domain_id = 0;                     // ROS_DOMAIN_ID
   std::vector<std::string> interfaces;   // empty: lo
   std::string name = "frame";            // participant name (what discovery tools show)
+  bool shared_memory = true;             // network.shared_memory (transport/README.md, "Monitoring")
 };
 
 struct NodeCounters {
