@@ -3,6 +3,7 @@
 // peer it discovers, and stops cleanly on SIGTERM/SIGINT within 2 s. Type=notify: READY=1
 // once the transport is up, WATCHDOG=1 from the main loop, STATUS= with progress.
 #include "config/config.hpp"
+#include "core/common/thread_policy.hpp"
 #include "core/io/exit_codes.hpp"
 #include "core/io/sequence.hpp"
 #include "daemon/daemon.hpp"
@@ -21,8 +22,6 @@
 #include <cstdlib>
 #include <iostream>
 #include <thread>
-
-#include <unistd.h>
 
 namespace {
 
@@ -66,20 +65,11 @@ void apply(const Options& o, frame::DaemonConfig& c) {
 
 void notify(const std::string& s) { sd_notify(0, s.c_str()); }
 
-// OpenMP threads (GICP, descriptors) of a daemon that shares the CPU with SLAM and other
-// daemons must sleep when idle, not spin: libgomp reads OMP_WAIT_POLICY when it loads, so
-// when it is unset framed sets it and re-executes itself once.
-void ensure_passive_openmp(char** argv) {
-  if (std::getenv("OMP_WAIT_POLICY")) return;
-  ::setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
-  ::execv("/proc/self/exe", argv);
-  // execv failed (no /proc): carry on with the default policy.
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
-  ensure_passive_openmp(argv);
+  // GICP and the descriptors share the CPU with SLAM and other daemons: idle workers sleep.
+  frame::ensure_passive_wait(argv);
   CLI::App app{"framed: the FRAME map-merging daemon (one a robot).", "framed"};
   app.set_version_flag("--version", std::string("framed ") + FRAME_VERSION);
   app.footer(frame::exit_codes_help());

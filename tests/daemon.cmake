@@ -24,7 +24,9 @@ if(TARGET framed)
   add_test(NAME framed_missing_config
     COMMAND $<TARGET_FILE:framed> --check-config --config ${CMAKE_CURRENT_BINARY_DIR}/no_such_robot.yaml)
   set_tests_properties(framed_missing_config PROPERTIES WILL_FAIL TRUE)
-  set_tests_properties(framed_check_defaults framed_check_example framed_missing_config PROPERTIES TIMEOUT 30)
+  add_test(NAME omp_passive_wait_framed COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/omp_passive.sh $<TARGET_FILE:framed>)
+  set_tests_properties(framed_check_defaults framed_check_example framed_missing_config omp_passive_wait_framed
+    PROPERTIES TIMEOUT 30)
 endif()
 
 # frame merge end to end on a small simulation (exit codes, JSON fields, --out, bad input).

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The OpenMP wait policy `frame` runs with (core/common/thread_policy.hpp): with
+# The OpenMP wait policy `frame` and `framed` run with (core/common/thread_policy.hpp): with
 # OMP_WAIT_POLICY unset, the process that does the work has idle workers that sleep
 # (libgomp's spin count 0), not libgomp's default 300000-round spin; a policy the user set
 # is kept. libgomp prints its settings at load with OMP_DISPLAY_ENV=verbose: the last block
