@@ -1,6 +1,6 @@
 # ROS 2 wire types: idl/ros2/ros2_msgs.idl -> Fast DDS (fastddsgen) and Cyclone DDS (idlc)
-# code, each in its own folder (both tools write ros2_msgs.h), as idl/CMakeLists.txt does for
-# frame.idl.
+# code, each in its own folder (both tools write ros2_msgs.h), by the functions of
+# cmake/frame_idl.cmake, as idl/CMakeLists.txt does for frame.idl.
 #
 # fastddsgen (2.3) refuses a member whose name equals a type of the same module but for its
 # case (IDL's rule: PoseStamped_'s member pose_ against geometry_msgs' type Pose_), which the
@@ -18,31 +18,9 @@ if(FASTDDSGEN_EXECUTABLE)
   string(REGEX REPLACE " (pose|twist|transform)_;" " \\1_m_;" _idl "${_idl}")
   set(_fastdds_idl ${CMAKE_BINARY_DIR}/idl/ros2/fastddsgen_input/ros2_msgs.idl)
   file(WRITE ${_fastdds_idl} "${_idl}")
-  set(_out
-    ${FRAME_ROS2_FASTDDS_DIR}/ros2_msgs.h ${FRAME_ROS2_FASTDDS_DIR}/ros2_msgs.cxx
-    ${FRAME_ROS2_FASTDDS_DIR}/ros2_msgsPubSubTypes.h ${FRAME_ROS2_FASTDDS_DIR}/ros2_msgsPubSubTypes.cxx)
-  add_custom_command(
-    OUTPUT ${_out}
-    COMMAND ${CMAKE_COMMAND} -E make_directory ${FRAME_ROS2_FASTDDS_DIR}
-    COMMAND ${FASTDDSGEN_EXECUTABLE} -replace -d ${FRAME_ROS2_FASTDDS_DIR} ${_fastdds_idl}
-    DEPENDS ${FRAME_ROS2_IDL} ${_fastdds_idl}
-    COMMENT "fastddsgen: ros2_msgs.idl -> ${FRAME_ROS2_FASTDDS_DIR}"
-    VERBATIM)
-  add_library(frame_ros2_idl_fastdds STATIC
-    ${FRAME_ROS2_FASTDDS_DIR}/ros2_msgs.cxx ${FRAME_ROS2_FASTDDS_DIR}/ros2_msgsPubSubTypes.cxx)
-  target_include_directories(frame_ros2_idl_fastdds SYSTEM PUBLIC ${FRAME_ROS2_FASTDDS_DIR})
-  target_link_libraries(frame_ros2_idl_fastdds PUBLIC fastrtps fastcdr)
+  frame_fastdds_idl_library(frame_ros2_idl_fastdds ${_fastdds_idl} ${FRAME_ROS2_FASTDDS_DIR} DEPENDS ${FRAME_ROS2_IDL})
 endif()
 
 if(CYCLONE_IDLC_EXECUTABLE)
-  add_custom_command(
-    OUTPUT ${FRAME_ROS2_CYCLONE_DIR}/ros2_msgs.h ${FRAME_ROS2_CYCLONE_DIR}/ros2_msgs.c
-    COMMAND ${CMAKE_COMMAND} -E make_directory ${FRAME_ROS2_CYCLONE_DIR}
-    COMMAND ${CYCLONE_IDLC_EXECUTABLE} -o ${FRAME_ROS2_CYCLONE_DIR} ${FRAME_ROS2_IDL}
-    DEPENDS ${FRAME_ROS2_IDL}
-    COMMENT "idlc: ros2_msgs.idl -> ${FRAME_ROS2_CYCLONE_DIR}"
-    VERBATIM)
-  add_library(frame_ros2_idl_cyclone STATIC ${FRAME_ROS2_CYCLONE_DIR}/ros2_msgs.c)
-  target_include_directories(frame_ros2_idl_cyclone SYSTEM PUBLIC ${FRAME_ROS2_CYCLONE_DIR})
-  target_link_libraries(frame_ros2_idl_cyclone PUBLIC CycloneDDS::ddsc)
+  frame_cyclone_idl_library(frame_ros2_idl_cyclone ${FRAME_ROS2_IDL} ${FRAME_ROS2_CYCLONE_DIR})
 endif()
