@@ -15,7 +15,8 @@ target_link_libraries(frame_transport PUBLIC Eigen3::Eigen Threads::Threads spdl
 target_compile_options(frame_transport PRIVATE ${FRAME_WARNINGS})
 
 if(TARGET frame_idl_fastdds AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fastdds/fastdds_transport.cpp)
-  add_library(frame_transport_fastdds OBJECT fastdds/fastdds_transport.cpp)
+  # fastdds_participant.cpp: the participant settings the ROS 2 node (ros2/) shares.
+  add_library(frame_transport_fastdds OBJECT fastdds/fastdds_transport.cpp fastdds_participant.cpp)
   target_include_directories(frame_transport_fastdds PRIVATE ${PROJECT_SOURCE_DIR})
   target_link_libraries(frame_transport_fastdds PRIVATE frame_idl_fastdds Eigen3::Eigen spdlog::spdlog)
   target_compile_options(frame_transport_fastdds PRIVATE ${FRAME_WARNINGS})

@@ -1,5 +1,6 @@
 // What a Fast DDS payload claims, checked before the fastddsgen-generated code allocates
-// from it: the receive path (CheckedType in fastdds_transport.cpp) and the CDR fuzz target
+// from it: the receive path (fastdds_transport.cpp's CheckedType, transport/fastdds_participant.hpp)
+// and the CDR fuzz target
 // (tests/fuzz/fuzz_cdr.cpp) ask the same question.
 #pragma once
 

@@ -38,6 +38,7 @@
 #include "transport/dispatcher.hpp"
 #include "transport/fastdds/cdr_plausible.hpp"
 #include "transport/fastdds/idl_map.hpp"
+#include "transport/fastdds_participant.hpp"
 #include "transport/net_util.hpp"
 #include "transport/security.hpp"
 #include "transport/topics.hpp"
@@ -87,62 +88,6 @@ Origin origin_of(const dds::SampleInfo& info) {
   const rtps::GUID_t participant(info.sample_identity.writer_guid().guidPrefix, rtps::c_EntityId_RTPSParticipant);
   return Origin{guid_string(participant)};
 }
-
-// Set on the thread where a sample failed to deserialise (CheckedType below); the Reader
-// clears it before each take and, when it is set afterwards, counts a dropped sample.
-thread_local bool t_deserialize_failed = false;
-
-// The generated type, except that deserialize() never throws and never leaves a half-read
-// sample. The generated code catches only fastcdr's NotEnoughMemoryException (a truncated
-// payload: it returns false, and Fast DDS 2.9 drops the sample). Anything else, e.g. the
-// std::bad_alloc of a sequence whose claimed length passes fastcdr's one-byte-an-element
-// check but not memory, would leave take_next_sample with the sample still at the head
-// of the history (failing every later take) or, when Fast DDS deserialises on its receive
-// thread to compute the key of a keyed sample sent without a key hash, end the process.
-// Here any failure gives a default sample, false (Fast DDS drops it) and
-// t_deserialize_failed (the Reader drops and counts it, should a take still return it).
-template <class Idl>
-class CheckedType final : public dds::TopicDataType {
- public:
-  explicit CheckedType(dds::TopicDataType* inner) : inner_(inner) {
-    setName(inner_->getName());
-    m_typeSize = inner_->m_typeSize;
-    m_isGetKeyDefined = inner_->m_isGetKeyDefined;
-    auto_fill_type_object(inner_->auto_fill_type_object());
-    auto_fill_type_information(inner_->auto_fill_type_information());
-  }
-  bool serialize(void* data, rtps::SerializedPayload_t* payload) override { return inner_->serialize(data, payload); }
-  bool deserialize(rtps::SerializedPayload_t* payload, void* data) override {
-    bool ok = false;
-    try {
-      ok = plausible<Idl>(*payload) && inner_->deserialize(payload, data);
-    } catch (...) {
-      ok = false;
-    }
-    if (!ok) {
-      t_deserialize_failed = true;
-      try {
-        *static_cast<Idl*>(data) = Idl();
-      } catch (...) {
-      }
-    }
-    return ok;
-  }
-  std::function<uint32_t()> getSerializedSizeProvider(void* data) override {
-    return inner_->getSerializedSizeProvider(data);
-  }
-  void* createData() override { return inner_->createData(); }
-  void deleteData(void* data) override { inner_->deleteData(data); }
-  bool getKey(void* data, rtps::InstanceHandle_t* handle, bool force_md5) override {
-    return inner_->getKey(data, handle, force_md5);
-  }
-  bool is_bounded() const override { return inner_->is_bounded(); }
-  bool is_plain() const override { return inner_->is_plain(); }
-  bool construct_sample(void* memory) const override { return inner_->construct_sample(memory); }
-
- private:
-  std::unique_ptr<dds::TopicDataType> inner_;
-};
 
 // What a receive thread tells the transport about faults it absorbed.
 struct ReceiveFaults {
@@ -343,28 +288,8 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
       for (const auto& [name, value] : fastdds_security_properties(config_.security))
         q.properties().properties().emplace_back(name, value);
     // THE NETWORK RULE: only the configured interfaces (default loopback), no builtin
-    // transports (they would bind every interface).
-    q.transport().use_builtin_transports = false;
-    auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
-    for (const auto& a : addresses_) udp->interfaceWhiteList.push_back(a);
-    udp->sendBufferSize = kSocketBufferBytes;
-    udp->receiveBufferSize = kSocketBufferBytes;
-    udp->maxInitialPeersRange = 16;
-    q.transport().user_transports.push_back(udp);
-    if (config_.shared_memory)
-      q.transport().user_transports.push_back(std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
-    // Remote multicast locators are not kept (transport/README.md, "Mixed vendors").
-    // libfastrtps 2.9.1 opens an output channel only for the locators that the "all
-    // readers" selection picks; when two remote readers share a multicast locator that
-    // selection is the multicast one, yet the directed heartbeat to a newly matched reader
-    // goes to its unicast locator, which then has no entry in the UDP transport's statistics
-    // table: OutputTrafficManager.hpp:87 asserts (Debian builds it with FASTDDS_STATISTICS
-    // and assertions) and the process aborts. Cyclone announces a default multicast locator
-    // for every participant (Fast DDS does not), so two Cyclone readers trigger it, and so
-    // can any remote participant, hostile or not. With no remote multicast locator kept,
-    // every selection is unicast and every unicast locator gets its channel. Discovery
-    // still uses multicast: our SPDP announcements go to the initial peers list.
-    q.allocation().locators.max_multicast_locators = 0;
+    // transports (they would bind every interface): transport/fastdds_participant.hpp.
+    use_only(q, addresses_, config_.shared_memory)->maxInitialPeersRange = 16;
 
     auto& b = q.wire_protocol().builtin;
     if (!config_.peers.empty()) {
@@ -413,7 +338,8 @@ class FastddsTransport final : public Transport, public dds::DomainParticipantLi
     auto* type_ptr = new typename IdlOf<Msg>::pubsub();
     type_ptr->auto_fill_type_information(false);
     type_ptr->auto_fill_type_object(false);
-    dds::TypeSupport type(new CheckedType<Idl>(type_ptr));
+    // Payloads are checked (cdr_plausible.hpp) before the generated code reads them.
+    dds::TypeSupport type(new CheckedType<Idl, plausible<Idl>>(type_ptr));
     if (type.register_type(participant_) != ReturnCode_t::RETCODE_OK) fail(std::string("type of ") + name);
     e.topic = participant_->create_topic(name, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
     if (!e.topic) fail(std::string("topic ") + name);

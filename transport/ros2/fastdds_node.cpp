@@ -1,9 +1,7 @@
 // Fast DDS side of ros2::Node: its own DomainParticipant on the ROS 2 domain, the types of
 // idl/ros2/ros2_msgs.idl as fastddsgen generates them (build/idl/ros2/fastdds), registered
-// under ROS 2's type names. Transports as the FRAME backend: UDPv4 whitelisted to the
-// configured interfaces (default lo) plus shared memory, builtin transports off.
+// under ROS 2's type names. Transports as the FRAME backend's (transport/fastdds_participant.hpp).
 #include "transport/ros2/node.hpp"
-#include "transport/topics.hpp"
 
 #include <map>
 #include <mutex>
@@ -24,11 +22,10 @@
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
-#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
-#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 
 #include "ros2_msgs.h"
 #include "ros2_msgsPubSubTypes.h"
+#include "transport/fastdds_participant.hpp"
 #include "transport/net_util.hpp"
 
 namespace frame::transport::ros2 {
@@ -190,46 +187,6 @@ bool plausible<tm::TFMessage_>(const rtps::SerializedPayload_t& p) {
   return static_cast<uint64_t>(n) * kMinTransformWireBytes <= p.length;
 }
 
-thread_local bool t_refused = false;
-
-template <class Idl>
-class CheckedType final : public dds::TopicDataType {
- public:
-  explicit CheckedType(dds::TopicDataType* inner) : inner_(inner) {
-    setName(inner_->getName());
-    m_typeSize = inner_->m_typeSize;
-    m_isGetKeyDefined = inner_->m_isGetKeyDefined;
-    auto_fill_type_object(false);
-    auto_fill_type_information(false);
-  }
-  bool serialize(void* data, rtps::SerializedPayload_t* payload) override { return inner_->serialize(data, payload); }
-  bool deserialize(rtps::SerializedPayload_t* payload, void* data) override {
-    bool ok = false;
-    try {
-      ok = plausible<Idl>(*payload) && inner_->deserialize(payload, data);
-    } catch (...) {
-      ok = false;
-    }
-    if (!ok) {
-      t_refused = true;
-      try {
-        *static_cast<Idl*>(data) = Idl();
-      } catch (...) {
-      }
-    }
-    return ok;
-  }
-  std::function<uint32_t()> getSerializedSizeProvider(void* data) override { return inner_->getSerializedSizeProvider(data); }
-  void* createData() override { return inner_->createData(); }
-  void deleteData(void* data) override { inner_->deleteData(data); }
-  bool getKey(void* data, rtps::InstanceHandle_t* handle, bool force_md5) override {
-    return inner_->getKey(data, handle, force_md5);
-  }
-
- private:
-  std::unique_ptr<dds::TopicDataType> inner_;
-};
-
 struct Faults {
   std::atomic<uint64_t> receive{0}, implausible{0};
 };
@@ -251,9 +208,9 @@ class Reader final : public ReaderBase {
       try {
         Idl sample;
         dds::SampleInfo info;
-        t_refused = false;
+        t_deserialize_failed = false;
         const ReturnCode_t rc = r->take_next_sample(&sample, &info);
-        if (t_refused) {
+        if (t_deserialize_failed) {
           ++faults_->implausible;
           continue;
         }
@@ -293,18 +250,8 @@ class FastddsNode final : public Node {
     addresses_ = interface_addresses(c.interfaces);  // throws on a bad interface
     dds::DomainParticipantQos q = dds::PARTICIPANT_QOS_DEFAULT;
     q.name(c.name);
-    // THE NETWORK RULE: the configured interfaces only (default loopback).
-    q.transport().use_builtin_transports = false;
-    auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
-    for (const auto& a : addresses_) udp->interfaceWhiteList.push_back(a);
-    udp->sendBufferSize = kSocketBufferBytes;
-    udp->receiveBufferSize = kSocketBufferBytes;
-    q.transport().user_transports.push_back(udp);
-    if (c.shared_memory)
-      q.transport().user_transports.push_back(std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
-    // As the FRAME backend (fastdds_transport.cpp): no remote multicast locator is kept,
-    // which avoids libfastrtps 2.9.1's assert on a Cyclone participant's multicast locator.
-    q.allocation().locators.max_multicast_locators = 0;
+    // THE NETWORK RULE: the configured interfaces only (default loopback), as the FRAME backend.
+    use_only(q, addresses_, c.shared_memory);
     participant_ = dds::DomainParticipantFactory::get_instance()->create_participant(c.domain_id, q);
     if (!participant_) throw std::runtime_error("ros2 fastdds: cannot create a participant on domain " + std::to_string(c.domain_id));
     publisher_ = participant_->create_publisher(dds::PUBLISHER_QOS_DEFAULT);
@@ -368,7 +315,11 @@ class FastddsNode final : public Node {
   dds::Topic* topic_of(const std::string& name) {
     using Type = typename Traits<Msg>::Type;
     using Idl = typename Traits<Msg>::Idl;
-    dds::TypeSupport type(new CheckedType<Idl>(new Type()));
+    // No type information in discovery, as the FRAME backend (fastdds_transport.cpp).
+    auto* generated = new Type();
+    generated->auto_fill_type_information(false);
+    generated->auto_fill_type_object(false);
+    dds::TypeSupport type(new CheckedType<Idl, plausible<Idl>>(generated));
     const std::string type_name = type.get_type_name();
     const bool registered = !participant_->find_type(type_name).empty() ||
                             type.register_type(participant_) == ReturnCode_t::RETCODE_OK;
