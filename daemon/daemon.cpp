@@ -1005,7 +1005,7 @@ struct Daemon::Impl {
         log->error("cannot write {}/{}: {}; retrying in {:.0f} s", config.state_dir, kSnapshotFile, e.what(),
                    kSnapshotRetryS);
       }
-      write_state_file_atomic(config.state_dir + "/" + kResultsFile, state_json());
+      write_file_atomic(config.state_dir + "/" + kResultsFile, state_json());
     } catch (const std::exception& e) {
       log->error("cannot write {}/{}: {}", config.state_dir, kResultsFile, e.what());
     }

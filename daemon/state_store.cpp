@@ -292,45 +292,7 @@ uint32_t crc32_bytes(const void* data, size_t n, uint32_t crc) {
   return ~crc;
 }
 
-// ---- atomic writes -------------------------------------------------------------------
-
-void write_state_file_atomic(const std::string& path, const std::string& contents) {
-  const fs::path target(path);
-  const std::string dir = target.has_parent_path() ? target.parent_path().string() : ".";
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw std::runtime_error(tmp + ": cannot create: " + std::strerror(errno));
-  size_t done = 0;
-  while (done < contents.size()) {
-    const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      const std::string why = std::strerror(errno);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      throw std::runtime_error(tmp + ": write failed: " + why);
-    }
-    done += static_cast<size_t>(n);
-  }
-  // The data must be on disk before the rename makes it the file: otherwise a power loss
-  // can leave the new name with no content.
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
-    const std::string why = std::strerror(errno);
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(tmp + ": fsync failed: " + why);
-  }
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string why = std::strerror(errno);
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(path + ": rename failed: " + why);
-  }
-  // And the rename itself is durable only once the directory is.
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {
-    ::fsync(dfd);
-    ::close(dfd);
-  }
-}
+// ---- atomic writes (core/io/atomic_file.hpp) -----------------------------------------
 
 size_t remove_stale_temporaries(const std::string& dir) {
   size_t n = 0;
@@ -404,7 +366,7 @@ std::string encode_snapshot(const Snapshot& s) {
 }
 
 void save_snapshot(const std::string& dir, const Snapshot& s) {
-  write_state_file_atomic(dir + "/" + kSnapshotFile, encode_snapshot(s));
+  write_file_atomic(dir + "/" + kSnapshotFile, encode_snapshot(s));
 }
 
 LoadReport load_snapshot(const std::string& dir, const std::string& robot_id, const std::string& backend_name,

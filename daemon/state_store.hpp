@@ -11,8 +11,8 @@
 // the network: a file that is corrupt, truncated or written by another robot / descriptor
 // backend / voxel size is moved aside (NAME.corrupt-<UTC time>), reported, and never
 // trusted; a single bad result inside an otherwise sound results.json is dropped with a
-// reason. Writes are atomic (temporary file in the same directory, fsync, rename, fsync of
-// the directory), so a kill at any instant leaves the old file or the new one.
+// reason. Writes are atomic (write_file_atomic: temporary file in the same directory, fsync,
+// rename, fsync of the directory), so a kill at any instant leaves the old file or the new one.
 //
 // keyframes.bin, little-endian (format version 1):
 //   header  magic "FRAMEKF\0" (8) | u32 version | u16 len + robot id | u16 len + backend
@@ -26,6 +26,7 @@
 #pragma once
 
 #include "core/common/types.hpp"
+#include "core/io/atomic_file.hpp"  // write_file_atomic: how every state file is written
 #include "core/descriptor/descriptor.hpp"
 #include "daemon/daemon.hpp"
 #include "transport/transport.hpp"
@@ -102,10 +103,6 @@ LoadReport load_snapshot(const std::string& dir, const std::string& robot_id, co
 // of an unknown status or about another robot is dropped (report.dropped).
 LoadReport load_results(const std::string& dir, const std::string& robot_id,
                         std::vector<transport::MergeResultMsg>* results, std::vector<MergeRecord>* history = nullptr);
-
-// Writes `contents` to `path` atomically and durably: PATH.tmp.<pid> in the same directory,
-// write, fsync, rename over PATH, fsync of the directory. Throws std::runtime_error.
-void write_state_file_atomic(const std::string& path, const std::string& contents);
 
 // Removes the temporary files a killed writer left in dir (NAME.tmp.* of the state files).
 // Returns how many were removed.

@@ -51,7 +51,7 @@ ZoomBox find_overlap(const Panel& merged, double box_m);
 
 // [title] / before | after | zoom into find_overlap(after) / legend; every panel has a
 // scale bar. Throws std::runtime_error when the file cannot be written (nothing is left
-// half-written: a temporary file is renamed into place).
+// half-written: core/io/atomic_file.hpp).
 void write_before_after_png(const std::string& path, const Panel& before, const Panel& after,
                             const TopdownOptions& options = {});
 

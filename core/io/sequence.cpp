@@ -1,5 +1,6 @@
 #include "core/io/sequence.hpp"
 
+#include "core/io/atomic_file.hpp"
 #include "core/io/pcl_cloud_io.hpp"
 #include "core/io/point_file.hpp"
 #include "core/io/text_readers.hpp"
@@ -10,8 +11,6 @@
 #include <fstream>
 #include <iomanip>
 #include <sstream>
-#include <unistd.h>
-#include <fcntl.h>
 
 namespace fs = std::filesystem;
 
@@ -96,28 +95,8 @@ Cloud load_scan(const Sequence& seq, size_t k) {
   return c;
 }
 
-void write_file_atomic(const std::string& path, const std::string& contents) {
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(tmp + ": cannot create");
-    out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
-    out.flush();
-    if (!out) { std::remove(tmp.c_str()); throw std::runtime_error(tmp + ": write failed"); }
-  }
-  const int fd = ::open(tmp.c_str(), O_RDONLY);
-  if (fd >= 0) { ::fsync(fd); ::close(fd); }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) { std::remove(tmp.c_str()); throw std::runtime_error(path + ": rename failed: " + ec.message()); }
-}
-
 void save_pcd_atomic(const std::string& path, const Cloud& points) {
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + ".pcd";
-  write_pcl_cloud_binary(tmp, points);
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) { std::remove(tmp.c_str()); throw std::runtime_error(path + ": rename failed: " + ec.message()); }
+  write_file_atomic(path, [&](const std::string& tmp) { write_pcl_cloud_binary(tmp, points); }, ".pcd");
 }
 
 }  // namespace frame

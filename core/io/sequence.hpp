@@ -7,6 +7,7 @@
 #pragma once
 
 #include "core/common/types.hpp"
+#include "core/io/atomic_file.hpp"  // write_file_atomic, for the files beside a sequence
 
 #include <optional>
 #include <stdexcept>
@@ -45,7 +46,7 @@ Cloud load_scan(const Sequence& seq, size_t k);
 // validating readers of point_file.hpp (no third-party reader sees the bytes).
 Cloud load_cloud(const std::string& path);
 
-// Writes a binary PCD atomically (temp file + rename).
+// Writes a binary PCD atomically and durably (core/io/atomic_file.hpp).
 void save_pcd_atomic(const std::string& path, const Cloud& points);
 
 // Parses a 3x4 row-major line of 12 numbers; nullopt when it is not one.
@@ -54,8 +55,5 @@ std::optional<Pose> parse_pose_line(const std::string& line);
 // Writes poses.txt lines (the inverse of parse_pose_line).
 std::string format_pose_line(const Pose& T);
 
-
-// Writes a file atomically: temp file in the same directory, fsync, rename.
-void write_file_atomic(const std::string& path, const std::string& contents);
 
 }  // namespace frame
