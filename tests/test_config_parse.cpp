@@ -1,6 +1,7 @@
 // The robot config: defaults.yaml equals the built-in defaults, the examples parse, and
 // every error names the file, the key and the reason.
 #include "config/config.hpp"
+#include "test_util.hpp"
 
 #include <gtest/gtest.h>
 
@@ -12,10 +13,9 @@
 using frame::ConfigError;
 using frame::DaemonConfig;
 using frame::parse_config;
+using frame::test::source_path;
 
 namespace {
-
-std::string source(const std::string& rel) { return std::string(FRAME_SOURCE_DIR) + "/" + rel; }
 
 // Runs parse_config and returns the error message ("" when it parsed).
 std::string error_of(const std::string& yaml) {
@@ -30,7 +30,7 @@ std::string error_of(const std::string& yaml) {
 }  // namespace
 
 TEST(ConfigDefaults, DefaultsFileEqualsBuiltIn) {
-  const DaemonConfig from_file = frame::load_config(source("config/defaults.yaml"));
+  const DaemonConfig from_file = frame::load_config(source_path("config/defaults.yaml"));
   std::string diff;
   EXPECT_TRUE(frame::same_config(from_file, DaemonConfig{}, &diff))
       << "config/defaults.yaml differs from the built-in defaults at " << diff;
@@ -50,7 +50,7 @@ TEST(ConfigDefaults, NetworkDefaultsToLoopback) {
 TEST(ConfigExamples, ThreeRobotExampleParses) {
   std::set<std::string> ids;
   for (int i = 1; i <= 3; ++i) {
-    const auto c = frame::load_config(source("config/examples/robot" + std::to_string(i) + ".yaml"));
+    const auto c = frame::load_config(source_path("config/examples/robot" + std::to_string(i) + ".yaml"));
     ids.insert(c.robot_id);
     EXPECT_EQ(c.input.source, "replay");
     EXPECT_EQ(c.transport.interfaces, std::vector<std::string>{"lo"}) << "examples stay on loopback";

@@ -18,6 +18,8 @@
 #include "transport/ros2/node.hpp"
 #include "transport/ros2/pointcloud2.hpp"
 
+#include "test_util.hpp"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -31,18 +33,9 @@
 using namespace frame;
 using namespace frame::daemon;
 namespace r2 = frame::transport::ros2;
+using frame::test::eventually;
 
 namespace {
-
-template <class F>
-bool eventually(F f, double timeout_s) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-  while (std::chrono::steady_clock::now() < end) {
-    if (f()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return f();
-}
 
 int ros_domain(int k) { return 120 + static_cast<int>((::getpid() * 13 + k * 17) % 100); }
 int inproc_domain() {

@@ -2,14 +2,14 @@
 // loopback, the cross-field rule (input.source: ros2 needs ros2.enabled), and bad topic and
 // frame names are errors naming the key.
 #include "config/config.hpp"
+#include "test_util.hpp"
 
 #include <gtest/gtest.h>
 
 using namespace frame;
+using frame::test::source_path;
 
 namespace {
-
-std::string source(const std::string& rel) { return std::string(FRAME_SOURCE_DIR) + "/" + rel; }
 
 std::string reason_of(const std::string& yaml) {
   try {
@@ -23,7 +23,7 @@ std::string reason_of(const std::string& yaml) {
 }  // namespace
 
 TEST(Ros2Config, ExamplesParse) {
-  const DaemonConfig f = load_config(source("config/examples/ros2_fast_lio.yaml"));
+  const DaemonConfig f = load_config(source_path("config/examples/ros2_fast_lio.yaml"));
   EXPECT_EQ(f.input.source, "ros2");
   EXPECT_TRUE(f.ros2.enabled);
   EXPECT_EQ(f.ros2.cloud_topic, "/cloud_registered");
@@ -31,7 +31,7 @@ TEST(Ros2Config, ExamplesParse) {
   EXPECT_EQ(f.ros2.cloud_frame, "map");
   EXPECT_FALSE(f.ros2.cloud_reliable);
   EXPECT_EQ(f.transport.interfaces, std::vector<std::string>{"lo"}) << "examples stay on loopback";
-  const DaemonConfig l = load_config(source("config/examples/ros2_lio_sam.yaml"));
+  const DaemonConfig l = load_config(source_path("config/examples/ros2_lio_sam.yaml"));
   EXPECT_EQ(l.ros2.backend, "cyclonedds");
   EXPECT_EQ(l.ros2.cloud_topic, "/lio_sam/mapping/cloud_registered_raw");
   EXPECT_EQ(l.ros2.pose_topic, "/lio_sam/mapping/odometry");
@@ -55,7 +55,7 @@ TEST(Ros2Config, Rules) {
 }
 
 TEST(Ros2Config, RoundTrips) {
-  const DaemonConfig a = load_config(source("config/examples/ros2_lio_sam.yaml"));
+  const DaemonConfig a = load_config(source_path("config/examples/ros2_lio_sam.yaml"));
   const DaemonConfig b = parse_config(to_yaml(a), "again.yaml");
   std::string diff;
   EXPECT_TRUE(same_config(a, b, &diff)) << diff;

@@ -9,6 +9,8 @@
 #include "transport/ros2/keyframes.hpp"
 #include "transport/ros2/node.hpp"
 
+#include "test_util.hpp"
+
 #include <gtest/gtest.h>
 
 #include <fcntl.h>
@@ -29,25 +31,7 @@ extern char** environ;
 using namespace frame;
 namespace r2 = frame::transport::ros2;
 namespace fs = std::filesystem;
-
-namespace {
-
-template <class F>
-bool eventually(F f, double timeout_s) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-  while (std::chrono::steady_clock::now() < end) {
-    if (f()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  return f();
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
-
-}  // namespace
+using frame::test::read_file;
 
 TEST(Ros2Framed, IngestsASlamMergesAndPublishesTfStatic) {
   const std::string framed = std::string(FRAME_BINARY_DIR) + "/daemon/framed";
@@ -119,7 +103,7 @@ TEST(Ros2Framed, IngestsASlamMergesAndPublishesTfStatic) {
   slam->advertise_odometry("rt/Odometry", best_effort);
   ASSERT_TRUE(eventually([&] {
     return slam->matched_readers("rt/cloud_registered") >= 1 && slam->matched_readers("rt/Odometry") >= 1;
-  }, 20.0)) << slurp(log);
+  }, 20.0)) << read_file(log);
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the bridge's side of the match
   for (size_t k = 0; k < r1.scans.size(); ++k) {
     const double t = 2000.0 + 0.1 * static_cast<double>(k);
@@ -170,14 +154,14 @@ TEST(Ros2Framed, IngestsASlamMergesAndPublishesTfStatic) {
     return false;
   }, 120.0);
   std::printf("framed (cyclone bridge) <- fastdds SLAM: tf t_err %.3f m, r_err %.3f deg\n", te, re);
-  EXPECT_TRUE(ok) << "no accurate T12 on rt/tf_static (t_err " << te << ", r_err " << re << ")\n" << slurp(log);
+  EXPECT_TRUE(ok) << "no accurate T12 on rt/tf_static (t_err " << te << ", r_err " << re << ")\n" << read_file(log);
 
   ::kill(pid, SIGTERM);
   int status = 0;
   const bool exited = eventually([&] { return ::waitpid(pid, &status, WNOHANG) == pid; }, 5.0);
   if (exited) pid = -1;
-  EXPECT_TRUE(exited && WIFEXITED(status) && WEXITSTATUS(status) == 0) << slurp(log);
-  const std::string text = slurp(log);
+  EXPECT_TRUE(exited && WIFEXITED(status) && WEXITSTATUS(status) == 0) << read_file(log);
+  const std::string text = read_file(log);
   EXPECT_NE(text.find("ros2 bridge: cyclonedds on ROS domain"), std::string::npos) << text;
   peer.stop();
   if (!HasFailure()) fs::remove_all(dir);

@@ -7,6 +7,8 @@
 #include "transport/ros2/node.hpp"
 #include "transport/ros2/pointcloud2.hpp"
 
+#include "test_util.hpp"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -16,18 +18,9 @@
 #include <tuple>
 
 namespace r2 = frame::transport::ros2;
+using frame::test::eventually;
 
 namespace {
-
-template <class F>
-bool eventually(F f, double timeout_s) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-  while (std::chrono::steady_clock::now() < end) {
-    if (f()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return f();
-}
 
 std::unique_ptr<r2::Node> node(const std::string& backend, int domain, const std::string& name) {
   r2::NodeConfig c;

@@ -10,6 +10,7 @@
 #include "daemon/replay.hpp"
 #include "daemon/state_store.hpp"
 #include "sim/simulate.hpp"
+#include "test_util.hpp"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -31,39 +32,14 @@
 using namespace frame;
 using namespace frame::daemon;
 namespace fs = std::filesystem;
+using frame::test::eventually;
+using frame::test::read_file;
+using frame::test::ring_scan;
+using frame::test::ring_sensor;
+using frame::test::TempDir;
+using frame::test::write_file;
 
 namespace {
-
-struct TempDir {
-  std::string path;
-  TempDir() {
-    path = (fs::temp_directory_path() / ("frame_state_" + std::to_string(::getpid()) + "_" +
-                                         std::to_string(counter()++))).string();
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-  static std::atomic<int>& counter() {
-    static std::atomic<int> c{0};
-    return c;
-  }
-  std::vector<std::string> files() const {
-    std::vector<std::string> out;
-    for (const auto& e : fs::directory_iterator(path)) out.push_back(e.path().filename().string());
-    std::sort(out.begin(), out.end());
-    return out;
-  }
-};
-
-void write_bytes(const std::string& path, const std::string& bytes) {
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
-
-std::string read_bytes(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(f), {});
-}
 
 Pose random_pose(std::mt19937& rng) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
@@ -224,7 +200,7 @@ TEST(StateStore, SnapshotTruncatedAtEveryByteIsMovedAside) {
   ASSERT_LT(bytes.size(), 600u);
   const std::string file = dir.path + "/" + kSnapshotFile;
   for (size_t n = 0; n < bytes.size(); ++n) {
-    write_bytes(file, bytes.substr(0, n));
+    write_file(file, bytes.substr(0, n));
     Snapshot back = make_snapshot(1, 1, 1, 1);  // must be cleared
     const LoadReport r = load_snapshot(dir.path, "robot1", "fourier", 0.1, &back);
     ASSERT_EQ(r.status, LoadStatus::moved_aside) << "prefix of " << n << " bytes trusted";
@@ -232,11 +208,11 @@ TEST(StateStore, SnapshotTruncatedAtEveryByteIsMovedAside) {
     EXPECT_TRUE(back.keyframes.empty() && back.map_points.empty()) << n;
     EXPECT_FALSE(fs::exists(file)) << n;
     ASSERT_FALSE(r.moved_to.empty()) << n;
-    EXPECT_EQ(read_bytes(r.moved_to), bytes.substr(0, n)) << n;
+    EXPECT_EQ(read_file(r.moved_to), bytes.substr(0, n)) << n;
     EXPECT_NE(r.moved_to.find(std::string(kSnapshotFile) + ".corrupt-"), std::string::npos) << r.moved_to;
     fs::remove(r.moved_to);
   }
-  write_bytes(file, bytes);
+  write_file(file, bytes);
   Snapshot back;
   EXPECT_EQ(load_snapshot(dir.path, "robot1", "fourier", 0.1, &back).status, LoadStatus::loaded);
 }
@@ -253,7 +229,7 @@ TEST(StateStore, SnapshotBitFlipsAreDetected) {
     for (int bit = 0; bit < 8; ++bit) {
       std::string b = bytes;
       b[i] = static_cast<char>(b[i] ^ (1 << bit));
-      write_bytes(file, b);
+      write_file(file, b);
       Snapshot back;
       const LoadReport r = load_snapshot(dir.path, "robot1", "fourier", 0.1, &back);
       ++tried;
@@ -296,7 +272,7 @@ TEST(StateStore, HugeCountsInTheHeaderAreRejectedBeforeAllocating) {
     std::string b = good;
     poke<uint64_t>(b, c.at, c.value);
     reseal_header(b, h);  // a consistent header: only the sizes lie
-    write_bytes(dir.path + "/" + kSnapshotFile, b);
+    write_file(dir.path + "/" + kSnapshotFile, b);
     Snapshot back;
     LoadReport r;
     ASSERT_NO_THROW(r = load_snapshot(dir.path, "robot1", "fourier", 0.1, &back)) << c.what;
@@ -308,7 +284,7 @@ TEST(StateStore, HugeCountsInTheHeaderAreRejectedBeforeAllocating) {
   std::string b = good;
   poke<uint32_t>(b, h.q_dim, 0x7FFFFFFFu);
   reseal_header(b, h);
-  write_bytes(dir.path + "/" + kSnapshotFile, b);
+  write_file(dir.path + "/" + kSnapshotFile, b);
   Snapshot back;
   LoadReport r;
   ASSERT_NO_THROW(r = load_snapshot(dir.path, "robot1", "fourier", 0.1, &back));
@@ -339,7 +315,7 @@ TEST(StateStore, SealedButInvalidValuesAreRejected) {
     std::string b = encode_snapshot(s);
     c.edit(b, c.at);
     reseal(b, s);
-    write_bytes(dir.path + "/" + kSnapshotFile, b);
+    write_file(dir.path + "/" + kSnapshotFile, b);
     Snapshot back;
     const LoadReport r = load_snapshot(dir.path, "robot1", "fourier", 0.1, &back);
     EXPECT_EQ(r.status, LoadStatus::moved_aside) << c.what;
@@ -350,21 +326,11 @@ TEST(StateStore, SealedButInvalidValuesAreRejected) {
 
 TEST(StateStore, StaleTemporariesAreRemovedAndOthersKept) {
   TempDir dir;
-  write_bytes(dir.path + "/results.json.tmp.12345", "{");
-  write_bytes(dir.path + "/keyframes.bin.tmp.999", "x");
-  write_bytes(dir.path + "/notes.txt", "keep");
+  write_file(dir.path + "/results.json.tmp.12345", "{");
+  write_file(dir.path + "/keyframes.bin.tmp.999", "x");
+  write_file(dir.path + "/notes.txt", "keep");
   EXPECT_EQ(remove_stale_temporaries(dir.path), 2u);
   EXPECT_EQ(dir.files(), std::vector<std::string>{"notes.txt"});
-}
-
-TEST(StateStore, AtomicWriteReplacesWholeFile) {
-  TempDir dir;
-  const std::string p = dir.path + "/results.json";
-  write_state_file_atomic(p, std::string(100000, 'a'));
-  write_state_file_atomic(p, "short");
-  EXPECT_EQ(read_bytes(p), "short");
-  EXPECT_EQ(dir.files(), std::vector<std::string>{"results.json"});
-  EXPECT_THROW(write_state_file_atomic(dir.path + "/no/such/dir/f", "x"), std::runtime_error);
 }
 
 // A writer killed at a random instant leaves the old file or the new one, whole.
@@ -372,20 +338,20 @@ TEST(StateStore, KillDuringAtomicWritesLeavesOldOrNewFile) {
   TempDir dir;
   const std::string p = dir.path + "/" + kSnapshotFile;
   const std::string a(1 << 20, 'a'), b(3 << 20, 'b');
-  write_state_file_atomic(p, a);
+  write_file_atomic(p, a);
   std::mt19937 rng(11);
   int saw_a = 0, saw_b = 0;
   for (int i = 0; i < 20; ++i) {
     const pid_t child = ::fork();
     ASSERT_GE(child, 0);
     if (child == 0) {
-      for (int k = 0;; ++k) write_state_file_atomic(p, k % 2 ? a : b);
+      for (int k = 0;; ++k) write_file_atomic(p, k % 2 ? a : b);
     }
     std::this_thread::sleep_for(std::chrono::microseconds(std::uniform_int_distribution<int>(2000, 30000)(rng)));
     ::kill(child, SIGKILL);
     int status = 0;
     ::waitpid(child, &status, 0);
-    const std::string got = read_bytes(p);
+    const std::string got = read_file(p);
     ASSERT_TRUE(got == a || got == b) << "try " << i << ": " << got.size() << " bytes, neither file";
     (got == a ? saw_a : saw_b)++;
     EXPECT_EQ(remove_stale_temporaries(dir.path) <= 1, true);
@@ -444,7 +410,7 @@ TEST(StateStore, ResultsReadBackAndBadEntriesDropped) {
   const nlohmann::json j = state_with(nlohmann::json::array({good_result("robot2"), nan_fit, scaled, far, unknown, foreign,
                                                              self, short_T, dup, composed, "garbage"}),
                                       nlohmann::json::array({good_record("robot2"), bad_record, good_record("robot10")}));
-  write_bytes(dir.path + "/results.json", j.dump(1));
+  write_file(dir.path + "/results.json", j.dump(1));
   std::vector<transport::MergeResultMsg> results;
   std::vector<MergeRecord> history;
   const LoadReport r = load_results(dir.path, "robot1", &results, &history);
@@ -508,7 +474,7 @@ TEST(StateStore, ResultsInTheMessageShapeReadBackAndOldShapeStillReads) {
   nlohmann::json no_via = e;
   no_via["peer_id"] = "robot7";
   no_via.erase("via");
-  write_bytes(dir.path + "/results.json",
+  write_file(dir.path + "/results.json",
               state_with(nlohmann::json::array({e, good_result("robot3"), sheared, no_via})).dump(1));
   std::vector<transport::MergeResultMsg> results;
   const LoadReport r = load_results(dir.path, "robot1", &results);
@@ -534,14 +500,14 @@ TEST(StateStore, CorruptOrForeignResultsFileIsMovedAside) {
                         Case{full.substr(0, full.size() / 2), LoadProblem::bad_json}, Case{"[1, 2]", LoadProblem::bad_json},
                         Case{"{\"robot_id\": \"robot1\"}", LoadProblem::bad_json}, Case{other, LoadProblem::other_robot}}) {
     TempDir dir;
-    write_bytes(dir.path + "/results.json", c.text);
+    write_file(dir.path + "/results.json", c.text);
     std::vector<transport::MergeResultMsg> results{transport::MergeResultMsg{}};
     const LoadReport r = load_results(dir.path, "robot1", &results);
     EXPECT_EQ(r.status, LoadStatus::moved_aside) << c.text;
     EXPECT_EQ(r.problem, c.want) << c.text << ": " << r.detail;
     EXPECT_TRUE(results.empty());
     EXPECT_FALSE(fs::exists(dir.path + "/results.json"));
-    EXPECT_EQ(read_bytes(r.moved_to), c.text);
+    EXPECT_EQ(read_file(r.moved_to), c.text);
   }
 }
 
@@ -568,29 +534,10 @@ DaemonConfig config_for(const std::string& id, int domain, const std::string& st
   return c;
 }
 
-Cloud ring_scan(double phase) {
-  Cloud c;
-  for (int i = 0; i < 720; ++i) {
-    const double a = i * M_PI / 360.0;
-    const double r = 6.0 + 2.0 * std::sin(3 * a + phase);
-    for (int z = -2; z <= 2; ++z) c.emplace_back(r * std::cos(a), r * std::sin(a), 0.5 * z);
-  }
-  return c;
-}
-
 Pose at(double x) {
   Pose T = Pose::Identity();
   T.translation() = Eigen::Vector3d(x, 0.5 * x, 0);
   return T;
-}
-
-SensorInfo test_sensor() {
-  SensorInfo s;
-  s.beams = 5;
-  s.vfov_min_deg = -15;
-  s.vfov_max_deg = 15;
-  s.estimated = false;
-  return s;
 }
 
 // A listener on the bus: what the restarted daemon publishes.
@@ -622,21 +569,11 @@ struct Listener {
   }
 };
 
-template <class F>
-bool eventually(F f, double timeout_s) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-  while (std::chrono::steady_clock::now() < end) {
-    if (f()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return f();
-}
-
 }  // namespace
 
 TEST(StateStore, RestartedDaemonContinuesFromItsStateAndPublishesItAgain) {
   TempDir dir;
-  const SensorInfo sensor = test_sensor();
+  const SensorInfo sensor = ring_sensor();
   size_t map_points = 0;
   {
     const int domain = next_domain();
@@ -664,15 +601,15 @@ TEST(StateStore, RestartedDaemonContinuesFromItsStateAndPublishesItAgain) {
   }
   // A result as a merge would have left it, plus one that is not a rigid pose.
   {
-    nlohmann::json j = nlohmann::json::parse(read_bytes(dir.path + "/results.json"));
+    nlohmann::json j = nlohmann::json::parse(read_file(dir.path + "/results.json"));
     EXPECT_EQ(j["keyframes"], 12);
     nlohmann::json bad = good_result("robot3");
     bad["T_own_peer"][5] = 3.0;
     j["results"] = nlohmann::json::array({good_result("robot2"), bad});
     j["merges"] = nlohmann::json::array({good_record("robot2")});
-    write_bytes(dir.path + "/results.json", j.dump(1));
+    write_file(dir.path + "/results.json", j.dump(1));
   }
-  write_bytes(dir.path + "/keyframes.bin.tmp.4242", "half a snapshot");  // a kill mid-write
+  write_file(dir.path + "/keyframes.bin.tmp.4242", "half a snapshot");  // a kill mid-write
 
   const int domain = next_domain();
   Listener listener(domain);
@@ -705,7 +642,7 @@ TEST(StateStore, RestartedDaemonContinuesFromItsStateAndPublishesItAgain) {
   }
   EXPECT_EQ(d.stats().keyframes, 15u);
   d.stop();
-  nlohmann::json j = nlohmann::json::parse(read_bytes(dir.path + "/results.json"));
+  nlohmann::json j = nlohmann::json::parse(read_file(dir.path + "/results.json"));
   EXPECT_EQ(j["keyframes"], 15);
   EXPECT_EQ(j["results"].size(), 1u);
   EXPECT_EQ(j["merges"].size(), 1u) << "the merge history survives the restart";
@@ -721,7 +658,7 @@ TEST(StateStore, RestartedDaemonContinuesFromItsStateAndPublishesItAgain) {
 // before (on DDS, reliable transient-local batches can overtake a best-effort heartbeat).
 TEST(StateStore, RestoredDescriptorsFollowTheNewInstancesHeartbeat) {
   TempDir dir;
-  const SensorInfo sensor = test_sensor();
+  const SensorInfo sensor = ring_sensor();
   {
     const int domain = next_domain();
     const DaemonConfig c = config_for("robot1", domain, dir.path);
@@ -784,7 +721,7 @@ TEST(StateStore, RestoredDescriptorsFollowTheNewInstancesHeartbeat) {
 // with another descriptor.sectors does not restore them.
 TEST(StateStore, DaemonWithOtherDescriptorParametersDoesNotRestore) {
   TempDir dir;
-  const SensorInfo sensor = test_sensor();
+  const SensorInfo sensor = ring_sensor();
   DaemonConfig c = config_for("robot1", next_domain(), dir.path);
   {
     Daemon d(c, transport::make_transport(c.transport));
@@ -809,7 +746,7 @@ TEST(StateStore, DaemonWithOtherDescriptorParametersDoesNotRestore) {
 TEST(StateStore, UnwritableSnapshotStillWritesResults) {
   TempDir dir;
   fs::create_directories(dir.path + "/" + kSnapshotFile + ".tmp." + std::to_string(::getpid()));
-  const SensorInfo sensor = test_sensor();
+  const SensorInfo sensor = ring_sensor();
   const DaemonConfig c = config_for("robot1", next_domain(), dir.path);
   Daemon d(c, transport::make_transport(c.transport));
   d.start();
@@ -818,13 +755,13 @@ TEST(StateStore, UnwritableSnapshotStillWritesResults) {
   d.stop();
   EXPECT_FALSE(fs::exists(dir.path + "/" + kSnapshotFile));
   ASSERT_TRUE(fs::exists(dir.path + "/results.json"));
-  EXPECT_EQ(nlohmann::json::parse(read_bytes(dir.path + "/results.json"))["keyframes"], 3);
+  EXPECT_EQ(nlohmann::json::parse(read_file(dir.path + "/results.json"))["keyframes"], 3);
 }
 
 TEST(StateStore, DaemonMovesACorruptSnapshotAsideAndStartsEmpty) {
   TempDir dir;
-  write_bytes(dir.path + "/keyframes.bin", "FRAMEKF");
-  write_bytes(dir.path + "/results.json", "{\"robot_id\": \"robot1\", \"resu");
+  write_file(dir.path + "/keyframes.bin", "FRAMEKF");
+  write_file(dir.path + "/results.json", "{\"robot_id\": \"robot1\", \"resu");
   const int domain = next_domain();
   const DaemonConfig c = config_for("robot1", domain, dir.path);
   Daemon d(c, transport::make_transport(c.transport));
