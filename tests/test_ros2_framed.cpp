@@ -31,6 +31,7 @@ extern char** environ;
 using namespace frame;
 namespace r2 = frame::transport::ros2;
 namespace fs = std::filesystem;
+using frame::test::eventually;
 using frame::test::read_file;
 
 TEST(Ros2Framed, IngestsASlamMergesAndPublishesTfStatic) {
