@@ -26,6 +26,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <functional>
 #include <random>
 #include <string>
@@ -58,7 +59,16 @@ struct CaseResult {
   bool place_found = false;
   std::string reason;
   std::vector<std::string> hypotheses;  // one line each, for --diagnose
+  double merge_ms = 0;           // MergeTiming::total_ms (issue 12's merge_total), wall
+  double merge_cpu_ms = 0;       // CPU time of the process over the merge (every thread)
 };
+
+// CPU time of the process (ms): on a shared machine wall time mostly measures the others.
+inline double process_cpu_ms() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return 1e3 * static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_nsec);
+}
 
 struct GroupResult {
   std::string name;
@@ -81,20 +91,30 @@ struct GroupResult {
     const double k = std::max(0.0, std::ceil(q * static_cast<double>(v.size())) - 1.0);
     return v[std::min(v.size() - 1, static_cast<size_t>(k))];
   }
+  // Quantile q of merge_total over every case (merged or not: a refusal costs as well).
+  double merge_ms_quantile(double q, bool cpu = false) const {
+    std::vector<double> v;
+    for (const CaseResult& c : cases) v.push_back(cpu ? c.merge_cpu_ms : c.merge_ms);
+    if (v.empty()) return NAN;
+    std::sort(v.begin(), v.end());
+    const double k = std::max(0.0, std::ceil(q * static_cast<double>(v.size())) - 1.0);
+    return v[std::min(v.size() - 1, static_cast<size_t>(k))];
+  }
   int count(const std::function<bool(const CaseResult&)>& f) const {
     return static_cast<int>(std::count_if(cases.begin(), cases.end(), f));
   }
 };
 
 inline void print_header() {
-  std::printf("%-15s %5s %7s %6s %6s %6s %6s %17s %17s %s\n", "group", "cases", "overlap", "place", "right", "recall", "wrong",
-              "median T_e/R_e", "p90 T_e/R_e", "tolerance");
+  std::printf("%-15s %5s %7s %6s %6s %6s %6s %17s %17s %13s %13s %s\n", "group", "cases", "overlap", "place", "right", "recall",
+              "wrong", "median T_e/R_e", "p90 T_e/R_e", "merge ms p50/90", "cpu ms p50/90", "tolerance");
 }
 
 inline void print_group(const GroupResult& g) {
-  std::printf("%-15s %5zu %7d %6d %6d %5.0f%% %6d %8.3f m/%5.2f° %8.3f m/%5.2f° %.2f m / %.1f deg%s\n", g.name.c_str(),
-              g.cases.size(), g.overlapping(), g.place_found(), g.right(), 100.0 * g.recall(), g.wrong(), g.quantile(false, 0.5),
-              g.quantile(true, 0.5), g.quantile(false, 0.9), g.quantile(true, 0.9), g.tol_t, g.tol_r,
+  std::printf("%-15s %5zu %7d %6d %6d %5.0f%% %6d %8.3f m/%5.2f° %8.3f m/%5.2f° %6.0f/%6.0f %6.0f/%6.0f %.2f m / %.1f deg%s\n",
+              g.name.c_str(), g.cases.size(), g.overlapping(), g.place_found(), g.right(), 100.0 * g.recall(), g.wrong(),
+              g.quantile(false, 0.5), g.quantile(true, 0.5), g.quantile(false, 0.9), g.quantile(true, 0.9),
+              g.merge_ms_quantile(0.5), g.merge_ms_quantile(0.9), g.merge_ms_quantile(0.5, true), g.merge_ms_quantile(0.9, true), g.tol_t, g.tol_r,
               g.name.rfind("drift", 0) == 0 ? " + the drift at the match" : "");
   std::fflush(stdout);
 }
@@ -142,6 +162,7 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
     if (!h.confirmation && (truth * h.peer_position - h.own_position).norm() <= kPlaceM) c.place_found = true;
   }
   c.status = m.status;
+  c.merge_ms = m.timing.total_ms;
   c.reason = describe(m.decision);
   c.allow_t = allow_t, c.allow_r = allow_r;
   if (m.status != MergeStatus::Merged) return;
@@ -304,8 +325,10 @@ inline GroupResult run_balm_group(const BalmData& b, BalmKind kind, int cases, u
     const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
     const Pose L_own = leveled_frame(b.poses[s.own.front()]), L_peer = leveled_frame(b.poses[s.peer.front()]);
     const Pose truth = L_own.inverse() * L_peer * s.X.inverse();
+    const double cpu0 = process_cpu_ms();
     const MergeOutcome m = merge_robot_maps(own, peer, backend, config);
     CaseResult c;
+    c.merge_cpu_ms = process_cpu_ms() - cpu0;
     c.label = s.label;
     judge(c, m, truth, g.tol_t, g.tol_r);
     g.cases.push_back(c);
@@ -364,8 +387,10 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
     const sim::SimOutput s = sim::simulate(c);
     const RobotMap own = sim_robot(s, 0, backend), peer = sim_robot(s, 1, backend);
     const Pose truth = sim::ground_truth_between(s, 0, 1);
+    const double cpu0 = process_cpu_ms();
     const MergeOutcome m = merge_robot_maps(own, peer, backend, config);
     CaseResult cr;
+    cr.merge_cpu_ms = process_cpu_ms() - cpu0;
     cr.label = "seed " + std::to_string(seed);
     // Overlap and gallery modes make the two robots see a common place by construction;
     // the sphere-volume rule would miss the gallery's (its robot stops >= 3 m before the
