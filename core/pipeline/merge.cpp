@@ -324,14 +324,21 @@ Pose mean_pose(const std::vector<Pose>& poses) {
 }
 
 // Re-aligns an accepted T12 on larger, coarser spheres (more lever arm for the rotation),
-// once per voxel size of the ladder (SphereConfig::refine_voxels), each from the sphere
-// result; the fits within the agreement bounds of it are averaged. This step refines, it
-// never decides: with no fit within the bounds T12 stays the sphere result.
+// once per voxel size of the ladder (SphereConfig::refine_voxels); the fits within the
+// agreement bounds of the sphere result are averaged. This step refines, it never decides:
+// with no fit within the bounds T12 stays the sphere result.
+// Cost (balm, bench_merge): the raw 25 m spheres hold 300-450k points of the 0.1 m map.
+// They are downsampled once, to the finest size; the coarser clouds come from that one
+// (a tenth of the points). The middle size is fitted from the sphere result and the
+// others from its result: they start where the middle one converged and stop after a
+// few iterations, instead of each walking the whole way from the sphere result.
 Refinement refine_accepted(Session& s, const Hypothesis& h) {
   Refinement out;
   out.T_own_peer = h.T_own_peer;
   const SphereConfig& sc = s.config.sphere;
   if (sc.refine_r <= sc.r) return out;
+  const std::vector<double> ladder = refine_voxels(sc);
+  if (ladder.empty()) return out;
   const auto own_kf = std::find_if(s.own.keyframes.begin(), s.own.keyframes.end(),
                                    [&](const KeyframeDescriptor& k) { return k.keyframe == h.own_keyframe; });
   const auto peer_kf = std::find_if(s.peer.begin(), s.peer.end(),
@@ -339,20 +346,30 @@ Refinement refine_accepted(Session& s, const Hypothesis& h) {
   if (own_kf == s.own.keyframes.end() || peer_kf == s.peer.end()) return out;
   const auto peer_points = s.fetch(h.peer_keyframe, sc.refine_r);
   if (!peer_points) return out;
-  const Cloud own_points = s.own.map.sphere(own_kf->T_map_sensor.translation(), sc.refine_r);
+  const double finest = *std::min_element(ladder.begin(), ladder.end());
+  const Cloud own_fine = voxel_downsample(s.own.map.sphere(own_kf->T_map_sensor.translation(), sc.refine_r), finest);
+  const Cloud peer_fine = voxel_downsample(*peer_points, finest);
   const Eigen::Vector3d at = peer_kf->T_map_sensor.translation();
-  std::vector<Pose> fits;
-  for (const double voxel : refine_voxels(sc)) {
-    const Cloud src = voxel_downsample(*peer_points, voxel);
-    const Cloud dst = voxel_downsample(own_points, voxel);
-    if (src.size() < kMinSpherePoints || dst.size() < kMinSpherePoints) continue;
+
+  auto fit_at = [&](double voxel, const Pose& start) -> std::optional<Pose> {
+    const Cloud src = voxel == finest ? peer_fine : voxel_downsample(peer_fine, voxel);
+    const Cloud dst = voxel == finest ? own_fine : voxel_downsample(own_fine, voxel);
+    if (src.size() < kMinSpherePoints || dst.size() < kMinSpherePoints) return std::nullopt;
     GicpConfig gc = s.config.gicp;
     gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * voxel);
-    const Pose T = align_gicp(dst, src, h.T_own_peer, gc).T_target_source;
+    const Pose T = align_gicp(dst, src, start, gc).T_target_source;
     ++out.fits;
-    if (agree(T, h.T_own_peer, at, s.config.verify)) fits.push_back(T);
-    else spdlog::debug("refinement at {:.2f} m moved T12 beyond the agreement bounds: not used", voxel);
-  }
+    if (agree(T, h.T_own_peer, at, s.config.verify)) return T;
+    spdlog::debug("refinement at {:.2f} m moved T12 beyond the agreement bounds: not used", voxel);
+    return std::nullopt;
+  };
+  std::vector<Pose> fits;
+  const size_t middle = ladder.size() / 2;
+  const std::optional<Pose> T_middle = fit_at(ladder[middle], h.T_own_peer);
+  if (T_middle) fits.push_back(*T_middle);
+  for (size_t i = 0; i < ladder.size(); ++i)
+    if (i != middle)
+      if (auto T = fit_at(ladder[i], T_middle.value_or(h.T_own_peer))) fits.push_back(*T);
   out.used = static_cast<int>(fits.size());
   if (fits.empty()) return out;
   out.T_own_peer = mean_pose(fits);
