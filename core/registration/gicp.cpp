@@ -8,6 +8,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -73,14 +74,26 @@ inline void add_factor(Problem& pb, const Eigen::Isometry3d& T, size_t i, int64_
   sys.b.noalias() += J.transpose() * Mr;
 }
 
+// A bound a little above the squared distance to the last correspondence: the nearest
+// point is no farther, and the strict comparison of NearestWithin still admits that one.
+constexpr float kBoundSlack = 1.0f + 1e-4f;
+
 // Finds every source point's correspondence at T and builds the normal equations.
+// The search radius of a point starts at its last correspondence's distance at T (when
+// that is within the outlier distance): the nearest point is no farther, so the result is
+// the same as a search over the whole radius, and after the first iterations (steps of
+// centimetres) the ball is a few centimetres wide instead of max_correspondence_m, which
+// prunes most of the k-d tree's branches.
 LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
   const Eigen::Matrix3f Rf = T.linear().cast<float>();
   const Eigen::Vector3f tf = T.translation().cast<float>();
   return reduce_omp(pb.source.points.size(), pb.ws, [&](size_t i, LinearSystem& sys) {
+    const Eigen::Vector3f q = Rf * pb.source.points[i] + tf;
+    float bound = pb.max_sq_dist;
+    if (const int64_t last = pb.correspondence[i]; last >= 0)
+      bound = std::min(bound, kBoundSlack * (pb.target.points[last] - q).squaredNorm() + 1e-12f);
     float d2 = 0.0f;
-    const int64_t j =
-        nearest_within(*pb.target.tree, Rf * pb.source.points[i] + tf, pb.max_sq_dist, &d2);
+    const int64_t j = nearest_within(*pb.target.tree, q, bound, &d2);
     pb.correspondence[i] = j;
     if (j >= 0) add_factor(pb, T, i, j, sys);
   });
