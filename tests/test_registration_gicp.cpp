@@ -2,6 +2,7 @@
 // min_eigenvalue tells a straight corridor (axis unconstrained) from a room.
 #include "core/registration/covariance.hpp"
 #include "core/registration/gicp.hpp"
+#include "core/registration/kdtree.hpp"
 #include "core/registration/se3.hpp"
 #include "core/submap/voxel.hpp"
 
@@ -138,6 +139,25 @@ TEST(RegistrationGicp, PreparedCloudsAreReusable) {
     const frame::GicpResult r = frame::align_gicp(*t, *s, Pose::Identity(), config);
     EXPECT_LT(frame::translation_error(truth, r.T_target_source), 0.01) << "yaw " << yaw;
     EXPECT_LT(frame::rotation_error_deg(truth, r.T_target_source), 0.1) << "yaw " << yaw;
+  }
+}
+
+// The radius query (the merge's confirmation sites) returns exactly the points a scan over
+// every point finds, in ascending order.
+TEST(RegistrationGicp, WithinRadiusMatchesAScan) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-50.0f, 50.0f);
+  Cloud points;
+  for (int i = 0; i < 2000; ++i) points.emplace_back(u(rng), u(rng), u(rng) * 0.1f);
+  const frame::KdTree tree(points);
+  for (int q = 0; q < 20; ++q) {
+    const Eigen::Vector3f c(u(rng), u(rng), 0.0f);
+    const float r2 = 20.0f * 20.0f;
+    std::vector<uint32_t> scan;
+    for (uint32_t i = 0; i < points.size(); ++i)
+      if ((points[i] - c).squaredNorm() < r2) scan.push_back(i);
+    ASSERT_FALSE(scan.empty());
+    EXPECT_EQ(frame::within_radius(tree, c, r2), scan) << "query " << q;
   }
 }
 

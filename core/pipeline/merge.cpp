@@ -96,6 +96,10 @@ struct Session {
   // first use: a k-d tree instead of a scan over every own keyframe).
   Cloud own_positions;
   std::unique_ptr<KdTree> own_position_tree;
+  // Peer keyframe positions in s.peer's order, for the confirmation sites near a peer
+  // keyframe (built on first use, like the own one).
+  Cloud peer_positions;
+  std::unique_ptr<KdTree> peer_position_tree;
 
   const Cloud* fetch(int peer_keyframe, double r) {
     const auto key = std::make_pair(peer_keyframe, r);
@@ -104,6 +108,16 @@ struct Session {
     if (!points) return nullptr;
     submap_bytes += points->size() * kBytesPerPoint;
     return &peer_spheres.emplace(key, std::move(*points)).first->second;
+  }
+
+  // Indices into s.peer of the peer keyframes within r_m of p, ascending. A float bound a
+  // little wider than r_m: the caller filters on its exact distance.
+  std::vector<uint32_t> peer_keyframes_near(const Eigen::Vector3d& p, double r_m) {
+    if (!peer_position_tree) {
+      for (const auto& k : peer) peer_positions.push_back(k.T_map_sensor.translation().cast<float>());
+      peer_position_tree = std::make_unique<KdTree>(peer_positions);
+    }
+    return within_radius(*peer_position_tree, p.cast<float>(), static_cast<float>(1.001 * r_m * r_m) + 1e-3f);
   }
 
   // The own keyframe nearest to p within max_m, or -1.
@@ -200,12 +214,13 @@ Hypothesis finish_candidate(const Session& s, int c, const Candidate& cand, cons
 // Peer keyframes where hypothesis `h` predicts overlap with new data: at least
 // independent_m from its peer keyframe, mapped by its T12 within r/2 of an own keyframe
 // (so the own map holds data there). Best first: close to the own trajectory, and about
-// r from the first sphere, where most of the sphere is new.
+// r from the first sphere, where most of the sphere is new. A radius query, not a scan over
+// every peer keyframe: the candidates lie within 2r.
 std::vector<std::pair<int, int>> confirmation_sites(Session& s, const Hypothesis& h) {
   const double r = s.config.sphere.r;
   struct Site { double score; int peer; int own; };
   std::vector<Site> sites;
-  for (size_t j = 0; j < s.peer.size(); ++j) {
+  for (const uint32_t j : s.peer_keyframes_near(h.peer_position, 2.0 * r)) {
     const Eigen::Vector3d p = s.peer[j].T_map_sensor.translation();
     const double d = (p - h.peer_position).norm();
     if (d < s.config.verify.independent_m || d > 2.0 * r) continue;
@@ -434,7 +449,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   out.timing.query_ms = ms_since(t_start);
 
   const auto t_reg = Clock::now();
-  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0, {}, {}, {}};
+  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0, {}, {}, {}, {}, {}};
   Decision d = decide(s.hypotheses, config.verify);
   std::set<int> confirmed;  // candidates whose predicted spheres were tried
   const int n_refine = std::min<int>(config.verify.max_refined, static_cast<int>(candidates.size()));

@@ -7,8 +7,10 @@
 
 #include <nanoflann.hpp>
 
+#include <algorithm>
 #include <cstdint>
 #include <limits>
+#include <vector>
 
 namespace frame {
 
@@ -65,6 +67,28 @@ inline int64_t nearest_within(const KdTree& tree, const Eigen::Vector3f& q, floa
 inline size_t knn(const KdTree& tree, const Eigen::Vector3f& q, size_t k, uint32_t* indices,
                   float* sq_dists) {
   return tree.index.knnSearch(q.data(), k, indices, sq_dists);
+}
+
+// Result set collecting the index of every point closer than sqrt(max_sq_dist).
+struct AllWithin {
+  AllWithin(float max_sq_dist, std::vector<uint32_t>& out) : sq_dist(max_sq_dist), found(out) {}
+  float worstDist() const { return sq_dist; }
+  bool full() const { return true; }
+  bool addPoint(float d, uint32_t i) {
+    if (d < sq_dist) found.push_back(i);
+    return true;
+  }
+  float sq_dist;
+  std::vector<uint32_t>& found;
+};
+
+// Indices of every point within sqrt(max_sq_dist) of q, ascending.
+inline std::vector<uint32_t> within_radius(const KdTree& tree, const Eigen::Vector3f& q, float max_sq_dist) {
+  std::vector<uint32_t> out;
+  AllWithin result(max_sq_dist, out);
+  tree.index.findNeighbors(result, q.data(), nanoflann::SearchParams(32, 0.0f, false));
+  std::sort(out.begin(), out.end());
+  return out;
 }
 
 }  // namespace frame
