@@ -19,6 +19,7 @@
 #include "core/submap/voxel.hpp"
 #include "daemon/sphere_server.hpp"
 #include "sim/simulate.hpp"
+#include "transport/descriptor_wire.hpp"
 #include "transport/submap_codec.hpp"
 
 #include <benchmark/benchmark.h>
@@ -144,23 +145,16 @@ const std::vector<Split>& splits() {
   return s;
 }
 
-// Descriptor bytes as broadcast today (transport::wire_bytes of the daemon's batches of 10,
-// float q and w) and with q packed, w left for the sphere requests (id 4 + pose 12 float32
-// + packed q with its CDR sequence length).
+// Descriptor bytes in batches of 10: with the float layout before (keyframe, double 3x4
+// pose, float q and w: 1268 B a keyframe) and as broadcast now (transport::descriptor_wire_bytes:
+// float pose from the batch origin, q packed; w goes with the spheres, counted there).
 std::pair<std::size_t, std::size_t> descriptor_bytes(const std::vector<KeyframeDescriptor>& kfs) {
-  std::size_t now = 0;
-  for (std::size_t i = 0; i < kfs.size(); i += 10) {
-    transport::DescriptorBatch b;
-    b.robot_id = "robot_2", b.backend = "fourier";
-    for (std::size_t k = i; k < std::min(kfs.size(), i + 10); ++k) {
-      transport::KeyframeDescriptorMsg m;
-      m.q = kfs[k].d.q, m.w = kfs[k].d.w;
-      b.keyframes.push_back(m);
-    }
-    now += transport::wire_bytes(b);
-  }
-  const std::size_t packed = kfs.size() * (4 + 48 + 4 + packed_bytes(kfs.empty() ? 0 : kfs[0].d.q.size()));
-  return {now, packed};
+  const std::size_t now = transport::descriptor_wire_bytes(kfs, 10);
+  if (kfs.empty()) return {0, now};
+  const std::size_t per_kf_now = (transport::descriptor_wire_bytes(std::vector<KeyframeDescriptor>(10, kfs[0]), 10) -
+                                  transport::descriptor_wire_bytes(std::vector<KeyframeDescriptor>(1, kfs[0]), 10)) / 9;
+  const std::size_t per_kf_float = 4 + 4 + 12 * 8 + 4 + 4 * kfs[0].d.q.size() + 4 + 4 * kfs[0].d.w.size();
+  return {now + kfs.size() * (per_kf_float - per_kf_now), now};
 }
 
 void balm_merges() {
@@ -178,7 +172,7 @@ void balm_merges() {
   for (const Split& sp : splits()) {
     const auto [desc_now, desc_packed] = descriptor_bytes(sp.b.keyframes);
     std::printf("[ figures ] balm split B from %zu: %zu + %zu keyframes, peer map %zu points = %.0f KiB at 6 B; "
-                "descriptors %zu B (%.0f B a keyframe) float, %zu B (%.0f B a keyframe) q packed\n",
+                "descriptors %zu B (%.0f B a keyframe) float, %zu B (%.0f B a keyframe) on the wire\n",
                 sp.first_b, sp.a.keyframes.size(), sp.b.keyframes.size(), sp.b.map.size(), sp.b.map.size() * 6 / 1024.0,
                 desc_now, static_cast<double>(desc_now) / sp.b.keyframes.size(), desc_packed,
                 static_cast<double>(desc_packed) / sp.b.keyframes.size());
@@ -203,7 +197,14 @@ void balm_merges() {
         ++spheres;
         return std::move(rep.points);
       };
-      const MergeOutcome m = merge_maps(sp.a, sp.b.keyframes, req, *backend, config);
+      // The peer's keyframes as a daemon receives them (pose and q through the wire, w packed
+      // with each sphere), except for the raw candidate (the float layout before).
+      const std::vector<KeyframeDescriptor> received = c.raw ? sp.b.keyframes : transport::as_received(sp.b.keyframes);
+      const PeerWRequest w_of = [&](int keyframe) -> std::optional<std::vector<float>> {
+        if (keyframe < 0 || keyframe >= static_cast<int>(position.size()) || position[keyframe] < 0) return std::nullopt;
+        return transport::w_as_received(sp.b.keyframes[position[keyframe]].d.w);
+      };
+      const MergeOutcome m = merge_maps(sp.a, received, req, *backend, config, w_of);
       const std::size_t desc = c.raw ? desc_now : desc_packed;
       std::printf("[ figures ]   %-18s spheres %7.1f KiB  merge %6.1f KiB  %-9s T_e %.3f m R_e %.3f deg  "
                   "(%zu spheres, %zu points, %.2f B a point; peer map / merge %.1fx)\n",

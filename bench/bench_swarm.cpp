@@ -6,6 +6,9 @@
 //                            (VmHWM), latency_median_ms / latency_max_ms (the target's
 //                            event-to-T12 of its first `merged` record a peer), merged
 //                            (peers with an accurate T12 at the end), sphere_requests_served.
+//                            <phase>_median_ms: the same records' breakdown (results.json
+//                            breakdown_ms: discovery, descriptors, queue, spheres, compute).
+//   BM_TenPeersOneDaemon/2 is the three-daemon swarm (issue 12's event-to-T12).
 // The robots: one simulated route (vlp16, 1 m keyframes); the target replays all of it, each
 // peer a disjoint stretch, so that every peer overlaps the target and no two peers overlap
 // (what the target does is what is measured). Vendors: the target on Fast DDS, the peers
@@ -17,6 +20,7 @@
 #include "bench/bench_main.hpp"
 #include "core/common/types.hpp"
 #include "sim/simulate.hpp"
+#include "tests/process_probe.hpp"
 
 #include <benchmark/benchmark.h>
 #include <nlohmann/json.hpp>
@@ -44,6 +48,9 @@ extern char** environ;
 
 namespace fs = std::filesystem;
 using json = nlohmann::json;
+using frame::test::process_usage;
+using frame::test::ProcessUsage;
+using frame::test::read_results_json;
 
 namespace {
 
@@ -107,38 +114,12 @@ class Daemon {
     if (pid_ > 0 && ::waitpid(pid_, nullptr, WNOHANG) == pid_) pid_ = -1;
     return pid_ > 0;
   }
-  json state() const {
-    std::ifstream in(state_ / "results.json");
-    if (!in) return json();
-    try {
-      return json::parse(in);
-    } catch (...) {
-      return json();
-    }
-  }
-  // CPU seconds and peak RSS (MiB) from /proc.
+  json state() const { return read_results_json(state_); }
+
+  // CPU seconds (user + system) and peak resident memory (MiB) from /proc.
   std::pair<double, double> cpu_and_peak_mib() const {
-    if (pid_ <= 0) return {0, 0};
-    std::ifstream st("/proc/" + std::to_string(pid_) + "/stat");
-    std::string s((std::istreambuf_iterator<char>(st)), {});
-    double cpu = 0;
-    const auto close = s.rfind(')');
-    if (close != std::string::npos) {
-      std::istringstream rest(s.substr(close + 2));
-      std::string f;
-      long long ut = 0, stt = 0;
-      for (int i = 3; i <= 15 && rest >> f; ++i) {
-        if (i == 14) ut = std::stoll(f);
-        if (i == 15) stt = std::stoll(f);
-      }
-      cpu = static_cast<double>(ut + stt) / static_cast<double>(sysconf(_SC_CLK_TCK));
-    }
-    std::ifstream status("/proc/" + std::to_string(pid_) + "/status");
-    std::string line;
-    double hwm = 0;
-    while (std::getline(status, line))
-      if (line.rfind("VmHWM:", 0) == 0) hwm = std::stod(line.substr(6)) / 1024.0;
-    return {cpu, hwm};
+    const ProcessUsage u = process_usage(pid_);
+    return {u.cpu_s, u.peak_mib};
   }
 
  private:
@@ -211,11 +192,23 @@ void BM_TenPeersOneDaemon(benchmark::State& state) {
     const json st = ds[0]->state();
     const auto [cpu, mib] = ds[0]->cpu_and_peak_mib();
     std::vector<double> lat;
+    // The event-to-T12 breakdown of the same records (daemon/daemon.hpp MergeBreakdown).
+    const char* phases[] = {"discovery", "descriptors", "queue", "spheres", "compute"};
+    std::map<std::string, std::vector<double>> phase_ms;
     const json merges = st.is_object() && st.contains("merges") ? st["merges"] : json::array();
     for (const auto& p : ids)
       for (const auto& m : merges)
-        if (m["peer"] == p && m["status"] == "merged") { lat.push_back(m["latency_ms"].get<double>()); break; }
+        if (m["peer"] == p && m["status"] == "merged") {
+          lat.push_back(m["latency_ms"].get<double>());
+          if (m.contains("breakdown_ms"))
+            for (const char* ph : phases) phase_ms[ph].push_back(m["breakdown_ms"].value(ph, 0.0));
+          break;
+        }
     std::sort(lat.begin(), lat.end());
+    for (auto& [ph, v] : phase_ms) {
+      std::sort(v.begin(), v.end());
+      state.counters[ph + std::string("_median_ms")] = v.empty() ? 0.0 : v[v.size() / 2];
+    }
     state.SetIterationTime(done > 0 ? done : kBudgetS);
     state.counters["merged"] = accurate_peers(st, ids);
     state.counters["target_cpu_s"] = cpu;
@@ -233,6 +226,7 @@ void BM_TenPeersOneDaemon(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_TenPeersOneDaemon)->Arg(10)->Iterations(1)->UseManualTime()->Unit(benchmark::kSecond);
+// Arg 2: the three-daemon swarm of issue 12's event-to-T12 figure; 10: issue 9's ten peers.
+BENCHMARK(BM_TenPeersOneDaemon)->Arg(2)->Arg(10)->Iterations(1)->UseManualTime()->Unit(benchmark::kSecond);
 
 FRAME_BENCHMARK_MAIN()

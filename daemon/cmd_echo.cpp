@@ -78,14 +78,13 @@ json pose_json(const tp::Pose12& p) {
 
 json summary(const tp::DescriptorBatch& m) {
   json ids = json::array();
-  size_t q = 0, w = 0;
+  size_t q = 0;
   for (const auto& k : m.keyframes) {
     ids.push_back(k.keyframe);
-    q = std::max(q, k.q.size());
-    w = std::max(w, k.w.size());
+    q = std::max(q, k.q_codes.size());
   }
   return {{"robot", m.robot_id}, {"batch", m.batch},     {"backend", m.backend}, {"keyframes", m.keyframes.size()},
-          {"ids", ids},          {"q_floats", q},        {"w_floats", w},        {"bytes", tp::wire_bytes(m)},
+          {"ids", ids},          {"q_codes", q},         {"bytes", tp::wire_bytes(m)},
           {"valid", check_json(tp::validate(m))}};
 }
 

@@ -10,6 +10,7 @@
 #include "daemon/sphere_server.hpp"
 #include "daemon/state_store.hpp"
 #include "daemon/submap_client.hpp"
+#include "transport/descriptor_wire.hpp"
 #include "transport/submap_codec.hpp"
 #include "transport/validate.hpp"
 
@@ -142,6 +143,12 @@ size_t heard_bytes(const Heard& m) {
 // Participants kept aside a robot id: a restart or two, and an impostor or two.
 constexpr size_t kHeldBackParticipants = 4;
 
+// results.json's "breakdown_ms" of a merge (read back by daemon/state_store.cpp).
+nlohmann::json breakdown_json(const MergeBreakdown& b) {
+  return {{"discovery", b.discovery_ms}, {"descriptors", b.descriptors_ms}, {"queue", b.queue_ms},
+          {"spheres", b.spheres_ms}, {"compute", b.compute_ms}};
+}
+
 }  // namespace
 struct Daemon::Impl {
   Impl(const DaemonConfig& c, uint64_t inst, std::unique_ptr<transport::Transport> t)
@@ -207,7 +214,7 @@ struct Daemon::Impl {
   std::map<std::pair<std::string, std::string>, transport::MergeResultMsg> unconfirmed;
   std::vector<MergeRecord> records;
   std::deque<std::string> merge_queue;
-  std::vector<transport::KeyframeDescriptorMsg> batch;
+  std::vector<KeyframeDescriptor> batch;  // own keyframes not broadcast yet
   uint32_t next_batch = 0;
   DaemonStats stats;
   bool state_dirty = true;
@@ -300,11 +307,10 @@ struct Daemon::Impl {
     // other backend is reported incompatible by the peer table.
     if (b.backend == backend->name())
       for (const auto& k : b.keyframes)
-        if (k.q.size() != static_cast<size_t>(backend->q_size()) || k.w.size() != static_cast<size_t>(backend->w_size()))
+        if (k.q_codes.size() != static_cast<size_t>(backend->q_size()))
           return drop_locked(MessageKind::descriptors, DropReason::wrong_dims, from, b.robot_id,
-                             "keyframe " + std::to_string(k.keyframe) + " has q " + std::to_string(k.q.size()) +
-                                 " / w " + std::to_string(k.w.size()) + ", expected " +
-                                 std::to_string(backend->q_size()) + " / " + std::to_string(backend->w_size()));
+                             "keyframe " + std::to_string(k.keyframe) + " has q " + std::to_string(k.q_codes.size()) +
+                                 ", expected " + std::to_string(backend->q_size()));
     log_event(peers.on_descriptors(b, transport::wire_bytes(b), now()));
     promote_unconfirmed_locked();
   }
@@ -493,13 +499,8 @@ struct Daemon::Impl {
       n_keyframes = own.keyframes.size();
       n_points = own.map.size();
     }
-    transport::KeyframeDescriptorMsg m;
-    m.keyframe = kd.keyframe;
-    m.pose = to_pose12(kd.T_map_sensor);
-    m.q = kd.d.q;
-    m.w = kd.d.w;
     std::lock_guard<std::mutex> lock(mutex);
-    batch.push_back(std::move(m));
+    batch.push_back(std::move(kd));
     stats.keyframes = n_keyframes;
     stats.map_points = n_points;
     state_dirty = true;
@@ -547,7 +548,7 @@ struct Daemon::Impl {
 
   void flush_batch(double t, double& last_flush) {
     if (hold_restored && !release_restored(t)) return;  // restart without loss
-    transport::DescriptorBatch b;
+    std::vector<KeyframeDescriptor> due;
     {
       std::lock_guard<std::mutex> lock(mutex);
       const bool full = batch.size() >= static_cast<size_t>(config.daemon.batch_size);
@@ -557,13 +558,17 @@ struct Daemon::Impl {
         return;
       }
       const size_t n = std::min(batch.size(), static_cast<size_t>(config.daemon.batch_size));
-      b.keyframes.assign(std::make_move_iterator(batch.begin()), std::make_move_iterator(batch.begin() + n));
+      due.assign(std::make_move_iterator(batch.begin()), std::make_move_iterator(batch.begin() + n));
       batch.erase(batch.begin(), batch.begin() + n);
+    }
+    transport::DescriptorBatch b = transport::encode_descriptor_batch(due);
+    b.robot_id = config.robot_id;
+    b.backend = backend->name();
+    {
+      std::lock_guard<std::mutex> lock(mutex);
       b.batch = next_batch++;
       stats.descriptor_bytes_sent += transport::wire_bytes(b);
     }
-    b.robot_id = config.robot_id;
-    b.backend = backend->name();
     last_flush = t;
     transport->publish(b);
   }
@@ -631,6 +636,11 @@ struct Daemon::Impl {
       const Eigen::Vector3d center = own.keyframes[keyframe].T_map_sensor.translation();
       return std::make_pair(center, own.map.sphere(center, radius));
     };
+    src.w = [this](int keyframe) -> std::vector<float> {
+      std::shared_lock<std::shared_mutex> lock(map_mutex);
+      if (keyframe < 0 || static_cast<size_t>(keyframe) >= own.keyframes.size()) return {};
+      return own.keyframes[keyframe].d.w;
+    };
     return src;
   }
 
@@ -683,13 +693,14 @@ struct Daemon::Impl {
       snapshot = own;
     }
     std::vector<KeyframeDescriptor> peer_desc;
-    double trigger_time = now();
+    double trigger_time = now(), first_seen = 0.0;
     {
       std::lock_guard<std::mutex> lock(mutex);
       const PeerInfo* p = peers.find(peer_id);
       if (!p) return;
       peer_desc = peers.descriptors_of(peer_id);
       trigger_time = p->trigger_time >= 0 ? p->trigger_time : now();
+      first_seen = p->first_seen >= 0 ? std::min(p->first_seen, trigger_time) : trigger_time;
       rec.trigger = p->trigger;
       rec.descriptor_bytes = p->descriptor_bytes;
       rec.peer_map_points = p->map_points;
@@ -701,10 +712,21 @@ struct Daemon::Impl {
     // A peer that answered nothing to one request (with its retries) is not asked again in
     // this merge: a silent peer costs one request's timeout, not one per candidate.
     bool peer_silent = false;
+    // The peer's w of each keyframe whose sphere came (transport/descriptor_wire.hpp).
+    std::map<int, std::vector<float>> peer_w;
     const SphereRequest sphere = [&](int keyframe, double r) -> std::optional<Cloud> {
       if (!running || peer_silent) return std::nullopt;
       SubmapRequestStats st;
-      auto pts = client.request(peer_id, keyframe, r, config.daemon.submap_timeout_s, config.daemon.submap_retries, &st);
+      PackedW w;
+      const auto t_sphere = Clock::now();
+      auto pts = client.request(peer_id, keyframe, r, config.daemon.submap_timeout_s, config.daemon.submap_retries, &st, &w);
+      if (pts && !w.codes.empty()) {
+        UnpackedVector u = unpack_w(w, static_cast<size_t>(backend->w_size()));
+        if (u.error) log->warn("peer {} sent keyframe {}'s w with {} {} (expected {} values): not used", peer_id, keyframe,
+                               to_string(u.error->check), u.error->value, backend->w_size());
+        else peer_w[keyframe] = std::move(u.values);
+      }
+      rec.breakdown.spheres_ms += std::chrono::duration<double, std::milli>(Clock::now() - t_sphere).count();
       ++rec.sphere_requests;
       rec.sphere_answered += st.answered ? 1 : 0;
       rec.submap_bytes += st.wire_bytes;
@@ -712,8 +734,17 @@ struct Daemon::Impl {
       return pts;
     };
     const auto t0 = Clock::now();
-    const MergeOutcome out = merge_maps(snapshot, peer_desc, sphere, *backend, config.merge);
+    rec.breakdown.discovery_ms = first_seen * 1000.0;
+    rec.breakdown.descriptors_ms = (trigger_time - first_seen) * 1000.0;
+    rec.breakdown.queue_ms = std::max(0.0, now() - trigger_time) * 1000.0;
+    const PeerWRequest w_of = [&](int keyframe) -> std::optional<std::vector<float>> {
+      const auto it = peer_w.find(keyframe);
+      if (it == peer_w.end()) return std::nullopt;
+      return it->second;
+    };
+    const MergeOutcome out = merge_maps(snapshot, peer_desc, sphere, *backend, config.merge, w_of);
     rec.merge_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    rec.breakdown.compute_ms = std::max(0.0, rec.merge_ms - rec.breakdown.spheres_ms);
     rec.reason = describe(out.decision);
     rec.decision = out.decision;
 
@@ -766,9 +797,12 @@ struct Daemon::Impl {
       const Eigen::Vector3d t = T.translation();
       const double yaw = std::atan2(T.linear()(1, 0), T.linear()(0, 0)) * 180.0 / M_PI;
       log->info("T12 {} <- {}: t=({:.2f}, {:.2f}, {:.2f}) yaw {:.1f} deg, rmse {:.3f} m, inliers {:.2f}, "
-                "keyframes {}/{}, {} ms ({} trigger), {} KiB{}",
+                "keyframes {}/{}, {} ms ({} trigger; queue {} + spheres {} + compute {} ms, after discovery {} + "
+                "descriptors {} ms), {} KiB{}",
                 m.robot_id, m.peer_id, t.x(), t.y(), t.z(), yaw, m.rmse_m, m.inlier_ratio, m.own_keyframe,
-                m.peer_keyframe, static_cast<int>(r.latency_ms), r.trigger,
+                m.peer_keyframe, static_cast<int>(r.latency_ms), r.trigger, static_cast<int>(r.breakdown.queue_ms),
+                static_cast<int>(r.breakdown.spheres_ms), static_cast<int>(r.breakdown.compute_ms),
+                static_cast<int>(r.breakdown.discovery_ms), static_cast<int>(r.breakdown.descriptors_ms),
                 (r.descriptor_bytes + r.submap_bytes) / 1024, r.published ? "" : " (kept the better one)");
     } else {
       log->info("no overlap with {} yet ({} own / {} peer keyframes, {} sphere requests): {}", m.peer_id,
@@ -817,14 +851,7 @@ struct Daemon::Impl {
       own.keyframes = std::move(snap.keyframes);
       own.map.insert(snap.map_points);
       if (snap.sensor) sensor = snapshot_sensor = snap.sensor;
-      for (const auto& kd : own.keyframes) {
-        transport::KeyframeDescriptorMsg m;
-        m.keyframe = kd.keyframe;
-        m.pose = to_pose12(kd.T_map_sensor);
-        m.q = kd.d.q;
-        m.w = kd.d.w;
-        batch.push_back(std::move(m));
-      }
+      batch = own.keyframes;
       snapshot_keyframes = own.keyframes.size();
       snapshot_saved = true;
       stats.keyframes = stats.restored_keyframes = own.keyframes.size();
@@ -965,7 +992,7 @@ struct Daemon::Impl {
                              {"own_keyframes", r.own_keyframes}, {"peer_keyframes", r.peer_keyframes},
                              {"own_map_points", r.own_map_points}, {"peer_map_points", r.peer_map_points},
                              {"sphere_requests", r.sphere_requests}, {"sphere_answered", r.sphere_answered},
-                             {"reason", r.reason}});
+                             {"reason", r.reason}, {"breakdown_ms", breakdown_json(r.breakdown)}});
       if (r.decision) j["merges"].back()["decision"] = decision_json(*r.decision);
     }
     const DaemonStats s = stats_snapshot_locked();

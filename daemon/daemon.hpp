@@ -33,6 +33,16 @@
 
 namespace frame::daemon {
 
+// Event-to-T12 of one merge, phase by phase (ms). The event is the peer's first message;
+// discovery and descriptors precede the trigger, latency_ms = queue + spheres + compute.
+struct MergeBreakdown {
+  double discovery_ms = 0.0;    // this daemon's start -> the peer's first message
+  double descriptors_ms = 0.0;  // the peer's first message -> the merge's trigger (enough keyframes)
+  double queue_ms = 0.0;        // trigger -> a merge worker starts it
+  double spheres_ms = 0.0;      // inside merge_maps, waiting for the peer's sphere replies
+  double compute_ms = 0.0;      // merge_maps minus spheres_ms
+};
+
 // One merge of the daemon's, as reported (results.json, logs, benchmarks).
 struct MergeRecord {
   transport::MergeResultMsg result;  // what was (or would have been) published
@@ -40,6 +50,7 @@ struct MergeRecord {
   std::string trigger;               // discovery | growth | retry
   double latency_ms = 0.0;           // trigger -> result (queueing + merge + sphere requests)
   double merge_ms = 0.0;             // merge_maps alone
+  MergeBreakdown breakdown;          // where the time from this daemon's start to the result went
   size_t descriptor_bytes = 0;       // wire bytes of the peer's descriptor sets so far
   size_t submap_bytes = 0;           // wire bytes of the sphere replies of this merge
   size_t own_keyframes = 0, peer_keyframes = 0;

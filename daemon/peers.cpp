@@ -1,6 +1,7 @@
 #include "daemon/peers.hpp"
 
 #include "core/verify/verify.hpp"
+#include "transport/descriptor_wire.hpp"
 
 #include <algorithm>
 #include <deque>
@@ -151,6 +152,7 @@ PeerEvent PeerTable::on_status(const transport::Status& s, double now) {
     if (!log) log = {PeerEventKind::back, "peer " + s.robot_id + " is back"};
   }
   p.last_seen = now;
+  if (p.first_seen < 0) p.first_seen = now;
   if (PeerEvent incompatible = check_compatible(p)) return incompatible;
   if (!known && !log)
     log = {PeerEventKind::discovered, "discovered peer " + s.robot_id + " (version " + s.version + ", " + p.backend + ")"};
@@ -162,17 +164,13 @@ PeerEvent PeerTable::on_descriptors(const transport::DescriptorBatch& b, size_t 
   const bool known = peers_.count(b.robot_id) > 0;
   PeerInfo& p = entry(b.robot_id);
   p.last_seen = now;
+  if (p.first_seen < 0) p.first_seen = now;
   if (p.state == PeerState::Lost) p.state = PeerState::Active, p.reason.clear();
   if (!b.backend.empty()) p.backend = b.backend;
   if (PeerEvent incompatible = check_compatible(p)) return incompatible;
   if (p.state != PeerState::Active) return {};
   for (const auto& k : b.keyframes) {
-    KeyframeDescriptor d;
-    d.keyframe = k.keyframe;
-    d.T_map_sensor = from_pose12(k.pose);
-    d.d.q = k.q;
-    d.d.w = k.w;
-    p.descriptors[k.keyframe] = std::move(d);
+    p.descriptors[k.keyframe] = transport::decode_keyframe(b, k);  // w comes with a sphere
   }
   p.descriptor_bytes += wire_bytes;
   if (!known) return {PeerEventKind::discovered, "discovered peer " + b.robot_id + " from its descriptors (" + p.backend + ")"};

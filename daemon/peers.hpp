@@ -28,6 +28,7 @@ struct PeerInfo {
   PeerState state = PeerState::Active;
   std::string reason;               // why it is not Active
   double last_seen = -1.0;          // steady seconds of the last message, -1 never
+  double first_seen = -1.0;         // steady seconds of the first message (event-to-T12 breakdown)
   std::map<int, KeyframeDescriptor> descriptors;  // by keyframe index
   uint64_t descriptor_bytes = 0;    // wire bytes of its descriptor batches received
 

@@ -1,6 +1,7 @@
 #include "daemon/sphere_server.hpp"
 
 #include "core/submap/voxel.hpp"
+#include "transport/descriptor_wire.hpp"
 #include "transport/submap_codec.hpp"
 
 #include <spdlog/spdlog.h>
@@ -41,14 +42,15 @@ ThinnedSphere thin_reply(Cloud points, double radius, const SphereServerParams& 
 }
 
 SphereRequest counted_peer(const RobotMap& peer, const SphereServerParams& params, size_t* bytes) {
-  std::map<int, Eigen::Vector3d> centre;
-  for (const auto& k : peer.keyframes) centre[k.keyframe] = k.T_map_sensor.translation();
-  return [&peer, params, bytes, centre = std::move(centre)](int keyframe, double r) -> std::optional<Cloud> {
-    const auto it = centre.find(keyframe);
-    if (it == centre.end()) return std::nullopt;
-    Cloud points = peer.map.sphere(it->second, r);
+  std::map<int, const KeyframeDescriptor*> by_id;
+  for (const auto& k : peer.keyframes) by_id[k.keyframe] = &k;
+  return [&peer, params, bytes, by_id = std::move(by_id)](int keyframe, double r) -> std::optional<Cloud> {
+    const auto it = by_id.find(keyframe);
+    if (it == by_id.end()) return std::nullopt;
+    const Eigen::Vector3d centre = it->second->T_map_sensor.translation();
+    Cloud points = peer.map.sphere(centre, r);
     const ThinnedSphere t = thin_reply(points, r, params);
-    *bytes += transport::submap_wire_bytes(t.points, it->second, static_cast<float>(r), t.voxel_m);
+    *bytes += transport::submap_wire_bytes(t.points, centre, static_cast<float>(r), t.voxel_m, it->second->d.w);
     return points;
   };
 }
@@ -145,7 +147,8 @@ void SphereServer::serve(transport::SubmapRequest r) {
   const Cut& sphere = cut(r.keyframe, r.radius);
   transport::SubmapCoding coding;
   coding.voxel_m = sphere.voxel_m;
-  const auto chunks = transport::encode_submap(sphere.points, sphere.center, r.radius, r, transport::kMaxChunkPoints, coding);
+  auto chunks = transport::encode_submap(sphere.points, sphere.center, r.radius, r, transport::kMaxChunkPoints, coding);
+  if (known && source_.w) attach_w(chunks.front(), source_.w(r.keyframe));
   size_t bytes = 0;
   for (const auto& c : chunks) {
     bytes += transport::wire_bytes(c);

@@ -51,7 +51,7 @@ ThinnedSphere thin_reply(Cloud points, double radius, const SphereServerParams& 
 
 // `frame merge`'s peer: answers sphere requests from a recorded robot's map (its points within
 // r of the keyframe, as the offline merge does), and adds to *bytes what the peer's daemon
-// would send for each: thin_reply, then transport::submap_wire_bytes.
+// would send for each: thin_reply, then transport::submap_wire_bytes with the keyframe's w.
 SphereRequest counted_peer(const RobotMap& peer, const SphereServerParams& params, size_t* bytes);
 
 struct SphereServerCounters {
@@ -63,11 +63,13 @@ struct SphereServerCounters {
   uint64_t unknown_keyframe = 0; // asked for a keyframe the map does not have (answered empty)
 };
 
-// The own map as the server sees it: the number of keyframes (a grown map cuts anew), and
-// the points within r of keyframe k's position (nullopt when there is no keyframe k).
+// The own map as the server sees it: the number of keyframes (a grown map cuts anew), the
+// points within r of keyframe k's position (nullopt when there is no keyframe k), and k's w,
+// sent with its sphere (transport/descriptor_wire.hpp; empty function or vector: none).
 struct SphereSource {
   std::function<size_t()> keyframes;
   std::function<std::optional<std::pair<Eigen::Vector3d, Cloud>>(int keyframe, float radius)> cut;
+  std::function<std::vector<float>(int keyframe)> w;
 };
 
 class SphereServer {

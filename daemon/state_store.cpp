@@ -246,6 +246,17 @@ bool parse_record(const nlohmann::json& e, const std::string& robot_id, MergeRec
   r->sphere_requests = static_cast<int>(n[6]), r->sphere_answered = static_cast<int>(n[7]);
   if (!get_finite(e, "latency_ms", &r->latency_ms, why) || !get_finite(e, "merge_ms", &r->merge_ms, why)) return false;
   if (r->latency_ms < 0 || r->merge_ms < 0) return *why = "a negative duration", false;
+  // The event-to-T12 breakdown: absent from results.json files written before it existed.
+  if (auto b = e.find("breakdown_ms"); b != e.end()) {
+    if (!b->is_object()) return *why = "breakdown_ms is not an object", false;
+    const std::pair<const char*, double*> phases[] = {
+        {"discovery", &r->breakdown.discovery_ms}, {"descriptors", &r->breakdown.descriptors_ms},
+        {"queue", &r->breakdown.queue_ms}, {"spheres", &r->breakdown.spheres_ms}, {"compute", &r->breakdown.compute_ms}};
+    for (const auto& [key, out] : phases) {
+      if (!get_finite(*b, key, out, why)) return false;
+      if (*out < 0) return *why = std::string("breakdown_ms.") + key + " is negative", false;
+    }
+  }
   return true;
 }
 

@@ -23,7 +23,8 @@ void SubmapClient::set_speaks_for(SpeaksFor speaks_for) {
 }
 
 std::optional<Cloud> SubmapClient::request(const std::string& responder, int keyframe, double radius,
-                                           double timeout_s, int retries, SubmapRequestStats* stats) {
+                                           double timeout_s, int retries, SubmapRequestStats* stats,
+                                           PackedW* w) {
   SubmapRequestStats local;
   SubmapRequestStats& st = stats ? *stats : local;
   for (int attempt = 0; attempt <= retries; ++attempt) {
@@ -48,6 +49,7 @@ std::optional<Cloud> SubmapClient::request(const std::string& responder, int key
     st.wire_bytes += p->wire_bytes;
     if (p->reassembler.complete()) {
       Cloud points = p->reassembler.points();
+      if (w) *w = p->reassembler.w();
       pending_.erase(req.request_id);
       st.points = points.size();
       st.answered = true;

@@ -42,9 +42,11 @@ class SubmapClient {
 
   void set_speaks_for(SpeaksFor speaks_for);
 
-  // Blocks until the sphere is complete, every attempt timed out, or cancel().
+  // Blocks until the sphere is complete, every attempt timed out, or cancel(). *w (when
+  // given): the responder's packed w of the keyframe, as chunk 0 brought it (header checked
+  // by validate(); its size against the backend is the caller's).
   std::optional<Cloud> request(const std::string& responder, int keyframe, double radius, double timeout_s,
-                               int retries, SubmapRequestStats* stats = nullptr);
+                               int retries, SubmapRequestStats* stats = nullptr, PackedW* w = nullptr);
 
   // Feeds one received chunk (any requester: those not ours are ignored, not counted).
   void on_chunk(const transport::SubmapChunk& chunk, const transport::Origin& origin);

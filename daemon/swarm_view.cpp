@@ -1,6 +1,7 @@
 #include "daemon/swarm_view.hpp"
 
 #include "core/submap/voxel.hpp"
+#include "transport/descriptor_wire.hpp"
 #include "transport/validate.hpp"
 
 #include <unistd.h>
@@ -45,7 +46,7 @@ void SwarmView::start() {
     std::lock_guard<std::mutex> lock(mutex_);
     SwarmRobot& r = robots_[b.robot_id];
     if (r.status.robot_id.empty()) r.status.robot_id = b.robot_id, r.status.descriptor_backend = b.backend;
-    for (const auto& k : b.keyframes) r.keyframes[k.keyframe] = from_pose12(k.pose);
+    for (const auto& k : b.keyframes) r.keyframes[k.keyframe] = transport::decode_pose(b, k);
   };
   h.on_merge_result = [this](const transport::MergeResultMsg& m, const transport::Origin&) {
     if (transport::validate(m)) return;

@@ -43,8 +43,9 @@ for line in open(sys.argv[1]):
     t = sys.argv[2]
     if t == "descriptors":
         assert j["robot"] == "robot-e" and j["keyframes"] == 10 and len(j["ids"]) == 10, j
-        assert j["q_floats"] == 64 and j["w_floats"] == 240 and j["bytes"] > 10000, j
-        assert "q" not in j and "w" not in j
+        # q packed, w not broadcast (it goes with a sphere): at most 160 B a keyframe (issue 12)
+        assert j["q_codes"] == 64 and 10 * 100 < j["bytes"] <= 10 * 160, j
+        assert "q" not in j and "w" not in j and "w_floats" not in j
     if t == "merge_result":
         T = j["T_own_peer"]
         assert len(T) == 4 and all(len(r) == 4 for r in T) and T[3] == [0, 0, 0, 1] and abs(T[0][3] - 12) < 1e-9, T

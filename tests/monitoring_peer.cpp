@@ -76,9 +76,10 @@ int main(int argc, char** argv) {
         for (int k = 0; k < 10; ++k) {
           KeyframeDescriptorMsg kf;
           kf.keyframe = static_cast<int32_t>(10 * n + static_cast<uint32_t>(k));
-          kf.pose = rigid_pose(0.01 * kf.keyframe, 0.5 * kf.keyframe, 0.0);
-          kf.q.assign(64, 0.25f + 0.001f * static_cast<float>(k));
-          kf.w.assign(240, 1.5f + 0.01f * static_cast<float>(k));
+          kf.position = {0.5f * static_cast<float>(kf.keyframe), 0.0f, 0.0f};
+          kf.rotation = {0.0f, 0.0f, 0.0f, 1.0f};
+          kf.q_offset = 0.25f + 0.001f * static_cast<float>(k);
+          kf.q_codes.assign(64, 0);
           b.keyframes.push_back(std::move(kf));
         }
         t->publish(b);

@@ -8,6 +8,7 @@
 
 #include "config/config.hpp"
 #include "core/common/types.hpp"
+#include "process_probe.hpp"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -120,39 +121,12 @@ class Framed {
     return "ended with status " + std::to_string(*s);
   }
 
-  json state() const {
-    std::ifstream in(state_ / "results.json");
-    if (!in) return json();
-    try {
-      return json::parse(in);
-    } catch (...) {
-      return json();  // atomic writes: a parse error is not expected, but retry anyway
-    }
-  }
+  json state() const { return read_results_json(state_); }
 
   // CPU seconds (user + system) and peak resident memory (MiB) from /proc.
   std::pair<double, double> cpu_and_peak_mib() const {
-    if (pid_ <= 0) return {0, 0};
-    std::ifstream st("/proc/" + std::to_string(pid_) + "/stat");
-    std::string s((std::istreambuf_iterator<char>(st)), {});
-    double cpu = 0;
-    const auto close = s.rfind(')');
-    if (close != std::string::npos) {
-      std::istringstream rest(s.substr(close + 2));
-      std::string f;
-      long long utime = 0, stime = 0;
-      for (int i = 3; i <= 15 && rest >> f; ++i) {
-        if (i == 14) utime = std::stoll(f);
-        if (i == 15) stime = std::stoll(f);
-      }
-      cpu = static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
-    }
-    std::ifstream status("/proc/" + std::to_string(pid_) + "/status");
-    std::string line;
-    double hwm = 0;
-    while (std::getline(status, line))
-      if (line.rfind("VmHWM:", 0) == 0) hwm = std::stod(line.substr(6)) / 1024.0;
-    return {cpu, hwm};
+    const ProcessUsage u = process_usage(pid_);
+    return {u.cpu_s, u.peak_mib};
   }
 
   // SIGTERM; returns the seconds it took to exit and its exit status (-1 when it had to be

@@ -4,6 +4,7 @@
 // honest daemons must still merge, in their usual time, and publish only their own results.
 #include "daemon/daemon.hpp"
 #include "daemon/swarm_view.hpp"
+#include "transport/descriptor_wire.hpp"
 #include "sim/simulate.hpp"
 
 #include <gtest/gtest.h>
@@ -182,9 +183,8 @@ TEST_P(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
       d.batch = 9999;
       transport::KeyframeDescriptorMsg k;
       k.keyframe = 0;
-      k.pose = to_pose12(Pose::Identity());
-      k.q = {1.0f, 2.0f, 3.0f};
-      k.w = {1.0f};
+      k.rotation = {0.0f, 0.0f, 0.0f, 1.0f};
+      k.q_codes = {1, 2, 3};
       d.keyframes.push_back(k);
       evil.t->publish(d);
       d.robot_id = "evil";
@@ -278,18 +278,12 @@ TEST_P(DaemonHostile, SilentFakeRobotCostsOneTimeout) {
   auto descriptors = make_descriptor_backend(MergeConfig{}.descriptor);
   const auto& rb = pair.sim.robots[0];
   const SensorInfo s = sensor_of(rb);
-  transport::DescriptorBatch d;
+  std::vector<KeyframeDescriptor> kds;
+  for (size_t k = 0; k < 120; ++k)
+    kds.push_back({static_cast<int>(k), rb.poses[k], descriptors->compute(rb.scans[k].points, rb.poses[k], s)});
+  transport::DescriptorBatch d = transport::encode_descriptor_batch(kds);
   d.robot_id = "fake";
   d.backend = descriptors->name();
-  for (size_t k = 0; k < 120; ++k) {
-    transport::KeyframeDescriptorMsg m;
-    m.keyframe = static_cast<int32_t>(k);
-    m.pose = to_pose12(rb.poses[k]);
-    const auto desc = descriptors->compute(rb.scans[k].points, rb.poses[k], s);
-    m.q = desc.q;
-    m.w = desc.w;
-    d.keyframes.push_back(std::move(m));
-  }
   const auto t0 = std::chrono::steady_clock::now();
   fake.t->publish(d);
   auto st = status_as("fake", 7);
@@ -338,9 +332,9 @@ TEST(DaemonRestartedPeer, WhatItSaidBeforeTakingItsIdBackIsNotLost) {
     for (int k = first; k < first + n; ++k) {
       transport::KeyframeDescriptorMsg m;
       m.keyframe = k;
-      m.pose = to_pose12(Pose::Identity());
-      m.q.assign(descriptors->q_size(), 0.5f);
-      m.w.assign(descriptors->w_size(), 0.5f);
+      m.rotation = {0.0f, 0.0f, 0.0f, 1.0f};
+      m.q_offset = 0.5f;
+      m.q_codes.assign(descriptors->q_size(), 0);
       d.keyframes.push_back(std::move(m));
     }
     return d;

@@ -3,6 +3,7 @@
 // peers, lost peers, and three simulated robots merging with each other.
 #include "daemon/daemon.hpp"
 #include "sim/simulate.hpp"
+#include "transport/descriptor_wire.hpp"
 #include "transport/submap_codec.hpp"
 
 #include <gtest/gtest.h>
@@ -214,19 +215,12 @@ TEST(DaemonInproc, SilentPeerTimesOutAndIsLost) {
   {
     // A peer that publishes descriptors but never answers sphere requests, then goes silent.
     RawPeer raw(domain);
-    transport::DescriptorBatch b;
+    auto backend = make_descriptor_backend(cfg.merge.descriptor);
+    std::vector<KeyframeDescriptor> kds;
+    for (int k = 0; k < 8; ++k) kds.push_back({k, at(k), backend->compute(ring_scan(k * 0.2), at(k), s)});
+    transport::DescriptorBatch b = transport::encode_descriptor_batch(kds);
     b.robot_id = "mute";
     b.backend = "fourier";
-    auto backend = make_descriptor_backend(cfg.merge.descriptor);
-    for (int k = 0; k < 8; ++k) {
-      transport::KeyframeDescriptorMsg m;
-      m.keyframe = k;
-      m.pose = to_pose12(at(k));
-      const auto d = backend->compute(ring_scan(k * 0.2), at(k), s);
-      m.q = d.q;
-      m.w = d.w;
-      b.keyframes.push_back(m);
-    }
     raw.t->publish(b);
     ASSERT_TRUE(eventually([&] { return !a->merge_log().empty(); }, 30.0));
     const auto rec = a->merge_log()[0];

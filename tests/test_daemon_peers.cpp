@@ -26,9 +26,9 @@ transport::DescriptorBatch batch(const std::string& id, int first, int n, const 
   for (int k = first; k < first + n; ++k) {
     transport::KeyframeDescriptorMsg m;
     m.keyframe = k;
-    m.pose = to_pose12(Pose::Identity());
-    m.q = {1.0f, 2.0f};
-    m.w = {3.0f};
+    m.rotation = {0.0f, 0.0f, 0.0f, 1.0f};
+    m.q_step = 1.0f;
+    m.q_codes = {1, 2};
     b.keyframes.push_back(m);
   }
   return b;

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <condition_variable>
@@ -30,20 +31,24 @@ inline Pose12 sample_pose(double s) {
   return p;
 }
 
-inline DescriptorBatch sample_batch(const std::string& robot, uint32_t batch, int keyframes,
-                                    int nq = 64, int nw = 256) {
+// Every field set (not through the quantiser: exact values, so a round trip can compare bit
+// for bit); the rotation is a unit quaternion, so that validate() accepts the batch.
+inline DescriptorBatch sample_batch(const std::string& robot, uint32_t batch, int keyframes, int nq = 64) {
   DescriptorBatch b;
   b.robot_id = robot;
   b.batch = batch;
   b.backend = "scan_context_v1";
+  b.origin = {1234.5 + batch, -98.25, 3.125};
   for (int k = 0; k < keyframes; ++k) {
     KeyframeDescriptorMsg kf;
     kf.keyframe = static_cast<int32_t>(batch * 1000 + static_cast<uint32_t>(k));
-    kf.pose = sample_pose(0.5 * k + batch);
-    kf.q.resize(static_cast<std::size_t>(nq));
-    kf.w.resize(static_cast<std::size_t>(nw));
-    for (int i = 0; i < nq; ++i) kf.q[static_cast<std::size_t>(i)] = 0.001f * i + k;
-    for (int i = 0; i < nw; ++i) kf.w[static_cast<std::size_t>(i)] = -0.002f * i + 0.5f * k;
+    kf.position = {0.5f * static_cast<float>(k), -0.25f * static_cast<float>(k), 0.125f};
+    const float half = 0.05f * static_cast<float>(k);  // a rotation about z by 0.1 k rad
+    kf.rotation = {0.0f, 0.0f, std::sin(half), std::cos(half)};
+    kf.q_offset = 0.001f * static_cast<float>(k);
+    kf.q_step = 0.015625f;
+    kf.q_codes.resize(static_cast<std::size_t>(nq));
+    for (int i = 0; i < nq; ++i) kf.q_codes[static_cast<std::size_t>(i)] = static_cast<uint8_t>((7 * i + k) % 256);
     b.keyframes.push_back(std::move(kf));
   }
   return b;

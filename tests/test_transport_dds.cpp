@@ -20,6 +20,7 @@
 #include "test_transport_common.hpp"
 #include "transport/cyclone/cyclone_transport.hpp"
 #include "transport/net_util.hpp"
+#include "transport/descriptor_wire.hpp"
 #include "transport/submap_codec.hpp"
 
 extern char** environ;
@@ -121,14 +122,16 @@ bool has(const std::vector<T>& v, const T& x) {
 // and checks that the echo of each comes back intact.
 void expect_echo_of_everything(Transport& a, Collector& ca, const std::string& robot,
                                double timeout_s = 15.0) {
-  const auto batch = sample_batch(robot, 7, 200);  // 200 x (64 + 256) floats: ~260 kB
+  const auto batch = sample_batch(robot, 7, 200);  // 200 x 108 B: ~22 kB
   const auto status = sample_status(robot);
   const auto request = sample_request(robot, 77);
   frame::Cloud cloud;
   for (int i = 0; i < 40000; ++i)
     cloud.emplace_back(0.0007f * i - 14.f, 10.f * std::sin(0.01f * i), 5.f * std::cos(0.013f * i));
-  const auto chunks = encode_submap(cloud, Eigen::Vector3d(0.5, -0.25, 1.0), 30.f, request, 16384);
+  auto chunks = encode_submap(cloud, Eigen::Vector3d(0.5, -0.25, 1.0), 30.f, request, 16384);
   ASSERT_EQ(chunks.size(), 3u);
+  frame::transport::attach_w(chunks.front(), std::vector<float>(240, 0.375f));  // w rides on chunk 0
+  chunks.front().w_codes[17] = 201;
   const auto merge = sample_merge(robot, "robot-b");
   const auto kf = sample_keyframe(robot, 20000);  // 240 kB
 

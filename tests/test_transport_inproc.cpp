@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "test_transport_common.hpp"
+#include "transport/descriptor_wire.hpp"
 #include "transport/submap_codec.hpp"
 
 using namespace frame::test;
@@ -47,8 +48,10 @@ TEST(TransportInproc, EveryMessageTypeArrives) {
   frame::Cloud cloud;
   for (int i = 0; i < 40000; ++i)
     cloud.emplace_back(0.0005f * i, std::sin(0.01f * i), std::cos(0.01f * i));
-  const auto chunks = encode_submap(cloud, Eigen::Vector3d(1, 2, 3), 30.f, request, 16384);
+  auto chunks = encode_submap(cloud, Eigen::Vector3d(1, 2, 3), 30.f, request, 16384);
   ASSERT_GE(chunks.size(), 2u);
+  frame::transport::attach_w(chunks.front(), std::vector<float>(240, 0.375f));  // w rides on chunk 0
+  chunks.front().w_codes[17] = 201;
   const auto merge = sample_merge("robot-a", "robot-b");
   const auto kf = sample_keyframe("robot-a", 5000);
 

@@ -21,6 +21,7 @@
 #include "core/common/pose_check.hpp"
 #include "daemon/submap_client.hpp"
 #include "test_transport_common.hpp"
+#include "transport/descriptor_wire.hpp"
 #include "transport/dispatcher.hpp"
 #include "transport/submap_codec.hpp"
 #include "transport/validate.hpp"
@@ -64,8 +65,7 @@ Pose12 rigid_pose(double yaw, double x, double y, double z) {
 }
 
 DescriptorBatch valid_batch() {
-  DescriptorBatch b = sample_batch("robot_1", 3, 4, 64, 240);
-  for (std::size_t k = 0; k < b.keyframes.size(); ++k) b.keyframes[k].pose = rigid_pose(0.3 * k, 10.0 * k, -2, 0.5);
+  DescriptorBatch b = sample_batch("robot_1", 3, 4, 64);
   b.backend = "fourier";
   return b;
 }
@@ -83,7 +83,11 @@ SubmapRequest valid_request() {
 SubmapChunk valid_chunk() {
   frame::Cloud cloud;
   for (int i = 0; i < 100; ++i) cloud.emplace_back(0.05f * i, 1.f, -1.f);
-  return encode_submap(cloud, Eigen::Vector3d(2.5, 1, -1), 10.f, valid_request()).at(0);
+  SubmapChunk c = encode_submap(cloud, Eigen::Vector3d(2.5, 1, -1), 10.f, valid_request()).at(0);
+  std::vector<float> w(240);
+  for (std::size_t i = 0; i < w.size(); ++i) w[i] = 0.004f * static_cast<float>(i);
+  frame::transport::attach_w(c, w);
+  return c;
 }
 MergeResultMsg valid_merge() {
   MergeResultMsg m = sample_merge("robot_1", "robot-2");
@@ -194,27 +198,31 @@ TEST(WireValidate, DescriptorBatch) {
       C{"10001 keyframes", [](auto& m) { m.keyframes.resize(10001, m.keyframes[0]); }, WireCheck::batch_keyframes},
       C{"negative keyframe", [](auto& m) { m.keyframes[2].keyframe = -1; }, WireCheck::keyframe_index},
       C{"keyframe 1e8 + 1", [](auto& m) { m.keyframes[0].keyframe = 100000001; }, WireCheck::keyframe_index},
-      C{"NaN in pose", [](auto& m) { m.keyframes[1].pose[5] = kNaN; }, WireCheck::pose},
-      C{"Inf in pose", [](auto& m) { m.keyframes[1].pose[3] = kInf; }, WireCheck::pose},
-      C{"1e30 translation", [](auto& m) { m.keyframes[3].pose[7] = 1e30; }, WireCheck::pose},
-      C{"scaled rotation", [](auto& m) { for (int i : {0, 1, 2, 4, 5, 6, 8, 9, 10}) m.keyframes[0].pose[i] *= 2; }, WireCheck::pose},
-      C{"reflection", [](auto& m) { for (int i : {8, 9, 10}) m.keyframes[0].pose[i] *= -1; }, WireCheck::pose},
-      C{"empty q", [](auto& m) { m.keyframes[0].q.clear(); }, WireCheck::descriptor_size},
-      C{"257 floats of q", [](auto& m) { m.keyframes[0].q.resize(257, 0.5f); }, WireCheck::descriptor_size},
-      C{"empty w", [](auto& m) { m.keyframes[1].w.clear(); }, WireCheck::descriptor_size},
-      C{"1025 floats of w", [](auto& m) { m.keyframes[1].w.resize(1025, 0.5f); }, WireCheck::descriptor_size},
-      C{"NaN in q", [](auto& m) { m.keyframes[3].q[10] = std::nanf(""); }, WireCheck::not_finite},
-      C{"Inf in w", [](auto& m) { m.keyframes[2].w[239] = std::numeric_limits<float>::infinity(); }, WireCheck::not_finite},
+      C{"NaN origin", [](auto& m) { m.origin[1] = kNaN; }, WireCheck::pose},
+      C{"1e30 origin", [](auto& m) { m.origin[0] = 1e30; }, WireCheck::pose},
+      C{"NaN in position", [](auto& m) { m.keyframes[1].position[2] = std::nanf(""); }, WireCheck::pose},
+      C{"Inf in position", [](auto& m) { m.keyframes[1].position[0] = std::numeric_limits<float>::infinity(); }, WireCheck::pose},
+      C{"1e30 position", [](auto& m) { m.keyframes[3].position[1] = 1e30f; }, WireCheck::pose},
+      C{"origin + position beyond 1e6 m", [](auto& m) { m.origin[2] = 9.9e5; m.keyframes[2].position[2] = 2e4f; }, WireCheck::pose},
+      C{"NaN in rotation", [](auto& m) { m.keyframes[0].rotation[3] = std::nanf(""); }, WireCheck::quaternion},
+      C{"zero rotation", [](auto& m) { m.keyframes[0].rotation = {0, 0, 0, 0}; }, WireCheck::quaternion},
+      C{"rotation of norm 2", [](auto& m) { for (auto& x : m.keyframes[2].rotation) x *= 2; }, WireCheck::quaternion},
+      C{"empty q", [](auto& m) { m.keyframes[0].q_codes.clear(); }, WireCheck::descriptor_size},
+      C{"257 codes of q", [](auto& m) { m.keyframes[0].q_codes.resize(257, 3); }, WireCheck::descriptor_size},
+      C{"NaN q offset", [](auto& m) { m.keyframes[3].q_offset = std::nanf(""); }, WireCheck::quantised},
+      C{"Inf q step", [](auto& m) { m.keyframes[2].q_step = std::numeric_limits<float>::infinity(); }, WireCheck::quantised},
+      C{"negative q step", [](auto& m) { m.keyframes[1].q_step = -0.01f; }, WireCheck::quantised},
+      C{"q offset beyond 1e6", [](auto& m) { m.keyframes[1].q_offset = 2e6f; }, WireCheck::quantised},
+      C{"q codes beyond 1e6 (step)", [](auto& m) { m.keyframes[0].q_step = 1e4f; }, WireCheck::quantised},
   });
-  // The limits are what they say: 256 floats of q, 1024 of w and 10000 keyframes pass.
+  // The limits are what they say: 256 codes of q and 10000 keyframes pass.
   auto b = valid_batch();
-  b.keyframes[0].q.resize(256, 0.f);
-  b.keyframes[0].w.resize(1024, 0.f);
+  b.keyframes[0].q_codes.resize(256, 0);
   b.keyframes.resize(10000, b.keyframes[0]);
   EXPECT_FALSE(validate(b));
   // A 1e30 translation reports the value and the limit.
   b = valid_batch();
-  b.keyframes[0].pose[3] = 1e30;
+  b.origin[0] = 1e30;
   const auto r = validate(b);
   ASSERT_TRUE(r);
   EXPECT_EQ(r->value, 1e30);
@@ -282,9 +290,20 @@ TEST(WireValidate, SubmapChunk) {
       C{"1 m scale", [](auto& m) { m.scale = 1.f; }, WireCheck::scale},
       C{"NaN centre", [](auto& m) { m.center[1] = kNaN; }, WireCheck::center},
       C{"1e30 centre", [](auto& m) { m.center[2] = 1e30; }, WireCheck::center},
+      C{"w on chunk 1", [](auto& m) { m.chunk_count = 2; m.chunk = 1; }, WireCheck::descriptor_size},
+      C{"257 codes of w", [](auto& m) { m.w_codes.resize(257, 9); }, WireCheck::descriptor_size},
+      C{"NaN w offset", [](auto& m) { m.w_offset = std::nanf(""); }, WireCheck::quantised},
+      C{"Inf w step", [](auto& m) { m.w_step = -std::numeric_limits<float>::infinity(); }, WireCheck::quantised},
+      C{"negative w step", [](auto& m) { m.w_step = -1e-3f; }, WireCheck::quantised},
+      C{"w codes beyond 1e6", [](auto& m) { m.w_offset = 9.9e5f; m.w_step = 1e3f; }, WireCheck::quantised},
   });
+  // A reply without w (a responder with none to give) passes.
+  auto bare = valid_chunk();
+  bare.w_codes.clear();
+  EXPECT_FALSE(validate(bare));
   // The largest sphere allowed: 64 chunks of 16384 points.
   auto c = valid_chunk();
+  c.w_codes.clear();  // w rides on chunk 0 only
   c.total_points = 1u << 20;
   c.chunk_count = 64;
   c.chunk = 63;

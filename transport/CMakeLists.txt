@@ -5,13 +5,15 @@
 add_library(frame_transport STATIC
   transport.cpp
   submap_codec.cpp
+  descriptor_wire.cpp
   validate.cpp
   net_util.cpp
   security.cpp
   inproc/inproc_transport.cpp)
 target_include_directories(frame_transport PUBLIC ${PROJECT_SOURCE_DIR})
 # spdlog: the delivery thread logs the handler faults and drops it absorbs (dispatcher.hpp).
-target_link_libraries(frame_transport PUBLIC Eigen3::Eigen Threads::Threads spdlog::spdlog PRIVATE PkgConfig::ZSTD)
+# frame_core: the descriptor quantiser (core/descriptor/quantize.hpp) packs q and w for the wire.
+target_link_libraries(frame_transport PUBLIC frame_core Eigen3::Eigen Threads::Threads spdlog::spdlog PRIVATE PkgConfig::ZSTD)
 target_compile_options(frame_transport PRIVATE ${FRAME_WARNINGS})
 
 if(TARGET frame_idl_fastdds AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fastdds/fastdds_transport.cpp)

@@ -28,20 +28,29 @@ namespace frame::transport {
 
 using Pose12 = std::array<double, 12>;  // 3x4 row-major [R | t]
 using Point3d = std::array<double, 3>;
+using Point3f = std::array<float, 3>;
+using Quat4f = std::array<float, 4>;    // unit quaternion x y z w
 using FloatSeq = std::vector<float>;
 using Int16Seq = std::vector<int16_t>;
+using ByteSeq = std::vector<uint8_t>;
 
-// A keyframe inside a DescriptorBatch (not a message of its own).
-#define FRAME_FIELDS_KeyframeDescriptorMsg(F)                                               \
-  F(int32_t, keyframe, 0)                                                                   \
-  F(Pose12, pose, {})   /* T_map_sensor in the publisher's own map frame */                 \
-  F(FloatSeq, q, {})    /* the retrieval descriptor (size fixed by the descriptor backend) */ \
-  F(FloatSeq, w, {})    /* the yaw/offset descriptor */
+// A keyframe inside a DescriptorBatch (not a message of its own): 108 B in CDR with the
+// fourier backend's 64-dimension q. Only what retrieval and the first guess need: w (the yaw
+// descriptor, 4x q's size) travels with a sphere, for the candidate pairs alone
+// (SubmapChunk.w_*). Encoding and decoding: transport/descriptor_wire.hpp.
+#define FRAME_FIELDS_KeyframeDescriptorMsg(F)                                                  \
+  F(int32_t, keyframe, 0)                                                                      \
+  F(Point3f, position, {})  /* T_map_sensor's translation, metres from the batch's origin */   \
+  F(Quat4f, rotation, {})   /* T_map_sensor's rotation, unit quaternion x y z w */             \
+  F(float, q_offset, 0.0f)  /* q[i] = q_offset + q_step * q_codes[i] */                         \
+  F(float, q_step, 0.0f)                                                                       \
+  F(ByteSeq, q_codes, {})   /* the retrieval descriptor, a byte a dimension (backend's size) */
 
 #define FRAME_FIELDS_DescriptorBatch(F)                                                       \
   F(std::string, robot_id, {})                                                              \
   F(uint32_t, batch, 0)          /* consecutive batches of one robot */                     \
   F(std::string, backend, {})    /* descriptor backend name: peers must use the same one */ \
+  F(Point3d, origin, {})         /* metres, own map frame: keyframe positions are from it */ \
   F(std::vector<KeyframeDescriptorMsg>, keyframes, {})
 
 #define FRAME_FIELDS_Status(F)                                                                 \
@@ -61,6 +70,8 @@ using Int16Seq = std::vector<int16_t>;
   F(float, radius, 10.0f)        /* metres */
 
 // Points are int16 offsets from `center` times `scale` (metres); crc32 covers this chunk's xyz.
+// Chunk 0 also carries the responder's w of the requested keyframe (w[i] = w_offset + w_step
+// * w_codes[i]): the merge needs it only for the pairs whose spheres it fetches.
 #define FRAME_FIELDS_SubmapChunk(F)                          \
   F(std::string, requester, {})                            \
   F(std::string, responder, {})                            \
@@ -71,7 +82,10 @@ using Int16Seq = std::vector<int16_t>;
   F(Point3d, center, {})         /* metres, map frame */   \
   F(float, scale, 0.001f)        /* metres a step */       \
   F(Int16Seq, xyz, {})           /* 3 a point */           \
-  F(uint32_t, crc32, 0)
+  F(uint32_t, crc32, 0)                                    \
+  F(float, w_offset, 0.0f)                                 \
+  F(float, w_step, 0.0f)                                   \
+  F(ByteSeq, w_codes, {})        /* chunk 0 only, else empty */
 
 #define FRAME_FIELDS_MergeResultMsg(F)                                                    \
   F(std::string, robot_id, {})   /* the own robot (target frame) */                     \

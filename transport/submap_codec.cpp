@@ -1,5 +1,7 @@
 #include "transport/submap_codec.hpp"
 
+#include "transport/descriptor_wire.hpp"
+
 #include <zstd.h>
 
 #include <algorithm>
@@ -463,6 +465,8 @@ std::size_t wire_bytes(const SubmapChunk& c) {
   o = align(o, 4) + 4;            // scale
   o = align(o, 4) + 4 + 2 * c.xyz.size();
   o = align(o, 4) + 4;            // crc32
+  o = align(o, 4) + 2 * 4;        // w_offset, w_step
+  o = align(o, 4) + 4 + c.w_codes.size();
   o += 4;                         // encapsulation header
   return o + rtps_overhead(o);
 }
@@ -472,26 +476,28 @@ std::size_t wire_bytes(const DescriptorBatch& b) {
   o = cdr_string(o, b.robot_id);
   o = align(o, 4) + 4;
   o = cdr_string(o, b.backend);
-  o = align(o, 4) + 4;
+  o = align(o, 8) + 3 * 8;        // origin
+  o = align(o, 4) + 4;            // keyframes.length
   for (const auto& k : b.keyframes) {
-    o = align(o, 4) + 4;
-    o = align(o, 8) + 12 * 8;
-    o = align(o, 4) + 4 + 4 * k.q.size();
-    o = align(o, 4) + 4 + 4 * k.w.size();
+    o = align(o, 4) + 4;          // keyframe
+    o += 3 * 4 + 4 * 4 + 2 * 4;   // position, rotation, q_offset, q_step
+    o = align(o, 4) + 4 + k.q_codes.size();
   }
   o += 4;
   return o + rtps_overhead(o);
 }
 
 std::size_t submap_wire_bytes(const Cloud& points, const Eigen::Vector3d& center, float radius,
-                              double voxel_m) {
+                              double voxel_m, const std::vector<float>& w) {
   SubmapRequest r;
   r.requester = "requester";  // ids of a typical length (robot_1 .. robot_12)
   r.responder = "responder";
   SubmapCoding coding;
   coding.voxel_m = voxel_m;
+  std::vector<SubmapChunk> chunks = encode_submap(points, center, radius, r, kMaxChunkPoints, coding);
+  if (!w.empty()) attach_w(chunks.front(), w);
   std::size_t bytes = 0;
-  for (const auto& c : encode_submap(points, center, radius, r, kMaxChunkPoints, coding)) bytes += wire_bytes(c);
+  for (const auto& c : chunks) bytes += wire_bytes(c);
   return bytes;
 }
 
@@ -499,16 +505,10 @@ std::size_t descriptor_wire_bytes(const std::vector<KeyframeDescriptor>& keyfram
   batch_size = std::max<std::size_t>(1, batch_size);
   std::size_t bytes = 0;
   for (std::size_t i = 0; i < keyframes.size(); i += batch_size) {
-    DescriptorBatch b;
+    const std::size_t end = std::min(keyframes.size(), i + batch_size);
+    DescriptorBatch b = encode_descriptor_batch({keyframes.begin() + i, keyframes.begin() + end});
     b.robot_id = "robot_2";  // ids and backend name of a typical length
     b.backend = "fourier";
-    for (std::size_t k = i; k < std::min(keyframes.size(), i + batch_size); ++k) {
-      KeyframeDescriptorMsg m;
-      m.keyframe = keyframes[k].keyframe;
-      m.q = keyframes[k].d.q;
-      m.w = keyframes[k].d.w;
-      b.keyframes.push_back(std::move(m));
-    }
     bytes += wire_bytes(b);
   }
   return bytes;
@@ -556,6 +556,7 @@ SubmapReassembler::Add SubmapReassembler::add(const SubmapChunk& c) {
   }
   chunks_[c.chunk] = std::move(d.xyz);
   have_[c.chunk] = true;
+  if (c.chunk == 0) w_ = packed_w_of(c);
   ++received_;
   points_received_ += n;
   return Add::accepted;

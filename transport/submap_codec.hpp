@@ -42,6 +42,7 @@
 #include <Eigen/Core>
 
 #include "core/common/types.hpp"
+#include "core/descriptor/quantize.hpp"
 #include "transport/transport.hpp"
 #include "transport/validate.hpp"
 
@@ -100,15 +101,16 @@ std::vector<SubmapChunk> encode_submap(const Cloud& cloud, const Eigen::Vector3d
 std::size_t wire_bytes(const SubmapChunk& chunk);
 std::size_t wire_bytes(const DescriptorBatch& batch);
 
-// Bytes one reply of these points (already thinned, to voxel_m) costs on the wire: every
-// chunk's wire_bytes, coded as a daemon codes it. `frame merge` reports it, so that it counts
-// what the daemon would send (daemon/sphere_server.hpp thins the same way).
+// Bytes one reply of these points (already thinned, to voxel_m) and the keyframe's w costs
+// on the wire: every chunk's wire_bytes, coded as a daemon codes it. `frame merge` reports
+// it, so that it counts what the daemon would send (daemon/sphere_server.hpp thins the same
+// way and attaches w the same way).
 std::size_t submap_wire_bytes(const Cloud& points, const Eigen::Vector3d& center, float radius,
-                              double voxel_m);
+                              double voxel_m, const std::vector<float>& w = {});
 
 // Bytes a daemon broadcasts for these keyframes: DescriptorBatch messages of batch_size
-// keyframes (config daemon.batch_size), each keyframe's fields as the daemon fills them
-// (daemon/daemon.cpp), counted by wire_bytes(DescriptorBatch).
+// keyframes (config daemon.batch_size), encoded as the daemon encodes them
+// (encode_descriptor_batch, transport/descriptor_wire.hpp), counted by wire_bytes(DescriptorBatch).
 std::size_t descriptor_wire_bytes(const std::vector<KeyframeDescriptor>& keyframes, std::size_t batch_size = 10);
 
 // Why a coded payload was refused.
@@ -186,6 +188,9 @@ class SubmapReassembler {
 
   // Points in the map frame, in chunk order (the chunks received so far when incomplete).
   Cloud points() const;
+  // The responder's w of the sphere's keyframe, as chunk 0 carried it (no codes before
+  // chunk 0, or when the responder sent none); validate() checked its header.
+  const PackedW& w() const { return w_; }
 
  private:
   uint32_t request_id_;
@@ -202,6 +207,7 @@ class SubmapReassembler {
   uint32_t rejected_ = 0;
   std::vector<std::vector<int16_t>> chunks_;  // decoded offsets in scale units
   std::vector<bool> have_;
+  PackedW w_;
 };
 
 }  // namespace frame::transport

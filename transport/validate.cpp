@@ -5,6 +5,8 @@
 #include <vector>
 
 #include "core/common/pose_check.hpp"
+#include "core/descriptor/quantize.hpp"
+#include "transport/descriptor_wire.hpp"
 #include "transport/submap_codec.hpp"
 
 namespace frame::transport {
@@ -44,11 +46,17 @@ R check_stamp(double t, const char* field, const WireLimits& l) {
   return std::nullopt;
 }
 
-R check_floats(const std::vector<float>& v, std::size_t max, const char* field) {
-  if (v.empty() || v.size() > max)
-    return reject(WireCheck::descriptor_size, static_cast<double>(v.size()), static_cast<double>(max), field);
-  for (float x : v)
-    if (!std::isfinite(x)) return reject(WireCheck::not_finite, x, 0, field);
+// A packed vector (value = offset + step * code): its size, then its header as
+// core/descriptor/quantize's decoder checks it. Every byte code is in range by its type.
+using PackedCheck = std::optional<UnpackError> (*)(float, float, std::size_t, std::size_t);
+R check_packed(PackedCheck check, float offset, float step, std::size_t n, std::size_t max, const char* field) {
+  if (n == 0 || n > max)
+    return reject(WireCheck::descriptor_size, static_cast<double>(n), static_cast<double>(max), field);
+  if (const auto e = check(offset, step, n, 0)) {
+    if (e->check == UnpackCheck::dims)
+      return reject(WireCheck::descriptor_size, e->value, e->limit, field);
+    return reject(WireCheck::quantised, e->value, e->limit, field);
+  }
   return std::nullopt;
 }
 
@@ -73,6 +81,8 @@ const char* to_string(WireCheck c) {
     case WireCheck::string_length: return "string_length";
     case WireCheck::batch_keyframes: return "batch_keyframes";
     case WireCheck::descriptor_size: return "descriptor_size";
+    case WireCheck::quantised: return "quantised";
+    case WireCheck::quaternion: return "quaternion";
     case WireCheck::not_finite: return "not_finite";
     case WireCheck::pose: return "pose";
     case WireCheck::keyframe_index: return "keyframe_index";
@@ -116,7 +126,11 @@ std::string describe(const WireRejection& r) {
       what = r.limit == 0 ? "byte " + v + " is not printable ASCII" : v + " bytes (allowed 0.." + lim + ")";
       break;
     case WireCheck::batch_keyframes: what = v + " keyframes (allowed 1.." + lim + ")"; break;
-    case WireCheck::descriptor_size: what = v + " floats (allowed 1.." + lim + ")"; break;
+    case WireCheck::descriptor_size: what = v + " values (allowed 1.." + lim + ")"; break;
+    case WireCheck::quantised: what = "offset or step " + v + " (allowed: finite, step >= 0, values within +-" + lim + ")"; break;
+    case WireCheck::quaternion:
+      what = "rotation norm " + v + " is not 1 (tolerance " + lim + ")";
+      break;
     case WireCheck::not_finite: what = "value " + v + " is not finite"; break;
     case WireCheck::pose:
       if (!std::isfinite(r.value)) what = "the pose is not finite (" + v + ")";
@@ -198,11 +212,24 @@ R validate(const DescriptorBatch& m, const WireLimits& l) {
   if (m.keyframes.empty() || m.keyframes.size() > l.max_batch_keyframes)
     return reject(WireCheck::batch_keyframes, static_cast<double>(m.keyframes.size()),
                   static_cast<double>(l.max_batch_keyframes), "keyframes");
+  for (double c : m.origin)
+    if (!(std::isfinite(c) && std::abs(c) <= kMaxPoseTranslationM))
+      return reject(WireCheck::pose, c, kMaxPoseTranslationM, "origin");
   for (const auto& k : m.keyframes) {
     if (auto r = check_keyframe(k.keyframe, "keyframes[].keyframe", l)) return r;
-    if (auto r = validate_pose(k.pose, "keyframes[].pose")) return r;
-    if (auto r = check_floats(k.q, l.max_q_floats, "keyframes[].q")) return r;
-    if (auto r = check_floats(k.w, l.max_w_floats, "keyframes[].w")) return r;
+    for (float x : k.position)
+      if (!std::isfinite(x)) return reject(WireCheck::pose, x, 0, "keyframes[].position");
+    double norm2 = 0.0;
+    for (float x : k.rotation) {
+      if (!std::isfinite(x)) return reject(WireCheck::quaternion, x, kQuaternionNormTolerance, "keyframes[].rotation");
+      norm2 += static_cast<double>(x) * x;
+    }
+    if (std::abs(std::sqrt(norm2) - 1.0) > kQuaternionNormTolerance)
+      return reject(WireCheck::quaternion, std::sqrt(norm2), kQuaternionNormTolerance, "keyframes[].rotation");
+    const Eigen::Vector3d t = decode_pose(m, k).translation();
+    if (t.cwiseAbs().maxCoeff() > kMaxPoseTranslationM)
+      return reject(WireCheck::pose, t.cwiseAbs().maxCoeff(), kMaxPoseTranslationM, "keyframes[].position");
+    if (auto r = check_packed(&check_packed_q, k.q_offset, k.q_step, k.q_codes.size(), l.max_q_floats, "keyframes[].q_codes")) return r;
   }
   return std::nullopt;
 }
@@ -248,6 +275,12 @@ R validate(const SubmapChunk& m, const WireLimits& l) {
   const double max_center = kMaxPoseTranslationM + l.max_sphere_radius_m;
   for (double c : m.center)
     if (!(std::isfinite(c) && std::abs(c) <= max_center)) return reject(WireCheck::center, c, max_center, "center");
+  // w: the sphere keyframe's, on chunk 0 only (empty on the others, and from a responder
+  // that has none to give).
+  if (m.chunk != 0 && !m.w_codes.empty())
+    return reject(WireCheck::descriptor_size, static_cast<double>(m.w_codes.size()), 0, "w_codes");
+  if (!m.w_codes.empty())
+    if (auto r = check_packed(&check_packed_w, m.w_offset, m.w_step, m.w_codes.size(), l.max_w_floats, "w_codes")) return r;
   return std::nullopt;
 }
 

@@ -22,7 +22,10 @@ enum class WireCheck {
   backend_name,     // descriptor backend name: empty, too long or outside A-Z a-z 0-9 _ - .
   string_length,    // a free-text field (version) too long or not printable ASCII
   batch_keyframes,  // DescriptorBatch: no keyframe, or more than max_batch_keyframes
-  descriptor_size,  // q or w: empty or more floats than max_q_floats / max_w_floats
+  descriptor_size,  // q or w: empty or more values than max_q_floats / max_w_floats
+  quantised,        // packed q or w: offset or step not finite, negative step, or a value beyond
+                    // kMaxPackedMagnitude (core/descriptor/quantize.hpp)
+  quaternion,       // KeyframeDescriptor.rotation: not finite or not of unit norm
   not_finite,       // a value that must be finite is NaN or infinite (q, w, metrics)
   pose,             // not a rigid, finite pose within range (frame::pose_problem)
   keyframe_index,   // a keyframe index out of range (negative, or beyond max_keyframe_index)
@@ -66,8 +69,9 @@ struct WireLimits {
   // floats in q: 4x the 64 of the fourier backend, room for another backend, while a
   // 10000-keyframe batch stays below 10 MiB of q.
   std::size_t max_q_floats = 256;
-  // floats in w: 4x the 256 of fourier at its maximum of 128 sectors (2 profiles a sector).
-  std::size_t max_w_floats = 1024;
+  // values in w: the 256 of fourier at its maximum of 128 sectors (2 profiles a sector), the
+  // packed decoder's limit (kMaxPackedWDims).
+  std::size_t max_w_floats = 256;
   // keyframe indices: 10 keyframes/s for 115 days; int32 indices on the wire are >= 0.
   int32_t max_keyframe_index = 100000000;
   // metres: config sphere.r's upper bound (0.5..500). Also bounds SubmapChunk.scale

@@ -29,24 +29,23 @@ Packed pack(const std::vector<float>& v) {
   return p;
 }
 
+std::optional<UnpackError> check_header(float offset, float step, std::size_t n, std::size_t expected,
+                                        std::size_t limit) {
+  if (n == 0 || n > limit || (expected != 0 && n != expected))
+    return UnpackError{UnpackCheck::dims, static_cast<double>(n), static_cast<double>(expected != 0 ? expected : limit)};
+  if (!(std::isfinite(offset) && std::abs(offset) <= kMaxPackedMagnitude))
+    return UnpackError{UnpackCheck::offset, offset, kMaxPackedMagnitude};
+  const double top = static_cast<double>(offset) + kTopCode * static_cast<double>(step);
+  if (!(std::isfinite(step) && step >= 0.0f && std::abs(top) <= kMaxPackedMagnitude))
+    return UnpackError{UnpackCheck::step, step, kMaxPackedMagnitude};
+  return std::nullopt;
+}
+
 template <class Packed>
 UnpackedVector unpack(const Packed& p, std::size_t expected, std::size_t limit) {
   UnpackedVector out;
   const std::size_t n = p.codes.size();
-  if (n == 0 || n > limit || (expected != 0 && n != expected)) {
-    out.error = UnpackError{UnpackCheck::dims, static_cast<double>(n),
-                            static_cast<double>(expected != 0 ? expected : limit)};
-    return out;
-  }
-  if (!(std::isfinite(p.offset) && std::abs(p.offset) <= kMaxPackedMagnitude)) {
-    out.error = UnpackError{UnpackCheck::offset, p.offset, kMaxPackedMagnitude};
-    return out;
-  }
-  const double top = static_cast<double>(p.offset) + kTopCode * static_cast<double>(p.step);
-  if (!(std::isfinite(p.step) && p.step >= 0.0f && std::abs(top) <= kMaxPackedMagnitude)) {
-    out.error = UnpackError{UnpackCheck::step, p.step, kMaxPackedMagnitude};
-    return out;
-  }
+  if ((out.error = check_header(p.offset, p.step, n, expected, limit))) return out;
   out.values.resize(n);
   for (std::size_t i = 0; i < n; ++i) out.values[i] = p.offset + p.step * static_cast<float>(p.codes[i]);
   return out;
@@ -65,6 +64,13 @@ const char* to_string(UnpackCheck c) {
 
 PackedQ pack_q(const std::vector<float>& q) { return pack<PackedQ>(q); }
 PackedW pack_w(const std::vector<float>& w) { return pack<PackedW>(w); }
+
+std::optional<UnpackError> check_packed_q(float offset, float step, std::size_t dims, std::size_t expected_dims) {
+  return check_header(offset, step, dims, expected_dims, kMaxPackedQDims);
+}
+std::optional<UnpackError> check_packed_w(float offset, float step, std::size_t dims, std::size_t expected_dims) {
+  return check_header(offset, step, dims, expected_dims, kMaxPackedWDims);
+}
 
 UnpackedVector unpack_q(const PackedQ& p, std::size_t expected_dims) {
   return unpack(p, expected_dims, kMaxPackedQDims);

@@ -71,6 +71,11 @@ const char* to_string(UnpackCheck c);
 PackedQ pack_q(const std::vector<float>& q);
 PackedW pack_w(const std::vector<float>& w);
 
+// The header checks of unpack_q / unpack_w alone (what validate() of a wire message runs
+// before it stores codes): `dims` codes, expected_dims (0: any) and the vector's limit.
+std::optional<UnpackError> check_packed_q(float offset, float step, std::size_t dims, std::size_t expected_dims = 0);
+std::optional<UnpackError> check_packed_w(float offset, float step, std::size_t dims, std::size_t expected_dims = 0);
+
 // expected_dims: the backend's q_size()/w_size(), or 0 to accept any count 1..limit.
 struct UnpackedVector {
   std::vector<float> values;             // empty when error is set

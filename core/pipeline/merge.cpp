@@ -96,6 +96,22 @@ struct Session {
   // first use: a k-d tree instead of a scan over every own keyframe).
   Cloud own_positions;
   std::unique_ptr<KdTree> own_position_tree;
+  // The peer's descriptors completed with the w asked for (by index into `peer`).
+  const PeerWRequest* peer_w;
+  std::map<int, Descriptor> peer_descriptors;
+
+  // peer[i]'s descriptor with its w, or nullptr when the peer gave none of the backend's size.
+  const Descriptor* peer_descriptor(int i) {
+    const KeyframeDescriptor& k = peer[i];
+    if (!k.d.w.empty() || !*peer_w) return &k.d;
+    if (auto it = peer_descriptors.find(i); it != peer_descriptors.end()) return &it->second;
+    auto w = (*peer_w)(k.keyframe);
+    if (!w || w->size() != static_cast<size_t>(backend.w_size())) return nullptr;
+    Descriptor d;
+    d.q = k.d.q;
+    d.w = std::move(*w);
+    return &peer_descriptors.emplace(i, std::move(d)).first->second;
+  }
 
   const Cloud* fetch(int peer_keyframe, double r) {
     const auto key = std::make_pair(peer_keyframe, r);
@@ -149,13 +165,15 @@ std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& c
     it = s.own_spheres.emplace(cand.own, cut_own_sphere(s.own, kf_own.T_map_sensor.translation(), config)).first;
   const OwnSphere& os = it->second;
   if (os.points.size() < kMinSpherePoints) return std::nullopt;
+  const Descriptor* d_peer = s.peer_descriptor(cand.peer);  // w comes with the sphere
+  if (!d_peer) return std::nullopt;
 
   // GICP is most of the cost: a yaw peak whose offset search scored far below the best
   // one's does not get it.
   struct Start { YawEstimate yaw; CoarseResult coarse; };
   std::vector<Start> starts;
   double best_coarse = 0.0;
-  for (const YawEstimate& y : s.backend.estimate_yaws(kf_own.d, kf_peer.d, config.candidates.yaw_hypotheses)) {
+  for (const YawEstimate& y : s.backend.estimate_yaws(kf_own.d, *d_peer, config.candidates.yaw_hypotheses)) {
     const Pose T0 = initial_transform(kf_own.T_map_sensor, kf_peer.T_map_sensor, y.yaw_rad);
     starts.push_back({y, estimate_offset(os.points, ps.points, T0, config.coarse,
                                          SphereRegion{os.centre, config.sphere.r})});
@@ -403,7 +421,7 @@ Pose initial_transform(const Pose& T_own_kf, const Pose& T_peer_kf, double yaw_r
 
 MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescriptor>& peer,
                         const SphereRequest& peer_sphere, const DescriptorBackend& backend,
-                        const MergeConfig& config) {
+                        const MergeConfig& config, const PeerWRequest& peer_w) {
   const auto t_start = Clock::now();
   MergeOutcome out;
   if (own.keyframes.empty() || peer.empty()) {
@@ -417,7 +435,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   out.timing.query_ms = ms_since(t_start);
 
   const auto t_reg = Clock::now();
-  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0, {}, {}, {}};
+  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0, {}, {}, {}, &peer_w, {}};
   Decision d = decide(s.hypotheses, config.verify);
   std::set<int> confirmed;  // candidates whose predicted spheres were tried
   const int n_refine = std::min<int>(config.verify.max_refined, static_cast<int>(candidates.size()));

@@ -68,6 +68,12 @@ struct RobotMap {
 // peer's map frame. nullopt when the peer did not answer (the candidate is then skipped).
 using SphereRequest = std::function<std::optional<Cloud>(int peer_keyframe, double r)>;
 
+// The peer's w of its keyframe `peer_keyframe`, for descriptors that came without it (the
+// daemon: w travels with the keyframe's sphere, transport/descriptor_wire.hpp, so it is at
+// hand once the sphere is). nullopt: none (the candidate is then skipped). Not set: the
+// peer descriptors hold their w.
+using PeerWRequest = std::function<std::optional<std::vector<float>>(int peer_keyframe)>;
+
 enum class MergeStatus { Merged, NoOverlap };
 
 struct MergeMatch {
@@ -113,7 +119,7 @@ struct MergeOutcome {
 
 MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescriptor>& peer,
                         const SphereRequest& peer_sphere, const DescriptorBackend& backend,
-                        const MergeConfig& config);
+                        const MergeConfig& config, const PeerWRequest& peer_w = {});
 
 // T0 = L_own(k_i) * Rz(dtheta) * inv(L_peer(k_j)), with L the levelled keyframe frames.
 // With identity keyframe orientations this is the paper's [Rz(dtheta) | p1 - p2].

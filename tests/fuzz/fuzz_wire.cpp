@@ -18,12 +18,15 @@
 #include <fuzzer/FuzzedDataProvider.h>
 #include <zstd.h>
 
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <string>
 #include <vector>
 
+#include "core/common/pose_check.hpp"
+#include "transport/descriptor_wire.hpp"
 #include "transport/submap_codec.hpp"
 #include "transport/validate.hpp"
 
@@ -94,6 +97,25 @@ std::vector<float> any_floats(FuzzedDataProvider& in) {
   return v;
 }
 
+// Packed q/w codes: a byte each, up to a few past the 256 allowed.
+std::vector<uint8_t> any_codes(FuzzedDataProvider& in) {
+  std::vector<uint8_t> v(in.ConsumeIntegralInRange<std::size_t>(0, 260));
+  for (auto& x : v) {
+    if (in.remaining_bytes() == 0) break;
+    x = in.ConsumeIntegral<uint8_t>();
+  }
+  return v;
+}
+
+// A unit quaternion (rotation about z) or any four floats.
+std::array<float, 4> any_rotation(FuzzedDataProvider& in) {
+  if (in.ConsumeBool()) {
+    const float h = in.ConsumeFloatingPointInRange<float>(-3.2f, 3.2f);
+    return {0.0f, 0.0f, std::sin(h), std::cos(h)};
+  }
+  return {any_float(in), any_float(in), any_float(in), any_float(in)};
+}
+
 // A rejection must name a real check and describe itself.
 void exercise(const std::optional<WireRejection>& r) {
   if (!r) return;
@@ -123,6 +145,9 @@ SubmapChunk any_chunk(FuzzedDataProvider& in, const SubmapRequest& req) {
       c.xyz.push_back(static_cast<int16_t>(in.ConsumeIntegral<uint16_t>()));
   }
   c.crc32 = in.ConsumeBool() ? chunk_crc32(c.xyz) : in.ConsumeIntegral<uint32_t>();
+  c.w_offset = in.ConsumeBool() ? 0.0f : any_float(in);
+  c.w_step = in.ConsumeBool() ? 0.004f : any_float(in);
+  c.w_codes = any_codes(in);
   return c;
 }
 
@@ -148,6 +173,12 @@ void reassemble(FuzzedDataProvider& in, const WireLimits& limits) {
     }
     if (r == SubmapReassembler::Add::accepted) {
       check(!validate(c, limits));
+      // An accepted chunk 0's w decodes (its header was checked), to finite values.
+      if (c.chunk == 0 && !re.w().codes.empty()) {
+        const auto w = unpack_w(re.w());
+        check(!w.error);
+        for (float x : w.values) check(std::isfinite(x));
+      }
       check(re.chunks_received() == before + 1);
     } else {
       check(re.chunks_received() == before);
@@ -263,11 +294,23 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       m.keyframes.resize(in.ConsumeIntegralInRange<std::size_t>(0, kMaxKeyframes));
       for (auto& k : m.keyframes) {
         k.keyframe = in.ConsumeIntegral<int32_t>();
-        k.pose = any_pose(in);
-        k.q = any_floats(in);
-        k.w = any_floats(in);
+        for (auto& x : k.position) x = in.ConsumeBool() ? in.ConsumeFloatingPointInRange<float>(-1e3f, 1e3f) : any_float(in);
+        k.rotation = any_rotation(in);
+        k.q_offset = in.ConsumeBool() ? 0.0f : any_float(in);
+        k.q_step = in.ConsumeBool() ? 0.015f : any_float(in);
+        k.q_codes = any_codes(in);
       }
-      exercise(validate(m, limits));
+      for (auto& x : m.origin) x = in.ConsumeBool() ? 0.0 : any_double(in);
+      const auto r = validate(m, limits);
+      exercise(r);
+      // What validation accepts decodes to a rigid pose within range and finite q.
+      if (!r)
+        for (const auto& k : m.keyframes) {
+          const KeyframeDescriptor d = decode_keyframe(m, k);
+          check(!pose_problem(d.T_map_sensor));
+          check(d.d.q.size() == k.q_codes.size());
+          for (float x : d.d.q) check(std::isfinite(x));
+        }
       break;
     }
     case 1: {
