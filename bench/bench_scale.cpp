@@ -4,9 +4,11 @@
 // synthetic_robot), as a descriptor of a place is, and w of the real size (240 values). The maps hold no points, so every candidate stops at its
 // empty sphere and merge_total is what does not depend on the spheres: the index, the
 // queries, candidate selection.
-// Counters: index_build_ms, query_us (one k = 3 query, mean of 1000), merge_total_ms (both
-// robots N keyframes), descriptor_bytes (as frame merge counts them: id, pose, q, w),
-// index_bytes (the flat q copy the index holds), ns_a_keyframe for each.
+// Counters: index_build_ms, query_us (one k = 3 query, mean of 1000), recall (against the
+// brute-force k nearest), merge_total_ms (both robots N keyframes), descriptor_bytes (as
+// frame merge counts them: id, pose, q, w), index_bytes (what the index holds),
+// engine_keyframe_bytes (descriptors and poses of both robots), robots_rss_mb (what making
+// them added to the resident set).
 #include "bench/bench_main.hpp"
 #include "core/index/place_index.hpp"
 #include "core/pipeline/offline.hpp"
@@ -15,6 +17,8 @@
 #include <benchmark/benchmark.h>
 
 #include <chrono>
+#include <fstream>
+#include <unistd.h>
 #include <map>
 #include <random>
 
@@ -68,8 +72,11 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
+double resident_mb();
+
 struct Robots {
   RobotMap own, peer;
+  double resident_mb = 0;  // what making the two robots added to the process
 };
 
 const Robots& robots(size_t n) {
@@ -77,40 +84,84 @@ const Robots& robots(size_t n) {
   auto it = cache.find(n);
   if (it == cache.end()) {
     Robots r;
+    const double before = resident_mb();
     r.own.keyframes = synthetic_robot(n, 1, 7);
     r.peer.keyframes = synthetic_robot(n, 2, 7);
+    r.resident_mb = resident_mb() - before;
     it = cache.emplace(n, std::move(r)).first;
   }
   return it->second;
 }
 
+// Bytes the process holds now (resident set), from /proc/self/statm.
+double resident_mb() {
+  std::ifstream statm("/proc/self/statm");
+  size_t pages = 0, resident = 0;
+  statm >> pages >> resident;
+  return static_cast<double>(resident) * static_cast<double>(sysconf(_SC_PAGESIZE)) / (1024.0 * 1024.0);
+}
+
+// Bytes one robot's side holds for its keyframes: the descriptors and poses (its map is
+// the voxel map, one cell a voxel, which grows with the area mapped, not checked here).
+size_t keyframe_bytes(const std::vector<KeyframeDescriptor>& kfs) {
+  size_t b = 0;
+  for (const auto& k : kfs) b += sizeof(KeyframeDescriptor) + sizeof(float) * (k.d.q.capacity() + k.d.w.capacity());
+  return b;
+}
+
 // The place index alone: build over N own q, then 1000 queries (k = neighbors_per_query).
+// Second argument: 0 = the exact search at every size (the baseline), 1 = the default
+// policy (exact up to IndexSearchPolicy::exact_up_to keyframes, bounded above). recall is
+// the share of the exact k nearest (by brute force) that the query returned.
 void BM_IndexScale(benchmark::State& state) {
   const size_t n = static_cast<size_t>(state.range(0));
   const Robots& r = robots(n);
   const MergeConfig config;
+  IndexSearchPolicy policy;
+  if (state.range(1) == 0) policy.exact_up_to = SIZE_MAX;
+  const int k = config.candidates.neighbors_per_query;
   double build = 0, query = 0;
-  std::mt19937_64 rng(3);
+  size_t memory = 0;
+  constexpr int kQueries = 1000;
   for (auto _ : state) {
+    std::mt19937_64 rng(3);
     auto t0 = std::chrono::steady_clock::now();
-    const PlaceIndex index(r.own.keyframes);
+    const PlaceIndex index(r.own.keyframes, policy);
     build += ms_since(t0);
+    memory = index.memory_bytes();
     t0 = std::chrono::steady_clock::now();
-    constexpr int kQueries = 1000;
-    for (int i = 0; i < kQueries; ++i)
-      benchmark::DoNotOptimize(index.knn(r.peer.keyframes[rng() % n].d.q, config.candidates.neighbors_per_query));
+    for (int i = 0; i < kQueries; ++i) benchmark::DoNotOptimize(index.knn(r.peer.keyframes[rng() % n].d.q, k));
     query += ms_since(t0) * 1000.0 / kQueries;
+  }
+  // Recall, outside the timing: the same queries against the brute-force k nearest.
+  const PlaceIndex index(r.own.keyframes, policy);
+  std::mt19937_64 rng(3);
+  size_t found = 0, wanted = 0;
+  for (int i = 0; i < kQueries; ++i) {
+    const auto& q = r.peer.keyframes[rng() % n].d.q;
+    const auto got = index.knn(q, k), truth = index.knn_brute_force(q, k);
+    for (const Neighbor& t : truth) {
+      ++wanted;
+      for (const Neighbor& g : got) found += g.index == t.index;
+    }
   }
   const double it = static_cast<double>(state.iterations());
   size_t desc = 0;
-  for (const auto& k : r.peer.keyframes) desc += 4 + 12 * 4 + 4 * (k.d.q.size() + k.d.w.size());
+  for (const auto& kf : r.peer.keyframes) desc += 4 + 12 * 4 + 4 * (kf.d.q.size() + kf.d.w.size());
   state.counters["keyframes"] = static_cast<double>(n);
+  state.counters["exact"] = index.exact();
   state.counters["index_build_ms"] = build / it;
   state.counters["query_us"] = query / it;
+  state.counters["recall"] = static_cast<double>(found) / static_cast<double>(wanted);
   state.counters["descriptor_bytes"] = static_cast<double>(desc);
-  state.counters["index_bytes"] = static_cast<double>(n * kQ * sizeof(float));
+  state.counters["index_bytes"] = static_cast<double>(memory);
+  state.counters["index_bytes_a_keyframe"] = static_cast<double>(memory) / static_cast<double>(n);
 }
-BENCHMARK(BM_IndexScale)->Arg(1000)->Arg(10000)->Arg(100000)->Iterations(3)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_IndexScale)
+    ->ArgsProduct({{1000, 10000, 100000}, {0, 1}})
+    ->ArgNames({"keyframes", "policy"})
+    ->Iterations(3)
+    ->Unit(benchmark::kMillisecond);
 
 // merge_total for two robots of N keyframes each (every peer q is queried).
 void BM_MergeScale(benchmark::State& state) {
@@ -129,8 +180,14 @@ void BM_MergeScale(benchmark::State& state) {
   state.counters["merge_total_ms"] = merge / it;
   state.counters["query_ms"] = query / it;
   state.counters["merge_us_a_keyframe"] = merge / it * 1e3 / static_cast<double>(n);
+  // What the engine holds for the two robots' keyframes (counted, and as the process's
+  // resident set grew when they were made), for the growth with N.
+  const size_t held = keyframe_bytes(r.own.keyframes) + keyframe_bytes(r.peer.keyframes);
+  state.counters["engine_keyframe_bytes"] = static_cast<double>(held);
+  state.counters["engine_bytes_a_keyframe"] = static_cast<double>(held) / static_cast<double>(2 * n);
+  state.counters["robots_rss_mb"] = r.resident_mb;
 }
-BENCHMARK(BM_MergeScale)->Arg(1000)->Arg(10000)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MergeScale)->Arg(1000)->Arg(10000)->Arg(100000)->Iterations(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

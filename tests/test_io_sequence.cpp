@@ -5,6 +5,7 @@
 #include "core/io/point_file.hpp"
 #include "core/io/sequence.hpp"
 #include "core/io/text_readers.hpp"
+#include "core/pipeline/offline.hpp"
 #include "test_util.hpp"
 
 #include <chrono>
@@ -155,6 +156,50 @@ TEST_F(SequenceDir, FrameIndexedPosesAndPairs) {
   EXPECT_THROW(read_scan_pairs((dir / "absent.txt").string()), InputError);
   write_scan(3, {1, 2, 3, 0});
   EXPECT_EQ(fs::path(indexed_scan_path((dir / "velodyne").string(), 3)).filename(), "000003.bin");
+}
+
+// Loading in parallel (read, describe and prepare a scan on any thread, insert in order)
+// builds exactly the map and keyframes of the serial path, skips a bad scan with its error,
+// with the sensor known (one pass) or estimated from the first scans (two passes).
+TEST_F(SequenceDir, ParallelBuildEqualsSerialBuild) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-20.0f, 20.0f);
+  std::string poses;
+  constexpr int kScans = 40;  // several loader blocks
+  for (int k = 0; k < kScans; ++k) {
+    poses += "1 0 0 " + std::to_string(0.5 * k) + " 0 1 0 " + std::to_string(0.1 * k) + " 0 0 1 0\n";
+    std::vector<float> xyzi;
+    for (int i = 0; i < 3000; ++i) xyzi.insert(xyzi.end(), {u(rng), u(rng), 0.1f * u(rng), 0.0f});
+    write_scan(k, xyzi);
+  }
+  write("poses.txt", poses);
+  write_scan(17, {1, 2, 3, 0, 4, 5});  // truncated: skipped with a warning
+  const auto backend = make_descriptor_backend({});
+  for (const bool sensor_yaml : {false, true}) {
+    if (sensor_yaml) write("sensor.yaml", "beams: 16\nvfov_min_deg: -15\nvfov_max_deg: 15\nmax_range_m: 100\n");
+    const Sequence seq = open_sequence(dir.string());
+    BuildOptions serial, parallel;
+    serial.threads = 1, parallel.threads = 2;
+    BuildStats s1, s2;
+    const RobotMap a = build_robot_map(seq, *backend, serial, &s1);
+    const RobotMap b = build_robot_map(seq, *backend, parallel, &s2);
+    EXPECT_EQ(s1.skipped_scans, 1u);
+    EXPECT_EQ(s2.skipped_scans, 1u);
+    ASSERT_EQ(a.keyframes.size(), static_cast<size_t>(kScans - 1));
+    ASSERT_EQ(a.keyframes.size(), b.keyframes.size());
+    for (size_t i = 0; i < a.keyframes.size(); ++i) {
+      EXPECT_EQ(a.keyframes[i].keyframe, b.keyframes[i].keyframe);
+      EXPECT_TRUE(a.keyframes[i].T_map_sensor.isApprox(b.keyframes[i].T_map_sensor, 0.0));
+      EXPECT_EQ(a.keyframes[i].d.q, b.keyframes[i].d.q) << i;
+      EXPECT_EQ(a.keyframes[i].d.w, b.keyframes[i].d.w) << i;
+    }
+    EXPECT_EQ(a.keyframes[17].keyframe, 18);
+    const Cloud pa = a.map.points(), pb = b.map.points();
+    ASSERT_EQ(pa.size(), pb.size());
+    ASSERT_GT(pa.size(), 50000u);
+    for (size_t i = 0; i < pa.size(); ++i) ASSERT_EQ(pa[i], pb[i]) << i;  // bit for bit
+    EXPECT_GT(s2.load_ms + s2.descriptors_ms, 0.0);
+  }
 }
 
 TEST(PoseLine, RoundTrips) {

@@ -1,8 +1,9 @@
-// The egocentric place index: a k-d tree (nanoflann) over the robot's OWN q vectors.
+// The egocentric place index: nearest own q vectors to a peer's q, in their principal axes.
 #pragma once
 
 #include "core/common/types.hpp"
 
+#include <cstddef>
 #include <memory>
 #include <vector>
 
@@ -13,17 +14,38 @@ struct Neighbor {
   float distance = 0;  // Euclidean
 };
 
+// How a query searches. Up to `exact_up_to` keyframes the search is exact (a k-d tree over
+// all of q, nanoflann). Above, it is a best-bin-first search of a k-d tree over the first
+// `tree_axes` principal axes that stops after examining `examined_budget` keyframes (or
+// 8 k, if larger), ranking each by its distance in the whole of q: its cost is bounded by
+// log(n) node visits a leaf plus a budget independent of the map, where an exact search in
+// 64 dimensions grows almost linearly (bench/bench_scale). The search is still exact
+// whenever it ends before the budget (the tree's bound proves the rest farther).
+struct IndexSearchPolicy {
+  // Robots' maps below this are searched exactly: every scoreboard and test map (up to a few
+  // thousand keyframes) gets the same candidates as before, and 4096 keyframes take ~10 us.
+  size_t exact_up_to = 4096;
+  int tree_axes = 16;               // principal axes the approximate tree splits on
+  size_t leaf_size = 16;            // keyframes a leaf
+  size_t examined_budget = 1024;    // keyframes ranked in full q a query (recall vs time: bench_scale)
+};
+
 class PlaceIndex {
  public:
-  explicit PlaceIndex(const std::vector<KeyframeDescriptor>& own);
+  explicit PlaceIndex(const std::vector<KeyframeDescriptor>& own, const IndexSearchPolicy& policy = {});
   ~PlaceIndex();
   PlaceIndex(PlaceIndex&&) noexcept;
   PlaceIndex& operator=(PlaceIndex&&) noexcept;
 
   size_t size() const;
   int dim() const;
+  bool exact() const;  // whether knn is exact at this size
   // The k nearest own q to a query q, nearest first.
   std::vector<Neighbor> knn(const std::vector<float>& q, int k) const;
+  // The same by scanning every q: the reference the approximate search is measured against.
+  std::vector<Neighbor> knn_brute_force(const std::vector<float>& q, int k) const;
+  // Bytes the index holds (q in the principal axes, the trees).
+  size_t memory_bytes() const;
 
  private:
   struct Impl;

@@ -1,0 +1,99 @@
+// The place index: exact below IndexSearchPolicy::exact_up_to (what every merge of a few
+// thousand keyframes gets), bounded above it, with its recall against brute force held.
+#include "core/index/place_index.hpp"
+#include "test_util.hpp"
+
+#include <random>
+
+namespace frame {
+namespace {
+
+// q of a place: a smooth function of the position along a walk (as real q are), normalised.
+std::vector<KeyframeDescriptor> walk(size_t n, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::mt19937_64 world(99);
+  std::vector<Eigen::Vector3f> waves(64);
+  for (auto& w : waves) w = Eigen::Vector3f(0.05f * g(world), 0.05f * g(world), 3.0f * g(world));
+  std::vector<KeyframeDescriptor> out(n);
+  double x = 0, y = 0, heading = 0;
+  for (size_t k = 0; k < n; ++k) {
+    heading += 0.3 * g(rng);
+    x += 2.0 * std::cos(heading), y += 2.0 * std::sin(heading);
+    Eigen::VectorXf q(64);
+    for (int d = 0; d < 64; ++d)
+      q[d] = std::pow(0.8f, static_cast<float>(d)) * std::sin(waves[d].x() * x + waves[d].y() * y + waves[d].z()) + 0.01f * g(rng);
+    q.normalize();
+    out[k].keyframe = static_cast<int>(k);
+    out[k].d.q.assign(q.data(), q.data() + 64);
+  }
+  return out;
+}
+
+size_t overlap(const std::vector<Neighbor>& a, const std::vector<Neighbor>& b) {
+  size_t n = 0;
+  for (const auto& x : a)
+    for (const auto& y : b) n += x.index == y.index;
+  return n;
+}
+
+TEST(PlaceIndex, ExactBelowTheThresholdEqualsBruteForce) {
+  const auto own = walk(3000, 1), peer = walk(200, 2);
+  const PlaceIndex index(own);
+  ASSERT_TRUE(index.exact());
+  for (const auto& kf : peer) {
+    const auto got = index.knn(kf.d.q, 5), truth = index.knn_brute_force(kf.d.q, 5);
+    ASSERT_EQ(got.size(), 5u);
+    for (size_t i = 0; i < got.size(); ++i) {
+      EXPECT_EQ(got[i].index, truth[i].index);
+      EXPECT_NEAR(got[i].distance, truth[i].distance, 1e-5f);
+    }
+  }
+}
+
+// Above the threshold: the bounded search returns sorted, distinct neighbours with their
+// true distances, finds at least 95 % of the exact k nearest (bench_scale: 0.99 and more on
+// its maps), and with an unbounded budget it is exact.
+TEST(PlaceIndex, BoundedSearchKeepsRecallAndIsExactWithoutABudget) {
+  const auto own = walk(30000, 3), peer = walk(300, 4);
+  IndexSearchPolicy bounded;
+  bounded.exact_up_to = 1000;
+  IndexSearchPolicy unbounded = bounded;
+  unbounded.examined_budget = SIZE_MAX;
+  const PlaceIndex a(own, bounded), b(own, unbounded);
+  ASSERT_FALSE(a.exact());
+  size_t found = 0, wanted = 0;
+  for (const auto& kf : peer) {
+    const auto truth = a.knn_brute_force(kf.d.q, 3);
+    const auto got = a.knn(kf.d.q, 3);
+    ASSERT_EQ(got.size(), 3u);
+    for (size_t i = 0; i < got.size(); ++i) {
+      if (i > 0) {
+        EXPECT_LE(got[i - 1].distance, got[i].distance);
+      }
+      const Eigen::Map<const Eigen::VectorXf> x(own[got[i].index].d.q.data(), 64), y(kf.d.q.data(), 64);
+      EXPECT_NEAR(got[i].distance, (x - y).norm(), 1e-4f);
+    }
+    EXPECT_EQ(overlap(got, got), got.size()) << "a neighbour listed twice";
+    found += overlap(got, truth), wanted += truth.size();
+    const auto all = b.knn(kf.d.q, 3);
+    for (size_t i = 0; i < all.size(); ++i) EXPECT_EQ(all[i].index, truth[i].index);
+  }
+  EXPECT_GE(static_cast<double>(found) / static_cast<double>(wanted), 0.95);
+}
+
+TEST(PlaceIndex, BadInputIsRefused) {
+  auto own = walk(10, 5);
+  own[3].d.q.pop_back();
+  EXPECT_THROW(PlaceIndex{own}, std::invalid_argument);
+  const PlaceIndex index(walk(10, 5));
+  EXPECT_THROW(index.knn(std::vector<float>(3, 0.0f), 1), std::invalid_argument);
+  EXPECT_TRUE(index.knn(walk(1, 6)[0].d.q, 0).empty());
+  EXPECT_EQ(index.knn(walk(1, 6)[0].d.q, 50).size(), 10u);  // k beyond the map: the whole map
+  IndexSearchPolicy bad;
+  bad.leaf_size = 0;
+  EXPECT_THROW(PlaceIndex(walk(10, 5), bad), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace frame
