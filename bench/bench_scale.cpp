@@ -17,6 +17,7 @@
 #include <benchmark/benchmark.h>
 
 #include <chrono>
+#include <ctime>
 #include <fstream>
 #include <unistd.h>
 #include <map>
@@ -66,6 +67,14 @@ std::vector<KeyframeDescriptor> synthetic_robot(size_t n, uint64_t seed, uint64_
     for (float& v : kf.d.w) v = g(rng);
   }
   return out;
+}
+
+// CPU time of this thread: on a loaded machine the wall time of a query is mostly waiting
+// for a core, which says nothing about how the query grows with the map.
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
 }
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
@@ -120,7 +129,7 @@ void BM_IndexScale(benchmark::State& state) {
   IndexSearchPolicy policy;
   if (state.range(1) == 0) policy.exact_up_to = SIZE_MAX;
   const int k = config.candidates.neighbors_per_query;
-  double build = 0, query = 0;
+  double build = 0, query = 0, query_cpu = 0;
   size_t memory = 0;
   constexpr int kQueries = 1000;
   for (auto _ : state) {
@@ -130,7 +139,9 @@ void BM_IndexScale(benchmark::State& state) {
     build += ms_since(t0);
     memory = index.memory_bytes();
     t0 = std::chrono::steady_clock::now();
+    const double c0 = thread_cpu_ms();
     for (int i = 0; i < kQueries; ++i) benchmark::DoNotOptimize(index.knn(r.peer.keyframes[rng() % n].d.q, k));
+    query_cpu += (thread_cpu_ms() - c0) * 1000.0 / kQueries;
     query += ms_since(t0) * 1000.0 / kQueries;
   }
   // Recall, outside the timing: the same queries against the brute-force k nearest.
@@ -152,6 +163,7 @@ void BM_IndexScale(benchmark::State& state) {
   state.counters["exact"] = index.exact();
   state.counters["index_build_ms"] = build / it;
   state.counters["query_us"] = query / it;
+  state.counters["query_cpu_us"] = query_cpu / it;
   state.counters["recall"] = static_cast<double>(found) / static_cast<double>(wanted);
   state.counters["descriptor_bytes"] = static_cast<double>(desc);
   state.counters["index_bytes"] = static_cast<double>(memory);
