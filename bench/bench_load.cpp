@@ -1,9 +1,7 @@
 // Loading a robot's map: the balm split of `frame merge` (A = scans 0-114, B = 115-176).
 // BM_Insert*: the voxel-map insertion alone, on scans already in memory and in the map frame:
 //   Legacy = the node-based std::unordered_map index it replaced (kept here as the baseline),
-//   VoxelMap = core/submap/voxel's open-addressing index, each scan reduced to its voxels
-//   first (prepare) then inserted; PreparedOnly = the insertion of prepared scans alone
-//   (the serial part of loading; the reduction runs on the loader's threads).
+//   VoxelMap = core/submap/voxel's open-addressing index.
 // BM_BuildBalmSplit: build_robot_map for both robots from disk (read, descriptors, insert),
 //   with the counters load_ms / descriptors_ms it reports; argument = threads.
 #include "bench/bench_main.hpp"
@@ -92,37 +90,6 @@ void BM_InsertLegacy(benchmark::State& state) { insert_all<LegacyVoxelMap>(state
 void BM_InsertVoxelMap(benchmark::State& state) { insert_all<VoxelMap>(state); }
 BENCHMARK(BM_InsertLegacy)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK(BM_InsertVoxelMap)->Unit(benchmark::kMillisecond)->MinTime(2.0);
-
-// The loaders' serial part alone: scans prepared (reduced to their voxels) beforehand, as
-// the worker threads do, then inserted. voxels_a_scan / points_a_scan is the reduction.
-void BM_InsertPreparedOnly(benchmark::State& state) {
-  const auto* scans = scans_in_map();
-  if (!scans) {
-    state.SkipWithError("../shared/data/balm not found: skipping");
-    return;
-  }
-  std::vector<VoxelMap::Prepared> prepared;
-  size_t points = 0, voxels = 0;
-  {
-    const VoxelMap shape(0.1);
-    for (const Cloud& c : *scans) {
-      prepared.push_back(shape.prepare(c, Pose::Identity()));
-      points += c.size(), voxels += prepared.back().keys.size();
-    }
-  }
-  size_t size = 0;
-  for (auto _ : state) {
-    VoxelMap m(0.1);
-    for (const auto& p : prepared) m.insert(p);
-    size = m.size();
-    benchmark::DoNotOptimize(size);
-  }
-  state.counters["points_a_scan"] = static_cast<double>(points) / static_cast<double>(scans->size());
-  state.counters["voxels_a_scan"] = static_cast<double>(voxels) / static_cast<double>(scans->size());
-  state.counters["ns_a_point"] = benchmark::Counter(static_cast<double>(points), benchmark::Counter::kIsIterationInvariantRate |
-                                                                                    benchmark::Counter::kInvert);
-}
-BENCHMARK(BM_InsertPreparedOnly)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 void BM_BuildBalmSplit(benchmark::State& state) {
   if (!std::filesystem::exists(balm_dir() + "/poses.txt")) {

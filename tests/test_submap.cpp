@@ -4,8 +4,6 @@
 
 #include <algorithm>
 #include <limits>
-#include <map>
-#include <set>
 #include <random>
 
 namespace frame {
@@ -110,67 +108,6 @@ TEST(VoxelMap, PreparedInsertEqualsInsertAndChecksTheVoxelSize) {
   VoxelMap coarse(0.5);
   EXPECT_THROW(b.insert(coarse.prepare(scan, T)), std::invalid_argument);
   EXPECT_EQ(b.size(), a.size());
-}
-
-}  // namespace
-}  // namespace frame
-
-namespace frame {
-namespace {
-
-// A prepared scan holds each of its voxels once, with the sum and count of its points; the
-// map built from prepared scans has exactly the voxels, counts and centroids that adding
-// the points one by one gives (reference: a std::map over the voxel keys, in double).
-TEST(VoxelMap, PreparedScansAddUpToThePointByPointMap) {
-  std::mt19937 rng(9);
-  std::uniform_real_distribution<float> u(-8.0f, 8.0f);
-  const float nan = std::numeric_limits<float>::quiet_NaN();
-  VoxelMap m(0.1);
-  std::map<uint64_t, std::pair<Eigen::Vector3d, uint32_t>> reference;
-  const float inv = 10.0f;
-  for (int s = 0; s < 6; ++s) {
-    Cloud scan(30000);
-    for (auto& p : scan) p = Eigen::Vector3f(u(rng), u(rng), 0.05f * u(rng));
-    scan[7] = Eigen::Vector3f(nan, 0.0f, 0.0f);
-    Pose T = Pose::Identity();
-    T.translation() = Eigen::Vector3d(0.3 * s, -0.2 * s, 0.0);
-    const VoxelMap::Prepared prepared = m.prepare(scan, T);
-    ASSERT_EQ(prepared.keys.size(), prepared.voxels.size());
-    std::set<uint64_t> distinct(prepared.keys.begin(), prepared.keys.end());
-    EXPECT_EQ(distinct.size(), prepared.keys.size()) << "a voxel listed twice";
-    EXPECT_LT(prepared.keys.size(), scan.size()) << "points sharing a voxel are not merged";
-    size_t counted = 0;
-    for (const auto& v : prepared.voxels) counted += v.n;
-    EXPECT_EQ(counted, scan.size() - 1);  // the NaN point is dropped
-    m.insert(prepared);
-    const Eigen::Matrix3f R = T.linear().cast<float>();
-    const Eigen::Vector3f t = T.translation().cast<float>();
-    for (const auto& p : scan) {
-      const Eigen::Vector3f q = R * p + t;
-      if (!q.allFinite()) continue;
-      auto& [sum, n] = reference[voxel_key(q, inv)];
-      if (n == 0) sum.setZero();
-      sum += q.cast<double>();
-      ++n;
-    }
-  }
-  ASSERT_EQ(m.size(), reference.size());
-  const Cloud pts = m.points();
-  ASSERT_EQ(pts.size(), reference.size());
-  for (const auto& p : pts) {
-    // The centroid is in its voxel up to rounding: look a hair around it as well.
-    // (its own voxel first: d = 13 is no offset).
-    auto it = reference.find(voxel_key(p, inv));
-    for (int d = 0; d < 27 && it == reference.end(); ++d)
-      it = reference.find(voxel_key(p + 1e-5f * Eigen::Vector3f(d % 3 - 1, d / 3 % 3 - 1, d / 9 - 1), inv));
-    ASSERT_NE(it, reference.end()) << "a centroid outside every reference voxel: " << p.transpose();
-    const Eigen::Vector3d c = it->second.first / it->second.second;
-    EXPECT_LT((p.cast<double>() - c).norm(), 1e-5) << p.transpose();
-  }
-  // A hand-made Prepared whose arrays disagree is refused, not read past its end.
-  VoxelMap::Prepared bad = m.prepare(Cloud{{1.0f, 1.0f, 1.0f}}, Pose::Identity());
-  bad.voxels.clear();
-  EXPECT_THROW(m.insert(bad), std::invalid_argument);
 }
 
 }  // namespace

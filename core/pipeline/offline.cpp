@@ -32,19 +32,19 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
   SensorInfo sensor = sensor_in.value_or(SensorInfo{});
   bool sensor_known = sensor_in.has_value();
 
-  // Scans are read, described and reduced to their voxels in parallel a block at a time,
-  // then inserted in order: the map and the keyframe list come out the same whatever the
-  // thread count. Inserting into the voxel map is serial (one index); it runs on one thread
-  // while the others work on the next block, so loading costs about max(rest, insert).
-  // A scan is dropped as soon as it is described and prepared: a block holds its voxels.
+  // Scans are loaded and described in parallel a block at a time, then inserted in order:
+  // the map and the keyframe list come out the same whatever the thread count. Inserting
+  // into the voxel map is serial (one index); it runs on one thread while the others read
+  // the next block, so loading costs about max(read, insert), not their sum.
   struct Block {
     size_t first = 0;
-    std::vector<VoxelMap::Prepared> moved;  // scans in the map frame, by voxel
+    std::vector<Cloud> scans;
+    std::vector<VoxelMap::Prepared> moved;  // scans in the map frame, with their voxel keys
     std::vector<Descriptor> desc;
     std::vector<std::string> errors;
   };
   auto insert_block = [&](Block& blk) {
-    for (size_t i = 0; i < blk.moved.size(); ++i) {
+    for (size_t i = 0; i < blk.scans.size(); ++i) {
       if (!blk.errors[i].empty()) {
         spdlog::warn("skipping scan {}: {}", blk.first + i, blk.errors[i]);
         ++st.skipped_scans;
@@ -53,31 +53,8 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
       robot.map.insert(blk.moved[i]);
       robot.keyframes.push_back({static_cast<int>(blk.first + i), opt.reframe * poses[blk.first + i], std::move(blk.desc[i])});
     }
+    blk.scans.clear();
     blk.moved.clear();
-  };
-  auto read = [&](size_t k, Cloud& scan, std::string& error) {
-    try {
-      scan = scan_of(k);
-      if (opt.scan_filter) scan = opt.scan_filter(scan);
-    } catch (const std::exception& e) {  // InputError: truncated/corrupt; never escapes OpenMP
-      error = e.what();
-    }
-  };
-  // Scans are prepared against an empty map of the same voxel size: no worker reads the map
-  // that is being inserted into meanwhile.
-  const VoxelMap shape(opt.map_voxel_m);
-  // Returns the time the descriptor took (BuildStats splits the pass's wall time with it).
-  auto describe = [&](size_t k, const Cloud& scan, Block& blk, size_t i) {
-    const auto t0 = Clock::now();
-    double took = 0;
-    try {
-      blk.desc[i] = backend.compute(scan, poses[k], sensor);
-      took = ms(Clock::now() - t0);
-      blk.moved[i] = shape.prepare(scan, opt.reframe * poses[k]);
-    } catch (const std::exception& e) {  // never escapes OpenMP
-      blk.errors[i] = e.what();
-    }
-    return took;
   };
   const int nt = threads_or_default(opt.threads);
   const size_t block = 16;
@@ -86,54 +63,38 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
     const size_t n = std::min(block, last - b);
     Block cur;
     cur.first = b;
+    cur.scans.resize(n);
     cur.moved.resize(n);
     cur.desc.resize(n);
     cur.errors.resize(n);
-    std::vector<double> desc_ms(n, 0.0), work_ms(n, 0.0);
     const auto t0 = Clock::now();
-    if (sensor_known) {
-      // Read, describe and prepare in one pass a scan; the previous block is inserted meanwhile.
 #pragma omp parallel num_threads(nt)
-      {
+    {
 #pragma omp single nowait
-        insert_block(done);
+      insert_block(done);
 #pragma omp for schedule(dynamic)
-        for (size_t i = 0; i < n; ++i) {
-          const auto s0 = Clock::now();
-          Cloud scan;
-          read(b + i, scan, cur.errors[i]);
-          if (cur.errors[i].empty()) desc_ms[i] = describe(b + i, scan, cur, i);
-          work_ms[i] = ms(Clock::now() - s0);
+      for (size_t i = 0; i < n; ++i) {
+        try {
+          cur.scans[i] = scan_of(b + i);
+          if (opt.scan_filter) cur.scans[i] = opt.scan_filter(cur.scans[i]);
+        } catch (const std::exception& e) {  // InputError: truncated/corrupt; never escapes OpenMP
+          cur.errors[i] = e.what();
         }
       }
-      // The pass does both: its wall time is split by the share the descriptors took of
-      // the scans' work.
-      const double wall = ms(Clock::now() - t0);
-      double d = 0, w = 0;
-      for (size_t i = 0; i < n; ++i) d += desc_ms[i], w += work_ms[i];
-      const double share = w > 0 ? d / w : 0.0;
-      st.descriptors_ms += share * wall;
-      st.load_ms += (1.0 - share) * wall;
-    } else {
-      // The sensor is estimated from the first usable scan: this block is read before any
-      // descriptor is computed.
-      std::vector<Cloud> scans(n);
-#pragma omp parallel num_threads(nt)
-      {
-#pragma omp single nowait
-        insert_block(done);
-#pragma omp for schedule(dynamic)
-        for (size_t i = 0; i < n; ++i) read(b + i, scans[i], cur.errors[i]);
-      }
-      const auto t1 = Clock::now();
-      for (size_t i = 0; i < n && !sensor_known; ++i)
-        if (cur.errors[i].empty() && scans[i].size() > 1000) { sensor = estimate_sensor(scans[i]); sensor_known = true; }
-#pragma omp parallel for schedule(dynamic) num_threads(nt)
-      for (size_t i = 0; i < n; ++i)
-        if (cur.errors[i].empty()) describe(b + i, scans[i], cur, i);
-      st.load_ms += ms(t1 - t0);
-      st.descriptors_ms += ms(Clock::now() - t1);
     }
+    const auto t1 = Clock::now();
+    if (!sensor_known) {
+      for (size_t i = 0; i < n && !sensor_known; ++i)
+        if (cur.errors[i].empty() && cur.scans[i].size() > 1000) { sensor = estimate_sensor(cur.scans[i]); sensor_known = true; }
+    }
+#pragma omp parallel for schedule(dynamic) num_threads(nt)
+    for (size_t i = 0; i < n; ++i)
+      if (cur.errors[i].empty()) {
+        cur.desc[i] = backend.compute(cur.scans[i], poses[b + i], sensor);
+        cur.moved[i] = robot.map.prepare(cur.scans[i], opt.reframe * poses[b + i]);
+      }
+    st.load_ms += ms(t1 - t0);
+    st.descriptors_ms += ms(Clock::now() - t1);
     done = std::move(cur);
   }
   const auto t_last = Clock::now();

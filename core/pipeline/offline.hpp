@@ -25,8 +25,6 @@ struct BuildOptions {
 struct BuildStats {
   size_t keyframes = 0;
   size_t skipped_scans = 0;   // corrupt or truncated scans, reported with a warning
-  // Wall time of the build, split: scans are read, described and inserted in one parallel
-  // pass, whose time is shared out by what the descriptors took of the scans' work.
   double load_ms = 0.0;
   double descriptors_ms = 0.0;
 };

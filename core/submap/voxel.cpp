@@ -62,32 +62,13 @@ VoxelMap::Prepared VoxelMap::prepare(const Cloud& scan, const Pose& T_map_sensor
   const Eigen::Vector3f t = T_map_sensor.translation().cast<float>();
   Prepared out;
   out.inv_voxel = inv_voxel_;
-  // The scan's own voxel index: open addressing over positions in out.keys, at most half
-  // full. It is a few hundred KB for a scan, so it stays in cache, unlike the map's table.
-  size_t cap = kMinTable;
-  while (cap < 2 * scan.size()) cap *= 2;
-  std::vector<uint32_t> slots(cap, kEmpty);
-  const size_t mask = cap - 1;
-  uint64_t last_key = 0;
-  uint32_t last = kEmpty;
+  out.points.reserve(scan.size());
+  out.keys.reserve(scan.size());
   for (const auto& p : scan) {
     const Eigen::Vector3f q = R * p + t;
     if (!q.allFinite()) continue;
-    const uint64_t key = voxel_key(q, inv_voxel_);
-    // Consecutive points of a scan (along a ring) often share a voxel.
-    if (last == kEmpty || key != last_key) {
-      size_t i = hash_slot(key, cap);
-      while (slots[i] != kEmpty && out.keys[slots[i]] != key) i = (i + 1) & mask;
-      if (slots[i] == kEmpty) {
-        slots[i] = static_cast<uint32_t>(out.keys.size());
-        out.keys.push_back(key);
-        out.voxels.emplace_back();
-      }
-      last = slots[i], last_key = key;
-    }
-    Prepared::Voxel& v = out.voxels[last];
-    v.sum += q;
-    ++v.n;
+    out.points.push_back(q);
+    out.keys.push_back(voxel_key(q, inv_voxel_));
   }
   return out;
 }
@@ -98,27 +79,24 @@ void VoxelMap::insert(const Cloud& scan, const Pose& T_map_sensor) { insert(prep
 
 void VoxelMap::insert(const Prepared& scan) {
   constexpr float inv_chunk = 1.0f / kChunkM;
+  const Cloud& pts = scan.points;
   const std::vector<uint64_t>& keys = scan.keys;
-  if (keys.size() != scan.voxels.size()) throw std::invalid_argument("VoxelMap::insert: keys and voxels differ in size");
+  if (keys.size() != pts.size()) throw std::invalid_argument("VoxelMap::insert: keys and points differ in size");
   if (scan.inv_voxel != inv_voxel_) throw std::invalid_argument("VoxelMap::insert: scan prepared for another voxel size");
-  if (keys.empty()) return;
-  grow(size_ + keys.size());  // every voxel of the scan may be new: no growth inside the loop
-  // Consecutive voxels of a scan mostly fall in the same chunk: its lookup is cached.
+  grow(size_ + 1);
+  // Consecutive points of a scan mostly fall in the same chunk: its lookup is cached.
   uint64_t last_chunk_key = 0;
   uint32_t last_chunk = kEmpty;
-  for (size_t i = 0; i < keys.size(); ++i) {
+  for (size_t i = 0; i < pts.size(); ++i) {
     if (i + kPrefetch < keys.size()) __builtin_prefetch(&table_[hash_slot(keys[i + kPrefetch], table_.size())]);
     if (i + kPrefetch / 2 < keys.size()) {
       const Entry& ahead = table_[hash_slot(keys[i + kPrefetch / 2], table_.size())];
       if (ahead.chunk != kEmpty) __builtin_prefetch(chunks_[ahead.chunk].cells.data() + ahead.cell);
     }
-    const Prepared::Voxel& v = scan.voxels[i];
-    if (v.n == 0) continue;
+    if (2 * (size_ + 1) > table_.size()) grow(size_ + 1);
     Entry& e = table_[slot_of(keys[i])];
     if (e.chunk == kEmpty) {
-      // The chunk of the scan's centroid in the voxel: a point of that voxel, as sphere()
-      // assumes (a centroid lies within a voxel of its chunk's cube).
-      const uint64_t ck = voxel_key(v.sum / static_cast<float>(v.n), inv_chunk);
+      const uint64_t ck = voxel_key(pts[i], inv_chunk);
       if (last_chunk == kEmpty || ck != last_chunk_key) {
         const auto [it, added] = chunk_ids_.try_emplace(ck, static_cast<uint32_t>(chunks_.size()));
         if (added) chunks_.emplace_back();
@@ -130,8 +108,8 @@ void VoxelMap::insert(const Prepared& scan) {
       ++size_;
     }
     Cell& c = chunks_[e.chunk].cells[e.cell];
-    c.sum += v.sum;
-    c.n += v.n;
+    c.sum += pts[i];
+    ++c.n;
   }
 }
 

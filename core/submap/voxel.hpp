@@ -42,15 +42,12 @@ class VoxelMap {
   // Adds a sensor-frame scan at pose T_map_sensor.
   void insert(const Cloud& scan, const Pose& T_map_sensor);
 
-  // A scan moved into the map frame and reduced to its voxels (the sum and count of its
-  // points in each, in the order the scan first reaches them): the part of an insertion
-  // that does not touch the map, so that loaders run it on several threads (prepare() is
-  // const and thread-safe) and keep only the index updates serial. A scan has about 2.5
-  // points a 0.1 m voxel (balm), so the serial part probes the map that many times less.
+  // A scan moved into the map frame with its voxel keys: the part of an insertion that does
+  // not touch the map, so that loaders run it on several threads (prepare() is const and
+  // thread-safe) and keep only the index updates serial.
   struct Prepared {
-    struct Voxel { Eigen::Vector3f sum = Eigen::Vector3f::Zero(); uint32_t n = 0; };
-    std::vector<uint64_t> keys;  // voxel_key at the preparing map's voxel size, distinct
-    std::vector<Voxel> voxels;   // the scan's finite points in keys[i]
+    Cloud points;                // map frame, finite points only
+    std::vector<uint64_t> keys;  // voxel_key of each point at the preparing map's voxel size
     float inv_voxel = 0.0f;      // that voxel size: insert() refuses another map's
   };
   Prepared prepare(const Cloud& scan, const Pose& T_map_sensor) const;
