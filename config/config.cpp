@@ -334,9 +334,14 @@ void visit_merge(V& v, C& m) {
   v.field("min_inlier_ratio", m.verify.min_inlier_ratio, in_range(0, 1));
   v.field("inlier_m", m.verify.inlier_m, positive());
   v.field("max_surface_rms_m", m.verify.max_surface_rms_m, positive());
+  v.field("surface_noise_factor", m.verify.surface_noise_factor, non_negative());
   v.field("min_eigenvalue", m.verify.min_eigenvalue, non_negative());
   v.field("agree_translation_m", m.verify.agree_translation_m, positive());
   v.field("agree_rotation_deg", m.verify.agree_rotation_deg, positive());
+  v.field("bend_m_per_m", m.verify.bend_m_per_m, non_negative());
+  v.field("bend_deg_per_m", m.verify.bend_deg_per_m, non_negative());
+  v.field("max_bend_m", m.verify.max_bend_m, non_negative());
+  v.field("max_bend_deg", m.verify.max_bend_deg, non_negative());
   v.field("independent_m", m.verify.independent_m, non_negative());
   v.field("confirmations", m.verify.confirmations, int_range(0, 16));
   v.field("confirm_lead_eigenvalue", m.verify.confirm_lead_eigenvalue, non_negative());

@@ -125,9 +125,14 @@ verify:
   min_inlier_ratio: 0.45    # over the common volume of the two spheres
   inlier_m: 0.3             # a peer point with an own point this close is an inlier (m)
   max_surface_rms_m: 0.05   # inliers' RMS distance to the own surface: the fine-scale fit (m)
+  surface_noise_factor: 1.6 # ... or this many times the own surface's thickness there, if more
   min_eigenvalue: 0.9       # per inlier: rejects degenerate (tunnel-axis) alignments
   agree_translation_m: 0.5  # two independent candidates must agree this well
   agree_rotation_deg: 2
+  bend_m_per_m: 0.02        # drifted maps bend: agreement widens this much a metre between the fits' sites
+  bend_deg_per_m: 0.1
+  max_bend_m: 0.5           # ... capped
+  max_bend_deg: 2
   independent_m: 5
   confirmations: 2                 # predicted spheres that may back a lone passing candidate
   confirm_lead_eigenvalue: 3       # a confirmation in a tunnel counts for a lead conditioned this well

@@ -50,6 +50,10 @@ nlohmann::json decision_json(const Decision& d) {
                                {"peer_keyframe", s.peer_keyframe}, {"independent", s.independent},
                                {"waived", waived}});
   }
+  j["bend"] = nullptr;
+  if (d.best >= 0)
+    j["bend"] = {{"translation_m", number(d.bend.translation_m)}, {"rotation_deg", number(d.bend.rotation_deg)},
+                 {"over_m", number(d.bend.over_m)}, {"surface_m", number(d.bend.surface_m)}};
   j["rules"] = nlohmann::json::array();
   for (const RuleResult* r : {&d.rival_rule, &d.support_rule, &d.look_alike})
     if (r->applied) j["rules"].push_back(rule_json(*r));

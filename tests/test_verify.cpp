@@ -315,6 +315,88 @@ TEST(Verify, ThresholdsRejectAPoorSurfaceFit) {
   EXPECT_EQ(failed(hs[1]), std::vector<Check>{Check::surface_rms});
 }
 
+TEST(Verify, SurfaceLimitFollowsTheOwnSurfaceThickness) {
+  const VerifyConfig c;
+  // A drift-blurred map: the right fit lies 7 cm from a surface 5 cm thick.
+  Hypothesis thick = hyp(0, 0, 0);
+  thick.quality.surface_rms_m = 0.07;
+  thick.quality.surface_noise_m = 0.05;
+  judge(thick, c);
+  EXPECT_TRUE(thick.passes());
+  EXPECT_DOUBLE_EQ(thick.verdict[Check::surface_rms].limit, c.surface_noise_factor * 0.05);
+  EXPECT_DOUBLE_EQ(surface_rms_limit(thick.quality, c), c.surface_noise_factor * 0.05);
+  // The same distance from a thin surface is a look-alike: the fixed limit holds.
+  Hypothesis thin = thick;
+  thin.quality.surface_noise_m = 0.01;
+  judge(thin, c);
+  EXPECT_EQ(failed(thin), std::vector<Check>{Check::surface_rms});
+  EXPECT_DOUBLE_EQ(thin.verdict[Check::surface_rms].limit, c.max_surface_rms_m);
+  // Beyond the thickness allowance a thick surface fails too.
+  Hypothesis far = thick;
+  far.quality.surface_rms_m = 0.12;
+  judge(far, c);
+  EXPECT_EQ(failed(far), std::vector<Check>{Check::surface_rms});
+  EXPECT_LT(far.verdict[Check::surface_rms].margin(), 0.0);
+}
+
+TEST(Overlap, MeasuresTheOwnSurfaceThicknessAndTheBend) {
+  // A floor whose own samples lie +-4 cm about z = 0 (a map blurred by drift).
+  Cloud thin, thick, peer;
+  for (int i = -60; i <= 60; ++i)
+    for (int j = -60; j <= 60; ++j) {
+      const float x = i * 0.1f, y = j * 0.1f;
+      thin.emplace_back(x, y, 0.0f);
+      thick.emplace_back(x, y, ((i + 2 * j) % 3 - 1) * 0.04f);
+      peer.emplace_back(x + 0.05f, y + 0.05f, 0.0f);
+    }
+  const Eigen::Vector3d centre(0, 0, 1);
+  const OverlapStats on_thin = OverlapChecker(thin, centre, 6.0, 0.3).check(peer, Pose::Identity());
+  const OverlapStats on_thick = OverlapChecker(thick, centre, 6.0, 0.3).check(peer, Pose::Identity());
+  EXPECT_LT(on_thin.surface_noise_m, 0.005);
+  EXPECT_GT(on_thick.surface_noise_m, 0.02);
+  EXPECT_LT(on_thick.surface_noise_m, 0.05);
+  EXPECT_LT(on_thin.surface_bend_m, 0.005) << "one rigid transform: no patch is offset";
+  // The peer bent against the own floor: tilted 0.5 deg about y, its offset grows with x.
+  Pose tilt = Pose::Identity();
+  tilt.linear() = Eigen::AngleAxisd(0.5 * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  const OverlapStats bent = OverlapChecker(thin, centre, 6.0, 0.3).check(peer, tilt);
+  EXPECT_GT(bent.surface_bend_m, 0.01);
+  EXPECT_NEAR(bent.surface_bend_m, bent.surface_rms_m, 0.005) << "all of the misfit is the bend";
+}
+
+TEST(Verify, DriftedLocalFitsAgreeAndTheBendIsReported) {
+  const VerifyConfig c;
+  // Two right local fits of drifted maps, 20 m apart: the maps bent 3 deg about the middle,
+  // so each fit puts the other's data 0.52 m off (beyond agree(), within agree_bent()).
+  Hypothesis a = hyp(0, 0, 5.0), b = hyp(1, 20, 5.0);
+  const Eigen::Vector3d at_b = b.peer_position, mid = 0.5 * (a.peer_position + at_b);
+  Pose bend = Pose::Identity();
+  bend.linear() = Rz(3.0 * M_PI / 180.0);
+  bend.translation() = mid - bend.linear() * mid;
+  b.T_own_peer = a.T_own_peer * bend;
+  EXPECT_FALSE(agree(a.T_own_peer, b.T_own_peer, at_b, c));
+  EXPECT_TRUE(agree_bent(a.T_own_peer, a.peer_position, b.T_own_peer, at_b, c));
+  const auto hs = checked({a, b}, c);
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::accepted);
+  EXPECT_EQ(d.groups, 1);
+  EXPECT_NEAR(d.bend.rotation_deg, 3.0, 1e-6);
+  EXPECT_NEAR(d.bend.translation_m, 0.52, 0.01);
+  const Hypothesis& lead = hs[d.best];
+  const Hypothesis& other = hs[1 - d.best];
+  EXPECT_NEAR(d.bend.translation_m, (lead.T_own_peer * other.peer_position - other.T_own_peer * other.peer_position).norm(),
+              1e-9);
+  EXPECT_NEAR(d.bend.over_m, (other.peer_position - lead.peer_position).norm(), 1e-9);
+  // A slide along a tunnel (3 m) or a second place is no bend, however far apart.
+  Hypothesis slid = hyp(1, 20, 8.0);
+  EXPECT_FALSE(agree_bent(a.T_own_peer, a.peer_position, slid.T_own_peer, slid.peer_position, c));
+  EXPECT_EQ(decide(checked({a, slid}, c), c).outcome, Outcome::ambiguous);
+  // Close sites get no allowance: the bend is the distance's.
+  Hypothesis near = b;
+  near.peer_position = a.peer_position + Eigen::Vector3d(0.1, 0, 0);
+  EXPECT_FALSE(agree_bent(a.T_own_peer, a.peer_position, near.T_own_peer, near.peer_position, c));
+}
+
 KeyframeDescriptor kf(int id, double x, std::vector<float> q) {
   KeyframeDescriptor k;
   k.keyframe = id;

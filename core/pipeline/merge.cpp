@@ -64,6 +64,8 @@ void fit(const OwnSphere& own, const PeerSphere& peer, const Pose& start, const 
   const OverlapStats ov = own.overlap->check(peer.points, g.T_target_source);
   h.quality.common_inlier_ratio = ov.ratio;
   h.quality.surface_rms_m = ov.surface_rms_m;
+  h.quality.surface_noise_m = ov.surface_noise_m;
+  h.quality.surface_bend_m = ov.surface_bend_m;
 }
 
 std::vector<Eigen::Vector3d> peer_path_of(const std::vector<KeyframeDescriptor>& peer) {

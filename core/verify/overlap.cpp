@@ -15,6 +15,7 @@ struct Surfel {
   Eigen::Vector3f p;
   Eigen::Vector3f n = Eigen::Vector3f::Zero();  // unit normal of the own surface at p; zero where no plane
   bool has_n = false;                           // n is estimated on first use
+  float thickness2 = 0.0f;                      // where n: the neighbourhood's variance along n (m^2)
 };
 using Cells = std::unordered_map<uint64_t, std::vector<Surfel>>;
 
@@ -44,6 +45,7 @@ const Eigen::Vector3f& normal(const Cells& cells, float inv, Surfel& sf) {
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(sum2 / n - mean * mean.transpose());
   if (es.eigenvalues()(0) > 0.1 * es.eigenvalues()(1)) return sf.n;  // an edge or clutter, not a plane
   sf.n = es.eigenvectors().col(0).cast<float>();
+  sf.thickness2 = static_cast<float>(std::max(0.0, es.eigenvalues()(0)));
   return sf.n;
 }
 
@@ -74,9 +76,13 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
   const Eigen::Matrix3f R = T.linear().cast<float>();
   const Eigen::Vector3f t = T.translation().cast<float>();
   const float s = 1.0f / impl_->inv;
+  const float patch_inv = static_cast<float>(1.0 / kSurfacePatchM);
   OverlapStats st;
-  double sum_d2 = 0.0;
-  size_t on_planes = 0;
+  // Signed distances to the own surface, normals turned towards the sphere centre (inside
+  // a tunnel: towards the sensor), so that one patch's offsets share a sign; summed per patch.
+  struct Patch { double sum = 0.0, sum2 = 0.0; int n = 0; };
+  std::unordered_map<uint64_t, Patch> patches;
+  double thickness2 = 0.0;
   for (const auto& p0 : peer) {
     const Eigen::Vector3f p = R * p0 + t;
     if ((p - impl_->center).squaredNorm() > impl_->r2) continue;
@@ -97,11 +103,25 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
     ++st.inliers;
     const Eigen::Vector3f& n = normal(impl_->cells, impl_->inv, *nearest);
     if (n.isZero()) continue;
-    const double d = n.dot(p - nearest->p);
-    sum_d2 += d * d, ++on_planes;
+    const float side = n.dot(impl_->center - nearest->p) < 0.0f ? -1.0f : 1.0f;
+    const double d = side * n.dot(p - nearest->p);
+    thickness2 += nearest->thickness2;
+    Patch& pa = patches[voxel_key(nearest->p, patch_inv)];
+    pa.sum += d, pa.sum2 += d * d, ++pa.n;
   }
   st.ratio = st.common ? static_cast<double>(st.inliers) / static_cast<double>(st.common) : 0.0;
-  st.surface_rms_m = on_planes ? std::sqrt(sum_d2 / static_cast<double>(on_planes)) : 0.0;
+  double ss = 0.0, offset_ss = 0.0;
+  size_t on_planes = 0, in_patches = 0;
+  for (const auto& [key, pa] : patches) {
+    ss += pa.sum2;
+    on_planes += static_cast<size_t>(pa.n);
+    if (pa.n < kMinPatchInliers) continue;
+    offset_ss += pa.sum * pa.sum / pa.n;
+    in_patches += static_cast<size_t>(pa.n);
+  }
+  st.surface_rms_m = on_planes ? std::sqrt(ss / static_cast<double>(on_planes)) : 0.0;
+  st.surface_noise_m = on_planes ? std::sqrt(thickness2 / static_cast<double>(on_planes)) : 0.0;
+  st.surface_bend_m = in_patches ? std::sqrt(offset_ss / static_cast<double>(in_patches)) : 0.0;
   return st;
 }
 

@@ -18,7 +18,23 @@ struct OverlapStats {
   // point): the fine-scale fit. The inlier ratio at 0.3 m cannot tell a place from its
   // look-alike; the wall's roughness can, because it never repeats.
   double surface_rms_m = 0.0;
+  // The own map's own thickness there: RMS distance of the own points to the plane through
+  // their neighbours, at the surfels the inliers were measured against. A right fit cannot
+  // lie closer to the own surface than the surface is thick: a map blurred by drift
+  // (successive scans placed a few cm apart) is thick, a map of a still sensor is thin.
+  double surface_noise_m = 0.0;
+  // RMS of the mean offsets of the surface patches (kSurfacePatchM) along the own normal:
+  // how far the two maps bend from the one rigid transform inside the sphere (reported,
+  // not checked). Measured on the simulator's 0.5 % drift: right fits 0.009-0.032 m,
+  // wrong ones 0.050-0.085 m.
+  double surface_bend_m = 0.0;
 };
+
+// The side of a surface patch (m): large against the sphere's point spacing (0.25 m voxels:
+// ~16 points a patch of wall), small against a sphere.
+inline constexpr double kSurfacePatchM = 1.0;
+// A patch with fewer inliers than this has no mean worth reporting.
+inline constexpr int kMinPatchInliers = 6;
 
 class OverlapChecker {
  public:

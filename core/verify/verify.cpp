@@ -26,6 +26,14 @@ CheckResult evaluate(Check check, double value, double limit, Bound bound) {
   return r;
 }
 
+}  // namespace
+
+double surface_rms_limit(const Quality& q, const VerifyConfig& c) {
+  return std::max(c.max_surface_rms_m, c.surface_noise_factor * q.surface_noise_m);
+}
+
+namespace {
+
 Verdict verdict_of(const Quality& q, const VerifyConfig& c) {
   Verdict v;
   auto set = [&](Check check, double value, double limit, Bound bound) {
@@ -33,7 +41,7 @@ Verdict verdict_of(const Quality& q, const VerifyConfig& c) {
   };
   set(Check::rmse, q.rmse_m, c.max_rmse_m, Bound::at_most);
   set(Check::common_inlier_ratio, q.common_inlier_ratio, c.min_inlier_ratio, Bound::at_least);
-  set(Check::surface_rms, q.surface_rms_m, c.max_surface_rms_m, Bound::at_most);
+  set(Check::surface_rms, q.surface_rms_m, surface_rms_limit(q, c), Bound::at_most);
   set(Check::path_collisions, static_cast<double>(q.path_collisions), c.max_path_collisions, Bound::at_most);
   set(Check::min_eigenvalue, q.min_eigenvalue, c.min_eigenvalue, Bound::at_least);
   return v;
@@ -66,6 +74,14 @@ bool better(const Hypothesis& a, const Hypothesis& b, const VerifyConfig& c) {
 
 bool agree(const Pose& a, const Pose& b, const Eigen::Vector3d& at, const VerifyConfig& c) {
   return (a * at - b * at).norm() <= c.agree_translation_m && rotation_error_deg(a, b) <= c.agree_rotation_deg;
+}
+
+bool agree_bent(const Pose& a, const Eigen::Vector3d& at_a, const Pose& b, const Eigen::Vector3d& at_b,
+                const VerifyConfig& c) {
+  const double d = (at_a - at_b).norm();
+  const double t = c.agree_translation_m + std::min(c.bend_m_per_m * d, c.max_bend_m);
+  const double r = c.agree_rotation_deg + std::min(c.bend_deg_per_m * d, c.max_bend_deg);
+  return (a * at_a - b * at_a).norm() <= t && (a * at_b - b * at_b).norm() <= t && rotation_error_deg(a, b) <= r;
 }
 
 RuleResult look_alike_gate(double look_alike_q, const VerifyConfig& c) {
@@ -124,7 +140,7 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   for (const Hypothesis* h : passing) {
     auto g = std::find_if(groups.begin(), groups.end(), [&](const auto& grp) {
       const Hypothesis& g = *grp.front();
-      return agree(g.T_own_peer, h->T_own_peer, g.peer_position, c) && agree(g.T_own_peer, h->T_own_peer, h->peer_position, c);
+      return agree_bent(g.T_own_peer, g.peer_position, h->T_own_peer, h->peer_position, c);
     });
     if (g == groups.end()) groups.push_back({h});
     else g->push_back(h);
@@ -157,6 +173,13 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   }
   d.best = index_of(*lead);
   d.verdict = (*lead)->verdict;
+  d.bend.surface_m = (*lead)->quality.surface_bend_m;
+  for (const Hypothesis* h : groups[top]) {
+    const Eigen::Vector3d& at = h->peer_position;
+    const double t = ((*lead)->T_own_peer * at - h->T_own_peer * at).norm();
+    if (t > d.bend.translation_m) d.bend.translation_m = t, d.bend.over_m = (at - (*lead)->peer_position).norm();
+    d.bend.rotation_deg = std::max(d.bend.rotation_deg, rotation_error_deg((*lead)->T_own_peer, h->T_own_peer));
+  }
   d.look_alike = (*lead)->look_alike;
   d.support = evidence[top] - 1;
 
@@ -233,6 +256,8 @@ std::string describe(const Decision& d) {
     case Outcome::accepted:
       s << ": " << d.support << " independent hypothesis(es) agree";
       if (d.rivals > 0) s << ", " << d.rivals << " disagreeing outvoted";
+      s << "; the maps bend " << d.bend.translation_m << " m / " << d.bend.rotation_deg << " deg over "
+        << d.bend.over_m << " m from one rigid transform";
       break;
     case Outcome::ambiguous:
       s << ": " << d.groups << " disagreeing transforms pass (" << d.rival_rule.value << " vs " << d.rivals

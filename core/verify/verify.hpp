@@ -27,12 +27,26 @@ struct VerifyConfig {
   // right 0.008-0.015 m, look-alikes 0.088-0.111 m; balm right 0.028-0.036 m,
   // its corridor seen backwards (180 deg off) 0.058-0.062 m.
   double max_surface_rms_m = 0.05;
+  // ... or this many times the own surface's thickness there (Quality::surface_noise_m),
+  // when that is more: a right fit lies as far from a thick (drift-blurred) surface as the
+  // surface is thick, and the peer's is as thick again (sqrt 2). Measured on the
+  // simulator's 0.5 % drift: right fits 0.055-0.082 m, refused by 0.05 alone.
+  double surface_noise_factor = 1.6;
   // Per inlier: a straight tunnel leaves its axis free. Measured: right fits 0.96-2.0 on
   // balm, 1.39-37 in the simulated mine; a synthetic straight corridor 0.56, look-alike
   // junctions of smooth corridors and balm's wrong places 0.60-0.85.
   double min_eigenvalue = 0.9;
   double agree_translation_m = 0.5; // two candidates agree when their T12 differ less
   double agree_rotation_deg = 2.0;
+  // Maps drift: two right local fits D m apart (peer map) differ by the bend between their
+  // sites, which grows with D. Two hypotheses agree within the bounds above plus this much
+  // a metre of D, capped (agree_bent()). The simulator's 1 % drift turns the heading
+  // ~0.3 deg/sqrt(m) of path; the caps stay well inside what tells a wrong place: a slide
+  // along a tunnel (3-8 m on balm at 16 beams) or a turn of a look-alike junction (90 deg).
+  double bend_m_per_m = 0.02;
+  double bend_deg_per_m = 0.1;
+  double max_bend_m = 0.5;
+  double max_bend_deg = 2.0;
   double independent_m = 5.0;       // two candidates whose keyframes are this far apart, in
                                     // either map, see different spheres: independent evidence
   // A passing hypothesis that no independent candidate backs is checked where it predicts
@@ -79,6 +93,8 @@ struct Quality {
                                     // inside the own sphere (core/verify/overlap.hpp)
   double min_eigenvalue = 0.0;      // GICP Hessian's smallest eigenvalue per inlier
   double surface_rms_m = 0.0;       // inliers' distance to the own surface (see overlap.hpp)
+  double surface_noise_m = 0.0;     // the own surface's thickness there (see overlap.hpp)
+  double surface_bend_m = 0.0;      // the patches' offsets: the bend within the sphere (overlap.hpp)
   size_t path_samples = 0;          // the peer's path under T12 (see free_space.hpp)
   size_t path_collisions = 0;       // of its samples, those that run into own surfaces
 };
@@ -149,6 +165,10 @@ struct Hypothesis {
   bool passes() const { return verdict.passes(); }
 };
 
+// The surface check's limit for one fit: max_surface_rms_m, or surface_noise_factor times
+// the own surface's thickness where the fit was measured, whichever is more.
+double surface_rms_limit(const Quality& q, const VerifyConfig& config);
+
 // Evaluates every check of h's quality (sets h.verdict).
 void judge(Hypothesis& h, const VerifyConfig& config);
 // The same for a confirmation of `lead`: min_eigenvalue is waived for a strong lead.
@@ -169,6 +189,20 @@ bool better(const Hypothesis& a, const Hypothesis& b, const VerifyConfig& config
 // compared where the data is (at `at`, a point of the peer map), not at the peer map's
 // origin, which may lie 100 m away and turn a 0.3 deg difference into 0.5 m.
 bool agree(const Pose& a, const Pose& b, const Eigen::Vector3d& at, const VerifyConfig& config);
+// The same for two local fits at peer sites at_a and at_b, compared at both sites: the
+// bounds widen with the distance between the sites (VerifyConfig::bend_*), as drifted maps
+// bend. The refinement, which compares fits of one site, uses agree().
+bool agree_bent(const Pose& a, const Eigen::Vector3d& at_a, const Pose& b, const Eigen::Vector3d& at_b,
+                const VerifyConfig& config);
+
+// How far the maps bend from the lead's one rigid transform: where each agreeing
+// hypothesis fits, how far its own T12 puts the data from where the lead's puts it.
+struct Bend {
+  double translation_m = 0.0;       // the largest, at the supporter's peer site
+  double rotation_deg = 0.0;        // the largest rotation between the lead's T12 and a supporter's
+  double over_m = 0.0;              // distance from the lead's site to that of the largest translation
+  double surface_m = 0.0;           // within the lead's sphere (Quality::surface_bend_m)
+};
 
 // The look-alike gate: may the lead be confirmed on spheres its own T12 predicts?
 // look_alike_q: distance from the lead's own q to that of the nearest own keyframe more
@@ -208,6 +242,7 @@ struct Decision {
   RuleResult rival_rule{Rule::rivals};
   RuleResult look_alike{Rule::look_alike};  // `best`'s, when the merge loop applied it
   Verdict verdict;                  // `best`'s verdict, else `closest`'s (else empty)
+  Bend bend;                        // `best` against the other supporters (zero without `best`)
   bool merged() const { return outcome == Outcome::accepted; }
 };
 
