@@ -365,7 +365,8 @@ TEST(Overlap, MeasuresTheOwnSurfaceThicknessAndTheBend) {
 }
 
 TEST(Verify, DriftedLocalFitsAgreeAndTheBendIsReported) {
-  const VerifyConfig c;
+  VerifyConfig c;
+  c.bend_m_per_m = 0.02, c.bend_deg_per_m = 0.1;
   // Two right local fits of drifted maps, 20 m apart: the maps bent 3 deg about the middle,
   // so each fit puts the other's data 0.52 m off (beyond agree(), within agree_bent()).
   Hypothesis a = hyp(0, 0, 5.0), b = hyp(1, 20, 5.0);

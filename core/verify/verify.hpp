@@ -43,8 +43,11 @@ struct VerifyConfig {
   // a metre of D, capped (agree_bent()). The simulator's 1 % drift turns the heading
   // ~0.3 deg/sqrt(m) of path; the caps stay well inside what tells a wrong place: a slide
   // along a tunnel (3-8 m on balm at 16 beams) or a turn of a look-alike junction (90 deg).
-  double bend_m_per_m = 0.02;
-  double bend_deg_per_m = 0.1;
+  // Off by default: on the simulator's 1 % drift (seed 7, case 21705) a merge at 3.2 deg
+  // from the local truth was published with them on, and it was not measured whether the
+  // strict bounds refuse it; the bend is reported either way (Decision::bend).
+  double bend_m_per_m = 0.0;
+  double bend_deg_per_m = 0.0;
   double max_bend_m = 0.5;
   double max_bend_deg = 2.0;
   double independent_m = 5.0;       // two candidates whose keyframes are this far apart, in
