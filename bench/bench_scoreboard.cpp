@@ -62,6 +62,7 @@ int main(int argc, char** argv) {
   const auto t0 = std::chrono::steady_clock::now();
   auto done = [&](GroupResult g) {
     if (verbose) print_header(), print_group(g);
+    if (diagnose()) print_diagnosis(g);
     results.push_back(std::move(g));
   };
 
@@ -127,5 +128,7 @@ int main(int argc, char** argv) {
   print_header();
   int wrong = 0;
   for (const GroupResult& g : results) print_group(g), wrong += g.wrong();
+  if (diagnose())
+    for (const GroupResult& g : results) print_diagnosis(g);
   return wrong == 0 ? 0 : 1;
 }

@@ -24,6 +24,7 @@
 #include "sim/simulate.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <functional>
@@ -45,6 +46,25 @@ constexpr double kHalfVolumeFraction = 0.695;
 // A candidate pairs the same place when the truth puts its keyframes this close.
 constexpr double kPlaceM = 5.0;
 
+// Why a truly overlapping case did not merge right (--diagnose): the first stage of the
+// pipeline that lost the right answer.
+enum class Failure {
+  none,          // merged right, or truly no overlap
+  retrieval,     // no candidate paired keyframes of the same place (within kPlaceM)
+  registration,  // a candidate paired the place, but none of its fits landed within the tolerance
+  verification,  // a fit landed right and was refused: by a check, or by a decision rule
+};
+
+inline const char* to_string(Failure f) {
+  switch (f) {
+    case Failure::none: return "none";
+    case Failure::retrieval: return "retrieval";
+    case Failure::registration: return "registration";
+    case Failure::verification: return "verification";
+  }
+  return "?";
+}
+
 struct CaseResult {
   std::string label;
   bool overlaps = true;          // ground truth says the two sides share a place
@@ -56,6 +76,11 @@ struct CaseResult {
   // peer keyframe within kPlaceM of the own one). Without one, verification had nothing
   // right to accept; with one and no merge, verification (or the fit) refused it.
   bool place_found = false;
+  Failure failure = Failure::none;
+  // Verification only: the checks the right fit failed (one flag per Check), or, when it
+  // passed them all, the decision's outcome (unconfirmed, ambiguous, ...).
+  std::array<bool, kCheckCount> refused_by{};
+  Outcome refused_outcome = Outcome::accepted;
   std::string reason;
   std::vector<std::string> hypotheses;  // one line each, for --diagnose
 };
@@ -99,6 +124,34 @@ inline void print_group(const GroupResult& g) {
   std::fflush(stdout);
 }
 
+// Where the truly overlapping cases that did not merge right were lost (Failure), and, for
+// verification, what refused the right fit: each failed check, or the decision's outcome
+// when it passed them all ("accepted" = another fit was published instead).
+inline void print_diagnosis(const GroupResult& g) {
+  int by_failure[4] = {0, 0, 0, 0};
+  int by_check[kCheckCount] = {};
+  std::vector<std::pair<Outcome, int>> by_outcome;
+  for (const CaseResult& c : g.cases) {
+    ++by_failure[static_cast<int>(c.failure)];
+    if (c.failure != Failure::verification) continue;
+    bool any = false;
+    for (size_t i = 0; i < kCheckCount; ++i) by_check[i] += c.refused_by[i], any = any || c.refused_by[i];
+    if (any) continue;
+    auto it = std::find_if(by_outcome.begin(), by_outcome.end(), [&](const auto& o) { return o.first == c.refused_outcome; });
+    if (it == by_outcome.end()) by_outcome.push_back({c.refused_outcome, 1});
+    else ++it->second;
+  }
+  std::printf("%-15s lost %d of %d overlapping: retrieval %d, registration %d, verification %d", g.name.c_str(),
+              g.overlapping() - g.right(), g.overlapping(), by_failure[static_cast<int>(Failure::retrieval)],
+              by_failure[static_cast<int>(Failure::registration)], by_failure[static_cast<int>(Failure::verification)]);
+  std::string why;
+  for (size_t i = 0; i < kCheckCount; ++i)
+    if (by_check[i]) why += (why.empty() ? "" : ", ") + std::string(to_string(static_cast<Check>(i))) + " " + std::to_string(by_check[i]);
+  for (const auto& [o, n] : by_outcome) why += (why.empty() ? "" : ", ") + std::string(to_string(o)) + " " + std::to_string(n);
+  std::printf("%s%s%s\n", why.empty() ? "" : " (right fit refused by: ", why.c_str(), why.empty() ? "" : ")");
+  std::fflush(stdout);
+}
+
 inline bool& diagnose() {
   static bool on = false;
   return on;
@@ -112,8 +165,8 @@ inline void print_case(const GroupResult& g, const CaseResult& c) {
                 c.label.c_str(), c.te, c.re, c.allow_t, c.allow_r, c.right ? "" : " NOT RIGHT",
                 c.wrong ? " WRONG" : "");
   else
-    std::printf("  %s %s: no_overlap%s (%s)\n", g.name.c_str(), c.label.c_str(), c.overlaps ? "" : " (truly none)",
-                c.reason.c_str());
+    std::printf("  %s %s: no_overlap%s (%s)%s%s\n", g.name.c_str(), c.label.c_str(), c.overlaps ? "" : " (truly none)",
+                c.reason.c_str(), c.failure == Failure::none ? "" : ", lost in ", c.failure == Failure::none ? "" : to_string(c.failure));
   std::fflush(stdout);
 }
 
@@ -123,6 +176,32 @@ inline std::string failed_checks(const Verdict& v) {
   for (size_t i = 0; i < kCheckCount; ++i)
     if (!v.checks[i].ok()) out += (out.empty() ? "" : ",") + std::string(to_string(static_cast<Check>(i)));
   return out;
+}
+
+// Sets c.failure for a truly overlapping case that did not merge right (after judge()'s
+// figures): retrieval when no candidate paired the place, registration when the ones that
+// did landed off, else verification, with what refused the best right fit (core/verify's
+// ranking rule picks it).
+inline void classify_failure(CaseResult& c, const MergeOutcome& m, const Pose& truth) {
+  c.failure = Failure::none;
+  if (!c.overlaps || c.right) return;
+  if (!c.place_found) {
+    c.failure = Failure::retrieval;
+    return;
+  }
+  const VerifyConfig verify;
+  const Hypothesis* right = nullptr;
+  for (const Hypothesis& h : m.hypotheses)
+    if (!h.confirmation && translation_error(truth, h.T_own_peer) <= c.allow_t &&
+        rotation_error_deg(truth, h.T_own_peer) <= c.allow_r && (!right || better(h, *right, verify)))
+      right = &h;
+  if (!right) {
+    c.failure = Failure::registration;
+    return;
+  }
+  c.failure = Failure::verification;
+  for (size_t i = 0; i < kCheckCount; ++i) c.refused_by[i] = !right->verdict.checks[i].ok();
+  if (right->passes()) c.refused_outcome = m.decision.outcome;
 }
 
 // Judges a merge against one truth: right within (allow_t, allow_r), wrong beyond the
@@ -144,11 +223,13 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
   c.status = m.status;
   c.reason = describe(m.decision);
   c.allow_t = allow_t, c.allow_r = allow_r;
-  if (m.status != MergeStatus::Merged) return;
-  c.te = translation_error(truth, m.T_own_peer);
-  c.re = rotation_error_deg(truth, m.T_own_peer);
-  c.right = c.te <= allow_t && c.re <= allow_r;
-  c.wrong = c.te > kWrongTranslationM || c.re > kWrongRotationDeg;
+  if (m.status == MergeStatus::Merged) {
+    c.te = translation_error(truth, m.T_own_peer);
+    c.re = rotation_error_deg(truth, m.T_own_peer);
+    c.right = c.te <= allow_t && c.re <= allow_r;
+    c.wrong = c.te > kWrongTranslationM || c.re > kWrongRotationDeg;
+  }
+  classify_failure(c, m, truth);
 }
 
 // ---------------------------------------------------------------------------- balm

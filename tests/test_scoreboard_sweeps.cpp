@@ -18,6 +18,7 @@ using namespace scoreboard;
 void expect_sweep(const GroupResult& g, double floor, double target) {
   print_header();
   print_group(g);
+  print_diagnosis(g);
   for (const CaseResult& c : g.cases)
     EXPECT_FALSE(c.wrong) << g.name << " " << c.label << " is a wrong merge: T_e " << c.te << " m, R_e " << c.re
                           << " deg (" << c.reason << ")";
@@ -47,6 +48,21 @@ TEST(ScoreboardSweeps, CorridorGridNeverWrongRecallOpen) {
   sweep_prefixes(g, sim::simulate(sweep_config(3201, sim::WorldType::Corridors, 3, 120)), {20, 60, 100}, *backend, {},
                  false, "seed 3201");
   expect_sweep(g, 0.0, 0.50);
+}
+
+// Long, smooth, self-similar corridors (tests/test_merge_sim's SelfSimilarCorridors): two
+// robots, the whole runs merged both ways, on seeds of its own. It held "never wrong" only;
+// now it counts the truly overlapping pairs and asserts recall against them too: 3 of 12
+// today (25 %), held as a floor less one case (2 of 12); issue 13's 50 % is printed.
+TEST(ScoreboardSweeps, SelfSimilarCorridorsRecall) {
+  const auto backend = make_descriptor_backend({});
+  GroupResult g{"sweep-corridors", 0.10, 0.5, {}};
+  for (uint64_t seed : {3301, 3302, 3303, 3304, 3305, 3306}) {
+    sim::SimConfig c = sweep_config(seed, sim::WorldType::Corridors, 2, 120);
+    c.sensors = {"vlp16", "os1-64"};
+    sweep_prefixes(g, sim::simulate(c), {120}, *backend, {}, false, "seed " + std::to_string(seed));
+  }
+  expect_sweep(g, 2.0 / 12.0 - 1e-9, 0.50);
 }
 
 }  // namespace
