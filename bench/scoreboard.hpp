@@ -182,7 +182,10 @@ inline std::string failed_checks(const Verdict& v) {
 // figures): retrieval when no candidate paired the place, registration when the ones that
 // did landed off, else verification, with what refused the best right fit (core/verify's
 // ranking rule picks it).
-inline void classify_failure(CaseResult& c, const MergeOutcome& m, const Pose& truth) {
+// `right_fit` says whether one fit landed within the tolerance (default: against `truth`
+// within c.allow_t / c.allow_r; the drift groups judge each fit at its own keyframes).
+using RightFit = std::function<bool(const Hypothesis&)>;
+inline void classify_failure(CaseResult& c, const MergeOutcome& m, const Pose& truth, const RightFit& right_fit = {}) {
   c.failure = Failure::none;
   if (!c.overlaps || c.right) return;
   if (!c.place_found) {
@@ -192,8 +195,10 @@ inline void classify_failure(CaseResult& c, const MergeOutcome& m, const Pose& t
   const VerifyConfig verify;
   const Hypothesis* right = nullptr;
   for (const Hypothesis& h : m.hypotheses)
-    if (!h.confirmation && translation_error(truth, h.T_own_peer) <= c.allow_t &&
-        rotation_error_deg(truth, h.T_own_peer) <= c.allow_r && (!right || better(h, *right, verify)))
+    if (!h.confirmation &&
+        (right_fit ? right_fit(h)
+                   : translation_error(truth, h.T_own_peer) <= c.allow_t && rotation_error_deg(truth, h.T_own_peer) <= c.allow_r) &&
+        (!right || better(h, *right, verify)))
       right = &h;
   if (!right) {
     c.failure = Failure::registration;
@@ -465,6 +470,12 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
       cr.wrong = (local * at - m.T_own_peer * at).norm() > kWrongTranslationM ||
                  rotation_error_deg(local, m.T_own_peer) > kWrongRotationDeg;
     }
+    if (c.drift > 0)  // each fit judged as a merge would be: with the drift at its own keyframes
+      classify_failure(cr, m, truth, [&](const Hypothesis& h) {
+        const Pose local = local_truth(s, 0, h.own_keyframe, 1, h.peer_keyframe);
+        return translation_error(truth, h.T_own_peer) <= tol_t + translation_error(truth, local) &&
+               rotation_error_deg(truth, h.T_own_peer) <= tol_r + rotation_error_deg(truth, local);
+      });
     g.cases.push_back(cr);
     if (verbose) print_case(g, cr);
   }

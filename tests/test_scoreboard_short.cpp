@@ -22,6 +22,7 @@ constexpr uint64_t kSeed = 7713;
 void expect_group(const GroupResult& g, int floor, double target) {
   print_header();
   print_group(g);
+  print_diagnosis(g);
   for (const CaseResult& c : g.cases)
     EXPECT_FALSE(c.wrong) << g.name << " " << c.label << ": a wrong merge, T_e " << c.te << " m, R_e " << c.re
                           << " deg";
