@@ -1,7 +1,9 @@
 // The fourier descriptor on the real balm sequence (handheld 64-beam, tilts up to 22 deg):
 // rotation invariance, cross-sensor agreement, levelling, and two-robot retrieval.
 // Figures are printed ([ figures ] lines) so that a run documents what was measured.
+#include "core/candidates/candidates.hpp"
 #include "core/descriptor/descriptor.hpp"
+#include "core/index/place_index.hpp"
 #include "core/io/sequence.hpp"
 #include "core/scan/range_image.hpp"
 #include "core/scan/sensor.hpp"
@@ -192,6 +194,64 @@ TEST_F(DescriptorBalm, TwoRobotRetrieval) {
     const bool narrow = std::string(name) == "16x10";
     EXPECT_GE(r1, narrow ? 0.76 : 0.84) << name;
     EXPECT_GE(r5, 0.92) << name;
+  }
+}
+
+// Two-robot splits at random seams (both roles, own or peer thinned to 16 beams +-15 deg):
+// the candidates the merge refines (core/candidates, default config) hold pairs of
+// keyframes of one place (within 5 m), and in most splits two of them independent (>= 5 m
+// apart in both maps): verification wants a second opinion before it merges. The
+// retrieval half of the scoreboard's balm groups (bench/bench_retrieval measures it on the
+// scoreboard's own splits).
+TEST_F(DescriptorBalm, CandidatesHoldTheRightPlace) {
+  std::mt19937 rng(20261215);
+  std::uniform_int_distribution<int> seam_d(30, kScans - 30), coin(0, 1);
+  // floor2: two independent right pairs. Measured 0.200 / 0.933 / 0.933 (with 3 own
+  // neighbours a query, before: 0.167 / 0.933 / 0.567); a right pair in 30/30 each.
+  struct Kind { const char* name; bool own16, peer16; double floor2; };
+  CandidateConfig three;  // the config before: 3 own neighbours a query
+  three.neighbors_per_query = 3;
+  for (const Kind kind : {Kind{"same", false, false, 0.2}, Kind{"own16", true, false, 0.9},
+                          Kind{"peer16", false, true, 0.9}}) {
+    int splits = 0, found = 0, twice = 0, twice3 = 0;
+    for (int t = 0; t < 30; ++t) {
+      const int seam = seam_d(rng);
+      const bool a_is_own = coin(rng) == 1;
+      std::vector<KeyframeDescriptor> own, peer;
+      for (int k = 0; k < kScans; ++k) {
+        const bool is_own = (k < seam) == a_is_own;
+        const bool thin = is_own ? kind.own16 : kind.peer16;
+        (is_own ? own : peer).push_back({k, data_->seq.poses[k], thin ? data_->thin15[k] : data_->full[k]});
+      }
+      bool reachable = false;
+      for (const auto& o : own)
+        for (const auto& p : peer) reachable |= distance(o.keyframe, p.keyframe) < 5.0;
+      if (!reachable) continue;
+      ++splits;
+      const PlaceIndex index(own);
+      // Right pairs among the candidates, and whether two of them are independent.
+      auto right_places = [&](const CandidateConfig& config) {
+        std::vector<Candidate> right;
+        for (const Candidate& c : find_candidates(index, own, peer, config))
+          if (distance(own[c.own].keyframe, peer[c.peer].keyframe) < 5.0) right.push_back(c);
+        int independent = right.empty() ? 0 : 1;
+        for (size_t i = 1; i < right.size() && independent < 2; ++i)
+          if (distance(own[right[i].own].keyframe, own[right[0].own].keyframe) >= 5.0 &&
+              distance(peer[right[i].peer].keyframe, peer[right[0].peer].keyframe) >= 5.0)
+            independent = 2;
+        return independent;
+      };
+      const int now = right_places(CandidateConfig{});
+      found += now >= 1;
+      twice += now >= 2;
+      twice3 += right_places(three) >= 2;
+    }
+    const double rate = static_cast<double>(found) / splits, rate2 = static_cast<double>(twice) / splits;
+    std::printf("[ figures ] candidates (%s), %d splits: a right place pair among them %.3f, two independent ones %.3f "
+                "(with 3 neighbours a query: %.3f)\n", kind.name, splits, rate, rate2,
+                static_cast<double>(twice3) / splits);
+    EXPECT_GE(rate, 0.96) << kind.name;
+    EXPECT_GE(rate2, kind.floor2) << kind.name;
   }
 }
 

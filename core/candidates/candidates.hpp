@@ -10,7 +10,12 @@
 namespace frame {
 
 struct CandidateConfig {
-  int neighbors_per_query = 3;    // own neighbours looked up for each peer q
+  // Own neighbours looked up for each peer q. As many as the list keeps: a few own
+  // keyframes (look-alike places) are the nearest q of most peer queries, and with 3 a
+  // query the spreading then dropped them all, leaving 5-6 candidates and none of the
+  // right place (balm, bench/bench_retrieval: 3 -> 12 put a right pair among the
+  // candidates in 20/20 same-sensor splits, was 19, and 20/20 of balm-far, was 17).
+  int neighbors_per_query = 12;
   // Pairs kept after spreading. 8 -> 12: in the simulated opposite-headings pair the right
   // lead's own place has a look-alike (no predicted confirmation), and the independent
   // right candidate that backs it is the 10th. In the prefix sweeps (mine and corridors,
