@@ -85,7 +85,7 @@ descriptor:
   min_range_m: 0.8
 
 candidates:
-  neighbors_per_query: 3    # own neighbours looked up per peer descriptor
+  neighbors_per_query: 12   # own neighbours looked up per peer descriptor
   max_candidates: 12        # candidate pairs kept after spreading
   min_separation_m: 5       # two candidates closer than this in both maps are one place
   yaw_hypotheses: 2         # yaw peaks of w tried per pair (a tunnel looks alike both ways)
