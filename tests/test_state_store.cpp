@@ -10,6 +10,7 @@
 #include "daemon/replay.hpp"
 #include "daemon/state_store.hpp"
 #include "sim/simulate.hpp"
+#include "transport/descriptor_wire.hpp"
 #include "test_util.hpp"
 
 #include <gtest/gtest.h>
@@ -544,7 +545,7 @@ Pose at(double x) {
 struct Listener {
   std::unique_ptr<transport::Transport> t;
   std::mutex m;
-  std::map<int, transport::KeyframeDescriptorMsg> keyframes;
+  std::map<int, Pose> keyframes;  // T_map_sensor as received, by keyframe
   std::vector<transport::MergeResultMsg> results;
   explicit Listener(int domain) {
     transport::TransportConfig c;
@@ -554,7 +555,7 @@ struct Listener {
     transport::Handlers h;
     h.on_descriptors = [this](const transport::DescriptorBatch& b, const transport::Origin&) {
       std::lock_guard<std::mutex> l(m);
-      for (const auto& k : b.keyframes) keyframes[k.keyframe] = k;
+      for (const auto& k : b.keyframes) keyframes[k.keyframe] = transport::decode_pose(b, k);
     };
     h.on_merge_result = [this](const transport::MergeResultMsg& r, const transport::Origin&) {
       std::lock_guard<std::mutex> l(m);
@@ -635,7 +636,8 @@ TEST(StateStore, RestartedDaemonContinuesFromItsStateAndPublishesItAgain) {
   {
     std::lock_guard<std::mutex> l(listener.m);
     EXPECT_EQ(listener.keyframes.size(), 15u);
-    for (const auto& [k, m] : listener.keyframes) EXPECT_NEAR(m.pose[3], double(k), 1e-12) << k;
+    // Positions travel as floats from the batch origin: exact to a few micrometres here.
+    for (const auto& [k, T] : listener.keyframes) EXPECT_NEAR(T.translation().x(), double(k), 1e-5) << k;
     ASSERT_FALSE(listener.results.empty()) << "the restored result was not published";
     EXPECT_EQ(listener.results[0].peer_id, "robot2");
     EXPECT_EQ(listener.results[0].T_own_peer[3], 3.5);
@@ -823,7 +825,8 @@ TEST(StateStore, ReplayResumesAfterTheRestoredKeyframes) {
       transport::Pose12 p{};
       for (double& v : p) f >> v;
       ASSERT_TRUE(listener.keyframes.count(k)) << k;
-      for (int i = 0; i < 12; ++i) EXPECT_NEAR(listener.keyframes[k].pose[i], p[i], 1e-6) << k;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) EXPECT_NEAR(listener.keyframes[k].matrix()(r, c), p[4 * r + c], 1e-5) << k;
     }
   }
   // More restored than the sequence holds: nothing is played.

@@ -264,19 +264,20 @@ std::vector<std::pair<int, int>> confirmation_sites(Session& s, const Hypothesis
   return out;
 }
 
-// Distance from the own keyframe's q to the nearest q of an own keyframe more than r away:
-// small where the own map holds a look-alike of the place (the same robot, the same
-// sensor, so q compares well). Infinity when there is none.
-double own_look_alike_distance(const Session& s, int own_index) {
-  const Eigen::Vector3d at = s.own.keyframes[own_index].T_map_sensor.translation();
+// Distance from keyframe i's q to the nearest q of a keyframe of the same map more than r
+// away: small where that map holds a look-alike of the place (one robot, one sensor, so q
+// compares well). Infinity when there is none.
+double look_alike_distance(const PlaceIndex& index, const std::vector<KeyframeDescriptor>& keyframes, int i,
+                           double r) {
+  const Eigen::Vector3d at = keyframes[i].T_map_sensor.translation();
   // Nearest q first, k doubling: the answer is usually among the first few, and asking for
-  // every own keyframe at once made this linear in the map.
-  const int n_own = static_cast<int>(s.index.size());
-  for (int k = std::min(16, n_own), done = 0; done < n_own; done = k, k = std::min(2 * k, n_own)) {
-    const std::vector<Neighbor> nn = s.index.knn(s.own.keyframes[own_index].d.q, k);
-    for (size_t i = static_cast<size_t>(done); i < nn.size(); ++i)
-      if ((s.own.keyframes[nn[i].index].T_map_sensor.translation() - at).norm() > s.config.sphere.r) return nn[i].distance;
-    if (k == n_own) break;
+  // every keyframe at once made this linear in the map.
+  const int n = static_cast<int>(index.size());
+  for (int k = std::min(16, n), done = 0; done < n; done = k, k = std::min(2 * k, n)) {
+    const std::vector<Neighbor> nn = index.knn(keyframes[i].d.q, k);
+    for (size_t j = static_cast<size_t>(done); j < nn.size(); ++j)
+      if ((keyframes[nn[j].index].T_map_sensor.translation() - at).norm() > r) return nn[j].distance;
+    if (k == n) break;
   }
   return std::numeric_limits<double>::infinity();
 }
@@ -321,11 +322,12 @@ std::optional<Hypothesis> confirm_at(Session& s, const Hypothesis& h, int peer_i
 }
 
 // The lead of `d`, unbacked and unopposed, tested where its T12 predicts overlap. A
-// prediction continues a look-alike as well as the place: where the own map repeats itself
-// (the look-alike gate), only independent candidates confirm.
+// prediction continues a look-alike as well as the place: where the own map repeats the
+// matched place (the look-alike gate), only independent candidates confirm.
 Decision confirm_lead(Session& s, const std::vector<Candidate>& candidates, Decision d) {
   Hypothesis& lead = s.hypotheses[d.best];
-  lead.look_alike = look_alike_gate(own_look_alike_distance(s, candidates[lead.candidate].own), s.config.verify);
+  lead.look_alike = look_alike_gate(
+      look_alike_distance(s.index, s.own.keyframes, candidates[lead.candidate].own, s.config.sphere.r), s.config.verify);
   if (!lead.look_alike.passed) {
     spdlog::debug("candidate {}: own place has a look-alike (q distance {:.3f}): no predicted confirmation",
                   lead.candidate, lead.look_alike.value);
