@@ -27,8 +27,9 @@ run() {  # run SHM(true|false) -> prints "<samples echoed> <large datagrams>"
   sleep 1; kill "$tpid"; wait "$tpid" 2>/dev/null
   local n big
   n=$(grep -c '"robot":"robot-u"' "$dir/echo-$shm.jsonl")
-  # A 10-keyframe batch is ~13 KB of CDR: one datagram > 10000 bytes on lo (64 kB MTU).
-  big=$(tcpdump -r "$dir/cap-$shm.pcap" -nn -q 2>/dev/null | grep -oE 'length [0-9]+' | awk '$2 > 10000' | wc -l)
+  # A 10-keyframe batch is ~1.2 KB of CDR (108 B a keyframe): one datagram > 1000 bytes on
+  # lo, larger than every discovery and heartbeat datagram of these two participants.
+  big=$(tcpdump -r "$dir/cap-$shm.pcap" -nn -q 2>/dev/null | grep -oE 'length [0-9]+' | awk '$2 > 1000' | wc -l)
   echo "$n $big"
 }
 

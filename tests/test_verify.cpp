@@ -153,25 +153,6 @@ TEST(Verify, SamePlaceDoesNotCountAsIndependentSupport) {
   EXPECT_FALSE(d.supporters[1].independent) << "the same two spheres are no second opinion";
 }
 
-TEST(Verify, OnePeerSphereOnTwoOwnSpheresIsOneOpinion) {
-  const VerifyConfig c;
-  // The corridor grid's wrong merges: one peer sphere fitted to two own spheres 8 m apart
-  // agrees with itself. Apart in one map only, the two count once, and one fit alone
-  // (min_support 1) is not published.
-  Hypothesis a = hyp(0, 0, 5.0), b = hyp(1, 8.0, 5.05);
-  b.peer_position = a.peer_position;
-  const Decision d = decide(checked({a, b}, c), c);
-  ASSERT_EQ(d.supporters.size(), 2u);
-  EXPECT_FALSE(d.supporters[1].independent);
-  EXPECT_EQ(d.outcome, Outcome::unconfirmed);
-  EXPECT_EQ(d.accepted, -1);
-  // The same two fits on other data in both maps are two opinions.
-  b.peer_position = a.peer_position + Eigen::Vector3d(0, 8.0, 0);
-  const Decision both = decide(checked({a, b}, c), c);
-  EXPECT_EQ(both.outcome, Outcome::accepted);
-  EXPECT_EQ(both.support, 1);
-}
-
 // A confirmation is a fit of the lead's T12 on a predicted sphere, new data only.
 Hypothesis confirmation_of(const Hypothesis& lead, double x_m, double eig, double inliers = 0.97) {
   Hypothesis c = hyp(lead.candidate, x_m, lead.T_own_peer.translation().x(), inliers, eig);

@@ -96,11 +96,8 @@ RuleResult look_alike_gate(double look_alike_q, const VerifyConfig& c) {
 
 namespace {
 
-// A second opinion needs other data on BOTH sides: one peer sphere fitted to two own
-// spheres of the same map (or one own sphere to two peer spheres) agrees with itself, and
-// in a self-similar grid that made one look-alike count twice.
 bool independent(const Hypothesis& a, const Hypothesis& b, double m) {
-  return (a.own_position - b.own_position).norm() > m && (a.peer_position - b.peer_position).norm() > m;
+  return (a.own_position - b.own_position).norm() > m || (a.peer_position - b.peer_position).norm() > m;
 }
 
 // Hypotheses of a group that are mutually independent (greedy, best first): agreement

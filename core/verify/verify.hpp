@@ -51,7 +51,7 @@ struct VerifyConfig {
   double max_bend_m = 0.5;
   double max_bend_deg = 2.0;
   double independent_m = 5.0;       // two candidates whose keyframes are this far apart, in
-                                    // both maps, see different spheres: independent evidence
+                                    // either map, see different spheres: independent evidence
   // A passing hypothesis that no independent candidate backs is checked where it predicts
   // overlap: on a peer keyframe >= independent_m away whose position it maps next to the
   // own trajectory, fitted from its T12 on the data that its own spheres did not hold.

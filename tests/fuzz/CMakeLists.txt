@@ -47,11 +47,13 @@ fuzz_target(fuzz_config frame_fuzz_config)
 # transport sources that decode and validate what comes from the network.
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_wire.cpp)
   set(_wire)
-  foreach(src submap_codec.cpp validate.cpp)
+  foreach(src submap_codec.cpp validate.cpp descriptor_wire.cpp)
     if(EXISTS ${FRAME_FUZZ_ROOT}/transport/${src})
       list(APPEND _wire ${FRAME_FUZZ_ROOT}/transport/${src})
     endif()
   endforeach()
+  # The descriptor quantiser the wire decoders unpack q and w with.
+  list(APPEND _wire ${FRAME_FUZZ_ROOT}/core/descriptor/quantize.cpp)
   fuzz_lib(frame_fuzz_transport ${_wire})
   # The dispatcher (transport/dispatcher.hpp) logs the faults it absorbs.
   find_package(spdlog REQUIRED)

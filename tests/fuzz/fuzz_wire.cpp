@@ -306,8 +306,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       // What validation accepts decodes to a rigid pose within range and finite q.
       if (!r)
         for (const auto& k : m.keyframes) {
-          const KeyframeDescriptor d = decode_keyframe(m, k);
-          check(!pose_problem(d.T_map_sensor));
+          const frame::KeyframeDescriptor d = decode_keyframe(m, k);
+          check(!frame::pose_problem(d.T_map_sensor));
           check(d.d.q.size() == k.q_codes.size());
           for (float x : d.d.q) check(std::isfinite(x));
         }
