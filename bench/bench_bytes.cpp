@@ -332,12 +332,7 @@ void descriptors() {
   std::vector<Eigen::Vector3d> pos[2];
   for (size_t r = 0; r < 2; ++r) {
     const sim::SimRobot& robot = s.robots[r];
-    SensorInfo sensor;
-    sensor.beams = robot.lidar.beams;
-    sensor.vfov_min_deg = robot.lidar.vfov_min_deg;
-    sensor.vfov_max_deg = robot.lidar.vfov_max_deg;
-    sensor.max_range_m = robot.lidar.max_range_m;
-    sensor.estimated = false;
+    const SensorInfo sensor = robot.lidar.sensor_info();
     for (size_t k = 0; k < robot.scans.size(); ++k) {
       f[r].push_back(be->compute(robot.scans[k].points, robot.poses_gt[k], sensor));
       pos[r].push_back(robot.T_world_sensor(k).translation());

@@ -117,12 +117,7 @@ Side sim_side(const sim::SimOutput& s, size_t r, const DescriptorBackend& backen
   const sim::SimRobot& robot = s.robots[r];
   Side side;
   side.kf.resize(robot.poses.size());
-  SensorInfo sensor;
-  sensor.beams = robot.lidar.beams;
-  sensor.vfov_min_deg = robot.lidar.vfov_min_deg;
-  sensor.vfov_max_deg = robot.lidar.vfov_max_deg;
-  sensor.max_range_m = robot.lidar.max_range_m;
-  sensor.estimated = false;
+  const SensorInfo sensor = robot.lidar.sensor_info();
 #pragma omp parallel for schedule(dynamic)
   for (size_t k = 0; k < robot.poses.size(); ++k)
     side.kf[k] = {static_cast<int>(k), robot.poses[k], backend.compute(robot.scans[k].points, robot.poses[k], sensor)};

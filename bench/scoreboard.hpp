@@ -429,12 +429,7 @@ inline GroupResult run_balm_group(const BalmData& b, BalmKind kind, int cases, u
 inline RobotMap sim_robot(const sim::SimOutput& s, size_t r, const DescriptorBackend& backend, size_t n = SIZE_MAX) {
   const sim::SimRobot& robot = s.robots[r];
   const std::vector<Pose> poses(robot.poses.begin(), robot.poses.begin() + std::min(n, robot.poses.size()));
-  SensorInfo sensor;
-  sensor.beams = robot.lidar.beams;
-  sensor.vfov_min_deg = robot.lidar.vfov_min_deg;
-  sensor.vfov_max_deg = robot.lidar.vfov_max_deg;
-  sensor.max_range_m = robot.lidar.max_range_m;
-  sensor.estimated = false;
+  const SensorInfo sensor = robot.lidar.sensor_info();
   return build_robot_map([&](size_t k) { return robot.scans[k].points; }, poses, sensor, backend, {});
 }
 

@@ -7,6 +7,16 @@
 
 namespace frame::sim {
 
+SensorInfo LidarModel::sensor_info() const {
+  SensorInfo s;
+  s.beams = beams;
+  s.vfov_min_deg = vfov_min_deg;
+  s.vfov_max_deg = vfov_max_deg;
+  s.max_range_m = max_range_m;
+  s.estimated = false;
+  return s;
+}
+
 int LidarModel::columns() const { return std::max(1, static_cast<int>(std::lround(360.0 / hres_deg))); }
 
 double LidarModel::elevation_deg(int beam) const {

@@ -21,6 +21,8 @@ struct LidarModel {
   double dropout = 0.0;          // probability that a return is lost
   int columns() const;
   double elevation_deg(int beam) const;
+  // The sensor as the engine is told about it (given, not estimated from the scans).
+  SensorInfo sensor_info() const;
 };
 
 // Known models: vlp16 (16 beams +-15 deg), vlp16-hires (16 beams +-10 deg),

@@ -49,12 +49,7 @@ inline SecuredMerge run_secured_daemon(const sim::SimOutput& simout, size_t inde
   daemon::Daemon d(c, transport::make_transport(c.transport));
   d.start();
   for (size_t k = 0; k < rb.scans.size(); ++k) {
-    SensorInfo si;
-    si.beams = rb.lidar.beams;
-    si.vfov_min_deg = rb.lidar.vfov_min_deg;
-    si.vfov_max_deg = rb.lidar.vfov_max_deg;
-    si.max_range_m = rb.lidar.max_range_m;
-    si.estimated = false;
+    const SensorInfo si = rb.lidar.sensor_info();
     d.add_keyframe(rb.scans[k].points, rb.poses[k], rb.times[k], &si);
   }
   SecuredMerge out;

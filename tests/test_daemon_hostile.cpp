@@ -54,15 +54,7 @@ bool eventually(F f, double timeout_s) {
   return f();
 }
 
-SensorInfo sensor_of(const sim::SimRobot& rb) {
-  SensorInfo s;
-  s.beams = rb.lidar.beams;
-  s.vfov_min_deg = rb.lidar.vfov_min_deg;
-  s.vfov_max_deg = rb.lidar.vfov_max_deg;
-  s.max_range_m = rb.lidar.max_range_m;
-  s.estimated = false;
-  return s;
-}
+SensorInfo sensor_of(const sim::SimRobot& rb) { return rb.lidar.sensor_info(); }
 
 // Two simulated robots that merge (the test_daemon_inproc world), fed as a whole.
 struct HonestPair {

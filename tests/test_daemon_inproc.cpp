@@ -5,6 +5,7 @@
 #include "sim/simulate.hpp"
 #include "transport/descriptor_wire.hpp"
 #include "transport/submap_codec.hpp"
+#include "test_util.hpp"
 
 #include <gtest/gtest.h>
 #include <spdlog/spdlog.h>
@@ -53,16 +54,7 @@ bool eventually(F f, double timeout_s) {
   return f();
 }
 
-// A ring of points around the sensor: enough structure for a descriptor and a map.
-Cloud ring_scan(double phase) {
-  Cloud c;
-  for (int i = 0; i < 720; ++i) {
-    const double a = i * M_PI / 360.0;
-    const double r = 6.0 + 2.0 * std::sin(3 * a + phase);
-    for (int z = -2; z <= 2; ++z) c.emplace_back(r * std::cos(a), r * std::sin(a), 0.5 * z);
-  }
-  return c;
-}
+using frame::test::ring_scan;
 
 Pose at(double x) {
   Pose T = Pose::Identity();
