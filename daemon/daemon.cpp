@@ -742,8 +742,17 @@ struct Daemon::Impl {
       if (it == peer_w.end()) return std::nullopt;
       return it->second;
     };
-    const MergeOutcome out = merge_maps(snapshot, peer_desc, sphere, *backend, config.merge, w_of);
+    // A stop ends the merge at its next step (merge_maps checks between candidates,
+    // confirmations and before the refinement): within the stop's grace even on a loaded CPU.
+    const MergeCancelled stopping = [this] { return !running.load(); };
+    const MergeOutcome out = merge_maps(snapshot, peer_desc, sphere, *backend, config.merge, w_of, stopping);
     rec.merge_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    if (out.status == MergeStatus::Cancelled) {
+      // Not a result: nothing published, recorded or counted as an attempt.
+      log->info("merge with {} cancelled after {:.0f} ms ({} fits): stopping", peer_id, rec.merge_ms,
+                out.hypotheses.size());
+      return;
+    }
     rec.breakdown.compute_ms = std::max(0.0, rec.merge_ms - rec.breakdown.spheres_ms);
     rec.reason = describe(out.decision);
     rec.decision = out.decision;

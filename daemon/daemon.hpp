@@ -123,8 +123,9 @@ class Daemon {
   Daemon& operator=(const Daemon&) = delete;
 
   void start();
-  // Stops the threads and the transport. A merge in progress is abandoned at its next
-  // sphere request; returns within a fraction of a second plus one GICP run.
+  // Stops the threads and the transport. A merge in progress ends at its next step
+  // (MergeCancelled: before a candidate, a confirmation or the refinement) and publishes
+  // nothing; returns within a fraction of a second plus that step.
   void stop();
 
   // The library input: a keyframe scan (sensor frame) at its pose in the own map frame.

@@ -105,6 +105,9 @@ struct Session {
   // The peer's descriptors completed with the w asked for (by index into `peer`).
   const PeerWRequest* peer_w;
   std::map<int, Descriptor> peer_descriptors;
+  const MergeCancelled* cancelled;  // MergeCancelled; not set: never
+
+  bool cancel_requested() const { return *cancelled && (*cancelled)(); }
 
   // peer[i]'s descriptor with its w, or nullptr when the peer gave none of the backend's size.
   const Descriptor* peer_descriptor(int i) {
@@ -335,6 +338,7 @@ Decision confirm_lead(Session& s, const std::vector<Candidate>& candidates, Deci
   }
   const Hypothesis lead_copy = lead;  // s.hypotheses grows below
   for (const auto& [peer_index, own_index] : confirmation_sites(s, lead_copy)) {
+    if (s.cancel_requested()) break;  // merge_maps() reports it
     if (auto cf = confirm_at(s, lead_copy, peer_index, own_index)) s.hypotheses.push_back(std::move(*cf));
     d = decide(s.hypotheses, s.config.verify);
     if (settled(d, s.config.verify)) break;
@@ -447,7 +451,14 @@ std::vector<double> refine_voxels(const SphereConfig& sc) {
   return {sc.refine_voxel_m / std::sqrt(2.0), sc.refine_voxel_m, sc.refine_voxel_m * std::sqrt(2.0)};
 }
 
-const char* to_string(MergeStatus s) { return s == MergeStatus::Merged ? "merged" : "no_overlap"; }
+const char* to_string(MergeStatus s) {
+  switch (s) {
+    case MergeStatus::Merged: return "merged";
+    case MergeStatus::NoOverlap: return "no_overlap";
+    case MergeStatus::Cancelled: return "cancelled";
+  }
+  return "?";
+}
 
 Pose initial_transform(const Pose& T_own_kf, const Pose& T_peer_kf, double yaw_rad) {
   Pose R = Pose::Identity();
@@ -457,7 +468,7 @@ Pose initial_transform(const Pose& T_own_kf, const Pose& T_peer_kf, double yaw_r
 
 MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescriptor>& peer,
                         const SphereRequest& peer_sphere, const DescriptorBackend& backend,
-                        const MergeConfig& config, const PeerWRequest& peer_w) {
+                        const MergeConfig& config, const PeerWRequest& peer_w, const MergeCancelled& cancelled) {
   const auto t_start = Clock::now();
   MergeOutcome out;
   if (own.keyframes.empty() || peer.empty()) {
@@ -471,16 +482,28 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   out.timing.query_ms = ms_since(t_start);
 
   const auto t_reg = Clock::now();
-  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0, {}, {}, {}, {}, {}, &peer_w, {}};
+  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0, {}, {}, {}, {}, {}, &peer_w, {},
+            &cancelled};
+  // The fits so far, reported as Cancelled (what was judged is kept for the log).
+  const auto cancelled_outcome = [&](const Decision& d) {
+    out.submap_bytes = s.submap_bytes;
+    out.timing.registration_ms = ms_since(t_reg);
+    MergeOutcome r = report(std::move(out), std::move(s.hypotheses), d, t_start);
+    r.status = MergeStatus::Cancelled;
+    r.T_own_peer = Pose::Identity();
+    return r;
+  };
   Decision d = decide(s.hypotheses, config.verify);
   std::set<int> confirmed;  // candidates whose predicted spheres were tried
   const int n_refine = std::min<int>(config.verify.max_refined, static_cast<int>(candidates.size()));
   for (int c = 0; c < n_refine && !settled(d, config.verify); ++c) {
+    if (s.cancel_requested()) return cancelled_outcome(d);
     if (auto h = refine_candidate(s, c, candidates[c])) s.hypotheses.push_back(std::move(*h));  // fit, judge
     d = decide(s.hypotheses, config.verify);                                                      // decide
     if (wants_confirmation(d, config.verify) && confirmed.insert(s.hypotheses[d.best].candidate).second)
       d = confirm_lead(s, candidates, d);                                  // fit, judge, decide where it predicts
   }
+  if (s.cancel_requested()) return cancelled_outcome(d);
   if (d.merged()) out.refinement = refine_accepted(s, s.hypotheses[d.accepted]);  // larger spheres, never decides
   out.T_own_peer = out.refinement.T_own_peer;
   out.submap_bytes = s.submap_bytes;

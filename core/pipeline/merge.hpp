@@ -74,7 +74,15 @@ using SphereRequest = std::function<std::optional<Cloud>(int peer_keyframe, doub
 // peer descriptors hold their w.
 using PeerWRequest = std::function<std::optional<std::vector<float>>(int peer_keyframe)>;
 
-enum class MergeStatus { Merged, NoOverlap };
+// Asked between the merge's steps: before each candidate, each confirmation and the
+// refinement. True ends the merge there with MergeStatus::Cancelled: a daemon that stops
+// must not wait for the rest of a merge, which takes seconds on a loaded CPU, while one
+// step takes a fraction of one. Not set: never cancelled.
+using MergeCancelled = std::function<bool()>;
+
+// Cancelled: the merge was stopped before it decided (MergeCancelled). It says nothing
+// about the maps: not a result, never published nor stored as "no overlap".
+enum class MergeStatus { Merged, NoOverlap, Cancelled };
 
 struct MergeMatch {
   int own_keyframe = -1;
@@ -119,7 +127,8 @@ struct MergeOutcome {
 
 MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescriptor>& peer,
                         const SphereRequest& peer_sphere, const DescriptorBackend& backend,
-                        const MergeConfig& config, const PeerWRequest& peer_w = {});
+                        const MergeConfig& config, const PeerWRequest& peer_w = {},
+                        const MergeCancelled& cancelled = {});
 
 // T0 = L_own(k_i) * Rz(dtheta) * inv(L_peer(k_j)), with L the levelled keyframe frames.
 // With identity keyframe orientations this is the paper's [Rz(dtheta) | p1 - p2].
