@@ -2,13 +2,18 @@
 //   BM_TenPeersOneDaemon/P   one target daemon and P peer daemons started together; manual
 //                            time = wall time until the target holds an accurate T12 for
 //                            every peer (manual time, one iteration).
-//   counters                 target_cpu_s (user + system, /proc/PID/stat), target_rss_mib
+//   counters                 event_to_t12_median_ms (the peer's first message -> T12 of
+//                            the first `merged` record a peer: descriptors + latency),
+//                            bytes_per_merge_median_kib / _max_kib (a target merge's
+//                            descriptor_bytes + submap_bytes, every merge), peer_map_over_merge_min
+//                            (the peer map at 6 B a point over those bytes, the smallest),
+//                            target_cpu_s (user + system, /proc/PID/stat), target_rss_mib
 //                            (VmHWM), latency_median_ms / latency_max_ms (the target's
 //                            event-to-T12 of its first `merged` record a peer), merged
 //                            (peers with an accurate T12 at the end), sphere_requests_served.
 //                            <phase>_median_ms: the same records' breakdown (results.json
 //                            breakdown_ms: discovery, descriptors, queue, spheres, compute).
-//   BM_TenPeersOneDaemon/2 is the three-daemon swarm (issue 12's event-to-T12).
+//   BM_TenPeersOneDaemon/2 is the three-daemon swarm (issue 12's event-to-T12), /5 six.
 // The robots: one simulated route (vlp16, 1 m keyframes); the target replays all of it, each
 // peer a disjoint stretch, so that every peer overlaps the target and no two peers overlap
 // (what the target does is what is measured). Vendors: the target on Fast DDS, the peers
@@ -58,6 +63,8 @@ constexpr int kKeyframesPerPeer = 20;   // one peer's stretch of the route (keyf
 constexpr double kRateHz = 20.0;        // replay speed (keyframes/s)
 constexpr int kMinKeyframes = 10;       // below a peer's stretch, so that merges start early
 constexpr double kBudgetS = 240.0;      // wall budget of one run
+// The whole peer map on the wire for scale: int16 x y z, 6 B a point (issue 12).
+constexpr double kBytesPerMapPoint = 6.0;
 constexpr double kTolT = 0.10, kTolRdeg = 0.5;  // an accurate T12 (tests/test_daemon_swarm.cpp)
 
 double steady() {
@@ -191,20 +198,48 @@ void BM_TenPeersOneDaemon(benchmark::State& state) {
     }
     const json st = ds[0]->state();
     const auto [cpu, mib] = ds[0]->cpu_and_peak_mib();
-    std::vector<double> lat;
+    std::vector<double> lat, event;
     // The event-to-T12 breakdown of the same records (daemon/daemon.hpp MergeBreakdown).
     const char* phases[] = {"discovery", "descriptors", "queue", "spheres", "compute"};
     std::map<std::string, std::vector<double>> phase_ms;
     const json merges = st.is_object() && st.contains("merges") ? st["merges"] : json::array();
+    std::vector<double> merge_kib, map_ratio;  // bytes of each merge (descriptors + spheres), vs the peer map
+    // Every merge of the target, in order (stderr): where the time of the failed first
+    // attempts went, which the first merged record's breakdown sums into "descriptors".
+    for (const auto& m : merges) {
+      const json b = m.value("breakdown_ms", json::object());
+      const double desc_b = m.value("descriptor_bytes", 0.0), sphere_b = m.value("submap_bytes", 0.0);
+      std::fprintf(stderr, "  %s %-10s %-9s own %3d peer %3d kf  latency %5.0f ms  (discovery %.0f + descriptors %.0f; "
+                   "queue %.0f + spheres %.0f + compute %.0f ms; %d spheres)  %.1f KiB (descriptors %.1f + spheres "
+                   "%.1f), peer map %.0f KiB\n",
+                   m.value("peer", "?").c_str(), m.value("status", "?").c_str(), m.value("trigger", "?").c_str(),
+                   m.value("own_keyframes", 0), m.value("peer_keyframes", 0), m.value("latency_ms", 0.0),
+                   b.value("discovery", 0.0), b.value("descriptors", 0.0), b.value("queue", 0.0),
+                   b.value("spheres", 0.0), b.value("compute", 0.0), m.value("sphere_requests", 0),
+                   (desc_b + sphere_b) / 1024, desc_b / 1024, sphere_b / 1024,
+                   m.value("peer_map_points", 0.0) * kBytesPerMapPoint / 1024);
+      merge_kib.push_back((desc_b + sphere_b) / 1024);
+      if (desc_b + sphere_b > 0) map_ratio.push_back(m.value("peer_map_points", 0.0) * kBytesPerMapPoint / (desc_b + sphere_b));
+    }
     for (const auto& p : ids)
       for (const auto& m : merges)
         if (m["peer"] == p && m["status"] == "merged") {
           lat.push_back(m["latency_ms"].get<double>());
+          // The event (the peer's first message) to T12: descriptors + queue + spheres + compute.
+          if (m.contains("breakdown_ms"))
+            event.push_back(m["breakdown_ms"].value("descriptors", 0.0) + m["latency_ms"].get<double>());
           if (m.contains("breakdown_ms"))
             for (const char* ph : phases) phase_ms[ph].push_back(m["breakdown_ms"].value(ph, 0.0));
           break;
         }
     std::sort(lat.begin(), lat.end());
+    std::sort(event.begin(), event.end());
+    std::sort(merge_kib.begin(), merge_kib.end());
+    std::sort(map_ratio.begin(), map_ratio.end());
+    state.counters["bytes_per_merge_median_kib"] = merge_kib.empty() ? 0.0 : merge_kib[merge_kib.size() / 2];
+    state.counters["bytes_per_merge_max_kib"] = merge_kib.empty() ? 0.0 : merge_kib.back();
+    state.counters["peer_map_over_merge_min"] = map_ratio.empty() ? 0.0 : map_ratio.front();
+    state.counters["event_to_t12_median_ms"] = event.empty() ? 0.0 : event[event.size() / 2];
     for (auto& [ph, v] : phase_ms) {
       std::sort(v.begin(), v.end());
       state.counters[ph + std::string("_median_ms")] = v.empty() ? 0.0 : v[v.size() / 2];
@@ -226,7 +261,8 @@ void BM_TenPeersOneDaemon(benchmark::State& state) {
 
 }  // namespace
 
-// Arg 2: the three-daemon swarm of issue 12's event-to-T12 figure; 10: issue 9's ten peers.
-BENCHMARK(BM_TenPeersOneDaemon)->Arg(2)->Arg(10)->Iterations(1)->UseManualTime()->Unit(benchmark::kSecond);
+// Arg 2: the three-daemon swarm of issue 12's event-to-T12 figure; 5: the six-daemon one
+// (more peers than merge workers: the queue); 10: issue 9's ten peers.
+BENCHMARK(BM_TenPeersOneDaemon)->Arg(2)->Arg(5)->Arg(10)->Iterations(1)->UseManualTime()->Unit(benchmark::kSecond);
 
 FRAME_BENCHMARK_MAIN()

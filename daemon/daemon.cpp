@@ -197,6 +197,11 @@ struct Daemon::Impl {
   // for bookkeeping (never across a merge, a sphere cut or a publish).
   mutable std::mutex mutex;
   std::condition_variable heartbeat_cv, merge_cv, persist_cv;
+  // The heartbeat thread's tick (liveness, periods), and what wakes it before the tick: a
+  // full descriptor batch to send, or a peer's descriptors that may make a merge due. Both
+  // waited for the tick, up to 50 ms each on the way from a keyframe to its merge.
+  static constexpr std::chrono::milliseconds kHeartbeatTick{50};
+  bool heartbeat_wanted = false;  // under `mutex`
   PeerTable peers;
   IdentityTable identity;
   std::string keyframe_source;  // the participant feeding frame/keyframes (first one heard)
@@ -379,6 +384,8 @@ struct Daemon::Impl {
       std::lock_guard<std::mutex> lock(mutex);
       if (b.robot_id == config.robot_id) return;  // another process with our id: reported by on_status
       hear_locked(MessageKind::descriptors, b.robot_id, from, Heard{b});
+      heartbeat_wanted = true;  // a merge may be due now
+      heartbeat_cv.notify_one();
     };
     h.on_submap_request = [this](const transport::SubmapRequest& r, const transport::Origin& from) {
       if (r.responder != config.robot_id) return;
@@ -504,6 +511,7 @@ struct Daemon::Impl {
     stats.keyframes = n_keyframes;
     stats.map_points = n_points;
     state_dirty = true;
+    heartbeat_wanted = true;  // a full batch goes out now, not at the next tick
     heartbeat_cv.notify_one();
   }
 
@@ -514,7 +522,8 @@ struct Daemon::Impl {
     while (running) {
       {
         std::unique_lock<std::mutex> lock(mutex);
-        heartbeat_cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return !running.load(); });
+        heartbeat_cv.wait_for(lock, kHeartbeatTick, [&] { return !running.load() || heartbeat_wanted; });
+        heartbeat_wanted = false;
         if (!running) break;
       }
       try {

@@ -2,7 +2,8 @@
 //
 //   keyframes (replay | frame/keyframes | add_keyframe) --> ingest thread:
 //       descriptor (DescriptorBackend) + voxel map + own descriptor list
-//   heartbeat thread (every 50 ms): Status heartbeat, DescriptorBatch when batch_size is
+//   heartbeat thread (every 50 ms, and at once for a full batch or a peer's descriptors):
+//       Status heartbeat, DescriptorBatch when batch_size is
 //       reached or the batch period passed, peer liveness, merge triggers, composition.
 //       Nothing heavy runs here, so a peer never sees this robot go silent under load.
 //   sphere thread (daemon/sphere_server.hpp): the peers' SubmapRequests, one bounded queue

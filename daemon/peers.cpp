@@ -219,8 +219,15 @@ std::vector<std::string> PeerTable::due_merges(size_t own_keyframes, double now)
     due.emplace_back(p.last_attempt, id);
   }
   std::sort(due.begin(), due.end());
+  // First merges first: while a peer without a merged result is merging or due, a merged
+  // peer's remerge waits (its trigger stands, so its latency counts the wait).
+  const bool first_merge_pending = std::any_of(peers_.begin(), peers_.end(), [&](const auto& e) {
+    const PeerInfo& p = e.second;
+    return p.state == PeerState::Active && !p.has_merged && (p.in_flight || !p.trigger.empty());
+  });
   std::vector<std::string> out;
-  for (auto& d : due) out.push_back(d.second);
+  for (auto& d : due)
+    if (!(first_merge_pending && peers_.at(d.second).has_merged)) out.push_back(d.second);
   return out;
 }
 

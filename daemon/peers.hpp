@@ -98,7 +98,10 @@ class PeerTable {
   // Peers silent for longer than the timeout become Lost.
   std::vector<PeerEvent> check_liveness(double now);
 
-  // The peers a merge is due with now, most-waiting first; sets trigger/trigger_time.
+  // The peers a merge is due with now, most-waiting first; sets trigger/trigger_time. A
+  // peer with a merged result is not due while one without is merging or due: its first T12
+  // is worth more than a better one, and the merges share the robot's cores (in the
+  // three-daemon swarm a remerge of the first peer ran beside the second's first merge).
   std::vector<std::string> due_merges(size_t own_keyframes, double now);
 
   PeerInfo* find(const std::string& robot_id);

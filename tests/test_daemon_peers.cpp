@@ -243,3 +243,39 @@ TEST(Results, Pose12RoundTrip) {
   EXPECT_LT(translation_error(T, from_pose12(to_pose12(T))), 1e-12);
   EXPECT_LT(rotation_error_deg(T, from_pose12(to_pose12(T))), 1e-9);
 }
+
+TEST(PeerTable, FirstMergesGoBeforeRemerges) {
+  PeerPolicy p;
+  p.min_keyframes = 5;
+  p.remerge_growth = 0.5;
+  auto t = table(p);
+  t.on_descriptors(batch("b", 0, 10), 10, 0.0);
+  PeerInfo* b = t.find("b");
+  b->merges = 1;
+  b->last_attempt = 0.0;
+  b->merged_own_keyframes = 10;
+  b->merged_peer_keyframes = 10;
+  b->has_merged = true;
+  t.on_descriptors(batch("c", 0, 10), 10, 1.0);
+  // b grew by 50 % (a remerge), c was never merged with: only c's first merge starts.
+  t.on_descriptors(batch("b", 10, 5), 10, 1.0);
+  auto due = t.due_merges(10, 2.0);
+  ASSERT_EQ(due.size(), 1u);
+  EXPECT_EQ(due[0], "c");
+  PeerInfo* c = t.find("c");
+  c->in_flight = true;
+  EXPECT_TRUE(t.due_merges(10, 2.5).empty()) << "b's remerge started beside c's first merge";
+  EXPECT_EQ(b->trigger, "growth") << "b's trigger stands while it waits";
+  EXPECT_DOUBLE_EQ(b->trigger_time, 2.0);
+  // c's merge ends without a merged result: b's remerge is due, c is not (nothing grew).
+  c->in_flight = false;
+  c->merges = 1;
+  c->last_attempt = 3.0;
+  c->merged_own_keyframes = 10;
+  c->merged_peer_keyframes = 10;
+  c->trigger.clear();
+  due = t.due_merges(10, 3.0);
+  ASSERT_EQ(due.size(), 1u);
+  EXPECT_EQ(due[0], "b");
+  EXPECT_DOUBLE_EQ(b->trigger_time, 2.0) << "its latency counts the wait";
+}
