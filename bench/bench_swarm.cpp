@@ -219,7 +219,8 @@ void BM_TenPeersOneDaemon(benchmark::State& state) {
                    (desc_b + sphere_b) / 1024, desc_b / 1024, sphere_b / 1024,
                    m.value("peer_map_points", 0.0) * kBytesPerMapPoint / 1024);
       merge_kib.push_back((desc_b + sphere_b) / 1024);
-      if (desc_b + sphere_b > 0) map_ratio.push_back(m.value("peer_map_points", 0.0) * kBytesPerMapPoint / (desc_b + sphere_b));
+      // The peer's map size is its last Status's (none yet at a first merge: not counted).
+      if (desc_b + sphere_b > 0 && m.value("peer_map_points", 0.0) > 0) map_ratio.push_back(m.value("peer_map_points", 0.0) * kBytesPerMapPoint / (desc_b + sphere_b));
     }
     for (const auto& p : ids)
       for (const auto& m : merges)
