@@ -198,8 +198,8 @@ struct Daemon::Impl {
   mutable std::mutex mutex;
   std::condition_variable heartbeat_cv, merge_cv, persist_cv;
   // The heartbeat thread's tick (liveness, periods), and what wakes it before the tick: a
-  // full descriptor batch to send, or a peer's descriptors that may make a merge due. Both
-  // waited for the tick, up to 50 ms each on the way from a keyframe to its merge.
+  // new own keyframe (a full batch to send, a merge due) or a peer's descriptors (a merge
+  // due). Both waited for the tick, up to 50 ms each on the way from a keyframe to its merge.
   static constexpr std::chrono::milliseconds kHeartbeatTick{50};
   bool heartbeat_wanted = false;  // under `mutex`
   PeerTable peers;
@@ -511,7 +511,7 @@ struct Daemon::Impl {
     stats.keyframes = n_keyframes;
     stats.map_points = n_points;
     state_dirty = true;
-    heartbeat_wanted = true;  // a full batch goes out now, not at the next tick
+    heartbeat_wanted = true;  // a full batch, or a merge this keyframe makes due, goes now, not at the next tick
     heartbeat_cv.notify_one();
   }
 
