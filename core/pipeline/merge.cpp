@@ -203,6 +203,7 @@ std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& c
     spdlog::debug("candidate {}: yaw peak {:.1f} deg, offset search {:.2f}", c, st.yaw.yaw_rad * 180 / M_PI,
                   st.coarse.score);
     if (st.coarse.score < kGicpCoarseFraction * best_coarse) continue;
+    if (s.cancel_requested()) return std::nullopt;  // merge_maps() reports it
     Hypothesis h;
     fit(os, ps, st.coarse.T_target_source, config.gicp, h);
     h.yaw_deg = st.yaw.yaw_rad * 180.0 / M_PI;
