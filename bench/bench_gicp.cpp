@@ -62,6 +62,13 @@ Pose run_frame(const Pair& p, const frame::GicpConfig& c) {
   return frame::align_gicp(p.target, p.source, Pose::Identity(), c).T_target_source;
 }
 
+// The same with the covariances from voxel moments (what the merge's refinement uses).
+Pose run_frame_moments(const Pair& p, const frame::GicpConfig& c) {
+  const auto t = frame::prepare_gicp_cloud_from_moments(p.target, kVoxel, c);
+  const auto s = frame::prepare_gicp_cloud_from_moments(p.source, kVoxel, c);
+  return frame::align_gicp(*t, *s, Pose::Identity(), c).T_target_source;
+}
+
 bool have_kitti(benchmark::State& state) {
   if (std::filesystem::exists(data_dir() + "/kitti00/pairs.txt") && !kitti_pairs().empty()) return true;
   state.SkipWithError(("real data not found at " + data_dir() +
@@ -78,14 +85,15 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 void BM_GicpVsPcl(benchmark::State& state) {
   if (!have_kitti(state)) return;
   const Pair& p = kitti_pairs().at(static_cast<size_t>(state.range(0)));
-  state.SetLabel(p.name);
+  state.SetLabel(p.name + (state.range(1) == 1 ? " moments" : " knn"));
   const frame::GicpConfig c = gicp_config();
   const auto target = frame::baseline::to_pcl(p.target), source = frame::baseline::to_pcl(p.source);
   double frame_ms = 0, pcl_ms = 0;
   Pose T_frame, T_pcl;
+  const bool moments = state.range(1) == 1;
   for (auto _ : state) {
     auto t0 = std::chrono::steady_clock::now();
-    T_frame = run_frame(p, c);
+    T_frame = moments ? run_frame_moments(p, c) : run_frame(p, c);
     frame_ms += ms_since(t0);
     t0 = std::chrono::steady_clock::now();
     T_pcl = frame::baseline::pcl_gicp(target, source, c);
@@ -103,7 +111,9 @@ void BM_GicpVsPcl(benchmark::State& state) {
   state.counters["frame_r_deg"] = frame::rotation_error_deg(p.truth, T_frame);
   state.counters["pcl_r_deg"] = frame::rotation_error_deg(p.truth, T_pcl);
 }
-BENCHMARK(BM_GicpVsPcl)->DenseRange(0, 4)->Iterations(3)->Unit(benchmark::kMillisecond);
+// Arg 1: this GICP's covariances from the k nearest neighbours (0, as PCL's) or from voxel
+// moments (1).
+BENCHMARK(BM_GicpVsPcl)->ArgsProduct({{0, 1, 2, 3, 4}, {0, 1}})->Iterations(3)->Unit(benchmark::kMillisecond);
 
 // This GICP alone (prepare both clouds + align), for the framework's own statistics.
 void BM_FrameGicp(benchmark::State& state) {

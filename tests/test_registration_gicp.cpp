@@ -161,6 +161,58 @@ TEST(RegistrationGicp, WithinRadiusMatchesAScan) {
   }
 }
 
+// knn_within gives knn's answer whenever its bound holds (the neighbours of the previous
+// point, as the covariances use it), and also when it does not (it falls back).
+TEST(RegistrationGicp, KnnWithinMatchesKnn) {
+  const Cloud points = room(9);
+  const frame::KdTree tree(points);
+  const size_t k = 20;
+  std::vector<uint32_t> a(k), b(k);
+  std::vector<float> da(k), db(k);
+  size_t bounded = 0;
+  for (size_t i = 1; i < points.size(); ++i) {
+    ASSERT_EQ(frame::knn(tree, points[i - 1], k, a.data(), da.data()), k);
+    float bound = 0.0f;
+    for (size_t j = 0; j < k; ++j) bound = std::max(bound, (points[a[j]] - points[i]).squaredNorm());
+    // Every fourth query gets a bound too tight to hold.
+    if (i % 4 == 0) bound *= 0.25f; else ++bounded;
+    ASSERT_EQ(frame::knn_within(tree, points[i], k, 1.0001f * bound + 1e-10f, b.data(), db.data()), k);
+    ASSERT_EQ(frame::knn(tree, points[i], k, a.data(), da.data()), k);
+    for (size_t j = 0; j < k; ++j) ASSERT_FLOAT_EQ(db[j], da[j]) << "point " << i << " rank " << j;
+  }
+  EXPECT_GT(bounded, points.size() / 2);
+}
+
+// Covariances from voxel moments see the same planes as the k nearest neighbours: on a
+// room of walls, floor and pillars, the normal (the eps eigenvector) of most points
+// agrees with the kNN one (those near an edge or a corner see the other surface in
+// one and not the other), and the eigenvalues are (eps, 1, 1).
+TEST(RegistrationGicp, MomentCovariancesAgreeWithKnnNormals) {
+  const Cloud points = room(10);  // downsampled to 0.2 m
+  const frame::KdTree tree(points);
+  const frame::Covariances knn = frame::estimate_covariances(points, tree, 20, 1e-3, 0);
+  const frame::Covariances mom = frame::estimate_covariances_from_moments(points, 0.2, 20, 1e-3);
+  ASSERT_EQ(mom.size(), points.size());
+  size_t agree = 0;
+  for (size_t i = 0; i < points.size(); ++i) {
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> ek(knn[i]), em(mom[i]);
+    ASSERT_NEAR(em.eigenvalues()(0), 1e-3, 1e-4) << "point " << i;
+    ASSERT_NEAR(em.eigenvalues()(2), 1.0, 1e-4) << "point " << i;
+    if (std::abs(ek.eigenvectors().col(0).dot(em.eigenvectors().col(0))) > std::cos(10.0 * M_PI / 180.0)) ++agree;
+  }
+  RecordProperty("normals_within_10deg", std::to_string(static_cast<double>(agree) / points.size()));
+  EXPECT_GT(agree, 0.75 * points.size());  // 0.79 measured: points near edges and corners differ
+  // And GICP on them recovers a known transform as well as with the kNN ones.
+  const Pose truth = make_pose(1.0, -2.0, 6.0, {0.5, -0.3, 0.1});
+  const frame::GicpConfig config;
+  const auto t = frame::prepare_gicp_cloud_from_moments(room(1), 0.2, config);
+  const auto s = frame::prepare_gicp_cloud_from_moments(transformed(room(2), truth.inverse()), 0.2, config);
+  const frame::GicpResult r = frame::align_gicp(*t, *s, Pose::Identity(), config);
+  EXPECT_TRUE(r.converged);
+  EXPECT_LT(frame::translation_error(truth, r.T_target_source), 0.01);
+  EXPECT_LT(frame::rotation_error_deg(truth, r.T_target_source), 0.1);
+}
+
 TEST(RegistrationGicp, MinEigenvalueIsSmallInAStraightCorridor) {
   const frame::GicpConfig config;
   const Pose small = make_pose(0.0, 0.0, 1.0, {0.05, 0.05, 0.0});

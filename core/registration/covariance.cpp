@@ -6,6 +6,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
 
 namespace frame {
 
@@ -23,6 +24,10 @@ Eigen::Matrix3f regularized_covariance(const Cloud& points, const uint32_t* neig
     C.noalias() += d * d.transpose();
   }
   C /= static_cast<double>(n);
+  return regularize(C, plane_eps);
+}
+
+Eigen::Matrix3f regularize(const Eigen::Matrix3d& C, double plane_eps) {
   // The closed form is several times faster than the iterative solver and accurate enough:
   // only the eigenvectors are kept, and the normal's eigenvalue is well separated on a plane.
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
@@ -31,6 +36,15 @@ Eigen::Matrix3f regularized_covariance(const Cloud& points, const uint32_t* neig
   const Eigen::Matrix3d& V = eig.eigenvectors();
   return (V * values.asDiagonal() * V.transpose()).cast<float>();
 }
+
+namespace {
+
+// The bound is widened a little: float rounding must not exclude the k-th neighbour (the
+// search admits distances strictly below the bound). A wider bound only prunes less.
+constexpr float kBoundSlack = 1.0f + 1e-4f;
+constexpr float kBoundFloor = 1e-10f;  // m^2: duplicates (bound 0) still find themselves
+
+}  // namespace
 
 Covariances estimate_covariances(const Cloud& points, const KdTree& tree, int k, double plane_eps,
                                  int threads) {
@@ -45,12 +59,100 @@ Covariances estimate_covariances(const Cloud& points, const KdTree& tree, int k,
     // Points are visited in the tree's leaf order: consecutive queries then walk the same
     // branches and leaves, which stay in cache.
     const auto& order = tree.index.vAcc;
+    // The previous query's neighbours bound this one's k-th distance: all k of them lie
+    // within their farthest distance from this point.
+    size_t prev = 0;
 #pragma omp for schedule(static)
     for (int64_t o = 0; o < static_cast<int64_t>(order.size()); ++o) {
       const uint32_t i = order[o];
-      const size_t n = knn(tree, points[i], kk, idx.data(), d2.data());
+      const Eigen::Vector3f& q = points[i];
+      size_t n;
+      if (prev == kk) {
+        float bound = 0.0f;
+        for (size_t j = 0; j < kk; ++j) bound = std::max(bound, (points[idx[j]] - q).squaredNorm());
+        n = knn_within(tree, q, kk, kBoundSlack * bound + kBoundFloor, idx.data(), d2.data());
+      } else {
+        n = knn(tree, q, kk, idx.data(), d2.data());
+      }
+      prev = n;
       covs[i] = regularized_covariance(points, idx.data(), n, plane_eps);
     }
+  }
+  return covs;
+}
+
+namespace {
+
+// Cell coordinates packed in 64 bits, 21 bits an axis, z lowest: the three cells of a column
+// (x, y, z - 1 .. z + 1) are consecutive keys. Coordinates are relative to the cloud's first
+// point, so they stay far from the 21-bit wrap.
+constexpr int64_t kCellBias = 1 << 20;
+inline uint64_t cell_key(int64_t x, int64_t y, int64_t z) {
+  return (static_cast<uint64_t>((x + kCellBias) & 0x1FFFFF) << 42) |
+         (static_cast<uint64_t>((y + kCellBias) & 0x1FFFFF) << 21) | static_cast<uint64_t>((z + kCellBias) & 0x1FFFFF);
+}
+
+struct Moments {
+  double n = 0.0;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();  // sum of p p^T, p relative to the origin
+  Moments& operator+=(const Moments& o) {
+    n += o.n, sum += o.sum, outer += o.outer;
+    return *this;
+  }
+};
+
+}  // namespace
+
+Covariances estimate_covariances_from_moments(const Cloud& points, double voxel_m, int k, double plane_eps) {
+  Covariances covs(points.size(), Eigen::Matrix3f::Identity());
+  if (points.empty() || !(voxel_m > 0.0)) return covs;
+  const double inv = 1.0 / (voxel_m * moment_cell_voxels(k));
+  // Relative to one point of the cloud: one-pass sums at map coordinates of hundreds of
+  // metres would lose the normal's small eigenvalue to cancellation.
+  const auto finite = std::find_if(points.begin(), points.end(), [](const Eigen::Vector3f& p) { return p.allFinite(); });
+  if (finite == points.end()) return covs;
+  const Eigen::Vector3d origin = finite->cast<double>();
+  struct Binned { uint64_t key; uint32_t point; std::array<int64_t, 3> cell; };
+  std::vector<Binned> bins;
+  bins.reserve(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    const Eigen::Vector3d p = (points[i].cast<double>() - origin) * inv;
+    // Non-finite, or so far off that a neighbour cell would wrap: identity.
+    if (!(p.cwiseAbs().maxCoeff() < static_cast<double>(kCellBias - 2))) continue;
+    const std::array<int64_t, 3> c{static_cast<int64_t>(std::floor(p.x())), static_cast<int64_t>(std::floor(p.y())),
+                                   static_cast<int64_t>(std::floor(p.z()))};
+    bins.push_back({cell_key(c[0], c[1], c[2]), static_cast<uint32_t>(i), c});
+  }
+  std::sort(bins.begin(), bins.end(), [](const Binned& a, const Binned& b) { return a.key < b.key; });
+  // Cells: runs of one key, with their moments.
+  std::vector<uint64_t> keys;
+  std::vector<size_t> first;  // index into bins of each cell's first point
+  std::vector<Moments> moments;
+  for (size_t b = 0; b < bins.size(); ++b) {
+    if (b == 0 || bins[b].key != bins[b - 1].key) {
+      keys.push_back(bins[b].key);
+      first.push_back(b);
+      moments.emplace_back();
+    }
+    const Eigen::Vector3d p = points[bins[b].point].cast<double>() - origin;
+    Moments& m = moments.back();
+    m.n += 1.0, m.sum += p, m.outer.noalias() += p * p.transpose();
+  }
+  first.push_back(bins.size());
+  for (size_t c = 0; c < keys.size(); ++c) {
+    const auto& at = bins[first[c]].cell;
+    Moments block;
+    for (int64_t dx = -1; dx <= 1; ++dx)
+      for (int64_t dy = -1; dy <= 1; ++dy) {
+        const uint64_t lo = cell_key(at[0] + dx, at[1] + dy, at[2] - 1), hi = cell_key(at[0] + dx, at[1] + dy, at[2] + 1);
+        for (auto it = std::lower_bound(keys.begin(), keys.end(), lo); it != keys.end() && *it <= hi; ++it)
+          block += moments[static_cast<size_t>(it - keys.begin())];
+      }
+    if (block.n < static_cast<double>(kMinCovarianceNeighbors)) continue;  // identity
+    const Eigen::Vector3d mean = block.sum / block.n;
+    const Eigen::Matrix3f C = regularize(block.outer / block.n - mean * mean.transpose(), plane_eps);
+    for (size_t b = first[c]; b < first[c + 1]; ++b) covs[bins[b].point] = C;
   }
   return covs;
 }

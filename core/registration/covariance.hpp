@@ -6,6 +6,8 @@
 #include "core/common/types.hpp"
 #include "core/registration/kdtree.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <vector>
 
 namespace frame {
@@ -20,8 +22,26 @@ constexpr size_t kMinCovarianceNeighbors = 5;
 Covariances estimate_covariances(const Cloud& points, const KdTree& tree, int k, double plane_eps,
                                  int threads);
 
+// Covariances from voxel moments, for a cloud downsampled to voxel_m (about one point a
+// voxel of a surface): the points are binned into cells of kMomentCellVoxels(k) voxels, each
+// cell keeps the count, sum and sum of outer products of its points, and every point of a
+// cell gets the regularised covariance of the 27 cells around it (about k points on a
+// plane, as the k nearest neighbours). Moments add, so a block is 27 sums instead of a
+// k nearest neighbour search a point: several times cheaper, and the same plane normals
+// wherever the surface is flat at the scale of the block. Not the merge's: points near an
+// edge or a corner get another normal than their kNN one, and the balm refinement lost
+// accuracy with it; bench_gicp compares both against PCL on the KITTI pairs.
+Covariances estimate_covariances_from_moments(const Cloud& points, double voxel_m, int k, double plane_eps);
+
+// The cell edge, in voxels, whose 3 x 3 block of a plane holds about k points:
+// 9 (edge / voxel)^2 = k.
+inline double moment_cell_voxels(int k) { return std::sqrt(static_cast<double>(std::max(k, 1)) / 9.0); }
+
 // One point's regularised covariance from its neighbours (exposed for tests).
 Eigen::Matrix3f regularized_covariance(const Cloud& points, const uint32_t* neighbors, size_t n,
                                        double plane_eps);
+
+// A covariance's eigenvalues replaced by (eps, 1, 1), its eigenvectors kept.
+Eigen::Matrix3f regularize(const Eigen::Matrix3d& C, double plane_eps);
 
 }  // namespace frame

@@ -22,14 +22,29 @@ struct GicpCloud {
 
 void GicpCloudDeleter::operator()(GicpCloud* c) const { delete c; }
 
-GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config) {
+namespace {
+
+GicpCloudPtr finite_points_and_tree(const Cloud& points) {
   GicpCloudPtr c(new GicpCloud);
   c->points.reserve(points.size());
   for (const auto& p : points)
     if (p.allFinite()) c->points.push_back(p);
   c->tree = std::make_unique<KdTree>(c->points);
+  return c;
+}
+
+}  // namespace
+
+GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config) {
+  GicpCloudPtr c = finite_points_and_tree(points);
   c->covs = estimate_covariances(c->points, *c->tree, config.k_neighbors, config.plane_eps,
                                  config.threads);
+  return c;
+}
+
+GicpCloudPtr prepare_gicp_cloud_from_moments(const Cloud& points, double voxel_m, const GicpConfig& config) {
+  GicpCloudPtr c = finite_points_and_tree(points);
+  c->covs = estimate_covariances_from_moments(c->points, voxel_m, config.k_neighbors, config.plane_eps);
   return c;
 }
 

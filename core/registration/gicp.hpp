@@ -28,6 +28,9 @@ using GicpCloudPtr = std::unique_ptr<GicpCloud, GicpCloudDeleter>;
 
 // Non-finite points are dropped. Uses config.k_neighbors, plane_eps and threads.
 GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config);
+// The same with the covariances from voxel moments (estimate_covariances_from_moments), for
+// a cloud downsampled to voxel_m: no k nearest neighbour search.
+GicpCloudPtr prepare_gicp_cloud_from_moments(const Cloud& points, double voxel_m, const GicpConfig& config);
 size_t gicp_cloud_size(const GicpCloud& cloud);
 
 struct GicpResult {

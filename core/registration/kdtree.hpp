@@ -69,6 +69,20 @@ inline size_t knn(const KdTree& tree, const Eigen::Vector3f& q, size_t k, uint32
   return tree.index.knnSearch(q.data(), k, indices, sq_dists);
 }
 
+// The k nearest points of q when all k are known to lie closer than sqrt(bound_sq) (e.g. the
+// k neighbours of a nearby point are all within that distance): the search prunes against
+// the bound from its first leaf instead of against infinity until k points are found. Same
+// answer as knn() when the bound holds; falls back to knn() when it did not (fewer found).
+inline size_t knn_within(const KdTree& tree, const Eigen::Vector3f& q, size_t k, float bound_sq, uint32_t* indices,
+                         float* sq_dists) {
+  nanoflann::KNNResultSet<float, uint32_t> result(k);
+  result.init(indices, sq_dists);
+  if (k > 0) sq_dists[k - 1] = bound_sq;  // worstDist() until k are found
+  tree.index.findNeighbors(result, q.data(), nanoflann::SearchParams(32, 0.0f, true));
+  if (result.size() == k) return k;
+  return knn(tree, q, k, indices, sq_dists);
+}
+
 // Result set collecting the index of every point closer than sqrt(max_sq_dist).
 struct AllWithin {
   AllWithin(float max_sq_dist, std::vector<uint32_t>& out) : sq_dist(max_sq_dist), found(out) {}
