@@ -178,7 +178,7 @@ inline bool& diagnose() {
 }
 
 inline void print_case(const GroupResult& g, const CaseResult& c) {
-  if (diagnose() && !c.right)
+  if (diagnose() && (!c.right || c.status == MergeStatus::Merged))  // a right merge: what carried it
     for (const std::string& h : c.hypotheses) std::printf("    %s\n", h.c_str());
   if (c.status == MergeStatus::Merged)
     std::printf("  %s %s: T_e %.3f m R_e %.2f deg (allowed %.2f m / %.2f deg)%s%s\n", g.name.c_str(),
@@ -233,15 +233,15 @@ inline void classify_failure(CaseResult& c, const MergeOutcome& m, const Pose& t
 // wrong-merge bounds.
 inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, double allow_t, double allow_r) {
   for (const Hypothesis& h : m.hypotheses) {
-    char buf[320];
+    char buf[400];
     std::snprintf(buf, sizeof buf,
                   "%s own %d peer %d d_q %.3f yaw %.1f: T_e %.2f m R_e %.2f deg, rmse %.3f inl %.2f surf %.3f eig %.2f "
-                  "path %zu/%zu pts %zu/%zu %s",
+                  "path %zu/%zu pts %zu/%zu la %.2f %s",
                   h.confirmation ? "confirm" : "cand", h.own_keyframe, h.peer_keyframe, h.descriptor_distance,
                   h.yaw_deg, translation_error(truth, h.T_own_peer), rotation_error_deg(truth, h.T_own_peer),
                   h.quality.rmse_m, h.quality.common_inlier_ratio, h.quality.surface_rms_m, h.quality.min_eigenvalue,
                   h.quality.path_collisions, h.quality.path_samples, h.own_points, h.peer_points,
-                  h.passes() ? "pass" : failed_checks(h.verdict).c_str());
+                  h.look_alike.applied ? h.look_alike.value : -1.0, h.passes() ? "pass" : failed_checks(h.verdict).c_str());
     c.hypotheses.push_back(buf);
     if (!h.confirmation && (truth * h.peer_position - h.own_position).norm() <= kPlaceM) c.place_found = true;
   }
@@ -484,6 +484,16 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
       allow_r += rotation_error_deg(truth, local);
     }
     judge(cr, m, truth, allow_t, allow_r);
+    if (c.drift > 0)  // the diagnosis lines: each fit against the local truth at its own keyframes
+      for (size_t k = 0; k < m.hypotheses.size() && k < cr.hypotheses.size(); ++k) {
+        const Hypothesis& h = m.hypotheses[k];
+        const Pose local = local_truth(s, 0, h.own_keyframe, 1, h.peer_keyframe);
+        const Eigen::Vector3d at = h.peer_position;
+        char buf[96];
+        std::snprintf(buf, sizeof buf, ", local %.2f m / %.2f deg%s", (local * at - h.T_own_peer * at).norm(),
+                      rotation_error_deg(local, h.T_own_peer), static_cast<int>(k) == m.decision.accepted ? " ACCEPTED" : "");
+        cr.hypotheses[k] += buf;
+      }
     if (m.status == MergeStatus::Merged && c.drift > 0) {
       const Pose local = local_truth(s, 0, m.match.own_keyframe, 1, m.match.peer_keyframe);
       const Eigen::Vector3d at = s.robots[1].poses[m.match.peer_keyframe].translation();

@@ -54,6 +54,7 @@ nlohmann::json decision_json(const Decision& d) {
   if (d.best >= 0)
     j["bend"] = {{"translation_m", number(d.bend.translation_m)}, {"rotation_deg", number(d.bend.rotation_deg)},
                  {"over_m", number(d.bend.over_m)}, {"surface_m", number(d.bend.surface_m)}};
+  j["independence"] = to_string(d.independence);
   j["rules"] = nlohmann::json::array();
   for (const RuleResult* r : {&d.rival_rule, &d.support_rule, &d.look_alike})
     if (r->applied) j["rules"].push_back(rule_json(*r));

@@ -223,6 +223,42 @@ TEST(Verify, LookAlikeGateIsARuleWithValueAndLimit) {
   EXPECT_TRUE(decide(hs, c).look_alike.applied);
 }
 
+// The corridor grid (seed 72500, robot3 <- robot1[0,20)) published a 180 deg flip 171 m
+// off: peer keyframes 1 and 2 fitted to own keyframes 26 and 31, whose own place repeats
+// along the lattice. One stretch of the peer map fitted to two own look-alikes is one opinion.
+TEST(Verify, OnePeerStretchOnTwoOwnLookAlikesIsOneOpinion) {
+  const VerifyConfig c;
+  auto hs = checked({hyp(0, 0, 5.0), hyp(1, 0, 5.05)}, c);
+  hs[1].own_position.x() = 8.0;         // another own sphere, 8 m away
+  hs[1].peer_position.y() = 1.0;        // the peer's next keyframe, 1 m on
+  const Decision plain = decide(hs, c);
+  EXPECT_EQ(plain.outcome, Outcome::accepted) << "own spheres 8 m apart: two opinions when the place is unique";
+  EXPECT_EQ(plain.independence, Independence::either_map);
+  for (auto& h : hs) h.look_alike = look_alike_gate(0.2, c);  // the own map repeats the place
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::unconfirmed) << describe(d);
+  EXPECT_EQ(d.accepted, -1);
+  EXPECT_EQ(d.independence, Independence::peer_map);
+  ASSERT_EQ(d.supporters.size(), 2u);
+  EXPECT_FALSE(d.supporters[1].independent);
+  // A second peer stretch, independent_m away, is a second opinion again.
+  hs[1].peer_position.y() = 1.0 + c.independent_m;
+  EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted);
+}
+
+// A rival is counted the loose way: a stricter count of the winner's group never makes
+// the rival look weaker than it is.
+TEST(Verify, RivalsAreCountedInEitherMap) {
+  const VerifyConfig c;
+  auto hs = checked({hyp(0, 0, 5.0, 0.9), hyp(1, 30, 5.05, 0.9), hyp(2, 60, 5.1, 0.9), hyp(3, 90, 12.0, 0.5),
+                     hyp(4, 90, 12.05, 0.5)}, c);
+  hs[4].own_position.x() = 100.0;        // the rival: one peer stretch, two own spheres
+  for (auto& h : hs) h.look_alike = look_alike_gate(0.2, c);
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.rivals, 2) << describe(d);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous) << "3 vs 2 is not more than twice";
+}
+
 // A robot does not drive through walls: the peer path under T12 must keep clear of own points.
 TEST(FreeSpace, PeerPathThroughOwnWallsIsCounted) {
   // Own map: a corridor along x, walls at y = +-1.5 (0.1 m grid), 20 m long.

@@ -282,6 +282,11 @@ double look_alike_distance(const PlaceIndex& index, const std::vector<KeyframeDe
   return std::numeric_limits<double>::infinity();
 }
 
+// The look-alike gate at a candidate's own place.
+RuleResult own_look_alike(const Session& s, const Candidate& cand) {
+  return look_alike_gate(look_alike_distance(s.index, s.own.keyframes, cand.own, s.config.sphere.r), s.config.verify);
+}
+
 // Fits the peer sphere of a confirmation site from h's T12, on the peer points that h's
 // own sphere did not hold: the check is then on new data only, and a look-alike place
 // that fitted once has to fit again where it predicts the map to continue.
@@ -326,8 +331,7 @@ std::optional<Hypothesis> confirm_at(Session& s, const Hypothesis& h, int peer_i
 // matched place (the look-alike gate), only independent candidates confirm.
 Decision confirm_lead(Session& s, const std::vector<Candidate>& candidates, Decision d) {
   Hypothesis& lead = s.hypotheses[d.best];
-  lead.look_alike = look_alike_gate(
-      look_alike_distance(s.index, s.own.keyframes, candidates[lead.candidate].own, s.config.sphere.r), s.config.verify);
+  if (!lead.look_alike.applied) lead.look_alike = own_look_alike(s, candidates[lead.candidate]);
   if (!lead.look_alike.passed) {
     spdlog::debug("candidate {}: own place has a look-alike (q distance {:.3f}): no predicted confirmation",
                   lead.candidate, lead.look_alike.value);
@@ -476,7 +480,10 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   std::set<int> confirmed;  // candidates whose predicted spheres were tried
   const int n_refine = std::min<int>(config.verify.max_refined, static_cast<int>(candidates.size()));
   for (int c = 0; c < n_refine && !settled(d, config.verify); ++c) {
-    if (auto h = refine_candidate(s, c, candidates[c])) s.hypotheses.push_back(std::move(*h));  // fit, judge
+    if (auto h = refine_candidate(s, c, candidates[c])) {                                        // fit, judge
+      h->look_alike = own_look_alike(s, candidates[c]);  // decides how its support is counted
+      s.hypotheses.push_back(std::move(*h));
+    }
     d = decide(s.hypotheses, config.verify);                                                      // decide
     if (wants_confirmation(d, config.verify) && confirmed.insert(s.hypotheses[d.best].candidate).second)
       d = confirm_lead(s, candidates, d);                                  // fit, judge, decide where it predicts

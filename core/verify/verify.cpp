@@ -96,17 +96,20 @@ RuleResult look_alike_gate(double look_alike_q, const VerifyConfig& c) {
 
 namespace {
 
-bool independent(const Hypothesis& a, const Hypothesis& b, double m) {
-  return (a.own_position - b.own_position).norm() > m || (a.peer_position - b.peer_position).norm() > m;
+bool independent(const Hypothesis& a, const Hypothesis& b, double m, Independence rule) {
+  const bool peer = (a.peer_position - b.peer_position).norm() > m;
+  if (rule == Independence::peer_map) return peer;
+  return peer || (a.own_position - b.own_position).norm() > m;
 }
 
 // Hypotheses of a group that are mutually independent (greedy, best first): agreement
 // between two candidates that cut the same two spheres is no second opinion.
-std::vector<bool> independent_members(const std::vector<const Hypothesis*>& group, double m) {
+std::vector<bool> independent_members(const std::vector<const Hypothesis*>& group, double m, Independence rule) {
   std::vector<const Hypothesis*> kept;
   std::vector<bool> out;
   for (const Hypothesis* h : group) {
-    const bool ind = std::all_of(kept.begin(), kept.end(), [&](const Hypothesis* k) { return independent(*h, *k, m); });
+    const bool ind =
+        std::all_of(kept.begin(), kept.end(), [&](const Hypothesis* k) { return independent(*h, *k, m, rule); });
     if (ind) kept.push_back(h);
     out.push_back(ind);
   }
@@ -115,7 +118,17 @@ std::vector<bool> independent_members(const std::vector<const Hypothesis*>& grou
 
 int count(const std::vector<bool>& v) { return static_cast<int>(std::count(v.begin(), v.end(), true)); }
 
+// A group's lead: its best hypothesis that is a candidate (a confirmation only backs one).
+const Hypothesis* lead_of(const std::vector<const Hypothesis*>& group) {
+  const auto it = std::find_if(group.begin(), group.end(), [](const Hypothesis* h) { return !h->confirmation; });
+  return it == group.end() ? nullptr : *it;
+}
+
 }  // namespace
+
+Independence independence_for(const Hypothesis& lead) {
+  return lead.look_alike.applied && !lead.look_alike.passed ? Independence::peer_map : Independence::either_map;
+}
 
 Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c) {
   Decision d;
@@ -145,15 +158,20 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     if (g == groups.end()) groups.push_back({h});
     else g->push_back(h);
   }
+  // Each group counted as its lead's independence says; a rival is counted the loose way
+  // (either map), so that a stricter count never makes a rival look weaker than it is.
   std::vector<std::vector<bool>> members(groups.size());
   std::vector<int> evidence(groups.size());
+  std::vector<Independence> rule(groups.size(), Independence::either_map);
   for (size_t i = 0; i < groups.size(); ++i) {
-    members[i] = independent_members(groups[i], c.independent_m);
+    if (const Hypothesis* l = lead_of(groups[i])) rule[i] = independence_for(*l);
+    members[i] = independent_members(groups[i], c.independent_m, rule[i]);
     evidence[i] = count(members[i]);
   }
   const size_t top = static_cast<size_t>(std::max_element(evidence.begin(), evidence.end()) - evidence.begin());
   for (size_t i = 0; i < groups.size(); ++i)
-    if (i != top) d.rivals = std::max(d.rivals, evidence[i]);
+    if (i != top) d.rivals = std::max(d.rivals, count(independent_members(groups[i], c.independent_m, Independence::either_map)));
+  d.independence = rule[top];
   d.groups = static_cast<int>(groups.size());
 
   // The transform published is a candidate's: a confirmation only backs one. The lead
@@ -216,6 +234,8 @@ const char* to_string(Check c) {
   }
   return "?";
 }
+
+const char* to_string(Independence i) { return i == Independence::peer_map ? "peer_map" : "either_map"; }
 
 const char* to_string(Bound b) { return b == Bound::at_most ? "at_most" : "at_least"; }
 

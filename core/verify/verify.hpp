@@ -222,6 +222,21 @@ enum class Outcome {
   unconfirmed,           // the support rule refused: too few independent hypotheses agree
 };
 
+// What makes two agreeing hypotheses two opinions rather than one. Different spheres in
+// either map, by default. Where the own map repeats the lead's place (its look-alike gate
+// fails), one stretch of the peer map fitted to two own spheres is one opinion: a peer
+// region that fits one look-alike fits the next as well (the corridor grid published a
+// 180 deg flip, 171 m off, on peer keyframes 1 and 2 fitted to own keyframes 26 and 31).
+// There only peer sites independent_m apart count: the peer map must continue as the own
+// map does around the place.
+enum class Independence {
+  either_map,  // own or peer sites more than independent_m apart
+  peer_map,    // peer sites more than independent_m apart (the own place has a look-alike)
+};
+// The independence a group of agreeing hypotheses is counted with: the lead's look-alike
+// gate decides (not applied = the own place was not checked: either_map).
+Independence independence_for(const Hypothesis& lead);
+
 struct Supporter {
   int hypothesis = -1;              // index into the hypotheses decided on
   int candidate = -1;
@@ -244,6 +259,7 @@ struct Decision {
   RuleResult support_rule{Rule::support};
   RuleResult rival_rule{Rule::rivals};
   RuleResult look_alike{Rule::look_alike};  // `best`'s, when the merge loop applied it
+  Independence independence = Independence::either_map;  // how `support` was counted
   Verdict verdict;                  // `best`'s verdict, else `closest`'s (else empty)
   Bend bend;                        // `best` against the other supporters (zero without `best`)
   bool merged() const { return outcome == Outcome::accepted; }
@@ -266,6 +282,7 @@ const char* to_string(Bound b);
 const char* to_string(Waiver w);
 const char* to_string(Rule r);
 const char* to_string(Outcome o);
+const char* to_string(Independence i);
 // One line for logs and test messages (the JSON is daemon/decision_json.hpp).
 std::string describe(const Decision& d);
 
