@@ -241,8 +241,12 @@ TEST(Verify, OnePeerStretchOnTwoOwnLookAlikesIsOneOpinion) {
   EXPECT_EQ(d.independence, Independence::peer_map);
   ASSERT_EQ(d.supporters.size(), 2u);
   EXPECT_FALSE(d.supporters[1].independent);
-  // A second peer stretch, independent_m away, is a second opinion again.
-  hs[1].peer_position.y() = 1.0 + c.independent_m;
+  // Peer keyframes 8 m apart still share most of their spheres (the self-similar
+  // corridors' 180 deg flip, case 82507); a second stretch look_alike_independent_m away is
+  // a second opinion again.
+  hs[1].peer_position.y() = 8.0;
+  EXPECT_EQ(decide(hs, c).outcome, Outcome::unconfirmed);
+  hs[1].peer_position.y() = 0.5 + c.look_alike_independent_m;
   EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted);
 }
 

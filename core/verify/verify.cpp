@@ -96,20 +96,21 @@ RuleResult look_alike_gate(double look_alike_q, const VerifyConfig& c) {
 
 namespace {
 
-bool independent(const Hypothesis& a, const Hypothesis& b, double m, Independence rule) {
-  const bool peer = (a.peer_position - b.peer_position).norm() > m;
-  if (rule == Independence::peer_map) return peer;
-  return peer || (a.own_position - b.own_position).norm() > m;
+bool independent(const Hypothesis& a, const Hypothesis& b, const VerifyConfig& c, Independence rule) {
+  const double peer = (a.peer_position - b.peer_position).norm();
+  if (rule == Independence::peer_map) return peer > c.look_alike_independent_m;
+  return peer > c.independent_m || (a.own_position - b.own_position).norm() > c.independent_m;
 }
 
 // Hypotheses of a group that are mutually independent (greedy, best first): agreement
 // between two candidates that cut the same two spheres is no second opinion.
-std::vector<bool> independent_members(const std::vector<const Hypothesis*>& group, double m, Independence rule) {
+std::vector<bool> independent_members(const std::vector<const Hypothesis*>& group, const VerifyConfig& c,
+                                      Independence rule) {
   std::vector<const Hypothesis*> kept;
   std::vector<bool> out;
   for (const Hypothesis* h : group) {
     const bool ind =
-        std::all_of(kept.begin(), kept.end(), [&](const Hypothesis* k) { return independent(*h, *k, m, rule); });
+        std::all_of(kept.begin(), kept.end(), [&](const Hypothesis* k) { return independent(*h, *k, c, rule); });
     if (ind) kept.push_back(h);
     out.push_back(ind);
   }
@@ -165,12 +166,12 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   std::vector<Independence> rule(groups.size(), Independence::either_map);
   for (size_t i = 0; i < groups.size(); ++i) {
     if (const Hypothesis* l = lead_of(groups[i])) rule[i] = independence_for(*l);
-    members[i] = independent_members(groups[i], c.independent_m, rule[i]);
+    members[i] = independent_members(groups[i], c, rule[i]);
     evidence[i] = count(members[i]);
   }
   const size_t top = static_cast<size_t>(std::max_element(evidence.begin(), evidence.end()) - evidence.begin());
   for (size_t i = 0; i < groups.size(); ++i)
-    if (i != top) d.rivals = std::max(d.rivals, count(independent_members(groups[i], c.independent_m, Independence::either_map)));
+    if (i != top) d.rivals = std::max(d.rivals, count(independent_members(groups[i], c, Independence::either_map)));
   d.independence = rule[top];
   d.groups = static_cast<int>(groups.size());
 

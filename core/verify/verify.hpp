@@ -52,6 +52,12 @@ struct VerifyConfig {
   double max_bend_deg = 2.0;
   double independent_m = 5.0;       // two candidates whose keyframes are this far apart, in
                                     // either map, see different spheres: independent evidence
+  // ... but where the own map repeats the lead's place (Independence::peer_map), only peer
+  // sites this far apart count: peer spheres (r 10 m) 5 m apart share 64 % of their volume,
+  // 10 m apart 31 %. Measured on the self-similar corridors (seed 20261215): a 180 deg flip
+  // (case 82507, 26 m and 90 m off) was carried by peer keyframes 8 m apart; the right
+  // merges' support came from peer keyframes 25 m apart (case 82500).
+  double look_alike_independent_m = 10.0;
   // A passing hypothesis that no independent candidate backs is checked where it predicts
   // overlap: on a peer keyframe >= independent_m away whose position it maps next to the
   // own trajectory, fitted from its T12 on the data that its own spheres did not hold.
@@ -227,11 +233,11 @@ enum class Outcome {
 // fails), one stretch of the peer map fitted to two own spheres is one opinion: a peer
 // region that fits one look-alike fits the next as well (the corridor grid published a
 // 180 deg flip, 171 m off, on peer keyframes 1 and 2 fitted to own keyframes 26 and 31).
-// There only peer sites independent_m apart count: the peer map must continue as the own
-// map does around the place.
+// There only peer sites look_alike_independent_m apart count: the peer map must continue as
+// the own map does around the place, beyond the stretch that one sphere holds.
 enum class Independence {
   either_map,  // own or peer sites more than independent_m apart
-  peer_map,    // peer sites more than independent_m apart (the own place has a look-alike)
+  peer_map,    // peer sites more than look_alike_independent_m apart (the own place has a look-alike)
 };
 // The independence a group of agreeing hypotheses is counted with: the lead's look-alike
 // gate decides (not applied = the own place was not checked: either_map).
