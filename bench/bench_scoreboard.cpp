@@ -28,7 +28,7 @@ std::string data_dir() {
 }
 
 int usage() {
-  std::cerr << "usage: bench_scoreboard [--cases N] [--seed S] [--groups g1,g2,...] [--quiet] [--diagnose]\n"
+  std::cerr << "usage: bench_scoreboard [--cases N] [--seed S] [--groups g1,g2,...] [--quiet] [--diagnose] [--look-alike-independence]\n"
                "groups: balm-same balm-own16 balm-peer16 balm-far drift-0.5% drift-1% gallery sweep-mine "
                "sweep-grid sweep-corridors\n";
   return 2;
@@ -38,6 +38,7 @@ int usage() {
 
 int main(int argc, char** argv) {
   int cases = 20;
+  MergeConfig config;
   uint64_t seed = 20261215;
   bool verbose = true;
   std::set<std::string> groups = {"balm-same", "balm-own16", "balm-peer16", "balm-far", "drift-0.5%", "drift-1%",
@@ -48,6 +49,7 @@ int main(int argc, char** argv) {
     else if (a == "--seed" && i + 1 < argc) seed = std::strtoull(argv[++i], nullptr, 10);
     else if (a == "--quiet") verbose = false;
     else if (a == "--diagnose") diagnose() = true;  // every fit of a case not merged right
+    else if (a == "--look-alike-independence") config.verify.look_alike_independence = true;  // opt-in rule, to measure it
     else if (a == "--groups" && i + 1 < argc) {
       groups.clear();
       std::stringstream ss(argv[++i]);
@@ -57,7 +59,6 @@ int main(int argc, char** argv) {
   if (cases < 1) return usage();
   std::printf("scoreboard: seed %llu, %d cases a group\n", static_cast<unsigned long long>(seed), cases);
   const auto backend = make_descriptor_backend({});
-  const MergeConfig config;
   std::vector<GroupResult> results;
   const auto t0 = std::chrono::steady_clock::now();
   auto done = [&](GroupResult g) {

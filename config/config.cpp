@@ -344,6 +344,7 @@ void visit_merge(V& v, C& m) {
   v.field("max_bend_deg", m.verify.max_bend_deg, non_negative());
   v.field("independent_m", m.verify.independent_m, non_negative());
   v.field("look_alike_independent_m", m.verify.look_alike_independent_m, non_negative());
+  v.field("look_alike_independence", m.verify.look_alike_independence);
   v.field("confirmations", m.verify.confirmations, int_range(0, 16));
   v.field("confirm_lead_eigenvalue", m.verify.confirm_lead_eigenvalue, non_negative());
   v.field("confirm_lead_inlier_ratio", m.verify.confirm_lead_inlier_ratio, in_range(0, 1));

@@ -135,6 +135,7 @@ verify:
   max_bend_deg: 2
   independent_m: 5
   look_alike_independent_m: 10     # ... where the own map repeats the place: peer keyframes this far apart
+  look_alike_independence: false   # ... used at all (on: no wrong corridor merge, but mine recall lost)
   confirmations: 2                 # predicted spheres that may back a lone passing candidate
   confirm_lead_eigenvalue: 3       # a confirmation in a tunnel counts for a lead conditioned this well
   confirm_lead_inlier_ratio: 0.95  # ... and explains this much of its common volume

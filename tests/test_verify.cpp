@@ -227,7 +227,8 @@ TEST(Verify, LookAlikeGateIsARuleWithValueAndLimit) {
 // off: peer keyframes 1 and 2 fitted to own keyframes 26 and 31, whose own place repeats
 // along the lattice. One stretch of the peer map fitted to two own look-alikes is one opinion.
 TEST(Verify, OnePeerStretchOnTwoOwnLookAlikesIsOneOpinion) {
-  const VerifyConfig c;
+  VerifyConfig c;
+  c.look_alike_independence = true;
   auto hs = checked({hyp(0, 0, 5.0), hyp(1, 0, 5.05)}, c);
   hs[1].own_position.x() = 8.0;         // another own sphere, 8 m away
   hs[1].peer_position.y() = 1.0;        // the peer's next keyframe, 1 m on
@@ -248,12 +249,16 @@ TEST(Verify, OnePeerStretchOnTwoOwnLookAlikesIsOneOpinion) {
   EXPECT_EQ(decide(hs, c).outcome, Outcome::unconfirmed);
   hs[1].peer_position.y() = 0.5 + c.look_alike_independent_m;
   EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted);
+  hs[1].peer_position.y() = 1.0;
+  c.look_alike_independence = false;  // the default: own spheres apart count again
+  EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted);
 }
 
 // A rival is counted the loose way: a stricter count of the winner's group never makes
 // the rival look weaker than it is.
 TEST(Verify, RivalsAreCountedInEitherMap) {
-  const VerifyConfig c;
+  VerifyConfig c;
+  c.look_alike_independence = true;
   auto hs = checked({hyp(0, 0, 5.0, 0.9), hyp(1, 30, 5.05, 0.9), hyp(2, 60, 5.1, 0.9), hyp(3, 90, 12.0, 0.5),
                      hyp(4, 90, 12.05, 0.5)}, c);
   hs[4].own_position.x() = 100.0;        // the rival: one peer stretch, two own spheres

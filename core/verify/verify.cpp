@@ -127,8 +127,9 @@ const Hypothesis* lead_of(const std::vector<const Hypothesis*>& group) {
 
 }  // namespace
 
-Independence independence_for(const Hypothesis& lead) {
-  return lead.look_alike.applied && !lead.look_alike.passed ? Independence::peer_map : Independence::either_map;
+Independence independence_for(const Hypothesis& lead, const VerifyConfig& c) {
+  return c.look_alike_independence && lead.look_alike.applied && !lead.look_alike.passed ? Independence::peer_map
+                                                                                          : Independence::either_map;
 }
 
 Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c) {
@@ -165,7 +166,7 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   std::vector<int> evidence(groups.size());
   std::vector<Independence> rule(groups.size(), Independence::either_map);
   for (size_t i = 0; i < groups.size(); ++i) {
-    if (const Hypothesis* l = lead_of(groups[i])) rule[i] = independence_for(*l);
+    if (const Hypothesis* l = lead_of(groups[i])) rule[i] = independence_for(*l, c);
     members[i] = independent_members(groups[i], c, rule[i]);
     evidence[i] = count(members[i]);
   }

@@ -58,6 +58,11 @@ struct VerifyConfig {
   // (case 82507, 26 m and 90 m off) was carried by peer keyframes 8 m apart; the right
   // merges' support came from peer keyframes 25 m apart (case 82500).
   double look_alike_independent_m = 10.0;
+  // Whether Independence::peer_map is used at all. Off by default: on seed 20261215 it
+  // removed the corridor grid's and the self-similar corridors' four wrong merges, but the
+  // simulated mine's right merges rest on the same pattern (peer keyframe 7 on own 69 and
+  // 76, look-alike q 0.34-0.38): 4 of its first 34 prefix pairs were lost.
+  bool look_alike_independence = false;
   // A passing hypothesis that no independent candidate backs is checked where it predicts
   // overlap: on a peer keyframe >= independent_m away whose position it maps next to the
   // own trajectory, fitted from its T12 on the data that its own spheres did not hold.
@@ -241,7 +246,7 @@ enum class Independence {
 };
 // The independence a group of agreeing hypotheses is counted with: the lead's look-alike
 // gate decides (not applied = the own place was not checked: either_map).
-Independence independence_for(const Hypothesis& lead);
+Independence independence_for(const Hypothesis& lead, const VerifyConfig& config);
 
 struct Supporter {
   int hypothesis = -1;              // index into the hypotheses decided on
