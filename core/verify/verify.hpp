@@ -61,7 +61,7 @@ struct VerifyConfig {
   // Whether Independence::peer_map is used at all. Off by default: on seed 20261215 it
   // removed the corridor grid's and the self-similar corridors' four wrong merges, but the
   // simulated mine's right merges rest on the same pattern (peer keyframe 7 on own 69 and
-  // 76, look-alike q 0.34-0.38): 4 of its first 34 prefix pairs were lost.
+  // 76, look-alike q 0.34-0.38): of run 62500's 114 prefix pairs, 99 -> 90 right.
   bool look_alike_independence = false;
   // A passing hypothesis that no independent candidate backs is checked where it predicts
   // overlap: on a peer keyframe >= independent_m away whose position it maps next to the
