@@ -481,7 +481,8 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   const int n_refine = std::min<int>(config.verify.max_refined, static_cast<int>(candidates.size()));
   for (int c = 0; c < n_refine && !settled(d, config.verify); ++c) {
     if (auto h = refine_candidate(s, c, candidates[c])) {                                        // fit, judge
-      h->look_alike = own_look_alike(s, candidates[c]);  // decides how its support is counted
+      if (config.verify.look_alike_independence)  // its gate decides how its support is counted
+        h->look_alike = own_look_alike(s, candidates[c]);
       s.hypotheses.push_back(std::move(*h));
     }
     d = decide(s.hypotheses, config.verify);                                                      // decide
