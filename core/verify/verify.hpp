@@ -52,6 +52,17 @@ struct VerifyConfig {
   double max_bend_deg = 2.0;
   double independent_m = 5.0;       // two candidates whose keyframes are this far apart, in
                                     // either map, see different spheres: independent evidence
+  // ... but where the own map repeats the lead's place (Independence::peer_map), only peer
+  // sites this far apart count: peer spheres (r 10 m) 5 m apart share 64 % of their volume,
+  // 10 m apart 31 %. Measured on the self-similar corridors (seed 20261215): a 180 deg flip
+  // (case 82507, 26 m and 90 m off) was carried by peer keyframes 8 m apart; the right
+  // merges' support came from peer keyframes 25 m apart (case 82500).
+  double look_alike_independent_m = 10.0;
+  // Whether Independence::peer_map is used at all. Off by default: on seed 20261215 it
+  // removed the corridor grid's and the self-similar corridors' four wrong merges, but the
+  // simulated mine's right merges rest on the same pattern (peer keyframe 7 on own 69 and
+  // 76, look-alike q 0.34-0.38): of run 62500's 114 prefix pairs, 99 -> 90 right.
+  bool look_alike_independence = false;
   // A passing hypothesis that no independent candidate backs is checked where it predicts
   // overlap: on a peer keyframe >= independent_m away whose position it maps next to the
   // own trajectory, fitted from its T12 on the data that its own spheres did not hold.
@@ -222,6 +233,21 @@ enum class Outcome {
   unconfirmed,           // the support rule refused: too few independent hypotheses agree
 };
 
+// What makes two agreeing hypotheses two opinions rather than one. Different spheres in
+// either map, by default. Where the own map repeats the lead's place (its look-alike gate
+// fails), one stretch of the peer map fitted to two own spheres is one opinion: a peer
+// region that fits one look-alike fits the next as well (the corridor grid published a
+// 180 deg flip, 171 m off, on peer keyframes 1 and 2 fitted to own keyframes 26 and 31).
+// There only peer sites look_alike_independent_m apart count: the peer map must continue as
+// the own map does around the place, beyond the stretch that one sphere holds.
+enum class Independence {
+  either_map,  // own or peer sites more than independent_m apart
+  peer_map,    // peer sites more than look_alike_independent_m apart (the own place has a look-alike)
+};
+// The independence a group of agreeing hypotheses is counted with: the lead's look-alike
+// gate decides (not applied = the own place was not checked: either_map).
+Independence independence_for(const Hypothesis& lead, const VerifyConfig& config);
+
 struct Supporter {
   int hypothesis = -1;              // index into the hypotheses decided on
   int candidate = -1;
@@ -244,6 +270,7 @@ struct Decision {
   RuleResult support_rule{Rule::support};
   RuleResult rival_rule{Rule::rivals};
   RuleResult look_alike{Rule::look_alike};  // `best`'s, when the merge loop applied it
+  Independence independence = Independence::either_map;  // how `support` was counted
   Verdict verdict;                  // `best`'s verdict, else `closest`'s (else empty)
   Bend bend;                        // `best` against the other supporters (zero without `best`)
   bool merged() const { return outcome == Outcome::accepted; }
@@ -266,6 +293,7 @@ const char* to_string(Bound b);
 const char* to_string(Waiver w);
 const char* to_string(Rule r);
 const char* to_string(Outcome o);
+const char* to_string(Independence i);
 // One line for logs and test messages (the JSON is daemon/decision_json.hpp).
 std::string describe(const Decision& d);
 
