@@ -99,7 +99,7 @@ sphere:
 coarse:
   search_xy_m: 8            # translation search half-width around T0 (m)
   search_z_m: 1.5
-  yaw_search_deg: 6         # yaw search half-width around the descriptor's yaw
+  yaw_search_deg: 20        # yaw search half-width around the descriptor's yaw
   yaw_step_deg: 2           # at the coarsest level; each finer level halves it
   voxel_m: 0.5              # occupancy voxel of the coarsest level (m); each finer level halves it
   levels: 2

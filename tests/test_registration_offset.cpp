@@ -2,6 +2,7 @@
 // GICP's basin; estimate_offset must bring it inside. Synthetic scenes (no data needed) and
 // the real balm sequence split into two robots (../shared/data/balm).
 #include "core/io/sequence.hpp"
+#include "core/registration/basin.hpp"
 #include "core/registration/coarse.hpp"
 #include "core/registration/gicp.hpp"
 #include "core/submap/voxel.hpp"
@@ -156,6 +157,46 @@ TEST(RegistrationOffset, SyntheticHallFromMetresOff) {
     EXPECT_LT(o.coarse_r, 1.5);
     EXPECT_TRUE(within(o.t, o.r)) << o.t << " m " << o.r << " deg";
     EXPECT_GT(o.score, 0.5);
+  }
+}
+
+// Keyframes 4-6 m apart: T0 is that far off, and the descriptor's yaw there is often 10-20
+// deg off too (w is centred on a keyframe; seen from a point metres away the walls sit at
+// other bearings). The merge's chain, offset search -> coarse-voxel GICP (basin.hpp) ->
+// GICP, must still land on the place.
+TEST(RegistrationOffset, SyntheticHallFourToSixMetresAndYawOff) {
+  frame::VoxelMap map_a(0.1), map_b(0.1);
+  map_a.insert(hall(4));
+  map_b.insert(hall(5));
+  const Pose G = yaw_pose(-124.0, {-18.0, 31.0, -0.7});  // B's frame: p_B = G p_world
+  const Pose truth = G.inverse();
+  struct Pair { Eigen::Vector3d a, b; double yaw_err_deg; };
+  const std::vector<Pair> pairs = {{{-6, -3, 1.5}, {-2, 0.5, 1.4}, 12.0},   // 5.3 m
+                                   {{6, -5, 1.5}, {2, -2, 1.6}, -14.0},      // 5.0 m
+                                   {{0, -4, 1.5}, {5.5, -3, 1.5}, 8.0},     // 5.6 m
+                                   {{-8, 4, 1.5}, {-4, 7, 1.5}, -11.0}};    // 5.0 m
+  const frame::CoarseConfig cc;
+  const frame::GicpConfig gc;
+  for (const Pair& p : pairs) {
+    const double dist = (p.a - p.b).norm();
+    ASSERT_GE(dist, 4.0);
+    ASSERT_LE(dist, 6.0);
+    const Cloud target = frame::voxel_downsample(map_a.sphere(p.a, kSphereR), kSphereVoxel);
+    const Cloud source = transformed(frame::voxel_downsample(map_b.sphere(p.b, kSphereR), kSphereVoxel), G);
+    const Pose T0 = keyframe_T0(truth, p.yaw_err_deg, p.a, G * p.b);
+    const frame::CoarseResult c = frame::estimate_offset(target, source, T0, cc, frame::SphereRegion{p.a, kSphereR});
+    const Pose basin = frame::BasinAlign(target, source, gc)(c.T_target_source);
+    const frame::GicpResult g = frame::align_gicp(target, source, basin, gc);
+    const double t = frame::translation_error(truth, g.T_target_source);
+    const double r = frame::rotation_error_deg(truth, g.T_target_source);
+    std::printf("synthetic kf dist %.2f m, yaw off %.0f deg: T0 off %.2f m; coarse %.3f m %.2f deg; +basin +gicp "
+                "%.3f m %.3f deg\n", dist, p.yaw_err_deg, frame::translation_error(truth, T0),
+                frame::translation_error(truth, c.T_target_source), frame::rotation_error_deg(truth, c.T_target_source),
+                t, r);
+    EXPECT_GT(frame::translation_error(truth, T0), 3.0);  // the start is outside GICP's basin
+    EXPECT_LT(frame::translation_error(truth, c.T_target_source), 0.5);
+    EXPECT_LT(frame::rotation_error_deg(truth, c.T_target_source), 1.5);
+    EXPECT_TRUE(within(t, r)) << t << " m " << r << " deg";
   }
 }
 

@@ -1,6 +1,7 @@
 #include "core/pipeline/merge.hpp"
 
 #include "core/index/place_index.hpp"
+#include "core/registration/basin.hpp"
 #include "core/registration/kdtree.hpp"
 #include "core/verify/free_space.hpp"
 #include "core/verify/overlap.hpp"
@@ -196,12 +197,14 @@ std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& c
     best_coarse = std::max(best_coarse, starts.back().coarse.score);
   }
   std::optional<Hypothesis> best;
+  std::optional<BasinAlign> basin;  // built for the first start that gets GICP
   for (const Start& st : starts) {
     spdlog::debug("candidate {}: yaw peak {:.1f} deg, offset search {:.2f}", c, st.yaw.yaw_rad * 180 / M_PI,
                   st.coarse.score);
     if (st.coarse.score < kGicpCoarseFraction * best_coarse) continue;
+    if (!basin) basin.emplace(os.points, ps.points, config.gicp);
     Hypothesis h;
-    fit(os, ps, st.coarse.T_target_source, config.gicp, h);
+    fit(os, ps, (*basin)(st.coarse.T_target_source), config.gicp, h);
     h.yaw_deg = st.yaw.yaw_rad * 180.0 / M_PI;
     measure_path(s, h);
     judge(h, config.verify);

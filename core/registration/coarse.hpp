@@ -8,10 +8,16 @@
 
 namespace frame {
 
+// Defaults for matched keyframes up to ~6 m apart. Their yaw from w is then often 10-20
+// deg off (w is centred on a keyframe; seen from a point metres away the walls sit at other
+// bearings), so the yaw search is +-20 deg: on balm-far candidates (49 fits at the right
+// place) the search then lands within 0.5 m in 16 against 13 at +-6 deg, for 1.7x its time.
+// A 12 m window found no more; a 1 m coarsest level with 4 deg steps cost less but picked
+// a wrong yaw peak in the synthetic hall.
 struct CoarseConfig {
   double search_xy_m = 8.0;     // half-width of the translation search in x and y
   double search_z_m = 1.5;      // half-width in z
-  double yaw_search_deg = 6.0;  // half-width of the yaw search around the descriptor's yaw
+  double yaw_search_deg = 20.0; // half-width of the yaw search around the descriptor's yaw
   double yaw_step_deg = 2.0;    // at the coarsest level; each finer level halves it
   double voxel_m = 0.5;         // occupancy resolution of the coarsest level; each finer
                                 // level halves it (0.5, 0.25 with levels = 2)
