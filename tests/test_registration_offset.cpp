@@ -162,8 +162,9 @@ TEST(RegistrationOffset, SyntheticHallFromMetresOff) {
 
 // Keyframes 4-6 m apart: T0 is that far off, and the descriptor's yaw there is often 10-20
 // deg off too (w is centred on a keyframe; seen from a point metres away the walls sit at
-// other bearings). The merge's chain, offset search -> coarse-voxel GICP (basin.hpp) ->
-// GICP, must still land on the place.
+// other bearings). The offset search must take the yaw error out itself (a +-6 deg search
+// ends 2-5 m and 3-7 deg off on these pairs), and the merge's chain, offset search ->
+// coarse-voxel GICP (basin.hpp) -> GICP, must land on the place.
 TEST(RegistrationOffset, SyntheticHallFourToSixMetresAndYawOff) {
   frame::VoxelMap map_a(0.1), map_b(0.1);
   map_a.insert(hall(4));

@@ -13,7 +13,8 @@ namespace frame {
 
 // 0.5 m: on balm-far candidates (49 fits at the right place, keyframes 4-12 m apart) it
 // brought 3 fits from 0.26-1.65 m to within 0.2 m / 1 deg and moved none of the good ones
-// away; it costs about a third more GICP time per fit.
+// away; it costs about a third more GICP time per fit. A 1 m step before it merged one
+// balm-far case fewer (scoreboard seed 20261215), so the ladder has one rung.
 constexpr double kBasinVoxelM = 0.5;
 
 class BasinAlign {
