@@ -36,6 +36,14 @@ transport::DescriptorBatch batch(const std::string& id, int first, int n, const 
 
 PeerTable table(PeerPolicy policy = {}) { return PeerTable("a", 1, FRAME_VERSION, "fourier", policy); }
 
+// The bookkeeping of one merge attempt with `b` at time `at`, over these map sizes.
+void attempted_once(PeerInfo* b, double at, int own_keyframes, int peer_keyframes) {
+  b->merges = 1;
+  b->last_attempt = at;
+  b->merged_own_keyframes = own_keyframes;
+  b->merged_peer_keyframes = peer_keyframes;
+}
+
 transport::MergeResultMsg result(const std::string& own, const std::string& peer, const Pose& T,
                                  const std::string& status = "merged") {
   transport::MergeResultMsg r;
@@ -138,10 +146,7 @@ TEST(PeerTable, MergeTriggers) {
   b->in_flight = true;
   EXPECT_TRUE(t.due_merges(10, 1.0).empty()) << "one merge at a time per peer";
   b->in_flight = false;
-  b->merges = 1;
-  b->last_attempt = 2.0;
-  b->merged_own_keyframes = 10;
-  b->merged_peer_keyframes = 6;
+  attempted_once(b, 2.0, 10, 6);
   b->trigger.clear();
   EXPECT_TRUE(t.due_merges(14, 3.0).empty()) << "grown by less than 50 %";
   due = t.due_merges(15, 3.0);
@@ -159,10 +164,7 @@ TEST(PeerTable, FinalMapsAreRefreshedWithoutAMerge) {
   auto t = table(p);
   t.on_descriptors(batch("b", 0, 12), 10, 0.0);
   PeerInfo* b = t.find("b");
-  b->merges = 1;
-  b->last_attempt = 0.0;
-  b->merged_own_keyframes = 10;
-  b->merged_peer_keyframes = 10;
+  attempted_once(b, 0.0, 10, 10);
   EXPECT_TRUE(t.due_merges(11, 5.0).empty());
   EXPECT_EQ(t.due_merges(11, 11.0).size(), 1u) << "grew a little, no merge yet, 10 s passed";
   EXPECT_EQ(b->trigger, "refresh");
@@ -181,10 +183,7 @@ TEST(PeerTable, UnansweredMergeIsRetried) {
   auto t = table(p);
   t.on_descriptors(batch("b", 0, 10), 10, 0.0);
   PeerInfo* b = t.find("b");
-  b->merges = 1;
-  b->last_attempt = 0.0;
-  b->merged_own_keyframes = 10;
-  b->merged_peer_keyframes = 10;
+  attempted_once(b, 0.0, 10, 10);
   b->last_attempt_unanswered = true;
   EXPECT_TRUE(t.due_merges(10, 5.0).empty());
   EXPECT_EQ(t.due_merges(10, 11.0).size(), 1u);
@@ -251,10 +250,7 @@ TEST(PeerTable, FirstMergesGoBeforeRemerges) {
   auto t = table(p);
   t.on_descriptors(batch("b", 0, 10), 10, 0.0);
   PeerInfo* b = t.find("b");
-  b->merges = 1;
-  b->last_attempt = 0.0;
-  b->merged_own_keyframes = 10;
-  b->merged_peer_keyframes = 10;
+  attempted_once(b, 0.0, 10, 10);
   b->has_merged = true;
   t.on_descriptors(batch("c", 0, 10), 10, 1.0);
   // b grew by 50 % (a remerge), c was never merged with: only c's first merge starts.

@@ -75,9 +75,10 @@ using SphereRequest = std::function<std::optional<Cloud>(int peer_keyframe, doub
 using PeerWRequest = std::function<std::optional<std::vector<float>>(int peer_keyframe)>;
 
 // Asked between the merge's steps: before each candidate, each GICP fit of a candidate,
-// each confirmation and the refinement. True ends the merge there with MergeStatus::Cancelled: a daemon that stops
-// must not wait for the rest of a merge, which takes seconds on a loaded CPU, while one
-// step takes a fraction of one. Not set: never cancelled.
+// each confirmation and the refinement. True ends the merge there with
+// MergeStatus::Cancelled: a daemon that stops must not wait for the rest of a merge, which
+// takes seconds on a loaded CPU, while one step takes a fraction of one. Not set: never
+// cancelled.
 using MergeCancelled = std::function<bool()>;
 
 // Cancelled: the merge was stopped before it decided (MergeCancelled). It says nothing
