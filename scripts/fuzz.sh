@@ -93,6 +93,16 @@ for t in "${names[@]}"; do
     fi
   fi
   seeds="$root/tests/fuzz/corpus/$t"
+  # The config seeds come from config/ at each run, so that they never lag the live keys:
+  # the examples whole, and defaults.yaml one top-level section a file (whole, it is longer
+  # than -max_len and libFuzzer would only ever see its first part).
+  if [ "$t" = fuzz_config ]; then
+    seeds="$build/seeds/$t"
+    rm -rf "$seeds"
+    mkdir -p "$seeds"
+    cp "$root"/config/examples/*.yaml "$seeds/"
+    awk -v dir="$seeds" '/^[A-Za-z_]+:/ { n++ } n { print > (dir "/defaults-" n ".yaml") }' "$root/config/defaults.yaml"
+  fi
   work="$work_root/$t"
   arts="$build/artifacts/$t"
   mkdir -p "$work" "$arts"

@@ -1,11 +1,15 @@
 // Writing a simulation as sequence directories, reading its ground truth back, and the
 // dense map clouds for scale benchmarks.
+#include "core/io/atomic_file.hpp"
 #include "sim/rng.hpp"
 #include "sim/simulate.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <functional>
@@ -21,18 +25,40 @@ namespace frame::sim {
 
 namespace {
 
-// Temp file in the same directory + rename: a reader never sees half a file.
+// Temp file in the same directory + rename: a reader never sees half a file. Not fsynced
+// one by one (a simulation writes thousands of scans): write_simulation makes them durable
+// together, with one syncfs, before it writes the ground truth that marks the run complete.
 void write_atomic(const fs::path& path, const std::string& bytes) {
-  const fs::path tmp = path.string() + ".tmp";
+  const fs::path tmp = path.string() + ".tmp." + std::to_string(::getpid());
   {
     std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
     if (!f) throw std::runtime_error("cannot write " + tmp.string());
     f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    if (!f) throw std::runtime_error("cannot write " + tmp.string());
+    f.close();
+    if (!f) {
+      std::error_code ignored;
+      fs::remove(tmp, ignored);
+      throw std::runtime_error("cannot write " + tmp.string());
+    }
   }
   std::error_code ec;
   fs::rename(tmp, path, ec);
-  if (ec) throw std::runtime_error("cannot rename " + tmp.string() + " to " + path.string() + ": " + ec.message());
+  if (ec) {
+    std::error_code ignored;
+    fs::remove(tmp, ignored);
+    throw std::runtime_error("cannot rename " + tmp.string() + " to " + path.string() + ": " + ec.message());
+  }
+}
+
+// Everything written so far under `dir` reaches the disk (the whole file system's dirty
+// data: one call instead of an fsync per scan).
+void sync_file_system(const std::string& dir) {
+  const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) throw std::runtime_error("cannot open " + dir + ": " + std::strerror(errno));
+  const int rc = ::syncfs(fd);
+  const int err = errno;
+  ::close(fd);
+  if (rc != 0) throw std::runtime_error("cannot sync " + dir + ": " + std::strerror(err));
 }
 
 std::string fmt(double v) {
@@ -180,7 +206,11 @@ void write_simulation(const SimOutput& sim, const std::string& dir) {
     }
   }
   if (!error.empty()) throw std::runtime_error(error);
-  write_atomic(fs::path(dir) / "ground_truth.yaml", ground_truth_yaml(sim));
+  // The ground truth marks a complete run, so it is written, durably, only once every scan
+  // and pose file is on the disk: after a power loss a reader finds either no ground truth
+  // or a whole run.
+  sync_file_system(dir);
+  write_file_atomic((fs::path(dir) / "ground_truth.yaml").string(), ground_truth_yaml(sim));
 }
 
 std::map<std::string, Pose> read_ground_truth(const std::string& dir) {

@@ -131,6 +131,26 @@ TEST(SimOutput, WritesSequencesTheReaderAccepts) {
   const std::string text((std::istreambuf_iterator<char>(y)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("seed: 21"), std::string::npos);
   EXPECT_NE(text.find("type: mine"), std::string::npos);
+  // Every file reached its name: no temporary file is left behind.
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+  fs::remove_all(dir);
+}
+
+// A run whose ground truth cannot be written throws, naming the path, and leaves no ground
+// truth a reader would take for a complete run.
+TEST(SimOutput, AFailedGroundTruthWriteThrowsAndLeavesNone) {
+  const SimConfig c = quick(1, 2);
+  const std::string dir = temp_dir("gt_fails");
+  fs::create_directories(dir + "/ground_truth.yaml/occupied");  // a directory where the file goes
+  try {
+    write_simulation(simulate(c), dir);
+    ADD_FAILURE() << "write_simulation did not throw";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("ground_truth.yaml"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::is_regular_file(dir + "/ground_truth.yaml"));
+  EXPECT_THROW(read_ground_truth(dir), std::runtime_error);
   fs::remove_all(dir);
 }
 

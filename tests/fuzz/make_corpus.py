@@ -123,17 +123,9 @@ def sensor():
     put("fuzz_sensor_yaml", "flow.yaml", "{beams: 64, vfov_min_deg: -24.9, vfov_max_deg: 2.0, max_range_m: 120}\n")
 
 
-def config():
-    src = os.path.join(os.path.dirname(ROOT), "..", "..", "config")
-    for name in ["defaults.yaml"] + sorted(os.listdir(os.path.join(src, "examples"))):
-        path = os.path.join(src, name) if name == "defaults.yaml" else os.path.join(src, "examples", name)
-        if name.endswith(".yaml") and os.path.getsize(path) < 8192:
-            shutil.copy(path, os.path.join(ROOT, "fuzz_config", name))
-
-
 if __name__ == "__main__":
     shutil.rmtree(ROOT, ignore_errors=True)
-    for t in ["fuzz_pcd", "fuzz_ply", "fuzz_scan_bin", "fuzz_poses", "fuzz_sensor_yaml", "fuzz_config"]:
+    for t in ["fuzz_pcd", "fuzz_ply", "fuzz_scan_bin", "fuzz_poses", "fuzz_sensor_yaml"]:
         os.makedirs(os.path.join(ROOT, t))
-    pcd(); ply(); bins(); poses(); sensor(); config()
+    pcd(); ply(); bins(); poses(); sensor()
     print("corpus:", sum(len(f) for _, _, f in os.walk(ROOT)), "files in", ROOT, file=sys.stderr)
