@@ -201,6 +201,36 @@ TEST(RegistrationOffset, SyntheticHallFourToSixMetresAndYawOff) {
   }
 }
 
+// The merge prepares a sphere's basin side once (prepare_basin_cloud) and fits every
+// candidate of that sphere against it: the fit must be the one BasinAlign computes from the
+// clouds, whichever source comes first and however often the prepared target is reused.
+TEST(RegistrationOffset, PreparedBasinCloudsFitAsFreshOnes) {
+  frame::VoxelMap map_a(0.1), map_b(0.1);
+  map_a.insert(hall(4));
+  map_b.insert(hall(5));
+  const Pose G = yaw_pose(-124.0, {-18.0, 31.0, -0.7});
+  const Pose truth = G.inverse();
+  const frame::GicpConfig gc;
+  const Eigen::Vector3d at(-6, -3, 1.5);
+  const Cloud target = frame::voxel_downsample(map_a.sphere(at, kSphereR), kSphereVoxel);
+  const frame::GicpCloudPtr prepared_target = frame::prepare_basin_cloud(target, gc);
+  ASSERT_GT(frame::gicp_cloud_size(*prepared_target), 50u);  // enough points for the basin fit to run
+  // Two sources (two candidates at one own keyframe), each fitted twice from starts 1-2 m off.
+  for (const Eigen::Vector3d& b : {Eigen::Vector3d(-2, 0.5, 1.4), Eigen::Vector3d(-7, -1, 1.5)}) {
+    const Cloud source = transformed(frame::voxel_downsample(map_b.sphere(b, kSphereR), kSphereVoxel), G);
+    const frame::GicpCloudPtr prepared_source = frame::prepare_basin_cloud(source, gc);
+    const frame::BasinAlign fresh(target, source, gc);
+    const frame::BasinAlign reused(*prepared_target, *prepared_source, gc);
+    for (const Eigen::Vector3d& off : {Eigen::Vector3d(1.0, -0.5, 0.1), Eigen::Vector3d(-1.2, 1.0, 0.0)}) {
+      Pose start = truth;
+      start.translation() += off;
+      const Pose a = fresh(start), r = reused(start);
+      EXPECT_TRUE(a.matrix() == r.matrix()) << "fresh\n" << a.matrix() << "\nreused\n" << r.matrix();
+      EXPECT_LT(frame::translation_error(truth, r), frame::translation_error(truth, start));  // it did fit
+    }
+  }
+}
+
 TEST(RegistrationOffset, EmptyInputsReturnTheInitialGuess) {
   const Pose T0 = yaw_pose(10, {1, 2, 3});
   const frame::CoarseConfig cc;

@@ -37,6 +37,7 @@ struct OwnSphere {
   Cloud points;
   GicpCloudPtr gicp;
   std::unique_ptr<OverlapChecker> overlap;
+  GicpCloudPtr basin;  // points at kBasinVoxelM, prepared for the first candidate that gets GICP
 };
 
 OwnSphere cut_own_sphere(const RobotMap& own, const Eigen::Vector3d& centre, const MergeConfig& config) {
@@ -52,7 +53,15 @@ OwnSphere cut_own_sphere(const RobotMap& own, const Eigen::Vector3d& centre, con
 struct PeerSphere {
   Cloud points;
   GicpCloudPtr gicp;
+  GicpCloudPtr basin;  // points at kBasinVoxelM (candidates only), prepared on first use
 };
+
+// The basin side of a sphere, prepared once: candidates that share an own (or a peer)
+// keyframe fit against the same sphere.
+const GicpCloud& basin_of(const Cloud& points, GicpCloudPtr& basin, const GicpConfig& gc) {
+  if (!basin) basin = prepare_basin_cloud(points, gc);
+  return *basin;
+}
 
 // GICP from `start`, then the overlap figures that verification needs.
 void fit(const OwnSphere& own, const PeerSphere& peer, const Pose& start, const GicpConfig& gc, Hypothesis& h) {
@@ -88,6 +97,10 @@ struct Session {
   const PlaceIndex& index;                 // over the own q
   std::vector<Eigen::Vector3d> peer_path;  // peer keyframe positions, in keyframe order
   std::map<int, OwnSphere> own_spheres;  // by own keyframe index
+  // The peer spheres of the candidates, downsampled and prepared, by index into `peer`: a
+  // peer keyframe is often matched by several own ones. (A confirmation's peer sphere is
+  // the part its lead did not hold, so it is not one of these.)
+  std::map<int, PeerSphere> peer_prepared;
   std::vector<Hypothesis> hypotheses;
   size_t submap_bytes = 0;
 
@@ -177,13 +190,18 @@ std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& c
     spdlog::debug("candidate {}: peer sphere around keyframe {} unavailable", c, kf_peer.keyframe);
     return std::nullopt;
   }
-  PeerSphere ps;
-  ps.points = voxel_downsample(*peer_points, config.sphere.voxel_m);
-  ps.gicp = prepare_gicp_cloud(ps.points, config.gicp);
+  auto pit = s.peer_prepared.find(cand.peer);
+  if (pit == s.peer_prepared.end()) {
+    PeerSphere prepared;
+    prepared.points = voxel_downsample(*peer_points, config.sphere.voxel_m);
+    prepared.gicp = prepare_gicp_cloud(prepared.points, config.gicp);
+    pit = s.peer_prepared.emplace(cand.peer, std::move(prepared)).first;
+  }
+  PeerSphere& ps = pit->second;
   auto it = s.own_spheres.find(cand.own);
   if (it == s.own_spheres.end())
     it = s.own_spheres.emplace(cand.own, cut_own_sphere(s.own, kf_own.T_map_sensor.translation(), config)).first;
-  const OwnSphere& os = it->second;
+  OwnSphere& os = it->second;
   if (os.points.size() < kMinSpherePoints) return std::nullopt;
   const Descriptor* d_peer = s.peer_descriptor(cand.peer);  // w comes with the sphere
   if (!d_peer) return std::nullopt;
@@ -206,7 +224,8 @@ std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& c
                   st.coarse.score);
     if (st.coarse.score < kGicpCoarseFraction * best_coarse) continue;
     if (s.cancel_requested()) return std::nullopt;  // merge_maps() reports it
-    if (!basin) basin.emplace(os.points, ps.points, config.gicp);
+    if (!basin)
+      basin.emplace(basin_of(os.points, os.basin, config.gicp), basin_of(ps.points, ps.basin, config.gicp), config.gicp);
     Hypothesis h;
     fit(os, ps, (*basin)(st.coarse.T_target_source), config.gicp, h);
     h.yaw_deg = st.yaw.yaw_rad * 180.0 / M_PI;
@@ -490,8 +509,8 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   out.timing.query_ms = ms_since(t_start);
 
   const auto t_reg = Clock::now();
-  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, 0, {}, {}, {}, {}, {}, &peer_w, {},
-            &cancelled};
+  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, {}, 0, {}, {}, {}, {}, {}, &peer_w,
+            {}, &cancelled};
   // The fits so far, reported as Cancelled (what was judged is kept for the log).
   const auto cancelled_outcome = [&](const Decision& d) {
     out.submap_bytes = s.submap_bytes;

@@ -17,17 +17,27 @@ namespace frame {
 // balm-far case fewer (scoreboard seed 20261215), so the ladder has one rung.
 constexpr double kBasinVoxelM = 0.5;
 
+// One side of a basin fit: `points` (any voxel finer than kBasinVoxelM) downsampled to
+// kBasinVoxelM and prepared for GICP. A merge prepares each of its spheres once: the own
+// sphere of a keyframe is the target of every candidate at that keyframe.
+GicpCloudPtr prepare_basin_cloud(const Cloud& points, const GicpConfig& config);
+
 class BasinAlign {
  public:
   // Both clouds as prepared for the fine fit (any voxel finer than kBasinVoxelM).
   BasinAlign(const Cloud& target, const Cloud& source, const GicpConfig& config);
+  // Both sides from prepare_basin_cloud (with the same config's k_neighbors, plane_eps and
+  // threads); not copied, so they must outlive this object. Same fits as the constructor above.
+  BasinAlign(const GicpCloud& target, const GicpCloud& source, const GicpConfig& config);
   // The coarse GICP's T_target_source from `start`; `start` itself when a side has too few
   // points at the coarse voxel to fit.
   Pose operator()(const Pose& start) const;
 
  private:
   GicpConfig config_;
-  GicpCloudPtr target_, source_;
+  GicpCloudPtr owned_target_, owned_source_;  // set by the constructor that prepares them
+  const GicpCloud* target_ = nullptr;
+  const GicpCloud* source_ = nullptr;
 };
 
 }  // namespace frame
