@@ -63,6 +63,9 @@ void BM_MergeTotalBalm(benchmark::State& state) {
   state.counters["query_ms"] = m.timing.query_ms;
   state.counters["registration_ms"] = m.timing.registration_ms;
   state.counters["merge_total_ms"] = m.timing.total_ms;
+  state.counters["candidates_ms"] = m.timing.candidates_ms;
+  state.counters["confirmations_ms"] = m.timing.confirmations_ms;
+  state.counters["refinement_ms"] = m.timing.refinement_ms;
   state.counters["candidates"] = m.candidates_tried;
   state.counters["own_map_pts"] = static_cast<double>(d.a.map.size());
   state.counters["peer_sphere_pts"] = static_cast<double>(m.peer_sphere_points);

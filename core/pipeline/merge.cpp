@@ -525,17 +525,25 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   const int n_refine = std::min<int>(config.verify.max_refined, static_cast<int>(candidates.size()));
   for (int c = 0; c < n_refine && !settled(d, config.verify); ++c) {
     if (s.cancel_requested()) return cancelled_outcome(d);
-    if (auto h = refine_candidate(s, c, candidates[c])) {                                        // fit, judge
+    const auto t_candidate = Clock::now();
+    std::optional<Hypothesis> h = refine_candidate(s, c, candidates[c]);
+    out.timing.candidates_ms += ms_since(t_candidate);
+    if (h) {                                                                                      // fit, judge
       if (config.verify.look_alike_independence)  // its gate decides how its support is counted
         h->look_alike = own_look_alike(s, candidates[c]);
       s.hypotheses.push_back(std::move(*h));
     }
     d = decide(s.hypotheses, config.verify);                                                      // decide
-    if (wants_confirmation(d, config.verify) && confirmed.insert(s.hypotheses[d.best].candidate).second)
+    if (wants_confirmation(d, config.verify) && confirmed.insert(s.hypotheses[d.best].candidate).second) {
+      const auto t_confirm = Clock::now();
       d = confirm_lead(s, candidates, d);                                  // fit, judge, decide where it predicts
+      out.timing.confirmations_ms += ms_since(t_confirm);
+    }
   }
   if (s.cancel_requested()) return cancelled_outcome(d);
+  const auto t_refine = Clock::now();
   if (d.merged()) out.refinement = refine_accepted(s, s.hypotheses[d.accepted]);  // larger spheres, never decides
+  out.timing.refinement_ms = ms_since(t_refine);
   out.T_own_peer = out.refinement.T_own_peer;
   out.submap_bytes = s.submap_bytes;
   out.timing.registration_ms = ms_since(t_reg);

@@ -96,6 +96,10 @@ struct MergeTiming {
   double query_ms = 0.0;
   double registration_ms = 0.0;  // spheres + offset + GICP + verification
   double total_ms = 0.0;         // the paper's TIME: descriptors in memory -> T12
+  // registration_ms by stage, so that a profile of a merge needs no instrumented build:
+  double candidates_ms = 0.0;     // candidate fits: spheres, offset search, basin + GICP, checks
+  double confirmations_ms = 0.0;  // predicted confirmations of a lead
+  double refinement_ms = 0.0;     // the larger-sphere refinement of the accepted T12
 };
 
 // The final refinement of an accepted T12 (SphereConfig::refine_*).
