@@ -222,6 +222,48 @@ TEST(DescriptorSynthetic, SensorHeightDoesNotChangeQ) {
   EXPECT_LT(qdist(ground, aerial), 0.5f * other_place);
 }
 
+// The band the descriptor is computed from holds the walls, not the floor and ceiling: in
+// the drift seen by a ground robot 0.5 m up (its -6 .. -1 deg rows meet the floor 4.8 m and
+// more out, down the drift's axis), nearly every floor cell is dropped, nearly every cell
+// left is a wall, and nearly every wall cell is left.
+TEST(RangeImage, DropFloorAndCeilingKeepsTheWalls) {
+  const Scene drift = make_drift();
+  Pose T = pose_at(-8.0, 0.0, 0.0);
+  T.translation().z() = 0.5;
+  const RangeImageConfig rc;
+  const RangeImage band = project_band(simulate(drift, T, 64, -15.0, 15.0), leveling_rotation(T), rc);
+  const RangeImage walls = drop_floor_and_ceiling(band);
+  // A cell is a wall's when its horizontal distance is that of the wall somewhere in its
+  // sector (horizontal rays at a few azimuths across it), within the wall tolerance.
+  constexpr int kRaysPerSector = 6;
+  constexpr float kOnWallM = 0.1f;
+  auto on_wall = [&](int sector, float rho) {
+    float lo = INFINITY, hi = 0.0f;
+    for (int i = 0; i <= kRaysPerSector; ++i) {
+      const double a = (sector + static_cast<double>(i) / kRaysPerSector) * 2.0 * M_PI / rc.sectors;
+      const auto t = static_cast<float>(cast(drift, T.translation(), Eigen::Vector3d(std::cos(a), std::sin(a), 0.0)));
+      lo = std::min(lo, t), hi = std::max(hi, t);
+    }
+    return rho >= lo - kOnWallM && rho <= hi + kOnWallM;
+  };
+  int in_wall = 0, in_other = 0, kept_wall = 0, kept_other = 0;
+  for (int r = 0; r < band.rows; ++r)
+    for (int s = 0; s < band.sectors; ++s) {
+      const float v = band.at(r, s);
+      if (v <= 0.0f) continue;
+      const bool wall = on_wall(s, v);
+      const bool kept = walls.at(r, s) > 0.0f;
+      (wall ? in_wall : in_other) += 1;
+      if (kept) (wall ? kept_wall : kept_other) += 1;
+    }
+  std::printf("[ figures ] band cells: %d wall, %d floor/ceiling; kept %d wall, %d floor/ceiling\n", in_wall, in_other,
+              kept_wall, kept_other);
+  ASSERT_GE(in_other, 100);  // the band did hold floor returns to drop (down the drift's axis)
+  EXPECT_GE(kept_wall, 0.9 * in_wall);
+  EXPECT_LE(kept_other, 0.2 * in_other);
+  EXPECT_LE(kept_other, 0.02 * (kept_wall + kept_other));
+}
+
 TEST(RangeImage, FastAtan2MatchesStd) {
   for (int i = 0; i < 1000; ++i) {
     const float a = static_cast<float>(2 * M_PI * i / 1000.0 - M_PI + 1e-3);

@@ -51,39 +51,6 @@ constexpr size_t kD2MaxPoints = 400;             // bounds the pair count (time)
 // resolution of the near walls that locate a place.
 float proximity(float rho) { return kProximityScale / (kProximityScale + rho); }
 
-// Floor and ceiling returns are dropped before anything is computed from the band: where
-// they cut it depends on the sensor's height and beam pattern (a ground robot's -5 deg beam
-// meets the floor 5.7 m out, an aerial robot's 2 m up at 23 m), the walls do not. Two
-// cells of a sector lie on one near-horizontal surface when they are far apart in range
-// but not in height (grades up to atan(kFlatSlope) = 8.5 deg, the steepest mine ramps);
-// a cell that also lies on a steep surface with another cell (a wall's foot) stays.
-constexpr float kFlatSlope = 0.15f;   // |dz| / |d rho|
-constexpr float kFlatMinDrho = 0.3f;  // m: closer cells are range noise, not a surface
-constexpr float kWallSlope = 0.3f;    // |d rho| / |dz|
-constexpr float kWallMinDz = 0.05f;   // m
-constexpr float kWallNoise = 0.05f;   // m: range noise allowed on a wall
-
-RangeImage drop_floor_and_ceiling(RangeImage img) {
-  std::vector<char> wall(img.rho.size(), 0), flat(img.rho.size(), 0);
-  for (int s = 0; s < img.sectors; ++s)
-    for (int a = 0; a < img.rows; ++a) {
-      const float ra = img.at(a, s);
-      if (ra <= 0.0f) continue;
-      const size_t ia = static_cast<size_t>(a) * img.sectors + s;
-      for (int b = a + 1; b < img.rows; ++b) {
-        const float rb = img.at(b, s);
-        if (rb <= 0.0f) continue;
-        const size_t ib = static_cast<size_t>(b) * img.sectors + s;
-        const float dz = std::abs(img.z[ib] - img.z[ia]), dr = std::abs(rb - ra);
-        if (dz >= kWallMinDz && dr <= kWallSlope * dz + kWallNoise) wall[ia] = wall[ib] = 1;
-        if (dr >= kFlatMinDrho && dz <= kFlatSlope * dr) flat[ia] = flat[ib] = 1;
-      }
-    }
-  for (size_t i = 0; i < img.rho.size(); ++i)
-    if (flat[i] && !wall[i]) img.rho[i] = 0.0f;
-  return img;
-}
-
 struct Profiles {
   std::vector<float> near_rho;  // m; max range where the sector is empty
   std::vector<float> near;

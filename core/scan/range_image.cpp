@@ -64,4 +64,35 @@ RangeImage project_band(const Cloud& scan, const Eigen::Matrix3f& R_level, const
   return img;
 }
 
+namespace {
+
+constexpr float kFlatSlope = 0.15f;   // |dz| / |d rho|
+constexpr float kFlatMinDrho = 0.3f;  // m: closer cells are range noise, not a surface
+constexpr float kWallSlope = 0.3f;    // |d rho| / |dz|
+constexpr float kWallMinDz = 0.05f;   // m
+constexpr float kWallNoise = 0.05f;   // m: range noise allowed on a wall
+
+}  // namespace
+
+RangeImage drop_floor_and_ceiling(RangeImage img) {
+  std::vector<char> wall(img.rho.size(), 0), flat(img.rho.size(), 0);
+  for (int s = 0; s < img.sectors; ++s)
+    for (int a = 0; a < img.rows; ++a) {
+      const float ra = img.at(a, s);
+      if (ra <= 0.0f) continue;
+      const size_t ia = static_cast<size_t>(a) * img.sectors + s;
+      for (int b = a + 1; b < img.rows; ++b) {
+        const float rb = img.at(b, s);
+        if (rb <= 0.0f) continue;
+        const size_t ib = static_cast<size_t>(b) * img.sectors + s;
+        const float dz = std::abs(img.z[ib] - img.z[ia]), dr = std::abs(rb - ra);
+        if (dz >= kWallMinDz && dr <= kWallSlope * dz + kWallNoise) wall[ia] = wall[ib] = 1;
+        if (dr >= kFlatMinDrho && dz <= kFlatSlope * dr) flat[ia] = flat[ib] = 1;
+      }
+    }
+  for (size_t i = 0; i < img.rho.size(); ++i)
+    if (flat[i] && !wall[i]) img.rho[i] = 0.0f;
+  return img;
+}
+
 }  // namespace frame

@@ -37,6 +37,14 @@ struct RangeImage {
 
 RangeImage project_band(const Cloud& scan, const Eigen::Matrix3f& R_level, const RangeImageConfig& config);
 
+// The image without its floor and ceiling returns (their cells set to 0): where they cut
+// the band depends on the sensor's height and beam pattern (a ground robot's -5 deg beam
+// meets the floor 5.7 m out, an aerial robot's 2 m up at 23 m), the walls do not. Two cells
+// of a sector lie on one near-horizontal surface when they are far apart in range but not
+// in height (grades up to 8.5 deg, the steepest mine ramps); a cell that also lies on a
+// steep surface with another cell (a wall's foot) stays.
+RangeImage drop_floor_and_ceiling(RangeImage img);
+
 // atan2 to about 1e-5 rad, several times faster than std::atan2: the projection calls it
 // once a point.
 float fast_atan2(float y, float x);
