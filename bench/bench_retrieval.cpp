@@ -4,7 +4,7 @@
 // peer keyframe's nearest own q belong to its place.
 //
 //   OMP_WAIT_POLICY=passive nice build/bench/bench_retrieval [--cases 20] [--seed 20261215]
-//       [--groups balm-same,balm-own16,balm-peer16,balm-far,gallery,drift-0.5%] [--verbose]
+//       [--groups balm-same,balm-own16,balm-peer16,balm-far,gallery,drift-0.5%] [--verbose] [--dump] [--oracle]
 //
 // Per group:
 //   cases_found   cases whose candidates (max_candidates, spread) hold a right place pair
@@ -16,13 +16,22 @@
 //                 the nearest (3 nearest) own q include one within 5 m;
 //   d_right/d_med the median q distance of the nearest right pair over the median q distance
 //                 of all pairs (a descriptor that tells places apart has it well below 1).
+// --dump prints, per case, the nearest pair in the world and the right pair nearest in q:
+// each q block's distance against its median over all pairs, and what the two levelled
+// bands hold (the diagnosis of a group whose right pairs rank low).
+// --oracle (simulator groups) runs the merge with the nearest cross-robot pair and its true
+// yaw handed to it as the best candidate (oracle_merge): what retrieval alone could gain.
 // Not a Google Benchmark: it measures quality, not time.
 #include "bench/scoreboard.hpp"
 #include "core/candidates/candidates.hpp"
 #include "core/index/place_index.hpp"
+#include "core/scan/range_image.hpp"
+#include "core/submap/voxel.hpp"
 
+#include <array>
 #include <cstdlib>
 #include <filesystem>
+#include <memory>
 #include <iostream>
 #include <set>
 #include <sstream>
@@ -35,7 +44,96 @@ namespace {
 struct Side {
   std::vector<KeyframeDescriptor> kf;   // in the robot's own frame (only for spreading)
   std::vector<Eigen::Vector3d> world;   // true positions, one world frame for both sides
+  std::vector<double> world_yaw;        // true heading of each keyframe's levelled frame (rad)
+  const std::vector<sim::SimScan>* scans = nullptr;  // simulator sides only (--dump)
+  std::shared_ptr<VoxelMap> world_map;  // the robot's map in the world frame (simulator, --dump)
 };
+
+// Surface the two robots share, from the truth: the fraction of the peer's map points
+// within kSphereM of its keyframe p that lie within kSharedM of the own map's points within
+// kSphereM of its keyframe o (the merge's spheres, core/pipeline/merge.hpp SphereConfig::r).
+constexpr double kSphereM = 10.0;
+constexpr float kSharedM = 0.3f;
+double shared_fraction(const Side& own, int o, const Side& peer, int p) {
+  VoxelMap own_sphere(0.1);
+  own_sphere.insert(own.world_map->sphere(own.world[o], kSphereM));
+  const Cloud ps = peer.world_map->sphere(peer.world[p], kSphereM);
+  size_t hit = 0;
+  for (const auto& q : ps) hit += own_sphere.occupied_near(q, kSharedM);
+  return ps.empty() ? 0.0 : static_cast<double>(hit) / ps.size();
+}
+
+// q's blocks (core/descriptor/fourier.cpp): near quantiles, mid quantiles, rings, D2.
+constexpr int kQBlocks = 4, kQBlock = 16;
+const char* const kQBlockNames[kQBlocks] = {"near", "mid", "ring", "d2"};
+
+std::array<float, kQBlocks> block_distances(const Descriptor& a, const Descriptor& b) {
+  std::array<float, kQBlocks> d{};
+  for (int k = 0; k < kQBlocks; ++k) {
+    for (int i = k * kQBlock; i < (k + 1) * kQBlock && i < static_cast<int>(a.q.size()); ++i)
+      d[k] += std::pow(a.q[i] - b.q[i], 2.0f);
+    d[k] = std::sqrt(d[k]);
+  }
+  return d;
+}
+
+// --dump: what a keyframe's levelled band holds, in world azimuth (both sides of a pair
+// then read alike): the fraction of band cells and of sectors with a return, and the
+// nearest horizontal distance every 15 deg ('.' = nothing in those sectors).
+void dump_band(const char* tag, const Side& side, int k) {
+  if (!side.scans) return;
+  const RangeImageConfig rc;
+  const RangeImage img =
+      drop_floor_and_ceiling(project_band((*side.scans)[k].points, leveling_rotation(side.kf[k].T_map_sensor), rc));
+  int cells = 0, sectors = 0;
+  std::vector<float> near(img.sectors, 0.0f);
+  for (int s = 0; s < img.sectors; ++s) {
+    bool any = false;
+    for (int r = 0; r < img.rows; ++r)
+      if (const float v = img.at(r, s); v > 0.0f) {
+        ++cells, any = true;
+        near[s] = near[s] > 0.0f ? std::min(near[s], v) : v;
+      }
+    sectors += any;
+  }
+  constexpr int kCoarse = 24;
+  const int shift = static_cast<int>(std::lround(side.world_yaw[k] / (2.0 * M_PI) * img.sectors));
+  std::string prof;
+  for (int c = 0; c < kCoarse; ++c) {
+    float m = 0.0f;
+    for (int j = 0; j < img.sectors / kCoarse; ++j) {
+      const int s = ((c * img.sectors / kCoarse + j - shift) % img.sectors + img.sectors) % img.sectors;
+      if (near[s] > 0.0f) m = m > 0.0f ? std::min(m, near[s]) : near[s];
+    }
+    char buf[16];
+    if (m > 0.0f) std::snprintf(buf, sizeof buf, "%5.1f", m);
+    else std::snprintf(buf, sizeof buf, "    .");
+    prof += buf;
+  }
+  const Eigen::Vector3d t = side.world[k];
+  std::printf("    %s kf %3d at (%6.1f %6.1f %5.1f) cells %4.0f%% sectors %4.0f%% near/15deg:%s\n", tag, k, t.x(), t.y(), t.z(),
+              100.0 * cells / (img.rows * img.sectors), 100.0 * sectors / img.sectors, prof.c_str());
+}
+
+void dump_pair(const char* what, const Side& own, int o, const Side& peer, int p, double d, double d_med,
+               const std::array<float, kQBlocks>& med_blocks, const DescriptorBackend& backend) {
+  const auto b = block_distances(own.kf[o].d, peer.kf[p].d);
+  std::printf("  %s: own %d peer %d, %.1f m apart, q distance %.3f (median %.3f), blocks", what, o, p,
+              (own.world[o] - peer.world[p]).norm(), d, d_med);
+  for (int k = 0; k < kQBlocks; ++k) std::printf(" %s %.3f/%.3f", kQBlockNames[k], b[k], med_blocks[k]);
+  std::printf(" (pair/median)\n");
+  dump_band("own ", own, o);
+  dump_band("peer", peer, p);
+  if (own.world_map && peer.world_map) std::printf("    shared surface (truth): %.0f%% of the peer sphere\n", 100.0 * shared_fraction(own, o, peer, p));
+  // The yaws T0 would start from against the truth, p_own = Rz(dtheta) p_peer: w's best
+  // peaks, the merge's CandidateConfig::yaw_hypotheses first.
+  constexpr int kDumpYawPeaks = 4;
+  const double truth = std::remainder(peer.world_yaw[p] - own.world_yaw[o], 2.0 * M_PI) * 180.0 / M_PI;
+  std::printf("    yaw: truth %.1f deg, w peaks", truth);
+  for (const YawEstimate& y : backend.estimate_yaws(own.kf[o].d, peer.kf[p].d, kDumpYawPeaks))
+    std::printf(" %.1f (off %.1f)", y.yaw_rad * 180.0 / M_PI, std::abs(std::remainder(y.yaw_rad * 180.0 / M_PI - truth, 360.0)));
+  std::printf("\n");
+}
 
 struct Tally {
   std::string name;
@@ -54,8 +152,8 @@ struct Tally {
   }
 };
 
-void score_case(Tally& t, const Side& own, const Side& peer, const CandidateConfig& cc, bool verbose,
-                const std::string& label) {
+void score_case(Tally& t, const Side& own, const Side& peer, const CandidateConfig& cc, bool verbose, bool dump,
+                const DescriptorBackend& backend, const std::string& label) {
   const PlaceIndex index(own.kf);
   // The gallery's robots never come within kPlaceM: there, a right pair is one within 2 m
   // of the nearest cross-robot pair (the gallery's end and the junction it looks into).
@@ -99,6 +197,49 @@ void score_case(Tally& t, const Side& own, const Side& peer, const CandidateConf
         break;
       }
   }
+  if (dump && !std::isnan(rank)) {
+    // The median of each q block's distance over all pairs, the nearest pair in the world,
+    // and the right pair nearest in q.
+    std::array<std::vector<float>, kQBlocks> blocks;
+    int best_o = 0, best_p = 0, right_o = -1, right_p = -1;
+    float right_d = INFINITY;
+    double nearest_d = INFINITY;
+    for (size_t p = 0; p < peer.kf.size(); ++p)
+      for (size_t o = 0; o < own.kf.size(); ++o) {
+        const auto b = block_distances(own.kf[o].d, peer.kf[p].d);
+        for (int k = 0; k < kQBlocks; ++k) blocks[k].push_back(b[k]);
+        const double w = (own.world[o] - peer.world[p]).norm();
+        if (w < nearest_d) nearest_d = w, best_o = static_cast<int>(o), best_p = static_cast<int>(p);
+        float d = 0;
+        for (size_t i = 0; i < own.kf[o].d.q.size(); ++i) d += std::pow(own.kf[o].d.q[i] - peer.kf[p].d.q[i], 2.0f);
+        if (right(static_cast<int>(o), static_cast<int>(p)) && std::sqrt(d) < right_d)
+          right_d = std::sqrt(d), right_o = static_cast<int>(o), right_p = static_cast<int>(p);
+      }
+    std::array<float, kQBlocks> med{};
+    for (int k = 0; k < kQBlocks; ++k) {
+      std::nth_element(blocks[k].begin(), blocks[k].begin() + blocks[k].size() / 2, blocks[k].end());
+      med[k] = blocks[k][blocks[k].size() / 2];
+    }
+    std::printf("  %s %s\n", t.name.c_str(), label.c_str());
+    float dn = 0;
+    for (size_t i = 0; i < own.kf[best_o].d.q.size(); ++i) dn += std::pow(own.kf[best_o].d.q[i] - peer.kf[best_p].d.q[i], 2.0f);
+    dump_pair("nearest pair", own, best_o, peer, best_p, std::sqrt(dn), all[all.size() / 2].first, med, backend);
+    dump_pair("right pair nearest in q", own, right_o, peer, right_p, right_d, all[all.size() / 2].first, med, backend);
+    if (own.world_map && peer.world_map) {
+      // The pair sharing the most surface, among the pairs within 2 kSphereM (every
+      // kSharedStride-th keyframe of each side: a sphere cut a pair).
+      double best = 0.0;
+      int bo = -1, bp = -1;
+      // From the last peer keyframe down: the gallery's end is always among them.
+      constexpr int kSharedStride = 3;
+      for (int p = static_cast<int>(peer.kf.size()) - 1; p >= 0; p -= kSharedStride)
+        for (int o = 0; o < static_cast<int>(own.kf.size()); o += kSharedStride)
+          if ((own.world[o] - peer.world[p]).norm() < 2.0 * kSphereM)
+            if (const double f = shared_fraction(own, o, peer, p); f > best) best = f, bo = o, bp = p;
+      std::printf("  most shared surface (every third keyframe): own %d peer %d, %.1f m apart, %.0f%% of the peer sphere\n", bo,
+                  bp, bo >= 0 ? (own.world[bo] - peer.world[bp]).norm() : NAN, 100.0 * best);
+    }
+  }
   if (verbose)
     std::printf("  %s %s: %s, first right pair (<= %.1f m) at rank %.0f of %zu (d %.3f, median %.3f)\n", t.name.c_str(),
                 label.c_str(), found ? "found" : "NOT FOUND", place_m, rank, all.size(), d_right, all[all.size() / 2].first);
@@ -109,11 +250,12 @@ Side balm_side(const BalmData& b, const std::vector<size_t>& ids, bool thin) {
   for (size_t k : ids) {
     s.kf.push_back({static_cast<int>(k), b.poses[k], thin ? b.d16[k] : b.d64[k]});
     s.world.push_back(b.poses[k].translation());
+    s.world_yaw.push_back(std::atan2(b.poses[k].linear()(1, 0), b.poses[k].linear()(0, 0)));
   }
   return s;
 }
 
-Side sim_side(const sim::SimOutput& s, size_t r, const DescriptorBackend& backend) {
+Side sim_side(const sim::SimOutput& s, size_t r, const DescriptorBackend& backend, bool dump) {
   const sim::SimRobot& robot = s.robots[r];
   Side side;
   side.kf.resize(robot.poses.size());
@@ -121,8 +263,49 @@ Side sim_side(const sim::SimOutput& s, size_t r, const DescriptorBackend& backen
 #pragma omp parallel for schedule(dynamic)
   for (size_t k = 0; k < robot.poses.size(); ++k)
     side.kf[k] = {static_cast<int>(k), robot.poses[k], backend.compute(robot.scans[k].points, robot.poses[k], sensor)};
-  for (size_t k = 0; k < robot.poses.size(); ++k) side.world.push_back(robot.T_world_sensor(k).translation());
+  for (size_t k = 0; k < robot.poses.size(); ++k) {
+    const Pose T = robot.T_world_sensor(k);
+    side.world.push_back(T.translation());
+    // The descriptor's frame levels the keyframe's own map pose (its drift included).
+    const Pose L = robot.T_world_robot * leveled_frame(robot.poses[k]);
+    side.world_yaw.push_back(std::atan2(L.linear()(1, 0), L.linear()(0, 0)));
+  }
+  side.scans = &robot.scans;
+  if (dump) {
+    side.world_map = std::make_shared<VoxelMap>(0.1);
+    for (size_t k = 0; k < robot.poses.size(); ++k) side.world_map->insert(robot.scans[k].points, robot.T_world_sensor(k));
+  }
   return side;
+}
+
+// --oracle: the merge engine on a simulator pair given what retrieval and w's yaw would have
+// to supply: own keyframe o's descriptor replaced by peer keyframe p's, its w turned by the
+// true yaw, so that (o, p) is the first candidate with the true yaw. Everything else (the
+// other candidates, offset search, GICP, verification) is the merge's own. It says whether
+// a right pair and its yaw would be enough.
+void oracle_merge(const sim::SimOutput& s, const DescriptorBackend& backend, int o, int p, const std::string& label,
+                  int& right, int& wrong) {
+  RobotMap own = sim_robot(s, 0, backend), peer = sim_robot(s, 1, backend);
+  const Pose truth = sim::ground_truth_between(s, 0, 1);
+  // p_own_leveled = Rz(dtheta) p_peer_leveled between the two keyframes' levelled frames.
+  const Pose rel = leveled_frame(own.keyframes[o].T_map_sensor).inverse() * truth * leveled_frame(peer.keyframes[p].T_map_sensor);
+  const double dtheta = std::atan2(rel.linear()(1, 0), rel.linear()(0, 0));
+  Descriptor d = peer.keyframes[p].d;
+  const int n = static_cast<int>(d.w.size() / 2);
+  const int shift = static_cast<int>(std::lround(dtheta / (2.0 * M_PI) * n));
+  for (int ch = 0; ch < 2; ++ch)
+    for (int i = 0; i < n; ++i) d.w[ch * n + i] = peer.keyframes[p].d.w[ch * n + ((i - shift) % n + n) % n];
+  own.keyframes[o].d = d;
+  const MergeOutcome m = merge_robot_maps(own, peer, backend, MergeConfig{});
+  CaseResult cr;
+  cr.label = label;
+  judge(cr, m, truth, 0.10, 0.5);
+  for (const std::string& h : cr.hypotheses) std::printf("    %s\n", h.c_str());
+  std::printf("  oracle %s (own %d peer %d, true yaw %.1f deg): %s T_e %.3f m R_e %.2f deg%s%s (%s)\n", label.c_str(), o, p,
+              dtheta * 180.0 / M_PI, m.status == MergeStatus::Merged ? "merged" : "no_overlap", cr.te, cr.re,
+              cr.right ? " RIGHT" : "", cr.wrong ? " WRONG" : "", cr.reason.c_str());
+  right += cr.right, wrong += cr.wrong;
+  std::fflush(stdout);
 }
 
 std::string data_dir() {
@@ -135,19 +318,21 @@ std::string data_dir() {
 int main(int argc, char** argv) {
   int cases = 20;
   uint64_t seed = 20261215;
-  bool verbose = false;
+  bool verbose = false, dump = false, oracle = false;
   std::set<std::string> groups = {"balm-same", "balm-own16", "balm-peer16", "balm-far", "gallery", "drift-0.5%"};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--cases" && i + 1 < argc) cases = std::atoi(argv[++i]);
     else if (a == "--seed" && i + 1 < argc) seed = std::strtoull(argv[++i], nullptr, 10);
     else if (a == "--verbose") verbose = true;
+    else if (a == "--dump") dump = true;
+    else if (a == "--oracle") oracle = true;
     else if (a == "--groups" && i + 1 < argc) {
       groups.clear();
       std::stringstream ss(argv[++i]);
       for (std::string g; std::getline(ss, g, ',');) groups.insert(g);
     } else {
-      std::cerr << "usage: bench_retrieval [--cases N] [--seed S] [--groups g1,...] [--verbose]\n";
+      std::cerr << "usage: bench_retrieval [--cases N] [--seed S] [--groups g1,...] [--verbose] [--dump] [--oracle]\n";
       return 2;
     }
   }
@@ -169,7 +354,7 @@ int main(int argc, char** argv) {
         std::mt19937_64 rng(seed + i);  // bench_scoreboard's draw: the same splits
         for (int c = 0; c < cases; ++c) {
           const BalmSplit s = random_balm_split(balm, kinds[i], rng);
-          score_case(t, balm_side(balm, s.own, s.own16), balm_side(balm, s.peer, s.peer16), cc, verbose, s.label);
+          score_case(t, balm_side(balm, s.own, s.own16), balm_side(balm, s.peer, s.peer16), cc, verbose, dump, *backend, s.label);
         }
         t.print();
       }
@@ -178,13 +363,27 @@ int main(int argc, char** argv) {
   auto sim_group = [&](const std::string& name, const sim::SimConfig& base, const std::vector<uint64_t>& seeds) {
     Tally t;
     t.name = name;
+    int oracle_right = 0, oracle_wrong = 0;
     for (uint64_t sd : seeds) {
       sim::SimConfig c = base;
       c.seed = sd;
       const sim::SimOutput s = sim::simulate(c);
-      score_case(t, sim_side(s, 0, *backend), sim_side(s, 1, *backend), cc, verbose, "seed " + std::to_string(sd));
+      if (oracle) {
+        // The nearest cross-robot pair in the truth.
+        int bo = 0, bp = 0;
+        double best = INFINITY;
+        for (size_t i = 0; i < s.robots[0].poses.size(); ++i)
+          for (size_t j = 0; j < s.robots[1].poses.size(); ++j)
+            if (const double d = (s.robots[0].T_world_sensor(i).translation() - s.robots[1].T_world_sensor(j).translation()).norm();
+                d < best)
+              best = d, bo = static_cast<int>(i), bp = static_cast<int>(j);
+        oracle_merge(s, *backend, bo, bp, name + " seed " + std::to_string(sd), oracle_right, oracle_wrong);
+        continue;
+      }
+      score_case(t, sim_side(s, 0, *backend, dump), sim_side(s, 1, *backend, dump), cc, verbose, dump, *backend, "seed " + std::to_string(sd));
     }
-    t.print();
+    if (oracle) std::printf("%s oracle: %d right, %d wrong of %zu\n", name.c_str(), oracle_right, oracle_wrong, seeds.size());
+    else t.print();
   };
   // bench_scoreboard's simulator seeds.
   auto sim_seeds = [&](uint64_t group, int n) {
