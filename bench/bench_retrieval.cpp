@@ -4,7 +4,7 @@
 // peer keyframe's nearest own q belong to its place.
 //
 //   OMP_WAIT_POLICY=passive nice build/bench/bench_retrieval [--cases 20] [--seed 20261215]
-//       [--groups balm-same,balm-own16,balm-peer16,balm-far,gallery,drift-0.5%] [--verbose] [--dump] [--oracle]
+//       [--groups balm-same,balm-own16,balm-peer16,balm-far,gallery,drift-0.5%] [--verbose] [--dump] [--oracle | --oracle-yaws N]
 //
 // Per group:
 //   cases_found   cases whose candidates (max_candidates, spread) hold a right place pair
@@ -20,7 +20,8 @@
 // each q block's distance against its median over all pairs, and what the two levelled
 // bands hold (the diagnosis of a group whose right pairs rank low).
 // --oracle (simulator groups) runs the merge with the nearest cross-robot pair and its true
-// yaw handed to it as the best candidate (oracle_merge): what retrieval alone could gain.
+// yaw handed to it as the best candidate (oracle_merge): what retrieval and yaw could gain;
+// --oracle-yaws N hands it the pair only, the yaw then comes from N of w's peaks.
 // Not a Google Benchmark: it measures quality, not time.
 #include "bench/scoreboard.hpp"
 #include "core/candidates/candidates.hpp"
@@ -231,12 +232,12 @@ void score_case(Tally& t, const Side& own, const Side& peer, const CandidateConf
       double best = 0.0;
       int bo = -1, bp = -1;
       // From the last peer keyframe down: the gallery's end is always among them.
-      constexpr int kSharedStride = 3;
+      constexpr int kSharedStride = 6;
       for (int p = static_cast<int>(peer.kf.size()) - 1; p >= 0; p -= kSharedStride)
         for (int o = 0; o < static_cast<int>(own.kf.size()); o += kSharedStride)
           if ((own.world[o] - peer.world[p]).norm() < 2.0 * kSphereM)
             if (const double f = shared_fraction(own, o, peer, p); f > best) best = f, bo = o, bp = p;
-      std::printf("  most shared surface (every third keyframe): own %d peer %d, %.1f m apart, %.0f%% of the peer sphere\n", bo,
+      std::printf("  most shared surface (every sixth keyframe): own %d peer %d, %.1f m apart, %.0f%% of the peer sphere\n", bo,
                   bp, bo >= 0 ? (own.world[bo] - peer.world[bp]).norm() : NAN, 100.0 * best);
     }
   }
@@ -283,8 +284,10 @@ Side sim_side(const sim::SimOutput& s, size_t r, const DescriptorBackend& backen
 // true yaw, so that (o, p) is the first candidate with the true yaw. Everything else (the
 // other candidates, offset search, GICP, verification) is the merge's own. It says whether
 // a right pair and its yaw would be enough.
-void oracle_merge(const sim::SimOutput& s, const DescriptorBackend& backend, int o, int p, const std::string& label,
-                  int& right, int& wrong) {
+// With yaw_hypotheses > 0 only q is the oracle's: o keeps its own w, and the merge tries
+// that many of w's yaw peaks.
+void oracle_merge(const sim::SimOutput& s, const DescriptorBackend& backend, int o, int p, int yaw_hypotheses,
+                  const std::string& label, int& right, int& wrong) {
   RobotMap own = sim_robot(s, 0, backend), peer = sim_robot(s, 1, backend);
   const Pose truth = sim::ground_truth_between(s, 0, 1);
   // p_own_leveled = Rz(dtheta) p_peer_leveled between the two keyframes' levelled frames.
@@ -295,13 +298,17 @@ void oracle_merge(const sim::SimOutput& s, const DescriptorBackend& backend, int
   const int shift = static_cast<int>(std::lround(dtheta / (2.0 * M_PI) * n));
   for (int ch = 0; ch < 2; ++ch)
     for (int i = 0; i < n; ++i) d.w[ch * n + i] = peer.keyframes[p].d.w[ch * n + ((i - shift) % n + n) % n];
+  if (yaw_hypotheses > 0) d.w = own.keyframes[o].d.w;
   own.keyframes[o].d = d;
-  const MergeOutcome m = merge_robot_maps(own, peer, backend, MergeConfig{});
+  MergeConfig mc;
+  if (yaw_hypotheses > 0) mc.candidates.yaw_hypotheses = yaw_hypotheses;
+  const MergeOutcome m = merge_robot_maps(own, peer, backend, mc);
   CaseResult cr;
   cr.label = label;
   judge(cr, m, truth, 0.10, 0.5);
   for (const std::string& h : cr.hypotheses) std::printf("    %s\n", h.c_str());
-  std::printf("  oracle %s (own %d peer %d, true yaw %.1f deg): %s T_e %.3f m R_e %.2f deg%s%s (%s)\n", label.c_str(), o, p,
+  std::printf("  oracle%s %s (own %d peer %d, true yaw %.1f deg): %s T_e %.3f m R_e %.2f deg%s%s (%s)\n",
+              yaw_hypotheses > 0 ? " (q only)" : "", label.c_str(), o, p,
               dtheta * 180.0 / M_PI, m.status == MergeStatus::Merged ? "merged" : "no_overlap", cr.te, cr.re,
               cr.right ? " RIGHT" : "", cr.wrong ? " WRONG" : "", cr.reason.c_str());
   right += cr.right, wrong += cr.wrong;
@@ -319,6 +326,7 @@ int main(int argc, char** argv) {
   int cases = 20;
   uint64_t seed = 20261215;
   bool verbose = false, dump = false, oracle = false;
+  int oracle_yaws = 0;
   std::set<std::string> groups = {"balm-same", "balm-own16", "balm-peer16", "balm-far", "gallery", "drift-0.5%"};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -327,12 +335,13 @@ int main(int argc, char** argv) {
     else if (a == "--verbose") verbose = true;
     else if (a == "--dump") dump = true;
     else if (a == "--oracle") oracle = true;
+    else if (a == "--oracle-yaws" && i + 1 < argc) oracle = true, oracle_yaws = std::atoi(argv[++i]);
     else if (a == "--groups" && i + 1 < argc) {
       groups.clear();
       std::stringstream ss(argv[++i]);
       for (std::string g; std::getline(ss, g, ',');) groups.insert(g);
     } else {
-      std::cerr << "usage: bench_retrieval [--cases N] [--seed S] [--groups g1,...] [--verbose] [--dump] [--oracle]\n";
+      std::cerr << "usage: bench_retrieval [--cases N] [--seed S] [--groups g1,...] [--verbose] [--dump] [--oracle | --oracle-yaws N]\n";
       return 2;
     }
   }
@@ -377,7 +386,7 @@ int main(int argc, char** argv) {
             if (const double d = (s.robots[0].T_world_sensor(i).translation() - s.robots[1].T_world_sensor(j).translation()).norm();
                 d < best)
               best = d, bo = static_cast<int>(i), bp = static_cast<int>(j);
-        oracle_merge(s, *backend, bo, bp, name + " seed " + std::to_string(sd), oracle_right, oracle_wrong);
+        oracle_merge(s, *backend, bo, bp, oracle_yaws, name + " seed " + std::to_string(sd), oracle_right, oracle_wrong);
         continue;
       }
       score_case(t, sim_side(s, 0, *backend, dump), sim_side(s, 1, *backend, dump), cc, verbose, dump, *backend, "seed " + std::to_string(sd));
