@@ -13,12 +13,22 @@
 //                            (peers with an accurate T12 at the end), sphere_requests_served.
 //                            <phase>_median_ms: the same records' breakdown (results.json
 //                            breakdown_ms: discovery, descriptors, queue, spheres, compute).
+//                            event_to_t12_max_ms: the largest of those; direct_merges: how
+//                            many peers have a `merged` record (the others' T12 was
+//                            composed through a peer before a direct merge ended).
+//                            start_to_t12_median_ms / _max_ms: every peer, merged or
+//                            composed: the start of all daemons -> the target first holds
+//                            an accurate T12 for it (results.json polled every 100 ms).
+//                            merges_given_up: first merges the target gave up for
+//                            waiting peers (daemon/peers.hpp should_give_up).
 //   BM_TenPeersOneDaemon/2 is the three-daemon swarm (issue 12's event-to-T12), /5 six.
 // The robots: one simulated route (vlp16, 1 m keyframes); the target replays all of it, each
 // peer a disjoint stretch, so that every peer overlaps the target and no two peers overlap
 // (what the target does is what is measured). Vendors: the target on Fast DDS, the peers
 // alternate Fast DDS and Cyclone (FRAME_BENCH_VENDORS=fastdds|cyclonedds|mixed).
-// framed is looked up next to this binary (../daemon/framed) or in $FRAMED.
+// framed is looked up next to this binary (../daemon/framed) or in $FRAMED. The daemons log
+// at $FRAME_BENCH_LOG_LEVEL (warn); $FRAME_BENCH_KEEP keeps their logs and state after a
+// run that succeeded (a failed one always keeps them).
 //
 // THE NETWORK RULE: every daemon is bound to loopback (interfaces: [lo]); the domain id
 // derives from the pid.
@@ -66,6 +76,7 @@ constexpr double kBudgetS = 240.0;      // wall budget of one run
 // The whole peer map on the wire for scale: int16 x y z, 6 B a point (issue 12).
 constexpr double kBytesPerMapPoint = 6.0;
 constexpr double kTolT = 0.10, kTolRdeg = 0.5;  // an accurate T12 (tests/test_daemon_swarm.cpp)
+constexpr int kPollMs = 100;            // results.json polling: the resolution of start_to_t12
 
 double steady() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -84,7 +95,9 @@ class Daemon {
          int domain, const fs::path& dir)
       : state_(dir / ("state_" + id)) {
     const fs::path cfg = dir / (id + ".yaml");
-    std::ofstream(cfg) << "robot_id: " << id << "\nstate_dir: " << state_.string() << "\nlog_level: warn\n"
+    const char* level = std::getenv("FRAME_BENCH_LOG_LEVEL");
+    std::ofstream(cfg) << "robot_id: " << id << "\nstate_dir: " << state_.string()
+                       << "\nlog_level: " << (level ? level : "warn") << "\n"
                        << "network: {backend: " << backend << ", domain_id: " << domain << ", interfaces: [lo]}\n"
                        << "input: {source: replay, sequence: " << seq.string() << ", rate_hz: " << kRateHz
                        << ", first: " << first << ", last: " << last << "}\n"
@@ -190,11 +203,17 @@ void BM_TenPeersOneDaemon(benchmark::State& state) {
     }
     double done = -1;
     bool alive = true;
+    // When the target first held an accurate T12 (merged or composed) for each peer, from
+    // the start of all daemons, seen by polling its results.json.
+    std::map<std::string, double> t12_at;
     while (steady() - t0 < kBudgetS) {
       for (auto& d : ds) alive = alive && d->running();
       if (!alive) break;
-      if (accurate_peers(ds[0]->state(), ids) == peers) { done = steady() - t0; break; }
-      std::this_thread::sleep_for(std::chrono::milliseconds(250));
+      const json now_st = ds[0]->state();
+      for (const auto& p : ids)
+        if (!t12_at.count(p) && accurate_peers(now_st, {p}) == 1) t12_at[p] = steady() - t0;
+      if (accurate_peers(now_st, ids) == peers) { done = steady() - t0; break; }
+      std::this_thread::sleep_for(std::chrono::milliseconds(kPollMs));
     }
     const json st = ds[0]->state();
     const auto [cpu, mib] = ds[0]->cpu_and_peak_mib();
@@ -233,6 +252,9 @@ void BM_TenPeersOneDaemon(benchmark::State& state) {
             for (const char* ph : phases) phase_ms[ph].push_back(m["breakdown_ms"].value(ph, 0.0));
           break;
         }
+    std::vector<double> from_start;
+    for (const auto& [p, t] : t12_at) from_start.push_back(t * 1000.0);
+    std::sort(from_start.begin(), from_start.end());
     std::sort(lat.begin(), lat.end());
     std::sort(event.begin(), event.end());
     std::sort(merge_kib.begin(), merge_kib.end());
@@ -241,6 +263,10 @@ void BM_TenPeersOneDaemon(benchmark::State& state) {
     state.counters["bytes_per_merge_max_kib"] = merge_kib.empty() ? 0.0 : merge_kib.back();
     state.counters["peer_map_over_merge_min"] = map_ratio.empty() ? 0.0 : map_ratio.front();
     state.counters["event_to_t12_median_ms"] = event.empty() ? 0.0 : event[event.size() / 2];
+    state.counters["event_to_t12_max_ms"] = event.empty() ? 0.0 : event.back();
+    state.counters["direct_merges"] = static_cast<double>(event.size());
+    state.counters["start_to_t12_median_ms"] = from_start.empty() ? 0.0 : from_start[from_start.size() / 2];
+    state.counters["start_to_t12_max_ms"] = from_start.empty() ? 0.0 : from_start.back();
     for (auto& [ph, v] : phase_ms) {
       std::sort(v.begin(), v.end());
       state.counters[ph + std::string("_median_ms")] = v.empty() ? 0.0 : v[v.size() / 2];
@@ -251,12 +277,14 @@ void BM_TenPeersOneDaemon(benchmark::State& state) {
     state.counters["target_rss_mib"] = mib;
     state.counters["latency_median_ms"] = lat.empty() ? 0.0 : lat[lat.size() / 2];
     state.counters["latency_max_ms"] = lat.empty() ? 0.0 : lat.back();
+    state.counters["merges_given_up"] =
+        st.is_object() && st.contains("stats") ? st["stats"].value("merges_given_up", 0.0) : 0.0;
     state.counters["sphere_requests_served"] =
         st.is_object() && st.contains("stats") ? st["stats"].value("sphere_requests_served", 0.0) : 0.0;
     if (!alive) state.SkipWithError("a daemon ended by itself (logs in the bench's temp directory)");
     else if (done < 0) state.SkipWithError("the target did not merge with every peer within the budget");
   }
-  if (!state.error_occurred()) fs::remove_all(dir);
+  if (!state.error_occurred() && !std::getenv("FRAME_BENCH_KEEP")) fs::remove_all(dir);
   else std::fprintf(stderr, "logs kept in %s\n", dir.c_str());
 }
 

@@ -1,6 +1,7 @@
 #include "daemon/daemon.hpp"
 
 #include "core/common/pose_check.hpp"
+#include "core/index/place_index.hpp"
 #include "core/io/sequence.hpp"
 #include "core/scan/sensor.hpp"
 #include "core/submap/voxel.hpp"
@@ -582,6 +583,53 @@ struct Daemon::Impl {
     transport->publish(b);
   }
 
+  // The retrieval distance of every peer without a merged result (PeerInfo::retrieval_distance)
+  // against the own map as it is now, so that the workers take the likeliest overlap first.
+  // The own index is rebuilt only while such peers exist and a map changed (the own one
+  // at most every kRescorePeriodS): ~10 us a query at 4096 keyframes (core/index), the
+  // heartbeat stays light.
+  static constexpr double kRescorePeriodS = 0.2;
+  double last_rescore = -1e9;
+  size_t rescored_own_kf = 0;
+  std::map<std::string, size_t> rescored_peer_kf;
+
+  void rescore(double t, size_t own_kf) {
+    // Every peer without a merged result: it is scored before its first merge is queued
+    // (new peer descriptors at once, a grown own map at most every kRescorePeriodS).
+    bool pending = false, changed = own_kf != rescored_own_kf && t - last_rescore >= kRescorePeriodS;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      for (const auto& [id, p] : peers.peers()) {
+        if (p.state != PeerState::Active || p.has_merged || p.descriptors.empty()) continue;
+        pending = true;
+        auto it = rescored_peer_kf.find(id);
+        changed = changed || it == rescored_peer_kf.end() || it->second != p.descriptors.size();
+      }
+    }
+    if (!pending || !changed) return;
+    last_rescore = t;
+    std::optional<PlaceIndex> index;
+    {
+      std::shared_lock<std::shared_mutex> lock(map_mutex);
+      if (own.keyframes.empty()) return;
+      index.emplace(own.keyframes);
+      rescored_own_kf = own.keyframes.size();
+    }
+    std::lock_guard<std::mutex> lock(mutex);
+    for (const auto& [id, info] : peers.peers()) {
+      if (info.state != PeerState::Active || info.has_merged || info.descriptors.empty()) continue;
+      PeerInfo* p = peers.find(id);
+      float best = -1.0f;
+      for (const auto& [k, d] : p->descriptors) {
+        if (static_cast<int>(d.d.q.size()) != index->dim()) continue;
+        const auto nn = index->knn(d.d.q, 1);
+        if (!nn.empty() && (best < 0 || nn.front().distance < best)) best = nn.front().distance;
+      }
+      p->retrieval_distance = best;
+      rescored_peer_kf[id] = p->descriptors.size();
+    }
+  }
+
   // Liveness, merge triggers, composition.
   void housekeeping(double t) {
     size_t own_kf = 0;
@@ -589,6 +637,7 @@ struct Daemon::Impl {
       std::shared_lock<std::shared_mutex> lock(map_mutex);
       own_kf = own.keyframes.size();
     }
+    rescore(t, own_kf);
     std::vector<transport::MergeResultMsg> to_publish;
     {
       std::lock_guard<std::mutex> lock(mutex);
@@ -597,7 +646,8 @@ struct Daemon::Impl {
         PeerInfo* p = peers.find(id);
         p->in_flight = true;
         merge_queue.push_back(id);
-        log->info("merge with {} queued ({}: own {} keyframes, peer {})", id, p->trigger, own_kf, p->descriptors.size());
+        log->info("merge with {} queued ({}: own {} keyframes, peer {}, retrieval distance {:.3f})", id, p->trigger,
+                  own_kf, p->descriptors.size(), p->retrieval_distance);
         merge_cv.notify_one();
       }
       if (config.daemon.compose) to_publish = compose_locked();
@@ -662,35 +712,25 @@ struct Daemon::Impl {
         std::unique_lock<std::mutex> lock(mutex);
         merge_cv.wait(lock, [&] { return !running || !merge_queue.empty(); });
         if (!running) return;
-        peer = merge_queue.front();
-        merge_queue.pop_front();
+        peer = peers.next_merge({merge_queue.begin(), merge_queue.end()});
+        merge_queue.erase(std::find(merge_queue.begin(), merge_queue.end(), peer));
       }
       try {
         run_merge(peer);
       } catch (const std::exception& e) {
         log->error("merge with {} failed: {}", peer, e.what());
         // Counted as an attempt, so that it is tried again on growth or refresh, not in a loop.
-        size_t own_kf = 0;
-        {
-          std::shared_lock<std::shared_mutex> lock(map_mutex);
-          own_kf = own.keyframes.size();
-        }
+        const size_t own_kf = own_keyframes_now();
         std::lock_guard<std::mutex> lock(mutex);
         ++stats.merge_faults;
-        if (PeerInfo* p = peers.find(peer)) finish_attempt_locked(*p, own_kf, p->descriptors.size(), false);
+        if (const PeerInfo* p = peers.find(peer)) peers.attempt_finished(peer, own_kf, p->descriptors.size(), false, now());
       }
     }
   }
 
-  void finish_attempt_locked(PeerInfo& p, size_t own_keyframes, size_t peer_keyframes, bool unanswered) {
-    p.in_flight = false;
-    ++p.merges;
-    p.merged_own_keyframes = own_keyframes;
-    p.merged_peer_keyframes = peer_keyframes;
-    p.last_attempt = now();
-    p.last_attempt_unanswered = unanswered;
-    p.trigger.clear();
-    p.trigger_time = -1.0;
+  size_t own_keyframes_now() const {
+    std::shared_lock<std::shared_mutex> lock(map_mutex);
+    return own.keyframes.size();
   }
 
   void run_merge(const std::string& peer_id) {
@@ -713,6 +753,7 @@ struct Daemon::Impl {
       rec.trigger = p->trigger;
       rec.descriptor_bytes = p->descriptor_bytes;
       rec.peer_map_points = p->map_points;
+      peers.attempt_started(peer_id, now());
     }
     rec.own_keyframes = snapshot.keyframes.size();
     rec.peer_keyframes = peer_desc.size();
@@ -753,13 +794,32 @@ struct Daemon::Impl {
     };
     // A stop ends the merge at its next step (merge_maps checks between candidates,
     // confirmations and before the refinement): within the stop's grace even on a loaded CPU.
-    const MergeCancelled stopping = [this] { return !running.load(); };
-    const MergeOutcome out = merge_maps(snapshot, peer_desc, sphere, *backend, config.merge, w_of, stopping);
+    // So does a first merge that holds a worker others wait for with maps grown since
+    // (PeerTable::should_give_up): it is due again at once, with the fresher maps.
+    const MergeCancelled cancelled = [&] {
+      if (!running.load()) return true;
+      std::lock_guard<std::mutex> lock(mutex);
+      return peers.should_give_up(peer_id, now());
+    };
+    const MergeOutcome out = merge_maps(snapshot, peer_desc, sphere, *backend, config.merge, w_of, cancelled);
     rec.merge_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     if (out.status == MergeStatus::Cancelled) {
       // Not a result: nothing published, recorded or counted as an attempt.
-      log->info("merge with {} cancelled after {:.0f} ms ({} fits): stopping", peer_id, rec.merge_ms,
-                out.hypotheses.size());
+      if (!running) {
+        log->info("merge with {} cancelled after {:.0f} ms ({} fits): stopping", peer_id, rec.merge_ms,
+                  out.hypotheses.size());
+        return;
+      }
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        peers.attempt_given_up(peer_id, now());
+        ++stats.merges_given_up;
+        heartbeat_wanted = true;  // queued again at the next tick, not at the next period
+      }
+      heartbeat_cv.notify_one();
+      log->info("merge with {} given up after {:.0f} ms ({} fits, own {} / peer {} keyframes): a likelier attempt "
+                "waits (another peer's, or this one's on the grown maps); due again",
+                peer_id, rec.merge_ms, out.hypotheses.size(), rec.own_keyframes, rec.peer_keyframes);
       return;
     }
     rec.breakdown.compute_ms = std::max(0.0, rec.merge_ms - rec.breakdown.spheres_ms);
@@ -784,7 +844,7 @@ struct Daemon::Impl {
       std::lock_guard<std::mutex> lock(mutex);
       PeerInfo* p = peers.find(peer_id);
       const bool unanswered = rec.sphere_requests > 0 && rec.sphere_answered == 0;
-      if (p) finish_attempt_locked(*p, rec.own_keyframes, rec.peer_keyframes, unanswered);
+      if (p) peers.attempt_finished(peer_id, rec.own_keyframes, rec.peer_keyframes, unanswered, now());
       auto cur = results.find(peer_id);
       rec.published = better_result(m, cur == results.end() ? nullptr : &cur->second, config.merge.verify.max_rmse_m);
       if (p && m.status == "merged") p->has_merged = true;
@@ -1028,6 +1088,7 @@ struct Daemon::Impl {
                   {"sphere_radius_clamped", s.sphere_radius_clamped},
                   {"merges", s.merges},
                   {"merge_faults", s.merge_faults},
+                  {"merges_given_up", s.merges_given_up},
                   {"results_published", s.results_published},
                   {"keyframes_rejected", s.keyframes_rejected},
                   {"transport_handler_faults", s.transport_handler_faults},

@@ -95,6 +95,7 @@ struct DaemonStats {
   uint64_t sphere_requests_replaced = 0;   // a requester's full queue dropped its oldest
   uint64_t sphere_radius_clamped = 0;      // asked for more than daemon.max_sphere_radius_m
   uint64_t merge_faults = 0;               // a merge that threw (logged; retried on growth)
+  uint64_t merges_given_up = 0;            // first merges given up for waiting peers (PeerTable::should_give_up)
   uint64_t transport_handler_faults = 0;   // a handler that threw on the delivery thread
   uint64_t transport_dropped = 0;          // deliveries dropped by the transport's bounded queue
   uint64_t security_identity_mismatch = 0; // secured: a sample naming another robot than the

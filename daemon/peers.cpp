@@ -4,7 +4,9 @@
 #include "transport/descriptor_wire.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <deque>
+#include <limits>
 #include <set>
 #include <sstream>
 
@@ -122,6 +124,8 @@ PeerEvent PeerTable::on_status(const transport::Status& s, double now) {
       p.merges = 0;
       p.merged_own_keyframes = p.merged_peer_keyframes = 0;
       p.last_attempt = -1.0;
+      p.given_up = 0;
+      p.last_given_up = -1.0;
       if (p.state != PeerState::Active) p.state = PeerState::Active, p.reason.clear();
     }
   }
@@ -216,7 +220,8 @@ std::vector<std::string> PeerTable::due_merges(size_t own_keyframes, double now)
       p.trigger = why;
       p.trigger_time = now;
     }
-    due.emplace_back(p.last_attempt, id);
+    // An attempt given up goes behind those waiting since before it.
+    due.emplace_back(std::max(p.last_attempt, p.last_given_up), id);
   }
   std::sort(due.begin(), due.end());
   // First merges first: while a peer without a merged result is merging or due, a merged
@@ -229,6 +234,81 @@ std::vector<std::string> PeerTable::due_merges(size_t own_keyframes, double now)
   for (auto& d : due)
     if (!(first_merge_pending && peers_.at(d.second).has_merged)) out.push_back(d.second);
   return out;
+}
+
+void PeerTable::attempt_started(const std::string& robot_id, double now) {
+  PeerInfo* p = find(robot_id);
+  if (!p) return;
+  p->attempt_started = now;
+  p->attempt_distance = p->retrieval_distance;
+}
+
+void PeerTable::attempt_finished(const std::string& robot_id, size_t own_keyframes, size_t peer_keyframes,
+                                 bool unanswered, double now) {
+  PeerInfo* p = find(robot_id);
+  if (!p) return;
+  p->in_flight = false;
+  p->attempt_started = -1.0;
+  ++p->merges;
+  p->merged_own_keyframes = own_keyframes;
+  p->merged_peer_keyframes = peer_keyframes;
+  p->last_attempt = now;
+  p->last_attempt_unanswered = unanswered;
+  p->given_up = 0;
+  p->trigger.clear();
+  p->trigger_time = -1.0;
+}
+
+namespace {
+// Unscored (-1) ranks after every scored distance.
+float rank_distance(const PeerInfo& p) {
+  return p.retrieval_distance < 0 ? std::numeric_limits<float>::infinity() : p.retrieval_distance;
+}
+}  // namespace
+
+std::string PeerTable::next_merge(const std::vector<std::string>& queued) const {
+  const std::string* best = nullptr;
+  const PeerInfo* best_p = nullptr;
+  for (const auto& id : queued) {
+    const PeerInfo* p = find(id);
+    if (!p) continue;
+    if (!best_p) { best = &id, best_p = p; continue; }
+    const bool first = !p->has_merged, best_first = !best_p->has_merged;
+    if (first != best_first) {
+      if (first) best = &id, best_p = p;
+      continue;
+    }
+    if (first && rank_distance(*p) < rank_distance(*best_p)) best = &id, best_p = p;
+  }
+  return best ? *best : std::string();
+}
+
+bool PeerTable::should_give_up(const std::string& robot_id, double now) const {
+  const PeerInfo* p = find(robot_id);
+  if (!p || !p->in_flight || p->attempt_started < 0 || p->has_merged) return false;
+  if (p->given_up >= policy_.max_give_ups) return false;
+  const double budget = policy_.give_up_after_s * std::ldexp(1.0, p->given_up);
+  if (now - p->attempt_started < budget) return false;
+  // The running attempt's own chance is that of the maps it started with, not of today's.
+  const float mine = p->attempt_distance < 0 ? std::numeric_limits<float>::infinity() : p->attempt_distance;
+  const auto clearly_better = [&](float d) {
+    return d >= 0 && d <= policy_.give_up_distance_ratio * mine && mine - d >= policy_.give_up_distance_margin;
+  };
+  if (clearly_better(p->retrieval_distance)) return true;
+  return std::any_of(peers_.begin(), peers_.end(), [&](const auto& e) {
+    const PeerInfo& o = e.second;
+    return e.first != robot_id && o.state == PeerState::Active && !o.has_merged && o.in_flight &&
+           o.attempt_started < 0 && clearly_better(o.retrieval_distance);
+  });
+}
+
+void PeerTable::attempt_given_up(const std::string& robot_id, double now) {
+  PeerInfo* p = find(robot_id);
+  if (!p) return;
+  p->in_flight = false;
+  p->attempt_started = -1.0;
+  ++p->given_up;
+  p->last_given_up = now;
 }
 
 std::vector<KeyframeDescriptor> PeerTable::descriptors_of(const std::string& robot_id) const {

@@ -42,6 +42,14 @@ struct PeerInfo {
   bool has_merged = false;          // a direct merged result with it exists
   double trigger_time = -1.0;       // when the pending merge was triggered (latency)
   std::string trigger;              // "discovery" | "growth" | "refresh" | "retry"
+  double attempt_started = -1.0;    // a worker runs it since (in_flight alone: queued)
+  int given_up = 0;                 // attempts given up in a row (PeerTable::should_give_up)
+  double last_given_up = -1.0;
+  // The expected value of a first merge: the smallest distance of a peer q to an own q
+  // (the best candidate's) against the own map of the last scoring; -1 not scored. Kept
+  // while the first merge is pending (PeerTable::next_merge, should_give_up).
+  float retrieval_distance = -1.0f;
+  float attempt_distance = -1.0f;   // retrieval_distance when the running attempt started
 };
 
 // The tunable parts of the decisions (from DaemonParams).
@@ -53,6 +61,20 @@ struct PeerPolicy {
   // Without a merged result yet, a map that grew less than remerge_growth (the end of an
   // exploration) is still merged again after this long, so that the final maps get a try.
   double refresh_s = 10.0;
+  // Giving up a first merge that holds a worker (PeerTable::should_give_up). The budget of
+  // an attempt is give_up_after_s * 2^(attempts given up in a row): a successful merge
+  // takes 0.4-0.5 s of compute in the three-daemon swarm, one finding no overlap 2-3.7 s
+  // in the six-daemon one. Doubling makes every attempt's budget exceed any merge's
+  // duration after a few give-ups, and max_give_ups bounds them outright, so that a merge
+  // that would succeed is delayed, never lost.
+  double give_up_after_s = 1.0;
+  int max_give_ups = 4;
+  // A retrieval distance is clearly better than another when it is at most this fraction
+  // of it and smaller by at least this much: two scorings of places alike differ by a few
+  // per cent, and a give-up throws away the work done. In the simulated swarm a peer
+  // overlapping the own keyframes scores 0.004-0.005, one that does not 0.3-1.1.
+  double give_up_distance_ratio = 0.9;
+  float give_up_distance_margin = 0.05f;
 };
 
 // What changed about a peer, for the daemon to log: the kind decides the severity, the
@@ -103,6 +125,34 @@ class PeerTable {
   // is worth more than a better one, and the merges share the robot's cores (in the
   // three-daemon swarm a remerge of the first peer ran beside the second's first merge).
   std::vector<std::string> due_merges(size_t own_keyframes, double now);
+
+  // A merge attempt's life: queued (in_flight, set by the daemon), started by a worker,
+  // then finished (a result, merged or no_overlap, recorded) or given up.
+  void attempt_started(const std::string& robot_id, double now);
+  void attempt_finished(const std::string& robot_id, size_t own_keyframes, size_t peer_keyframes, bool unanswered,
+                        double now);
+  // Which queued peer a free worker takes (queued: in queue order, as the daemon holds
+  // them; empty: none). First merges before remerges (as due_merges), and among first
+  // merges the smallest retrieval distance first (the most likely overlap: in the
+  // six-daemon swarm the one peer overlapping the target's first keyframes was queued
+  // fourth, behind three that find no overlap, and waited 4.5 s); unscored ones after the
+  // scored, then queue order.
+  std::string next_merge(const std::vector<std::string>& queued) const;
+  // Should the running attempt with the peer end now (the merge's cancellation hook asks
+  // this between steps)? Only a first merge (no merged result with the peer yet) is given
+  // up, and only when all hold:
+  //  - a fresher attempt is clearly likelier (give_up_distance_ratio and _margin) than
+  //    the running one on the maps it started with: another active peer without a merged
+  //    result waiting for a worker (queued), or the same peer scored against the grown
+  //    own map. A merge of small maps that finds no overlap held a worker 2.8-9.7 s in
+  //    the six-daemon swarm while the peers overlapping the newer own keyframes waited,
+  //    and in the three-daemon one it delayed its own peer's merge by 1.8-2.6 s;
+  //  - it ran for its budget (PeerPolicy::give_up_after_s, doubling a give-up in a row)
+  //    and fewer than max_give_ups attempts in a row were given up.
+  bool should_give_up(const std::string& robot_id, double now) const;
+  // The attempt ended without a result: nothing is recorded, its trigger stands (the
+  // latency counts from it) and it is due again at once, behind the peers waiting.
+  void attempt_given_up(const std::string& robot_id, double now);
 
   PeerInfo* find(const std::string& robot_id);
   const PeerInfo* find(const std::string& robot_id) const;

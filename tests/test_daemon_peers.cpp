@@ -275,3 +275,130 @@ TEST(PeerTable, FirstMergesGoBeforeRemerges) {
   EXPECT_EQ(due[0], "b");
   EXPECT_DOUBLE_EQ(b->trigger_time, 2.0) << "its latency counts the wait";
 }
+
+// Two peers due at once, b started by a worker and c queued behind it (in_flight, not
+// started), c's retrieval distance half of b's.
+PeerTable two_first_merges(PeerPolicy p) {
+  auto t = table(p);
+  t.on_descriptors(batch("b", 0, 10), 10, 0.0);
+  t.on_descriptors(batch("c", 0, 10), 10, 0.0);
+  for (const auto& id : t.due_merges(10, 0.0)) t.find(id)->in_flight = true;
+  t.find("b")->retrieval_distance = 0.4f;
+  t.find("c")->retrieval_distance = 0.2f;
+  t.attempt_started("b", 0.0);
+  EXPECT_FLOAT_EQ(t.find("b")->attempt_distance, 0.4f) << "the chance of the maps it starts with";
+  return t;
+}
+
+PeerPolicy give_up_policy() {
+  PeerPolicy p;
+  p.min_keyframes = 5;
+  p.remerge_growth = 0.5;
+  p.give_up_after_s = 1.0;
+  p.max_give_ups = 4;
+  p.give_up_distance_ratio = 0.9;
+  return p;
+}
+
+TEST(PeerTable, WorkersTakeFirstMergesLikeliestFirst) {
+  auto t = table();
+  for (const char* id : {"b", "c", "d", "e"}) t.on_descriptors(batch(id, 0, 10), 10, 0.0);
+  t.find("b")->retrieval_distance = 0.5f;
+  t.find("c")->retrieval_distance = -1.0f;  // not scored
+  t.find("d")->retrieval_distance = 0.2f;
+  t.find("e")->retrieval_distance = 0.1f;
+  t.find("e")->has_merged = true;           // a remerge, however alike
+  EXPECT_EQ(t.next_merge({"b", "c", "d", "e"}), "d") << "the smallest distance of the first merges";
+  EXPECT_EQ(t.next_merge({"b", "c", "e"}), "b") << "scored before unscored";
+  EXPECT_EQ(t.next_merge({"c", "e"}), "c") << "a first merge before a remerge";
+  EXPECT_EQ(t.next_merge({"e"}), "e");
+  t.find("b")->retrieval_distance = -1.0f;
+  EXPECT_EQ(t.next_merge({"c", "b"}), "c") << "unscored: queue order";
+  EXPECT_EQ(t.next_merge({}), "");
+}
+
+TEST(PeerTable, AFirstMergeIsGivenUpOnlyForAClearlyLikelierAttempt) {
+  auto t = two_first_merges(give_up_policy());
+  PeerInfo* b = t.find("b");
+  PeerInfo* c = t.find("c");
+  EXPECT_FALSE(t.should_give_up("b", 0.9)) << "within its budget";
+  EXPECT_TRUE(t.should_give_up("b", 1.0)) << "c waits with half b's distance, budget spent";
+  EXPECT_FALSE(t.should_give_up("c", 5.0)) << "a queued attempt is not running";
+  c->retrieval_distance = 0.36f;
+  EXPECT_FALSE(t.should_give_up("b", 5.0)) << "0.36 is 90 % of 0.4 but only 0.04 smaller";
+  c->retrieval_distance = -1.0f;
+  EXPECT_FALSE(t.should_give_up("b", 5.0)) << "an unscored peer takes no worker";
+
+  // The same peer, rescored against the grown own map: a fresher attempt is likelier.
+  b->retrieval_distance = 0.01f;
+  EXPECT_TRUE(t.should_give_up("b", 5.0)) << "its own maps now overlap clearly better";
+  b->retrieval_distance = 0.38f;
+  EXPECT_FALSE(t.should_give_up("b", 5.0)) << "no clear gain";
+
+  // The ratio bounds large distances: 0.93 is 0.07 smaller than 1.0, but 93 %.
+  auto r = two_first_merges(give_up_policy());
+  r.find("b")->attempt_distance = r.find("b")->retrieval_distance = 1.0f;
+  r.find("c")->retrieval_distance = 0.93f;
+  EXPECT_FALSE(r.should_give_up("b", 5.0));
+  r.find("c")->retrieval_distance = 0.85f;
+  EXPECT_TRUE(r.should_give_up("b", 5.0));
+
+  // Nobody waits: c's attempt started too.
+  c->retrieval_distance = 0.2f;
+  t.attempt_started("c", 0.5);
+  EXPECT_FALSE(t.should_give_up("b", 2.0)) << "a worker is given back only to a waiting first merge";
+
+  // A peer with a merged result waiting does not count, and a remerge is never given up.
+  auto u = two_first_merges(give_up_policy());
+  u.find("c")->has_merged = true;
+  EXPECT_FALSE(u.should_give_up("b", 2.0)) << "c's remerge waits for first merges anyway";
+  u.find("c")->has_merged = false;
+  u.find("b")->has_merged = true;
+  u.find("b")->retrieval_distance = 0.01f;
+  EXPECT_FALSE(u.should_give_up("b", 2.0)) << "a peer with a T12: its remerge runs to its end";
+}
+
+TEST(PeerTable, AGivenUpMergeIsNoAttemptAndIsDueAgainBehindTheWaiting) {
+  auto t = two_first_merges(give_up_policy());
+  t.on_descriptors(batch("d", 0, 10), 10, 0.5);
+  ASSERT_TRUE(t.should_give_up("b", 1.0));
+  t.attempt_given_up("b", 1.0);
+  PeerInfo* b = t.find("b");
+  EXPECT_FALSE(b->in_flight);
+  EXPECT_EQ(b->merges, 0) << "not an attempt: nothing recorded, never a no_overlap";
+  EXPECT_DOUBLE_EQ(b->last_attempt, -1.0);
+  EXPECT_EQ(b->trigger, "discovery") << "its trigger stands";
+  EXPECT_DOUBLE_EQ(b->trigger_time, 0.0) << "its latency counts from the first trigger";
+  const auto due = t.due_merges(15, 1.0);
+  ASSERT_EQ(due.size(), 2u) << "b is due again at once (c is still queued)";
+  EXPECT_EQ(due[0], "d") << "d waited since before b was given up";
+  EXPECT_EQ(due[1], "b");
+  // A finished attempt resets the give-ups.
+  b->in_flight = true;
+  t.attempt_started("b", 1.5);
+  t.attempt_finished("b", 15, 10, false, 2.5);
+  EXPECT_EQ(b->merges, 1);
+  EXPECT_EQ(b->given_up, 0);
+  EXPECT_TRUE(b->trigger.empty());
+  EXPECT_FALSE(b->in_flight);
+}
+
+TEST(PeerTable, GiveUpsAreBoundedSoAMergeThatWouldSucceedEndsAtLast) {
+  const PeerPolicy p = give_up_policy();
+  auto t = two_first_merges(p);
+  // A likelier peer always waiting: the worst case for b.
+  double now = 0.0, budget = p.give_up_after_s;
+  int given_up = 0;
+  for (int attempt = 0; attempt < 20; ++attempt) {
+    EXPECT_FALSE(t.should_give_up("b", now + 0.99 * budget)) << "attempt " << attempt << ": within its budget";
+    now += budget;
+    if (!t.should_give_up("b", now)) break;
+    t.attempt_given_up("b", now);
+    ++given_up;
+    budget *= 2.0;  // the next one's budget doubles
+    t.find("b")->in_flight = true;
+    t.attempt_started("b", now);
+  }
+  EXPECT_EQ(given_up, p.max_give_ups);
+  EXPECT_FALSE(t.should_give_up("b", now + 1e6)) << "the last attempt runs to its end";
+}
