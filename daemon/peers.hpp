@@ -62,12 +62,13 @@ struct PeerPolicy {
   // exploration) is still merged again after this long, so that the final maps get a try.
   double refresh_s = 10.0;
   // Giving up a first merge that holds a worker (PeerTable::should_give_up). The budget of
-  // an attempt is give_up_after_s * 2^(attempts given up in a row): a successful merge
-  // takes 0.4-0.5 s of compute in the three-daemon swarm, one finding no overlap 2-3.7 s
-  // in the six-daemon one. Doubling makes every attempt's budget exceed any merge's
-  // duration after a few give-ups, and max_give_ups bounds them outright, so that a merge
-  // that would succeed is delayed, never lost.
-  double give_up_after_s = 1.0;
+  // an attempt is give_up_after_s * 2^(attempts given up in a row). Only a clearly likelier
+  // attempt takes the worker, so the budget guards against thrashing, not against losing
+  // a merge about to succeed: 0.5 s, about the compute of one successful merge on a quiet
+  // machine (1 s kept an overlapping peer queued 80 ms too late waiting 1 s). Doubling
+  // makes every budget exceed any merge's duration after a few give-ups, and max_give_ups
+  // bounds them outright, so that a merge that would succeed is delayed, never lost.
+  double give_up_after_s = 0.5;
   int max_give_ups = 4;
   // A retrieval distance is clearly better than another when it is at most this fraction
   // of it and smaller by at least this much: two scorings of places alike differ by a few
