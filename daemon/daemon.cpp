@@ -713,7 +713,12 @@ struct Daemon::Impl {
         merge_cv.wait(lock, [&] { return !running || !merge_queue.empty(); });
         if (!running) return;
         peer = peers.next_merge({merge_queue.begin(), merge_queue.end()});
-        merge_queue.erase(std::find(merge_queue.begin(), merge_queue.end(), peer));
+        const auto it = std::find(merge_queue.begin(), merge_queue.end(), peer);
+        if (it == merge_queue.end()) {
+          merge_queue.pop_front();  // not in the table (cannot happen: queued from it)
+          continue;
+        }
+        merge_queue.erase(it);
       }
       try {
         run_merge(peer);
