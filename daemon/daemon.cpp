@@ -615,19 +615,33 @@ struct Daemon::Impl {
       index.emplace(own.keyframes);
       rescored_own_kf = own.keyframes.size();
     }
-    std::lock_guard<std::mutex> lock(mutex);
-    for (const auto& [id, info] : peers.peers()) {
-      if (info.state != PeerState::Active || info.has_merged || info.descriptors.empty()) continue;
-      PeerInfo* p = peers.find(id);
-      float best = -1.0f;
-      for (const auto& [k, d] : p->descriptors) {
-        if (static_cast<int>(d.d.q.size()) != index->dim()) continue;
-        const auto nn = index->knn(d.d.q, 1);
-        if (!nn.empty() && (best < 0 || nn.front().distance < best)) best = nn.front().distance;
+    // The peers' q are copied (a bounded sample, retrieval_queries) and queried outside
+    // the mutex, which the transport callbacks and the workers take.
+    std::map<std::string, std::vector<std::vector<float>>> queries;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      for (const auto& [id, p] : peers.peers()) {
+        if (p.state != PeerState::Active || p.has_merged || p.descriptors.empty()) continue;
+        std::vector<const std::vector<float>*> qs;
+        for (const auto& [k, d] : p.descriptors) qs.push_back(&d.d.q);
+        auto& out = queries[id];
+        for (size_t i : retrieval_queries(qs.size())) out.push_back(*qs[i]);
+        rescored_peer_kf[id] = p.descriptors.size();
       }
-      p->retrieval_distance = best;
-      rescored_peer_kf[id] = p->descriptors.size();
     }
+    std::map<std::string, float> best;
+    for (const auto& [id, qs] : queries) {
+      float d = -1.0f;
+      for (const auto& q : qs) {
+        if (static_cast<int>(q.size()) != index->dim()) continue;
+        const auto nn = index->knn(q, 1);
+        if (!nn.empty() && (d < 0 || nn.front().distance < d)) d = nn.front().distance;
+      }
+      best[id] = d;
+    }
+    std::lock_guard<std::mutex> lock(mutex);
+    for (const auto& [id, d] : best)
+      if (PeerInfo* p = peers.find(id)) p->retrieval_distance = d;
   }
 
   // Liveness, merge triggers, composition.

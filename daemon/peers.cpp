@@ -38,6 +38,18 @@ const char* to_string(PeerEventKind k) {
   return "unknown";
 }
 
+std::vector<size_t> retrieval_queries(size_t n, size_t max_queries) {
+  std::vector<size_t> out;
+  if (n <= max_queries) {
+    for (size_t i = 0; i < n; ++i) out.push_back(i);
+    return out;
+  }
+  const size_t newest = max_queries / 2, older = n - newest, spread = max_queries - newest;
+  for (size_t j = 0; j < spread; ++j) out.push_back(j * older / spread);
+  for (size_t i = older; i < n; ++i) out.push_back(i);
+  return out;
+}
+
 int version_major(const std::string& version) {
   if (version.empty() || !std::isdigit(static_cast<unsigned char>(version[0]))) return -1;
   return std::atoi(version.c_str());

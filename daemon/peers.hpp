@@ -106,6 +106,14 @@ struct PeerEvent {
   bool is_warning() const { return kind == PeerEventKind::lost; }
 };
 
+// Which of a peer's n keyframes (in keyframe order) score its retrieval distance: all up
+// to kMaxRetrievalQueries, else the newest half of that (where a growing map's new overlap
+// is) and the rest spread evenly over the older ones. Bounded so that scoring a peer of
+// 10,000 keyframes stays a few milliseconds (one knn is ~10 us at 4096 own keyframes,
+// core/index); a sample only orders the merges, it decides none.
+constexpr size_t kMaxRetrievalQueries = 256;
+std::vector<size_t> retrieval_queries(size_t n, size_t max_queries = kMaxRetrievalQueries);
+
 // "0.1.0" -> 0; "" or garbage -> -1.
 int version_major(const std::string& version);
 

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 using namespace frame;
 using namespace frame::daemon;
 
@@ -401,4 +403,17 @@ TEST(PeerTable, GiveUpsAreBoundedSoAMergeThatWouldSucceedEndsAtLast) {
   }
   EXPECT_EQ(given_up, p.max_give_ups);
   EXPECT_FALSE(t.should_give_up("b", now + 1e6)) << "the last attempt runs to its end";
+}
+
+TEST(PeerTable, RetrievalScoringQueriesABoundedSample) {
+  EXPECT_EQ(retrieval_queries(3, 8), (std::vector<size_t>{0, 1, 2})) << "small maps: every keyframe";
+  const auto q = retrieval_queries(10000, 256);
+  ASSERT_EQ(q.size(), 256u);
+  EXPECT_TRUE(std::is_sorted(q.begin(), q.end()));
+  EXPECT_EQ(std::adjacent_find(q.begin(), q.end()), q.end()) << "no keyframe twice";
+  EXPECT_EQ(q.front(), 0u) << "the oldest part is sampled too";
+  EXPECT_EQ(q.back(), 9999u);
+  EXPECT_EQ(q[128], 10000u - 128u) << "the newest 128 all";
+  EXPECT_LT(q[127], 10000u - 128u);
+  EXPECT_GT(q[127], 9000u) << "the older ones spread to the newest";
 }
