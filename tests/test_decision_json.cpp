@@ -55,6 +55,23 @@ TEST(DecisionJson, AcceptedShowsLeadChecksSupportersAndRules) {
   EXPECT_EQ(nlohmann::json::parse(j.dump()), j) << "what is written reads back the same";
 }
 
+TEST(DecisionJson, DiscountedRivalShowsTheDominanceRule) {
+  const VerifyConfig c;
+  std::vector<Hypothesis> hs = {fit(0, 0, 0.99, 8.0), fit(1, 30, 0.95, 6.0), fit(2, 60, 0.97, 1.2)};
+  hs[2].T_own_peer.translation().x() = 7.0;  // slid 7 m along the tunnel
+  for (Hypothesis& h : hs) judge(h, c);
+  const nlohmann::json j = daemon::decision_json(decide(hs, c));
+  EXPECT_EQ(j["outcome"], "accepted") << j.dump();
+  EXPECT_EQ(j["rivals"], 0);
+  EXPECT_EQ(j["discounted"], 1);
+  ASSERT_EQ(j["rules"].size(), 3u);
+  EXPECT_EQ(j["rules"][1]["rule"], "dominance");
+  EXPECT_DOUBLE_EQ(j["rules"][1]["value"].get<double>(), 8.0);
+  EXPECT_DOUBLE_EQ(j["rules"][1]["limit"].get<double>(), kRivalDominanceFactor * 1.2);
+  EXPECT_TRUE(j["rules"][1]["passed"].get<bool>());
+  EXPECT_GT(j["rules"][1]["margin"].get<double>(), 0.0);
+}
+
 TEST(DecisionJson, RefusalSaysWhichCheckFailedAndByHowMuch) {
   const VerifyConfig c;
   Hypothesis h = fit(0, 0, 0.3, 0.5);

@@ -160,6 +160,62 @@ Hypothesis confirmation_of(const Hypothesis& lead, double x_m, double eig, doubl
   return c;
 }
 
+// The dominance rule: a fit slid along a tunnel passes min_eigenvalue barely (balm at 16
+// beams: 1.0-1.5) where the right fit of the place holds every direction (5-14). Such a
+// group is no rival; one conditioned within kRivalDominanceFactor of the best still is.
+TEST(Verify, AFarLessConditionedGroupIsNoRival) {
+  const VerifyConfig c;
+  // The right place twice (independent), the slide once: 2 vs 1 is not more than twice.
+  auto hs = checked({hyp(0, 0, 5.0, 0.9, 8.0), hyp(1, 30, 5.1, 0.85, 6.0), hyp(2, 60, 12.0, 0.95, 1.2)}, c);
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
+  EXPECT_EQ(d.accepted, 0);
+  EXPECT_EQ(d.rivals, 0);
+  EXPECT_EQ(d.discounted, 1);
+  EXPECT_EQ(d.groups, 2);
+  EXPECT_TRUE(d.dominance_rule.applied);
+  EXPECT_TRUE(d.dominance_rule.passed);
+  EXPECT_DOUBLE_EQ(d.dominance_rule.value, 8.0);
+  EXPECT_DOUBLE_EQ(d.dominance_rule.limit, kRivalDominanceFactor * 1.2);
+  EXPECT_TRUE(d.rival_rule.passed);
+  // Conditioned within the factor (a look-alike junction holds its directions as well): a rival.
+  hs[2].quality.min_eigenvalue = 8.0 / kRivalDominanceFactor + 0.1;
+  const Decision close = decide(hs, c);
+  EXPECT_EQ(close.outcome, Outcome::ambiguous) << describe(close);
+  EXPECT_EQ(close.rivals, 1);
+  EXPECT_EQ(close.discounted, 0);
+  EXPECT_FALSE(close.dominance_rule.passed);
+}
+
+// A dominated group is no lead either, however many spheres it slid along.
+TEST(Verify, AFarLessConditionedGroupIsNoLead) {
+  const VerifyConfig c;
+  const auto hs = checked({hyp(0, 0, 12.0, 0.99, 1.1), hyp(1, 30, 12.1, 0.99, 1.0), hyp(2, 60, 12.05, 0.99, 1.3),
+                           hyp(3, 90, 5.0, 0.8, 7.0), hyp(4, 120, 5.1, 0.8, 6.5)}, c);
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
+  EXPECT_EQ(d.accepted, 3);
+  EXPECT_EQ(d.support, 1);
+  EXPECT_EQ(d.discounted, 1);
+}
+
+// A confirmation that converged away from its lead is evidence against the lead: a group of
+// confirmations alone is never discounted.
+TEST(Verify, ConfirmationsAgainstTheLeadAreNeverDiscounted) {
+  const VerifyConfig c;
+  auto hs = checked({hyp(0, 0, 5.0, 0.9, 8.0), hyp(1, 30, 5.1, 0.9, 8.0)}, c);
+  Hypothesis away = confirmation_of(hs[0], 60, 1.0);
+  away.T_own_peer.translation().x() = 12.0;
+  judge_confirmation(away, hs[0], c);
+  ASSERT_TRUE(away.passes());
+  hs.push_back(away);
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_EQ(d.rivals, 1);
+  EXPECT_EQ(d.discounted, 0);
+  EXPECT_FALSE(d.dominance_rule.passed);
+}
+
 TEST(Verify, TunnelConfirmationCountsOnlyForAStrongLead) {
   const VerifyConfig c;
   // The lead: a junction, well conditioned, explaining its whole common volume.

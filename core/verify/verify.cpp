@@ -125,6 +125,15 @@ const Hypothesis* lead_of(const std::vector<const Hypothesis*>& group) {
   return it == group.end() ? nullptr : *it;
 }
 
+// A group's conditioning: the strongest min_eigenvalue of its candidates (a confirmation's
+// is checked against its lead, and may be waived). No candidate: 0.
+double best_conditioning(const std::vector<const Hypothesis*>& group) {
+  double best = 0.0;
+  for (const Hypothesis* h : group)
+    if (!h->confirmation) best = std::max(best, h->quality.min_eigenvalue);
+  return best;
+}
+
 }  // namespace
 
 Independence independence_for(const Hypothesis& lead, const VerifyConfig& c) {
@@ -170,9 +179,32 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     members[i] = independent_members(groups[i], c, rule[i]);
     evidence[i] = count(members[i]);
   }
+  // The dominance rule, before the strongest group is chosen: a group far less conditioned
+  // than the best-conditioned one is neither lead nor rival.
+  std::vector<double> conditioning(groups.size());
+  for (size_t i = 0; i < groups.size(); ++i) conditioning[i] = best_conditioning(groups[i]);
+  const double best_conditioned = *std::max_element(conditioning.begin(), conditioning.end());
+  std::vector<bool> dominated(groups.size());
+  for (size_t i = 0; i < groups.size(); ++i) {
+    dominated[i] = lead_of(groups[i]) && kRivalDominanceFactor * conditioning[i] < best_conditioned;
+    if (dominated[i]) evidence[i] = 0;
+  }
   const size_t top = static_cast<size_t>(std::max_element(evidence.begin(), evidence.end()) - evidence.begin());
-  for (size_t i = 0; i < groups.size(); ++i)
-    if (i != top) d.rivals = std::max(d.rivals, count(independent_members(groups[i], c, Independence::either_map)));
+  double rival_conditioning = 0.0;
+  for (size_t i = 0; i < groups.size(); ++i) {
+    if (i == top) continue;
+    // A group of confirmations alone is never discounted: no conditioning would do.
+    rival_conditioning = std::max(rival_conditioning, lead_of(groups[i]) ? conditioning[i] : HUGE_VAL);
+    if (dominated[i]) ++d.discounted;
+    else d.rivals = std::max(d.rivals, count(independent_members(groups[i], c, Independence::either_map)));
+  }
+  if (groups.size() > 1) {
+    d.dominance_rule.applied = true;
+    d.dominance_rule.strict = true;
+    d.dominance_rule.value = conditioning[top];
+    d.dominance_rule.limit = kRivalDominanceFactor * rival_conditioning;
+    d.dominance_rule.passed = d.discounted == static_cast<int>(groups.size()) - 1;
+  }
   d.independence = rule[top];
   d.groups = static_cast<int>(groups.size());
 
@@ -253,6 +285,7 @@ const char* to_string(Rule r) {
   switch (r) {
     case Rule::support: return "support";
     case Rule::rivals: return "rivals";
+    case Rule::dominance: return "dominance";
     case Rule::look_alike: return "look_alike";
   }
   return "?";
@@ -278,6 +311,7 @@ std::string describe(const Decision& d) {
     case Outcome::accepted:
       s << ": " << d.support << " independent hypothesis(es) agree";
       if (d.rivals > 0) s << ", " << d.rivals << " disagreeing outvoted";
+      if (d.discounted > 0) s << ", " << d.discounted << " disagreeing group(s) far less conditioned not counted";
       s << "; the maps bend " << d.bend.translation_m << " m / " << d.bend.rotation_deg << " deg over "
         << d.bend.over_m << " m from one rigid transform";
       break;

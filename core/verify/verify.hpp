@@ -98,6 +98,17 @@ struct VerifyConfig {
 // published a 90 deg turn of the corridor grid, whose junctions are alike every way.
 inline constexpr int kRivalEvidenceFactor = 2;
 
+// The dominance rule: a disagreeing group whose best-conditioned candidate (its strongest
+// min_eigenvalue, per inlier) is under 1/kRivalDominanceFactor of the best-conditioned
+// group's is no rival, and no lead either (its evidence counts 0). A fit slid along a
+// tunnel passes min_eigenvalue barely, while the right fit of the same place holds all six
+// directions: on balm at 16 beams the slid fits (6-8 m along the axis) had 1.0-1.5 where
+// the right ones had 5-14. The factor is the margin from what refuses a right merge to
+// what would publish a wrong one: the largest wrong-over-next ratio seen was 2.8, so a
+// wrong group is never the dominant one at 4. Confirmation-only groups are never
+// discounted: a confirmation that disagrees with its lead is evidence against it.
+inline constexpr double kRivalDominanceFactor = 4.0;
+
 // What one fit measured. Each ratio has one meaning.
 struct Quality {
   double fitness = 0.0;             // GICP: mean squared distance over its correspondences (m^2)
@@ -149,6 +160,8 @@ struct Verdict {
 enum class Rule {
   support,     // the winner's independent hypotheses >= 1 + min_support
   rivals,      // the winner's > kRivalEvidenceFactor x the strongest rival group's
+  dominance,   // the winner's best min_eigenvalue > kRivalDominanceFactor x the best-conditioned
+               // rival group's: every rival discounted (unit: eigenvalue ratio)
   look_alike,  // the lead's own place has no look-alike: q distance >= confirm_min_look_alike_q
 };
 struct RuleResult {
@@ -264,11 +277,13 @@ struct Decision {
   int closest = -1;                 // none passed: the fit closest to passing (fewest failures)
   int support = 0;                  // further independent hypotheses that agree with `best`
   int rivals = 0;                   // independent hypotheses of the strongest disagreeing group
+  int discounted = 0;               // disagreeing groups that the dominance rule did not count
   int groups = 0;                   // disagreeing transforms that pass
   int hypotheses = 0;               // fits decided on (candidates and confirmations)
   std::vector<Supporter> supporters;  // the strongest group, lead first
   RuleResult support_rule{Rule::support};
   RuleResult rival_rule{Rule::rivals};
+  RuleResult dominance_rule{Rule::dominance};  // applied when disagreeing groups pass
   RuleResult look_alike{Rule::look_alike};  // `best`'s, when the merge loop applied it
   Independence independence = Independence::either_map;  // how `support` was counted
   Verdict verdict;                  // `best`'s verdict, else `closest`'s (else empty)
@@ -278,8 +293,9 @@ struct Decision {
 
 // Picks the hypothesis to publish, or none. It must pass every check. Passing hypotheses
 // are grouped by agreement; a wrong place of a self-similar tunnel gives its own transform,
-// while the right places agree on one. The strongest group must pass the rival rule and
-// the support rule.
+// while the right places agree on one. A group far less conditioned than the best one (the
+// dominance rule) is not counted. The strongest group must pass the rival rule and the
+// support rule.
 Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& config);
 
 // The merge loop stops refining once the decision cannot change for the better: accepted,
