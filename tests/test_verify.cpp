@@ -187,6 +187,21 @@ TEST(Verify, AFarLessConditionedGroupIsNoRival) {
   EXPECT_FALSE(close.dominance_rule.passed);
 }
 
+// Only a slide is discounted: look-alike junctions of the corridor grid are wrong places
+// conditioned every way. Discounting one at 4.2 against another at 22.4 published the
+// latter, a 180 deg flip 79 m off (seed 7, case 51700 robot3[0,20) <- robot1[0,20)).
+// 22.4 > kRivalDominanceFactor x 4.2: the factor alone would discount the rival.
+TEST(Verify, AWellConditionedRivalIsARivalHoweverStrongTheLead) {
+  const VerifyConfig c;
+  const auto hs = checked({hyp(0, 0, 5.0, 0.8, 22.4), hyp(1, 30, 5.1, 0.89, 7.2), hyp(2, 60, 12.0, 0.78, 4.2)}, c);
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_EQ(d.accepted, -1);
+  EXPECT_EQ(d.rivals, 1);
+  EXPECT_EQ(d.discounted, 0);
+  EXPECT_FALSE(d.dominance_rule.passed);
+}
+
 // A dominated group is no lead either, however many spheres it slid along.
 TEST(Verify, AFarLessConditionedGroupIsNoLead) {
   const VerifyConfig c;

@@ -186,15 +186,18 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   const double best_conditioned = *std::max_element(conditioning.begin(), conditioning.end());
   std::vector<bool> dominated(groups.size());
   for (size_t i = 0; i < groups.size(); ++i) {
-    dominated[i] = lead_of(groups[i]) && kRivalDominanceFactor * conditioning[i] < best_conditioned;
+    dominated[i] = lead_of(groups[i]) && conditioning[i] <= kSlideEigenvalue &&
+                   kRivalDominanceFactor * conditioning[i] < best_conditioned;
     if (dominated[i]) evidence[i] = 0;
   }
   const size_t top = static_cast<size_t>(std::max_element(evidence.begin(), evidence.end()) - evidence.begin());
   double rival_conditioning = 0.0;
   for (size_t i = 0; i < groups.size(); ++i) {
     if (i == top) continue;
-    // A group of confirmations alone is never discounted: no conditioning would do.
-    rival_conditioning = std::max(rival_conditioning, lead_of(groups[i]) ? conditioning[i] : HUGE_VAL);
+    // A group of confirmations alone, or one better conditioned than a slide, is never
+    // discounted: no conditioning of the winner would do.
+    rival_conditioning = std::max(rival_conditioning, lead_of(groups[i]) && conditioning[i] <= kSlideEigenvalue
+                                                          ? conditioning[i] : HUGE_VAL);
     if (dominated[i]) ++d.discounted;
     else d.rivals = std::max(d.rivals, count(independent_members(groups[i], c, Independence::either_map)));
   }

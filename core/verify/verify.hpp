@@ -100,14 +100,17 @@ inline constexpr int kRivalEvidenceFactor = 2;
 
 // The dominance rule: a disagreeing group whose best-conditioned candidate (its strongest
 // min_eigenvalue, per inlier) is under 1/kRivalDominanceFactor of the best-conditioned
-// group's is no rival, and no lead either (its evidence counts 0). A fit slid along a
+// group's, and a slide, is no rival, and no lead either (its evidence counts 0). A fit slid along a
 // tunnel passes min_eigenvalue barely, while the right fit of the same place holds all six
 // directions: on balm at 16 beams the slid fits (6-8 m along the axis) had 1.0-1.5 where
-// the right ones had 5-14. The factor is the margin from what refuses a right merge to
-// what would publish a wrong one: the largest wrong-over-next ratio seen was 2.8, so a
-// wrong group is never the dominant one at 4. Confirmation-only groups are never
-// discounted: a confirmation that disagrees with its lead is evidence against it.
+// the right ones had 5-14. Only such a slide is discounted: a group whose best is at most
+// kSlideEigenvalue (min_eigenvalue 0.9 passed by about one unit). Junctions of the
+// corridor grid, alike every way, are wrong places conditioned 4-95, and one of them at
+// 4.2 discounted against another at 22.4 (5.3x) let the latter publish a 180 deg flip
+// 79 m off (seed 7, case 51700 robot3[0,20) <- robot1[0,20)). Confirmation-only groups are
+// never discounted: a confirmation that disagrees with its lead is evidence against it.
 inline constexpr double kRivalDominanceFactor = 4.0;
+inline constexpr double kSlideEigenvalue = 2.0;
 
 // What one fit measured. Each ratio has one meaning.
 struct Quality {
@@ -161,7 +164,7 @@ enum class Rule {
   support,     // the winner's independent hypotheses >= 1 + min_support
   rivals,      // the winner's > kRivalEvidenceFactor x the strongest rival group's
   dominance,   // the winner's best min_eigenvalue > kRivalDominanceFactor x the best-conditioned
-               // rival group's: every rival discounted (unit: eigenvalue ratio)
+               // rival group's, itself a slide: every rival discounted (unit: min_eigenvalue)
   look_alike,  // the lead's own place has no look-alike: q distance >= confirm_min_look_alike_q
 };
 struct RuleResult {
