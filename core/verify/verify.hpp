@@ -99,10 +99,10 @@ struct VerifyConfig {
 inline constexpr int kRivalEvidenceFactor = 2;
 
 // The dominance rule: a disagreeing group whose best-conditioned candidate (its strongest
-// min_eigenvalue, per inlier) is under 1/kRivalDominanceFactor of the best-conditioned
-// group's, and a slide, is no rival, and no lead either (its evidence counts 0). A fit slid along a
-// tunnel passes min_eigenvalue barely, while the right fit of the same place holds all six
-// directions: on balm at 16 beams the slid fits (6-8 m along the axis) had 1.0-1.5 where
+// min_eigenvalue, per inlier) is a slide and under 1/kRivalDominanceFactor of the
+// best-conditioned group's is no rival, and no lead either (its evidence counts 0). A fit
+// slid along a tunnel passes min_eigenvalue barely, while the right fit of the same place
+// holds all six directions: on balm at 16 beams the slid fits (6-8 m along the axis) had 1.0-1.5 where
 // the right ones had 5-14. Only such a slide is discounted: a group whose best is at most
 // kSlideEigenvalue (min_eigenvalue 0.9 passed by about one unit). Junctions of the
 // corridor grid, alike every way, are wrong places conditioned 4-95, and one of them at
