@@ -65,7 +65,7 @@ struct PeerPolicy {
   // an attempt is give_up_after_s * 2^(attempts given up in a row). Only a clearly likelier
   // attempt takes the worker, so the budget guards against thrashing, not against losing
   // a merge about to succeed: 0.5 s, about the compute of one successful merge on a quiet
-  // machine (1 s kept an overlapping peer queued 80 ms too late waiting 1 s). Doubling
+  // machine, so that a likelier merge queued just after waits little longer. Doubling
   // makes every budget exceed any merge's duration after a few give-ups, and max_give_ups
   // bounds them outright, so that a merge that would succeed is delayed, never lost.
   double give_up_after_s = 0.5;
@@ -142,10 +142,9 @@ class PeerTable {
                         double now);
   // Which queued peer a free worker takes (queued: in queue order, as the daemon holds
   // them; empty: none). First merges before remerges (as due_merges), and among first
-  // merges the smallest retrieval distance first (the most likely overlap: in the
-  // six-daemon swarm the one peer overlapping the target's first keyframes was queued
-  // fourth, behind three that find no overlap, and waited 4.5 s); unscored ones after the
-  // scored, then queue order.
+  // merges the smallest retrieval distance first (the most likely overlap, which would
+  // otherwise wait behind merges that find none); unscored ones after the scored, then
+  // queue order.
   std::string next_merge(const std::vector<std::string>& queued) const;
   // Should the running attempt with the peer end now (the merge's cancellation hook asks
   // this between steps)? Only a first merge (no merged result with the peer yet) is given
@@ -153,9 +152,8 @@ class PeerTable {
   //  - a fresher attempt is clearly likelier (give_up_distance_ratio and _margin) than
   //    the running one on the maps it started with: another active peer without a merged
   //    result waiting for a worker (queued), or the same peer scored against the grown
-  //    own map. A merge of small maps that finds no overlap held a worker 2.8-9.7 s in
-  //    the six-daemon swarm while the peers overlapping the newer own keyframes waited,
-  //    and in the three-daemon one it delayed its own peer's merge by 1.8-2.6 s;
+  //    own map (a merge of small maps that finds no overlap can hold a worker for
+  //    seconds while the peers overlapping the newer own keyframes wait);
   //  - it ran for its budget (PeerPolicy::give_up_after_s, doubling a give-up in a row)
   //    and fewer than max_give_ups attempts in a row were given up.
   bool should_give_up(const std::string& robot_id, double now) const;

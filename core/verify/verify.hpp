@@ -105,9 +105,8 @@ inline constexpr int kRivalEvidenceFactor = 2;
 // holds all six directions: on balm at 16 beams the slid fits (6-8 m along the axis) had 1.0-1.5 where
 // the right ones had 5-14. Only such a slide is discounted: a group whose best is at most
 // kSlideEigenvalue (min_eigenvalue 0.9 passed by about one unit). Junctions of the
-// corridor grid, alike every way, are wrong places conditioned 4-95, and one of them at
-// 4.2 discounted against another at 22.4 (5.3x) let the latter publish a 180 deg flip
-// 79 m off (seed 7, case 51700 robot3[0,20) <- robot1[0,20)). Confirmation-only groups are
+// corridor grid, alike every way, are wrong places conditioned 4-95: discounting the
+// weaker of two such junctions would let the other publish a flip. Confirmation-only groups are
 // never discounted: a confirmation that disagrees with its lead is evidence against it.
 inline constexpr double kRivalDominanceFactor = 4.0;
 inline constexpr double kSlideEigenvalue = 2.0;
