@@ -14,9 +14,12 @@ foreach(src ${FRAME_BENCHES})
   target_compile_definitions(${name} PRIVATE
     FRAME_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data" FRAME_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endforeach()
-# The PCL baseline: only bench_gicp sees PCL's registration headers.
-if(TARGET bench_gicp)
-  target_include_directories(bench_gicp SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-  target_link_libraries(bench_gicp PRIVATE ${PCL_REGISTRATION_LIBRARIES} ${PCL_KDTREE_LIBRARIES}
-    ${PCL_SEARCH_LIBRARIES} ${PCL_COMMON_LIBRARIES})
-endif()
+# The PCL baseline: only bench_gicp and bench_reference (an independent second opinion on
+# balm's reference poses) see PCL's registration headers.
+foreach(name bench_gicp bench_reference)
+  if(TARGET ${name})
+    target_include_directories(${name} SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+    target_link_libraries(${name} PRIVATE ${PCL_REGISTRATION_LIBRARIES} ${PCL_KDTREE_LIBRARIES}
+      ${PCL_SEARCH_LIBRARIES} ${PCL_COMMON_LIBRARIES})
+  endif()
+endforeach()

@@ -1,7 +1,7 @@
 // The baseline to beat: PCL's GICP set up like ours (same neighbourhoods, outlier distance,
 // iterations and convergence thresholds). Header-only so that PCL's registration headers
-// stay in the two files that compare against it: bench/bench_gicp.cpp and
-// tests/test_registration_kitti.cpp.
+// stay in the files that compare against it: bench/bench_gicp.cpp,
+// tests/test_registration_kitti.cpp and bench/bench_reference.cpp.
 #pragma once
 
 #include "core/common/types.hpp"
