@@ -726,13 +726,13 @@ struct Daemon::Impl {
         std::unique_lock<std::mutex> lock(mutex);
         merge_cv.wait(lock, [&] { return !running || !merge_queue.empty(); });
         if (!running) return;
+        // next_merge names one of the queued ids, or none when the table knows none of them.
         peer = peers.next_merge({merge_queue.begin(), merge_queue.end()});
-        const auto it = std::find(merge_queue.begin(), merge_queue.end(), peer);
-        if (it == merge_queue.end()) {
-          merge_queue.pop_front();  // not in the table (cannot happen: queued from it)
+        if (peer.empty()) {
+          merge_queue.clear();
           continue;
         }
-        merge_queue.erase(it);
+        merge_queue.erase(std::find(merge_queue.begin(), merge_queue.end(), peer));
       }
       try {
         run_merge(peer);

@@ -317,6 +317,8 @@ TEST(PeerTable, WorkersTakeFirstMergesLikeliestFirst) {
   t.find("b")->retrieval_distance = -1.0f;
   EXPECT_EQ(t.next_merge({"c", "b"}), "c") << "unscored: queue order";
   EXPECT_EQ(t.next_merge({}), "");
+  EXPECT_EQ(t.next_merge({"unknown"}), "") << "an id the table does not know is never picked";
+  EXPECT_EQ(t.next_merge({"unknown", "e"}), "e");
 }
 
 TEST(PeerTable, AFirstMergeIsGivenUpOnlyForAClearlyLikelierAttempt) {
