@@ -71,6 +71,11 @@ struct CaseResult {
   bool overlaps = true;          // ground truth says the two sides share a place
   MergeStatus status = MergeStatus::NoOverlap;
   double te = 0, re = 0;         // error against the truth the group judges by (m, deg)
+  // The translation error at the peer frame's origin, |t_truth - t|. The balm groups judge
+  // where the peer's map is instead (te: RMS over its keyframe positions): their frames are
+  // moved up to 100 m from the data, which turns a 0.1 deg rotation error into 0.17 m at the
+  // origin, though no point of either map moves that much. Elsewhere te equals it.
+  double te_origin = 0;
   double allow_t = 0, allow_r = 0;  // within this is right
   bool right = false, wrong = false;
   // Retrieval: a refined candidate paired keyframes of the same place (the truth maps the
@@ -106,11 +111,12 @@ struct GroupResult {
   int place_found() const { return count([](const CaseResult& c) { return c.overlaps && c.place_found; }); }
   int merged() const { return count([](const CaseResult& c) { return c.status == MergeStatus::Merged; }); }
   double recall() const { return overlapping() ? static_cast<double>(right()) / overlapping() : 0.0; }
-  // Quantile q of the errors of the merged cases (translation or rotation).
-  double quantile(bool rotation, double q) const {
+  // Quantile q of the errors of the merged cases (translation or rotation; the translation
+  // at the peer frame's origin with `origin`).
+  double quantile(bool rotation, double q, bool origin = false) const {
     std::vector<double> v;
     for (const CaseResult& c : cases)
-      if (c.status == MergeStatus::Merged) v.push_back(rotation ? c.re : c.te);
+      if (c.status == MergeStatus::Merged) v.push_back(rotation ? c.re : origin ? c.te_origin : c.te);
     if (v.empty()) return NAN;
     std::sort(v.begin(), v.end());
     const double k = std::max(0.0, std::ceil(q * static_cast<double>(v.size())) - 1.0);
@@ -131,14 +137,15 @@ struct GroupResult {
 };
 
 inline void print_header() {
-  std::printf("%-15s %5s %7s %6s %6s %6s %6s %17s %17s %13s %13s %s\n", "group", "cases", "overlap", "place", "right", "recall",
-              "wrong", "median T_e/R_e", "p90 T_e/R_e", "merge ms p50/90", "cpu ms p50/90", "tolerance");
+  std::printf("%-15s %5s %7s %6s %6s %6s %6s %17s %17s %13s %13s %13s %s\n", "group", "cases", "overlap", "place", "right", "recall",
+              "wrong", "median T_e/R_e", "p90 T_e/R_e", "origin p50/90", "merge ms p50/90", "cpu ms p50/90", "tolerance");
 }
 
 inline void print_group(const GroupResult& g) {
-  std::printf("%-15s %5zu %7d %6d %6d %5.0f%% %6d %8.3f m/%5.2f° %8.3f m/%5.2f° %6.0f/%6.0f %6.0f/%6.0f %.2f m / %.1f deg%s\n",
+  std::printf("%-15s %5zu %7d %6d %6d %5.0f%% %6d %8.3f m/%5.2f° %8.3f m/%5.2f° %6.3f/%6.3f %6.0f/%6.0f %6.0f/%6.0f %.2f m / %.1f deg%s\n",
               g.name.c_str(), g.cases.size(), g.overlapping(), g.place_found(), g.right(), 100.0 * g.recall(), g.wrong(),
               g.quantile(false, 0.5), g.quantile(true, 0.5), g.quantile(false, 0.9), g.quantile(true, 0.9),
+              g.quantile(false, 0.5, true), g.quantile(false, 0.9, true),
               g.merge_ms_quantile(0.5), g.merge_ms_quantile(0.9), g.merge_ms_quantile(0.5, true), g.merge_ms_quantile(0.9, true), g.tol_t, g.tol_r,
               g.name.rfind("drift", 0) == 0 ? " + the drift at the match" : "");
   std::fflush(stdout);
@@ -181,8 +188,8 @@ inline void print_case(const GroupResult& g, const CaseResult& c) {
   if (diagnose() && (!c.right || c.status == MergeStatus::Merged))  // a right merge: what carried it
     for (const std::string& h : c.hypotheses) std::printf("    %s\n", h.c_str());
   if (c.status == MergeStatus::Merged)
-    std::printf("  %s %s: T_e %.3f m R_e %.2f deg (allowed %.2f m / %.2f deg)%s%s\n", g.name.c_str(),
-                c.label.c_str(), c.te, c.re, c.allow_t, c.allow_r, c.right ? "" : " NOT RIGHT",
+    std::printf("  %s %s: T_e %.3f m (origin %.3f m) R_e %.2f deg (allowed %.2f m / %.2f deg)%s%s\n", g.name.c_str(),
+                c.label.c_str(), c.te, c.te_origin, c.re, c.allow_t, c.allow_r, c.right ? "" : " NOT RIGHT",
                 c.wrong ? " WRONG" : "");
   else
     std::printf("  %s %s: no_overlap%s (%s)%s%s\n", g.name.c_str(), c.label.c_str(), c.overlaps ? "" : " (truly none)",
@@ -229,9 +236,18 @@ inline void classify_failure(CaseResult& c, const MergeOutcome& m, const Pose& t
   if (right->passes()) c.refused_outcome = m.decision.outcome;
 }
 
+// How far T puts the points `sites` (peer frame) from where the truth does: RMS (m).
+inline double error_at(const Pose& truth, const Pose& T, const std::vector<Eigen::Vector3d>& sites) {
+  double sum = 0.0;
+  for (const Eigen::Vector3d& p : sites) sum += (truth * p - T * p).squaredNorm();
+  return sites.empty() ? 0.0 : std::sqrt(sum / static_cast<double>(sites.size()));
+}
+
 // Judges a merge against one truth: right within (allow_t, allow_r), wrong beyond the
-// wrong-merge bounds.
-inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, double allow_t, double allow_r) {
+// wrong-merge bounds. The translation error is taken at `sites` (peer frame; see
+// CaseResult::te), or at the peer frame's origin when there are none.
+inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, double allow_t, double allow_r,
+                  const std::vector<Eigen::Vector3d>& sites = {}) {
   for (const Hypothesis& h : m.hypotheses) {
     char buf[400];
     std::snprintf(buf, sizeof buf,
@@ -250,12 +266,19 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
   c.reason = describe(m.decision);
   c.allow_t = allow_t, c.allow_r = allow_r;
   if (m.status == MergeStatus::Merged) {
-    c.te = translation_error(truth, m.T_own_peer);
+    c.te_origin = translation_error(truth, m.T_own_peer);
+    c.te = sites.empty() ? c.te_origin : error_at(truth, m.T_own_peer, sites);
     c.re = rotation_error_deg(truth, m.T_own_peer);
     c.right = c.te <= allow_t && c.re <= allow_r;
-    c.wrong = c.te > kWrongTranslationM || c.re > kWrongRotationDeg;
+    // Wrong wherever it is measured: a merge off by more at the origin than at the data
+    // still moves the far end of a larger map as much.
+    c.wrong = std::max(c.te, c.te_origin) > kWrongTranslationM || c.re > kWrongRotationDeg;
   }
-  classify_failure(c, m, truth);
+  if (sites.empty()) classify_failure(c, m, truth);
+  else
+    classify_failure(c, m, truth, [&](const Hypothesis& h) {
+      return error_at(truth, h.T_own_peer, sites) <= c.allow_t && rotation_error_deg(truth, h.T_own_peer) <= c.allow_r;
+    });
 }
 
 // ---------------------------------------------------------------------------- balm
@@ -416,7 +439,9 @@ inline GroupResult run_balm_group(const BalmData& b, BalmKind kind, int cases, u
     CaseResult c;
     c.merge_cpu_ms = process_cpu_ms() - cpu0;
     c.label = s.label;
-    judge(c, m, truth, g.tol_t, g.tol_r);
+    std::vector<Eigen::Vector3d> sites;
+    for (const KeyframeDescriptor& k : peer.keyframes) sites.push_back(k.T_map_sensor.translation());
+    judge(c, m, truth, g.tol_t, g.tol_r, sites);
     g.cases.push_back(c);
     if (verbose) print_case(g, c);
   }
