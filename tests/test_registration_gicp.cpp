@@ -2,6 +2,7 @@
 // min_eigenvalue tells a straight corridor (axis unconstrained) from a room.
 #include "core/registration/covariance.hpp"
 #include "core/registration/gicp.hpp"
+#include "core/registration/grid_knn.hpp"
 #include "core/registration/kdtree.hpp"
 #include "core/registration/se3.hpp"
 #include "core/submap/voxel.hpp"
@@ -9,6 +10,8 @@
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <iostream>
 #include <random>
 
 namespace {
@@ -181,6 +184,64 @@ TEST(RegistrationGicp, KnnWithinMatchesKnn) {
     for (size_t j = 0; j < k; ++j) ASSERT_FLOAT_EQ(db[j], da[j]) << "point " << i << " rank " << j;
   }
   EXPECT_GT(bounded, points.size() / 2);
+}
+
+// for_each_knn (a grid scan, the tree only where the scan cannot prove its answer) returns
+// the tree's k nearest neighbours: at every rank the same distance, each index a distinct
+// point at the distance reported, and the same indices wherever distances do not tie. On a
+// room (dense walls), with a sparse far scatter added (neighbourhoods wider than the grid's
+// block: the tree fall-back), every point doubled (exact ties), and clouds smaller than k.
+void expect_grid_knn_matches_tree(const Cloud& points, size_t k) {
+  const frame::KdTree tree(points);
+  std::vector<std::vector<uint32_t>> got(points.size());
+  std::vector<std::vector<float>> got_d(points.size());
+  std::vector<int> visits(points.size(), 0);
+  frame::for_each_knn(points, tree, k, 0, [&](size_t i, const uint32_t* idx, const float* d2, size_t n) {
+    got[i].assign(idx, idx + n);
+    got_d[i].assign(d2, d2 + n);
+    ++visits[i];
+  });
+  std::vector<uint32_t> idx(k);
+  std::vector<float> d2(k);
+  size_t identical = 0;
+  for (size_t i = 0; i < points.size(); ++i) {
+    ASSERT_EQ(visits[i], 1) << "point " << i;
+    const size_t n = frame::knn(tree, points[i], k, idx.data(), d2.data());
+    ASSERT_EQ(got[i].size(), n) << "point " << i;
+    std::vector<uint32_t> unique = got[i];
+    std::sort(unique.begin(), unique.end());
+    ASSERT_EQ(std::unique(unique.begin(), unique.end()), unique.end()) << "point " << i;
+    for (size_t j = 0; j < n; ++j) {
+      ASSERT_FLOAT_EQ(got_d[i][j], d2[j]) << "point " << i << " rank " << j;
+      ASSERT_FLOAT_EQ((points[got[i][j]] - points[i]).squaredNorm(), d2[j]) << "point " << i << " rank " << j;
+      const bool tied = (j > 0 && d2[j - 1] == d2[j]) || (j + 1 < n && d2[j + 1] == d2[j]) || j + 1 == n;
+      if (!tied) {
+        ASSERT_EQ(got[i][j], idx[j]) << "point " << i << " rank " << j;
+      }
+    }
+    identical += std::equal(idx.begin(), idx.begin() + static_cast<std::ptrdiff_t>(n), got[i].begin());
+  }
+  std::cout << points.size() << " points, k " << k << ": " << identical << " identical lists\n";
+}
+
+TEST(RegistrationGicp, GridKnnMatchesTheKdTree) {
+  const Cloud dense = room(11);
+  expect_grid_knn_matches_tree(dense, 20);
+  expect_grid_knn_matches_tree(dense, 5);
+
+  Cloud mixed = dense;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> far(-60.0f, 60.0f);
+  for (int i = 0; i < 400; ++i) mixed.emplace_back(far(rng), far(rng), far(rng) * 0.1f);
+  expect_grid_knn_matches_tree(mixed, 20);
+
+  Cloud doubled;
+  for (const auto& p : room(12)) doubled.push_back(p), doubled.push_back(p);
+  expect_grid_knn_matches_tree(doubled, 20);
+
+  const Cloud few(dense.begin(), dense.begin() + 7);
+  expect_grid_knn_matches_tree(few, 20);
+  expect_grid_knn_matches_tree(Cloud{Eigen::Vector3f(1, 2, 3)}, 20);
 }
 
 // Covariances from voxel moments see the same planes as the k nearest neighbours: on a

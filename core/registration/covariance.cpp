@@ -1,9 +1,8 @@
 #include "core/registration/covariance.hpp"
 
-#include "core/common/thread_policy.hpp"
+#include "core/registration/grid_knn.hpp"
 
 #include <Eigen/Eigenvalues>
-#include <omp.h>
 
 #include <algorithm>
 #include <array>
@@ -37,47 +36,13 @@ Eigen::Matrix3f regularize(const Eigen::Matrix3d& C, double plane_eps) {
   return (V * values.asDiagonal() * V.transpose()).cast<float>();
 }
 
-namespace {
-
-// The bound is widened a little: float rounding must not exclude the k-th neighbour (the
-// search admits distances strictly below the bound). A wider bound only prunes less.
-constexpr float kBoundSlack = 1.0f + 1e-4f;
-constexpr float kBoundFloor = 1e-10f;  // m^2: duplicates (bound 0) still find themselves
-
-}  // namespace
-
 Covariances estimate_covariances(const Cloud& points, const KdTree& tree, int k, double plane_eps,
                                  int threads) {
   Covariances covs(points.size());
-  const size_t kk = static_cast<size_t>(std::max(k, 1));
-  const int nt = threads_or_default(threads);
-#pragma omp parallel num_threads(nt)
-  {
-    // One neighbour buffer a thread, allocated once.
-    std::vector<uint32_t> idx(kk);
-    std::vector<float> d2(kk);
-    // Points are visited in the tree's leaf order: consecutive queries then walk the same
-    // branches and leaves, which stay in cache.
-    const auto& order = tree.index.vAcc;
-    // The previous query's neighbours bound this one's k-th distance: all k of them lie
-    // within their farthest distance from this point.
-    size_t prev = 0;
-#pragma omp for schedule(static)
-    for (int64_t o = 0; o < static_cast<int64_t>(order.size()); ++o) {
-      const uint32_t i = order[o];
-      const Eigen::Vector3f& q = points[i];
-      size_t n;
-      if (prev == kk) {
-        float bound = 0.0f;
-        for (size_t j = 0; j < kk; ++j) bound = std::max(bound, (points[idx[j]] - q).squaredNorm());
-        n = knn_within(tree, q, kk, kBoundSlack * bound + kBoundFloor, idx.data(), d2.data());
-      } else {
-        n = knn(tree, q, kk, idx.data(), d2.data());
-      }
-      prev = n;
-      covs[i] = regularized_covariance(points, idx.data(), n, plane_eps);
-    }
-  }
+  for_each_knn(points, tree, static_cast<size_t>(std::max(k, 1)), threads,
+               [&](size_t i, const uint32_t* idx, const float*, size_t n) {
+                 covs[i] = regularized_covariance(points, idx, n, plane_eps);
+               });
   return covs;
 }
 

@@ -1,0 +1,248 @@
+// The k nearest neighbours of every point of a cloud, exact, from a grid of cubic cells
+// instead of one k-d tree search a point.
+//
+// Points are sorted by cell. All the points of a cell share their candidates: the points of
+// the 3 x 3 x 3 cells around it, gathered once into a contiguous buffer, so a query is a
+// linear scan of squared distances (no tree descent, no branch per node). The scan's k best
+// are the true k nearest when the k-th is no farther than the block's nearest face (every
+// point outside the block is at least that far). Otherwise the query falls back to the k-d
+// tree, pruned from the start by the scan's k-th distance (an upper bound: k real points lie
+// within it), so the answer is always the tree's, in the tree's order (ascending distance;
+// among exactly equal distances the order, and which one is k-th, may differ).
+#pragma once
+
+#include "core/common/thread_policy.hpp"
+#include "core/common/types.hpp"
+#include "core/registration/kdtree.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <numeric>
+#include <vector>
+
+namespace frame {
+
+namespace grid_knn_detail {
+
+// Cell coordinates packed in 64 bits, 21 bits an axis, z lowest: the three cells of a column
+// (x, y, z - 1 .. z + 1) are consecutive keys. Coordinates count from the cloud's lower
+// corner, offset by one so that the column of x - 1 never goes below zero.
+inline uint64_t pack(uint64_t x, uint64_t y, uint64_t z) { return (x << 42) | (y << 21) | z; }
+constexpr int64_t kMaxCell = (int64_t{1} << 21) - 2;
+
+// Cells a cloud's extent may span on an axis: beyond it (a cloud kilometres wide) every query
+// goes to the tree.
+constexpr int64_t kMaxCellsPerAxis = int64_t{1} << 20;
+
+// The cell edge is the sampled k-th neighbour distance at this quantile: the block around a
+// point reaches at least one edge in every direction, so about this share of the queries is
+// answered by the block and the rest by the (pruned) tree. Higher: fewer fall-backs, more
+// candidates a query.
+constexpr double kCellQuantile = 0.75;
+constexpr size_t kCellSamples = 64;  // k-d tree queries that choose the cell edge
+
+// The first guess of a query's k-th squared distance: the previous query's, times this.
+// Consecutive queries are in one cell, a fraction of a neighbourhood apart.
+constexpr float kGuessWidening = 1.3f;
+
+// The face distance is shrunk by this much of a cell: a point's cell comes from a float
+// floor(), which may put a point a rounding error outside its cell.
+constexpr float kFaceMargin = 1e-4f;
+
+// Widened fall-back bound: float rounding must not exclude the k-th neighbour (the search
+// admits distances strictly below the bound).
+constexpr float kBoundSlack = 1.0f + 1e-4f;
+constexpr float kBoundFloor = 1e-10f;  // m^2: duplicates (bound 0) still find themselves
+
+}  // namespace grid_knn_detail
+
+// Calls visit(i, indices, sq_dists, n) once for every point i of `points` with its n nearest
+// neighbours (n = min(k, size); the point itself included), ascending by distance, as
+// knn(tree, points[i], k, ...) returns them. tree must be built on points. visit runs on the
+// OpenMP threads (threads = 0: default); the buffers are valid during the call only.
+template <class Visit>
+void for_each_knn(const Cloud& points, const KdTree& tree, size_t k, int threads, Visit&& visit) {
+  using namespace grid_knn_detail;
+  const size_t n_pts = points.size();
+  if (n_pts == 0 || k == 0) return;
+  const int nt = threads_or_default(threads);
+
+  // The cell edge, from a sample of k-d tree queries spread over the cloud.
+  std::vector<float> sample;
+  {
+    std::vector<uint32_t> idx(k);
+    std::vector<float> d2(k);
+    const size_t step = std::max<size_t>(1, n_pts / kCellSamples);
+    for (size_t i = 0; i < n_pts; i += step) {
+      const size_t n = knn(tree, points[i], k, idx.data(), d2.data());
+      if (n == k) sample.push_back(d2[k - 1]);
+    }
+  }
+  Eigen::Vector3f lo = points[0], hi = points[0];
+  for (const auto& p : points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  float cell = 0.0f;
+  if (!sample.empty()) {
+    const size_t q = std::min(sample.size() - 1, static_cast<size_t>(kCellQuantile * sample.size()));
+    std::nth_element(sample.begin(), sample.begin() + static_cast<std::ptrdiff_t>(q), sample.end());
+    cell = std::sqrt(sample[q]);
+  }
+  const bool gridded = cell > 0.0f && std::isfinite(cell) && lo.allFinite() && hi.allFinite() &&
+                       ((hi - lo) / cell).maxCoeff() < static_cast<float>(kMaxCellsPerAxis);
+  if (!gridded) {
+#pragma omp parallel num_threads(nt)
+    {
+      std::vector<uint32_t> idx(k);
+      std::vector<float> d2(k);
+#pragma omp for schedule(static)
+      for (int64_t i = 0; i < static_cast<int64_t>(n_pts); ++i) {
+        const size_t n = knn(tree, points[static_cast<size_t>(i)], k, idx.data(), d2.data());
+        visit(static_cast<size_t>(i), idx.data(), d2.data(), n);
+      }
+    }
+    return;
+  }
+  const float inv = 1.0f / cell;
+
+  // Points sorted by cell, with their coordinates in arrays of their own (the scan reads
+  // x, y and z of consecutive candidates).
+  std::vector<std::array<int64_t, 3>> coord(n_pts);
+  std::vector<uint64_t> key(n_pts);
+  for (size_t i = 0; i < n_pts; ++i) {
+    const Eigen::Vector3f c = (points[i] - lo) * inv;
+    for (int a = 0; a < 3; ++a)
+      coord[i][a] = std::clamp<int64_t>(static_cast<int64_t>(std::floor(c[a])), 0, kMaxCell - 1) + 1;
+    key[i] = pack(coord[i][0], coord[i][1], coord[i][2]);
+  }
+  std::vector<std::pair<uint64_t, uint32_t>> sorted(n_pts);
+  for (size_t i = 0; i < n_pts; ++i) sorted[i] = {key[i], static_cast<uint32_t>(i)};
+  std::sort(sorted.begin(), sorted.end());
+  std::vector<uint32_t> order(n_pts);
+  std::vector<uint64_t> cell_keys;   // one a cell, ascending
+  std::vector<uint32_t> cell_start;  // into `order`, one past the end last
+  for (size_t s = 0; s < n_pts; ++s) {
+    order[s] = sorted[s].second;
+    if (s == 0 || sorted[s].first != sorted[s - 1].first) cell_keys.push_back(sorted[s].first), cell_start.push_back(static_cast<uint32_t>(s));
+  }
+  cell_start.push_back(static_cast<uint32_t>(n_pts));
+  std::vector<float> xs(n_pts), ys(n_pts), zs(n_pts);
+  for (size_t s = 0; s < n_pts; ++s) xs[s] = points[order[s]].x(), ys[s] = points[order[s]].y(), zs[s] = points[order[s]].z();
+  const int64_t n_cells = static_cast<int64_t>(cell_keys.size());
+
+#pragma omp parallel num_threads(nt)
+  {
+    std::vector<uint32_t> cand;  // positions in `order` of the block's points
+    std::vector<float> cx, cy, cz, cd;
+    std::vector<uint32_t> best_i(k), idx(k);
+    std::vector<float> best_d(k), d2(k);
+    std::vector<uint32_t> prev(k), sel;  // the last query's neighbours; candidates kept
+    size_t prev_n = 0;
+    float prev_kth = 0.0f;  // its k-th squared distance
+    // Column pointers (one per dx, dy): the first cell at or after the column's lowest key.
+    // Over cells in ascending key order each column's lowest key ascends too, so a pointer
+    // only moves forward within a thread's contiguous share of cells.
+    std::array<size_t, 9> column{};
+    bool first = true;
+#pragma omp for schedule(static)
+    for (int64_t c = 0; c < n_cells; ++c) {
+      const uint32_t s0 = cell_start[static_cast<size_t>(c)], s1 = cell_start[static_cast<size_t>(c) + 1];
+      const auto& at = coord[order[s0]];
+      cand.clear();
+      for (int dx = -1, col = 0; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy, ++col) {
+          const uint64_t kx = static_cast<uint64_t>(at[0] + dx), ky = static_cast<uint64_t>(at[1] + dy);
+          const uint64_t klo = pack(kx, ky, static_cast<uint64_t>(at[2] - 1)), khi = pack(kx, ky, static_cast<uint64_t>(at[2] + 1));
+          size_t& p = column[static_cast<size_t>(col)];
+          if (first) p = static_cast<size_t>(std::lower_bound(cell_keys.begin(), cell_keys.end(), klo) - cell_keys.begin());
+          while (p < cell_keys.size() && cell_keys[p] < klo) ++p;
+          size_t e = p;
+          while (e < cell_keys.size() && cell_keys[e] <= khi) ++e;
+          for (uint32_t s = cell_start[p]; s < cell_start[e]; ++s) cand.push_back(s);
+        }
+      first = false;
+      const size_t m = cand.size();
+      cx.resize(m), cy.resize(m), cz.resize(m), cd.resize(m), sel.resize(m);
+      for (size_t j = 0; j < m; ++j) cx[j] = xs[cand[j]], cy[j] = ys[cand[j]], cz[j] = zs[cand[j]];
+      // The block [at - 1, at + 2) cells on every axis, in metres.
+      Eigen::Vector3f block_lo, block_hi;
+      for (int a = 0; a < 3; ++a) {
+        block_lo[a] = lo[a] + static_cast<float>(at[a] - 2) * cell;
+        block_hi[a] = lo[a] + static_cast<float>(at[a] + 1) * cell;
+      }
+      for (uint32_t s = s0; s < s1; ++s) {
+        const uint32_t i = order[s];
+        const float qx = xs[s], qy = ys[s], qz = zs[s];
+        for (size_t j = 0; j < m; ++j) {
+          const float dx = cx[j] - qx, dy = cy[j] - qy, dz = cz[j] - qz;
+          cd[j] = dx * dx + dy * dy + dz * dz;
+        }
+        // The previous query's k neighbours all lie within their farthest distance from this
+        // point: only the candidates closer than that can be among the k nearest. A tighter
+        // guess is tried first, the previous query's k-th distance a little widened (nearby
+        // points have about the same): when at least k candidates are closer than the guess,
+        // the k nearest are among them. When fewer than k of the block are within the bound
+        // (those k neighbours were not all in the block), all candidates are kept.
+        size_t kept_c = 0;
+        if (prev_n == k) {
+          float bound = 0.0f;
+          for (size_t j = 0; j < k; ++j) bound = std::max(bound, (points[prev[j]] - points[i]).squaredNorm());
+          bound = kBoundSlack * bound + kBoundFloor;
+          const float guess = std::min(bound, kGuessWidening * prev_kth);
+          for (size_t j = 0; j < m; ++j) {
+            sel[kept_c] = static_cast<uint32_t>(j);
+            kept_c += cd[j] < guess ? 1 : 0;
+          }
+          if (kept_c < k && guess < bound) {
+            kept_c = 0;
+            for (size_t j = 0; j < m; ++j) {
+              sel[kept_c] = static_cast<uint32_t>(j);
+              kept_c += cd[j] < bound ? 1 : 0;
+            }
+          }
+        }
+        if (kept_c < k) {
+          kept_c = m;
+          std::iota(sel.begin(), sel.begin() + static_cast<std::ptrdiff_t>(m), 0u);
+        }
+        // The k smallest, by insertion (nanoflann's KNNResultSet order: a distance equal to
+        // one kept goes after it).
+        size_t kept = 0;
+        for (size_t jj = 0; jj < kept_c; ++jj) {
+          const size_t j = sel[jj];
+          const float d = cd[j];
+          if (kept == k && !(d < best_d[k - 1])) continue;
+          size_t pos = kept < k ? kept++ : k - 1;
+          while (pos > 0 && best_d[pos - 1] > d) {
+            best_d[pos] = best_d[pos - 1];
+            best_i[pos] = best_i[pos - 1];
+            --pos;
+          }
+          best_d[pos] = d;
+          best_i[pos] = order[cand[j]];
+        }
+        const Eigen::Vector3f q(qx, qy, qz);
+        const float face = std::max(0.0f, ((q - block_lo).cwiseMin(block_hi - q)).minCoeff() - kFaceMargin * cell);
+        if (kept == k && best_d[k - 1] <= face * face) {
+          visit(static_cast<size_t>(i), best_i.data(), best_d.data(), k);
+          std::copy(best_i.begin(), best_i.end(), prev.begin());
+          prev_n = k;
+          prev_kth = best_d[k - 1];
+          continue;
+        }
+        const size_t n = kept == k
+                             ? knn_within(tree, points[i], k, kBoundSlack * best_d[k - 1] + kBoundFloor, idx.data(), d2.data())
+                             : knn(tree, points[i], k, idx.data(), d2.data());
+        visit(static_cast<size_t>(i), idx.data(), d2.data(), n);
+        std::copy(idx.begin(), idx.begin() + static_cast<std::ptrdiff_t>(n), prev.begin());
+        prev_n = n;
+        prev_kth = n ? d2[n - 1] : 0.0f;
+      }
+    }
+  }
+}
+
+}  // namespace frame
