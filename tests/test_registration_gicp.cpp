@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <iostream>
 #include <random>
+#include <string>
 
 namespace {
 
@@ -143,6 +144,41 @@ TEST(RegistrationGicp, PreparedCloudsAreReusable) {
     EXPECT_LT(frame::translation_error(truth, r.T_target_source), 0.01) << "yaw " << yaw;
     EXPECT_LT(frame::rotation_error_deg(truth, r.T_target_source), 0.1) << "yaw " << yaw;
   }
+}
+
+// Keeping a correspondence while the point moved less than half the gap to the second
+// nearest target point gives the correspondences a search gives: the same iterations, the
+// same transform and H to the last bit, from near and far starts, in a room and in a
+// corridor (where the fit slides along the axis), with the merge's settings and the bench's.
+TEST(RegistrationGicp, ReusedCorrespondencesChangeNothing) {
+  const Pose truth = make_pose(1.0, -2.0, 6.0, {0.5, -0.3, 0.1});
+  const std::vector<std::pair<Cloud, Cloud>> scenes = {{room(21), transformed(room(22), truth.inverse())},
+                                                       {corridor(23), transformed(corridor(24), truth.inverse())}};
+  for (size_t sc = 0; sc < scenes.size(); ++sc)
+    for (const Pose& start : {Pose::Identity(), make_pose(0.0, 0.0, 3.0, {0.8, 0.4, -0.1})})
+      for (const double eps_m : {1e-4, 1e-3}) {
+        frame::GicpConfig on;
+        on.translation_eps_m = eps_m;
+        on.rotation_eps_rad = eps_m / 10.0;
+        frame::GicpConfig off = on;
+        off.reuse_correspondences = false;
+        const frame::GicpResult a = frame::align_gicp(scenes[sc].first, scenes[sc].second, start, on);
+        const frame::GicpResult b = frame::align_gicp(scenes[sc].first, scenes[sc].second, start, off);
+        const std::string what = "scene " + std::to_string(sc) + " eps " + std::to_string(eps_m);
+        EXPECT_GT(a.iterations, 2) << what;
+        EXPECT_EQ(a.iterations, b.iterations) << what;
+        EXPECT_EQ(a.converged, b.converged) << what;
+        EXPECT_EQ(a.inliers, b.inliers) << what;
+        EXPECT_TRUE(a.T_target_source.matrix() == b.T_target_source.matrix()) << what;
+        EXPECT_TRUE(a.H == b.H) << what;
+        EXPECT_EQ(a.rmse_m, b.rmse_m) << what;
+        const size_t n = scenes[sc].second.size();  // without reuse every pass searches every point
+        EXPECT_EQ(b.searches % n, 0u) << what;
+        EXPECT_GE(b.searches, static_cast<size_t>(b.iterations) * n) << what;
+        EXPECT_LT(a.searches * 10, b.searches * 9) << what;  // the late iterations mostly keep theirs
+        std::cout << what << ": " << a.iterations << " iterations, " << a.searches << " searches instead of "
+                  << b.searches << "\n";
+      }
 }
 
 // The radius query (the merge's confirmation sites) returns exactly the points a scan over

@@ -58,69 +58,120 @@ struct Problem {
   const GicpCloud& source;
   float max_sq_dist;
   std::vector<int64_t> correspondence;  // target index of source point i, -1 = none
-  // M_i = (C_j + R C_i R^T)^-1 of point i at the last linearisation. The Levenberg-Marquardt
+  // Where point i was when its correspondence was last searched, and the squared distance it
+  // may move from there with that correspondence staying its nearest target point (0: none).
+  std::vector<Eigen::Vector3f> searched_at;
+  std::vector<float> keep_sq;
+  bool reuse = true;  // GicpConfig::reuse_correspondences
+  // M'_i = (R^T C_j R + C_i)^-1 of point i at the last linearisation (in the source frame,
+  // rotation R_linearized; see add_factor()). The Levenberg-Marquardt
   // trials of that iteration reuse it: it is the inverse of a 3x3 a point a trial otherwise,
   // most of a trial's cost, and the trial only has to tell whether the step lowers the cost
   // of the problem that was linearised (correspondences and weights fixed).
   std::vector<Eigen::Matrix3d> mahalanobis;
   ReductionWorkspace ws;
+  Eigen::Matrix3d R_linearized = Eigen::Matrix3d::Identity();  // T.linear() at the last linearisation
 };
 
 // The GICP factor of source point i with target point j at transform T:
 // r = q_j - T p_i, M = (C_j + R C_i R^T)^-1, cost r^T M r, J = dr/dxi for T * exp(xi).
-// M is computed and stored for i.
-inline void add_factor(Problem& pb, const Eigen::Isometry3d& T, size_t i, int64_t j, LinearSystem& sys) {
-  const Eigen::Matrix3d& R = T.linear();
+// Evaluated in the source frame: with J = R [[p]x, -I], J^T M J = K^T M' K and
+// J^T M r = K^T M' r', where K = [[p]x, -I], M' = R^T M R = (R^T C_j R + C_i)^-1 and
+// r' = R^T r. K is a cross product and an identity, so the 6 x 6 blocks are a few 3 x 3
+// products instead of two dense 3 x 6 ones. M' is stored for i (cost_at() rotates its
+// residuals into the same frame).
+inline void add_factor(Problem& pb, const Eigen::Isometry3d& T, const Eigen::Matrix3d& Rt, size_t i, int64_t j,
+                       LinearSystem& sys) {
   const Eigen::Vector3d p = pb.source.points[i].cast<double>();
-  const Eigen::Vector3d r = pb.target.points[j].cast<double>() - (R * p + T.translation());
-  const Eigen::Matrix3d C =
-      pb.target.covs[j].cast<double>() + R * pb.source.covs[i].cast<double>() * R.transpose();
+  const Eigen::Vector3d q = pb.target.points[j].cast<double>();
+  const Eigen::Vector3d r = Rt * (q - T.translation()) - p;  // R^T (q - R p - t)
+  const Eigen::Matrix3d C = Rt * pb.target.covs[j].cast<double>() * Rt.transpose() + pb.source.covs[i].cast<double>();
   const Eigen::Matrix3d M = C.inverse();
   pb.mahalanobis[i] = M;
   const Eigen::Vector3d Mr = M * r;
   sys.error += r.dot(Mr);
   sys.sq_dist += r.squaredNorm();
   ++sys.inliers;
-  Eigen::Matrix<double, 3, 6> J;
-  J.leftCols<3>() = R * skew(p);  // d(-R exp(w) p)/dw = R [p]x
-  J.rightCols<3>() = -R;
-  const Eigen::Matrix<double, 3, 6> MJ = M * J;
-  sys.H.noalias() += J.transpose() * MJ;
-  sys.b.noalias() += J.transpose() * Mr;
+  const Eigen::Matrix3d P = skew(p);
+  const Eigen::Matrix3d PM = P * M;  // [p]x M' = -[p]x^T M'
+  sys.H.topLeftCorner<3, 3>().noalias() -= PM * P;  // [p]x^T M' [p]x
+  sys.H.topRightCorner<3, 3>() += PM;                // [p]x^T M' (-I)
+  sys.H.bottomRightCorner<3, 3>() += M;
+  sys.b.head<3>().noalias() -= P * Mr;  // [p]x^T M' r'
+  sys.b.tail<3>() -= Mr;
 }
 
 // A bound a little above the squared distance to the last correspondence: the nearest
 // point is no farther, and the strict comparison of NearestWithin still admits that one.
 constexpr float kBoundSlack = 1.0f + 1e-4f;
 
+// The search ball of a point is widened by this much beyond its last correspondence's
+// distance, so that the second closest target point is found too: the gap between the two
+// lets the following iterations keep the correspondence without a search while the point
+// moves less than half of it. Late iterations move points by millimetres to a few
+// centimetres; a wider ball prunes less.
+constexpr float kReuseWideningM = 0.05f;
+// Float distances at map coordinates (hundreds of metres) are exact to about 1e-4 m: the
+// gap is shrunk by this much so that rounding cannot make another point the nearest.
+constexpr float kReuseMarginM = 1e-3f;
+
 // Finds every source point's correspondence at T and builds the normal equations.
 // The search radius of a point starts at its last correspondence's distance at T (when
-// that is within the outlier distance): the nearest point is no farther, so the result is
-// the same as a search over the whole radius, and after the first iterations (steps of
-// centimetres) the ball is a few centimetres wide instead of max_correspondence_m, which
-// prunes most of the k-d tree's branches.
+// that is within the outlier distance), widened by kReuseWideningM: the nearest point is no
+// farther, so the result is the same as a search over the whole radius, and after the first
+// iterations (steps of centimetres) the ball is a few centimetres wide instead of
+// max_correspondence_m, which prunes most of the k-d tree's branches. A point that moved
+// less than half the gap between its nearest and second nearest target point since its
+// last search keeps its correspondence (no other point can have become nearer): the same
+// correspondences as a search, without it.
 LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
   const Eigen::Matrix3f Rf = T.linear().cast<float>();
   const Eigen::Vector3f tf = T.translation().cast<float>();
-  return reduce_omp(pb.source.points.size(), pb.ws, [&](size_t i, LinearSystem& sys) {
+  const Eigen::Matrix3d Rt = T.linear().transpose();
+  pb.R_linearized = T.linear();
+  LinearSystem total = reduce_omp(pb.source.points.size(), pb.ws, [&](size_t i, LinearSystem& sys) {
     const Eigen::Vector3f q = Rf * pb.source.points[i] + tf;
+    const int64_t last = pb.correspondence[i];
+    if (pb.reuse && last >= 0 && (q - pb.searched_at[i]).squaredNorm() < pb.keep_sq[i]) {
+      // Still the nearest; within the outlier distance or not, as a search would find it.
+      if ((pb.target.points[last] - q).squaredNorm() < pb.max_sq_dist) {
+        add_factor(pb, T, Rt, i, last, sys);
+      } else {
+        pb.correspondence[i] = -1;
+      }
+      return;
+    }
     float bound = pb.max_sq_dist;
-    if (const int64_t last = pb.correspondence[i]; last >= 0)
-      bound = std::min(bound, kBoundSlack * (pb.target.points[last] - q).squaredNorm() + 1e-12f);
-    float d2 = 0.0f;
-    const int64_t j = nearest_within(*pb.target.tree, q, bound, &d2);
+    if (last >= 0) {
+      const float d = std::sqrt(kBoundSlack * (pb.target.points[last] - q).squaredNorm() + 1e-12f) +
+                      (pb.reuse ? kReuseWideningM : 0.0f);
+      bound = std::min(bound, d * d);
+    }
+    float d2 = 0.0f, second = 0.0f;
+    const int64_t j = nearest_two_within(*pb.target.tree, q, bound, &d2, &second);
+    ++sys.searches;
     pb.correspondence[i] = j;
-    if (j >= 0) add_factor(pb, T, i, j, sys);
+    pb.searched_at[i] = q;
+    const float keep = j >= 0 ? 0.5f * (std::sqrt(second) - std::sqrt(d2) - kReuseMarginM) : 0.0f;
+    pb.keep_sq[i] = keep > 0.0f ? keep * keep : 0.0f;
+    if (j >= 0) add_factor(pb, T, Rt, i, j, sys);
   });
+  // add_factor() fills H's upper blocks only; the lower-left one is their transpose.
+  total.H.bottomLeftCorner<3, 3>() = total.H.topRightCorner<3, 3>().transpose();
+  return total;
 }
 
-// The cost at T with the correspondences and weights of the last linearisation.
+// The cost at T with the correspondences and weights of the last linearisation, whose
+// M' are in the source frame at that linearisation's rotation R0: r' = R0^T (q - T p).
 double cost_at(Problem& pb, const Eigen::Isometry3d& T) {
+  const Eigen::Matrix3d R0t = pb.R_linearized.transpose();
+  const Eigen::Matrix3d A = R0t * T.linear();
+  const Eigen::Vector3d a = R0t * T.translation();
   return reduce_omp(pb.source.points.size(), pb.ws, [&](size_t i, LinearSystem& sys) {
            const int64_t j = pb.correspondence[i];
            if (j < 0) return;
            const Eigen::Vector3d r =
-               pb.target.points[j].cast<double>() - T * pb.source.points[i].cast<double>();
+               R0t * pb.target.points[j].cast<double>() - (A * pb.source.points[i].cast<double>() + a);
            sys.error += r.dot(pb.mahalanobis[i] * r);
          })
       .error;
@@ -153,7 +204,9 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
 
   const float max_d = static_cast<float>(config.max_correspondence_m);
   Problem pb{target, source, max_d * max_d, std::vector<int64_t>(source.points.size(), -1),
-             std::vector<Eigen::Matrix3d>(source.points.size()), ReductionWorkspace(config.threads)};
+             std::vector<Eigen::Vector3f>(source.points.size()), std::vector<float>(source.points.size(), 0.0f),
+             config.reuse_correspondences, std::vector<Eigen::Matrix3d>(source.points.size()),
+             ReductionWorkspace(config.threads)};
 
   Eigen::Isometry3d T = T_init;
   double lambda = kInitLambda;
@@ -166,6 +219,7 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
   for (int it = 0; it < config.max_iterations; ++it) {
     out.iterations = it + 1;
     const LinearSystem sys = linearize(pb, T);
+    out.searches += sys.searches;
     last = sys;
     last_at_T = true;
     if (sys.inliers < kMinInliers) break;
@@ -198,7 +252,13 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
   }
 
   // Statistics (and H) at the final transform, with its own correspondences.
-  fill_statistics(last_at_T || out.converged ? last : linearize(pb, T), source.points.size(), out);
+  if (last_at_T || out.converged) {
+    fill_statistics(last, source.points.size(), out);
+  } else {
+    const LinearSystem final_sys = linearize(pb, T);
+    out.searches += final_sys.searches;
+    fill_statistics(final_sys, source.points.size(), out);
+  }
   out.T_target_source = T;
   return out;
 }

@@ -18,6 +18,10 @@ struct GicpConfig {
   double rotation_eps_rad = 1e-5;     // convergence: update smaller than these
   double translation_eps_m = 1e-4;
   int threads = 0;                    // 0 = OpenMP default
+  // A point that moved less than half the gap between its nearest and second nearest target
+  // point since its last search keeps its correspondence without a search: the same
+  // correspondences, so the same result. Off only to check that.
+  bool reuse_correspondences = true;
 };
 
 // A cloud prepared for GICP: points, per-point regularised covariances and a k-d tree.
@@ -38,6 +42,7 @@ struct GicpResult {
   bool converged = false;             // the update fell below the epsilons (or could not
                                       // lower the cost any more) within max_iterations
   int iterations = 0;
+  size_t searches = 0;                // correspondence searches (k-d tree queries) made
   size_t inliers = 0;                 // source points with a correspondence at the end
   double inlier_ratio = 0.0;          // inliers / source size
   double rmse_m = 0.0;                // Euclidean RMSE over inliers

@@ -62,6 +62,41 @@ inline int64_t nearest_within(const KdTree& tree, const Eigen::Vector3f& q, floa
   return result.index;
 }
 
+// Result set keeping the two closest points closer than sqrt(max_sq_dist): the nearest,
+// chosen as NearestWithin chooses it, and the distance of the second, which bounds how far
+// the query may move with the nearest staying the nearest.
+struct NearestTwoWithin {
+  explicit NearestTwoWithin(float max_sq_dist) : second_sq_dist(max_sq_dist) {}
+  float worstDist() const { return second_sq_dist; }
+  bool full() const { return found; }
+  bool addPoint(float d, uint32_t i) {
+    if (d < sq_dist || !found) {
+      if (found) second_sq_dist = sq_dist;
+      sq_dist = d, index = i, found = true;
+    } else if (d < second_sq_dist) {
+      second_sq_dist = d;
+    }
+    return true;
+  }
+  float sq_dist = std::numeric_limits<float>::infinity();
+  float second_sq_dist;  // the second's, or max_sq_dist when there is none closer
+  uint32_t index = 0;
+  bool found = false;
+};
+
+// Index of the closest point within sqrt(max_sq_dist) of q, or -1, as nearest_within();
+// sq_dist gets its distance and second_sq_dist the second closest's (max_sq_dist when no
+// other point is closer than that).
+inline int64_t nearest_two_within(const KdTree& tree, const Eigen::Vector3f& q, float max_sq_dist, float* sq_dist,
+                                  float* second_sq_dist) {
+  NearestTwoWithin result(max_sq_dist);
+  tree.index.findNeighbors(result, q.data(), nanoflann::SearchParams(32, 0.0f, false));
+  *second_sq_dist = result.second_sq_dist;
+  if (!result.found) return -1;
+  *sq_dist = result.sq_dist;
+  return result.index;
+}
+
 // The k nearest points of q (the point itself included when it is in the tree).
 // Returns how many were found (< k only for clouds smaller than k).
 inline size_t knn(const KdTree& tree, const Eigen::Vector3f& q, size_t k, uint32_t* indices,

@@ -20,6 +20,7 @@ struct LinearSystem {
   double error = 0.0;             // sum of r^T M r (the GICP cost)
   double sq_dist = 0.0;           // sum of |r|^2 (Euclidean, for rmse and fitness)
   size_t inliers = 0;
+  size_t searches = 0;            // nearest-neighbour searches that built it
 
   LinearSystem& operator+=(const LinearSystem& o) {
     H += o.H;
@@ -27,6 +28,7 @@ struct LinearSystem {
     error += o.error;
     sq_dist += o.sq_dist;
     inliers += o.inliers;
+    searches += o.searches;
     return *this;
   }
 };
