@@ -2,6 +2,7 @@
 // min_eigenvalue tells a straight corridor (axis unconstrained) from a room.
 #include "core/registration/covariance.hpp"
 #include "core/registration/gicp.hpp"
+#include "core/registration/grid_knn.hpp"
 #include "core/registration/kdtree.hpp"
 #include "core/registration/se3.hpp"
 #include "core/submap/voxel.hpp"
@@ -9,7 +10,10 @@
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <iostream>
 #include <random>
+#include <string>
 
 namespace {
 
@@ -142,6 +146,41 @@ TEST(RegistrationGicp, PreparedCloudsAreReusable) {
   }
 }
 
+// Keeping a correspondence while the point moved less than half the gap to the second
+// nearest target point gives the correspondences a search gives: the same iterations, the
+// same transform and H to the last bit, from near and far starts, in a room and in a
+// corridor (where the fit slides along the axis), with the merge's settings and the bench's.
+TEST(RegistrationGicp, ReusedCorrespondencesChangeNothing) {
+  const Pose truth = make_pose(1.0, -2.0, 6.0, {0.5, -0.3, 0.1});
+  const std::vector<std::pair<Cloud, Cloud>> scenes = {{room(21), transformed(room(22), truth.inverse())},
+                                                       {corridor(23), transformed(corridor(24), truth.inverse())}};
+  for (size_t sc = 0; sc < scenes.size(); ++sc)
+    for (const Pose& start : {Pose::Identity(), make_pose(0.0, 0.0, 3.0, {0.8, 0.4, -0.1})})
+      for (const double eps_m : {1e-4, 1e-3}) {
+        frame::GicpConfig on;
+        on.translation_eps_m = eps_m;
+        on.rotation_eps_rad = eps_m / 10.0;
+        frame::GicpConfig off = on;
+        off.reuse_correspondences = false;
+        const frame::GicpResult a = frame::align_gicp(scenes[sc].first, scenes[sc].second, start, on);
+        const frame::GicpResult b = frame::align_gicp(scenes[sc].first, scenes[sc].second, start, off);
+        const std::string what = "scene " + std::to_string(sc) + " eps " + std::to_string(eps_m);
+        EXPECT_GT(a.iterations, 2) << what;
+        EXPECT_EQ(a.iterations, b.iterations) << what;
+        EXPECT_EQ(a.converged, b.converged) << what;
+        EXPECT_EQ(a.inliers, b.inliers) << what;
+        EXPECT_TRUE(a.T_target_source.matrix() == b.T_target_source.matrix()) << what;
+        EXPECT_TRUE(a.H == b.H) << what;
+        EXPECT_EQ(a.rmse_m, b.rmse_m) << what;
+        const size_t n = scenes[sc].second.size();  // without reuse every pass searches every point
+        EXPECT_EQ(b.searches % n, 0u) << what;
+        EXPECT_GE(b.searches, static_cast<size_t>(b.iterations) * n) << what;
+        EXPECT_LT(a.searches * 10, b.searches * 9) << what;  // the late iterations mostly keep theirs
+        std::cout << what << ": " << a.iterations << " iterations, " << a.searches << " searches instead of "
+                  << b.searches << "\n";
+      }
+}
+
 // The radius query (the merge's confirmation sites) returns exactly the points a scan over
 // every point finds, in ascending order.
 TEST(RegistrationGicp, WithinRadiusMatchesAScan) {
@@ -181,6 +220,64 @@ TEST(RegistrationGicp, KnnWithinMatchesKnn) {
     for (size_t j = 0; j < k; ++j) ASSERT_FLOAT_EQ(db[j], da[j]) << "point " << i << " rank " << j;
   }
   EXPECT_GT(bounded, points.size() / 2);
+}
+
+// for_each_knn (a grid scan, the tree only where the scan cannot prove its answer) returns
+// the tree's k nearest neighbours: at every rank the same distance, each index a distinct
+// point at the distance reported, and the same indices wherever distances do not tie. On a
+// room (dense walls), with a sparse far scatter added (neighbourhoods wider than the grid's
+// block: the tree fall-back), every point doubled (exact ties), and clouds smaller than k.
+void expect_grid_knn_matches_tree(const Cloud& points, size_t k) {
+  const frame::KdTree tree(points);
+  std::vector<std::vector<uint32_t>> got(points.size());
+  std::vector<std::vector<float>> got_d(points.size());
+  std::vector<int> visits(points.size(), 0);
+  frame::for_each_knn(points, tree, k, 0, [&](size_t i, const uint32_t* idx, const float* d2, size_t n) {
+    got[i].assign(idx, idx + n);
+    got_d[i].assign(d2, d2 + n);
+    ++visits[i];
+  });
+  std::vector<uint32_t> idx(k);
+  std::vector<float> d2(k);
+  size_t identical = 0;
+  for (size_t i = 0; i < points.size(); ++i) {
+    ASSERT_EQ(visits[i], 1) << "point " << i;
+    const size_t n = frame::knn(tree, points[i], k, idx.data(), d2.data());
+    ASSERT_EQ(got[i].size(), n) << "point " << i;
+    std::vector<uint32_t> unique = got[i];
+    std::sort(unique.begin(), unique.end());
+    ASSERT_EQ(std::unique(unique.begin(), unique.end()), unique.end()) << "point " << i;
+    for (size_t j = 0; j < n; ++j) {
+      ASSERT_FLOAT_EQ(got_d[i][j], d2[j]) << "point " << i << " rank " << j;
+      ASSERT_FLOAT_EQ((points[got[i][j]] - points[i]).squaredNorm(), d2[j]) << "point " << i << " rank " << j;
+      const bool tied = (j > 0 && d2[j - 1] == d2[j]) || (j + 1 < n && d2[j + 1] == d2[j]) || j + 1 == n;
+      if (!tied) {
+        ASSERT_EQ(got[i][j], idx[j]) << "point " << i << " rank " << j;
+      }
+    }
+    identical += std::equal(idx.begin(), idx.begin() + static_cast<std::ptrdiff_t>(n), got[i].begin());
+  }
+  std::cout << points.size() << " points, k " << k << ": " << identical << " identical lists\n";
+}
+
+TEST(RegistrationGicp, GridKnnMatchesTheKdTree) {
+  const Cloud dense = room(11);
+  expect_grid_knn_matches_tree(dense, 20);
+  expect_grid_knn_matches_tree(dense, 5);
+
+  Cloud mixed = dense;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> far(-60.0f, 60.0f);
+  for (int i = 0; i < 400; ++i) mixed.emplace_back(far(rng), far(rng), far(rng) * 0.1f);
+  expect_grid_knn_matches_tree(mixed, 20);
+
+  Cloud doubled;
+  for (const auto& p : room(12)) doubled.push_back(p), doubled.push_back(p);
+  expect_grid_knn_matches_tree(doubled, 20);
+
+  const Cloud few(dense.begin(), dense.begin() + 7);
+  expect_grid_knn_matches_tree(few, 20);
+  expect_grid_knn_matches_tree(Cloud{Eigen::Vector3f(1, 2, 3)}, 20);
 }
 
 // Covariances from voxel moments see the same planes as the k nearest neighbours: on a
