@@ -1,5 +1,6 @@
 // The place index: exact below IndexSearchPolicy::exact_up_to (what every merge of a few
 // thousand keyframes gets), bounded above it, with its recall against brute force held.
+#include "core/index/index_refresh.hpp"
 #include "core/index/place_index.hpp"
 #include "test_util.hpp"
 
@@ -80,6 +81,61 @@ TEST(PlaceIndex, BoundedSearchKeepsRecallAndIsExactWithoutABudget) {
     for (size_t i = 0; i < all.size(); ++i) EXPECT_EQ(all[i].index, truth[i].index);
   }
   EXPECT_GE(static_cast<double>(found) / static_cast<double>(wanted), 0.95);
+}
+
+// Above the threshold, over a map of another shape than the walk (q spread over 64 axes
+// alike, so the 16-axis tree prunes little and the row codes' rounding is what is left):
+// the bounded search with an unbounded budget is still the brute-force answer, distances
+// included: a row's code rules it out only when its rounding cannot bring it nearer.
+TEST(PlaceIndex, BoundedSearchIsExactWithoutABudgetOnIsotropicQ) {
+  std::mt19937_64 rng(11);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  auto random_q = [&](size_t n) {
+    std::vector<KeyframeDescriptor> out(n);
+    for (auto& kf : out) {
+      Eigen::VectorXf q(64);
+      for (int d = 0; d < 64; ++d) q[d] = g(rng);
+      q.normalize();
+      kf.d.q.assign(q.data(), q.data() + 64);
+    }
+    return out;
+  };
+  const auto own = random_q(6000), peer = random_q(100);
+  IndexSearchPolicy unbounded;
+  unbounded.exact_up_to = 1000;
+  unbounded.examined_budget = SIZE_MAX;
+  const PlaceIndex b(own, unbounded);
+  ASSERT_FALSE(b.exact());
+  for (const auto& kf : peer) {
+    const auto truth = b.knn_brute_force(kf.d.q, 5), all = b.knn(kf.d.q, 5);
+    ASSERT_EQ(all.size(), truth.size());
+    for (size_t i = 0; i < all.size(); ++i) {
+      EXPECT_EQ(all[i].index, truth[i].index);
+      EXPECT_NEAR(all[i].distance, truth[i].distance, 1e-5f);
+    }
+  }
+}
+
+// A growing map's index: rebuilt every min_period_s while a build is cheap, and no more
+// often than its build time over max_core_share once it is not; never for an unchanged map.
+TEST(IndexRefresh, RebuildsTakeAtMostTheirShareOfACore) {
+  IndexRefreshPolicy policy;
+  policy.min_period_s = 0.2;
+  policy.max_core_share = 0.02;
+  IndexRefresh r(policy);
+  EXPECT_FALSE(r.due(0.0, 0)) << "nothing to index";
+  EXPECT_TRUE(r.due(0.0, 10)) << "no index yet";
+  r.built(0.0, 10, 0.001);
+  EXPECT_FALSE(r.due(5.0, 10)) << "the map did not change";
+  EXPECT_FALSE(r.due(0.1, 11)) << "within min_period_s";
+  EXPECT_TRUE(r.due(0.2, 11)) << "a 1 ms build: every min_period_s";
+  r.built(0.2, 100000, 0.172);  // a 100k-keyframe build (bench_scale)
+  EXPECT_FALSE(r.due(0.4, 100001));
+  EXPECT_FALSE(r.due(0.2 + 0.172 / 0.02 - 0.01, 100010)) << "8.6 s between 172 ms builds: 2 % of a core";
+  EXPECT_TRUE(r.due(0.2 + 0.172 / 0.02 + 0.01, 100010));
+  EXPECT_EQ(r.builds(), 2u);
+  EXPECT_NEAR(r.total_build_s(), 0.173, 1e-9);
+  EXPECT_EQ(r.keyframes(), 100000u);
 }
 
 TEST(PlaceIndex, BadInputIsRefused) {

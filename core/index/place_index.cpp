@@ -1,4 +1,5 @@
 #include "core/index/place_index.hpp"
+#include "core/index/row_codes.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <nanoflann.hpp>
@@ -6,10 +7,12 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-#include <queue>
 #include <stdexcept>
 
 namespace frame {
+
+using index_detail::distance2;
+using index_detail::RowCodes;
 
 namespace {
 
@@ -26,17 +29,6 @@ struct QMatrix {
 constexpr Eigen::Index kPcaSample = 2048;  // rows the principal axes are estimated from
 
 using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, QMatrix>, QMatrix, -1, size_t>;
-
-// Squared distance of two rows of `dim` floats, abandoned once past `limit`.
-inline float distance2(const float* a, const float* b, size_t dim, float limit) {
-  float d2 = 0;
-  for (size_t i = 0; i < dim; i += 8) {
-    const size_t end = std::min(dim, i + 8);
-    for (size_t j = i; j < end; ++j) d2 += (a[j] - b[j]) * (a[j] - b[j]);
-    if (d2 > limit) return d2;
-  }
-  return d2;
-}
 
 // The k best (squared distance, row) seen so far: a max-heap on the distance.
 class KBest {
@@ -63,54 +55,99 @@ class KBest {
   std::vector<std::pair<float, uint32_t>> heap_;
 };
 
+inline void prefetch(const void* p, size_t bytes) {
+#if defined(__SSE2__)
+  constexpr size_t kLine = 64;
+  const auto* c = static_cast<const char*>(p);
+  for (size_t b = 0; b < bytes; b += kLine) _mm_prefetch(c + b, _MM_HINT_T0);
+#else
+  (void)p, (void)bytes;
+#endif
+}
+
 // A k-d tree over the first `axes` coordinates of the rows, with each node's bounding box
-// in those coordinates. Rows are stored in leaf order, so that a leaf is contiguous.
+// in those coordinates (as codes, rounded outwards: a box still holds its rows). Rows are
+// stored in leaf order, so that a leaf is contiguous, and a node's two children are
+// adjacent, so that a descent reads both children's boxes from one or two cache lines.
 struct SubspaceTree {
   struct Node {
-    uint32_t begin = 0, end = 0;      // rows
-    int32_t left = -1, right = -1;    // children, -1 for a leaf
+    uint32_t begin = 0, end = 0;  // rows
+    int32_t left = -1;            // children left, left + 1; -1 for a leaf
   };
-  size_t axes = 0;
+  size_t axes = 0, width = 0;  // axes split on, and axes a stored box (padded to kLanes)
+  std::vector<float> scale;    // width: float a code unit on the axis (RowCodes::scale)
+  std::vector<float> mask;     // width: 1 on the tree's axes, 0 in the padding
   std::vector<Node> nodes;
-  std::vector<float> lo, hi;  // node x axes
+  std::vector<int8_t> boxes;   // node -> lo[width], hi[width]
 
-  // Squared distance from r to node's box in the tree's axes: a lower bound on the squared
-  // distance, in the whole of q, to any row under the node.
+  // Squared distance from r (padded) to node's box in the tree's axes: a lower bound on
+  // the squared distance, in the whole of q, to any row under the node.
   float bound(const float* r, size_t node) const {
-    const float* l = &lo[node * axes];
-    const float* h = &hi[node * axes];
+    const int8_t* lo = &boxes[node * 2 * width];
+    const int8_t* hi = lo + width;
+#if defined(__SSE2__)
+    __m128 acc[4] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
+    for (size_t i = 0; i < width; i += index_detail::kLanes) {
+      __m128 l[4], h[4];
+      index_detail::widen(lo + i, l);
+      index_detail::widen(hi + i, h);
+      for (int j = 0; j < 4; ++j) {
+        const __m128 s = _mm_loadu_ps(&scale[i + 4 * j]), x = _mm_loadu_ps(r + i + 4 * j);
+        const __m128 below = _mm_sub_ps(_mm_mul_ps(l[j], s), x), above = _mm_sub_ps(x, _mm_mul_ps(h[j], s));
+        const __m128 d = _mm_mul_ps(_mm_max_ps(_mm_max_ps(below, above), _mm_setzero_ps()), _mm_loadu_ps(&mask[i + 4 * j]));
+        acc[j] = _mm_add_ps(acc[j], _mm_mul_ps(d, d));
+      }
+    }
+    return index_detail::horizontal_sum(_mm_add_ps(_mm_add_ps(acc[0], acc[1]), _mm_add_ps(acc[2], acc[3])));
+#else
     float d2 = 0;
     for (size_t a = 0; a < axes; ++a) {
-      const float d = std::max({l[a] - r[a], r[a] - h[a], 0.0f});
+      const float d = std::max({static_cast<float>(lo[a]) * scale[a] - r[a], r[a] - static_cast<float>(hi[a]) * scale[a], 0.0f});
       d2 += d * d;
     }
     return d2;
+#endif
   }
 
-  // Builds over rows order[begin, end) of Q, permuting `order` into leaf order.
-  int32_t build(const std::vector<float>& Q, size_t dim, uint32_t begin, uint32_t end,
-                size_t leaf_size, std::vector<uint32_t>& order) {
-    const auto id = static_cast<int32_t>(nodes.size());
-    nodes.push_back({begin, end, -1, -1});
-    lo.resize(nodes.size() * axes, INFINITY);
-    hi.resize(nodes.size() * axes, -INFINITY);
+  // Builds node `id` over rows order[begin, end) of Q, permuting `order` into leaf order.
+  void build(const std::vector<float>& Q, size_t dim, int32_t id, size_t leaf_size, std::vector<uint32_t>& order) {
+    const uint32_t begin = nodes[id].begin, end = nodes[id].end;
+    int8_t* box = &boxes[static_cast<size_t>(id) * 2 * width];
+    std::vector<float> lo(axes, INFINITY), hi(axes, -INFINITY);
     for (uint32_t i = begin; i < end; ++i)
       for (size_t a = 0; a < axes; ++a) {
         const float v = Q[order[i] * dim + a];
-        lo[id * axes + a] = std::min(lo[id * axes + a], v);
-        hi[id * axes + a] = std::max(hi[id * axes + a], v);
+        lo[a] = std::min(lo[a], v), hi[a] = std::max(hi[a], v);
       }
-    if (end - begin <= leaf_size) return id;
     size_t axis = 0;
-    for (size_t a = 1; a < axes; ++a)
-      if (hi[id * axes + a] - lo[id * axes + a] > hi[id * axes + axis] - lo[id * axes + axis]) axis = a;
+    for (size_t a = 0; a < axes; ++a) {
+      if (hi[a] - lo[a] > hi[axis] - lo[axis]) axis = a;  // split where the rows spread most
+      // One code outwards beyond the rounding: a float division may land either side.
+      box[a] = static_cast<int8_t>(std::clamp(std::floor(lo[a] / scale[a]) - 1.0f, -128.0f, 127.0f));
+      box[width + a] = static_cast<int8_t>(std::clamp(std::ceil(hi[a] / scale[a]) + 1.0f, -128.0f, 127.0f));
+    }
+    if (end - begin <= leaf_size) return;
     const uint32_t mid = begin + (end - begin) / 2;  // equal halves even when values repeat: depth is log(n)
     std::nth_element(order.begin() + begin, order.begin() + mid, order.begin() + end,
                      [&](uint32_t x, uint32_t y) { return Q[x * dim + axis] < Q[y * dim + axis]; });
-    const int32_t left = build(Q, dim, begin, mid, leaf_size, order);
-    const int32_t right = build(Q, dim, mid, end, leaf_size, order);
-    nodes[id].left = left, nodes[id].right = right;
-    return id;
+    const auto left = static_cast<int32_t>(nodes.size());
+    nodes[id].left = left;
+    nodes.push_back({begin, mid, -1});
+    nodes.push_back({mid, end, -1});
+    boxes.resize(nodes.size() * 2 * width);
+    build(Q, dim, left, leaf_size, order);
+    build(Q, dim, left + 1, leaf_size, order);
+  }
+
+  void build(const std::vector<float>& Q, size_t dim, const std::vector<float>& code_scale, size_t leaf_size,
+             std::vector<uint32_t>& order) {
+    width = index_detail::padded(axes);
+    scale.assign(width, 0.0f);
+    mask.assign(width, 0.0f);
+    for (size_t a = 0; a < axes; ++a) scale[a] = code_scale[a], mask[a] = 1.0f;
+    nodes.assign(1, {0, static_cast<uint32_t>(order.size()), -1});
+    boxes.assign(2 * width, 0);
+    build(Q, dim, 0, leaf_size, order);
   }
 };
 
@@ -128,6 +165,7 @@ struct PlaceIndex::Impl {
   Eigen::VectorXf mean;
   Eigen::MatrixXf basis;       // columns: principal axes, largest variance first
   std::unique_ptr<Tree> tree;  // exact search (small maps)
+  RowCodes codes;              // rows as bytes, in leaf order (large maps)
   SubspaceTree sub;            // bounded search (large maps)
 
   void rotate(const float* in, float* out) const {
@@ -135,32 +173,60 @@ struct PlaceIndex::Impl {
     Eigen::Map<Eigen::VectorXf>(out, mean.size()).noalias() = basis.transpose().lazyProduct(v - mean);
   }
 
-  std::vector<std::pair<float, uint32_t>> bounded_search(const float* r, size_t k) const {
+  // Best-bin-first: leaves in the order of their boxes' bound, until `budget` rows are
+  // ranked or the bound proves the rest farther. A row is ranked by its code; its float
+  // distance is taken only when the code, less the row's rounding error, does not already
+  // put it beyond the k-th best, so an unbounded search is still exact.
+  std::vector<std::pair<float, uint32_t>> bounded_search(const float* rotated, size_t k) const {
     const size_t dim = q.dim;
+    std::vector<float> padded(codes.width, 0.0f);  // the kernels' width, zeros beyond q
+    std::copy_n(rotated, dim, padded.data());
+    const float* r = padded.data();
+    std::vector<uint32_t> kept;  // a leaf's rows whose codes may be within the k best
+    kept.reserve(policy.leaf_size);
     KBest best(k);
     const size_t budget = std::max(policy.examined_budget, 8 * k);
     size_t examined = 0;
     using Item = std::pair<float, int32_t>;  // bound, node
-    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
-    queue.emplace(sub.bound(r, 0), 0);
-    while (!queue.empty() && examined < budget) {
-      auto [bound, node] = queue.top();
-      queue.pop();
+    std::vector<Item> heap;
+    heap.reserve(256);
+    const auto later = [](const Item& a, const Item& b) { return a.first > b.first; };
+    heap.emplace_back(sub.bound(r, 0), 0);
+    while (!heap.empty() && examined < budget) {
+      std::pop_heap(heap.begin(), heap.end(), later);
+      auto [bound, node] = heap.back();
+      heap.pop_back();
       if (bound >= best.worst()) break;  // every node left is farther: the result is exact
       // Down to the nearer leaf, queueing the farther sides.
       while (sub.nodes[node].left >= 0) {
-        const int32_t l = sub.nodes[node].left, rt = sub.nodes[node].right;
-        const float bl = sub.bound(r, l), br = sub.bound(r, rt);
+        const int32_t l = sub.nodes[node].left;
+        const float bl = sub.bound(r, l), br = sub.bound(r, l + 1);
         const bool left_first = bl <= br;
         const float far_bound = left_first ? br : bl;
-        if (far_bound < best.worst()) queue.emplace(far_bound, left_first ? rt : l);
-        node = left_first ? l : rt;
+        if (far_bound < best.worst()) {
+          heap.emplace_back(far_bound, left_first ? l + 1 : l);
+          std::push_heap(heap.begin(), heap.end(), later);
+        }
+        node = left_first ? l : l + 1;
         bound = left_first ? bl : br;
       }
       if (bound >= best.worst()) continue;
       const auto& leaf = sub.nodes[node];
-      for (uint32_t row = leaf.begin; row < leaf.end; ++row)
+      // The leaf's codes are fetched at once, and then the float rows that its codes do not
+      // rule out: a leaf is a few cache misses in flight instead of one after the other.
+      prefetch(&codes.codes[leaf.begin * codes.width], (leaf.end - leaf.begin) * codes.width);
+      kept.clear();
+      const float reach = std::sqrt(best.worst());
+      for (uint32_t row = leaf.begin; row < leaf.end; ++row) {
+        // |r - q| >= |r - code| - error: a row past the k-th best by its code is past it in float.
+        const float limit = (reach + codes.error[row]) * (reach + codes.error[row]);
+        if (codes.distance2(r, row, limit) >= limit) continue;
+        kept.push_back(row);
+        prefetch(&q.data[row * dim], dim * sizeof(float));
+      }
+      for (const uint32_t row : kept) {
         best.offer(distance2(r, &q.data[row * dim], dim, best.worst()), row);
+      }
       examined += leaf.end - leaf.begin;
     }
     return best.sorted();
@@ -209,9 +275,10 @@ PlaceIndex::PlaceIndex(const std::vector<KeyframeDescriptor>& own, const IndexSe
   }
   SubspaceTree& sub = impl_->sub;
   sub.axes = std::min<size_t>(static_cast<size_t>(policy.tree_axes), impl_->q.dim);
+  impl_->codes.fit(impl_->q.data, impl_->q.dim);
   std::vector<uint32_t> order(own.size());
   std::iota(order.begin(), order.end(), 0u);
-  sub.build(impl_->q.data, impl_->q.dim, 0, static_cast<uint32_t>(own.size()), policy.leaf_size, order);
+  sub.build(impl_->q.data, impl_->q.dim, impl_->codes.scale, policy.leaf_size, order);
   // Rows into leaf order: a leaf's rows are contiguous.
   std::vector<float> sorted(impl_->q.data.size());
   for (size_t i = 0; i < order.size(); ++i) {
@@ -219,6 +286,7 @@ PlaceIndex::PlaceIndex(const std::vector<KeyframeDescriptor>& own, const IndexSe
     impl_->ids[i] = order[i];
   }
   impl_->q.data = std::move(sorted);
+  impl_->codes.encode(impl_->q.data);
 }
 
 PlaceIndex::~PlaceIndex() = default;
@@ -233,7 +301,8 @@ size_t PlaceIndex::memory_bytes() const {
   size_t b = impl_->q.data.size() * sizeof(float) + impl_->ids.size() * sizeof(uint32_t) +
              static_cast<size_t>(impl_->basis.size() + impl_->mean.size()) * sizeof(float);
   if (impl_->tree) b += impl_->tree->usedMemory(*impl_->tree);
-  b += impl_->sub.nodes.size() * sizeof(SubspaceTree::Node) + (impl_->sub.lo.size() + impl_->sub.hi.size()) * sizeof(float);
+  b += impl_->sub.nodes.size() * sizeof(SubspaceTree::Node) + impl_->sub.boxes.size();
+  b += impl_->codes.codes.size() + (impl_->codes.error.size() + impl_->codes.scale.size()) * sizeof(float);
   return b;
 }
 

@@ -17,9 +17,11 @@ struct Neighbor {
 // How a query searches. Up to `exact_up_to` keyframes the search is exact (a k-d tree over
 // all of q, nanoflann). Above, it is a best-bin-first search of a k-d tree over the first
 // `tree_axes` principal axes that stops after examining `examined_budget` keyframes (or
-// 8 k, if larger), ranking each by its distance in the whole of q: its cost is bounded by
-// log(n) node visits a leaf plus a budget independent of the map, where an exact search in
-// 64 dimensions grows almost linearly (bench/bench_scale). The search is still exact
+// 8 k, if larger): its cost is bounded by log(n) node visits a leaf plus a budget
+// independent of the map, where an exact search in 64 dimensions grows almost linearly
+// (bench/bench_scale). A keyframe is examined by its q coded in one byte a coordinate
+// (core/index/row_codes.hpp), and its float distance is taken only when the code, less its
+// rounding, does not already place it beyond the k-th best. The search is still exact
 // whenever it ends before the budget (the tree's bound proves the rest farther).
 struct IndexSearchPolicy {
   // Robots' maps below this are searched exactly: every scoreboard and test map (up to a few
@@ -44,7 +46,7 @@ class PlaceIndex {
   std::vector<Neighbor> knn(const std::vector<float>& q, int k) const;
   // The same by scanning every q: the reference the approximate search is measured against.
   std::vector<Neighbor> knn_brute_force(const std::vector<float>& q, int k) const;
-  // Bytes the index holds (q in the principal axes, the trees).
+  // Bytes the index holds (q in the principal axes, their codes, the trees).
   size_t memory_bytes() const;
 
  private:
