@@ -1,6 +1,7 @@
 #include "daemon/daemon.hpp"
 
 #include "core/common/pose_check.hpp"
+#include "core/index/index_refresh.hpp"
 #include "core/index/place_index.hpp"
 #include "core/io/sequence.hpp"
 #include "core/scan/sensor.hpp"
@@ -584,44 +585,30 @@ struct Daemon::Impl {
   }
 
   // The retrieval distance of every peer without a merged result (PeerInfo::retrieval_distance)
-  // against the own map as it is now, so that the workers take the likeliest overlap first.
-  // The own index is rebuilt only while such peers exist and a map changed (the own one
-  // at most every kRescorePeriodS): ~10 us a query at 4096 keyframes (core/index), the
-  // heartbeat stays light.
-  static constexpr double kRescorePeriodS = 0.2;
-  double last_rescore = -1e9;
-  size_t rescored_own_kf = 0;
+  // against the own map, so that the workers take the likeliest overlap first. The own
+  // index is kept between heartbeats: new peer descriptors are scored against it at once,
+  // and it is rebuilt over a grown own map as IndexRefresh allows (every 0.2 s while a
+  // build is cheap, at most 2 % of a core at any map size).
+  std::optional<PlaceIndex> rescore_index;
+  IndexRefresh rescore_refresh;
   std::map<std::string, size_t> rescored_peer_kf;
 
+  static bool awaits_first_merge(const PeerInfo& p) {
+    return p.state == PeerState::Active && !p.has_merged && !p.descriptors.empty();
+  }
+
   void rescore(double t, size_t own_kf) {
-    // Every peer without a merged result: it is scored before its first merge is queued
-    // (new peer descriptors at once, a grown own map at most every kRescorePeriodS).
-    bool pending = false, changed = own_kf != rescored_own_kf && t - last_rescore >= kRescorePeriodS;
-    {
-      std::lock_guard<std::mutex> lock(mutex);
-      for (const auto& [id, p] : peers.peers()) {
-        if (p.state != PeerState::Active || p.has_merged || p.descriptors.empty()) continue;
-        pending = true;
-        auto it = rescored_peer_kf.find(id);
-        changed = changed || it == rescored_peer_kf.end() || it->second != p.descriptors.size();
-      }
-    }
-    if (!pending || !changed) return;
-    last_rescore = t;
-    std::optional<PlaceIndex> index;
-    {
-      std::shared_lock<std::shared_mutex> lock(map_mutex);
-      if (own.keyframes.empty()) return;
-      index.emplace(own.keyframes);
-      rescored_own_kf = own.keyframes.size();
-    }
     // The peers' q are copied (a bounded sample, retrieval_queries) and queried outside
-    // the mutex, which the transport callbacks and the workers take.
+    // the mutex, which the transport callbacks and the workers take. A peer is scored again
+    // when its descriptors or the own index changed.
+    const bool rebuild = rescore_refresh.due(t, own_kf);
     std::map<std::string, std::vector<std::vector<float>>> queries;
     {
       std::lock_guard<std::mutex> lock(mutex);
       for (const auto& [id, p] : peers.peers()) {
-        if (p.state != PeerState::Active || p.has_merged || p.descriptors.empty()) continue;
+        if (!awaits_first_merge(p)) continue;
+        auto it = rescored_peer_kf.find(id);
+        if (!rebuild && rescore_index && it != rescored_peer_kf.end() && it->second == p.descriptors.size()) continue;
         std::vector<const std::vector<float>*> qs;
         for (const auto& [k, d] : p.descriptors) qs.push_back(&d.d.q);
         auto& out = queries[id];
@@ -629,12 +616,21 @@ struct Daemon::Impl {
         rescored_peer_kf[id] = p.descriptors.size();
       }
     }
+    if (queries.empty()) return;  // nothing to score: the index waits until a peer needs it
+    if (rebuild || !rescore_index) {
+      std::shared_lock<std::shared_mutex> lock(map_mutex);
+      if (own.keyframes.empty()) return;
+      const auto t0 = std::chrono::steady_clock::now();
+      rescore_index.emplace(own.keyframes);
+      rescore_refresh.built(t, own.keyframes.size(),
+                            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
     std::map<std::string, float> best;
     for (const auto& [id, qs] : queries) {
       float d = -1.0f;
       for (const auto& q : qs) {
-        if (static_cast<int>(q.size()) != index->dim()) continue;
-        const auto nn = index->knn(q, 1);
+        if (static_cast<int>(q.size()) != rescore_index->dim()) continue;
+        const auto nn = rescore_index->knn(q, 1);
         if (!nn.empty() && (d < 0 || nn.front().distance < d)) d = nn.front().distance;
       }
       best[id] = d;
