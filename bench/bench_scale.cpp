@@ -8,8 +8,10 @@
 // brute-force k nearest), merge_total_ms (both robots N keyframes), descriptor_bytes (as
 // frame merge counts them: id, pose, q, w), index_bytes (what the index holds),
 // engine_keyframe_bytes (descriptors and poses of both robots), robots_rss_mb (what making
-// them added to the resident set).
+// them added to the resident set). BM_RescoreRefresh: the daemon's own-index rebuilds
+// while its map grows (rescore_builds, rescore_build_s, rescore_core_share).
 #include "bench/bench_main.hpp"
+#include "core/index/index_refresh.hpp"
 #include "core/index/place_index.hpp"
 #include "core/pipeline/offline.hpp"
 
@@ -33,7 +35,9 @@ constexpr int kQ = 64, kW = 240;
 // variance shares 0.44, 0.25, 0.14, 0.08, ... of the first principal axes, as measured on
 // the balm descriptors: 0.47, 0.22, 0.13, 0.05), turned by a random rotation (the variance
 // of real q is not along the axes either), plus noise; normalised.
-std::vector<KeyframeDescriptor> synthetic_robot(size_t n, uint64_t seed, uint64_t world_seed) {
+// with_w = false leaves w empty (what the index alone needs: 1M keyframes with w would
+// take 2.5 GB for the two robots).
+std::vector<KeyframeDescriptor> synthetic_robot(size_t n, uint64_t seed, uint64_t world_seed, bool with_w = true) {
   // The same world (waves, rotation) for every robot; each robot its own walk.
   std::mt19937_64 world(world_seed);
   std::normal_distribution<float> g(0.0f, 1.0f);
@@ -63,8 +67,11 @@ std::vector<KeyframeDescriptor> synthetic_robot(size_t n, uint64_t seed, uint64_
     }
     const Eigen::VectorXf q = (rotation * f).normalized();
     kf.d.q.assign(q.data(), q.data() + kQ);
-    kf.d.w.assign(kW, 0.0f);
-    for (float& v : kf.d.w) v = g(rng);
+    if (with_w) kf.d.w.resize(kW);
+    for (int i = 0; i < kW; ++i) {
+      const float v = g(rng);  // drawn either way: keyframe k has the same q with or without w
+      if (with_w) kf.d.w[static_cast<size_t>(i)] = v;
+    }
   }
   return out;
 }
@@ -88,16 +95,16 @@ struct Robots {
   double resident_mb = 0;  // what making the two robots added to the process
 };
 
-const Robots& robots(size_t n) {
-  static std::map<size_t, Robots> cache;
-  auto it = cache.find(n);
+const Robots& robots(size_t n, bool with_w = true) {
+  static std::map<std::pair<size_t, bool>, Robots> cache;
+  auto it = cache.find({n, with_w});
   if (it == cache.end()) {
     Robots r;
     const double before = resident_mb();
-    r.own.keyframes = synthetic_robot(n, 1, 7);
-    r.peer.keyframes = synthetic_robot(n, 2, 7);
+    r.own.keyframes = synthetic_robot(n, 1, 7, with_w);
+    r.peer.keyframes = synthetic_robot(n, 2, 7, with_w);
     r.resident_mb = resident_mb() - before;
-    it = cache.emplace(n, std::move(r)).first;
+    it = cache.emplace(std::make_pair(n, with_w), std::move(r)).first;
   }
   return it->second;
 }
@@ -121,10 +128,13 @@ size_t keyframe_bytes(const std::vector<KeyframeDescriptor>& kfs) {
 // The place index alone: build over N own q, then 1000 queries (k = neighbors_per_query).
 // Second argument: 0 = the exact search at every size (the baseline), 1 = the default
 // policy (exact up to IndexSearchPolicy::exact_up_to keyframes, bounded above). recall is
-// the share of the exact k nearest (by brute force) that the query returned.
+// the share of the exact k nearest (by brute force) that the query returned. Maps of 1M
+// keyframes are made without w (the index does not read it); process_rss_mb is the
+// resident set after the index was built.
+constexpr size_t kWithoutW = 1000000;
 void BM_IndexScale(benchmark::State& state) {
   const size_t n = static_cast<size_t>(state.range(0));
-  const Robots& r = robots(n);
+  const Robots& r = robots(n, n < kWithoutW);
   const MergeConfig config;
   IndexSearchPolicy policy;
   if (state.range(1) == 0) policy.exact_up_to = SIZE_MAX;
@@ -158,7 +168,7 @@ void BM_IndexScale(benchmark::State& state) {
   }
   const double it = static_cast<double>(state.iterations());
   size_t desc = 0;
-  for (const auto& kf : r.peer.keyframes) desc += 4 + 12 * 4 + 4 * (kf.d.q.size() + kf.d.w.size());
+  for (const auto& kf : r.peer.keyframes) desc += 4 + 12 * 4 + 4 * (kf.d.q.size() + kW);
   state.counters["keyframes"] = static_cast<double>(n);
   state.counters["exact"] = index.exact();
   state.counters["index_build_ms"] = build / it;
@@ -168,11 +178,55 @@ void BM_IndexScale(benchmark::State& state) {
   state.counters["descriptor_bytes"] = static_cast<double>(desc);
   state.counters["index_bytes"] = static_cast<double>(memory);
   state.counters["index_bytes_a_keyframe"] = static_cast<double>(memory) / static_cast<double>(n);
+  state.counters["process_rss_mb"] = resident_mb();
 }
 BENCHMARK(BM_IndexScale)
     ->ArgsProduct({{1000, 10000, 100000}, {0, 1}})
+    ->Args({static_cast<int64_t>(kWithoutW), 1})
     ->ArgNames({"keyframes", "policy"})
     ->Iterations(3)
+    ->Unit(benchmark::kMillisecond);
+
+// The daemon's rescore keeps an index over its own map, which grows a keyframe a second
+// while an unmerged peer waits; the heartbeat asks every 50 ms whether to rebuild it.
+// Second argument: 0 = the rule before IndexRefresh (rebuild whenever the map grew and
+// 0.2 s passed), 1 = IndexRefresh's default. Simulated time, real builds of the real
+// index (thread CPU): rescore_core_share is the share of one core the rebuilds took.
+void BM_RescoreRefresh(benchmark::State& state) {
+  const size_t n = static_cast<size_t>(state.range(0));
+  constexpr double kSimulatedS = 30.0, kTickS = 0.05, kKeyframesPerS = 1.0, kOldPeriodS = 0.2;
+  const auto& all = robots(n + static_cast<size_t>(kSimulatedS * kKeyframesPerS) + 1).own.keyframes;
+  std::vector<KeyframeDescriptor> qs(all.size());  // q only: the copy per build is not timed
+  for (size_t i = 0; i < all.size(); ++i) qs[i].d.q = all[i].d.q;
+  size_t builds = 0;
+  double build_s = 0;
+  for (auto _ : state) {
+    IndexRefresh refresh;
+    double last_old = -1e9;
+    size_t built_old = 0;
+    builds = 0, build_s = 0;
+    for (double t = 0; t < kSimulatedS; t += kTickS) {
+      const size_t own = n + static_cast<size_t>(t * kKeyframesPerS);
+      const bool due = state.range(1) == 0 ? own != built_old && t - last_old >= kOldPeriodS : refresh.due(t, own);
+      if (!due) continue;
+      const std::vector<KeyframeDescriptor> map(qs.begin(), qs.begin() + static_cast<std::ptrdiff_t>(own));
+      const double c0 = thread_cpu_ms();
+      benchmark::DoNotOptimize(PlaceIndex(map));
+      const double s = (thread_cpu_ms() - c0) * 1e-3;
+      refresh.built(t, own, s);
+      last_old = t, built_old = own;
+      ++builds, build_s += s;
+    }
+  }
+  state.counters["keyframes"] = static_cast<double>(n);
+  state.counters["rescore_builds"] = static_cast<double>(builds);
+  state.counters["rescore_build_s"] = build_s;
+  state.counters["rescore_core_share"] = build_s / kSimulatedS;
+}
+BENCHMARK(BM_RescoreRefresh)
+    ->ArgsProduct({{10000, 100000}, {0, 1}})
+    ->ArgNames({"keyframes", "policy"})
+    ->Iterations(1)
     ->Unit(benchmark::kMillisecond);
 
 // merge_total for two robots of N keyframes each (every peer q is queried).
