@@ -4,7 +4,7 @@
 // peer keyframe's nearest own q belong to its place.
 //
 //   OMP_WAIT_POLICY=passive nice build/bench/bench_retrieval [--cases 20] [--seed 20261215]
-//       [--groups balm-same,balm-own16,balm-peer16,balm-far,gallery,drift-0.5%] [--verbose] [--dump] [--oracle | --oracle-yaws N]
+//       [--groups balm-same,balm-own16,balm-peer16,balm-far,gallery,drift-0.5%] [--verbose] [--dump] [--oracle | --oracle-yaws N] [--stages]
 //
 // Per group:
 //   cases_found   cases whose candidates (max_candidates, spread) hold a right place pair
@@ -22,10 +22,14 @@
 // --oracle (simulator groups) runs the merge with the nearest cross-robot pair and its true
 // yaw handed to it as the best candidate (oracle_merge): what retrieval and yaw could gain;
 // --oracle-yaws N hands it the pair only, the yaw then comes from N of w's peaks.
+// --stages (balm groups) follows every candidate of the right place through the merge's
+// stages (yaw peaks, offset search, basin fit, fine fit; see stage_case()).
 // Not a Google Benchmark: it measures quality, not time.
 #include "bench/scoreboard.hpp"
 #include "core/candidates/candidates.hpp"
 #include "core/index/place_index.hpp"
+#include "core/registration/basin.hpp"
+#include "core/registration/coarse.hpp"
 #include "core/scan/range_image.hpp"
 #include "core/submap/voxel.hpp"
 
@@ -315,6 +319,105 @@ void oracle_merge(const sim::SimOutput& s, const DescriptorBackend& backend, int
   std::fflush(stdout);
 }
 
+// --stages (balm groups): where a candidate of the right place loses its fit, stage by
+// stage, with the merge's own pieces (core/pipeline/merge.cpp refine_candidate): the true
+// yaw against w's peaks, then from each peak's T0 (and from the true yaw's) the offset
+// search, the basin fit and the fine fit, each as its error at the peer keyframe (where
+// the data is) and at the peer map's origin (the scoreboard's error).
+struct StageTally {
+  int pairs = 0;             // candidates of the right place
+  int yaw_near[2] = {0, 0};  // a peak within kYawNearDeg: among the merge's peaks, among kStagePeaks
+  int coarse_near = 0;       // an offset search of the merge's peaks within kStartNearM locally
+  int t0_near = 0;           // a merge peak's T0 within kStartNearM locally
+  // A fine fit of the merge's peaks at the right place (kSphereRightM / kSphereRightDeg at
+  // the peer keyframe: the refinement on larger spheres then pins the rotation), and of
+  // those, one conditioned as verification wants (VerifyConfig::min_eigenvalue).
+  int fine_right = 0, fine_right_conditioned = 0;
+  int fine_right_truth_yaw = 0;  // the same from the true yaw
+  int fine_right_from_t0 = 0;    // from T0 itself (no offset search)
+};
+constexpr int kStagePeaks = 4;
+constexpr double kYawNearDeg = 5.0;
+constexpr double kStartNearM = 1.0;
+constexpr double kSphereRightM = 0.3, kSphereRightDeg = 1.0;
+
+void stage_case(StageTally& t, const BalmData& b, const BalmSplit& s, const DescriptorBackend& backend) {
+  const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
+  const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
+  const Pose L_own = leveled_frame(b.poses[s.own.front()]), L_peer = leveled_frame(b.poses[s.peer.front()]);
+  const Pose truth = L_own.inverse() * L_peer * s.X.inverse();
+  const MergeConfig mc;
+  const PlaceIndex index(own.keyframes);
+  const std::vector<Candidate> cands = find_candidates(index, own.keyframes, peer.keyframes, mc.candidates);
+  // As score_case(): where the nearest cross-robot keyframes are farther apart than
+  // kPlaceM (balm-far), a right pair is one within 2 m of that distance.
+  const double place_m = std::max(kPlaceM, nearest_between(b, s.own, s.peer) + 2.0);
+  std::printf("  %s\n", s.label.c_str());
+  for (size_t c = 0; c < cands.size(); ++c) {
+    const KeyframeDescriptor& ko = own.keyframes[cands[c].own];
+    const KeyframeDescriptor& kp = peer.keyframes[cands[c].peer];
+    const Eigen::Vector3d at = kp.T_map_sensor.translation();
+    const double apart = (truth * at - ko.T_map_sensor.translation()).norm();
+    if (apart > place_m) continue;
+    ++t.pairs;
+    const Pose rel = leveled_frame(ko.T_map_sensor).inverse() * truth * leveled_frame(kp.T_map_sensor);
+    const double yaw_true = std::atan2(rel.linear()(1, 0), rel.linear()(0, 0)) * 180.0 / M_PI;
+    const Cloud os = voxel_downsample(own.map.sphere(ko.T_map_sensor.translation(), mc.sphere.r), mc.sphere.voxel_m);
+    const Cloud ps = voxel_downsample(peer.map.sphere(at, mc.sphere.r), mc.sphere.voxel_m);
+    const GicpCloudPtr og = prepare_gicp_cloud(os, mc.gicp), pg = prepare_gicp_cloud(ps, mc.gicp);
+    const BasinAlign basin(os, ps, mc.gicp);
+    // The offset search's score at the truth: a search held there (one finest voxel, no yaw).
+    CoarseConfig held = mc.coarse;
+    held.search_xy_m = held.search_z_m = held.voxel_m / std::ldexp(1.0, held.levels - 1);
+    held.yaw_search_deg = 0.0;
+    const double truth_score =
+        estimate_offset(os, ps, truth, held, SphereRegion{ko.T_map_sensor.translation(), mc.sphere.r}).score;
+    std::printf("    cand %zu own %d peer %d, %.1f m apart, pts %zu/%zu, yaw truth %.1f, offset score at the truth %.2f:\n", c,
+                ko.keyframe, kp.keyframe, apart, os.size(), ps.size(), yaw_true, truth_score);
+    std::vector<double> yaws;
+    for (const YawEstimate& y : backend.estimate_yaws(ko.d, kp.d, kStagePeaks)) yaws.push_back(y.yaw_rad);
+    yaws.push_back(yaw_true * M_PI / 180.0);  // the truth's, last
+    bool yaw_near[2] = {false, false}, coarse_near = false, fine_right = false, t0_right = false, t0_near = false,
+         conditioned = false;
+    for (size_t k = 0; k < yaws.size(); ++k) {
+      const bool truth_yaw = k + 1 == yaws.size();
+      const bool merges = !truth_yaw && static_cast<int>(k) < mc.candidates.yaw_hypotheses;
+      const double off = std::abs(std::remainder(yaws[k] * 180.0 / M_PI - yaw_true, 360.0));
+      if (!truth_yaw && off <= kYawNearDeg) yaw_near[merges ? 0 : 1] = true;
+      const Pose T0 = initial_transform(ko.T_map_sensor, kp.T_map_sensor, yaws[k]);
+      const CoarseResult cr = estimate_offset(os, ps, T0, mc.coarse, SphereRegion{ko.T_map_sensor.translation(), mc.sphere.r});
+      const Pose Tb = basin(cr.T_target_source);
+      const GicpResult g = align_gicp(*og, *pg, Tb, mc.gicp);
+      auto local = [&](const Pose& T) { return (truth * at - T * at).norm(); };
+      const double te = translation_error(truth, g.T_target_source), re = rotation_error_deg(truth, g.T_target_source);
+      auto at_place = [&](const Pose& T) { return local(T) <= kSphereRightM && rotation_error_deg(truth, T) <= kSphereRightDeg; };
+      const bool right = at_place(g.T_target_source);
+      const GicpResult g0 = align_gicp(*og, *pg, basin(T0), mc.gicp);
+      const bool right0 = at_place(g0.T_target_source);
+      if (merges) {
+        t0_right = t0_right || right0, t0_near = t0_near || local(T0) <= kStartNearM;
+        coarse_near = coarse_near || local(cr.T_target_source) <= kStartNearM, fine_right = fine_right || right;
+        conditioned = conditioned || (right && g.min_eigenvalue >= mc.verify.min_eigenvalue);
+      }
+      if (truth_yaw) t.fine_right_truth_yaw += right;
+      std::printf("      %s %6.1f (off %5.1f): T0 %5.2f m, coarse %5.2f m %4.2f deg (score %.2f), basin %5.2f m, fine %5.2f m "
+                  "%4.2f deg (origin %5.2f m) eig %.2f%s; from T0: fine %5.2f m (origin %5.2f m) eig %.2f%s\n",
+                  truth_yaw ? "truth" : merges ? "peak*" : "peak ", yaws[k] * 180.0 / M_PI, off, local(T0),
+                  local(cr.T_target_source), rotation_error_deg(truth, cr.T_target_source), cr.score, local(Tb),
+                  local(g.T_target_source), re, te, g.min_eigenvalue, right ? " AT PLACE" : "", local(g0.T_target_source),
+                  translation_error(truth, g0.T_target_source), g0.min_eigenvalue, right0 ? " AT PLACE" : "");
+    }
+    t.yaw_near[0] += yaw_near[0];
+    t.yaw_near[1] += yaw_near[0] || yaw_near[1];
+    t.coarse_near += coarse_near;
+    t.fine_right += fine_right;
+    t.fine_right_conditioned += conditioned;
+    t.fine_right_from_t0 += t0_right;
+    t.t0_near += t0_near;
+  }
+  std::fflush(stdout);
+}
+
 std::string data_dir() {
   if (const char* env = std::getenv("FRAME_DATA_DIR")) return env;
   return FRAME_DATA_DIR;
@@ -325,7 +428,7 @@ std::string data_dir() {
 int main(int argc, char** argv) {
   int cases = 20;
   uint64_t seed = 20261215;
-  bool verbose = false, dump = false, oracle = false;
+  bool verbose = false, dump = false, oracle = false, stages = false;
   int oracle_yaws = 0;
   std::set<std::string> groups = {"balm-same", "balm-own16", "balm-peer16", "balm-far", "gallery", "drift-0.5%"};
   for (int i = 1; i < argc; ++i) {
@@ -335,13 +438,14 @@ int main(int argc, char** argv) {
     else if (a == "--verbose") verbose = true;
     else if (a == "--dump") dump = true;
     else if (a == "--oracle") oracle = true;
+    else if (a == "--stages") stages = true;
     else if (a == "--oracle-yaws" && i + 1 < argc) oracle = true, oracle_yaws = std::atoi(argv[++i]);
     else if (a == "--groups" && i + 1 < argc) {
       groups.clear();
       std::stringstream ss(argv[++i]);
       for (std::string g; std::getline(ss, g, ',');) groups.insert(g);
     } else {
-      std::cerr << "usage: bench_retrieval [--cases N] [--seed S] [--groups g1,...] [--verbose] [--dump] [--oracle | --oracle-yaws N]\n";
+      std::cerr << "usage: bench_retrieval [--cases N] [--seed S] [--groups g1,...] [--verbose] [--dump] [--oracle | --oracle-yaws N] [--stages]\n";
       return 2;
     }
   }
@@ -361,11 +465,23 @@ int main(int argc, char** argv) {
         Tally t;
         t.name = balm_name(kinds[i]);
         std::mt19937_64 rng(seed + i);  // bench_scoreboard's draw: the same splits
+        StageTally st;
         for (int c = 0; c < cases; ++c) {
           const BalmSplit s = random_balm_split(balm, kinds[i], rng);
+          if (stages) {
+            stage_case(st, balm, s, *backend);
+            continue;
+          }
           score_case(t, balm_side(balm, s.own, s.own16), balm_side(balm, s.peer, s.peer16), cc, verbose, dump, *backend, s.label);
         }
-        t.print();
+        if (stages)
+          std::printf("%-12s right-place candidates %d: a merge yaw peak within %.0f deg %d (of %d peaks %d), offset search "
+                      "within %.1f m %d (T0 %d), fine fit at the place %d (min_eigenvalue passed %d; from the true yaw %d, "
+                      "from T0 %d)\n",
+                      t.name.c_str(), st.pairs, kYawNearDeg, st.yaw_near[0], kStagePeaks, st.yaw_near[1], kStartNearM,
+                      st.coarse_near, st.t0_near, st.fine_right, st.fine_right_conditioned, st.fine_right_truth_yaw,
+                      st.fine_right_from_t0);
+        else t.print();
       }
     }
   }
