@@ -3,11 +3,12 @@
 //
 //   OMP_WAIT_POLICY=passive nice build/bench/bench_scoreboard [--cases 20] [--seed 20261215]
 //       [--groups balm-same,balm-own16,balm-peer16,balm-far,drift-0.5%,drift-1%,gallery,
-//                 sweep-mine,sweep-grid,sweep-corridors] [--quiet] [--diagnose]
+//                 sweep-mine,sweep-grid,sweep-corridors] [--quiet] [--diagnose] [--config FILE]
 //
 // Every case is drawn from one seed (printed), so a run is reproducible; the simulator
 // seeds are not the tests'. Not a Google Benchmark: it measures quality, not time.
 #include "bench/scoreboard.hpp"
+#include "config/config.hpp"
 
 #include <chrono>
 #include <cstdlib>
@@ -28,7 +29,7 @@ std::string data_dir() {
 }
 
 int usage() {
-  std::cerr << "usage: bench_scoreboard [--cases N] [--seed S] [--groups g1,g2,...] [--quiet] [--diagnose] [--look-alike-independence]\n"
+  std::cerr << "usage: bench_scoreboard [--cases N] [--seed S] [--groups g1,g2,...] [--quiet] [--diagnose] [--look-alike-independence] [--config FILE]\n"
                "groups: balm-same balm-own16 balm-peer16 balm-far drift-0.5% drift-1% gallery sweep-mine "
                "sweep-grid sweep-corridors\n";
   return 2;
@@ -50,6 +51,7 @@ int main(int argc, char** argv) {
     else if (a == "--quiet") verbose = false;
     else if (a == "--diagnose") diagnose() = true;  // every fit of a case not merged right
     else if (a == "--look-alike-independence") config.verify.look_alike_independence = true;  // opt-in rule, to measure it
+    else if (a == "--config" && i + 1 < argc) config = load_merge_config(argv[++i]);  // a variant to measure, as `frame merge --config`
     else if (a == "--groups" && i + 1 < argc) {
       groups.clear();
       std::stringstream ss(argv[++i]);

@@ -232,16 +232,25 @@ inline void classify_failure(CaseResult& c, const MergeOutcome& m, const Pose& t
 // Judges a merge against one truth: right within (allow_t, allow_r), wrong beyond the
 // wrong-merge bounds.
 inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, double allow_t, double allow_r) {
-  for (const Hypothesis& h : m.hypotheses) {
-    char buf[400];
+  for (size_t k = 0; k < m.hypotheses.size(); ++k) {
+    const Hypothesis& h = m.hypotheses[k];
+    // The decision's part in it: the lead of the strongest group, or one of its supporters
+    // (counted as independent evidence or not).
+    const auto sup = std::find_if(m.decision.supporters.begin(), m.decision.supporters.end(),
+                                  [&](const Supporter& s) { return s.hypothesis == static_cast<int>(k); });
+    const char* role = sup == m.decision.supporters.end() ? ""
+                       : static_cast<int>(k) == m.decision.best ? " LEAD"
+                       : sup->independent ? " SUPPORT" : " support(dependent)";
+    char buf[440];
     std::snprintf(buf, sizeof buf,
-                  "%s own %d peer %d d_q %.3f yaw %.1f: T_e %.2f m R_e %.2f deg, rmse %.3f inl %.2f surf %.3f eig %.2f "
-                  "path %zu/%zu pts %zu/%zu la %.2f %s",
+                  "%s own %d peer %d d_q %.3f yaw %.1f: T_e %.2f m R_e %.2f deg, rmse %.3f inl %.2f surf %.3f noise %.3f "
+                  "eig %.2f path %zu/%zu pts %zu/%zu la %.2f %s%s",
                   h.confirmation ? "confirm" : "cand", h.own_keyframe, h.peer_keyframe, h.descriptor_distance,
                   h.yaw_deg, translation_error(truth, h.T_own_peer), rotation_error_deg(truth, h.T_own_peer),
-                  h.quality.rmse_m, h.quality.common_inlier_ratio, h.quality.surface_rms_m, h.quality.min_eigenvalue,
-                  h.quality.path_collisions, h.quality.path_samples, h.own_points, h.peer_points,
-                  h.look_alike.applied ? h.look_alike.value : -1.0, h.passes() ? "pass" : failed_checks(h.verdict).c_str());
+                  h.quality.rmse_m, h.quality.common_inlier_ratio, h.quality.surface_rms_m, h.quality.surface_noise_m,
+                  h.quality.min_eigenvalue, h.quality.path_collisions, h.quality.path_samples, h.own_points,
+                  h.peer_points, h.look_alike.applied ? h.look_alike.value : -1.0,
+                  h.passes() ? "pass" : failed_checks(h.verdict).c_str(), role);
     c.hypotheses.push_back(buf);
     if (!h.confirmation && (truth * h.peer_position - h.own_position).norm() <= kPlaceM) c.place_found = true;
   }

@@ -348,9 +348,11 @@ void visit_merge(V& v, C& m) {
   v.field("confirmations", m.verify.confirmations, int_range(0, 16));
   v.field("confirm_lead_eigenvalue", m.verify.confirm_lead_eigenvalue, non_negative());
   v.field("confirm_lead_inlier_ratio", m.verify.confirm_lead_inlier_ratio, in_range(0, 1));
+  v.field("confirm_lead_fit_score", m.verify.confirm_lead_fit_score, in_range(-1, 1));
   v.field("confirm_min_look_alike_q", m.verify.confirm_min_look_alike_q, non_negative());
   v.field("path_clearance_m", m.verify.path_clearance_m, positive());
   v.field("max_path_collisions", m.verify.max_path_collisions, int_range(0, 1000000));
+  v.field("lead_best_conditioned", m.verify.lead_best_conditioned);
   v.end();
 }
 

@@ -46,12 +46,15 @@ TEST(DecisionJson, AcceptedShowsLeadChecksSupportersAndRules) {
   EXPECT_FALSE(j["supporters"][0]["confirmation"].get<bool>());
   EXPECT_TRUE(j["supporters"][1]["confirmation"].get<bool>());
   EXPECT_EQ(j["supporters"][1]["waived"], nlohmann::json::array({"min_eigenvalue"}));
-  ASSERT_EQ(j["rules"].size(), 3u);
+  ASSERT_EQ(j["rules"].size(), 4u);
   EXPECT_EQ(j["rules"][0]["rule"], "rivals");
   EXPECT_EQ(j["rules"][1]["rule"], "support");
   EXPECT_TRUE(j["rules"][1]["passed"].get<bool>());
   EXPECT_EQ(j["rules"][2]["rule"], "look_alike");
   EXPECT_TRUE(j["rules"][2]["value"].is_null()) << "no look-alike at all: infinity is written as null";
+  EXPECT_EQ(j["rules"][3]["rule"], "strong_lead") << "the waiver's reason: the lead was strong enough";
+  EXPECT_TRUE(j["rules"][3]["passed"].get<bool>());
+  EXPECT_DOUBLE_EQ(j["rules"][3]["limit"].get<double>(), c.confirm_lead_fit_score);
   EXPECT_EQ(nlohmann::json::parse(j.dump()), j) << "what is written reads back the same";
 }
 

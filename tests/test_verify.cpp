@@ -142,6 +142,24 @@ TEST(Verify, AgreementOutvotesOneRivalOnlyByMoreThanTwice) {
   EXPECT_EQ(d.rivals, 1);
 }
 
+// Of agreeing fits, the one that holds T12 best in its weakest direction may lead
+// (VerifyConfig::lead_best_conditioned): on the simulator's 1 % drift (seed 7, case 21705)
+// three fits agreed and the one explaining its sphere best (eigenvalue 2.1) was 3.6 deg off
+// the local truth, the best-conditioned (10.6) 0.1.
+TEST(Verify, TheBestConditionedOfAgreeingFitsMayLead) {
+  VerifyConfig c;
+  const auto hs = checked({hyp(0, 0, 5.0, 1.0, 2.1, 0.15), hyp(1, 30, 5.1, 0.99, 1.1, 0.2), hyp(2, 60, 5.05, 0.97, 10.6, 0.23)}, c);
+  ASSERT_TRUE(better(hs[0], hs[2], c)) << "ranked first by the fit score";
+  EXPECT_EQ(decide(hs, c).accepted, 0) << "by default the best-ranked leads";
+  c.lead_best_conditioned = true;
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
+  EXPECT_EQ(d.accepted, 2);
+  EXPECT_EQ(d.support, 2);
+  ASSERT_FALSE(d.supporters.empty());
+  EXPECT_EQ(d.supporters[0].hypothesis, 2) << "the lead comes first";
+}
+
 TEST(Verify, SamePlaceDoesNotCountAsIndependentSupport) {
   const VerifyConfig c;
   // Two hits on the same two spheres agreeing, against one rival: 1 vs 1 independent.
@@ -153,11 +171,20 @@ TEST(Verify, SamePlaceDoesNotCountAsIndependentSupport) {
   EXPECT_FALSE(d.supporters[1].independent) << "the same two spheres are no second opinion";
 }
 
-// A confirmation is a fit of the lead's T12 on a predicted sphere, new data only.
-Hypothesis confirmation_of(const Hypothesis& lead, double x_m, double eig, double inliers = 0.97) {
+// A confirmation is a fit of the lead's T12 on a predicted sphere, new data only; judged
+// against its lead (judge_confirmation()).
+Hypothesis confirmation_of(const Hypothesis& lead, double x_m, double eig, const VerifyConfig& config,
+                           double inliers = 0.97) {
   Hypothesis c = hyp(lead.candidate, x_m, lead.T_own_peer.translation().x(), inliers, eig);
   c.confirmation = true;
+  judge_confirmation(c, lead, config);
   return c;
+}
+
+// One hypothesis, judged.
+Hypothesis judged(Hypothesis h, const VerifyConfig& config) {
+  judge(h, config);
+  return h;
 }
 
 // The dominance rule: a fit slid along a tunnel passes min_eigenvalue barely (balm at 16
@@ -219,9 +246,8 @@ TEST(Verify, AFarLessConditionedGroupIsNoLead) {
 TEST(Verify, ConfirmationsAgainstTheLeadAreNeverDiscounted) {
   const VerifyConfig c;
   auto hs = checked({hyp(0, 0, 5.0, 0.9, 8.0), hyp(1, 30, 5.1, 0.9, 8.0)}, c);
-  Hypothesis away = confirmation_of(hs[0], 60, 1.0);
+  Hypothesis away = confirmation_of(hs[0], 60, 1.0, c);
   away.T_own_peer.translation().x() = 12.0;
-  judge_confirmation(away, hs[0], c);
   ASSERT_TRUE(away.passes());
   hs.push_back(away);
   const Decision d = decide(hs, c);
@@ -234,10 +260,9 @@ TEST(Verify, ConfirmationsAgainstTheLeadAreNeverDiscounted) {
 TEST(Verify, TunnelConfirmationCountsOnlyForAStrongLead) {
   const VerifyConfig c;
   // The lead: a junction, well conditioned, explaining its whole common volume.
-  auto strong = checked({hyp(0, 0, 5.0, 0.99, 7.0)}, c)[0];
+  const Hypothesis strong = judged(hyp(0, 0, 5.0, 0.99, 7.0), c);
   // Its confirmation lies along a straight tunnel: low eigenvalue, everything else fine.
-  Hypothesis along = confirmation_of(strong, 10, 0.55);
-  judge_confirmation(along, strong, c);
+  const Hypothesis along = confirmation_of(strong, 10, 0.55, c);
   EXPECT_TRUE(along.passes()) << describe(decide({along}, c));
   EXPECT_FALSE(along.verdict[Check::min_eigenvalue].passed) << "the failure is recorded";
   EXPECT_EQ(along.verdict[Check::min_eigenvalue].waiver, Waiver::strong_lead) << "and waived, with why";
@@ -249,29 +274,53 @@ TEST(Verify, TunnelConfirmationCountsOnlyForAStrongLead) {
   EXPECT_TRUE(d.supporters[1].confirmation) << "the decision marks which supporters were confirmations";
 
   // A look-alike junction of smooth corridors: conditioned, but explaining only 85 %.
-  auto lookalike = checked({hyp(0, 0, 5.0, 0.85, 6.7)}, c)[0];
-  Hypothesis along2 = confirmation_of(lookalike, 10, 0.55);
-  judge_confirmation(along2, lookalike, c);
+  const Hypothesis lookalike = judged(hyp(0, 0, 5.0, 0.85, 6.7), c);
+  const Hypothesis along2 = confirmation_of(lookalike, 10, 0.55, c);
   EXPECT_FALSE(along2.passes());
   EXPECT_EQ(along2.verdict[Check::min_eigenvalue].waiver, Waiver::none);
   EXPECT_EQ(decide({lookalike, along2}, c).accepted, -1);
 
   // A weakly conditioned lead needs a confirmation that is conditioned itself.
-  auto weak = checked({hyp(0, 0, 5.0, 0.99, 1.2)}, c)[0];
-  Hypothesis along3 = confirmation_of(weak, 10, 0.55), room = confirmation_of(weak, 10, 4.0);
-  judge_confirmation(along3, weak, c);
-  judge_confirmation(room, weak, c);
+  const Hypothesis weak = judged(hyp(0, 0, 5.0, 0.99, 1.2), c);
+  const Hypothesis along3 = confirmation_of(weak, 10, 0.55, c), room = confirmation_of(weak, 10, 4.0, c);
   EXPECT_FALSE(along3.passes());
   EXPECT_TRUE(room.passes());
   EXPECT_EQ(room.verdict[Check::min_eigenvalue].waiver, Waiver::none) << "nothing waived that passed";
 }
 
+// The corridor grid (seed 7, run 51700, robot2[0,20) <- robot3[0,20)) published a 180 deg
+// flip 40 m off: a junction lead (eigenvalue 22, inlier ratio 0.95, RMSE 0.25 m) and one
+// tunnel confirmation, its eigenvalue waived. In a lattice a tunnel continues every
+// look-alike junction: only a lead that fits its sphere tightly may carry one.
+TEST(Verify, ALatticeLookAlikeLeadIsNoStrongLead) {
+  const VerifyConfig c;
+  const Hypothesis look_alike = judged(hyp(0, 0, 5.0, 0.95, 22.0, 0.252), c);
+  ASSERT_TRUE(look_alike.passes()) << "the lead itself passes every check";
+  EXPECT_GE(look_alike.quality.common_inlier_ratio, c.confirm_lead_inlier_ratio) << "conditioned and explaining 95 %";
+  EXPECT_GE(look_alike.quality.min_eigenvalue, c.confirm_lead_eigenvalue);
+  EXPECT_FALSE(strong_lead(look_alike, c)) << "but not tightly";
+  const Hypothesis along = confirmation_of(look_alike, 10, 0.58, c, 1.0);
+  EXPECT_FALSE(along.passes());
+  EXPECT_EQ(along.verdict[Check::min_eigenvalue].waiver, Waiver::none);
+  const Decision d = decide({look_alike, along}, c);
+  EXPECT_EQ(d.outcome, Outcome::unconfirmed) << describe(d);
+  EXPECT_TRUE(d.strong_lead.applied);
+  EXPECT_FALSE(d.strong_lead.passed);
+  EXPECT_NEAR(d.strong_lead.value, fit_score(0.95, 0.252, c.max_rmse_m), 1e-12);
+  EXPECT_DOUBLE_EQ(d.strong_lead.limit, c.confirm_lead_fit_score);
+  // The right lead of balm with a 16-beam peer (seed 7): 0.99 of its volume at RMSE 0.218 m.
+  const Hypothesis balm = judged(hyp(0, 0, 5.0, 0.99, 6.69, 0.218), c);
+  EXPECT_TRUE(strong_lead(balm, c));
+  const Decision ok = decide({balm, confirmation_of(balm, 10, 0.62, c, 1.0)}, c);
+  EXPECT_EQ(ok.outcome, Outcome::accepted) << describe(ok);
+  EXPECT_TRUE(ok.strong_lead.applied && ok.strong_lead.passed);
+  EXPECT_FALSE(decide({balm, judged(hyp(1, 30, 5.0), c)}, c).strong_lead.applied) << "no tunnel confirmation, no rule";
+}
+
 TEST(Verify, ConfirmationsAloneAreNeverPublished) {
   const VerifyConfig c;
-  auto lead = checked({hyp(0, 0, 5.0, 0.3)}, c)[0];  // fails: too few inliers
-  Hypothesis a = confirmation_of(lead, 10, 4.0), b = confirmation_of(lead, 25, 4.0);
-  judge_confirmation(a, lead, c);
-  judge_confirmation(b, lead, c);
+  const Hypothesis lead = judged(hyp(0, 0, 5.0, 0.3), c);  // fails: too few inliers
+  const Hypothesis a = confirmation_of(lead, 10, 4.0, c), b = confirmation_of(lead, 25, 4.0, c);
   ASSERT_TRUE(a.passes() && b.passes());
   const Decision d = decide({lead, a, b}, c);
   EXPECT_EQ(d.accepted, -1) << describe(d);

@@ -53,7 +53,18 @@ void judge(Hypothesis& h, const VerifyConfig& c) { h.verdict = verdict_of(h.qual
 
 bool strong_lead(const Hypothesis& lead, const VerifyConfig& c) {
   return lead.quality.min_eigenvalue >= c.confirm_lead_eigenvalue &&
-         lead.quality.common_inlier_ratio >= c.confirm_lead_inlier_ratio;
+         lead.quality.common_inlier_ratio >= c.confirm_lead_inlier_ratio &&
+         fit_score(lead.quality.common_inlier_ratio, lead.quality.rmse_m, c.max_rmse_m) >= c.confirm_lead_fit_score;
+}
+
+RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& c) {
+  RuleResult r;
+  r.rule = Rule::strong_lead;
+  r.value = fit_score(lead.quality.common_inlier_ratio, lead.quality.rmse_m, c.max_rmse_m);
+  r.limit = c.confirm_lead_fit_score;
+  r.applied = true;
+  r.passed = strong_lead(lead, c);
+  return r;
 }
 
 void judge_confirmation(Hypothesis& h, const Hypothesis& lead, const VerifyConfig& c) {
@@ -123,6 +134,17 @@ int count(const std::vector<bool>& v) { return static_cast<int>(std::count(v.beg
 const Hypothesis* lead_of(const std::vector<const Hypothesis*>& group) {
   const auto it = std::find_if(group.begin(), group.end(), [](const Hypothesis* h) { return !h->confirmation; });
   return it == group.end() ? nullptr : *it;
+}
+
+// The candidate of an agreeing group that is published: the best by the ranking rule, or
+// (VerifyConfig::lead_best_conditioned) the one that holds T12 best in its weakest direction
+// (the GICP Hessian's smallest eigenvalue is the inverse of the fit's largest variance).
+std::vector<const Hypothesis*>::const_iterator lead_in(const std::vector<const Hypothesis*>& group, const VerifyConfig& c) {
+  auto lead = std::find_if(group.begin(), group.end(), [](const Hypothesis* h) { return !h->confirmation; });
+  if (!c.lead_best_conditioned) return lead;
+  for (auto it = lead; it != group.end(); ++it)
+    if (!(*it)->confirmation && (*it)->quality.min_eigenvalue > (*lead)->quality.min_eigenvalue) lead = it;
+  return lead;
 }
 
 // A group's conditioning: the strongest min_eigenvalue of its candidates (a confirmation's
@@ -213,7 +235,7 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
 
   // The transform published is a candidate's: a confirmation only backs one. The lead
   // comes first in the supporters.
-  const auto lead = std::find_if(groups[top].begin(), groups[top].end(), [](const Hypothesis* h) { return !h->confirmation; });
+  const auto lead = lead_in(groups[top], c);
   if (lead != groups[top].end()) d.supporters.push_back({index_of(*lead), (*lead)->candidate, false, (*lead)->own_keyframe,
                                                          (*lead)->peer_keyframe, members[top][lead - groups[top].begin()], (*lead)->verdict});
   for (size_t k = 0; k < groups[top].size(); ++k) {
@@ -236,6 +258,10 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     d.bend.rotation_deg = std::max(d.bend.rotation_deg, rotation_error_deg((*lead)->T_own_peer, h->T_own_peer));
   }
   d.look_alike = (*lead)->look_alike;
+  const bool tunnel_confirmation = std::any_of(hypotheses.begin(), hypotheses.end(), [&](const Hypothesis& h) {
+    return h.confirmation && h.candidate == (*lead)->candidate && !h.verdict[Check::min_eigenvalue].passed;
+  });
+  if (tunnel_confirmation) d.strong_lead = strong_lead_rule(**lead, c);
   d.support = evidence[top] - 1;
 
   d.rival_rule.applied = true;
@@ -290,6 +316,7 @@ const char* to_string(Rule r) {
     case Rule::rivals: return "rivals";
     case Rule::dominance: return "dominance";
     case Rule::look_alike: return "look_alike";
+    case Rule::strong_lead: return "strong_lead";
   }
   return "?";
 }

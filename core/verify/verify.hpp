@@ -78,6 +78,13 @@ struct VerifyConfig {
   // look-alike junctions of the smooth corridor world 5.3-6.7 but at inlier ratios 0.83-0.86.
   double confirm_lead_eigenvalue = 3.0;
   double confirm_lead_inlier_ratio = 0.95;
+  // ... and explaining it tightly: its fit_score (inliers less the RMSE share) at least this.
+  // In a lattice (the corridor grid: one profile everywhere) a tunnel confirmation continues
+  // any look-alike of the lead's junction, so it is evidence only for a lead that fits its own
+  // sphere as only the place does. Measured (leads of waived confirmations, two seeds):
+  // wrong leads of the grid 0.55-0.64 (inlier ratios 0.95-0.96, RMSE 0.22-0.29 m); right
+  // leads 0.68 (balm, 16-beam peer), 0.73 (mine), 0.77-0.85 (grid, corridors).
+  double confirm_lead_fit_score = 0.66;
   // The look-alike gate (look_alike_gate()): predicted spheres continue a look-alike as well
   // as the place, so they are tried only where the own map holds no look-alike of the
   // lead's place: no own keyframe more than r away has a q closer than this. Measured
@@ -90,6 +97,8 @@ struct VerifyConfig {
   // fits of the corridor grid that pass every sphere check, 3-9 in 60-75 % of them.
   double path_clearance_m = 0.2;
   int max_path_collisions = 2;
+  // Which candidate of the agreeing group is published (LeadChoice).
+  bool lead_best_conditioned = false;
 };
 
 // The rival rule: when two disagreeing transforms both pass, the winner needs more than
@@ -165,6 +174,8 @@ enum class Rule {
   dominance,   // the winner's best min_eigenvalue > kRivalDominanceFactor x the best-conditioned
                // rival group's, itself a slide: every rival discounted (unit: min_eigenvalue)
   look_alike,  // the lead's own place has no look-alike: q distance >= confirm_min_look_alike_q
+  strong_lead, // a tunnel confirmation (min_eigenvalue failed) counts: the lead's fit_score >=
+               // confirm_lead_fit_score, with its eigenvalue and inlier ratio (strong_lead())
 };
 struct RuleResult {
   Rule rule = Rule::support;
@@ -203,6 +214,8 @@ void judge(Hypothesis& h, const VerifyConfig& config);
 // The same for a confirmation of `lead`: min_eigenvalue is waived for a strong lead.
 void judge_confirmation(Hypothesis& c, const Hypothesis& lead, const VerifyConfig& config);
 bool strong_lead(const Hypothesis& lead, const VerifyConfig& config);
+// The same as a rule, for the decision: value and limit are the fit_score's.
+RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& config);
 
 // The one rule for "which fit is better", used wherever one is chosen: the yaw peaks of a
 // candidate, the lead of an agreeing group, the daemon's published result. A fit that
@@ -287,6 +300,9 @@ struct Decision {
   RuleResult rival_rule{Rule::rivals};
   RuleResult dominance_rule{Rule::dominance};  // applied when disagreeing groups pass
   RuleResult look_alike{Rule::look_alike};  // `best`'s, when the merge loop applied it
+  // Applied when a confirmation of `best` failed min_eigenvalue: whether `best` was strong
+  // enough for it to count (value, limit: `best`'s fit_score and confirm_lead_fit_score).
+  RuleResult strong_lead{Rule::strong_lead};
   Independence independence = Independence::either_map;  // how `support` was counted
   Verdict verdict;                  // `best`'s verdict, else `closest`'s (else empty)
   Bend bend;                        // `best` against the other supporters (zero without `best`)
