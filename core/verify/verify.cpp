@@ -351,6 +351,9 @@ std::string describe(const Decision& d) {
       break;
     case Outcome::unconfirmed:
       s << ": " << d.support << " independent hypothesis(es) agree, " << d.support_rule.limit - 1 << " needed";
+      if (d.strong_lead.applied && !d.strong_lead.passed)
+        s << " (a tunnel confirmation does not count: the lead is not strong; its fit score " << d.strong_lead.value
+          << ", at least " << d.strong_lead.limit << " needed, with the eigenvalue and inlier limits)";
       break;
     case Outcome::none_passed: {
       s << ": " << d.hypotheses << " fit(s), the closest failed";
