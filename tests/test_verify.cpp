@@ -142,24 +142,6 @@ TEST(Verify, AgreementOutvotesOneRivalOnlyByMoreThanTwice) {
   EXPECT_EQ(d.rivals, 1);
 }
 
-// Of agreeing fits, the one that holds T12 best in its weakest direction may lead
-// (VerifyConfig::lead_best_conditioned): on the simulator's 1 % drift (seed 7, case 21705)
-// three fits agreed and the one explaining its sphere best (eigenvalue 2.1) was 3.6 deg off
-// the local truth, the best-conditioned (10.6) 0.1.
-TEST(Verify, TheBestConditionedOfAgreeingFitsMayLead) {
-  VerifyConfig c;
-  const auto hs = checked({hyp(0, 0, 5.0, 1.0, 2.1, 0.15), hyp(1, 30, 5.1, 0.99, 1.1, 0.2), hyp(2, 60, 5.05, 0.97, 10.6, 0.23)}, c);
-  ASSERT_TRUE(better(hs[0], hs[2], c)) << "ranked first by the fit score";
-  EXPECT_EQ(decide(hs, c).accepted, 0) << "by default the best-ranked leads";
-  c.lead_best_conditioned = true;
-  const Decision d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
-  EXPECT_EQ(d.accepted, 2);
-  EXPECT_EQ(d.support, 2);
-  ASSERT_FALSE(d.supporters.empty());
-  EXPECT_EQ(d.supporters[0].hypothesis, 2) << "the lead comes first";
-}
-
 TEST(Verify, SamePlaceDoesNotCountAsIndependentSupport) {
   const VerifyConfig c;
   // Two hits on the same two spheres agreeing, against one rival: 1 vs 1 independent.

@@ -136,17 +136,6 @@ const Hypothesis* lead_of(const std::vector<const Hypothesis*>& group) {
   return it == group.end() ? nullptr : *it;
 }
 
-// The candidate of an agreeing group that is published: the best by the ranking rule, or
-// (VerifyConfig::lead_best_conditioned) the one that holds T12 best in its weakest direction
-// (the GICP Hessian's smallest eigenvalue is the inverse of the fit's largest variance).
-std::vector<const Hypothesis*>::const_iterator lead_in(const std::vector<const Hypothesis*>& group, const VerifyConfig& c) {
-  auto lead = std::find_if(group.begin(), group.end(), [](const Hypothesis* h) { return !h->confirmation; });
-  if (!c.lead_best_conditioned) return lead;
-  for (auto it = lead; it != group.end(); ++it)
-    if (!(*it)->confirmation && (*it)->quality.min_eigenvalue > (*lead)->quality.min_eigenvalue) lead = it;
-  return lead;
-}
-
 // A group's conditioning: the strongest min_eigenvalue of its candidates (a confirmation's
 // is checked against its lead, and may be waived). No candidate: 0.
 double best_conditioning(const std::vector<const Hypothesis*>& group) {
@@ -235,7 +224,7 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
 
   // The transform published is a candidate's: a confirmation only backs one. The lead
   // comes first in the supporters.
-  const auto lead = lead_in(groups[top], c);
+  const auto lead = std::find_if(groups[top].begin(), groups[top].end(), [](const Hypothesis* h) { return !h->confirmation; });
   if (lead != groups[top].end()) d.supporters.push_back({index_of(*lead), (*lead)->candidate, false, (*lead)->own_keyframe,
                                                          (*lead)->peer_keyframe, members[top][lead - groups[top].begin()], (*lead)->verdict});
   for (size_t k = 0; k < groups[top].size(); ++k) {

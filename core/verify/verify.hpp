@@ -97,8 +97,6 @@ struct VerifyConfig {
   // fits of the corridor grid that pass every sphere check, 3-9 in 60-75 % of them.
   double path_clearance_m = 0.2;
   int max_path_collisions = 2;
-  // Which candidate of the agreeing group is published (LeadChoice).
-  bool lead_best_conditioned = false;
 };
 
 // The rival rule: when two disagreeing transforms both pass, the winner needs more than
