@@ -53,7 +53,18 @@ void judge(Hypothesis& h, const VerifyConfig& c) { h.verdict = verdict_of(h.qual
 
 bool strong_lead(const Hypothesis& lead, const VerifyConfig& c) {
   return lead.quality.min_eigenvalue >= c.confirm_lead_eigenvalue &&
-         lead.quality.common_inlier_ratio >= c.confirm_lead_inlier_ratio;
+         lead.quality.common_inlier_ratio >= c.confirm_lead_inlier_ratio &&
+         fit_score(lead.quality.common_inlier_ratio, lead.quality.rmse_m, c.max_rmse_m) >= c.confirm_lead_fit_score;
+}
+
+RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& c) {
+  RuleResult r;
+  r.rule = Rule::strong_lead;
+  r.value = fit_score(lead.quality.common_inlier_ratio, lead.quality.rmse_m, c.max_rmse_m);
+  r.limit = c.confirm_lead_fit_score;
+  r.applied = true;
+  r.passed = strong_lead(lead, c);
+  return r;
 }
 
 void judge_confirmation(Hypothesis& h, const Hypothesis& lead, const VerifyConfig& c) {
@@ -236,6 +247,10 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     d.bend.rotation_deg = std::max(d.bend.rotation_deg, rotation_error_deg((*lead)->T_own_peer, h->T_own_peer));
   }
   d.look_alike = (*lead)->look_alike;
+  const bool tunnel_confirmation = std::any_of(hypotheses.begin(), hypotheses.end(), [&](const Hypothesis& h) {
+    return h.confirmation && h.candidate == (*lead)->candidate && !h.verdict[Check::min_eigenvalue].passed;
+  });
+  if (tunnel_confirmation) d.strong_lead = strong_lead_rule(**lead, c);
   d.support = evidence[top] - 1;
 
   d.rival_rule.applied = true;
@@ -290,6 +305,7 @@ const char* to_string(Rule r) {
     case Rule::rivals: return "rivals";
     case Rule::dominance: return "dominance";
     case Rule::look_alike: return "look_alike";
+    case Rule::strong_lead: return "strong_lead";
   }
   return "?";
 }
@@ -324,6 +340,9 @@ std::string describe(const Decision& d) {
       break;
     case Outcome::unconfirmed:
       s << ": " << d.support << " independent hypothesis(es) agree, " << d.support_rule.limit - 1 << " needed";
+      if (d.strong_lead.applied && !d.strong_lead.passed)
+        s << " (a tunnel confirmation does not count: the lead is not strong; its fit score " << d.strong_lead.value
+          << ", at least " << d.strong_lead.limit << " needed, with the eigenvalue and inlier limits)";
       break;
     case Outcome::none_passed: {
       s << ": " << d.hypotheses << " fit(s), the closest failed";
