@@ -4,6 +4,7 @@
 // includes everything after downsampling (covariances, k-d trees, iterations) for both.
 // Counters: ms of each, the time ratio pcl/frame, and both errors against the ground truth.
 // Also times estimate_offset on a balm sphere pair whose keyframes are ~4 m apart.
+#include "bench/data_dir.hpp"
 #include "bench/bench_main.hpp"
 #include "bench/pcl_gicp_baseline.hpp"
 #include "core/io/frame_indexed.hpp"
@@ -28,11 +29,6 @@ using frame::Pose;
 
 constexpr double kVoxel = 0.25;
 
-std::string data_dir() {
-  if (const char* env = std::getenv("FRAME_DATA_DIR")) return env;
-  return FRAME_DATA_DIR;
-}
-
 struct Pair {
   std::string name;
   Cloud target, source;
@@ -43,7 +39,7 @@ struct Pair {
 const std::vector<Pair>& kitti_pairs() {
   static const std::vector<Pair> pairs = [] {
     std::vector<Pair> out;
-    const std::string dir = data_dir() + "/kitti00/";
+    const std::string dir = frame::bench::data_dir() + "/kitti00/";
     auto scan = [&](int frame) { return frame::voxel_downsample(frame::load_cloud(frame::indexed_scan_path(dir + "scans", frame)), kVoxel); };
     for (const frame::ScanPair& p : frame::read_scan_pairs(dir + "pairs.txt"))
       out.push_back({std::to_string(p.target) + "-" + std::to_string(p.source), scan(p.target), scan(p.source), p.T_target_source});
@@ -70,8 +66,8 @@ Pose run_frame_moments(const Pair& p, const frame::GicpConfig& c) {
 }
 
 bool have_kitti(benchmark::State& state) {
-  if (std::filesystem::exists(data_dir() + "/kitti00/pairs.txt") && !kitti_pairs().empty()) return true;
-  state.SkipWithError(("real data not found at " + data_dir() +
+  if (std::filesystem::exists(frame::bench::data_dir() + "/kitti00/pairs.txt") && !kitti_pairs().empty()) return true;
+  state.SkipWithError(("real data not found at " + frame::bench::data_dir() +
                        "/kitti00 (../shared/data is absent; see its README); skipping").c_str());
   return false;
 }
@@ -155,7 +151,7 @@ struct OffsetCase {
 
 const OffsetCase* offset_case() {
   static const std::unique_ptr<OffsetCase> c = []() -> std::unique_ptr<OffsetCase> {
-    const std::string dir = data_dir() + "/balm";
+    const std::string dir = frame::bench::data_dir() + "/balm";
     if (!std::filesystem::exists(dir + "/poses.txt")) return nullptr;
     const frame::Sequence seq = frame::open_sequence(dir);
     frame::VoxelMap a(0.1), b(0.1);
@@ -182,7 +178,7 @@ const OffsetCase* offset_case() {
 void BM_EstimateOffset(benchmark::State& state) {
   const OffsetCase* c = offset_case();
   if (!c) {
-    state.SkipWithError(("real data not found at " + data_dir() + "/balm (../shared/data is absent; see its README); skipping").c_str());
+    state.SkipWithError(("real data not found at " + frame::bench::data_dir() + "/balm (../shared/data is absent; see its README); skipping").c_str());
     return;
   }
   const frame::CoarseConfig config;

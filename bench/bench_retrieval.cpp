@@ -25,6 +25,7 @@
 // --stages (balm groups) follows every candidate of the right place through the merge's
 // stages (yaw peaks, offset search, basin fit, fine fit; see stage_case()).
 // Not a Google Benchmark: it measures quality, not time.
+#include "bench/data_dir.hpp"
 #include "bench/scoreboard.hpp"
 #include "core/candidates/candidates.hpp"
 #include "core/index/place_index.hpp"
@@ -418,11 +419,6 @@ void stage_case(StageTally& t, const BalmData& b, const BalmSplit& s, const Desc
   std::fflush(stdout);
 }
 
-std::string data_dir() {
-  if (const char* env = std::getenv("FRAME_DATA_DIR")) return env;
-  return FRAME_DATA_DIR;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -455,7 +451,7 @@ int main(int argc, char** argv) {
   if (const char* v = std::getenv("NPQ")) cc.neighbors_per_query = std::atoi(v);
   const std::vector<BalmKind> kinds = {BalmKind::Same, BalmKind::Own16, BalmKind::Peer16, BalmKind::Far};
   if (std::any_of(kinds.begin(), kinds.end(), [&](BalmKind k) { return groups.count(balm_name(k)); })) {
-    const std::string dir = data_dir() + "/balm";
+    const std::string dir = bench::data_dir() + "/balm";
     if (!std::filesystem::exists(dir + "/poses.txt")) {
       std::printf("balm groups skipped: no data at %s\n", dir.c_str());
     } else {

@@ -7,6 +7,7 @@
 //
 // Every case is drawn from one seed (printed), so a run is reproducible; the simulator
 // seeds are not the tests'. Not a Google Benchmark: it measures quality, not time.
+#include "bench/data_dir.hpp"
 #include "bench/scoreboard.hpp"
 #include "config/config.hpp"
 
@@ -22,11 +23,6 @@ using namespace frame;
 using namespace frame::scoreboard;
 
 namespace {
-
-std::string data_dir() {
-  if (const char* env = std::getenv("FRAME_DATA_DIR")) return env;
-  return FRAME_DATA_DIR;
-}
 
 int usage() {
   std::cerr << "usage: bench_scoreboard [--cases N] [--seed S] [--groups g1,g2,...] [--quiet] [--diagnose] [--look-alike-independence] [--config FILE]\n"
@@ -71,7 +67,7 @@ int main(int argc, char** argv) {
 
   const std::vector<BalmKind> kinds = {BalmKind::Same, BalmKind::Own16, BalmKind::Peer16, BalmKind::Far};
   if (std::any_of(kinds.begin(), kinds.end(), [&](BalmKind k) { return groups.count(balm_name(k)); })) {
-    const std::string dir = data_dir() + "/balm";
+    const std::string dir = bench::data_dir() + "/balm";
     if (!std::filesystem::exists(dir + "/poses.txt")) {
       std::printf("balm groups skipped: no data at %s (see ../shared/data/README.md)\n", dir.c_str());
     } else {
