@@ -169,6 +169,16 @@ Hypothesis judged(Hypothesis h, const VerifyConfig& config) {
   return h;
 }
 
+// Two disagreeing groups pass, the rival counted (not discounted): no merge.
+void expect_one_counted_rival(const Decision& d) {
+  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_EQ(d.accepted, -1);
+  EXPECT_EQ(d.rivals, 1);
+  EXPECT_EQ(d.discounted, 0);
+  EXPECT_TRUE(d.dominance_rule.applied);
+  EXPECT_FALSE(d.dominance_rule.passed);
+}
+
 // The dominance rule: a fit slid along a tunnel passes min_eigenvalue barely (balm at 16
 // beams: 1.0-1.5) where the right fit of the place holds every direction (5-14). Such a
 // group is no rival; one conditioned within kRivalDominanceFactor of the best still is.
@@ -189,11 +199,7 @@ TEST(Verify, AFarLessConditionedGroupIsNoRival) {
   EXPECT_TRUE(d.rival_rule.passed);
   // Conditioned within the factor (a look-alike junction holds its directions as well): a rival.
   hs[2].quality.min_eigenvalue = 8.0 / kRivalDominanceFactor + 0.1;
-  const Decision close = decide(hs, c);
-  EXPECT_EQ(close.outcome, Outcome::ambiguous) << describe(close);
-  EXPECT_EQ(close.rivals, 1);
-  EXPECT_EQ(close.discounted, 0);
-  EXPECT_FALSE(close.dominance_rule.passed);
+  expect_one_counted_rival(decide(hs, c));
 }
 
 // Only a slide is discounted: look-alike junctions of the corridor grid are wrong places
@@ -203,12 +209,7 @@ TEST(Verify, AFarLessConditionedGroupIsNoRival) {
 TEST(Verify, AWellConditionedRivalIsARivalHoweverStrongTheLead) {
   const VerifyConfig c;
   const auto hs = checked({hyp(0, 0, 5.0, 0.8, 22.4), hyp(1, 30, 5.1, 0.89, 7.2), hyp(2, 60, 12.0, 0.78, 4.2)}, c);
-  const Decision d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
-  EXPECT_EQ(d.accepted, -1);
-  EXPECT_EQ(d.rivals, 1);
-  EXPECT_EQ(d.discounted, 0);
-  EXPECT_FALSE(d.dominance_rule.passed);
+  expect_one_counted_rival(decide(hs, c));
 }
 
 // A dominated group is no lead either, however many spheres it slid along.
@@ -232,11 +233,7 @@ TEST(Verify, ConfirmationsAgainstTheLeadAreNeverDiscounted) {
   away.T_own_peer.translation().x() = 12.0;
   ASSERT_TRUE(away.passes());
   hs.push_back(away);
-  const Decision d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
-  EXPECT_EQ(d.rivals, 1);
-  EXPECT_EQ(d.discounted, 0);
-  EXPECT_FALSE(d.dominance_rule.passed);
+  expect_one_counted_rival(decide(hs, c));
 }
 
 TEST(Verify, TunnelConfirmationCountsOnlyForAStrongLead) {
