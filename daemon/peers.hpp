@@ -141,10 +141,10 @@ class PeerTable {
   void attempt_finished(const std::string& robot_id, size_t own_keyframes, size_t peer_keyframes, bool unanswered,
                         double now);
   // Which queued peer a free worker takes (queued: in queue order, as the daemon holds
-  // them): one of `queued`, or empty when the table knows none of them. First merges before remerges (as due_merges), and among first
-  // merges the smallest retrieval distance first (the most likely overlap, which would
-  // otherwise wait behind merges that find none); unscored ones after the scored, then
-  // queue order.
+  // them): one of `queued`, or empty when the table knows none of them. First merges
+  // before remerges (as due_merges), and among first merges the smallest retrieval
+  // distance first (the most likely overlap, which would otherwise wait behind merges that
+  // find none); unscored ones after the scored, then queue order.
   std::string next_merge(const std::vector<std::string>& queued) const;
   // Should the running attempt with the peer end now (the merge's cancellation hook asks
   // this between steps)? Only a first merge (no merged result with the peer yet) is given

@@ -14,7 +14,7 @@ namespace frame {
 // is rebuilt once `min_period_s` has passed and the time since the last build is at least
 // that build's duration over `max_core_share`, so the rebuilds take at most that share of
 // one core whatever the map size, and a small map (a build of a few ms) is still rebuilt
-// every `min_period_s`, as fresh as before.
+// every `min_period_s`.
 struct IndexRefreshPolicy {
   double min_period_s = 0.2;    // the fastest refresh: the heartbeat's scoring cadence
   double max_core_share = 0.02; // share of one core the rebuilds may take (the SLAM needs the rest)
