@@ -12,6 +12,7 @@
 //  - descriptors: retrieval recall@1/@5 and the yaw from w, float vs quantised (balm).
 // Timings: encode and decode of a balm 25 m refinement sphere per coding.
 #include "core/descriptor/quantize.hpp"
+#include "bench/stats.hpp"
 #include "core/io/frame_indexed.hpp"
 #include "core/io/sequence.hpp"
 #include "core/pipeline/offline.hpp"
@@ -34,6 +35,7 @@
 namespace {
 
 using namespace frame;
+using bench::median;
 using transport::SphereCoding;
 
 const std::string kData = FRAME_DATA_DIR;
@@ -104,12 +106,6 @@ Reply send(const Candidate& c, const Cloud& points, const Eigen::Vector3d& centr
   }
   out.points = re.points();
   return out;
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
 }
 
 // ---- balm merges --------------------------------------------------------------------

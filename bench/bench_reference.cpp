@@ -18,6 +18,7 @@
 #include "bench/data_dir.hpp"
 #include "bench/pcl_gicp_baseline.hpp"
 #include "bench/scoreboard.hpp"
+#include "bench/stats.hpp"
 #include "core/submap/voxel.hpp"
 
 #include <cstdlib>
@@ -25,6 +26,8 @@
 #include <iostream>
 
 using namespace frame;
+using bench::median;
+using bench::quantile;
 
 namespace {
 
@@ -35,18 +38,6 @@ struct SeamFit {
   double ours_m = 0, ours_deg = 0, pcl_m = 0, pcl_deg = 0, perturbed_m = 0, perturbed_deg = 0;
   double ours_vs_pcl_m = 0;      // where the two implementations put B's keyframe apart
 };
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
-
-double quantile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(q * v.size()))];
-}
 
 }  // namespace
 

@@ -5,10 +5,12 @@
 //
 //   OMP_WAIT_POLICY=passive nice build/bench/bench_retrieval [--cases 20] [--seed 20261215]
 //       [--groups balm-same,balm-own16,balm-peer16,balm-far,gallery,drift-0.5%] [--verbose] [--dump] [--oracle | --oracle-yaws N] [--stages]
+//       [--neighbors-per-query K]
 //
 // Per group:
 //   cases_found   cases whose candidates (max_candidates, spread) hold a right place pair
-//                 (the truth puts their keyframes within kPlaceM = 5 m): the scoreboard's
+//                 (the truth puts their keyframes within place_radius(): 5 m, or 2 m past
+//                 the nearest cross-robot pair where that is farther): the scoreboard's
 //                 "place" column, without the fits;
 //   rank          median over the cases of the rank of the first right pair among all
 //                 peer-query pairs sorted by q distance (before spreading);
@@ -146,11 +148,7 @@ struct Tally {
   int cases = 0, found = 0, queries = 0, hit1 = 0, hit3 = 0;
   std::vector<double> ranks, ratios;
   void print() const {
-    auto med = [](std::vector<double> v) {
-      if (v.empty()) return static_cast<double>(NAN);
-      std::sort(v.begin(), v.end());
-      return v[v.size() / 2];
-    };
+    const auto med = [](const std::vector<double>& v) { return bench::median(v); };
     std::printf("%-12s cases_found %2d/%2d  rank median %6.0f  query@1 %5.1f%% query@3 %5.1f%% (%4d)  d_right/d_med %.3f\n",
                 name.c_str(), found, cases, med(ranks), queries ? 100.0 * hit1 / queries : 0.0,
                 queries ? 100.0 * hit3 / queries : 0.0, queries, med(ratios));
@@ -161,12 +159,12 @@ struct Tally {
 void score_case(Tally& t, const Side& own, const Side& peer, const CandidateConfig& cc, bool verbose, bool dump,
                 const DescriptorBackend& backend, const std::string& label) {
   const PlaceIndex index(own.kf);
-  // The gallery's robots never come within kPlaceM: there, a right pair is one within 2 m
-  // of the nearest cross-robot pair (the gallery's end and the junction it looks into).
+  // The gallery's robots never come within kPlaceM: there, a right pair is one near the
+  // nearest cross-robot pair (the gallery's end and the junction it looks into).
   double nearest = INFINITY;
   for (const auto& a : own.world)
     for (const auto& b : peer.world) nearest = std::min(nearest, (a - b).norm());
-  const double place_m = std::max(kPlaceM, nearest + 2.0);
+  const double place_m = place_radius(nearest);
   auto right = [&](int o, int p) { return (own.world[o] - peer.world[p]).norm() <= place_m; };
   const std::vector<Candidate> cands = find_candidates(index, own.kf, peer.kf, cc);
   bool found = false;
@@ -351,8 +349,8 @@ void stage_case(StageTally& t, const BalmData& b, const BalmSplit& s, const Desc
   const PlaceIndex index(own.keyframes);
   const std::vector<Candidate> cands = find_candidates(index, own.keyframes, peer.keyframes, mc.candidates);
   // As score_case(): where the nearest cross-robot keyframes are farther apart than
-  // kPlaceM (balm-far), a right pair is one within 2 m of that distance.
-  const double place_m = std::max(kPlaceM, nearest_between(b, s.own, s.peer) + 2.0);
+  // kPlaceM (balm-far), a right pair is one near that distance.
+  const double place_m = place_radius(nearest_between(b, s.own, s.peer));
   std::printf("  %s\n", s.label.c_str());
   for (size_t c = 0; c < cands.size(); ++c) {
     const KeyframeDescriptor& ko = own.keyframes[cands[c].own];
@@ -426,6 +424,7 @@ int main(int argc, char** argv) {
   uint64_t seed = 20261215;
   bool verbose = false, dump = false, oracle = false, stages = false;
   int oracle_yaws = 0;
+  int neighbors_per_query = 0;  // 0: CandidateConfig's default
   std::set<std::string> groups = {"balm-same", "balm-own16", "balm-peer16", "balm-far", "gallery", "drift-0.5%"};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -435,20 +434,21 @@ int main(int argc, char** argv) {
     else if (a == "--dump") dump = true;
     else if (a == "--oracle") oracle = true;
     else if (a == "--stages") stages = true;
+    else if (a == "--neighbors-per-query" && i + 1 < argc) neighbors_per_query = std::atoi(argv[++i]);
     else if (a == "--oracle-yaws" && i + 1 < argc) oracle = true, oracle_yaws = std::atoi(argv[++i]);
     else if (a == "--groups" && i + 1 < argc) {
       groups.clear();
       std::stringstream ss(argv[++i]);
       for (std::string g; std::getline(ss, g, ',');) groups.insert(g);
     } else {
-      std::cerr << "usage: bench_retrieval [--cases N] [--seed S] [--groups g1,...] [--verbose] [--dump] [--oracle | --oracle-yaws N] [--stages]\n";
+      std::cerr << "usage: bench_retrieval [--cases N] [--seed S] [--groups g1,...] [--verbose] [--dump] [--oracle | --oracle-yaws N] [--stages] [--neighbors-per-query K]\n";
       return 2;
     }
   }
   std::printf("retrieval: seed %llu, %d cases a group\n", static_cast<unsigned long long>(seed), cases);
   const auto backend = make_descriptor_backend({});
   CandidateConfig cc;
-  if (const char* v = std::getenv("NPQ")) cc.neighbors_per_query = std::atoi(v);
+  if (neighbors_per_query > 0) cc.neighbors_per_query = neighbors_per_query;
   const std::vector<BalmKind> kinds = {BalmKind::Same, BalmKind::Own16, BalmKind::Peer16, BalmKind::Far};
   if (std::any_of(kinds.begin(), kinds.end(), [&](BalmKind k) { return groups.count(balm_name(k)); })) {
     const std::string dir = bench::data_dir() + "/balm";

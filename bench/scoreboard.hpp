@@ -18,6 +18,7 @@
 //     sphere shares at least half its volume with an own keyframe's (ground truth).
 #pragma once
 
+#include "bench/stats.hpp"
 #include "core/io/sequence.hpp"
 #include "core/pipeline/offline.hpp"
 #include "core/scan/sensor.hpp"
@@ -44,14 +45,19 @@ constexpr double kWrongRotationDeg = 2.0;
 // apart: (4r + d)(2r - d)^2 / (16 r^3) = 1/2.
 constexpr double kHalfVolumeFraction = 0.695;
 
-// A candidate pairs the same place when the truth puts its keyframes this close.
+// A candidate pairs the same place when the truth puts its keyframes this close ...
 constexpr double kPlaceM = 5.0;
+// ... or, where the two maps' nearest keyframes are farther apart than that (balm-far's
+// 4-6 m, the gallery's 6-12 m), within this much of their distance: the nearest pair is the
+// place the maps share, and its neighbours along the path see the same sphere.
+constexpr double kPlaceSlackM = 2.0;
+inline double place_radius(double nearest_m) { return std::max(kPlaceM, nearest_m + kPlaceSlackM); }
 
 // Why a truly overlapping case did not merge right (--diagnose): the first stage of the
 // pipeline that lost the right answer.
 enum class Failure {
   none,          // merged right, or truly no overlap
-  retrieval,     // no candidate paired keyframes of the same place (within kPlaceM)
+  retrieval,     // no candidate paired keyframes of the same place (within CaseResult::place_m)
   registration,  // a candidate paired the place, but none of its fits landed within the tolerance
   verification,  // a fit landed right and was refused: by a check, or by a decision rule
 };
@@ -79,8 +85,10 @@ struct CaseResult {
   double allow_t = 0, allow_r = 0;  // within this is right
   bool right = false, wrong = false;
   // Retrieval: a refined candidate paired keyframes of the same place (the truth maps the
-  // peer keyframe within kPlaceM of the own one). Without one, verification had nothing
-  // right to accept; with one and no merge, verification (or the fit) refused it.
+  // peer keyframe within place_m of the own one: place_radius() of the case's nearest
+  // cross-robot keyframes). Without one, verification had nothing right to accept; with one
+  // and no merge, verification (or the fit) refused it.
+  double place_m = kPlaceM;
   bool place_found = false;
   Failure failure = Failure::none;
   // Verification only: the checks the right fit failed (one flag per Check), or, when it
@@ -117,19 +125,13 @@ struct GroupResult {
     std::vector<double> v;
     for (const CaseResult& c : cases)
       if (c.status == MergeStatus::Merged) v.push_back(rotation ? c.re : origin ? c.te_origin : c.te);
-    if (v.empty()) return NAN;
-    std::sort(v.begin(), v.end());
-    const double k = std::max(0.0, std::ceil(q * static_cast<double>(v.size())) - 1.0);
-    return v[std::min(v.size() - 1, static_cast<size_t>(k))];
+    return bench::quantile(std::move(v), q);
   }
   // Quantile q of merge_total over every case (merged or not: a refusal costs as well).
   double merge_ms_quantile(double q, bool cpu = false) const {
     std::vector<double> v;
     for (const CaseResult& c : cases) v.push_back(cpu ? c.merge_cpu_ms : c.merge_ms);
-    if (v.empty()) return NAN;
-    std::sort(v.begin(), v.end());
-    const double k = std::max(0.0, std::ceil(q * static_cast<double>(v.size())) - 1.0);
-    return v[std::min(v.size() - 1, static_cast<size_t>(k))];
+    return bench::quantile(std::move(v), q);
   }
   int count(const std::function<bool(const CaseResult&)>& f) const {
     return static_cast<int>(std::count_if(cases.begin(), cases.end(), f));
@@ -269,7 +271,7 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
                   h.peer_points, h.look_alike.applied ? h.look_alike.value : -1.0,
                   h.passes() ? "pass" : failed_checks(h.verdict).c_str(), role);
     c.hypotheses.push_back(buf);
-    if (!h.confirmation && (truth * h.peer_position - h.own_position).norm() <= kPlaceM) c.place_found = true;
+    if (!h.confirmation && (truth * h.peer_position - h.own_position).norm() <= c.place_m) c.place_found = true;
   }
   c.status = m.status;
   c.merge_ms = m.timing.total_ms;
@@ -449,6 +451,7 @@ inline GroupResult run_balm_group(const BalmData& b, BalmKind kind, int cases, u
     CaseResult c;
     c.merge_cpu_ms = process_cpu_ms() - cpu0;
     c.label = s.label;
+    c.place_m = place_radius(nearest_between(b, s.own, s.peer));
     std::vector<Eigen::Vector3d> sites;
     for (const KeyframeDescriptor& k : peer.keyframes) sites.push_back(k.T_map_sensor.translation());
     judge(c, m, truth, g.tol_t, g.tol_r, sites);
@@ -477,6 +480,15 @@ inline bool truly_overlap(const sim::SimOutput& s, size_t a, size_t na, size_t b
       if ((s.robots[a].T_world_sensor(i).translation() - s.robots[b].T_world_sensor(j).translation()).norm() <= d)
         return true;
   return false;
+}
+
+// The nearest distance between robot a's first na keyframes and robot b's first nb (exact positions).
+inline double nearest_between(const sim::SimOutput& s, size_t a, size_t na, size_t b, size_t nb) {
+  double best = INFINITY;
+  for (size_t i = 0; i < std::min(na, s.robots[a].poses_gt.size()); ++i)
+    for (size_t j = 0; j < std::min(nb, s.robots[b].poses_gt.size()); ++j)
+      best = std::min(best, (s.robots[a].T_world_sensor(i).translation() - s.robots[b].T_world_sensor(j).translation()).norm());
+  return best;
 }
 
 // The map-to-map transform that the drifted maps really have at own keyframe i and peer
@@ -512,6 +524,7 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
     // the sphere-volume rule would miss the gallery's (its robot stops >= 3 m before the
     // main drift's wall, looking in: no keyframe within 0.695 r of robot 1's).
     cr.overlaps = true;
+    cr.place_m = place_radius(nearest_between(s, 0, SIZE_MAX, 1, SIZE_MAX));
     double allow_t = tol_t, allow_r = tol_r;
     if (m.status == MergeStatus::Merged && c.drift > 0) {
       const Pose local = local_truth(s, 0, m.match.own_keyframe, 1, m.match.peer_keyframe);
@@ -565,6 +578,7 @@ inline void sweep_prefixes(GroupResult& g, const sim::SimOutput& s, const std::v
           c.label = tag + " robot" + std::to_string(own + 1) + "[0," + std::to_string(prefixes[i]) + ") <- robot" +
                     std::to_string(peer + 1) + "[0," + std::to_string(prefixes[j]) + ")";
           c.overlaps = truly_overlap(s, own, prefixes[i], peer, prefixes[j], config.sphere.r);
+          c.place_m = place_radius(nearest_between(s, own, prefixes[i], peer, prefixes[j]));
           judge(c, merge_robot_maps(maps[own][i], maps[peer][j], backend, config), truth, g.tol_t, g.tol_r);
           g.cases.push_back(c);
           if (verbose && (c.status == MergeStatus::Merged || c.overlaps)) print_case(g, c);
