@@ -10,6 +10,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <thread>
 #include <vector>
@@ -69,6 +70,11 @@ void BM_MergeTotalBalm(benchmark::State& state) {
   state.counters["candidates"] = m.candidates_tried;
   state.counters["own_map_pts"] = static_cast<double>(d.a.map.size());
   state.counters["peer_sphere_pts"] = static_cast<double>(m.peer_sphere_points);
+  // T12 to the last digits: a change meant to be exact must print the same line.
+  const Eigen::Vector3d t = m.T_own_peer.translation();
+  const Eigen::Quaterniond q(m.T_own_peer.linear());
+  std::fprintf(stderr, "MergeTotalBalm T12 t %.9f %.9f %.9f q %.9f %.9f %.9f %.9f rmse %.9f inliers %.9f\n", t.x(), t.y(),
+               t.z(), q.w(), q.x(), q.y(), q.z(), m.quality.rmse_m, m.quality.common_inlier_ratio);
 }
 BENCHMARK(BM_MergeTotalBalm)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
