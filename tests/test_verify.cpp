@@ -296,6 +296,37 @@ TEST(Verify, ALatticeLookAlikeLeadIsNoStrongLead) {
   EXPECT_FALSE(decide({balm, judged(hyp(1, 30, 5.0), c)}, c).strong_lead.applied) << "no tunnel confirmation, no rule";
 }
 
+// The strong-lead rule needs three limits; its record is the one that decided, so that a
+// refusal never shows a value inside its limit (a lead explaining 90 % with a fit score of
+// 0.83 was recorded as fit score 0.83 >= 0.66, failed).
+TEST(Verify, StrongLeadRuleRecordsTheLimitThatFailed) {
+  const VerifyConfig c;
+  auto expect_refused_by = [&](const Hypothesis& lead, Rule rule, double value, double limit) {
+    const Decision d = decide({lead, confirmation_of(lead, 10, 0.55, c, 1.0)}, c);
+    EXPECT_EQ(d.outcome, Outcome::unconfirmed) << describe(d);
+    ASSERT_TRUE(d.strong_lead.applied);
+    EXPECT_FALSE(d.strong_lead.passed);
+    EXPECT_EQ(d.strong_lead.rule, rule) << to_string(d.strong_lead.rule);
+    EXPECT_DOUBLE_EQ(d.strong_lead.value, value);
+    EXPECT_DOUBLE_EQ(d.strong_lead.limit, limit);
+    EXPECT_LT(d.strong_lead.margin(), 0.0) << "a failed rule shows its value outside its limit";
+  };
+  const Hypothesis sparse = judged(hyp(0, 0, 5.0, 0.90, 7.0, 0.05), c);
+  ASSERT_GE(fit_score(0.90, 0.05, c.max_rmse_m), c.confirm_lead_fit_score) << "the fit score alone would pass";
+  expect_refused_by(sparse, Rule::strong_lead_inlier_ratio, 0.90, c.confirm_lead_inlier_ratio);
+  const Hypothesis slide = judged(hyp(0, 0, 5.0, 0.99, 2.0, 0.05), c);
+  expect_refused_by(slide, Rule::strong_lead_eigenvalue, 2.0, c.confirm_lead_eigenvalue);
+  const Hypothesis loose = judged(hyp(0, 0, 5.0, 0.95, 22.0, 0.252), c);
+  expect_refused_by(loose, Rule::strong_lead, fit_score(0.95, 0.252, c.max_rmse_m), c.confirm_lead_fit_score);
+  // Every limit met: the record is the fit score's, passed.
+  const Hypothesis strong = judged(hyp(0, 0, 5.0, 0.99, 7.0, 0.05), c);
+  const RuleResult r = strong_lead_rule(strong, c);
+  EXPECT_TRUE(r.passed && r.applied);
+  EXPECT_EQ(r.rule, Rule::strong_lead);
+  EXPECT_DOUBLE_EQ(r.limit, c.confirm_lead_fit_score);
+  EXPECT_GE(r.margin(), 0.0);
+}
+
 TEST(Verify, ConfirmationsAloneAreNeverPublished) {
   const VerifyConfig c;
   const Hypothesis lead = judged(hyp(0, 0, 5.0, 0.3), c);  // fails: too few inliers

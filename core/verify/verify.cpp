@@ -51,21 +51,26 @@ Verdict verdict_of(const Quality& q, const VerifyConfig& c) {
 
 void judge(Hypothesis& h, const VerifyConfig& c) { h.verdict = verdict_of(h.quality, c); }
 
-bool strong_lead(const Hypothesis& lead, const VerifyConfig& c) {
-  return lead.quality.min_eigenvalue >= c.confirm_lead_eigenvalue &&
-         lead.quality.common_inlier_ratio >= c.confirm_lead_inlier_ratio &&
-         fit_score(lead.quality.common_inlier_ratio, lead.quality.rmse_m, c.max_rmse_m) >= c.confirm_lead_fit_score;
-}
-
 RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& c) {
+  const Quality& q = lead.quality;
+  const struct { Rule rule; double value, limit; } limits[] = {
+      {Rule::strong_lead_eigenvalue, q.min_eigenvalue, c.confirm_lead_eigenvalue},
+      {Rule::strong_lead_inlier_ratio, q.common_inlier_ratio, c.confirm_lead_inlier_ratio},
+      {Rule::strong_lead, fit_score(q.common_inlier_ratio, q.rmse_m, c.max_rmse_m), c.confirm_lead_fit_score},
+  };
   RuleResult r;
-  r.rule = Rule::strong_lead;
-  r.value = fit_score(lead.quality.common_inlier_ratio, lead.quality.rmse_m, c.max_rmse_m);
-  r.limit = c.confirm_lead_fit_score;
   r.applied = true;
-  r.passed = strong_lead(lead, c);
+  for (const auto& l : limits) {
+    r.rule = l.rule;
+    r.value = l.value;
+    r.limit = l.limit;
+    r.passed = l.value >= l.limit;
+    if (!r.passed) break;
+  }
   return r;
 }
+
+bool strong_lead(const Hypothesis& lead, const VerifyConfig& c) { return strong_lead_rule(lead, c).passed; }
 
 void judge_confirmation(Hypothesis& h, const Hypothesis& lead, const VerifyConfig& c) {
   h.verdict = verdict_of(h.quality, c);
@@ -305,6 +310,8 @@ const char* to_string(Rule r) {
     case Rule::rivals: return "rivals";
     case Rule::dominance: return "dominance";
     case Rule::look_alike: return "look_alike";
+    case Rule::strong_lead_eigenvalue: return "strong_lead_eigenvalue";
+    case Rule::strong_lead_inlier_ratio: return "strong_lead_inlier_ratio";
     case Rule::strong_lead: return "strong_lead";
   }
   return "?";
@@ -341,8 +348,8 @@ std::string describe(const Decision& d) {
     case Outcome::unconfirmed:
       s << ": " << d.support << " independent hypothesis(es) agree, " << d.support_rule.limit - 1 << " needed";
       if (d.strong_lead.applied && !d.strong_lead.passed)
-        s << " (a tunnel confirmation does not count: the lead is not strong; its fit score " << d.strong_lead.value
-          << ", at least " << d.strong_lead.limit << " needed, with the eigenvalue and inlier limits)";
+        s << " (a tunnel confirmation does not count: the lead is not strong; " << to_string(d.strong_lead.rule) << " "
+          << d.strong_lead.value << ", at least " << d.strong_lead.limit << " needed)";
       break;
     case Outcome::none_passed: {
       s << ": " << d.hypotheses << " fit(s), the closest failed";

@@ -172,8 +172,12 @@ enum class Rule {
   dominance,   // the winner's best min_eigenvalue > kRivalDominanceFactor x the best-conditioned
                // rival group's, itself a slide: every rival discounted (unit: min_eigenvalue)
   look_alike,  // the lead's own place has no look-alike: q distance >= confirm_min_look_alike_q
-  strong_lead, // a tunnel confirmation (min_eigenvalue failed) counts: the lead's fit_score >=
-               // confirm_lead_fit_score, with its eigenvalue and inlier ratio (strong_lead())
+  // A tunnel confirmation (min_eigenvalue failed) counts only for a strong lead (strong_lead()),
+  // which needs three limits; the rule is recorded under the limit that decided it: the first
+  // that fails, in this order, else the fit score.
+  strong_lead_eigenvalue,    // the lead's min_eigenvalue >= confirm_lead_eigenvalue
+  strong_lead_inlier_ratio,  // the lead's common_inlier_ratio >= confirm_lead_inlier_ratio
+  strong_lead,               // the lead's fit_score >= confirm_lead_fit_score
 };
 struct RuleResult {
   Rule rule = Rule::support;
@@ -212,7 +216,9 @@ void judge(Hypothesis& h, const VerifyConfig& config);
 // The same for a confirmation of `lead`: min_eigenvalue is waived for a strong lead.
 void judge_confirmation(Hypothesis& c, const Hypothesis& lead, const VerifyConfig& config);
 bool strong_lead(const Hypothesis& lead, const VerifyConfig& config);
-// The same as a rule, for the decision: value and limit are the fit_score's.
+// The same as a rule, for the decision: value and limit are those of the limit that decided
+// (Rule::strong_lead_eigenvalue, strong_lead_inlier_ratio or strong_lead, the fit score), so
+// that a failed rule always shows a value outside its limit.
 RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& config);
 
 // The one rule for "which fit is better", used wherever one is chosen: the yaw peaks of a
@@ -299,7 +305,7 @@ struct Decision {
   RuleResult dominance_rule{Rule::dominance};  // applied when disagreeing groups pass
   RuleResult look_alike{Rule::look_alike};  // `best`'s, when the merge loop applied it
   // Applied when a confirmation of `best` failed min_eigenvalue: whether `best` was strong
-  // enough for it to count (value, limit: `best`'s fit_score and confirm_lead_fit_score).
+  // enough for it to count (strong_lead_rule(): its `rule` names the limit that decided).
   RuleResult strong_lead{Rule::strong_lead};
   Independence independence = Independence::either_map;  // how `support` was counted
   Verdict verdict;                  // `best`'s verdict, else `closest`'s (else empty)
