@@ -260,12 +260,12 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
     char buf[440];
     std::snprintf(buf, sizeof buf,
                   "%s own %d peer %d d_q %.3f yaw %.1f: T_e %.2f m R_e %.2f deg, rmse %.3f inl %.2f surf %.3f noise %.3f "
-                  "eig %.2f path %zu/%zu pts %zu/%zu la %.2f %s%s",
+                  "peer %.3f bend %.3f eig %.2f path %zu/%zu pts %zu/%zu la %.2f %s%s",
                   h.confirmation ? "confirm" : "cand", h.own_keyframe, h.peer_keyframe, h.descriptor_distance,
                   h.yaw_deg, sites.empty() ? translation_error(truth, h.T_own_peer) : error_at(truth, h.T_own_peer, sites),
                   rotation_error_deg(truth, h.T_own_peer),
                   h.quality.rmse_m, h.quality.common_inlier_ratio, h.quality.surface_rms_m, h.quality.surface_noise_m,
-                  h.quality.min_eigenvalue, h.quality.path_collisions, h.quality.path_samples, h.own_points,
+                  h.quality.peer_noise_m, h.quality.surface_bend_m, h.quality.min_eigenvalue, h.quality.path_collisions, h.quality.path_samples, h.own_points,
                   h.peer_points, h.look_alike.applied ? h.look_alike.value : -1.0,
                   h.passes() ? "pass" : failed_checks(h.verdict).c_str(), role);
     c.hypotheses.push_back(buf);

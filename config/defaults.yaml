@@ -125,7 +125,7 @@ verify:
   min_inlier_ratio: 0.45    # over the common volume of the two spheres
   inlier_m: 0.3             # a peer point with an own point this close is an inlier (m)
   max_surface_rms_m: 0.05   # inliers' RMS distance to the own surface: the fine-scale fit (m)
-  surface_noise_factor: 1.6 # ... or this many times the own surface's thickness there, if more
+  surface_noise_factor: 1.6 # ... or this many times the thicker surface there (own or peer), if more
   min_eigenvalue: 0.9       # per inlier: rejects degenerate (tunnel-axis) alignments
   agree_translation_m: 0.5  # two independent candidates must agree this well
   agree_rotation_deg: 2

@@ -483,6 +483,36 @@ TEST(Verify, SurfaceLimitFollowsTheOwnSurfaceThickness) {
   EXPECT_LT(far.verdict[Check::surface_rms].margin(), 0.0);
 }
 
+TEST(Verify, SurfaceLimitFollowsTheThickerSurface) {
+  const VerifyConfig c;
+  // Both maps drift: the own surface 3 cm thick, the peer's 5 cm (it drove further). The
+  // right fit lies 7 cm from the own surface: as far as the peer's thickness allows, beyond
+  // the own's (1.6 x 3 cm) and the fixed limit.
+  Hypothesis right = hyp(0, 0, 0);
+  right.quality.surface_rms_m = 0.07;
+  right.quality.surface_noise_m = 0.03;
+  right.quality.peer_noise_m = 0.05;
+  judge(right, c);
+  EXPECT_TRUE(right.passes()) << "the peer's thickness counts as the own one does";
+  EXPECT_DOUBLE_EQ(right.verdict[Check::surface_rms].limit, c.surface_noise_factor * 0.05);
+  // The same thickness either way round gives the same limit.
+  Hypothesis swapped = right;
+  std::swap(swapped.quality.surface_noise_m, swapped.quality.peer_noise_m);
+  judge(swapped, c);
+  EXPECT_DOUBLE_EQ(swapped.verdict[Check::surface_rms].limit, right.verdict[Check::surface_rms].limit);
+  // A wrong place of thick maps lies farther than either surface is thick.
+  Hypothesis wrong = right;
+  wrong.quality.surface_rms_m = 0.09;
+  judge(wrong, c);
+  EXPECT_EQ(failed(wrong), std::vector<Check>{Check::surface_rms});
+  // Two thin surfaces: the fixed limit holds, whichever side is measured.
+  Hypothesis thin = right;
+  thin.quality.surface_noise_m = 0.01, thin.quality.peer_noise_m = 0.02;
+  judge(thin, c);
+  EXPECT_EQ(failed(thin), std::vector<Check>{Check::surface_rms});
+  EXPECT_DOUBLE_EQ(thin.verdict[Check::surface_rms].limit, c.max_surface_rms_m);
+}
+
 TEST(Overlap, MeasuresTheOwnSurfaceThicknessAndTheBend) {
   // A floor whose own samples lie +-4 cm about z = 0 (a map blurred by drift).
   Cloud thin, thick, peer;
@@ -506,6 +536,34 @@ TEST(Overlap, MeasuresTheOwnSurfaceThicknessAndTheBend) {
   const OverlapStats bent = OverlapChecker(thin, centre, 6.0, 0.3).check(peer, tilt);
   EXPECT_GT(bent.surface_bend_m, 0.01);
   EXPECT_NEAR(bent.surface_bend_m, bent.surface_rms_m, 0.005) << "all of the misfit is the bend";
+}
+
+TEST(Overlap, MeasuresThePeerSurfaceThickness) {
+  // The own floor is thin, the peer's blurred by drift (+-4 cm about z = 0): the thickness
+  // of each side is its own, and moving the peer rigidly does not change the peer's.
+  Cloud thin, thick;
+  for (int i = -60; i <= 60; ++i)
+    for (int j = -60; j <= 60; ++j) {
+      const float x = i * 0.1f, y = j * 0.1f;
+      thin.emplace_back(x, y, 0.0f);
+      thick.emplace_back(x + 0.05f, y + 0.05f, ((i + 2 * j) % 3 - 1) * 0.04f);
+    }
+  const Eigen::Vector3d centre(0, 0, 1);
+  const OverlapStats thick_peer = OverlapChecker(thin, centre, 6.0, 0.3).check(thick, Pose::Identity());
+  EXPECT_LT(thick_peer.surface_noise_m, 0.005);
+  EXPECT_GT(thick_peer.peer_noise_m, 0.02);
+  EXPECT_LT(thick_peer.peer_noise_m, 0.05);
+  const OverlapStats thin_peer = OverlapChecker(thick, centre, 6.0, 0.3).check(thin, Pose::Identity());
+  EXPECT_LT(thin_peer.peer_noise_m, 0.005);
+  EXPECT_GT(thin_peer.surface_noise_m, 0.02);
+  // The peer cloud given in a frame 1 m up and turned 30 deg, and the T12 that undoes it.
+  Pose moved = Pose::Identity();
+  moved.linear() = Rz(30.0 * M_PI / 180.0);
+  moved.translation() = Eigen::Vector3d(0.0, 0.0, 1.0);
+  Cloud thick_moved;
+  for (const auto& p : thick) thick_moved.push_back((moved.cast<float>() * p));
+  const OverlapStats again = OverlapChecker(thin, centre, 6.0, 0.3).check(thick_moved, moved.inverse());
+  EXPECT_NEAR(again.peer_noise_m, thick_peer.peer_noise_m, 0.005);
 }
 
 TEST(Verify, DriftedLocalFitsAgreeAndTheBendIsReported) {

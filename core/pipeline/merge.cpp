@@ -75,6 +75,7 @@ void fit(const OwnSphere& own, const PeerSphere& peer, const Pose& start, const 
   h.quality.common_inlier_ratio = ov.ratio;
   h.quality.surface_rms_m = ov.surface_rms_m;
   h.quality.surface_noise_m = ov.surface_noise_m;
+  h.quality.peer_noise_m = ov.peer_noise_m;
   h.quality.surface_bend_m = ov.surface_bend_m;
 }
 

@@ -23,6 +23,11 @@ struct OverlapStats {
   // lie closer to the own surface than the surface is thick: a map blurred by drift
   // (successive scans placed a few cm apart) is thick, a map of a still sensor is thin.
   double surface_noise_m = 0.0;
+  // The peer map's own thickness there, measured as the own one is (against the peer's
+  // neighbours of sampled inliers, in the peer frame: a rigid motion does not change it).
+  // Both maps drift: a right fit lies as far from the own surface as the two are thick
+  // together, and the peer's may be the thicker (it drove further since its last fix).
+  double peer_noise_m = 0.0;
   // RMS of the mean offsets of the surface patches (kSurfacePatchM) along the own normal:
   // how far the two maps bend from the one rigid transform inside the sphere (reported,
   // not checked). Measured on the simulator's 0.5 % drift: right fits 0.009-0.032 m,
@@ -33,6 +38,9 @@ struct OverlapStats {
 // The side of a surface patch (m): large against the sphere's point spacing (0.25 m voxels:
 // ~16 points a patch of wall), small against a sphere.
 inline constexpr double kSurfacePatchM = 1.0;
+// The peer's thickness is sampled at this many inliers at most (spread evenly): an RMS over
+// a few hundred surfels is as good as over all of them, at a fraction of the look-ups.
+inline constexpr size_t kPeerThicknessSamples = 512;
 // A patch with fewer inliers than this has no mean worth reporting.
 inline constexpr int kMinPatchInliers = 6;
 

@@ -29,7 +29,7 @@ CheckResult evaluate(Check check, double value, double limit, Bound bound) {
 }  // namespace
 
 double surface_rms_limit(const Quality& q, const VerifyConfig& c) {
-  return std::max(c.max_surface_rms_m, c.surface_noise_factor * q.surface_noise_m);
+  return std::max(c.max_surface_rms_m, c.surface_noise_factor * std::max(q.surface_noise_m, q.peer_noise_m));
 }
 
 namespace {

@@ -27,10 +27,13 @@ struct VerifyConfig {
   // right 0.008-0.015 m, look-alikes 0.088-0.111 m; balm right 0.028-0.036 m,
   // its corridor seen backwards (180 deg off) 0.058-0.062 m.
   double max_surface_rms_m = 0.05;
-  // ... or this many times the own surface's thickness there (Quality::surface_noise_m),
-  // when that is more: a right fit lies as far from a thick (drift-blurred) surface as the
-  // surface is thick, and the peer's is as thick again (sqrt 2). Measured on the
-  // simulator's 0.5 % drift: right fits 0.055-0.082 m, refused by 0.05 alone.
+  // ... or this many times the thicker of the two surfaces there (Quality::surface_noise_m,
+  // Quality::peer_noise_m), when that is more: a right fit lies as far from a thick
+  // (drift-blurred) surface as the surface is thick, and the other is taken as thick again
+  // (sqrt 2). Both maps drift, and the peer's is often the thicker where it drove further:
+  // measured on the simulator's 0.5 % drift, right fits 0.059-0.082 m from own surfaces
+  // 0.030-0.043 m thick had peer surfaces 0.043-0.055 m thick; wrong places lay 0.087-0.14 m
+  // from surfaces at most 0.052 m thick, either side.
   double surface_noise_factor = 1.6;
   // Per inlier: a straight tunnel leaves its axis free. Measured: right fits 0.96-2.0 on
   // balm, 1.39-37 in the simulated mine; a synthetic straight corridor 0.56, look-alike
@@ -128,6 +131,7 @@ struct Quality {
   double min_eigenvalue = 0.0;      // GICP Hessian's smallest eigenvalue per inlier
   double surface_rms_m = 0.0;       // inliers' distance to the own surface (see overlap.hpp)
   double surface_noise_m = 0.0;     // the own surface's thickness there (see overlap.hpp)
+  double peer_noise_m = 0.0;        // the peer surface's thickness there (see overlap.hpp)
   double surface_bend_m = 0.0;      // the patches' offsets: the bend within the sphere (overlap.hpp)
   size_t path_samples = 0;          // the peer's path under T12 (see free_space.hpp)
   size_t path_collisions = 0;       // of its samples, those that run into own surfaces
@@ -204,7 +208,7 @@ struct Hypothesis {
 };
 
 // The surface check's limit for one fit: max_surface_rms_m, or surface_noise_factor times
-// the own surface's thickness where the fit was measured, whichever is more.
+// the thicker of the own and the peer surfaces where the fit was measured, whichever is more.
 double surface_rms_limit(const Quality& q, const VerifyConfig& config);
 
 // Evaluates every check of h's quality (sets h.verdict).
