@@ -528,6 +528,14 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
         std::snprintf(buf, sizeof buf, ", local %.2f m / %.2f deg%s", (local * at - h.T_own_peer * at).norm(),
                       rotation_error_deg(local, h.T_own_peer), static_cast<int>(k) == m.decision.accepted ? " ACCEPTED" : "");
         cr.hypotheses[k] += buf;
+        if (m.decision.best >= 0 && static_cast<int>(k) != m.decision.best && h.passes()) {  // the bend to the lead
+          const Hypothesis& l = m.hypotheses[m.decision.best];
+          std::snprintf(buf, sizeof buf, ", to lead %.1f m apart: %.2f m / %.2f deg", (at - l.peer_position).norm(),
+                        std::max((l.T_own_peer * at - h.T_own_peer * at).norm(),
+                                 (l.T_own_peer * l.peer_position - h.T_own_peer * l.peer_position).norm()),
+                        rotation_error_deg(l.T_own_peer, h.T_own_peer));
+          cr.hypotheses[k] += buf;
+        }
       }
     if (m.status == MergeStatus::Merged && c.drift > 0) {
       const Pose local = local_truth(s, 0, m.match.own_keyframe, 1, m.match.peer_keyframe);
