@@ -129,8 +129,8 @@ verify:
   min_eigenvalue: 0.9       # per inlier: rejects degenerate (tunnel-axis) alignments
   agree_translation_m: 0.5  # two independent candidates must agree this well
   agree_rotation_deg: 2
-  bend_m_per_m: 0           # drifted maps bend: agreement widens this much a metre between the fits' sites
-  bend_deg_per_m: 0
+  bend_m_per_m: 0.02        # drifted maps bend: agreement widens this much a metre between the fits' sites
+  bend_deg_per_m: 0         # ... the rotation does not (verify.hpp: measured)
   max_bend_m: 0.5           # ... capped
   max_bend_deg: 2
   independent_m: 5

@@ -600,6 +600,43 @@ TEST(Verify, DriftedLocalFitsAgreeAndTheBendIsReported) {
   EXPECT_FALSE(agree_bent(a.T_own_peer, a.peer_position, near.T_own_peer, near.peer_position, c));
 }
 
+TEST(Verify, DriftedLocalFitsFarApartAgreeByDefault) {
+  const VerifyConfig c;
+  // Two right local fits of drifted maps 35 m apart (peer map), as on the simulator's 0.5 %
+  // drift: the maps turned 1.2 deg between the sites, so the lead's T12 puts the other
+  // site's data 0.73 m from where that site's own fit does. One map, bent: one group.
+  Hypothesis a = hyp(0, 0, 5.0), b = hyp(1, 35, 5.0);
+  Pose turn = Pose::Identity();
+  turn.linear() = Rz(1.2 * M_PI / 180.0);
+  turn.translation() = a.peer_position - turn.linear() * a.peer_position;
+  b.T_own_peer = a.T_own_peer * turn;
+  EXPECT_GT((a.T_own_peer * b.peer_position - b.T_own_peer * b.peer_position).norm(), c.agree_translation_m);
+  EXPECT_TRUE(agree_bent(a.T_own_peer, a.peer_position, b.T_own_peer, b.peer_position, c));
+  const auto hs = checked({a, b}, c);
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::accepted);
+  EXPECT_EQ(d.groups, 1);
+  EXPECT_NEAR(d.bend.translation_m, 0.733, 0.005);
+  EXPECT_NEAR(d.bend.over_m, 35.0, 1e-9);
+  // The rotation bound does not widen: a fit turned 2.5 deg from the lead, 10 m away, is
+  // another transform, though its data lands within the translation's allowance (0.44 m).
+  Hypothesis turned = hyp(1, 10, 5.0);
+  Pose more = Pose::Identity();
+  more.linear() = Rz(2.5 * M_PI / 180.0);
+  more.translation() = turned.peer_position - more.linear() * turned.peer_position;
+  turned.T_own_peer = a.T_own_peer * more;
+  EXPECT_LT((a.T_own_peer * a.peer_position - turned.T_own_peer * a.peer_position).norm(),
+            c.agree_translation_m + c.bend_m_per_m * 10.0);
+  EXPECT_FALSE(agree_bent(a.T_own_peer, a.peer_position, turned.T_own_peer, turned.peer_position, c));
+  EXPECT_EQ(decide(checked({a, turned}, c), c).outcome, Outcome::ambiguous);
+  // Near sites get little allowance: 0.7 m apart at sites 5 m apart is no bend.
+  Hypothesis near = hyp(1, 5, 5.7);
+  EXPECT_FALSE(agree_bent(a.T_own_peer, a.peer_position, near.T_own_peer, near.peer_position, c));
+  // A slide along a tunnel (3 m) is no bend, however far apart.
+  Hypothesis slid = hyp(1, 35, 8.0);
+  EXPECT_EQ(decide(checked({a, slid}, c), c).outcome, Outcome::ambiguous);
+}
+
 KeyframeDescriptor kf(int id, double x, std::vector<float> q) {
   KeyframeDescriptor k;
   k.keyframe = id;

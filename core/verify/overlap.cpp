@@ -49,8 +49,8 @@ const Eigen::Vector3f& normal(const Cells& cells, float inv, Surfel& sf) {
   return sf.n;
 }
 
-// The thickness (m^2) of the cloud in `cells` at its point p: its neighbourhood's variance along the
-// normal, as an own surfel's; negative where the neighbourhood is no plane.
+// The thickness (m^2) of the cloud in `cells` at its point p: its neighbourhood's variance
+// along the normal, as an own surfel's; negative where the neighbourhood is no plane.
 float thickness2_at(const Cells& cells, float inv, const Eigen::Vector3f& p) {
   const auto it = cells.find(voxel_key(p, inv));
   if (it == cells.end()) return -1.0f;
@@ -96,7 +96,7 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
   struct Patch { double sum = 0.0, sum2 = 0.0; int n = 0; };
   std::unordered_map<uint64_t, Patch> patches;
   double thickness2 = 0.0;
-  std::vector<size_t> on_plane;  // peer points measured against an own plane
+  std::vector<size_t> measured;  // peer points measured against an own plane
   for (size_t i = 0; i < peer.size(); ++i) {
     const Eigen::Vector3f& p0 = peer[i];
     const Eigen::Vector3f p = R * p0 + t;
@@ -121,7 +121,7 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
     const float side = n.dot(impl_->center - nearest->p) < 0.0f ? -1.0f : 1.0f;
     const double d = side * n.dot(p - nearest->p);
     thickness2 += nearest->thickness2;
-    on_plane.push_back(i);
+    measured.push_back(i);
     Patch& pa = patches[voxel_key(nearest->p, patch_inv)];
     pa.sum += d, pa.sum2 += d * d, ++pa.n;
   }
@@ -137,15 +137,15 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
   }
   st.surface_rms_m = on_planes ? std::sqrt(ss / static_cast<double>(on_planes)) : 0.0;
   st.surface_noise_m = on_planes ? std::sqrt(thickness2 / static_cast<double>(on_planes)) : 0.0;
-  if (!on_plane.empty()) {
+  if (!measured.empty()) {
     Cells peer_cells;
     peer_cells.reserve(peer.size());
     for (const auto& p : peer) peer_cells[voxel_key(p, impl_->inv)].push_back({p});
-    const size_t stride = (on_plane.size() + kPeerThicknessSamples - 1) / kPeerThicknessSamples;
+    const size_t stride = (measured.size() + kPeerThicknessSamples - 1) / kPeerThicknessSamples;
     double peer2 = 0.0;
     size_t sampled = 0;
-    for (size_t k = 0; k < on_plane.size(); k += stride) {
-      const float t2 = thickness2_at(peer_cells, impl_->inv, peer[on_plane[k]]);
+    for (size_t k = 0; k < measured.size(); k += stride) {
+      const float t2 = thickness2_at(peer_cells, impl_->inv, peer[measured[k]]);
       if (t2 < 0.0f) continue;
       peer2 += t2, ++sampled;
     }

@@ -43,13 +43,15 @@ struct VerifyConfig {
   double agree_rotation_deg = 2.0;
   // Maps drift: two right local fits D m apart (peer map) differ by the bend between their
   // sites, which grows with D. Two hypotheses agree within the bounds above plus this much
-  // a metre of D, capped (agree_bent()). The simulator's 1 % drift turns the heading
-  // ~0.3 deg/sqrt(m) of path; the caps stay well inside what tells a wrong place: a slide
-  // along a tunnel (3-8 m on balm at 16 beams) or a turn of a look-alike junction (90 deg).
-  // Off by default: on the simulator's 1 % drift (seed 7, case 21705) a merge at 3.2 deg
-  // from the local truth was published with them on, and it was not measured whether the
-  // strict bounds refuse it; the bend is reported either way (Decision::bend).
-  double bend_m_per_m = 0.0;
+  // a metre of D, capped (agree_bent()); the caps stay well inside what tells a wrong
+  // place: a slide along a tunnel (3-8 m on balm at 16 beams) or a turn of a look-alike
+  // junction (90 deg). The translation widens: a rotation within agree_rotation_deg moves
+  // data D m away by up to D times it. Measured on the simulator's drift (0.5 % and 1 %),
+  // right local fits (within 0.25 m / 0.6 deg of the local truth) 20-50 m apart differed
+  // by 0.65-0.91 m at the farther site, at most 1.7 deg. The rotation does not widen
+  // (bend_deg_per_m 0): the fits that only a wider rotation bound joined to a lead were
+  // themselves 2.8-3.0 deg off their local truth, not a bend but poor fits.
+  double bend_m_per_m = 0.02;
   double bend_deg_per_m = 0.0;
   double max_bend_m = 0.5;
   double max_bend_deg = 2.0;
