@@ -262,12 +262,12 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
     char buf[440];
     std::snprintf(buf, sizeof buf,
                   "%s own %d peer %d d_q %.3f yaw %.1f: T_e %.2f m R_e %.2f deg, rmse %.3f inl %.2f surf %.3f noise %.3f "
-                  "eig %.2f path %zu/%zu pts %zu/%zu la %.2f %s%s",
+                  "peer %.3f bend %.3f eig %.2f path %zu/%zu pts %zu/%zu la %.2f %s%s",
                   h.confirmation ? "confirm" : "cand", h.own_keyframe, h.peer_keyframe, h.descriptor_distance,
                   h.yaw_deg, sites.empty() ? translation_error(truth, h.T_own_peer) : error_at(truth, h.T_own_peer, sites),
                   rotation_error_deg(truth, h.T_own_peer),
                   h.quality.rmse_m, h.quality.common_inlier_ratio, h.quality.surface_rms_m, h.quality.surface_noise_m,
-                  h.quality.min_eigenvalue, h.quality.path_collisions, h.quality.path_samples, h.own_points,
+                  h.quality.peer_noise_m, h.quality.surface_bend_m, h.quality.min_eigenvalue, h.quality.path_collisions, h.quality.path_samples, h.own_points,
                   h.peer_points, h.look_alike.applied ? h.look_alike.value : -1.0,
                   h.passes() ? "pass" : failed_checks(h.verdict).c_str(), role);
     c.hypotheses.push_back(buf);
@@ -541,6 +541,14 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
         std::snprintf(buf, sizeof buf, ", local %.2f m / %.2f deg%s", (local * at - h.T_own_peer * at).norm(),
                       rotation_error_deg(local, h.T_own_peer), static_cast<int>(k) == m.decision.accepted ? " ACCEPTED" : "");
         cr.hypotheses[k] += buf;
+        if (m.decision.best >= 0 && static_cast<int>(k) != m.decision.best && h.passes()) {  // the bend to the lead
+          const Hypothesis& l = m.hypotheses[m.decision.best];
+          std::snprintf(buf, sizeof buf, ", to lead %.1f m apart: %.2f m / %.2f deg", (at - l.peer_position).norm(),
+                        std::max((l.T_own_peer * at - h.T_own_peer * at).norm(),
+                                 (l.T_own_peer * l.peer_position - h.T_own_peer * l.peer_position).norm()),
+                        rotation_error_deg(l.T_own_peer, h.T_own_peer));
+          cr.hypotheses[k] += buf;
+        }
       }
     if (m.status == MergeStatus::Merged && c.drift > 0) {
       const Pose local = local_truth(s, 0, m.match.own_keyframe, 1, m.match.peer_keyframe);

@@ -27,10 +27,13 @@ struct VerifyConfig {
   // right 0.008-0.015 m, look-alikes 0.088-0.111 m; balm right 0.028-0.036 m,
   // its corridor seen backwards (180 deg off) 0.058-0.062 m.
   double max_surface_rms_m = 0.05;
-  // ... or this many times the own surface's thickness there (Quality::surface_noise_m),
-  // when that is more: a right fit lies as far from a thick (drift-blurred) surface as the
-  // surface is thick, and the peer's is as thick again (sqrt 2). Measured on the
-  // simulator's 0.5 % drift: right fits 0.055-0.082 m, refused by 0.05 alone.
+  // ... or this many times the thicker of the two surfaces there (Quality::surface_noise_m,
+  // Quality::peer_noise_m), when that is more: a right fit lies as far from a thick
+  // (drift-blurred) surface as the surface is thick, and the other is taken as thick again
+  // (sqrt 2). Both maps drift, and the peer's is often the thicker where it drove further:
+  // measured on the simulator's 0.5 % drift, right fits 0.059-0.082 m from own surfaces
+  // 0.030-0.043 m thick had peer surfaces 0.043-0.055 m thick; wrong places lay 0.087-0.14 m
+  // from surfaces at most 0.052 m thick, either side.
   double surface_noise_factor = 1.6;
   // Per inlier: a straight tunnel leaves its axis free. Measured: right fits 0.96-2.0 on
   // balm, 1.39-37 in the simulated mine; a synthetic straight corridor 0.56, look-alike
@@ -40,13 +43,15 @@ struct VerifyConfig {
   double agree_rotation_deg = 2.0;
   // Maps drift: two right local fits D m apart (peer map) differ by the bend between their
   // sites, which grows with D. Two hypotheses agree within the bounds above plus this much
-  // a metre of D, capped (agree_bent()). The simulator's 1 % drift turns the heading
-  // ~0.3 deg/sqrt(m) of path; the caps stay well inside what tells a wrong place: a slide
-  // along a tunnel (3-8 m on balm at 16 beams) or a turn of a look-alike junction (90 deg).
-  // Off by default: on the simulator's 1 % drift (seed 7, case 21705) a merge at 3.2 deg
-  // from the local truth was published with them on, and it was not measured whether the
-  // strict bounds refuse it; the bend is reported either way (Decision::bend).
-  double bend_m_per_m = 0.0;
+  // a metre of D, capped (agree_bent()); the caps stay well inside what tells a wrong
+  // place: a slide along a tunnel (3-8 m on balm at 16 beams) or a turn of a look-alike
+  // junction (90 deg). The translation widens: a rotation within agree_rotation_deg moves
+  // data D m away by up to D times it. Measured on the simulator's drift (0.5 % and 1 %),
+  // right local fits (within 0.25 m / 0.6 deg of the local truth) 20-50 m apart differed
+  // by 0.65-0.91 m at the farther site, at most 1.7 deg. The rotation does not widen
+  // (bend_deg_per_m 0): the fits that only a wider rotation bound joined to a lead were
+  // themselves 2.8-3.0 deg off their local truth, not a bend but poor fits.
+  double bend_m_per_m = 0.02;
   double bend_deg_per_m = 0.0;
   double max_bend_m = 0.5;
   double max_bend_deg = 2.0;
@@ -128,6 +133,7 @@ struct Quality {
   double min_eigenvalue = 0.0;      // GICP Hessian's smallest eigenvalue per inlier
   double surface_rms_m = 0.0;       // inliers' distance to the own surface (see overlap.hpp)
   double surface_noise_m = 0.0;     // the own surface's thickness there (see overlap.hpp)
+  double peer_noise_m = 0.0;        // the peer surface's thickness there (see overlap.hpp)
   double surface_bend_m = 0.0;      // the patches' offsets: the bend within the sphere (overlap.hpp)
   size_t path_samples = 0;          // the peer's path under T12 (see free_space.hpp)
   size_t path_collisions = 0;       // of its samples, those that run into own surfaces
@@ -208,7 +214,7 @@ struct Hypothesis {
 };
 
 // The surface check's limit for one fit: max_surface_rms_m, or surface_noise_factor times
-// the own surface's thickness where the fit was measured, whichever is more.
+// the thicker of the own and the peer surfaces where the fit was measured, whichever is more.
 double surface_rms_limit(const Quality& q, const VerifyConfig& config);
 
 // Evaluates every check of h's quality (sets h.verdict).
