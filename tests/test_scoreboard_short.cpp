@@ -67,12 +67,12 @@ INSTANTIATE_TEST_SUITE_P(Groups, ScoreboardBalm,
                          });
 
 // Issue 13: drift 0.5 % at least 18/20, 1 % at least 15/20 (error within the drift at the
-// matched keyframes), gallery 15/20 within 0.10 m / 0.5 deg. Today: 1 of 3, 1 of 3, 0 of 3.
+// matched keyframes), gallery 15/20 within 0.10 m / 0.5 deg. Today: 3 of 3, 1 of 3, 0 of 3.
 TEST(ScoreboardSim, Drift05Percent) {
   const auto backend = make_descriptor_backend({});
   expect_group(run_sim_pairs("drift-0.5%", pair_config(0.005, sim::PathMode::Overlap, 120), {kSeed, kSeed + 1, kSeed + 2},
                              0.20, 1.0, *backend, {}, true),
-               1, 0.90);
+               2, 0.90);
 }
 
 TEST(ScoreboardSim, Drift1Percent) {
