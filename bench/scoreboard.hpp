@@ -471,17 +471,6 @@ inline RobotMap sim_robot(const sim::SimOutput& s, size_t r, const DescriptorBac
   return build_robot_map([&](size_t k) { return robot.scans[k].points; }, poses, sensor, backend, {});
 }
 
-// Whether robot a's first na keyframes and robot b's first nb share a place: a keyframe
-// pair whose spheres of radius r share at least half their volume (exact positions).
-inline bool truly_overlap(const sim::SimOutput& s, size_t a, size_t na, size_t b, size_t nb, double r) {
-  const double d = kHalfVolumeFraction * r;
-  for (size_t i = 0; i < std::min(na, s.robots[a].poses_gt.size()); ++i)
-    for (size_t j = 0; j < std::min(nb, s.robots[b].poses_gt.size()); ++j)
-      if ((s.robots[a].T_world_sensor(i).translation() - s.robots[b].T_world_sensor(j).translation()).norm() <= d)
-        return true;
-  return false;
-}
-
 // The nearest distance between robot a's first na keyframes and robot b's first nb (exact positions).
 inline double nearest_between(const sim::SimOutput& s, size_t a, size_t na, size_t b, size_t nb) {
   double best = INFINITY;
@@ -490,6 +479,10 @@ inline double nearest_between(const sim::SimOutput& s, size_t a, size_t na, size
       best = std::min(best, (s.robots[a].T_world_sensor(i).translation() - s.robots[b].T_world_sensor(j).translation()).norm());
   return best;
 }
+
+// Whether two keyframe sets that come this near share a place: a keyframe pair whose
+// spheres of radius r share at least half their volume.
+inline bool truly_overlap(double nearest_m, double r) { return nearest_m <= kHalfVolumeFraction * r; }
 
 // The map-to-map transform that the drifted maps really have at own keyframe i and peer
 // keyframe j: own drifted <- own exact <- world <- peer exact <- peer drifted.
@@ -585,8 +578,9 @@ inline void sweep_prefixes(GroupResult& g, const sim::SimOutput& s, const std::v
           CaseResult c;
           c.label = tag + " robot" + std::to_string(own + 1) + "[0," + std::to_string(prefixes[i]) + ") <- robot" +
                     std::to_string(peer + 1) + "[0," + std::to_string(prefixes[j]) + ")";
-          c.overlaps = truly_overlap(s, own, prefixes[i], peer, prefixes[j], config.sphere.r);
-          c.place_m = place_radius(nearest_between(s, own, prefixes[i], peer, prefixes[j]));
+          const double nearest = nearest_between(s, own, prefixes[i], peer, prefixes[j]);
+          c.overlaps = truly_overlap(nearest, config.sphere.r);
+          c.place_m = place_radius(nearest);
           judge(c, merge_robot_maps(maps[own][i], maps[peer][j], backend, config), truth, g.tol_t, g.tol_r);
           g.cases.push_back(c);
           if (verbose && (c.status == MergeStatus::Merged || c.overlaps)) print_case(g, c);
