@@ -20,7 +20,9 @@ run() {  # run SHM(true|false) -> prints "<samples echoed> <large datagrams>"
   local tpid=$!
   sleep 1
   local flag; [ "$shm" = true ] && flag=1 || flag=0
-  ( sleep 12 ) | "$PEER" fastdds "$D" "$flag" robot-u 300 20 > /dev/null &
+  # The peer publishes until its stdin closes (12 s, 40 batches) and the echo stops at 20:
+  # a reader that discovers the writer late (a loaded machine: seconds) still sees 20.
+  ( sleep 12 ) | "$PEER" fastdds "$D" "$flag" robot-u 300 0 > /dev/null &
   local ppid=$!
   timeout 20 "$FRAME" echo descriptors --config "$dir/echo.yaml" --count 20 --timeout 15 > "$dir/echo-$shm.jsonl" 2>/dev/null
   kill "$ppid" 2>/dev/null; wait "$ppid" 2>/dev/null
