@@ -112,3 +112,44 @@ TEST(VoxelMap, PreparedInsertEqualsInsertAndChecksTheVoxelSize) {
 
 }  // namespace
 }  // namespace frame
+
+namespace frame {
+namespace {
+
+// The merge cuts its spheres with downsampled_sphere(): it must give exactly what cutting
+// the sphere and downsampling it gives, the same points in the same order (the fits
+// downstream depend on the order), also for voxels finer than the map's and spheres
+// reaching past the map. Non-finite points are dropped by either path of voxel_downsample.
+TEST(VoxelMap, DownsampledSphereEqualsDownsamplingTheSphere) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-40.0f, 40.0f);
+  Cloud pts(150000);
+  for (auto& p : pts) p = Eigen::Vector3f(u(rng), u(rng), 0.2f * u(rng));
+  VoxelMap m(0.1);
+  m.insert(pts);
+  for (const Eigen::Vector3d& c : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(31.5, -22.25, 2.0)})
+    for (const double r : {10.0, 25.0})
+      for (const double voxel : {0.05, 0.25, 0.5 / std::sqrt(2.0)}) {
+        const Cloud expected = voxel_downsample(m.sphere(c, r), voxel);
+        const Cloud got = m.downsampled_sphere(c, r, voxel);
+        ASSERT_GT(expected.size(), 100u);
+        ASSERT_EQ(got.size(), expected.size()) << "r=" << r << " voxel=" << voxel;
+        for (size_t i = 0; i < got.size(); ++i) ASSERT_EQ(got[i], expected[i]) << i;
+      }
+  // voxel 0: the sphere itself.
+  EXPECT_EQ(m.downsampled_sphere(Eigen::Vector3d::Zero(), 5.0, 0.0), m.sphere(Eigen::Vector3d::Zero(), 5.0));
+
+  // voxel_downsample (keys computed a block at a time) and the loaders' prepared insertion
+  // build the same grid, point for point and in the same order.
+  Cloud with_nan = pts;
+  with_nan.insert(with_nan.begin() + 5000, Eigen::Vector3f(std::numeric_limits<float>::quiet_NaN(), 1.0f, 1.0f));
+  with_nan.push_back(Eigen::Vector3f(1.0f, std::numeric_limits<float>::infinity(), 1.0f));
+  VoxelMap prepared(0.3);
+  prepared.insert(prepared.prepare(with_nan, Pose::Identity()));
+  const Cloud a = prepared.points(), b = voxel_downsample(with_nan, 0.3);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) ASSERT_EQ(a[i], b[i]) << i;
+}
+
+}  // namespace
+}  // namespace frame

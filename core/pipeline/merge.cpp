@@ -43,7 +43,7 @@ struct OwnSphere {
 OwnSphere cut_own_sphere(const RobotMap& own, const Eigen::Vector3d& centre, const MergeConfig& config) {
   OwnSphere s;
   s.centre = centre;
-  s.points = voxel_downsample(own.map.sphere(centre, config.sphere.r), config.sphere.voxel_m);
+  s.points = own.map.downsampled_sphere(centre, config.sphere.r, config.sphere.voxel_m);
   s.gicp = prepare_gicp_cloud(s.points, config.gicp);
   s.overlap = std::make_unique<OverlapChecker>(s.points, centre, config.sphere.r, config.verify.inlier_m);
   return s;
@@ -415,14 +415,18 @@ Refinement refine_accepted(Session& s, const Hypothesis& h) {
   if (own_kf == s.own.keyframes.end() || peer_kf == s.peer.end()) return out;
   const auto peer_points = s.fetch(h.peer_keyframe, sc.refine_r);
   if (!peer_points) return out;
+  // Each side cut and downsampled once, to the finest size; the coarser sizes come from
+  // that cloud (a tenth of the raw points), and no cloud is copied for a fit.
   const double finest = *std::min_element(ladder.begin(), ladder.end());
-  const Cloud own_fine = voxel_downsample(s.own.map.sphere(own_kf->T_map_sensor.translation(), sc.refine_r), finest);
+  const Cloud own_fine = s.own.map.downsampled_sphere(own_kf->T_map_sensor.translation(), sc.refine_r, finest);
   const Cloud peer_fine = voxel_downsample(*peer_points, finest);
   const Eigen::Vector3d at = peer_kf->T_map_sensor.translation();
 
   auto fit_at = [&](double voxel, const Pose& start) -> std::optional<Pose> {
-    const Cloud src = voxel == finest ? peer_fine : voxel_downsample(peer_fine, voxel);
-    const Cloud dst = voxel == finest ? own_fine : voxel_downsample(own_fine, voxel);
+    Cloud src_coarse, dst_coarse;
+    if (voxel != finest) src_coarse = voxel_downsample(peer_fine, voxel), dst_coarse = voxel_downsample(own_fine, voxel);
+    const Cloud& src = voxel == finest ? peer_fine : src_coarse;
+    const Cloud& dst = voxel == finest ? own_fine : dst_coarse;
     if (src.size() < kMinSpherePoints || dst.size() < kMinSpherePoints) return std::nullopt;
     GicpConfig gc = s.config.gicp;
     gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * voxel);

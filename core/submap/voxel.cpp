@@ -73,23 +73,42 @@ VoxelMap::Prepared VoxelMap::prepare(const Cloud& scan, const Pose& T_map_sensor
   return out;
 }
 
-void VoxelMap::insert(const Cloud& points_map) { insert(prepare(points_map, Pose::Identity())); }
+void VoxelMap::insert(const Cloud& points_map) { insert_points(points_map.data(), points_map.size()); }
 
 void VoxelMap::insert(const Cloud& scan, const Pose& T_map_sensor) { insert(prepare(scan, T_map_sensor)); }
 
 void VoxelMap::insert(const Prepared& scan) {
-  constexpr float inv_chunk = 1.0f / kChunkM;
-  const Cloud& pts = scan.points;
-  const std::vector<uint64_t>& keys = scan.keys;
-  if (keys.size() != pts.size()) throw std::invalid_argument("VoxelMap::insert: keys and points differ in size");
+  if (scan.keys.size() != scan.points.size()) throw std::invalid_argument("VoxelMap::insert: keys and points differ in size");
   if (scan.inv_voxel != inv_voxel_) throw std::invalid_argument("VoxelMap::insert: scan prepared for another voxel size");
+  insert_keyed(scan.points.data(), scan.keys.data(), scan.points.size());
+}
+
+void VoxelMap::insert_points(const Eigen::Vector3f* points, size_t n) {
+  // Keys a block at a time: the look-ahead of insert_keyed() needs them before the points
+  // are added, and a block stays in L1 where a key array of the whole cloud would not.
+  constexpr size_t kBlock = 1024;
+  Eigen::Vector3f block_points[kBlock];
+  uint64_t block_keys[kBlock];
+  size_t m = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3f& p = points[i];
+    if (!p.allFinite()) continue;
+    block_points[m] = p;
+    block_keys[m] = voxel_key(p, inv_voxel_);
+    if (++m == kBlock) insert_keyed(block_points, block_keys, m), m = 0;
+  }
+  if (m > 0) insert_keyed(block_points, block_keys, m);
+}
+
+void VoxelMap::insert_keyed(const Eigen::Vector3f* pts, const uint64_t* keys, size_t n) {
+  constexpr float inv_chunk = 1.0f / kChunkM;
   grow(size_ + 1);
   // Consecutive points of a scan mostly fall in the same chunk: its lookup is cached.
   uint64_t last_chunk_key = 0;
   uint32_t last_chunk = kEmpty;
-  for (size_t i = 0; i < pts.size(); ++i) {
-    if (i + kPrefetch < keys.size()) __builtin_prefetch(&table_[hash_slot(keys[i + kPrefetch], table_.size())]);
-    if (i + kPrefetch / 2 < keys.size()) {
+  for (size_t i = 0; i < n; ++i) {
+    if (i + kPrefetch < n) __builtin_prefetch(&table_[hash_slot(keys[i + kPrefetch], table_.size())]);
+    if (i + kPrefetch / 2 < n) {
       const Entry& ahead = table_[hash_slot(keys[i + kPrefetch / 2], table_.size())];
       if (ahead.chunk != kEmpty) __builtin_prefetch(chunks_[ahead.chunk].cells.data() + ahead.cell);
     }
@@ -123,7 +142,8 @@ Cloud VoxelMap::points() const {
   return out;
 }
 
-Cloud VoxelMap::sphere(const Eigen::Vector3d& center, double r) const {
+template <class Visit>
+void VoxelMap::for_each_in_sphere(const Eigen::Vector3d& center, double r, Visit&& visit) const {
   const Eigen::Vector3f c = center.cast<float>();
   const float r2 = static_cast<float>(r * r);
   // A centroid lies in its voxel, which may poke one voxel out of its chunk's cube.
@@ -131,7 +151,7 @@ Cloud VoxelMap::sphere(const Eigen::Vector3d& center, double r) const {
   const int n = static_cast<int>(std::ceil(reach / kChunkM)) + 1;
   constexpr float inv_chunk = 1.0f / kChunkM;
   const Eigen::Vector3f base = (c * inv_chunk).array().floor().matrix() * kChunkM;
-  Cloud out;
+  Cloud in_chunk;  // reused: one chunk's points at a time
   for (int dx = -n; dx <= n; ++dx)
     for (int dy = -n; dy <= n; ++dy)
       for (int dz = -n; dz <= n; ++dz) {
@@ -141,12 +161,26 @@ Cloud VoxelMap::sphere(const Eigen::Vector3d& center, double r) const {
         if (d.norm() > reach) continue;
         const auto chunk = chunk_ids_.find(voxel_key(lo + Eigen::Vector3f::Constant(0.5f * kChunkM), inv_chunk));
         if (chunk == chunk_ids_.end()) continue;
+        in_chunk.clear();
         for (const Cell& cell : chunks_[chunk->second].cells) {
           const Eigen::Vector3f p = cell.sum / static_cast<float>(cell.n);
-          if ((p - c).squaredNorm() <= r2) out.push_back(p);
+          if ((p - c).squaredNorm() <= r2) in_chunk.push_back(p);
         }
+        if (!in_chunk.empty()) visit(in_chunk.data(), in_chunk.size());
       }
+}
+
+Cloud VoxelMap::sphere(const Eigen::Vector3d& center, double r) const {
+  Cloud out;
+  for_each_in_sphere(center, r, [&](const Eigen::Vector3f* p, size_t n) { out.insert(out.end(), p, p + n); });
   return out;
+}
+
+Cloud VoxelMap::downsampled_sphere(const Eigen::Vector3d& center, double r, double voxel_m) const {
+  if (voxel_m <= 0.0) return sphere(center, r);
+  VoxelMap grid(voxel_m);
+  for_each_in_sphere(center, r, [&](const Eigen::Vector3f* p, size_t n) { grid.insert_points(p, n); });
+  return grid.points();
 }
 
 bool VoxelMap::occupied_near(const Eigen::Vector3f& p, float radius) const {

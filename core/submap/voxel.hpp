@@ -26,7 +26,8 @@ inline uint64_t voxel_key(const Eigen::Vector3f& p, float inv_voxel) {
          static_cast<uint64_t>(iz & 0x1FFFFF);
 }
 
-// One point a voxel: the centroid of the points that fell in it.
+// One point a voxel: the centroid of the points that fell in it. The order of the output
+// depends only on the input's order (downstream fits are reproducible to the last digit).
 Cloud voxel_downsample(const Cloud& points, double voxel_m);
 
 // A robot's map: keyframe scans accumulated into a voxel map (centroid a voxel).
@@ -56,6 +57,10 @@ class VoxelMap {
   Cloud points() const;
   // The paper's sphere S: every map point within r of center.
   Cloud sphere(const Eigen::Vector3d& center, double r) const;
+  // voxel_downsample(sphere(center, r), voxel_m), the same points in the same order,
+  // without holding the sphere: the merge's 25 m spheres are 300-450k map points, and
+  // their copies cost more than the downsampling itself.
+  Cloud downsampled_sphere(const Eigen::Vector3d& center, double r, double voxel_m) const;
   // Whether a map point lies within `radius` of p (radius up to a few voxels: it visits
   // the voxels of the cube around p).
   bool occupied_near(const Eigen::Vector3f& p, float radius) const;
@@ -79,6 +84,14 @@ class VoxelMap {
   std::vector<Entry> table_;                          // voxel key -> chunk, cell
   std::vector<Chunk> chunks_;                         // by chunk id
   std::unordered_map<uint64_t, uint32_t> chunk_ids_;  // chunk key -> chunk id
+  // Calls visit(points, n) on the points of the sphere, chunk by chunk, in sphere()'s order.
+  template <class Visit>
+  void for_each_in_sphere(const Eigen::Vector3d& center, double r, Visit&& visit) const;
+  // Adds n map-frame points (non-finite ones skipped), keys computed on the fly: insert(Cloud)
+  // without a Prepared copy of the points.
+  void insert_points(const Eigen::Vector3f* points, size_t n);
+  // The index update of an insertion: points and their keys at this map's voxel size.
+  void insert_keyed(const Eigen::Vector3f* points, const uint64_t* keys, size_t n);
   size_t slot_of(uint64_t key) const;
   const Cell* find(uint64_t key) const;
   void grow(size_t min_size);
