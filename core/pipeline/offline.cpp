@@ -34,8 +34,10 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
 
   // Scans are loaded and described in parallel a block at a time, then inserted in order:
   // the map and the keyframe list come out the same whatever the thread count. Inserting
-  // into the voxel map is serial (one index); it runs on one thread while the others read
-  // the next block, so loading costs about max(read, insert), not their sum.
+  // into the voxel map is serial (one index); it runs on one thread while the others read,
+  // describe and move the next block, so loading costs about max(those, insert), not
+  // their sum. Until the sensor is known (estimated from the first usable scan when the
+  // sequence gives none) a block is read first and described after.
   struct Block {
     size_t first = 0;
     std::vector<Cloud> scans;
@@ -56,6 +58,23 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
     blk.scans.clear();
     blk.moved.clear();
   };
+  auto read = [&](Block& blk, size_t i) {
+    try {
+      blk.scans[i] = scan_of(blk.first + i);
+      if (opt.scan_filter) blk.scans[i] = opt.scan_filter(blk.scans[i]);
+    } catch (const std::exception& e) {  // InputError: truncated/corrupt; never escapes OpenMP
+      blk.errors[i] = e.what();
+    }
+  };
+  std::vector<double> describe_ms(static_cast<size_t>(std::max(1, threads_or_default(opt.threads))), 0.0);
+  auto describe = [&](Block& blk, size_t i) {
+    if (!blk.errors[i].empty()) return;
+    const auto t = Clock::now();
+    blk.desc[i] = backend.compute(blk.scans[i], poses[blk.first + i], sensor);
+    blk.moved[i] = robot.map.prepare(blk.scans[i], opt.reframe * poses[blk.first + i]);
+    blk.scans[i] = Cloud();  // the block keeps the moved copy only
+    describe_ms[static_cast<size_t>(omp_get_thread_num()) % describe_ms.size()] += ms(Clock::now() - t);
+  };
   const int nt = threads_or_default(opt.threads);
   const size_t block = 16;
   Block done;  // read and described, not inserted yet
@@ -68,38 +87,30 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
     cur.desc.resize(n);
     cur.errors.resize(n);
     const auto t0 = Clock::now();
+    const bool fused = sensor_known;
 #pragma omp parallel num_threads(nt)
     {
 #pragma omp single nowait
       insert_block(done);
 #pragma omp for schedule(dynamic)
       for (size_t i = 0; i < n; ++i) {
-        try {
-          cur.scans[i] = scan_of(b + i);
-          if (opt.scan_filter) cur.scans[i] = opt.scan_filter(cur.scans[i]);
-        } catch (const std::exception& e) {  // InputError: truncated/corrupt; never escapes OpenMP
-          cur.errors[i] = e.what();
-        }
+        read(cur, i);
+        if (fused) describe(cur, i);
       }
     }
-    const auto t1 = Clock::now();
-    if (!sensor_known) {
+    if (!fused) {
       for (size_t i = 0; i < n && !sensor_known; ++i)
         if (cur.errors[i].empty() && cur.scans[i].size() > 1000) { sensor = estimate_sensor(cur.scans[i]); sensor_known = true; }
-    }
 #pragma omp parallel for schedule(dynamic) num_threads(nt)
-    for (size_t i = 0; i < n; ++i)
-      if (cur.errors[i].empty()) {
-        cur.desc[i] = backend.compute(cur.scans[i], poses[b + i], sensor);
-        cur.moved[i] = robot.map.prepare(cur.scans[i], opt.reframe * poses[b + i]);
-      }
-    st.load_ms += ms(t1 - t0);
-    st.descriptors_ms += ms(Clock::now() - t1);
+      for (size_t i = 0; i < n; ++i) describe(cur, i);
+    }
+    st.load_ms += ms(Clock::now() - t0);
     done = std::move(cur);
   }
   const auto t_last = Clock::now();
   insert_block(done);
   st.load_ms += ms(Clock::now() - t_last);
+  for (const double t : describe_ms) st.descriptors_ms += t;
   st.keyframes = robot.keyframes.size();
   if (stats) *stats = st;
   return robot;

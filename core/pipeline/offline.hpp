@@ -25,6 +25,9 @@ struct BuildOptions {
 struct BuildStats {
   size_t keyframes = 0;
   size_t skipped_scans = 0;   // corrupt or truncated scans, reported with a warning
+  // Reading, describing and inserting overlap (build_robot_map()): load_ms is the wall time
+  // of all of it, descriptors_ms the time spent describing and moving scans, summed over
+  // the threads (a part of load_ms's work, not an addition to it).
   double load_ms = 0.0;
   double descriptors_ms = 0.0;
 };
