@@ -67,6 +67,7 @@ void BM_MergeTotalBalm(benchmark::State& state) {
   state.counters["candidates_ms"] = m.timing.candidates_ms;
   state.counters["confirmations_ms"] = m.timing.confirmations_ms;
   state.counters["refinement_ms"] = m.timing.refinement_ms;
+  state.counters["refinement_prepare_ms"] = m.timing.refinement_prepare_ms;
   state.counters["candidates"] = m.candidates_tried;
   state.counters["own_map_pts"] = static_cast<double>(d.a.map.size());
   state.counters["peer_sphere_pts"] = static_cast<double>(m.peer_sphere_points);

@@ -401,7 +401,9 @@ Pose mean_pose(const std::vector<Pose>& poses) {
 // (a tenth of the points). The middle size is fitted from the sphere result and the
 // others from its result: they start where the middle one converged and stop after a
 // few iterations, instead of each walking the whole way from the sphere result.
-Refinement refine_accepted(Session& s, const Hypothesis& h) {
+// prepare_ms: adds the time spent on the clouds (MergeTiming::refinement_prepare_ms).
+Refinement refine_accepted(Session& s, const Hypothesis& h, double& prepare_ms) {
+  const auto t_start = Clock::now();
   Refinement out;
   out.T_own_peer = h.T_own_peer;
   const SphereConfig& sc = s.config.sphere;
@@ -421,16 +423,23 @@ Refinement refine_accepted(Session& s, const Hypothesis& h) {
   const Cloud own_fine = s.own.map.downsampled_sphere(own_kf->T_map_sensor.translation(), sc.refine_r, finest);
   const Cloud peer_fine = voxel_downsample(*peer_points, finest);
   const Eigen::Vector3d at = peer_kf->T_map_sensor.translation();
+  prepare_ms += ms_since(t_start);
 
   auto fit_at = [&](double voxel, const Pose& start) -> std::optional<Pose> {
+    const auto t_prepare = Clock::now();
     Cloud src_coarse, dst_coarse;
     if (voxel != finest) src_coarse = voxel_downsample(peer_fine, voxel), dst_coarse = voxel_downsample(own_fine, voxel);
     const Cloud& src = voxel == finest ? peer_fine : src_coarse;
     const Cloud& dst = voxel == finest ? own_fine : dst_coarse;
-    if (src.size() < kMinSpherePoints || dst.size() < kMinSpherePoints) return std::nullopt;
+    if (src.size() < kMinSpherePoints || dst.size() < kMinSpherePoints) {
+      prepare_ms += ms_since(t_prepare);
+      return std::nullopt;
+    }
     GicpConfig gc = s.config.gicp;
     gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * voxel);
-    const Pose T = align_gicp(dst, src, start, gc).T_target_source;
+    const GicpCloudPtr target = prepare_gicp_cloud(dst, gc), source = prepare_gicp_cloud(src, gc);
+    prepare_ms += ms_since(t_prepare);
+    const Pose T = align_gicp(*target, *source, start, gc).T_target_source;
     ++out.fits;
     if (agree(T, h.T_own_peer, at, s.config.verify)) return T;
     spdlog::debug("refinement at {:.2f} m moved T12 beyond the agreement bounds: not used", voxel);
@@ -547,7 +556,8 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   }
   if (s.cancel_requested()) return cancelled_outcome(d);
   const auto t_refine = Clock::now();
-  if (d.merged()) out.refinement = refine_accepted(s, s.hypotheses[d.accepted]);  // larger spheres, never decides
+  if (d.merged())  // larger spheres, never decides
+    out.refinement = refine_accepted(s, s.hypotheses[d.accepted], out.timing.refinement_prepare_ms);
   out.timing.refinement_ms = ms_since(t_refine);
   out.T_own_peer = out.refinement.T_own_peer;
   out.submap_bytes = s.submap_bytes;
