@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <iostream>
+#include <limits>
 #include <random>
 #include <string>
 
@@ -111,6 +112,115 @@ TEST(RegistrationGicp, PlaneCovarianceHasEpsAlongTheNormal) {
   EXPECT_NEAR(C(1, 1), 1.0, 1e-5);
   // Too few neighbours: no shape, identity.
   EXPECT_TRUE(frame::regularized_covariance(plane, idx.data(), 3, 1e-3).isIdentity());
+}
+
+// A symmetric positive semi-definite matrix U diag(values) U^T with a random rotation U.
+Eigen::Matrix3d random_covariance(const Eigen::Vector3d& values, std::mt19937& rng) {
+  std::normal_distribution<double> g(0.0, 1.0);
+  const Eigen::Matrix3d U = Eigen::Quaterniond(g(rng), g(rng), g(rng), g(rng)).normalized().toRotationMatrix();
+  return U * values.asDiagonal() * U.transpose();
+}
+
+// The closed-form regularisation (the smallest eigenvector alone) against the full
+// eigen-decomposition, on covariances with distinct eigenvalues: planes (a small normal
+// eigenvalue), planes whose two in-plane eigenvalues are equal (the closed form's
+// ill-conditioned end, acos(-1)), elongated and generic shapes, at scales from millimetre
+// to hundred-metre neighbourhoods.
+TEST(RegistrationGicp, ClosedFormRegularisationMatchesTheEigenDecomposition) {
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  double worst = 0.0;
+  for (int i = 0; i < 20000; ++i) {
+    const double scale = std::pow(10.0, -6.0 + 10.0 * u(rng));
+    Eigen::Vector3d values;
+    switch (i % 4) {
+      case 0: values << 1e-4 * u(rng), 0.5 + u(rng), 0.5 + u(rng); break;  // a plane
+      case 1: values << 1e-6 * u(rng), 1.0, 1.0; break;                     // a round plane
+      case 2: values << 0.1 * u(rng), 0.2 + 0.1 * u(rng), 5.0 + u(rng); break;
+      default: values << u(rng), 1.0 + u(rng), 2.0 + u(rng); break;
+    }
+    const Eigen::Matrix3d C = random_covariance(scale * values, rng);
+    const Eigen::Matrix3f fast = frame::regularize(C, 1e-3);
+    const Eigen::Matrix3f plain = frame::regularize_by_eigendecomposition(C, 1e-3);
+    worst = std::max(worst, static_cast<double>((fast - plain).cwiseAbs().maxCoeff()));
+    ASSERT_LT((fast - plain).cwiseAbs().maxCoeff(), 1e-5f) << "case " << i << " values " << values.transpose();
+    // The normal is an eigenvector of the smallest eigenvalue.
+    const Eigen::Vector3d n = frame::smallest_eigenvector(C);
+    ASSERT_NEAR(n.norm(), 1.0, 1e-12);
+    ASSERT_LT((C * n - scale * values(0) * n).norm(), 1e-9 * scale) << "case " << i;
+  }
+  std::cout << "largest coefficient difference " << worst << "\n";
+}
+
+// Where the smallest eigenvalue is repeated the normal is any vector of its eigenspace, in
+// both computations: the result must still have eigenvalues (eps, 1, 1) and its eps
+// direction must lie in that eigenspace. Collinear and duplicate points (from
+// regularized_covariance), lines, and exact multiples of the identity.
+TEST(RegistrationGicp, ClosedFormRegularisationOfDegenerateCovariances) {
+  auto expect_regularised_along_smallest = [](const Eigen::Matrix3d& C, const char* what) {
+    const Eigen::Matrix3f R = frame::regularize(C, 1e-3);
+    ASSERT_TRUE(R.allFinite()) << what;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> er(R);
+    EXPECT_NEAR(er.eigenvalues()(0), 1e-3f, 1e-6f) << what;
+    EXPECT_NEAR(er.eigenvalues()(1), 1.0f, 1e-6f) << what;
+    EXPECT_NEAR(er.eigenvalues()(2), 1.0f, 1e-6f) << what;
+    const Eigen::Vector3d n = er.eigenvectors().col(0).cast<double>();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> ec(C);
+    const double spread = std::max(ec.eigenvalues()(2), 1e-300);
+    // n^T C n is the smallest eigenvalue for a vector of its eigenspace.
+    EXPECT_LT(n.dot(C * n) - ec.eigenvalues()(0), 1e-6 * spread) << what;
+  };
+  std::mt19937 rng(3);
+  for (int i = 0; i < 200; ++i) {
+    expect_regularised_along_smallest(random_covariance(Eigen::Vector3d(0.0, 0.0, 1.0), rng), "line");
+    expect_regularised_along_smallest(random_covariance(Eigen::Vector3d(1e-7, 1e-7, 2.0), rng), "thick line");
+    expect_regularised_along_smallest(random_covariance(Eigen::Vector3d(0.0, 1.0, 1.0), rng), "flat round plane");
+  }
+  Cloud line, dup;
+  for (int i = 0; i < 20; ++i) line.emplace_back(300.0f + 0.05f * i, -200.0f + 0.02f * i, 10.0f + 0.01f * i);
+  for (int i = 0; i < 20; ++i) dup.emplace_back(312.5f, -201.25f, 7.0f);
+  std::vector<uint32_t> idx(20);
+  for (uint32_t i = 0; i < idx.size(); ++i) idx[i] = i;
+  const Eigen::Matrix3f from_line = frame::regularized_covariance(line, idx.data(), idx.size(), 1e-3);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> el(from_line);
+  EXPECT_NEAR(el.eigenvalues()(0), 1e-3f, 1e-6f);
+  EXPECT_NEAR(el.eigenvalues()(2), 1.0f, 1e-6f);
+  // The line's direction is in the plane of the patch, not its normal.
+  const Eigen::Vector3f along = (line.back() - line.front()).normalized();
+  EXPECT_NEAR(along.dot(from_line * along), 1.0f, 1e-4f);
+  // Duplicate points and an isotropic covariance: no direction is special; both computations
+  // give the same (eps along x).
+  const Eigen::Matrix3f from_dup = frame::regularized_covariance(dup, idx.data(), idx.size(), 1e-3);
+  EXPECT_TRUE(from_dup.allFinite());
+  EXPECT_TRUE(from_dup.isApprox(frame::regularize_by_eigendecomposition(Eigen::Matrix3d::Zero(), 1e-3)));
+  EXPECT_TRUE(frame::regularize(Eigen::Matrix3d::Identity() * 0.3, 1e-3)
+                  .isApprox(frame::regularize_by_eigendecomposition(Eigen::Matrix3d::Identity() * 0.3, 1e-3)));
+  EXPECT_TRUE(frame::regularize(Eigen::Matrix3d::Zero(), 1e-3).isApprox(frame::regularize_by_eigendecomposition(Eigen::Matrix3d::Zero(), 1e-3)));
+  Eigen::Matrix3d nan = Eigen::Matrix3d::Identity();
+  nan(0, 1) = nan(1, 0) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(frame::regularize(nan, 1e-3).allFinite());
+}
+
+// The grid's order of the points (by cell key, then index) from counting sorts equals a
+// comparison sort's, for clouds within the counting sort's cell range and beyond it.
+TEST(RegistrationGicp, GridCellOrderIsTheSortedOrder) {
+  std::mt19937 rng(9);
+  for (const int64_t span : {int64_t{3}, int64_t{40}, int64_t{1} << 18}) {
+    std::uniform_int_distribution<int64_t> c(1, span);
+    const size_t n = 5000;
+    std::vector<std::array<int64_t, 3>> coord(n);
+    std::vector<uint64_t> key(n);
+    for (size_t i = 0; i < n; ++i) {
+      coord[i] = {c(rng), c(rng), c(rng)};
+      key[i] = frame::grid_knn_detail::pack(coord[i][0], coord[i][1], coord[i][2]);
+    }
+    std::vector<std::pair<uint64_t, uint32_t>> sorted(n);
+    for (size_t i = 0; i < n; ++i) sorted[i] = {key[i], static_cast<uint32_t>(i)};
+    std::sort(sorted.begin(), sorted.end());
+    const std::vector<uint32_t> order = frame::grid_knn_detail::order_by_cell(coord, key);
+    ASSERT_EQ(order.size(), n);
+    for (size_t s = 0; s < n; ++s) ASSERT_EQ(order[s], sorted[s].second) << "span " << span << " rank " << s;
+  }
 }
 
 TEST(RegistrationGicp, RecoversAKnownTransformInARoom) {

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 
 namespace frame {
 
@@ -26,11 +27,49 @@ Eigen::Matrix3f regularized_covariance(const Cloud& points, const uint32_t* neig
   return regularize(C, plane_eps);
 }
 
+Eigen::Vector3d smallest_eigenvector(const Eigen::Matrix3d& C_in) {
+  // Scaled to a largest coefficient of 1, as Eigen's direct solver does: the determinant and
+  // the cross products below neither underflow on millimetre neighbourhoods nor overflow.
+  const double scale = C_in.cwiseAbs().maxCoeff();
+  if (!(scale > 0.0) || !std::isfinite(scale)) return Eigen::Vector3d::UnitX();
+  const Eigen::Matrix3d C = C_in / scale;
+  // Eigenvalues of a symmetric 3 x 3 matrix in closed form (the trigonometric solution of
+  // its characteristic cubic): q + 2 p cos(phi + 2 pi k / 3), the smallest at k = 1.
+  const double q = C.trace() / 3.0;
+  const Eigen::Matrix3d D = C - q * Eigen::Matrix3d::Identity();
+  const double p2 = D.squaredNorm() / 6.0;
+  if (!(p2 > kIsotropicP2)) return Eigen::Vector3d::UnitX();  // isotropic: no direction is smallest
+  const double p = std::sqrt(p2);
+  const double r = std::clamp(D.determinant() / (2.0 * p2 * p), -1.0, 1.0);
+  const double lambda = q + 2.0 * p * std::cos(std::acos(r) / 3.0 + 2.0 * M_PI / 3.0);
+  // The eigenvector is orthogonal to every row of C - lambda I: the largest cross product of
+  // two rows is the best conditioned. Rows that are parallel to within rounding (the two
+  // smallest eigenvalues equal to within kParallelRowsSin of the spread: a line) have a cross
+  // product of rounding noise, in any direction; then every vector orthogonal to the rows
+  // is in the eigenspace.
+  const Eigen::Matrix3d A = C - lambda * Eigen::Matrix3d::Identity();
+  const Eigen::Vector3d r0 = A.row(0), r1 = A.row(1), r2 = A.row(2);
+  const Eigen::Vector3d c[3] = {r0.cross(r1), r0.cross(r2), r1.cross(r2)};
+  const double n2[3] = {c[0].squaredNorm(), c[1].squaredNorm(), c[2].squaredNorm()};
+  const int best = n2[0] >= n2[1] ? (n2[0] >= n2[2] ? 0 : 2) : (n2[1] >= n2[2] ? 1 : 2);
+  const double rn[3] = {r0.squaredNorm(), r1.squaredNorm(), r2.squaredNorm()};
+  const int longest = rn[0] >= rn[1] ? (rn[0] >= rn[2] ? 0 : 2) : (rn[1] >= rn[2] ? 1 : 2);
+  if (n2[best] > kParallelRowsSin * kParallelRowsSin * rn[longest] * rn[longest]) return c[best] / std::sqrt(n2[best]);
+  // The rows are parallel to one direction u (A = a u u^T): any vector orthogonal to u.
+  const Eigen::Vector3d u = longest == 0 ? r0 : (longest == 1 ? r1 : r2);
+  if (!(rn[longest] > 0.0)) return Eigen::Vector3d::UnitX();
+  return u.unitOrthogonal();
+}
+
 Eigen::Matrix3f regularize(const Eigen::Matrix3d& C, double plane_eps) {
-  // The closed form is several times faster than the iterative solver and accurate enough:
-  // only the eigenvectors are kept, and the normal's eigenvalue is well separated on a plane.
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-  eig.computeDirect(C);
+  // U diag(eps, 1, 1) U^T = I - (1 - eps) n n^T with n the smallest eigenvector: the other
+  // two eigenvectors are not needed.
+  const Eigen::Vector3d n = smallest_eigenvector(C);
+  return (Eigen::Matrix3d::Identity() - (1.0 - plane_eps) * n * n.transpose()).cast<float>();
+}
+
+Eigen::Matrix3f regularize_by_eigendecomposition(const Eigen::Matrix3d& C, double plane_eps) {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(C);
   const Eigen::Vector3d values(plane_eps, 1.0, 1.0);  // ascending, like Eigen's eigenvalues
   const Eigen::Matrix3d& V = eig.eigenvectors();
   return (V * values.asDiagonal() * V.transpose()).cast<float>();

@@ -41,7 +41,27 @@ inline double moment_cell_voxels(int k) { return std::sqrt(static_cast<double>(s
 Eigen::Matrix3f regularized_covariance(const Cloud& points, const uint32_t* neighbors, size_t n,
                                        double plane_eps);
 
-// A covariance's eigenvalues replaced by (eps, 1, 1), its eigenvectors kept.
+// A covariance's eigenvalues replaced by (eps, 1, 1), its eigenvectors kept, from the
+// smallest eigenvector alone (closed form, no iterative solver).
 Eigen::Matrix3f regularize(const Eigen::Matrix3d& C, double plane_eps);
+
+// The same from a full eigen-decomposition (Eigen's iterative solver): the plain
+// computation regularize() is tested against.
+Eigen::Matrix3f regularize_by_eigendecomposition(const Eigen::Matrix3d& C, double plane_eps);
+
+// The unit eigenvector of a symmetric 3 x 3 matrix's smallest eigenvalue (the normal of a
+// plane's covariance). Where that eigenvalue is repeated, some unit vector of its
+// eigenspace; unit x for a multiple of the identity (and for zero or non-finite input).
+Eigen::Vector3d smallest_eigenvector(const Eigen::Matrix3d& C);
+
+// A covariance whose eigenvalues spread less than this (p^2, the mean squared deviation of
+// its eigenvalues from their mean, relative to its largest coefficient squared) is
+// isotropic: double rounding of an exact multiple of the identity is about 1e-32.
+constexpr double kIsotropicP2 = 1e-24;
+// Two rows of C - lambda I (C scaled to a largest coefficient of 1) whose cross product is
+// below this times the product of their lengths are parallel for smallest_eigenvector():
+// double rounding of the cross product is about 1e-16 of that product, so a direction from
+// it is good to 1e-16 / this = 1e-8 rad.
+constexpr double kParallelRowsSin = 1e-8;
 
 }  // namespace frame

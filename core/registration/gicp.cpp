@@ -1,5 +1,6 @@
 #include "core/registration/gicp.hpp"
 
+#include "core/common/thread_policy.hpp"
 #include "core/registration/covariance.hpp"
 #include "core/registration/kdtree.hpp"
 #include "core/registration/reduction.hpp"
@@ -190,6 +191,11 @@ void fill_statistics(const LinearSystem& sys, size_t source_size, GicpResult& ou
   out.min_eigenvalue = eig.eigenvalues()(0) / n;
 }
 
+// Up to this many threads the two clouds of align_gicp(Cloud, Cloud) are prepared side by
+// side, one thread each; with more, one after the other, each on all of them (OpenMP runs a
+// parallel region nested in another on one thread, so side by side would use only two).
+constexpr int kMaxThreadsForSideBySidePreparation = 3;
+
 constexpr size_t kMinInliers = 6;     // fewer cannot constrain 6 DoF
 constexpr int kMaxLambdaTries = 8;    // LM: rejected steps before giving up
 constexpr double kInitLambda = 1e-4;  // tiny against H (~500 a point): Gauss-Newton first
@@ -265,8 +271,25 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
 
 GicpResult align_gicp(const Cloud& target, const Cloud& source, const Pose& T_init,
                       const GicpConfig& config) {
-  const GicpCloudPtr t = prepare_gicp_cloud(target, config);
-  const GicpCloudPtr s = prepare_gicp_cloud(source, config);
+  GicpCloudPtr t, s;
+  const int threads = threads_or_default(config.threads);
+  if (threads >= 2 && threads <= kMaxThreadsForSideBySidePreparation) {
+    // Each cloud on a thread of its own: preparing one is a serial tree build and grid setup
+    // around a parallel covariance loop, so two side by side keep both threads busy where
+    // one after the other would leave one idle through the serial parts.
+    GicpConfig one = config;
+    one.threads = 1;
+#pragma omp parallel sections num_threads(2)
+    {
+#pragma omp section
+      t = prepare_gicp_cloud(target, one);
+#pragma omp section
+      s = prepare_gicp_cloud(source, one);
+    }
+  } else {
+    t = prepare_gicp_cloud(target, config);
+    s = prepare_gicp_cloud(source, config);
+  }
   return align_gicp(*t, *s, T_init, config);
 }
 

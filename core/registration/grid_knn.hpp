@@ -59,6 +59,38 @@ constexpr float kFaceMargin = 1e-4f;
 constexpr float kBoundSlack = 1.0f + 1e-4f;
 constexpr float kBoundFloor = 1e-10f;  // m^2: duplicates (bound 0) still find themselves
 
+// Counting sorts need a count a cell of an axis: beyond this many cells on an axis (or more
+// than the points, which would make the counts the larger cost) a comparison sort is used.
+constexpr int64_t kMaxCountingSortCells = int64_t{1} << 16;
+
+// Point indices ordered by key, ties by index (the order of a sort of (key, index) pairs).
+// The keys pack the cell coordinates x, y, z from the most significant bits down, so that
+// order is three stable counting sorts of the coordinates, z first: linear in the points,
+// where the comparison sort was a third of the grid's time.
+inline std::vector<uint32_t> order_by_cell(const std::vector<std::array<int64_t, 3>>& coord,
+                                           const std::vector<uint64_t>& key) {
+  const size_t n = coord.size();
+  std::vector<uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  std::array<int64_t, 3> cells{0, 0, 0};  // one past the largest coordinate of each axis
+  for (const auto& c : coord)
+    for (int a = 0; a < 3; ++a) cells[a] = std::max(cells[a], c[a] + 1);
+  const int64_t widest = std::max({cells[0], cells[1], cells[2]});
+  if (widest > kMaxCountingSortCells || widest > static_cast<int64_t>(n)) {
+    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key[a] < key[b] || (key[a] == key[b] && a < b); });
+    return order;
+  }
+  std::vector<uint32_t> next(n), count;
+  for (int a = 2; a >= 0; --a) {
+    count.assign(static_cast<size_t>(cells[a]) + 1, 0u);
+    for (const auto& c : coord) ++count[static_cast<size_t>(c[a]) + 1];
+    for (size_t v = 1; v < count.size(); ++v) count[v] += count[v - 1];
+    for (const uint32_t i : order) next[count[static_cast<size_t>(coord[i][a])]++] = i;
+    order.swap(next);
+  }
+  return order;
+}
+
 }  // namespace grid_knn_detail
 
 // Calls visit(i, indices, sq_dists, n) once for every point i of `points` with its n nearest
@@ -118,15 +150,11 @@ void for_each_knn(const Cloud& points, const KdTree& tree, size_t k, int threads
       coord[i][a] = std::clamp<int64_t>(static_cast<int64_t>(std::floor(c[a])), 0, kMaxCell - 1) + 1;
     key[i] = pack(coord[i][0], coord[i][1], coord[i][2]);
   }
-  std::vector<std::pair<uint64_t, uint32_t>> sorted(n_pts);
-  for (size_t i = 0; i < n_pts; ++i) sorted[i] = {key[i], static_cast<uint32_t>(i)};
-  std::sort(sorted.begin(), sorted.end());
-  std::vector<uint32_t> order(n_pts);
+  const std::vector<uint32_t> order = order_by_cell(coord, key);
   std::vector<uint64_t> cell_keys;   // one a cell, ascending
   std::vector<uint32_t> cell_start;  // into `order`, one past the end last
   for (size_t s = 0; s < n_pts; ++s) {
-    order[s] = sorted[s].second;
-    if (s == 0 || sorted[s].first != sorted[s - 1].first) cell_keys.push_back(sorted[s].first), cell_start.push_back(static_cast<uint32_t>(s));
+    if (s == 0 || key[order[s]] != key[order[s - 1]]) cell_keys.push_back(key[order[s]]), cell_start.push_back(static_cast<uint32_t>(s));
   }
   cell_start.push_back(static_cast<uint32_t>(n_pts));
   std::vector<float> xs(n_pts), ys(n_pts), zs(n_pts);
