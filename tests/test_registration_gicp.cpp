@@ -256,6 +256,26 @@ TEST(RegistrationGicp, PreparedCloudsAreReusable) {
   }
 }
 
+// The normal equations are summed chunk by chunk in chunk order, whichever thread took a
+// chunk: the same iterations, transform and H to the last bit with 1, 2 and 3 threads (and
+// with the two clouds prepared side by side or one after the other).
+TEST(RegistrationGicp, SameResultForEveryThreadCount) {
+  const Pose truth = make_pose(1.0, -2.0, 6.0, {0.5, -0.3, 0.1});
+  const Cloud target = room(25), source = transformed(room(26), truth.inverse());
+  frame::GicpConfig config;
+  config.threads = 1;
+  const frame::GicpResult one = frame::align_gicp(target, source, Pose::Identity(), config);
+  EXPECT_LT(frame::translation_error(truth, one.T_target_source), 0.01);
+  for (const int threads : {2, 3, 4}) {
+    config.threads = threads;
+    const frame::GicpResult r = frame::align_gicp(target, source, Pose::Identity(), config);
+    EXPECT_EQ(r.iterations, one.iterations) << threads << " threads";
+    EXPECT_EQ(r.inliers, one.inliers) << threads << " threads";
+    EXPECT_TRUE(r.T_target_source.matrix() == one.T_target_source.matrix()) << threads << " threads";
+    EXPECT_TRUE(r.H == one.H) << threads << " threads";
+  }
+}
+
 // Keeping a correspondence while the point moved less than half the gap to the second
 // nearest target point gives the correspondences a search gives: the same iterations, the
 // same transform and H to the last bit, from near and far starts, in a room and in a

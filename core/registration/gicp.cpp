@@ -31,6 +31,15 @@ GicpCloudPtr finite_points_and_tree(const Cloud& points) {
   for (const auto& p : points)
     if (p.allFinite()) c->points.push_back(p);
   c->tree = std::make_unique<KdTree>(c->points);
+  // The points in the tree's leaf order, and the tree's index list made the identity: a
+  // leaf's points are then contiguous (a search reads them in one pass instead of gathering
+  // them from all over the cloud), and a source in this order queries neighbouring points
+  // one after the other. The nodes hold ranges of that list, so they stay valid.
+  auto& order = c->tree->index.vAcc;
+  Cloud reordered(c->points.size());
+  for (size_t i = 0; i < order.size(); ++i) reordered[i] = c->points[order[i]];
+  c->points.swap(reordered);
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
   return c;
 }
 

@@ -91,6 +91,11 @@ inline std::vector<uint32_t> order_by_cell(const std::vector<std::array<int64_t,
   return order;
 }
 
+// Cells a thread takes at a time: threads take chunks as they become free, so one that the
+// machine's load holds back does not make the other wait (a few hundred cells are a few
+// thousand points, dozens of chunks a cloud).
+constexpr int64_t kCellsPerChunk = 256;
+
 }  // namespace grid_knn_detail
 
 // Calls visit(i, indices, sq_dists, n) once for every point i of `points` with its n nearest
@@ -172,11 +177,14 @@ void for_each_knn(const Cloud& points, const KdTree& tree, size_t k, int threads
     float prev_kth = 0.0f;  // its k-th squared distance
     // Column pointers (one per dx, dy): the first cell at or after the column's lowest key.
     // Over cells in ascending key order each column's lowest key ascends too, so a pointer
-    // only moves forward within a thread's contiguous share of cells.
+    // only moves forward within a run of consecutive cells; they are found anew at the start
+    // of each chunk a thread takes.
     std::array<size_t, 9> column{};
-    bool first = true;
-#pragma omp for schedule(static)
+    int64_t last_cell = -2;
+#pragma omp for schedule(dynamic, kCellsPerChunk)
     for (int64_t c = 0; c < n_cells; ++c) {
+      const bool first = c != last_cell + 1;
+      last_cell = c;
       const uint32_t s0 = cell_start[static_cast<size_t>(c)], s1 = cell_start[static_cast<size_t>(c) + 1];
       const auto& at = coord[order[s0]];
       cand.clear();
@@ -191,7 +199,6 @@ void for_each_knn(const Cloud& points, const KdTree& tree, size_t k, int threads
           while (e < cell_keys.size() && cell_keys[e] <= khi) ++e;
           for (uint32_t s = cell_start[p]; s < cell_start[e]; ++s) cand.push_back(s);
         }
-      first = false;
       const size_t m = cand.size();
       cx.resize(m), cy.resize(m), cz.resize(m), cd.resize(m), sel.resize(m);
       for (size_t j = 0; j < m; ++j) cx[j] = xs[cand[j]], cy[j] = ys[cand[j]], cz[j] = zs[cand[j]];

@@ -1,7 +1,9 @@
 // The normal equations of a least-squares problem on SE(3), and their OpenMP reduction:
-// every thread fills its own accumulator over a static share of the points, then the
-// accumulators are summed in thread order (deterministic for a fixed thread count, and no
-// atomics or critical sections in the loop).
+// the points are cut into fixed chunks, each with its own accumulator; threads take chunks
+// as they become free (a thread that the machine's load holds back leaves its share to the
+// others instead of making them wait at the barrier), and the accumulators are summed in
+// chunk order. The sum depends on the chunks only: the same for every thread count and every
+// schedule, with no atomics or critical sections in the loop.
 #pragma once
 
 #include "core/common/thread_policy.hpp"
@@ -9,6 +11,7 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -33,30 +36,35 @@ struct LinearSystem {
   }
 };
 
-// One accumulator a thread, on its own cache lines so the threads do not share any.
+// One accumulator a chunk, on its own cache lines so the threads do not share any.
 struct alignas(64) PaddedSystem {
   LinearSystem sys;
 };
 
-// Per-thread accumulators, sized once per registration and reused by every iteration.
+// Points a chunk: small enough that a few dozen chunks balance two threads on a cloud of
+// 15-20k points, large enough that taking a chunk (an atomic increment) and its accumulator
+// (about 350 bytes to zero and add) are negligible against its points' searches.
+constexpr size_t kReductionChunk = 512;
+
+// Chunk accumulators, sized by the first reduction and reused by every iteration.
 struct ReductionWorkspace {
-  explicit ReductionWorkspace(int threads)
-      : threads(threads_or_default(threads)), partial(this->threads) {}
+  explicit ReductionWorkspace(int threads) : threads(threads_or_default(threads)) {}
   int threads;
-  std::vector<PaddedSystem> partial;
+  std::vector<PaddedSystem> partial;  // one a chunk
 };
 
 // Sums add_point(i, system) over i in [0, n). add_point must only touch its own system
 // and per-point state at index i.
 template <class AddPoint>
 LinearSystem reduce_omp(size_t n, ReductionWorkspace& ws, AddPoint&& add_point) {
-  // Reset all of them: the runtime may start fewer threads than asked.
+  const int64_t chunks = static_cast<int64_t>((n + kReductionChunk - 1) / kReductionChunk);
+  ws.partial.resize(static_cast<size_t>(chunks));
   for (auto& p : ws.partial) p.sys = LinearSystem();
-#pragma omp parallel num_threads(ws.threads)
-  {
-    LinearSystem& local = ws.partial[omp_get_thread_num()].sys;
-#pragma omp for schedule(static)
-    for (int64_t i = 0; i < static_cast<int64_t>(n); ++i) add_point(static_cast<size_t>(i), local);
+#pragma omp parallel for schedule(dynamic, 1) num_threads(ws.threads) if (ws.threads > 1 && chunks > 1)
+  for (int64_t c = 0; c < chunks; ++c) {
+    LinearSystem& local = ws.partial[static_cast<size_t>(c)].sys;
+    const size_t end = std::min(n, static_cast<size_t>(c + 1) * kReductionChunk);
+    for (size_t i = static_cast<size_t>(c) * kReductionChunk; i < end; ++i) add_point(i, local);
   }
   LinearSystem total;
   for (const auto& p : ws.partial) total += p.sys;
