@@ -16,6 +16,7 @@
 #include <benchmark/benchmark.h>
 
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -106,6 +107,12 @@ void BM_GicpVsPcl(benchmark::State& state) {
   state.counters["pcl_t_cm"] = 100.0 * frame::translation_error(p.truth, T_pcl);
   state.counters["frame_r_deg"] = frame::rotation_error_deg(p.truth, T_frame);
   state.counters["pcl_r_deg"] = frame::rotation_error_deg(p.truth, T_pcl);
+  // The fitted transform to 9 digits, for comparing two builds' results pair by pair (the
+  // error counters above round away what a change of summation order moves).
+  const Eigen::Quaterniond q(T_frame.linear());
+  const Eigen::Vector3d& t = T_frame.translation();
+  std::fprintf(stderr, "GicpVsPcl %s %s T t %.9f %.9f %.9f q %.9f %.9f %.9f %.9f\n", p.name.c_str(),
+               moments ? "moments" : "knn", t.x(), t.y(), t.z(), q.w(), q.x(), q.y(), q.z());
 }
 // Arg 1: this GICP's covariances from the k nearest neighbours (0, as PCL's) or from voxel
 // moments (1).
