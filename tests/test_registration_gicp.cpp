@@ -440,6 +440,40 @@ TEST(RegistrationGicp, MomentCovariancesAgreeWithKnnNormals) {
   EXPECT_LT(frame::rotation_error_deg(truth, r.T_target_source), 0.1);
 }
 
+// A prepared cloud keeps its points in the k-d tree's leaf order: each point still has the
+// covariance the estimators give it in the caller's order (the moment grid is anchored at
+// the first point, so covariances computed after the reordering would differ), for the kNN
+// and the moment covariances, with non-finite points dropped.
+TEST(RegistrationGicp, PreparedCloudKeepsEachPointsCovariance) {
+  Cloud points = room(27);
+  points.insert(points.begin() + 5, Eigen::Vector3f(std::numeric_limits<float>::quiet_NaN(), 0.0f, 0.0f));
+  Cloud finite;
+  for (const auto& p : points)
+    if (p.allFinite()) finite.push_back(p);
+  const frame::KdTree tree(finite);
+  const frame::GicpConfig config;
+  const frame::Covariances knn = frame::estimate_covariances(finite, tree, config.k_neighbors, config.plane_eps, 1);
+  const frame::Covariances mom = frame::estimate_covariances_from_moments(finite, 0.2, config.k_neighbors, config.plane_eps);
+  const frame::GicpCloudPtr a = frame::prepare_gicp_cloud(points, config);
+  const frame::GicpCloudPtr b = frame::prepare_gicp_cloud_from_moments(points, 0.2, config);
+  for (const auto* prepared : {a.get(), b.get()}) {
+    const Cloud& got = frame::gicp_cloud_points(*prepared);
+    const frame::Covariances& covs = frame::gicp_cloud_covariances(*prepared);
+    const frame::Covariances& want = prepared == a.get() ? knn : mom;
+    ASSERT_EQ(got.size(), finite.size());
+    ASSERT_EQ(covs.size(), finite.size());
+    size_t moved = 0;
+    for (size_t i = 0; i < got.size(); ++i) {
+      float d2 = 0.0f;
+      const int64_t j = frame::nearest_within(tree, got[i], 1e-12f, &d2);
+      ASSERT_GE(j, 0) << "point " << i;
+      moved += static_cast<size_t>(j) != i;
+      ASSERT_LT((covs[i] - want[static_cast<size_t>(j)]).cwiseAbs().maxCoeff(), 1e-5f) << "point " << i;
+    }
+    EXPECT_GT(moved, got.size() / 2);  // the order did change
+  }
+}
+
 TEST(RegistrationGicp, MinEigenvalueIsSmallInAStraightCorridor) {
   const frame::GicpConfig config;
   const Pose small = make_pose(0.0, 0.0, 1.0, {0.05, 0.05, 0.0});

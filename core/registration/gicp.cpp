@@ -31,16 +31,24 @@ GicpCloudPtr finite_points_and_tree(const Cloud& points) {
   for (const auto& p : points)
     if (p.allFinite()) c->points.push_back(p);
   c->tree = std::make_unique<KdTree>(c->points);
-  // The points in the tree's leaf order, and the tree's index list made the identity: a
-  // leaf's points are then contiguous (a search reads them in one pass instead of gathering
-  // them from all over the cloud), and a source in this order queries neighbouring points
-  // one after the other. The nodes hold ranges of that list, so they stay valid.
-  auto& order = c->tree->index.vAcc;
-  Cloud reordered(c->points.size());
-  for (size_t i = 0; i < order.size(); ++i) reordered[i] = c->points[order[i]];
-  c->points.swap(reordered);
-  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
   return c;
+}
+
+// The points and their covariances in the tree's leaf order, and the tree's index list made
+// the identity: a leaf's points are then contiguous (a search reads them in one pass instead
+// of gathering them from all over the cloud), and a source in this order queries
+// neighbouring points one after the other. The nodes hold ranges of that list, so they stay
+// valid. After the covariances: the moment grid is anchored at the cloud's first point, so
+// they are computed in the caller's order (the same covariance for each point as without
+// the reordering).
+void to_leaf_order(GicpCloud& c) {
+  auto& order = c.tree->index.vAcc;
+  Cloud points(c.points.size());
+  Covariances covs(c.covs.size());
+  for (size_t i = 0; i < order.size(); ++i) points[i] = c.points[order[i]], covs[i] = c.covs[order[i]];
+  c.points.swap(points);
+  c.covs.swap(covs);
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
 }
 
 }  // namespace
@@ -49,16 +57,20 @@ GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config) {
   GicpCloudPtr c = finite_points_and_tree(points);
   c->covs = estimate_covariances(c->points, *c->tree, config.k_neighbors, config.plane_eps,
                                  config.threads);
+  to_leaf_order(*c);
   return c;
 }
 
 GicpCloudPtr prepare_gicp_cloud_from_moments(const Cloud& points, double voxel_m, const GicpConfig& config) {
   GicpCloudPtr c = finite_points_and_tree(points);
   c->covs = estimate_covariances_from_moments(c->points, voxel_m, config.k_neighbors, config.plane_eps);
+  to_leaf_order(*c);
   return c;
 }
 
 size_t gicp_cloud_size(const GicpCloud& cloud) { return cloud.points.size(); }
+const Cloud& gicp_cloud_points(const GicpCloud& cloud) { return cloud.points; }
+const std::vector<Eigen::Matrix3f>& gicp_cloud_covariances(const GicpCloud& cloud) { return cloud.covs; }
 
 namespace {
 

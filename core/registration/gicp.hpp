@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 #include <memory>
+#include <vector>
 
 namespace frame {
 
@@ -36,6 +37,10 @@ GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config);
 // a cloud downsampled to voxel_m: no k nearest neighbour search.
 GicpCloudPtr prepare_gicp_cloud_from_moments(const Cloud& points, double voxel_m, const GicpConfig& config);
 size_t gicp_cloud_size(const GicpCloud& cloud);
+// Its points (stored in the k-d tree's leaf order, not the input's) and their covariances,
+// for tests.
+const Cloud& gicp_cloud_points(const GicpCloud& cloud);
+const std::vector<Eigen::Matrix3f>& gicp_cloud_covariances(const GicpCloud& cloud);
 
 struct GicpResult {
   Pose T_target_source = Pose::Identity();
