@@ -1,5 +1,6 @@
 #include "core/registration/gicp.hpp"
 
+#include "core/common/thread_policy.hpp"
 #include "core/registration/covariance.hpp"
 #include "core/registration/kdtree.hpp"
 #include "core/registration/reduction.hpp"
@@ -33,22 +34,43 @@ GicpCloudPtr finite_points_and_tree(const Cloud& points) {
   return c;
 }
 
+// The points and their covariances in the tree's leaf order, and the tree's index list made
+// the identity: a leaf's points are then contiguous (a search reads them in one pass instead
+// of gathering them from all over the cloud), and a source in this order queries
+// neighbouring points one after the other. The nodes hold ranges of that list, so they stay
+// valid. After the covariances: the moment grid is anchored at the cloud's first point, so
+// they are computed in the caller's order (the same covariance for each point as without
+// the reordering).
+void to_leaf_order(GicpCloud& c) {
+  auto& order = c.tree->index.vAcc;
+  Cloud points(c.points.size());
+  Covariances covs(c.covs.size());
+  for (size_t i = 0; i < order.size(); ++i) points[i] = c.points[order[i]], covs[i] = c.covs[order[i]];
+  c.points.swap(points);
+  c.covs.swap(covs);
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
+}
+
 }  // namespace
 
 GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config) {
   GicpCloudPtr c = finite_points_and_tree(points);
   c->covs = estimate_covariances(c->points, *c->tree, config.k_neighbors, config.plane_eps,
                                  config.threads);
+  to_leaf_order(*c);
   return c;
 }
 
 GicpCloudPtr prepare_gicp_cloud_from_moments(const Cloud& points, double voxel_m, const GicpConfig& config) {
   GicpCloudPtr c = finite_points_and_tree(points);
   c->covs = estimate_covariances_from_moments(c->points, voxel_m, config.k_neighbors, config.plane_eps);
+  to_leaf_order(*c);
   return c;
 }
 
 size_t gicp_cloud_size(const GicpCloud& cloud) { return cloud.points.size(); }
+const Cloud& gicp_cloud_points(const GicpCloud& cloud) { return cloud.points; }
+const std::vector<Eigen::Matrix3f>& gicp_cloud_covariances(const GicpCloud& cloud) { return cloud.covs; }
 
 namespace {
 
@@ -190,6 +212,11 @@ void fill_statistics(const LinearSystem& sys, size_t source_size, GicpResult& ou
   out.min_eigenvalue = eig.eigenvalues()(0) / n;
 }
 
+// Up to this many threads the two clouds of align_gicp(Cloud, Cloud) are prepared side by
+// side, one thread each; with more, one after the other, each on all of them (OpenMP runs a
+// parallel region nested in another on one thread, so side by side would use only two).
+constexpr int kMaxThreadsForSideBySidePreparation = 3;
+
 constexpr size_t kMinInliers = 6;     // fewer cannot constrain 6 DoF
 constexpr int kMaxLambdaTries = 8;    // LM: rejected steps before giving up
 constexpr double kInitLambda = 1e-4;  // tiny against H (~500 a point): Gauss-Newton first
@@ -265,8 +292,25 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
 
 GicpResult align_gicp(const Cloud& target, const Cloud& source, const Pose& T_init,
                       const GicpConfig& config) {
-  const GicpCloudPtr t = prepare_gicp_cloud(target, config);
-  const GicpCloudPtr s = prepare_gicp_cloud(source, config);
+  GicpCloudPtr t, s;
+  const int threads = threads_or_default(config.threads);
+  if (threads >= 2 && threads <= kMaxThreadsForSideBySidePreparation) {
+    // Each cloud on a thread of its own: preparing one is a serial tree build and grid setup
+    // around a parallel covariance loop, so two side by side keep both threads busy where
+    // one after the other would leave one idle through the serial parts.
+    GicpConfig one = config;
+    one.threads = 1;
+#pragma omp parallel sections num_threads(2)
+    {
+#pragma omp section
+      t = prepare_gicp_cloud(target, one);
+#pragma omp section
+      s = prepare_gicp_cloud(source, one);
+    }
+  } else {
+    t = prepare_gicp_cloud(target, config);
+    s = prepare_gicp_cloud(source, config);
+  }
   return align_gicp(*t, *s, T_init, config);
 }
 
