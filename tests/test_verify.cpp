@@ -436,6 +436,57 @@ TEST(FreeSpace, PeerPathThroughOwnWallsIsCounted) {
   EXPECT_EQ(check_peer_path(own, gap, across, 0.2).samples, 2u);
 }
 
+// Drifted maps bend: a right local fit's path, far from its site, drifts onto own walls. That
+// is a graze the bend allowance moves off (VerifyConfig::path_grazes); a path through a wall
+// at the same distance is a crossing, and still counts. The rigid check counts both.
+TEST(FreeSpace, DriftedPathGrazesFarWallsButMayNotCrossThem) {
+  // Own map: a corridor along x, 40 m long, walls at y = +-1.5, floor and roof (0.1 m grid).
+  VoxelMap own(0.1);
+  Cloud surfaces;
+  for (double x = 0; x <= 40.0; x += 0.1) {
+    for (double z = 0; z <= 2.5; z += 0.1) surfaces.emplace_back(x, -1.5, z), surfaces.emplace_back(x, 1.5, z);
+    for (double y = -1.4; y <= 1.4; y += 0.1) surfaces.emplace_back(x, y, 0.0), surfaces.emplace_back(x, y, 2.5);
+  }
+  own.insert(surfaces);
+  // The peer's path as its drifted map has it, 1 m high, keyframes 1 m apart, fitted right
+  // at its first keyframe (T12 = identity there): straight for 20 m, then bending towards
+  // the y = 1.5 wall, 0.1 m a metre, and running along it 1.4 m off the axis: 0.1 m from
+  // the wall, within the clearance, from 33 m on.
+  std::vector<Eigen::Vector3d> drifted;
+  for (int k = 0; k <= 38; ++k) drifted.emplace_back(k, std::clamp(0.1 * (k - 20), 0.0, 1.4), 1.0);
+  // A wrong place: the same start, turned 45 deg at 30 m, straight through the wall.
+  std::vector<Eigen::Vector3d> crossing;
+  for (int k = 0; k <= 30; ++k) crossing.emplace_back(k, 0.0, 1.0);
+  for (int k = 1; k <= 4; ++k) crossing.emplace_back(30 + k, k, 1.0);
+  const VerifyConfig c;
+  const PathBend bend{drifted.front(), c.bend_m_per_m, c.max_bend_m, c.path_graze_window_m};
+  const auto limit = static_cast<size_t>(c.max_path_collisions);
+
+  const PathCheck rigid = check_peer_path(own, drifted, Pose::Identity(), c.path_clearance_m);
+  EXPECT_GT(rigid.collisions, 40u) << "the rigid check holds the drifted path to one transform";
+  const PathCheck bent = check_peer_path(own, drifted, Pose::Identity(), c.path_clearance_m, bend, limit);
+  EXPECT_EQ(bent.collisions, 0u) << bent.grazes << " grazes";
+  EXPECT_EQ(bent.grazes, rigid.collisions);
+  EXPECT_EQ(bent.samples, rigid.samples);
+
+  const PathCheck cross = check_peer_path(own, crossing, Pose::Identity(), c.path_clearance_m,
+                                          PathBend{crossing.front(), c.bend_m_per_m, c.max_bend_m, c.path_graze_window_m}, limit);
+  EXPECT_GT(cross.collisions, limit) << "a wall crossing 30 m from the site is no graze";
+  // Near the site the allowance is nothing: the same graze 2 m from it counts.
+  const PathBend near{drifted.back() - Eigen::Vector3d(2, 0, 0), c.bend_m_per_m, c.max_bend_m, c.path_graze_window_m};
+  EXPECT_GT(check_peer_path(own, drifted, Pose::Identity(), c.path_clearance_m, near, limit).collisions, limit);
+
+  // And verification judges what the check counted.
+  Hypothesis h = hyp(0, 0, 0, 0.99, 5.0);
+  h.quality.path_samples = bent.samples;
+  h.quality.path_collisions = bent.collisions;
+  judge(h, c);
+  EXPECT_TRUE(h.passes());
+  h.quality.path_collisions = cross.collisions;
+  judge(h, c);
+  EXPECT_EQ(failed(h), std::vector<Check>{Check::path_collisions});
+}
+
 TEST(Overlap, CountsOnlyTheCommonVolume) {
   Cloud own, peer;
   for (int i = -50; i <= 50; ++i)

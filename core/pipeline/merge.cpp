@@ -169,10 +169,16 @@ struct Session {
 
 // The peer's path under T12 (core/verify/free_space): a few hundred voxel look-ups a
 // fit, measured for every fit so that its verdict has every check.
+// h.peer_position must be set: the graze allowance grows with the distance from it.
 void measure_path(const Session& s, Hypothesis& h) {
-  const PathCheck pc = check_peer_path(s.own.map, s.peer_path, h.T_own_peer, s.config.verify.path_clearance_m);
+  const VerifyConfig& v = s.config.verify;
+  PathBend bend;
+  if (v.path_grazes) bend = {h.peer_position, v.bend_m_per_m, v.max_bend_m, v.path_graze_window_m};
+  const PathCheck pc = check_peer_path(s.own.map, s.peer_path, h.T_own_peer, v.path_clearance_m, bend,
+                                       static_cast<size_t>(std::max(0, v.max_path_collisions)));
   h.quality.path_samples = pc.samples;
   h.quality.path_collisions = pc.collisions;
+  h.quality.path_grazes = pc.grazes;
 }
 
 Hypothesis finish_candidate(const Session& s, int c, const Candidate& cand, const OwnSphere& os, const PeerSphere& ps,
@@ -230,6 +236,7 @@ std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& c
     Hypothesis h;
     fit(os, ps, (*basin)(st.coarse.T_target_source), config.gicp, h);
     h.yaw_deg = st.yaw.yaw_rad * 180.0 / M_PI;
+    h.peer_position = kf_peer.T_map_sensor.translation();
     measure_path(s, h);
     judge(h, config.verify);
     if (!best || better(h, *best, config.verify)) best = h;

@@ -102,6 +102,14 @@ struct VerifyConfig {
   // fits of the corridor grid that pass every sphere check, 3-9 in 60-75 % of them.
   double path_clearance_m = 0.2;
   int max_path_collisions = 2;
+  // Drifted maps bend (bend_m_per_m, max_bend_m): a collision D m from the fit's peer site
+  // is a graze, not counted, when the path within path_graze_window_m of it, moved across
+  // itself as one piece by at most bend_m_per_m x D (capped at max_bend_m), keeps clear
+  // (core/verify/free_space.hpp, PathBend). A drifted path lies on walls far away; a wrong
+  // place sends it through them, and a crossing cannot be moved off. The window is more
+  // than max_bend_m, so that sliding a crossing along the path does not clear it either.
+  bool path_grazes = true;
+  double path_graze_window_m = 1.0;
 };
 
 // The rival rule: when two disagreeing transforms both pass, the winner needs more than
@@ -137,6 +145,7 @@ struct Quality {
   double surface_bend_m = 0.0;      // the patches' offsets: the bend within the sphere (overlap.hpp)
   size_t path_samples = 0;          // the peer's path under T12 (see free_space.hpp)
   size_t path_collisions = 0;       // of its samples, those that run into own surfaces
+  size_t path_grazes = 0;           // collisions forgiven as the drift's (VerifyConfig::path_grazes)
 };
 
 // The checks of one fit, in the order they are reported.
