@@ -22,6 +22,7 @@
 #include "core/io/sequence.hpp"
 #include "core/pipeline/offline.hpp"
 #include "core/scan/sensor.hpp"
+#include "core/verify/free_space.hpp"
 #include "sim/simulate.hpp"
 
 #include <algorithm>
@@ -196,6 +197,73 @@ inline void print_case(const GroupResult& g, const CaseResult& c) {
   else
     std::printf("  %s %s: no_overlap%s (%s)%s%s\n", g.name.c_str(), c.label.c_str(), c.overlaps ? "" : " (truly none)",
                 c.reason.c_str(), c.failure == Failure::none ? "" : ", lost in ", c.failure == Failure::none ? "" : to_string(c.failure));
+  std::fflush(stdout);
+}
+
+// --diagnose, the path check: one machine-readable line a fit (PATHFIT), with where its
+// path collisions lie relative to the fit's own peer site: along the path (signed, m) and
+// in space (peer frame, m), and how deep (the smallest of 0.05 / 0.1 / 0.2 m radii that
+// still finds an own point). A fit is right within 0.3 m / 1 deg of `truth_of` at its
+// peer site, wrong beyond the wrong-merge bounds, else "mid". `other` says whether it
+// passes every check but the path.
+using TruthOf = std::function<Pose(const Hypothesis&)>;
+inline void print_path_diagnosis(const std::string& group, const CaseResult& c, const RobotMap& own,
+                                 const RobotMap& peer, const MergeOutcome& m, const TruthOf& truth_of) {
+  if (!diagnose()) return;
+  const VerifyConfig vc;
+  std::vector<const KeyframeDescriptor*> order;
+  for (const auto& k : peer.keyframes) order.push_back(&k);
+  std::sort(order.begin(), order.end(), [](auto* a, auto* b) { return a->keyframe < b->keyframe; });
+  std::vector<Eigen::Vector3d> path;
+  for (const auto* k : order) path.push_back(k->T_map_sensor.translation());
+  const std::vector<PathSample> samples = sample_peer_path(path);
+  std::string tag = c.label;
+  std::replace(tag.begin(), tag.end(), ' ', '_');
+  for (size_t k = 0; k < m.hypotheses.size(); ++k) {
+    const Hypothesis& h = m.hypotheses[k];
+    const Pose truth = truth_of(h);
+    const Eigen::Vector3d at = h.peer_position;
+    const double et = (truth * at - h.T_own_peer * at).norm(), er = rotation_error_deg(truth, h.T_own_peer);
+    const char* cls = et <= 0.3 && er <= 1.0 ? "right" : et > kWrongTranslationM || er > kWrongRotationDeg ? "wrong" : "mid";
+    bool other = true;
+    for (size_t i = 0; i < kCheckCount; ++i)
+      if (static_cast<Check>(i) != Check::path_collisions && !h.verdict.checks[i].ok()) other = false;
+    size_t site = 0;
+    for (size_t i = 0; i < path.size(); ++i)
+      if ((path[i] - at).squaredNorm() < (path[site] - at).squaredNorm()) site = i;
+    double site_arc = 0.0;
+    for (const PathSample& p : samples)
+      if ((p.p - path[site]).squaredNorm() < 1e-12) { site_arc = p.arc_m; break; }
+    std::string cols;
+    size_t n = 0;
+    for (const PathSample& p : samples) {
+      const Eigen::Vector3f q = (h.T_own_peer * p.p).cast<float>();
+      if (!own.map.occupied_near(q, static_cast<float>(vc.path_clearance_m))) continue;
+      ++n;
+      const double depth = own.map.occupied_near(q, 0.05f) ? 0.05 : own.map.occupied_near(q, 0.1f) ? 0.1 : 0.2;
+      // The nearest own point's direction: vertical (floor, roof) or not (walls).
+      Eigen::Vector3f nearest = Eigen::Vector3f::Constant(INFINITY);
+      for (const Eigen::Vector3f& o : own.map.sphere(q.cast<double>(), vc.path_clearance_m + 0.1))
+        if ((o - q).squaredNorm() < (nearest - q).squaredNorm()) nearest = o;
+      const double vertical = std::isfinite(nearest.x()) ? std::abs(nearest.z() - q.z()) / std::max(1e-6f, (nearest - q).norm()) : -1.0;
+      char buf[80];
+      std::snprintf(buf, sizeof buf, "%s%.1f:%.1f:%.2f:%.2f", cols.empty() ? "" : ",", p.arc_m - site_arc, (p.p - at).norm(),
+                    depth, vertical);
+      cols += buf;
+    }
+    const auto sup = std::find_if(m.decision.supporters.begin(), m.decision.supporters.end(),
+                                  [&](const Supporter& s) { return s.hypothesis == static_cast<int>(k); });
+    const char* role = static_cast<int>(k) == m.decision.accepted ? "accepted"
+                       : static_cast<int>(k) == m.decision.best   ? "lead"
+                       : sup != m.decision.supporters.end()       ? "support"
+                                                                  : "-";
+    std::printf("PATHFIT %s %s k=%zu cand=%d conf=%d cls=%s et=%.2f er=%.2f other=%d pass=%d role=%s own=%d peer=%d "
+                "noise=%.3f pnoise=%.3f sbend=%.3f n=%zu/%zu cnt=%zu graze=%zu col=%s\n",
+                group.c_str(), tag.c_str(), k, h.candidate, h.confirmation ? 1 : 0, cls, et, er, other ? 1 : 0,
+                h.passes() ? 1 : 0, role, h.own_keyframe, h.peer_keyframe, h.quality.surface_noise_m, h.quality.peer_noise_m, h.quality.surface_bend_m, n, samples.size(), h.quality.path_collisions, h.quality.path_grazes, cols.empty() ? "-" : cols.c_str());
+  }
+  std::printf("PATHCASE %s %s status=%s right=%d wrong=%d\n", group.c_str(), tag.c_str(),
+              m.status == MergeStatus::Merged ? "merged" : "none", c.right ? 1 : 0, c.wrong ? 1 : 0);
   std::fflush(stdout);
 }
 
@@ -555,6 +623,9 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
         return translation_error(truth, h.T_own_peer) <= tol_t + translation_error(truth, local) &&
                rotation_error_deg(truth, h.T_own_peer) <= tol_r + rotation_error_deg(truth, local);
       });
+    print_path_diagnosis(name, cr, own, peer, m, [&](const Hypothesis& h) {
+      return c.drift > 0 ? local_truth(s, 0, h.own_keyframe, 1, h.peer_keyframe) : truth;
+    });
     g.cases.push_back(cr);
     if (verbose) print_case(g, cr);
   }
@@ -581,7 +652,9 @@ inline void sweep_prefixes(GroupResult& g, const sim::SimOutput& s, const std::v
           const double nearest = nearest_between(s, own, prefixes[i], peer, prefixes[j]);
           c.overlaps = truly_overlap(nearest, config.sphere.r);
           c.place_m = place_radius(nearest);
-          judge(c, merge_robot_maps(maps[own][i], maps[peer][j], backend, config), truth, g.tol_t, g.tol_r);
+          const MergeOutcome m = merge_robot_maps(maps[own][i], maps[peer][j], backend, config);
+          judge(c, m, truth, g.tol_t, g.tol_r);
+          print_path_diagnosis(g.name, c, maps[own][i], maps[peer][j], m, [&](const Hypothesis&) { return truth; });
           g.cases.push_back(c);
           if (verbose && (c.status == MergeStatus::Merged || c.overlaps)) print_case(g, c);
         }
