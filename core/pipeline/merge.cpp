@@ -444,9 +444,9 @@ Refinement refine_accepted(Session& s, const Hypothesis& h, double& prepare_ms) 
     }
     GicpConfig gc = s.config.gicp;
     gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * voxel);
-    const GicpCloudPtr target = prepare_gicp_cloud(dst, gc), source = prepare_gicp_cloud(src, gc);
+    const GicpCloudPair clouds = prepare_gicp_pair(dst, src, gc);
     prepare_ms += ms_since(t_prepare);
-    const Pose T = align_gicp(*target, *source, start, gc).T_target_source;
+    const Pose T = align_gicp(*clouds.target, *clouds.source, start, gc).T_target_source;
     ++out.fits;
     if (agree(T, h.T_own_peer, at, s.config.verify)) return T;
     spdlog::debug("refinement at {:.2f} m moved T12 beyond the agreement bounds: not used", voxel);

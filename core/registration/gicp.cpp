@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
 #include <limits>
 
 namespace frame {
@@ -212,7 +213,7 @@ void fill_statistics(const LinearSystem& sys, size_t source_size, GicpResult& ou
   out.min_eigenvalue = eig.eigenvalues()(0) / n;
 }
 
-// Up to this many threads the two clouds of align_gicp(Cloud, Cloud) are prepared side by
+// Up to this many threads the two clouds of prepare_gicp_pair() are prepared side by
 // side, one thread each; with more, one after the other, each on all of them (OpenMP runs a
 // parallel region nested in another on one thread, so side by side would use only two).
 constexpr int kMaxThreadsForSideBySidePreparation = 3;
@@ -290,28 +291,37 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
   return out;
 }
 
-GicpResult align_gicp(const Cloud& target, const Cloud& source, const Pose& T_init,
-                      const GicpConfig& config) {
-  GicpCloudPtr t, s;
+GicpCloudPair prepare_gicp_pair(const Cloud& target, const Cloud& source, const GicpConfig& config) {
+  GicpCloudPair p;
   const int threads = threads_or_default(config.threads);
   if (threads >= 2 && threads <= kMaxThreadsForSideBySidePreparation) {
     // Each cloud on a thread of its own: preparing one is a serial tree build and grid setup
     // around a parallel covariance loop, so two side by side keep both threads busy where
-    // one after the other would leave one idle through the serial parts.
+    // one after the other would leave one idle through the serial parts. Nothing may leave
+    // an OpenMP region: a failure (bad_alloc) is carried out of it and rethrown.
     GicpConfig one = config;
     one.threads = 1;
+    std::exception_ptr failed[2];
 #pragma omp parallel sections num_threads(2)
     {
 #pragma omp section
-      t = prepare_gicp_cloud(target, one);
+      try { p.target = prepare_gicp_cloud(target, one); } catch (...) { failed[0] = std::current_exception(); }
 #pragma omp section
-      s = prepare_gicp_cloud(source, one);
+      try { p.source = prepare_gicp_cloud(source, one); } catch (...) { failed[1] = std::current_exception(); }
     }
+    for (const auto& e : failed)
+      if (e) std::rethrow_exception(e);
   } else {
-    t = prepare_gicp_cloud(target, config);
-    s = prepare_gicp_cloud(source, config);
+    p.target = prepare_gicp_cloud(target, config);
+    p.source = prepare_gicp_cloud(source, config);
   }
-  return align_gicp(*t, *s, T_init, config);
+  return p;
+}
+
+GicpResult align_gicp(const Cloud& target, const Cloud& source, const Pose& T_init,
+                      const GicpConfig& config) {
+  const GicpCloudPair p = prepare_gicp_pair(target, source, config);
+  return align_gicp(*p.target, *p.source, T_init, config);
 }
 
 }  // namespace frame

@@ -37,6 +37,12 @@ GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config);
 // a cloud downsampled to voxel_m: no k nearest neighbour search.
 GicpCloudPtr prepare_gicp_cloud_from_moments(const Cloud& points, double voxel_m, const GicpConfig& config);
 size_t gicp_cloud_size(const GicpCloud& cloud);
+// Both clouds of one fit, prepared side by side when 2-3 threads are given (the serial tree
+// build of one overlaps the other's), else one after the other: the same clouds either way.
+struct GicpCloudPair {
+  GicpCloudPtr target, source;
+};
+GicpCloudPair prepare_gicp_pair(const Cloud& target, const Cloud& source, const GicpConfig& config);
 // Its points (stored in the k-d tree's leaf order, not the input's) and their covariances,
 // for tests.
 const Cloud& gicp_cloud_points(const GicpCloud& cloud);
