@@ -143,5 +143,5 @@ verify:
   confirm_min_look_alike_q: 0.45   # ... and only where the own map has no look-alike of the place (q distance)
   path_clearance_m: 0.2            # the peer path under T12 keeps this clear of own points (m)
   max_path_collisions: 2           # ... save this many samples (a wall crossing is 3-4)
-  path_grazes: true                # ... not counting grazes: collisions the bend allowance moves off
+  path_grazes: false               # ... not counting grazes: collisions the bend allowance moves off (off: costs balm recall)
   path_graze_window_m: 1           # ... the path this far either side moved as one piece (m)

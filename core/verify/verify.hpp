@@ -108,7 +108,13 @@ struct VerifyConfig {
   // (core/verify/free_space.hpp, PathBend). A drifted path lies on walls far away; a wrong
   // place sends it through them, and a crossing cannot be moved off. The window is more
   // than max_bend_m, so that sliding a crossing along the path does not clear it either.
-  bool path_grazes = true;
+  // Off by default: it forgives wrong fits too, and a forgiven wrong fit of a real map
+  // becomes a rival that refuses the right one. Measured (scoreboard, 20 cases a group), on
+  // against off: drift 1 % 14 / 11 against 13 / 7 right (seeds 20261215 / 7), but balm
+  // peer16 13 against 15 (seed 20261215) and 17 against 18 (seed 7), balm far 9 against
+  // 10 (seed 7), each loss "ambiguous"; no wrong merge either way. On for maps known to
+  // drift by a percent, where the rigid path refuses right local fits.
+  bool path_grazes = false;
   double path_graze_window_m = 1.0;
 };
 
