@@ -390,6 +390,50 @@ void expect_grid_knn_matches_tree(const Cloud& points, size_t k) {
   std::cout << points.size() << " points, k " << k << ": " << identical << " identical lists\n";
 }
 
+// The grid scan's ranking keeps what a stable insertion keeps (the k smallest, ascending,
+// an equal distance after the earlier one), on candidate lists with many exact ties, fewer
+// candidates than k, and +inf; a NaN hands the list back to insertion (returns 0).
+TEST(RegistrationGicp, RankedSelectionMatchesStableInsertion) {
+  using frame::grid_knn_detail::kMaxRankedCandidates;
+  using frame::grid_knn_detail::kRankPadding;
+  std::mt19937 rng(3);
+  std::vector<float> d(kRankPadding * ((kMaxRankedCandidates + kRankPadding - 1) / kRankPadding));
+  std::vector<uint32_t> place(d.size());
+  size_t with_ties = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const size_t n = 1 + rng() % kMaxRankedCandidates, k = 1 + rng() % 24;
+    // Few distinct values in some lists (ties everywhere), continuous values in others.
+    const int levels = trial % 3 == 0 ? 4 : 1000000;
+    std::vector<float> in(n);
+    for (auto& x : in) x = static_cast<float>(rng() % levels) * 0.01f;
+    if (trial % 7 == 0) in[rng() % n] = std::numeric_limits<float>::infinity();
+    std::vector<float> sorted_in = in;
+    std::sort(sorted_in.begin(), sorted_in.end());
+    with_ties += std::adjacent_find(sorted_in.begin(), sorted_in.end()) != sorted_in.end();
+    // Reference: stable insertion of (distance, position).
+    std::vector<std::pair<float, size_t>> ref;
+    for (size_t a = 0; a < n; ++a) {
+      if (ref.size() == k && !(in[a] < ref.back().first)) continue;
+      if (ref.size() == k) ref.pop_back();
+      auto at = std::upper_bound(ref.begin(), ref.end(), in[a],
+                                 [](float x, const std::pair<float, size_t>& e) { return x < e.first; });
+      ref.insert(at, {in[a], a});
+    }
+    std::copy(in.begin(), in.end(), d.begin());
+    ASSERT_EQ(frame::grid_knn_detail::smallest_by_rank(d.data(), n, k, place.data()), std::min(n, k));
+    std::vector<std::pair<float, size_t>> got(std::min(n, k), {-1.0f, n});
+    for (size_t a = 0; a < n; ++a) {
+      ASSERT_EQ(d[a], in[a]) << "trial " << trial << ": the distances are left as they were";
+      if (place[a] < k) got[place[a]] = {in[a], a};
+    }
+    ASSERT_EQ(got, ref) << "trial " << trial << " n " << n << " k " << k;
+  }
+  EXPECT_GT(with_ties, 1000u);
+  std::fill(d.begin(), d.end(), 1.0f);
+  d[2] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_EQ(frame::grid_knn_detail::smallest_by_rank(d.data(), 5, 3, place.data()), 0u);
+}
+
 TEST(RegistrationGicp, GridKnnMatchesTheKdTree) {
   const Cloud dense = room(11);
   expect_grid_knn_matches_tree(dense, 20);

@@ -22,6 +22,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <numeric>
 #include <vector>
 
@@ -89,6 +90,50 @@ inline std::vector<uint32_t> order_by_cell(const std::vector<std::array<int64_t,
     order.swap(next);
   }
   return order;
+}
+
+// Up to this many candidates left after the distance bound (k = 20 leaves 20-30 for most
+// queries), the k nearest are found by ranking (smallest_by_rank): quadratic in the
+// candidates, so beyond it by insertion.
+constexpr size_t kMaxRankedCandidates = 48;
+// The ranking's buffer is padded with +inf to a multiple of this (eight floats: one AVX
+// register, two SSE ones), so its count loop has no scalar remainder.
+constexpr size_t kRankPadding = 8;
+static_assert(kMaxRankedCandidates < 64, "smallest_by_rank marks places in a 64-bit mask");
+
+// The place of each of d[0..n) in the order a stable insertion of d[0], d[1], ... would
+// keep them (ascending; an equal distance after the earlier one): the number of distances
+// before it in that order. A distance's count of smaller ones is a loop of compares that
+// vectorises, where insertion's shifts and mispredicted loop exits were most of the scan's
+// time; places that collide (equal distances) are then counted again with the earlier of
+// equal distances first. d must have room for n rounded up to kRankPadding, which is filled
+// with +inf. Returns min(k, n), or 0 when some distance is NaN (no order: the caller inserts).
+inline size_t smallest_by_rank(float* d, size_t n, size_t k, uint32_t* place) {
+  const size_t padded = kRankPadding * ((n + kRankPadding - 1) / kRankPadding);
+  bool nan = false;
+  for (size_t a = 0; a < n; ++a) nan |= d[a] != d[a];
+  if (nan) return 0;
+  std::fill(d + n, d + padded, std::numeric_limits<float>::infinity());
+  // Slots taken, one bit a place: places are below n <= kMaxRankedCandidates < 64.
+  uint64_t taken = 0;
+  bool collided = false;
+  for (size_t a = 0; a < n; ++a) {
+    const float x = d[a];
+    uint32_t r = 0;
+    for (size_t b = 0; b < padded; ++b) r += d[b] < x ? 1u : 0u;
+    place[a] = r;
+    collided |= (taken >> r) & 1u;
+    taken |= uint64_t{1} << r;
+  }
+  if (collided) {
+    for (size_t a = 0; a < n; ++a) {
+      const float x = d[a];
+      uint32_t r = 0;
+      for (size_t b = 0; b < a; ++b) r += d[b] == x ? 1u : 0u;
+      place[a] += r;
+    }
+  }
+  return std::min(k, n);
 }
 
 // Cells a thread takes at a time: threads take chunks as they become free, so one that the
@@ -173,6 +218,8 @@ void for_each_knn(const Cloud& points, const KdTree& tree, size_t k, int threads
     std::vector<uint32_t> best_i(k), idx(k);
     std::vector<float> best_d(k), d2(k);
     std::vector<uint32_t> prev(k), sel;  // the last query's neighbours; candidates kept
+    std::vector<float> kd(kRankPadding * ((kMaxRankedCandidates + kRankPadding - 1) / kRankPadding));
+    std::vector<uint32_t> rank(kd.size());
     size_t prev_n = 0;
     float prev_kth = 0.0f;  // its k-th squared distance
     // Column pointers (one per dx, dy): the first cell at or after the column's lowest key.
@@ -243,21 +290,32 @@ void for_each_knn(const Cloud& points, const KdTree& tree, size_t k, int threads
           kept_c = m;
           std::iota(sel.begin(), sel.begin() + static_cast<std::ptrdiff_t>(m), 0u);
         }
-        // The k smallest, by insertion (nanoflann's KNNResultSet order: a distance equal to
-        // one kept goes after it).
+        // The k smallest: ranked by compares when there are few, else by insertion.
         size_t kept = 0;
-        for (size_t jj = 0; jj < kept_c; ++jj) {
-          const size_t j = sel[jj];
-          const float d = cd[j];
-          if (kept == k && !(d < best_d[k - 1])) continue;
-          size_t pos = kept < k ? kept++ : k - 1;
-          while (pos > 0 && best_d[pos - 1] > d) {
-            best_d[pos] = best_d[pos - 1];
-            best_i[pos] = best_i[pos - 1];
-            --pos;
+        if (kept_c <= kMaxRankedCandidates) {
+          for (size_t jj = 0; jj < kept_c; ++jj) kd[jj] = cd[sel[jj]];
+          kept = smallest_by_rank(kd.data(), kept_c, k, rank.data());
+          if (kept) {
+            for (size_t jj = 0; jj < kept_c; ++jj)
+              if (rank[jj] < k) best_d[rank[jj]] = kd[jj], best_i[rank[jj]] = order[cand[sel[jj]]];
           }
-          best_d[pos] = d;
-          best_i[pos] = order[cand[j]];
+        }
+        if (!kept) {
+          // By insertion (nanoflann's KNNResultSet order: a distance equal to one kept goes
+          // after it).
+          for (size_t jj = 0; jj < kept_c; ++jj) {
+            const size_t j = sel[jj];
+            const float d = cd[j];
+            if (kept == k && !(d < best_d[k - 1])) continue;
+            size_t pos = kept < k ? kept++ : k - 1;
+            while (pos > 0 && best_d[pos - 1] > d) {
+              best_d[pos] = best_d[pos - 1];
+              best_i[pos] = best_i[pos - 1];
+              --pos;
+            }
+            best_d[pos] = d;
+            best_i[pos] = order[cand[j]];
+          }
         }
         const Eigen::Vector3f q(qx, qy, qz);
         const float face = std::max(0.0f, ((q - block_lo).cwiseMin(block_hi - q)).minCoeff() - kFaceMargin * cell);
