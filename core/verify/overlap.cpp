@@ -17,12 +17,72 @@ struct Surfel {
   bool has_n = false;                           // n is estimated on first use
   float thickness2 = 0.0f;                      // where n: the neighbourhood's variance along n (m^2)
 };
-using Cells = std::unordered_map<uint64_t, std::vector<Surfel>>;
+
+// Surfels by voxel key: each cell's surfels contiguous, in the order of the input points, and
+// an open-addressing table from key to cell. A normal looks up 125 cells and an inlier 27,
+// most of them empty: a probe of a power-of-two table instead of a node-based map's modulo
+// and pointer chase. The cells' contents and order are the map's they replace.
+class Cells {
+ public:
+  Cells(const Cloud& points, float inv) {
+    size_t capacity = 16;
+    while (capacity < kSlotsPerPoint * points.size()) capacity *= 2;
+    mask_ = capacity - 1;
+    bits_ = 0;
+    while ((size_t{1} << bits_) < capacity) ++bits_;
+    slots_.assign(capacity, Slot{});
+    std::vector<uint32_t> slot(points.size());
+    for (size_t i = 0; i < points.size(); ++i) {
+      const uint64_t key = voxel_key(points[i], inv);
+      size_t h = home(key);
+      while (slots_[h].key != kEmpty && slots_[h].key != key) h = (h + 1) & mask_;
+      slots_[h].key = key;
+      ++slots_[h].end;  // the cell's count, for now
+      slot[i] = static_cast<uint32_t>(h);
+    }
+    uint32_t at = 0;
+    for (Slot& sl : slots_) {
+      sl.begin = at;
+      at += sl.end;
+      sl.end = sl.begin;  // filled below
+    }
+    surfels_.resize(points.size());
+    for (size_t i = 0; i < points.size(); ++i) surfels_[slots_[slot[i]].end++].p = points[i];
+  }
+
+  // The surfels of the cell `key`, in input order (empty when it has none).
+  Surfel* begin_of(uint64_t key, Surfel*& end) {
+    size_t h = home(key);
+    while (slots_[h].key != key) {
+      if (slots_[h].key == kEmpty) return end = nullptr;
+      h = (h + 1) & mask_;
+    }
+    end = surfels_.data() + slots_[h].end;
+    return surfels_.data() + slots_[h].begin;
+  }
+
+ private:
+  static constexpr uint64_t kEmpty = ~uint64_t{0};  // voxel_key() sets 63 bits at most
+  // A cell's key and its surfels' range, together: one cache line a probe.
+  struct Slot {
+    uint64_t key = kEmpty;
+    uint32_t begin = 0, end = 0;
+  };
+  // Table slots a point (at most one cell each): a load of at most one half keeps the probes
+  // of an absent key short.
+  static constexpr size_t kSlotsPerPoint = 2;
+  size_t home(uint64_t key) const { return static_cast<size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - bits_)) & mask_; }
+
+  std::vector<Surfel> surfels_;
+  std::vector<Slot> slots_;
+  size_t mask_ = 0;
+  int bits_ = 0;
+};
 
 // Normal of an own point from the own points within 2 cells (a 5x5x5 block): the
 // smallest principal axis, kept only where the neighbourhood is flat enough to be a plane.
 // On first use only: most own points are never the nearest to an inlier.
-const Eigen::Vector3f& normal(const Cells& cells, float inv, Surfel& sf) {
+const Eigen::Vector3f& normal(Cells& cells, float inv, Surfel& sf) {
   if (sf.has_n) return sf.n;
   sf.has_n = true;
   const float s = 1.0f / inv, r2 = 4.0f * s * s;
@@ -32,11 +92,11 @@ const Eigen::Vector3f& normal(const Cells& cells, float inv, Surfel& sf) {
   for (int dx = -2; dx <= 2; ++dx)
     for (int dy = -2; dy <= 2; ++dy)
       for (int dz = -2; dz <= 2; ++dz) {
-        const auto it = cells.find(voxel_key(sf.p + Eigen::Vector3f(dx * s, dy * s, dz * s), inv));
-        if (it == cells.end()) continue;
-        for (const auto& o : it->second) {
-          if ((o.p - sf.p).squaredNorm() > r2) continue;
-          const Eigen::Vector3d q = o.p.cast<double>();
+        Surfel* end = nullptr;
+        for (const Surfel* o = cells.begin_of(voxel_key(sf.p + Eigen::Vector3f(dx * s, dy * s, dz * s), inv), end);
+             o != end; ++o) {
+          if ((o->p - sf.p).squaredNorm() > r2) continue;
+          const Eigen::Vector3d q = o->p.cast<double>();
           sum += q, sum2 += q * q.transpose(), ++n;
         }
       }
@@ -51,12 +111,11 @@ const Eigen::Vector3f& normal(const Cells& cells, float inv, Surfel& sf) {
 
 // The thickness (m^2) of the cloud in `cells` at its point p: its neighbourhood's variance
 // along the normal, as an own surfel's; negative where the neighbourhood is no plane.
-float thickness2_at(const Cells& cells, float inv, const Eigen::Vector3f& p) {
-  const auto it = cells.find(voxel_key(p, inv));
-  if (it == cells.end()) return -1.0f;
-  for (const Surfel& sf : it->second) {
-    if (sf.p != p) continue;
-    Surfel probe = sf;
+float thickness2_at(Cells& cells, float inv, const Eigen::Vector3f& p) {
+  Surfel* end = nullptr;
+  for (const Surfel* sf = cells.begin_of(voxel_key(p, inv), end); sf != end; ++sf) {
+    if (sf->p != p) continue;
+    Surfel probe = *sf;
     return normal(cells, inv, probe).isZero() ? -1.0f : probe.thickness2;
   }
   return -1.0f;
@@ -67,19 +126,17 @@ float thickness2_at(const Cells& cells, float inv, const Eigen::Vector3f& p) {
 // A voxel hash at inlier_m: a point is an inlier when an own point lies in its voxel or a
 // face/edge/corner neighbour and within inlier_m. Exact within that radius, O(1) a query.
 struct OverlapChecker::Impl {
+  Impl(const Cloud& own, float inv) : cells(own, inv), inv(inv) {}
   Cells cells;
   Eigen::Vector3f center;
   float r2 = 0, inlier2 = 0, inv = 1;
 };
 
 OverlapChecker::OverlapChecker(const Cloud& own, const Eigen::Vector3d& center, double r, double inlier_m)
-    : impl_(std::make_unique<Impl>()) {
+    : impl_(std::make_unique<Impl>(own, static_cast<float>(1.0 / inlier_m))) {
   impl_->center = center.cast<float>();
   impl_->r2 = static_cast<float>(r * r);
   impl_->inlier2 = static_cast<float>(inlier_m * inlier_m);
-  impl_->inv = static_cast<float>(1.0 / inlier_m);
-  impl_->cells.reserve(own.size());
-  for (const auto& p : own) impl_->cells[voxel_key(p, impl_->inv)].push_back({p});
 }
 
 OverlapChecker::~OverlapChecker() = default;
@@ -107,11 +164,11 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dz = -1; dz <= 1; ++dz) {
-          const auto it = impl_->cells.find(voxel_key(p + Eigen::Vector3f(dx * s, dy * s, dz * s), impl_->inv));
-          if (it == impl_->cells.end()) continue;
-          for (auto& q : it->second) {
-            const float d2 = (q.p - p).squaredNorm();
-            if (d2 <= best) best = d2, nearest = &q;
+          Surfel* end = nullptr;
+          for (Surfel* q = impl_->cells.begin_of(voxel_key(p + Eigen::Vector3f(dx * s, dy * s, dz * s), impl_->inv), end);
+               q != end; ++q) {
+            const float d2 = (q->p - p).squaredNorm();
+            if (d2 <= best) best = d2, nearest = q;
           }
         }
     if (!nearest) continue;
@@ -138,9 +195,7 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
   st.surface_rms_m = on_planes ? std::sqrt(ss / static_cast<double>(on_planes)) : 0.0;
   st.surface_noise_m = on_planes ? std::sqrt(thickness2 / static_cast<double>(on_planes)) : 0.0;
   if (!measured.empty()) {
-    Cells peer_cells;
-    peer_cells.reserve(peer.size());
-    for (const auto& p : peer) peer_cells[voxel_key(p, impl_->inv)].push_back({p});
+    Cells peer_cells(peer, impl_->inv);
     const size_t stride = (measured.size() + kPeerThicknessSamples - 1) / kPeerThicknessSamples;
     double peer2 = 0.0;
     size_t sampled = 0;
