@@ -518,6 +518,55 @@ TEST(RegistrationGicp, PreparedCloudKeepsEachPointsCovariance) {
   }
 }
 
+// A prepared cloud computes a covariance when a fit first pairs its point. Against a
+// target with a second room 30 m off (never within the outlier distance), the fit leaves
+// covariances uncomputed, and gives bit for bit the fit of clouds whose covariances were all
+// computed first (the one-pass linearisation); every covariance, computed late or early, is
+// bit for bit estimate_covariances()'s.
+TEST(RegistrationGicp, LazyCovariancesChangeNothing) {
+  const Pose truth = make_pose(1.0, -2.0, 5.0, {0.4, -0.3, 0.1});
+  Cloud target = room(31);
+  const Cloud far = transformed(room(32), make_pose(0.0, 0.0, 0.0, {30.0, 0.0, 0.0}));
+  target.insert(target.end(), far.begin(), far.end());
+  const Cloud source = transformed(room(33), truth.inverse());
+  for (const int threads : {1, 2}) {
+    frame::GicpConfig config;
+    config.threads = threads;
+    const frame::GicpCloudPtr t_lazy = frame::prepare_gicp_cloud(target, config);
+    const frame::GicpCloudPtr s_lazy = frame::prepare_gicp_cloud(source, config);
+    const frame::GicpCloudPtr t_eager = frame::prepare_gicp_cloud(target, config);
+    const frame::GicpCloudPtr s_eager = frame::prepare_gicp_cloud(source, config);
+    frame::gicp_cloud_covariances(*t_eager);
+    frame::gicp_cloud_covariances(*s_eager);
+    ASSERT_TRUE(frame::gicp_cloud_covariances_complete(*t_eager));
+    const frame::GicpResult lazy = frame::align_gicp(*t_lazy, *s_lazy, Pose::Identity(), config);
+    EXPECT_FALSE(frame::gicp_cloud_covariances_complete(*t_lazy)) << "the far room was never paired";
+    const frame::GicpResult eager = frame::align_gicp(*t_eager, *s_eager, Pose::Identity(), config);
+    EXPECT_LT(frame::translation_error(truth, lazy.T_target_source), 0.01);
+    EXPECT_TRUE(lazy.T_target_source.matrix() == eager.T_target_source.matrix()) << threads << " threads";
+    EXPECT_TRUE(lazy.H == eager.H) << threads << " threads";
+    EXPECT_EQ(lazy.iterations, eager.iterations);
+    EXPECT_EQ(lazy.searches, eager.searches);
+    EXPECT_EQ(lazy.inliers, eager.inliers);
+    EXPECT_EQ(lazy.rmse_m, eager.rmse_m);
+
+    const frame::KdTree tree(target);
+    const frame::Covariances want =
+        frame::estimate_covariances(target, tree, config.k_neighbors, config.plane_eps, threads);
+    const Cloud& pts = frame::gicp_cloud_points(*t_lazy);
+    const frame::Covariances& late = frame::gicp_cloud_covariances(*t_lazy);
+    const frame::Covariances& early = frame::gicp_cloud_covariances(*t_eager);
+    ASSERT_EQ(late.size(), target.size());
+    for (size_t i = 0; i < pts.size(); ++i) {
+      float d2 = 0.0f;
+      const int64_t j = frame::nearest_within(tree, pts[i], 1e-12f, &d2);
+      ASSERT_GE(j, 0) << "point " << i;
+      ASSERT_TRUE(late[i] == want[static_cast<size_t>(j)]) << "point " << i;
+      ASSERT_TRUE(early[i] == want[static_cast<size_t>(j)]) << "point " << i;
+    }
+  }
+}
+
 TEST(RegistrationGicp, MinEigenvalueIsSmallInAStraightCorridor) {
   const frame::GicpConfig config;
   const Pose small = make_pose(0.0, 0.0, 1.0, {0.05, 0.05, 0.0});

@@ -2,6 +2,7 @@
 
 #include "core/common/thread_policy.hpp"
 #include "core/registration/covariance.hpp"
+#include "core/registration/grid_knn.hpp"
 #include "core/registration/kdtree.hpp"
 #include "core/registration/reduction.hpp"
 #include "core/registration/se3.hpp"
@@ -13,13 +14,37 @@
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <mutex>
 
 namespace frame {
 
+enum CovarianceState : uint8_t { kPending = 0, kWanted = 1, kReady = 2 };
+
+// The covariances a prepared cloud has not computed yet. A fit needs a point's covariance
+// only once the point is a correspondence, and two spheres around different keyframes
+// share only part of their volume: a third to a half of a 25 m target's points never are.
+// They are computed when a fit first pairs the point, in batches (the grid cells of a
+// linearisation's new pairs, KnnGrid): the same neighbours, so the same covariance, as the
+// eager pass.
+struct LazyCovariances {
+  Cloud points;                       // the caller's order (the grid's, and the moments')
+  std::vector<uint32_t> original_of;  // leaf position -> index into `points`
+  std::vector<uint32_t> leaf_of;      // index into `points` -> leaf position
+  std::unique_ptr<KnnGrid> grid;      // on `points`, answered through the leaf-order tree
+  std::vector<uint8_t> state;         // by leaf position: kPending, kWanted or kReady
+  std::vector<uint32_t> cell_pass;    // by grid cell: the last pass that visits it
+  uint32_t pass = 0;
+  size_t left = 0;                    // points not kReady
+  double plane_eps = 0.0;
+  std::mutex mutex;                   // fits of several threads against one cloud
+};
+
 struct GicpCloud {
   Cloud points;
-  Covariances covs;
+  Covariances covs;              // by leaf position; see `lazy`
   std::unique_ptr<KdTree> tree;  // on the heap: it points at `points`
+  // Null once every covariance is computed (always for the moment covariances).
+  mutable std::unique_ptr<LazyCovariances> lazy;
 };
 
 void GicpCloudDeleter::operator()(GicpCloud* c) const { delete c; }
@@ -42,23 +67,76 @@ GicpCloudPtr finite_points_and_tree(const Cloud& points) {
 // valid. After the covariances: the moment grid is anchored at the cloud's first point, so
 // they are computed in the caller's order (the same covariance for each point as without
 // the reordering).
-void to_leaf_order(GicpCloud& c) {
+// Returns the points in the caller's order and that order (leaf position -> caller index).
+void to_leaf_order(GicpCloud& c, Cloud* caller_points = nullptr, std::vector<uint32_t>* caller_index = nullptr) {
   auto& order = c.tree->index.vAcc;
   Cloud points(c.points.size());
   Covariances covs(c.covs.size());
   for (size_t i = 0; i < order.size(); ++i) points[i] = c.points[order[i]], covs[i] = c.covs[order[i]];
   c.points.swap(points);
   c.covs.swap(covs);
+  if (caller_points) caller_points->swap(points);
+  if (caller_index) caller_index->assign(order.begin(), order.end());
   for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
+}
+
+// Computes the covariances of the points for which `need(mark)` calls mark(leaf position)
+// (the grid's cells of those points, their other points skipped); nothing once all are
+// computed.
+template <class Need>
+void ensure_covariances(const GicpCloud& c, int threads, Need&& need) {
+  if (!c.lazy) return;
+  LazyCovariances& lz = *c.lazy;
+  std::lock_guard<std::mutex> lock(lz.mutex);
+  ++lz.pass;
+  std::vector<uint32_t> cells;
+  size_t wanted = 0;
+  need([&](size_t leaf) {
+    if (lz.state[leaf] != kPending) return;
+    lz.state[leaf] = kWanted;
+    ++wanted;
+    const uint32_t cell = lz.grid->cell_of(lz.original_of[leaf]);
+    if (lz.cell_pass[cell] == lz.pass) return;
+    lz.cell_pass[cell] = lz.pass;
+    cells.push_back(cell);
+  });
+  if (cells.empty()) return;
+  std::sort(cells.begin(), cells.end());
+  GicpCloud& mc = const_cast<GicpCloud&>(c);  // covs: written once a point, before any read
+  lz.grid->visit_cells(
+      cells.data(), cells.size(), threads, [&](size_t i) { return lz.state[lz.leaf_of[i]] == kWanted; },
+      [&](size_t i, const uint32_t* idx, const float*, size_t n) {
+        const uint32_t leaf = lz.leaf_of[i];
+        mc.covs[leaf] = regularized_covariance(lz.points, idx, n, lz.plane_eps);
+        lz.state[leaf] = kReady;
+      });
+  lz.left -= wanted;
+  if (lz.left == 0) c.lazy.reset();
+}
+
+void complete_covariances(const GicpCloud& c, int threads) {
+  ensure_covariances(c, threads, [&](auto&& mark) {
+    for (size_t i = 0; i < c.points.size(); ++i) mark(i);
+  });
 }
 
 }  // namespace
 
 GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config) {
   GicpCloudPtr c = finite_points_and_tree(points);
-  c->covs = estimate_covariances(c->points, *c->tree, config.k_neighbors, config.plane_eps,
-                                 config.threads);
-  to_leaf_order(*c);
+  c->covs.assign(c->points.size(), Eigen::Matrix3f::Identity());
+  auto lz = std::make_unique<LazyCovariances>();
+  to_leaf_order(*c, &lz->points, &lz->original_of);
+  if (c->points.empty()) return c;
+  lz->leaf_of.resize(lz->original_of.size());
+  for (size_t leaf = 0; leaf < lz->original_of.size(); ++leaf) lz->leaf_of[lz->original_of[leaf]] = static_cast<uint32_t>(leaf);
+  lz->grid = std::make_unique<KnnGrid>(lz->points, *c->tree, static_cast<size_t>(std::max(config.k_neighbors, 1)),
+                                       lz->original_of.data());
+  lz->state.assign(c->points.size(), kPending);
+  lz->cell_pass.assign(lz->grid->cells(), 0);
+  lz->left = c->points.size();
+  lz->plane_eps = config.plane_eps;
+  c->lazy = std::move(lz);
   return c;
 }
 
@@ -71,7 +149,11 @@ GicpCloudPtr prepare_gicp_cloud_from_moments(const Cloud& points, double voxel_m
 
 size_t gicp_cloud_size(const GicpCloud& cloud) { return cloud.points.size(); }
 const Cloud& gicp_cloud_points(const GicpCloud& cloud) { return cloud.points; }
-const std::vector<Eigen::Matrix3f>& gicp_cloud_covariances(const GicpCloud& cloud) { return cloud.covs; }
+const std::vector<Eigen::Matrix3f>& gicp_cloud_covariances(const GicpCloud& cloud) {
+  complete_covariances(cloud, 0);
+  return cloud.covs;
+}
+bool gicp_cloud_covariances_complete(const GicpCloud& cloud) { return !cloud.lazy; }
 
 namespace {
 
@@ -147,18 +229,23 @@ constexpr float kReuseMarginM = 1e-3f;
 // less than half the gap between its nearest and second nearest target point since its
 // last search keeps its correspondence (no other point can have become nearer): the same
 // correspondences as a search, without it.
+// With both clouds' covariances computed, one pass searches and adds each factor. Otherwise
+// a first pass searches, the covariances of the points it paired are computed, and a second
+// pass adds the factors: the same factors in the same chunks, so the same sums.
 LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
   const Eigen::Matrix3f Rf = T.linear().cast<float>();
   const Eigen::Vector3f tf = T.translation().cast<float>();
   const Eigen::Matrix3d Rt = T.linear().transpose();
   pb.R_linearized = T.linear();
-  LinearSystem total = reduce_omp(pb.source.points.size(), pb.ws, [&](size_t i, LinearSystem& sys) {
+  const bool fused = !pb.target.lazy && !pb.source.lazy;
+  // The correspondence of source point i at T, and its factor when `fused`.
+  auto search = [&](size_t i, LinearSystem& sys) {
     const Eigen::Vector3f q = Rf * pb.source.points[i] + tf;
     const int64_t last = pb.correspondence[i];
     if (pb.reuse && last >= 0 && (q - pb.searched_at[i]).squaredNorm() < pb.keep_sq[i]) {
       // Still the nearest; within the outlier distance or not, as a search would find it.
       if ((pb.target.points[last] - q).squaredNorm() < pb.max_sq_dist) {
-        add_factor(pb, T, Rt, i, last, sys);
+        if (fused) add_factor(pb, T, Rt, i, last, sys);
       } else {
         pb.correspondence[i] = -1;
       }
@@ -177,8 +264,25 @@ LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
     pb.searched_at[i] = q;
     const float keep = j >= 0 ? 0.5f * (std::sqrt(second) - std::sqrt(d2) - kReuseMarginM) : 0.0f;
     pb.keep_sq[i] = keep > 0.0f ? keep * keep : 0.0f;
-    if (j >= 0) add_factor(pb, T, Rt, i, j, sys);
-  });
+    if (fused && j >= 0) add_factor(pb, T, Rt, i, j, sys);
+  };
+  LinearSystem total = reduce_omp(pb.source.points.size(), pb.ws, search);
+  if (!fused) {
+    const size_t searches = total.searches;
+    ensure_covariances(pb.source, pb.ws.threads, [&](auto&& mark) {
+      for (size_t i = 0; i < pb.correspondence.size(); ++i)
+        if (pb.correspondence[i] >= 0) mark(i);
+    });
+    ensure_covariances(pb.target, pb.ws.threads, [&](auto&& mark) {
+      for (const int64_t j : pb.correspondence)
+        if (j >= 0) mark(static_cast<size_t>(j));
+    });
+    total = reduce_omp(pb.source.points.size(), pb.ws, [&](size_t i, LinearSystem& sys) {
+      const int64_t j = pb.correspondence[i];
+      if (j >= 0) add_factor(pb, T, Rt, i, j, sys);
+    });
+    total.searches = searches;
+  }
   // add_factor() fills H's upper blocks only; the lower-left one is their transpose.
   total.H.bottomLeftCorner<3, 3>() = total.H.topRightCorner<3, 3>().transpose();
   return total;

@@ -26,7 +26,10 @@ struct GicpConfig {
 };
 
 // A cloud prepared for GICP: points, per-point regularised covariances and a k-d tree.
-// Build once and reuse: the own sphere is the target of several candidates.
+// Build once and reuse: the own sphere is the target of several candidates. The kNN
+// covariances are computed on first use, cell by cell of the neighbour grid, the first time
+// a fit pairs a point of the cell (the same values as all at once): a fit between partly
+// overlapping spheres never needs many of them.
 struct GicpCloud;
 struct GicpCloudDeleter { void operator()(GicpCloud*) const; };
 using GicpCloudPtr = std::unique_ptr<GicpCloud, GicpCloudDeleter>;
@@ -43,10 +46,12 @@ struct GicpCloudPair {
   GicpCloudPtr target, source;
 };
 GicpCloudPair prepare_gicp_pair(const Cloud& target, const Cloud& source, const GicpConfig& config);
-// Its points (stored in the k-d tree's leaf order, not the input's) and their covariances,
-// for tests.
+// Its points (stored in the k-d tree's leaf order, not the input's) and their covariances
+// (all computed first: not thread-safe against a fit on the same cloud), for tests.
 const Cloud& gicp_cloud_points(const GicpCloud& cloud);
 const std::vector<Eigen::Matrix3f>& gicp_cloud_covariances(const GicpCloud& cloud);
+// Whether every covariance of the cloud has been computed.
+bool gicp_cloud_covariances_complete(const GicpCloud& cloud);
 
 struct GicpResult {
   Pose T_target_source = Pose::Identity();

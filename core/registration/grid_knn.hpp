@@ -24,6 +24,7 @@
 #include <cstring>
 #include <limits>
 #include <numeric>
+#include <utility>
 #include <vector>
 
 namespace frame {
@@ -143,75 +144,112 @@ constexpr int64_t kCellsPerChunk = 256;
 
 }  // namespace grid_knn_detail
 
-// Calls visit(i, indices, sq_dists, n) once for every point i of `points` with its n nearest
-// neighbours (n = min(k, size); the point itself included), ascending by distance, as
-// knn(tree, points[i], k, ...) returns them. tree must be built on points. visit runs on the
-// OpenMP threads (threads = 0: default); the buffers are valid during the call only.
-template <class Visit>
-void for_each_knn(const Cloud& points, const KdTree& tree, size_t k, int threads, Visit&& visit) {
-  using namespace grid_knn_detail;
-  const size_t n_pts = points.size();
-  if (n_pts == 0 || k == 0) return;
-  const int nt = threads_or_default(threads);
-
-  // The cell edge, from a sample of k-d tree queries spread over the cloud.
-  std::vector<float> sample;
-  {
-    std::vector<uint32_t> idx(k);
-    std::vector<float> d2(k);
-    const size_t step = std::max<size_t>(1, n_pts / kCellSamples);
-    for (size_t i = 0; i < n_pts; i += step) {
-      const size_t n = knn(tree, points[i], k, idx.data(), d2.data());
-      if (n == k) sample.push_back(d2[k - 1]);
-    }
-  }
-  Eigen::Vector3f lo = points[0], hi = points[0];
-  for (const auto& p : points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
-  float cell = 0.0f;
-  if (!sample.empty()) {
-    const size_t q = std::min(sample.size() - 1, static_cast<size_t>(kCellQuantile * sample.size()));
-    std::nth_element(sample.begin(), sample.begin() + static_cast<std::ptrdiff_t>(q), sample.end());
-    cell = std::sqrt(sample[q]);
-  }
-  const bool gridded = cell > 0.0f && std::isfinite(cell) && lo.allFinite() && hi.allFinite() &&
-                       ((hi - lo) / cell).maxCoeff() < static_cast<float>(kMaxCellsPerAxis);
-  if (!gridded) {
-#pragma omp parallel num_threads(nt)
+// The k nearest neighbours of every point of a cloud, cell by cell: build once, then visit
+// all cells (for_each_knn) or only those whose points are needed (a GICP cloud's
+// covariances on first use). A point's neighbours do not depend on which other cells are
+// visited, nor in which order: the previous query only bounds the scan, and every bound
+// keeps all candidates up to the k-th.
+class KnnGrid {
+ public:
+  // tree must be built on points, or on a reordering of them: tree_to_point[t] is then the
+  // point at the tree's index t (nullptr: the same order). Both must outlive the grid.
+  KnnGrid(const Cloud& points, const KdTree& tree, size_t k, const uint32_t* tree_to_point = nullptr)
+      : points_(points), tree_(tree), k_(k), tree_to_point_(tree_to_point) {
+    using namespace grid_knn_detail;
+    const size_t n_pts = points.size();
+    if (n_pts == 0 || k == 0) return;
+    // The cell edge, from a sample of k-d tree queries spread over the cloud.
+    std::vector<float> sample;
     {
       std::vector<uint32_t> idx(k);
       std::vector<float> d2(k);
-#pragma omp for schedule(static)
-      for (int64_t i = 0; i < static_cast<int64_t>(n_pts); ++i) {
-        const size_t n = knn(tree, points[static_cast<size_t>(i)], k, idx.data(), d2.data());
-        visit(static_cast<size_t>(i), idx.data(), d2.data(), n);
+      const size_t step = std::max<size_t>(1, n_pts / kCellSamples);
+      for (size_t i = 0; i < n_pts; i += step) {
+        const size_t n = knn(tree, points[i], k, idx.data(), d2.data());
+        if (n == k) sample.push_back(d2[k - 1]);
       }
     }
-    return;
+    lo_ = points[0];
+    Eigen::Vector3f hi = points[0];
+    for (const auto& p : points) lo_ = lo_.cwiseMin(p), hi = hi.cwiseMax(p);
+    if (!sample.empty()) {
+      const size_t q = std::min(sample.size() - 1, static_cast<size_t>(kCellQuantile * sample.size()));
+      std::nth_element(sample.begin(), sample.begin() + static_cast<std::ptrdiff_t>(q), sample.end());
+      cell_ = std::sqrt(sample[q]);
+    }
+    gridded_ = cell_ > 0.0f && std::isfinite(cell_) && lo_.allFinite() && hi.allFinite() &&
+               ((hi - lo_) / cell_).maxCoeff() < static_cast<float>(kMaxCellsPerAxis);
+    if (!gridded_) return;
+    const float inv = 1.0f / cell_;
+    // Points sorted by cell, with their coordinates in arrays of their own (the scan reads
+    // x, y and z of consecutive candidates).
+    coord_.resize(n_pts);
+    std::vector<uint64_t> key(n_pts);
+    for (size_t i = 0; i < n_pts; ++i) {
+      const Eigen::Vector3f c = (points[i] - lo_) * inv;
+      for (int a = 0; a < 3; ++a)
+        coord_[i][a] = std::clamp<int64_t>(static_cast<int64_t>(std::floor(c[a])), 0, kMaxCell - 1) + 1;
+      key[i] = pack(coord_[i][0], coord_[i][1], coord_[i][2]);
+    }
+    order_ = order_by_cell(coord_, key);
+    cell_of_.resize(n_pts);
+    for (size_t s = 0; s < n_pts; ++s) {
+      if (s == 0 || key[order_[s]] != key[order_[s - 1]]) cell_keys_.push_back(key[order_[s]]), cell_start_.push_back(static_cast<uint32_t>(s));
+      cell_of_[order_[s]] = static_cast<uint32_t>(cell_keys_.size() - 1);
+    }
+    cell_start_.push_back(static_cast<uint32_t>(n_pts));
+    xs_.resize(n_pts), ys_.resize(n_pts), zs_.resize(n_pts);
+    for (size_t s = 0; s < n_pts; ++s) xs_[s] = points[order_[s]].x(), ys_[s] = points[order_[s]].y(), zs_[s] = points[order_[s]].z();
   }
-  const float inv = 1.0f / cell;
 
-  // Points sorted by cell, with their coordinates in arrays of their own (the scan reads
-  // x, y and z of consecutive candidates).
-  std::vector<std::array<int64_t, 3>> coord(n_pts);
-  std::vector<uint64_t> key(n_pts);
-  for (size_t i = 0; i < n_pts; ++i) {
-    const Eigen::Vector3f c = (points[i] - lo) * inv;
-    for (int a = 0; a < 3; ++a)
-      coord[i][a] = std::clamp<int64_t>(static_cast<int64_t>(std::floor(c[a])), 0, kMaxCell - 1) + 1;
-    key[i] = pack(coord[i][0], coord[i][1], coord[i][2]);
-  }
-  const std::vector<uint32_t> order = order_by_cell(coord, key);
-  std::vector<uint64_t> cell_keys;   // one a cell, ascending
-  std::vector<uint32_t> cell_start;  // into `order`, one past the end last
-  for (size_t s = 0; s < n_pts; ++s) {
-    if (s == 0 || key[order[s]] != key[order[s - 1]]) cell_keys.push_back(key[order[s]]), cell_start.push_back(static_cast<uint32_t>(s));
-  }
-  cell_start.push_back(static_cast<uint32_t>(n_pts));
-  std::vector<float> xs(n_pts), ys(n_pts), zs(n_pts);
-  for (size_t s = 0; s < n_pts; ++s) xs[s] = points[order[s]].x(), ys[s] = points[order[s]].y(), zs[s] = points[order[s]].z();
-  const int64_t n_cells = static_cast<int64_t>(cell_keys.size());
+  // Cells to visit: where the grid could not be built (no neighbourhood scale, a cloud
+  // kilometres wide), every point is a cell of its own, answered by the tree.
+  size_t cells() const { return gridded_ ? cell_keys_.size() : points_.size(); }
+  uint32_t cell_of(size_t point) const { return gridded_ ? cell_of_[point] : static_cast<uint32_t>(point); }
 
-#pragma omp parallel num_threads(nt)
+  // Calls visit(i, indices, sq_dists, n) once for every point i of the cells list[0..n)
+  // (ascending, no repeats; list = nullptr: all cells) with its n nearest neighbours
+  // (n = min(k, size); the point itself included), ascending by distance, as
+  // knn(tree, points[i], k, ...) returns them. visit runs on the OpenMP threads (threads =
+  // 0: default); the buffers are valid during the call only.
+  template <class Visit>
+  void visit_cells(const uint32_t* list, size_t n_list, int threads, Visit&& visit) const {
+    visit_cells(list, n_list, threads, [](size_t) { return true; }, std::forward<Visit>(visit));
+  }
+  // The same for the points i of those cells with wanted(i) only.
+  template <class Wanted, class Visit>
+  void visit_cells(const uint32_t* list, size_t n_list, int threads, Wanted&& wanted, Visit&& visit) const {
+    using namespace grid_knn_detail;
+    const size_t k = k_;
+    const Cloud& points = points_;
+    if (points.empty() || k == 0) return;
+    const int nt = threads_or_default(threads);
+    const int64_t n_visit = static_cast<int64_t>(list ? n_list : cells());
+    if (!gridded_) {
+#pragma omp parallel num_threads(nt) if (n_visit > 1)
+      {
+        std::vector<uint32_t> idx(k);
+        std::vector<float> d2(k);
+#pragma omp for schedule(static)
+        for (int64_t v = 0; v < n_visit; ++v) {
+          const size_t i = list ? list[v] : static_cast<size_t>(v);
+          if (!wanted(i)) continue;
+          const size_t n = tree_knn(points[i], k, idx.data(), d2.data());
+          visit(i, idx.data(), d2.data(), n);
+        }
+      }
+      return;
+    }
+    const auto& coord = coord_;
+    const auto& order = order_;
+    const auto& cell_keys = cell_keys_;
+    const auto& cell_start = cell_start_;
+    const auto& xs = xs_;
+    const auto& ys = ys_;
+    const auto& zs = zs_;
+    const Eigen::Vector3f lo = lo_;
+    const float cell = cell_;
+#pragma omp parallel num_threads(nt) if (n_visit > 1)
   {
     std::vector<uint32_t> cand;  // positions in `order` of the block's points
     std::vector<float> cx, cy, cz, cd;
@@ -224,12 +262,13 @@ void for_each_knn(const Cloud& points, const KdTree& tree, size_t k, int threads
     float prev_kth = 0.0f;  // its k-th squared distance
     // Column pointers (one per dx, dy): the first cell at or after the column's lowest key.
     // Over cells in ascending key order each column's lowest key ascends too, so a pointer
-    // only moves forward within a run of consecutive cells; they are found anew at the start
-    // of each chunk a thread takes.
+    // only moves forward within a run of consecutive cells; they are found anew wherever a
+    // run starts (a chunk a thread takes, a gap in the list).
     std::array<size_t, 9> column{};
     int64_t last_cell = -2;
 #pragma omp for schedule(dynamic, kCellsPerChunk)
-    for (int64_t c = 0; c < n_cells; ++c) {
+    for (int64_t v = 0; v < n_visit; ++v) {
+      const int64_t c = list ? static_cast<int64_t>(list[v]) : v;
       const bool first = c != last_cell + 1;
       last_cell = c;
       const uint32_t s0 = cell_start[static_cast<size_t>(c)], s1 = cell_start[static_cast<size_t>(c) + 1];
@@ -257,6 +296,7 @@ void for_each_knn(const Cloud& points, const KdTree& tree, size_t k, int threads
       }
       for (uint32_t s = s0; s < s1; ++s) {
         const uint32_t i = order[s];
+        if (!wanted(i)) continue;
         const float qx = xs[s], qy = ys[s], qz = zs[s];
         for (size_t j = 0; j < m; ++j) {
           const float dx = cx[j] - qx, dy = cy[j] - qy, dz = cz[j] - qz;
@@ -327,8 +367,8 @@ void for_each_knn(const Cloud& points, const KdTree& tree, size_t k, int threads
           continue;
         }
         const size_t n = kept == k
-                             ? knn_within(tree, points[i], k, kBoundSlack * best_d[k - 1] + kBoundFloor, idx.data(), d2.data())
-                             : knn(tree, points[i], k, idx.data(), d2.data());
+                             ? tree_knn_within(points[i], k, kBoundSlack * best_d[k - 1] + kBoundFloor, idx.data(), d2.data())
+                             : tree_knn(points[i], k, idx.data(), d2.data());
         visit(static_cast<size_t>(i), idx.data(), d2.data(), n);
         std::copy(idx.begin(), idx.begin() + static_cast<std::ptrdiff_t>(n), prev.begin());
         prev_n = n;
@@ -336,6 +376,45 @@ void for_each_knn(const Cloud& points, const KdTree& tree, size_t k, int threads
       }
     }
   }
+  }
+
+ private:
+  // The tree's answers, as indices into points_.
+  size_t tree_knn(const Eigen::Vector3f& q, size_t k, uint32_t* idx, float* d2) const {
+    return to_points(knn(tree_, q, k, idx, d2), idx);
+  }
+  size_t tree_knn_within(const Eigen::Vector3f& q, size_t k, float bound_sq, uint32_t* idx, float* d2) const {
+    return to_points(knn_within(tree_, q, k, bound_sq, idx, d2), idx);
+  }
+  size_t to_points(size_t n, uint32_t* idx) const {
+    if (tree_to_point_)
+      for (size_t j = 0; j < n; ++j) idx[j] = tree_to_point_[idx[j]];
+    return n;
+  }
+
+  const Cloud& points_;
+  const KdTree& tree_;
+  size_t k_;
+  const uint32_t* tree_to_point_;
+  bool gridded_ = false;
+  float cell_ = 0.0f;
+  Eigen::Vector3f lo_ = Eigen::Vector3f::Zero();
+  std::vector<std::array<int64_t, 3>> coord_;
+  std::vector<uint32_t> order_;       // point indices by cell
+  std::vector<uint32_t> cell_of_;     // each point's cell
+  std::vector<uint64_t> cell_keys_;   // one a cell, ascending
+  std::vector<uint32_t> cell_start_;  // into order_, one past the end last
+  std::vector<float> xs_, ys_, zs_;   // coordinates in order_
+};
+
+// Calls visit(i, indices, sq_dists, n) once for every point i of `points` with its n nearest
+// neighbours (n = min(k, size); the point itself included), ascending by distance, as
+// knn(tree, points[i], k, ...) returns them. tree must be built on points. visit runs on the
+// OpenMP threads (threads = 0: default); the buffers are valid during the call only.
+template <class Visit>
+void for_each_knn(const Cloud& points, const KdTree& tree, size_t k, int threads, Visit&& visit) {
+  if (points.empty() || k == 0) return;
+  KnnGrid(points, tree, k).visit_cells(nullptr, 0, threads, std::forward<Visit>(visit));
 }
 
 }  // namespace frame
