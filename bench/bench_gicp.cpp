@@ -128,12 +128,17 @@ void BM_FrameGicp(benchmark::State& state) {
 }
 BENCHMARK(BM_FrameGicp)->DenseRange(0, 4)->Unit(benchmark::kMillisecond);
 
-// The parts: preparing one cloud (covariances + k-d tree), and aligning prepared clouds.
+// The parts: preparing one cloud (k-d tree, neighbour grid and every covariance, which a
+// fit would compute on first use), and aligning prepared clouds (their covariances computed
+// by the first iteration's fit).
 void BM_FramePrepare(benchmark::State& state) {
   if (!have_kitti(state)) return;
   const Pair& p = kitti_pairs().at(0);
   const frame::GicpConfig c = gicp_config();
-  for (auto _ : state) benchmark::DoNotOptimize(frame::prepare_gicp_cloud(p.target, c));
+  for (auto _ : state) {
+    const frame::GicpCloudPtr prepared = frame::prepare_gicp_cloud(p.target, c);
+    benchmark::DoNotOptimize(frame::gicp_cloud_covariances(*prepared).data());
+  }
   state.counters["points"] = static_cast<double>(p.target.size());
 }
 BENCHMARK(BM_FramePrepare)->Unit(benchmark::kMillisecond);
