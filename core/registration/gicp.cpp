@@ -14,6 +14,7 @@
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <atomic>
 #include <mutex>
 
 namespace frame {
@@ -43,8 +44,10 @@ struct GicpCloud {
   Cloud points;
   Covariances covs;              // by leaf position; see `lazy`
   std::unique_ptr<KdTree> tree;  // on the heap: it points at `points`
-  // Null once every covariance is computed (always for the moment covariances).
-  mutable std::unique_ptr<LazyCovariances> lazy;
+  // Set once every covariance is computed (at once for the moment covariances); `lazy` is
+  // then emptied but kept, since another thread may be waiting on its mutex.
+  mutable std::atomic<bool> complete{false};
+  std::unique_ptr<LazyCovariances> lazy;
 };
 
 void GicpCloudDeleter::operator()(GicpCloud* c) const { delete c; }
@@ -85,9 +88,10 @@ void to_leaf_order(GicpCloud& c, Cloud* caller_points = nullptr, std::vector<uin
 // computed.
 template <class Need>
 void ensure_covariances(const GicpCloud& c, int threads, Need&& need) {
-  if (!c.lazy) return;
+  if (c.complete.load(std::memory_order_acquire)) return;
   LazyCovariances& lz = *c.lazy;
   std::lock_guard<std::mutex> lock(lz.mutex);
+  if (c.complete.load(std::memory_order_relaxed)) return;  // completed while this one waited
   ++lz.pass;
   std::vector<uint32_t> cells;
   size_t wanted = 0;
@@ -111,7 +115,13 @@ void ensure_covariances(const GicpCloud& c, int threads, Need&& need) {
         lz.state[leaf] = kReady;
       });
   lz.left -= wanted;
-  if (lz.left == 0) c.lazy.reset();
+  if (lz.left == 0) {
+    lz.grid.reset();
+    lz.points = Cloud();
+    lz.original_of = lz.leaf_of = lz.cell_pass = std::vector<uint32_t>();
+    lz.state = std::vector<uint8_t>();
+    c.complete.store(true, std::memory_order_release);
+  }
 }
 
 void complete_covariances(const GicpCloud& c, int threads) {
@@ -127,7 +137,10 @@ GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config) {
   c->covs.assign(c->points.size(), Eigen::Matrix3f::Identity());
   auto lz = std::make_unique<LazyCovariances>();
   to_leaf_order(*c, &lz->points, &lz->original_of);
-  if (c->points.empty()) return c;
+  if (c->points.empty()) {
+    c->complete = true;
+    return c;
+  }
   lz->leaf_of.resize(lz->original_of.size());
   for (size_t leaf = 0; leaf < lz->original_of.size(); ++leaf) lz->leaf_of[lz->original_of[leaf]] = static_cast<uint32_t>(leaf);
   lz->grid = std::make_unique<KnnGrid>(lz->points, *c->tree, static_cast<size_t>(std::max(config.k_neighbors, 1)),
@@ -144,6 +157,7 @@ GicpCloudPtr prepare_gicp_cloud_from_moments(const Cloud& points, double voxel_m
   GicpCloudPtr c = finite_points_and_tree(points);
   c->covs = estimate_covariances_from_moments(c->points, voxel_m, config.k_neighbors, config.plane_eps);
   to_leaf_order(*c);
+  c->complete = true;
   return c;
 }
 
@@ -153,7 +167,7 @@ const std::vector<Eigen::Matrix3f>& gicp_cloud_covariances(const GicpCloud& clou
   complete_covariances(cloud, 0);
   return cloud.covs;
 }
-bool gicp_cloud_covariances_complete(const GicpCloud& cloud) { return !cloud.lazy; }
+bool gicp_cloud_covariances_complete(const GicpCloud& cloud) { return cloud.complete.load(std::memory_order_acquire); }
 
 namespace {
 
@@ -237,7 +251,7 @@ LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
   const Eigen::Vector3f tf = T.translation().cast<float>();
   const Eigen::Matrix3d Rt = T.linear().transpose();
   pb.R_linearized = T.linear();
-  const bool fused = !pb.target.lazy && !pb.source.lazy;
+  const bool fused = pb.target.complete.load(std::memory_order_acquire) && pb.source.complete.load(std::memory_order_acquire);
   // The correspondence of source point i at T, and its factor when `fused`.
   auto search = [&](size_t i, LinearSystem& sys) {
     const Eigen::Vector3f q = Rf * pb.source.points[i] + tf;
