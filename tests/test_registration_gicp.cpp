@@ -390,6 +390,50 @@ void expect_grid_knn_matches_tree(const Cloud& points, size_t k) {
   std::cout << points.size() << " points, k " << k << ": " << identical << " identical lists\n";
 }
 
+// The grid scan's ranking keeps what a stable insertion keeps (the k smallest, ascending,
+// an equal distance after the earlier one), on candidate lists with many exact ties, fewer
+// candidates than k, and +inf; a NaN hands the list back to insertion (returns 0).
+TEST(RegistrationGicp, RankedSelectionMatchesStableInsertion) {
+  using frame::grid_knn_detail::kMaxRankedCandidates;
+  using frame::grid_knn_detail::kRankPadding;
+  std::mt19937 rng(3);
+  std::vector<float> d(kRankPadding * ((kMaxRankedCandidates + kRankPadding - 1) / kRankPadding));
+  std::vector<uint32_t> place(d.size());
+  size_t with_ties = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const size_t n = 1 + rng() % kMaxRankedCandidates, k = 1 + rng() % 24;
+    // Few distinct values in some lists (ties everywhere), continuous values in others.
+    const int levels = trial % 3 == 0 ? 4 : 1000000;
+    std::vector<float> in(n);
+    for (auto& x : in) x = static_cast<float>(rng() % levels) * 0.01f;
+    if (trial % 7 == 0) in[rng() % n] = std::numeric_limits<float>::infinity();
+    std::vector<float> sorted_in = in;
+    std::sort(sorted_in.begin(), sorted_in.end());
+    with_ties += std::adjacent_find(sorted_in.begin(), sorted_in.end()) != sorted_in.end();
+    // Reference: stable insertion of (distance, position).
+    std::vector<std::pair<float, size_t>> ref;
+    for (size_t a = 0; a < n; ++a) {
+      if (ref.size() == k && !(in[a] < ref.back().first)) continue;
+      if (ref.size() == k) ref.pop_back();
+      auto at = std::upper_bound(ref.begin(), ref.end(), in[a],
+                                 [](float x, const std::pair<float, size_t>& e) { return x < e.first; });
+      ref.insert(at, {in[a], a});
+    }
+    std::copy(in.begin(), in.end(), d.begin());
+    ASSERT_EQ(frame::grid_knn_detail::smallest_by_rank(d.data(), n, k, place.data()), std::min(n, k));
+    std::vector<std::pair<float, size_t>> got(std::min(n, k), {-1.0f, n});
+    for (size_t a = 0; a < n; ++a) {
+      ASSERT_EQ(d[a], in[a]) << "trial " << trial << ": the distances are left as they were";
+      if (place[a] < k) got[place[a]] = {in[a], a};
+    }
+    ASSERT_EQ(got, ref) << "trial " << trial << " n " << n << " k " << k;
+  }
+  EXPECT_GT(with_ties, 1000u);
+  std::fill(d.begin(), d.end(), 1.0f);
+  d[2] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_EQ(frame::grid_knn_detail::smallest_by_rank(d.data(), 5, 3, place.data()), 0u);
+}
+
 TEST(RegistrationGicp, GridKnnMatchesTheKdTree) {
   const Cloud dense = room(11);
   expect_grid_knn_matches_tree(dense, 20);
@@ -471,6 +515,55 @@ TEST(RegistrationGicp, PreparedCloudKeepsEachPointsCovariance) {
       ASSERT_LT((covs[i] - want[static_cast<size_t>(j)]).cwiseAbs().maxCoeff(), 1e-5f) << "point " << i;
     }
     EXPECT_GT(moved, got.size() / 2);  // the order did change
+  }
+}
+
+// A prepared cloud computes a covariance when a fit first pairs its point. Against a
+// target with a second room 30 m off (never within the outlier distance), the fit leaves
+// covariances uncomputed, and gives bit for bit the fit of clouds whose covariances were all
+// computed first (the one-pass linearisation); every covariance, computed late or early, is
+// bit for bit estimate_covariances()'s.
+TEST(RegistrationGicp, LazyCovariancesChangeNothing) {
+  const Pose truth = make_pose(1.0, -2.0, 5.0, {0.4, -0.3, 0.1});
+  Cloud target = room(31);
+  const Cloud far = transformed(room(32), make_pose(0.0, 0.0, 0.0, {30.0, 0.0, 0.0}));
+  target.insert(target.end(), far.begin(), far.end());
+  const Cloud source = transformed(room(33), truth.inverse());
+  for (const int threads : {1, 2}) {
+    frame::GicpConfig config;
+    config.threads = threads;
+    const frame::GicpCloudPtr t_lazy = frame::prepare_gicp_cloud(target, config);
+    const frame::GicpCloudPtr s_lazy = frame::prepare_gicp_cloud(source, config);
+    const frame::GicpCloudPtr t_eager = frame::prepare_gicp_cloud(target, config);
+    const frame::GicpCloudPtr s_eager = frame::prepare_gicp_cloud(source, config);
+    frame::gicp_cloud_covariances(*t_eager);
+    frame::gicp_cloud_covariances(*s_eager);
+    ASSERT_TRUE(frame::gicp_cloud_covariances_complete(*t_eager));
+    const frame::GicpResult lazy = frame::align_gicp(*t_lazy, *s_lazy, Pose::Identity(), config);
+    EXPECT_FALSE(frame::gicp_cloud_covariances_complete(*t_lazy)) << "the far room was never paired";
+    const frame::GicpResult eager = frame::align_gicp(*t_eager, *s_eager, Pose::Identity(), config);
+    EXPECT_LT(frame::translation_error(truth, lazy.T_target_source), 0.01);
+    EXPECT_TRUE(lazy.T_target_source.matrix() == eager.T_target_source.matrix()) << threads << " threads";
+    EXPECT_TRUE(lazy.H == eager.H) << threads << " threads";
+    EXPECT_EQ(lazy.iterations, eager.iterations);
+    EXPECT_EQ(lazy.searches, eager.searches);
+    EXPECT_EQ(lazy.inliers, eager.inliers);
+    EXPECT_EQ(lazy.rmse_m, eager.rmse_m);
+
+    const frame::KdTree tree(target);
+    const frame::Covariances want =
+        frame::estimate_covariances(target, tree, config.k_neighbors, config.plane_eps, threads);
+    const Cloud& pts = frame::gicp_cloud_points(*t_lazy);
+    const frame::Covariances& late = frame::gicp_cloud_covariances(*t_lazy);
+    const frame::Covariances& early = frame::gicp_cloud_covariances(*t_eager);
+    ASSERT_EQ(late.size(), target.size());
+    for (size_t i = 0; i < pts.size(); ++i) {
+      float d2 = 0.0f;
+      const int64_t j = frame::nearest_within(tree, pts[i], 1e-12f, &d2);
+      ASSERT_GE(j, 0) << "point " << i;
+      ASSERT_TRUE(late[i] == want[static_cast<size_t>(j)]) << "point " << i;
+      ASSERT_TRUE(early[i] == want[static_cast<size_t>(j)]) << "point " << i;
+    }
   }
 }
 
