@@ -327,16 +327,23 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
     const char* role = sup == m.decision.supporters.end() ? ""
                        : static_cast<int>(k) == m.decision.best ? " LEAD"
                        : sup->independent ? " SUPPORT" : " support(dependent)";
-    char buf[440];
+    // A confirmation's line gives its lead's information along the confirmation's weakest axis.
+    double axis = -1.0;
+    if (h.confirmation)
+      for (const Hypothesis& l : m.hypotheses)
+        if (!l.confirmation && l.candidate == h.candidate) axis = axis_information(l.quality, h.quality);
+    char buf[560];
     std::snprintf(buf, sizeof buf,
                   "%s own %d peer %d d_q %.3f yaw %.1f: T_e %.2f m R_e %.2f deg, rmse %.3f inl %.2f surf %.3f noise %.3f "
-                  "peer %.3f bend %.3f eig %.2f path %zu/%zu pts %zu/%zu la %.2f %s%s",
+                  "peer %.3f bend %.3f eig %.2f path %zu/%zu pts %zu/%zu la %.2f own-side %zu/%zu inl %.2f rmse %.3f "
+                  "axis %.2f %s%s",
                   h.confirmation ? "confirm" : "cand", h.own_keyframe, h.peer_keyframe, h.descriptor_distance,
                   h.yaw_deg, sites.empty() ? translation_error(truth, h.T_own_peer) : error_at(truth, h.T_own_peer, sites),
                   rotation_error_deg(truth, h.T_own_peer),
                   h.quality.rmse_m, h.quality.common_inlier_ratio, h.quality.surface_rms_m, h.quality.surface_noise_m,
                   h.quality.peer_noise_m, h.quality.surface_bend_m, h.quality.min_eigenvalue, h.quality.path_collisions, h.quality.path_samples, h.own_points,
-                  h.peer_points, h.look_alike.applied ? h.look_alike.value : -1.0,
+                  h.peer_points, h.look_alike.applied ? h.look_alike.value : -1.0, h.quality.reverse_common_points,
+                  h.quality.common_points, h.quality.reverse_inlier_ratio, h.quality.reverse_rmse_m, axis,
                   h.passes() ? "pass" : failed_checks(h.verdict).c_str(), role);
     c.hypotheses.push_back(buf);
     if (!h.confirmation && (truth * h.peer_position - h.own_position).norm() <= c.place_m) c.place_found = true;

@@ -349,6 +349,8 @@ void visit_merge(V& v, C& m) {
   v.field("confirm_lead_eigenvalue", m.verify.confirm_lead_eigenvalue, non_negative());
   v.field("confirm_lead_inlier_ratio", m.verify.confirm_lead_inlier_ratio, in_range(0, 1));
   v.field("confirm_lead_fit_score", m.verify.confirm_lead_fit_score, in_range(-1, 1));
+  v.field("confirm_lead_axis", m.verify.confirm_lead_axis);
+  v.field("confirm_lead_sparse_side", m.verify.confirm_lead_sparse_side);
   v.field("confirm_min_look_alike_q", m.verify.confirm_min_look_alike_q, non_negative());
   v.field("path_clearance_m", m.verify.path_clearance_m, positive());
   v.field("max_path_collisions", m.verify.max_path_collisions, int_range(0, 1000000));

@@ -138,8 +138,10 @@ verify:
   look_alike_independence: false   # ... used at all (on: no wrong corridor merge, but mine recall lost)
   confirmations: 2                 # predicted spheres that may back a lone passing candidate
   confirm_lead_eigenvalue: 3       # a confirmation in a tunnel counts for a lead conditioned this well
-  confirm_lead_inlier_ratio: 0.95  # ... and explains this much of its common volume
+  confirm_lead_inlier_ratio: 0.9   # ... and explains this much of its common volume (from the sparser side)
   confirm_lead_fit_score: 0.66     # ... and fits it this tightly (fit_score: inliers less the RMSE share)
+  confirm_lead_axis: true          # ... the eigenvalue taken along the axis the confirmation leaves free
+  confirm_lead_sparse_side: true   # ... inliers and fit score from the side with fewer points there
   confirm_min_look_alike_q: 0.45   # ... and only where the own map has no look-alike of the place (q distance)
   path_clearance_m: 0.2            # the peer path under T12 keeps this clear of own points (m)
   max_path_collisions: 2           # ... save this many samples (a wall crossing is 3-4)

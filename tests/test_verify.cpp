@@ -311,9 +311,9 @@ TEST(Verify, StrongLeadRuleRecordsTheLimitThatFailed) {
     EXPECT_DOUBLE_EQ(d.strong_lead.limit, limit);
     EXPECT_LT(d.strong_lead.margin(), 0.0) << "a failed rule shows its value outside its limit";
   };
-  const Hypothesis sparse = judged(hyp(0, 0, 5.0, 0.90, 7.0, 0.05), c);
-  ASSERT_GE(fit_score(0.90, 0.05, c.max_rmse_m), c.confirm_lead_fit_score) << "the fit score alone would pass";
-  expect_refused_by(sparse, Rule::strong_lead_inlier_ratio, 0.90, c.confirm_lead_inlier_ratio);
+  const Hypothesis sparse = judged(hyp(0, 0, 5.0, 0.85, 7.0, 0.05), c);
+  ASSERT_GE(fit_score(0.85, 0.05, c.max_rmse_m), c.confirm_lead_fit_score) << "the fit score alone would pass";
+  expect_refused_by(sparse, Rule::strong_lead_inlier_ratio, 0.85, c.confirm_lead_inlier_ratio);
   const Hypothesis slide = judged(hyp(0, 0, 5.0, 0.99, 2.0, 0.05), c);
   expect_refused_by(slide, Rule::strong_lead_eigenvalue, 2.0, c.confirm_lead_eigenvalue);
   const Hypothesis loose = judged(hyp(0, 0, 5.0, 0.95, 22.0, 0.252), c);
@@ -325,6 +325,110 @@ TEST(Verify, StrongLeadRuleRecordsTheLimitThatFailed) {
   EXPECT_EQ(r.rule, Rule::strong_lead);
   EXPECT_DOUBLE_EQ(r.limit, c.confirm_lead_fit_score);
   EXPECT_GE(r.margin(), 0.0);
+}
+
+// Per-inlier information of a fit (Quality::information) that holds x, y and z this well.
+Eigen::Matrix3d information(double x, double y, double z) { return Eigen::Vector3d(x, y, z).asDiagonal(); }
+
+// A lead whose common volume was also counted from the own side (Quality::reverse_*).
+Hypothesis with_own_side(Hypothesis h, size_t peer_points, size_t own_points, double own_ratio, double own_rmse) {
+  h.quality.common_points = peer_points;
+  h.quality.reverse_common_points = own_points;
+  h.quality.reverse_inlier_ratio = own_ratio;
+  h.quality.reverse_rmse_m = own_rmse;
+  return h;
+}
+
+// balm, own side thinned to 16 beams (seed 20261215, seam 124): the right lead explains 77 %
+// of its common volume at RMSE 0.30 m, because the 64-beam peer's points between the own
+// rings have no own point within inlier_m; counted from the own side (8040 own points
+// against 11505 peer points there) 95 % at 0.164 m. Its tunnel confirmation fails only
+// min_eigenvalue (0.61, along the tunnel's axis, which the lead holds at 6.8).
+TEST(Verify, ASparseOwnMapsRightLeadIsJudgedFromItsOwnSide) {
+  const VerifyConfig c;
+  Hypothesis lead = with_own_side(hyp(0, 0, 5.0, 0.77, 6.82, 0.298), 11505, 8040, 0.948, 0.164);
+  lead.quality.information = information(6.82, 40.0, 60.0);
+  lead = judged(lead, c);
+  ASSERT_TRUE(lead.passes());
+  EXPECT_FALSE(strong_lead(lead, c)) << "from the peer side, the sparse own map hides how well it fits";
+  const SideFit side = sparse_side(lead.quality);
+  EXPECT_TRUE(side.own_side);
+  EXPECT_DOUBLE_EQ(side.inlier_ratio, 0.948);
+  Hypothesis along = hyp(0, 10, 5.0, 0.97, 0.61);
+  along.quality.information = information(0.61, 35.0, 50.0);  // free along x, the tunnel's axis
+  along.confirmation = true;
+  judge_confirmation(along, lead, c);
+  EXPECT_EQ(along.verdict[Check::min_eigenvalue].waiver, Waiver::strong_lead);
+  const Decision d = decide({lead, along}, c);
+  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
+  ASSERT_TRUE(d.strong_lead.applied);
+  EXPECT_TRUE(d.strong_lead.passed);
+  EXPECT_EQ(d.strong_lead.rule, Rule::strong_lead);
+  EXPECT_NEAR(d.strong_lead.value, fit_score(0.948, 0.164, c.max_rmse_m), 1e-12);
+
+  // The same figures, but both sides equally dense: no reason to read the own side.
+  const Hypothesis dense = judged(with_own_side(hyp(0, 0, 5.0, 0.77, 6.82, 0.298), 8040, 11505, 0.948, 0.164), c);
+  EXPECT_FALSE(sparse_side(dense.quality).own_side);
+  EXPECT_FALSE(strong_lead(dense, c));
+}
+
+// A fit slid along a tunnel looks perfect from a sparse own side (balm own16 seed 7: own
+// points 0.98-0.99 within inlier_m of the peer's, at 0.11-0.13 m) and is weak along the
+// tunnel's axis (1.2-2.4; a wrong lead of seed 20261215, 18 m off: 1.59 along its
+// confirmation's axis). A confirmation in the same tunnel leaves that axis to it: refused.
+// In a tunnel of another direction the confirmation holds the slide's axis itself, and the
+// lead need only hold the one the confirmation leaves free.
+TEST(Verify, ALeadSlidAlongTheConfirmationsTunnelIsNoStrongLead) {
+  const VerifyConfig c;
+  Hypothesis slide = with_own_side(hyp(0, 0, 5.0, 0.66, 1.59, 0.25), 6800, 4200, 0.99, 0.116);
+  slide.quality.information = information(1.59, 30.0, 45.0);
+  slide = judged(slide, c);
+  ASSERT_TRUE(slide.passes());
+  Hypothesis same_tunnel = hyp(0, 10, 5.0, 0.97, 0.55);
+  same_tunnel.quality.information = information(0.55, 25.0, 40.0);
+  same_tunnel.confirmation = true;
+  judge_confirmation(same_tunnel, slide, c);
+  EXPECT_EQ(same_tunnel.verdict[Check::min_eigenvalue].waiver, Waiver::none);
+  const Decision d = decide({slide, same_tunnel}, c);
+  EXPECT_EQ(d.outcome, Outcome::unconfirmed) << describe(d);
+  EXPECT_EQ(d.strong_lead.rule, Rule::strong_lead_eigenvalue);
+  EXPECT_NEAR(d.strong_lead.value, 1.59, 1e-12);
+  EXPECT_LT(d.strong_lead.margin(), 0.0);
+  // A tunnel along y: the lead holds y at 30, the confirmation holds x.
+  Hypothesis crossing = hyp(0, 10, 5.0, 0.97, 0.55);
+  crossing.quality.information = information(25.0, 0.55, 40.0);
+  crossing.confirmation = true;
+  judge_confirmation(crossing, slide, c);
+  EXPECT_EQ(crossing.verdict[Check::min_eigenvalue].waiver, Waiver::strong_lead);
+  EXPECT_NEAR(axis_information(slide.quality, crossing.quality), 30.0, 1e-9);
+  // Unmeasured information (either side): the lead's own weakest direction, as before.
+  EXPECT_DOUBLE_EQ(axis_information(slide.quality, hyp(0, 10, 5.0).quality), 1.59);
+}
+
+TEST(Overlap, ReverseOverlapCountsFromTheOwnSide) {
+  // A dense peer floor (0.1 m) and a sparse own one: rows 1.6 m apart, as rings far out are.
+  Cloud own, peer;
+  for (int i = -60; i <= 60; ++i)
+    for (int j = -60; j <= 60; ++j) {
+      peer.emplace_back(i * 0.1f, j * 0.1f, 0.0f);
+      if (j % 16 == 0) own.emplace_back(i * 0.1f, j * 0.1f, 0.0f);
+    }
+  const OverlapStats forward = OverlapChecker(own, Eigen::Vector3d::Zero(), 5.0, 0.3).check(peer, Pose::Identity());
+  EXPECT_LT(forward.ratio, 0.6) << "peer points between the rows have no own point within 0.3 m";
+  const ReverseOverlap rev = reverse_overlap(own, peer, Pose::Identity(), Eigen::Vector3d::Zero(), 5.0, 0.3, 1.0);
+  EXPECT_LT(rev.common, forward.common);
+  EXPECT_DOUBLE_EQ(rev.ratio, 1.0);
+  EXPECT_LT(rev.rmse_m, 1e-6);
+  // Lifted 0.5 m, no own point has a peer point within 0.3 m; within 1 m, all at 0.5 m.
+  Pose up = Pose::Identity();
+  up.translation().z() = 0.5;
+  const ReverseOverlap lifted = reverse_overlap(own, peer, up, Eigen::Vector3d::Zero(), 5.0, 0.3, 1.0);
+  EXPECT_DOUBLE_EQ(lifted.ratio, 0.0);
+  EXPECT_NEAR(lifted.rmse_m, 0.5, 1e-5);
+  // Only own points inside the peer sphere count: its centre moved 4 m, a lens is left.
+  const ReverseOverlap lens = reverse_overlap(own, peer, Pose::Identity(), Eigen::Vector3d(4.0, 0, 0), 5.0, 0.3, 1.0);
+  EXPECT_GT(lens.common, 0u);
+  EXPECT_LT(lens.common, rev.common);
 }
 
 TEST(Verify, ConfirmationsAloneAreNeverPublished) {

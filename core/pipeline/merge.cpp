@@ -71,7 +71,9 @@ void fit(const OwnSphere& own, const PeerSphere& peer, const Pose& start, const 
   h.quality.rmse_m = g.rmse_m;
   h.quality.gicp_inlier_ratio = g.inlier_ratio;
   h.quality.min_eigenvalue = g.min_eigenvalue;
+  if (g.inliers > 0) h.quality.information = g.H.bottomRightCorner<3, 3>() / static_cast<double>(g.inliers);
   const OverlapStats ov = own.overlap->check(peer.points, g.T_target_source);
+  h.quality.common_points = ov.common;
   h.quality.common_inlier_ratio = ov.ratio;
   h.quality.surface_rms_m = ov.surface_rms_m;
   h.quality.surface_noise_m = ov.surface_noise_m;
@@ -360,6 +362,20 @@ std::optional<Hypothesis> confirm_at(Session& s, const Hypothesis& h, int peer_i
   return c;
 }
 
+// The lead's common volume counted from the own side too (Quality::reverse_*), for the
+// strong-lead rule; measured here, for a lead about to be confirmed, not for every fit.
+void measure_own_side(const Session& s, const Candidate& cand, Hypothesis& lead) {
+  const auto own = s.own_spheres.find(cand.own);
+  const auto peer = s.peer_prepared.find(cand.peer);
+  if (own == s.own_spheres.end() || peer == s.peer_prepared.end()) return;
+  const ReverseOverlap rev = reverse_overlap(own->second.points, peer->second.points, lead.T_own_peer,
+                                             lead.peer_position, s.config.sphere.r, s.config.verify.inlier_m,
+                                             s.config.gicp.max_correspondence_m);
+  lead.quality.reverse_common_points = rev.common;
+  lead.quality.reverse_inlier_ratio = rev.ratio;
+  lead.quality.reverse_rmse_m = rev.rmse_m;
+}
+
 // The lead of `d`, unbacked and unopposed, tested where its T12 predicts overlap. A
 // prediction continues a look-alike as well as the place: where the own map repeats the
 // matched place (the look-alike gate), only independent candidates confirm.
@@ -371,6 +387,7 @@ Decision confirm_lead(Session& s, const std::vector<Candidate>& candidates, Deci
                   lead.candidate, lead.look_alike.value);
     return decide(s.hypotheses, s.config.verify);
   }
+  measure_own_side(s, candidates[lead.candidate], lead);
   const Hypothesis lead_copy = lead;  // s.hypotheses grows below
   for (const auto& [peer_index, own_index] : confirmation_sites(s, lead_copy)) {
     if (s.cancel_requested()) break;  // merge_maps() reports it

@@ -1,5 +1,6 @@
 #include "core/verify/overlap.hpp"
 
+#include "core/registration/kdtree.hpp"
 #include "core/submap/voxel.hpp"
 
 #include <Eigen/Eigenvalues>
@@ -63,6 +64,34 @@ float thickness2_at(const Cells& cells, float inv, const Eigen::Vector3f& p) {
 }
 
 }  // namespace
+
+ReverseOverlap reverse_overlap(const Cloud& own, const Cloud& peer, const Pose& T, const Eigen::Vector3d& peer_centre,
+                               double r, double inlier_m, double max_correspondence_m) {
+  ReverseOverlap out;
+  if (own.empty() || peer.empty()) return out;
+  Cloud moved;
+  moved.reserve(peer.size());
+  const Eigen::Matrix3f R = T.linear().cast<float>();
+  const Eigen::Vector3f t = T.translation().cast<float>();
+  for (const auto& p : peer) moved.push_back(R * p + t);
+  const KdTree tree(moved);
+  const Eigen::Vector3f centre = (T * peer_centre).cast<float>();
+  const float r2 = static_cast<float>(r * r), inlier2 = static_cast<float>(inlier_m * inlier_m);
+  const float corr2 = static_cast<float>(max_correspondence_m * max_correspondence_m);
+  double ss = 0.0;
+  size_t corresponded = 0;
+  for (const auto& q : own) {
+    if ((q - centre).squaredNorm() > r2) continue;
+    ++out.common;
+    float d2 = 0.0f;
+    if (nearest_within(tree, q, corr2, &d2) < 0) continue;
+    ss += d2, ++corresponded;
+    if (d2 <= inlier2) ++out.inliers;
+  }
+  out.ratio = out.common ? static_cast<double>(out.inliers) / static_cast<double>(out.common) : 0.0;
+  out.rmse_m = corresponded ? std::sqrt(ss / static_cast<double>(corresponded)) : 0.0;
+  return out;
+}
 
 // A voxel hash at inlier_m: a point is an inlier when an own point lies in its voxel or a
 // face/edge/corner neighbour and within inlier_m. Exact within that radius, O(1) a query.

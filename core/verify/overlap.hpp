@@ -44,6 +44,25 @@ inline constexpr size_t kPeerThicknessSamples = 512;
 // A patch with fewer inliers than this has no mean worth reporting.
 inline constexpr int kMinPatchInliers = 6;
 
+// The common volume measured the other way round: from the own side. Where the own map is
+// the sparser (a 16-beam own robot against a 64-beam peer), peer points between the own
+// rings have no own point within inlier_m although the fit is right, so the figures above
+// understate it; each own point of a right fit still has a peer point next to it.
+struct ReverseOverlap {
+  size_t common = 0;         // own points inside the peer sphere (under T_own_peer)
+  size_t inliers = 0;        // of those, with a peer point within inlier_m
+  double ratio = 0.0;        // inliers / common
+  // RMS distance of the own points in the peer sphere to their nearest peer point, over
+  // those with one within max_correspondence_m: GICP's RMSE with the roles swapped.
+  double rmse_m = 0.0;
+};
+
+// own_sphere: own points (own frame); peer_sphere: peer points (peer frame), the sphere of
+// radius r cut around peer_centre (peer frame).
+ReverseOverlap reverse_overlap(const Cloud& own_sphere, const Cloud& peer_sphere, const Pose& T_own_peer,
+                               const Eigen::Vector3d& peer_centre, double r, double inlier_m,
+                               double max_correspondence_m);
+
 class OverlapChecker {
  public:
   // own_sphere: the own sphere points; center/r: the sphere that was cut.

@@ -1,5 +1,7 @@
 #include "core/verify/verify.hpp"
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -51,12 +53,27 @@ Verdict verdict_of(const Quality& q, const VerifyConfig& c) {
 
 void judge(Hypothesis& h, const VerifyConfig& c) { h.verdict = verdict_of(h.quality, c); }
 
-RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& c) {
-  const Quality& q = lead.quality;
+SideFit sparse_side(const Quality& q) {
+  if (q.reverse_common_points > 0 && q.reverse_common_points < q.common_points)
+    return {q.reverse_inlier_ratio, q.reverse_rmse_m, true};
+  return {q.common_inlier_ratio, q.rmse_m, false};
+}
+
+double axis_information(const Quality& lead, const Quality& confirmation) {
+  if (confirmation.information.isZero() || lead.information.isZero()) return lead.min_eigenvalue;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(confirmation.information);
+  const Eigen::Vector3d axis = es.eigenvectors().col(0);
+  return std::max(lead.min_eigenvalue, axis.dot(lead.information * axis));
+}
+
+namespace {
+
+RuleResult strong_lead_limits(double eigenvalue, const SideFit& side, const VerifyConfig& c) {
   const struct { Rule rule; double value, limit; } limits[] = {
-      {Rule::strong_lead_eigenvalue, q.min_eigenvalue, c.confirm_lead_eigenvalue},
-      {Rule::strong_lead_inlier_ratio, q.common_inlier_ratio, c.confirm_lead_inlier_ratio},
-      {Rule::strong_lead, fit_score(q.common_inlier_ratio, q.rmse_m, c.max_rmse_m), c.confirm_lead_fit_score},
+      {Rule::strong_lead_eigenvalue, eigenvalue, c.confirm_lead_eigenvalue},
+      {Rule::strong_lead_inlier_ratio, side.inlier_ratio, c.confirm_lead_inlier_ratio},
+      {Rule::strong_lead, fit_score(side.inlier_ratio, side.rmse_m, c.max_rmse_m), c.confirm_lead_fit_score},
   };
   RuleResult r;
   r.applied = true;
@@ -70,12 +87,26 @@ RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& c) {
   return r;
 }
 
+}  // namespace
+
+RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& c) {
+  const Quality& q = lead.quality;
+  return strong_lead_limits(q.min_eigenvalue, {q.common_inlier_ratio, q.rmse_m, false}, c);
+}
+
+RuleResult strong_lead_rule(const Hypothesis& lead, const Hypothesis& confirmation, const VerifyConfig& c) {
+  const Quality& q = lead.quality;
+  const double eigenvalue = c.confirm_lead_axis ? axis_information(q, confirmation.quality) : q.min_eigenvalue;
+  const SideFit side = c.confirm_lead_sparse_side ? sparse_side(q) : SideFit{q.common_inlier_ratio, q.rmse_m, false};
+  return strong_lead_limits(eigenvalue, side, c);
+}
+
 bool strong_lead(const Hypothesis& lead, const VerifyConfig& c) { return strong_lead_rule(lead, c).passed; }
 
 void judge_confirmation(Hypothesis& h, const Hypothesis& lead, const VerifyConfig& c) {
   h.verdict = verdict_of(h.quality, c);
   CheckResult& eig = h.verdict.checks[static_cast<size_t>(Check::min_eigenvalue)];
-  if (!eig.passed && strong_lead(lead, c)) eig.waiver = Waiver::strong_lead;
+  if (!eig.passed && strong_lead_rule(lead, h, c).passed) eig.waiver = Waiver::strong_lead;
 }
 
 double fit_score(double common_inlier_ratio, double rmse_m, double max_rmse_m) {
@@ -252,10 +283,17 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     d.bend.rotation_deg = std::max(d.bend.rotation_deg, rotation_error_deg((*lead)->T_own_peer, h->T_own_peer));
   }
   d.look_alike = (*lead)->look_alike;
-  const bool tunnel_confirmation = std::any_of(hypotheses.begin(), hypotheses.end(), [&](const Hypothesis& h) {
-    return h.confirmation && h.candidate == (*lead)->candidate && !h.verdict[Check::min_eigenvalue].passed;
-  });
-  if (tunnel_confirmation) d.strong_lead = strong_lead_rule(**lead, c);
+  // The rule is recorded against a confirmation it waived, if any (each is judged on its own axis).
+  auto tunnel = [&](bool waived) {
+    return std::find_if(hypotheses.begin(), hypotheses.end(), [&, waived](const Hypothesis& h) {
+      const CheckResult& eig = h.verdict[Check::min_eigenvalue];
+      return h.confirmation && h.candidate == (*lead)->candidate && !eig.passed &&
+             (!waived || eig.waiver == Waiver::strong_lead);
+    });
+  };
+  auto tunnel_confirmation = tunnel(true);
+  if (tunnel_confirmation == hypotheses.end()) tunnel_confirmation = tunnel(false);
+  if (tunnel_confirmation != hypotheses.end()) d.strong_lead = strong_lead_rule(**lead, *tunnel_confirmation, c);
   d.support = evidence[top] - 1;
 
   d.rival_rule.applied = true;

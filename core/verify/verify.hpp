@@ -82,7 +82,7 @@ struct VerifyConfig {
   // (their confirmations 0.55-0.57, in corridors); wrong leads that passed: balm <= 2.1,
   // look-alike junctions of the smooth corridor world 5.3-6.7 but at inlier ratios 0.83-0.86.
   double confirm_lead_eigenvalue = 3.0;
-  double confirm_lead_inlier_ratio = 0.95;
+  double confirm_lead_inlier_ratio = 0.90;
   // ... and explaining it tightly: its fit_score (inliers less the RMSE share) at least this.
   // In a lattice (the corridor grid: one profile everywhere) a tunnel confirmation continues
   // any look-alike of the lead's junction, so it is evidence only for a lead that fits its own
@@ -90,6 +90,15 @@ struct VerifyConfig {
   // wrong leads of the grid 0.55-0.64 (inlier ratios 0.95-0.96, RMSE 0.22-0.29 m); right
   // leads 0.68 (balm, 16-beam peer), 0.73 (mine), 0.77-0.85 (grid, corridors).
   double confirm_lead_fit_score = 0.66;
+  // How the strong-lead rule reads its lead against a tunnel confirmation
+  // (strong_lead_rule(lead, confirmation)). axis: the eigenvalue limit on the lead's
+  // information along the axis the confirmation leaves free (axis_information()), not on its
+  // weakest direction anywhere: the confirmation holds the other directions, and a lead
+  // slid along the same tunnel is weak along that same axis. sparse_side: inlier ratio and
+  // fit score from the side with fewer points in the common volume (sparse_side()), so that
+  // a sparse own map is judged as a sparse peer is.
+  bool confirm_lead_axis = true;
+  bool confirm_lead_sparse_side = true;
   // The look-alike gate (look_alike_gate()): predicted spheres continue a look-alike as well
   // as the place, so they are tried only where the own map holds no look-alike of the
   // lead's place: no own keyframe more than r away has a q closer than this. Measured
@@ -149,6 +158,17 @@ struct Quality {
   double surface_noise_m = 0.0;     // the own surface's thickness there (see overlap.hpp)
   double peer_noise_m = 0.0;        // the peer surface's thickness there (see overlap.hpp)
   double surface_bend_m = 0.0;      // the patches' offsets: the bend within the sphere (overlap.hpp)
+  // GICP Hessian's translation block per inlier, peer map frame (the source's: the
+  // perturbation is on the right); min_eigenvalue is its smallest eigenvalue. Zero: not
+  // measured. A confirmation's weakest direction is read against its lead's (axis_information()).
+  Eigen::Matrix3d information = Eigen::Matrix3d::Zero();
+  // The common volume counted from both sides (core/verify/overlap.hpp): peer points in the
+  // own sphere, own points in the peer sphere (0: not measured), and the figures from the
+  // own side (ReverseOverlap): a sparse own map is judged from its own points (sparse_side()).
+  size_t common_points = 0;
+  size_t reverse_common_points = 0;
+  double reverse_inlier_ratio = 0.0;
+  double reverse_rmse_m = 0.0;
   size_t path_samples = 0;          // the peer's path under T12 (see free_space.hpp)
   size_t path_collisions = 0;       // of its samples, those that run into own surfaces
   size_t path_grazes = 0;           // collisions forgiven as the drift's (VerifyConfig::path_grazes)
@@ -232,6 +252,24 @@ struct Hypothesis {
 // the thicker of the own and the peer surfaces where the fit was measured, whichever is more.
 double surface_rms_limit(const Quality& q, const VerifyConfig& config);
 
+// A fit's explanation of the common volume, taken from the side with fewer points there:
+// each point of the sparser map has a point of the denser one next to it when the fit is
+// right, the other way round not (a 64-beam peer's points between the rings of a 16-beam
+// own map). Equal counts, or the own side not measured: the peer's side (common_inlier_ratio
+// and the GICP RMSE).
+struct SideFit {
+  double inlier_ratio = 0.0;
+  double rmse_m = 0.0;
+  bool own_side = false;            // measured from the own points (Quality::reverse_*)
+};
+SideFit sparse_side(const Quality& q);
+
+// The lead's information (per inlier) along the direction its tunnel confirmation holds
+// least (the weakest eigenvector of the confirmation's `information`): the one direction the
+// confirmation leaves to its lead. At least the lead's min_eigenvalue; exactly it where
+// either matrix was not measured.
+double axis_information(const Quality& lead, const Quality& confirmation);
+
 // Evaluates every check of h's quality (sets h.verdict).
 void judge(Hypothesis& h, const VerifyConfig& config);
 // The same for a confirmation of `lead`: min_eigenvalue is waived for a strong lead.
@@ -240,7 +278,11 @@ bool strong_lead(const Hypothesis& lead, const VerifyConfig& config);
 // The same as a rule, for the decision: value and limit are those of the limit that decided
 // (Rule::strong_lead_eigenvalue, strong_lead_inlier_ratio or strong_lead, the fit score), so
 // that a failed rule always shows a value outside its limit.
+// With its tunnel confirmation: the eigenvalue limit applies to the lead's information along
+// the confirmation's free axis (axis_information()), and the inlier ratio and fit score are
+// taken from the sparser side (sparse_side()). Without: the lead's min_eigenvalue.
 RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& config);
+RuleResult strong_lead_rule(const Hypothesis& lead, const Hypothesis& confirmation, const VerifyConfig& config);
 
 // The one rule for "which fit is better", used wherever one is chosen: the yaw peaks of a
 // candidate, the lead of an agreeing group, the daemon's published result. A fit that
