@@ -81,6 +81,9 @@ struct VerifyConfig {
   // volume this well. Measured: right leads with a 16-beam balm peer 6.3-7.5 and 0.99
   // (their confirmations 0.55-0.57, in corridors); wrong leads that passed: balm <= 2.1,
   // look-alike junctions of the smooth corridor world 5.3-6.7 but at inlier ratios 0.83-0.86.
+  // The inlier ratio is read from the sparser side (confirm_lead_sparse_side): there right
+  // leads of balm with a 16-beam own map read 0.92-0.99, so the limit sits between those
+  // and the look-alike junctions.
   double confirm_lead_eigenvalue = 3.0;
   double confirm_lead_inlier_ratio = 0.90;
   // ... and explaining it tightly: its fit_score (inliers less the RMSE share) at least this.
