@@ -99,7 +99,12 @@ struct VerifyConfig {
   // weakest direction anywhere: the confirmation holds the other directions, and a lead
   // slid along the same tunnel is weak along that same axis. sparse_side: inlier ratio and
   // fit score from the side with fewer points in the common volume (sparse_side()), so that
-  // a sparse own map is judged as a sparse peer is.
+  // a sparse own map is judged as a sparse peer is. Measured on balm (seeds 20261215, 7):
+  // right leads with a 16-beam own map read 0.92-0.99 from the own side at 0.11-0.19 m
+  // (0.72-0.84 from the peer side at 0.25-0.34 m); wrong leads 6-18 m off read 0.96-0.99
+  // from the own side too, at min_eigenvalue 0.9-2.4 (the one with a tunnel confirmation:
+  // 1.59 along its axis), so the eigenvalue limit is what refuses them. A right
+  // 16-beam-peer lead conditioned 1.73 held its confirmation's axis at 15.1.
   bool confirm_lead_axis = true;
   bool confirm_lead_sparse_side = true;
   // The look-alike gate (look_alike_gate()): predicted spheres continue a look-alike as well
