@@ -100,6 +100,7 @@ struct CaseResult {
   std::vector<std::string> hypotheses;  // one line each, for --diagnose
   double merge_ms = 0;           // MergeTiming::total_ms (issue 12's merge_total), wall
   double merge_cpu_ms = 0;       // CPU time of the process over the merge (every thread)
+  size_t submap_bytes = 0;       // MergeOutcome::submap_bytes: the peer spheres requested
 };
 
 // CPU time of the process (ms): on a shared machine wall time mostly measures the others.
@@ -179,6 +180,13 @@ inline void print_diagnosis(const GroupResult& g) {
     if (by_check[i]) why += (why.empty() ? "" : ", ") + std::string(to_string(static_cast<Check>(i))) + " " + std::to_string(by_check[i]);
   for (const auto& [o, n] : by_outcome) why += (why.empty() ? "" : ", ") + std::string(to_string(o)) + " " + std::to_string(n);
   std::printf("%s%s%s\n", why.empty() ? "" : " (right fit refused by: ", why.c_str(), why.empty() ? "" : ")");
+  std::vector<double> bytes;
+  for (const CaseResult& c : g.cases) bytes.push_back(static_cast<double>(c.submap_bytes));
+  double sum = 0.0;
+  for (double b : bytes) sum += b;
+  std::printf("%-15s peer sphere bytes a merge: p50 %.0f kB, p90 %.0f kB, mean %.0f kB\n", g.name.c_str(),
+              bench::quantile(bytes, 0.5) / 1e3, bench::quantile(bytes, 0.9) / 1e3,
+              bytes.empty() ? 0.0 : sum / static_cast<double>(bytes.size()) / 1e3);
   std::fflush(stdout);
 }
 
@@ -338,11 +346,22 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
                   h.quality.peer_noise_m, h.quality.surface_bend_m, h.quality.min_eigenvalue, h.quality.path_collisions, h.quality.path_samples, h.own_points,
                   h.peer_points, h.look_alike.applied ? h.look_alike.value : -1.0,
                   h.passes() ? "pass" : failed_checks(h.verdict).c_str(), role);
-    c.hypotheses.push_back(buf);
+    std::string line = buf;
+    if (h.context.fitted) {  // the context fit (Rule::context), when one was made
+      const VerifyConfig vc;
+      char ctx[200];
+      std::snprintf(ctx, sizeof ctx, " | ctx moved %.2f m %.2f deg rmse %.3f inl %.2f surf %.3f eig %.2f path %zu pts %zu/%zu %s",
+                    h.context.moved_m, h.context.moved_deg, h.context.rmse_m, h.context.common_inlier_ratio,
+                    h.context.surface_rms_m, h.context.min_eigenvalue, h.context.path_collisions, h.context.own_points,
+                    h.context.peer_points, to_string(context_status(h, vc)));
+      line += ctx;
+    }
+    c.hypotheses.push_back(line);
     if (!h.confirmation && (truth * h.peer_position - h.own_position).norm() <= c.place_m) c.place_found = true;
   }
   c.status = m.status;
   c.merge_ms = m.timing.total_ms;
+  c.submap_bytes = m.submap_bytes;
   c.reason = describe(m.decision);
   c.allow_t = allow_t, c.allow_r = allow_r;
   if (m.status == MergeStatus::Merged) {

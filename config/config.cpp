@@ -354,6 +354,7 @@ void visit_merge(V& v, C& m) {
   v.field("max_path_collisions", m.verify.max_path_collisions, int_range(0, 1000000));
   v.field("path_grazes", m.verify.path_grazes);
   v.field("path_graze_window_m", m.verify.path_graze_window_m, positive());
+  v.field("context", m.verify.context);
   v.end();
 }
 

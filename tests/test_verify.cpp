@@ -398,6 +398,164 @@ TEST(Verify, RivalsAreCountedInEitherMap) {
   EXPECT_EQ(d.outcome, Outcome::ambiguous) << "3 vs 2 is not more than twice";
 }
 
+// The context fit of h (core/verify/context.hpp), as the merge loop records it: fitted from
+// h's T12 on the wide spheres, which moved it by moved_m along x and conditioned it so.
+void fit_context(Hypothesis& h, double wide_eigenvalue, double moved_m = 0.0) {
+  h.context.asked = h.context.fitted = true;
+  h.context.T_own_peer = h.T_own_peer;
+  h.context.T_own_peer.translation().x() += moved_m;
+  h.context.moved_m = moved_m;
+  h.context.min_eigenvalue = wide_eigenvalue;
+}
+
+// Two agreeing places against one slide of the tunnel, conditioned alike on 10 m spheres
+// (neither discounted): 2 vs 1 is not more than twice, so without the context no merge.
+std::vector<Hypothesis> right_pair_and_a_slide(const VerifyConfig& c) {
+  return checked({hyp(0, 0, 5.0, 0.9, 8.0), hyp(1, 30, 5.1, 0.85, 6.0), hyp(2, 60, 11.6, 0.95, 4.3)}, c);
+}
+
+// The context rule: on the wide spheres the right lead holds every direction, the slide
+// matches the walls but not the bends. A rival conditioned far less there is refuted.
+TEST(Verify, ContextRefutesARivalItsSurroundingsDoNotHold) {
+  const VerifyConfig c;
+  auto hs = right_pair_and_a_slide(c);
+  Decision d = decide(hs, c);
+  ASSERT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_FALSE(d.context_rule.applied) << "no context fit yet";
+  // The merge loop is asked for the leads' context fits, the strongest group's first.
+  EXPECT_EQ(d.contested, (std::vector<int>{0, 2}));
+
+  fit_context(hs[0], 20.0);
+  fit_context(hs[2], 20.0 / kContextFactor - 1.0);
+  d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
+  EXPECT_EQ(d.accepted, 0);
+  EXPECT_EQ(d.refuted, 1);
+  EXPECT_EQ(d.rivals, 0);
+  EXPECT_EQ(d.discounted, 0);
+  EXPECT_TRUE(d.contested.empty());
+  EXPECT_TRUE(d.context_rule.applied);
+  EXPECT_TRUE(d.context_rule.passed);
+  EXPECT_EQ(d.context_rule.rule, Rule::context);
+  EXPECT_DOUBLE_EQ(d.context_rule.value, 20.0);
+  EXPECT_DOUBLE_EQ(d.context_rule.limit, 0.0) << "no rival left unrefuted";
+  EXPECT_TRUE(d.rival_rule.passed);
+}
+
+// A rival the wide spheres hold about as well as the lead (a look-alike that continues as the
+// place does) stays a rival: no merge.
+TEST(Verify, ContextLeavesARivalHeldAsWellAsTheLead) {
+  const VerifyConfig c;
+  auto hs = right_pair_and_a_slide(c);
+  fit_context(hs[0], 20.0);
+  fit_context(hs[2], 20.0 / kContextFactor + 1.0);
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_EQ(d.refuted, 0);
+  EXPECT_EQ(d.rivals, 1);
+  EXPECT_TRUE(d.context_rule.applied);
+  EXPECT_FALSE(d.context_rule.passed);
+  EXPECT_DOUBLE_EQ(d.context_rule.limit, kContextFactor * (20.0 / kContextFactor + 1.0));
+  EXPECT_EQ(d.contested, (std::vector<int>{0, 2})) << "still contested, each fitted once: nothing left to fit";
+}
+
+// A rival's wide fit is compared wherever it converged. Pulled off its T12 onto a place its
+// surroundings hold well (often the right one, where the lead is) it is not refuted; pulled
+// off and conditioned far less, it is.
+TEST(Verify, ContextComparesARivalWhereverItsWideFitWent) {
+  const VerifyConfig c;
+  auto hs = right_pair_and_a_slide(c);
+  fit_context(hs[0], 20.0);
+  fit_context(hs[2], 25.0, 2.0 * c.agree_translation_m);
+  EXPECT_EQ(context_status(hs[2], c), ContextStatus::failed) << "moved beyond the agreement bounds";
+  Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_EQ(d.refuted, 0);
+  fit_context(hs[2], 20.0 / kContextFactor - 1.0, 2.0 * c.agree_translation_m);
+  d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
+  EXPECT_EQ(d.refuted, 1);
+}
+
+// A confirmation that converged away from its lead is a rival of its own (never discounted);
+// on the wide spheres it is judged like any rival (own16 seam 79 of the scoreboard: a slid
+// candidate, discounted, whose confirmation landed 2.4 m off the truth and refused the right lead).
+TEST(Verify, ContextJudgesAConfirmationThatIsARivalOfItsOwn) {
+  const VerifyConfig c;
+  auto hs = checked({hyp(0, 0, 5.0, 0.9, 8.0), hyp(1, 30, 5.1, 0.9, 8.0)}, c);
+  Hypothesis away = confirmation_of(hs[0], 60, 1.0, c);
+  away.T_own_peer.translation().x() = 12.0;
+  hs.push_back(away);
+  Decision d = decide(hs, c);
+  ASSERT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_EQ(d.contested, (std::vector<int>{0, 2}));
+  fit_context(hs[0], 20.0);
+  fit_context(hs[2], 20.0 / kContextFactor - 1.0);
+  d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
+  EXPECT_EQ(d.refuted, 1);
+}
+
+// The strongest lead's own context check failing (its surroundings moved it, or hold it
+// poorly) refutes nothing: still ambiguous, and no rival's context fit is asked for.
+TEST(Verify, ContextOfAFailingLeadRefutesNothing) {
+  const VerifyConfig c;
+  for (const auto& [eigenvalue, moved] : {std::pair{20.0, 2.0 * c.agree_translation_m},
+                                          std::pair{kContextMinEigenvalue - 0.5, 0.0}}) {
+    auto hs = right_pair_and_a_slide(c);
+    fit_context(hs[0], eigenvalue, moved);
+    ASSERT_EQ(context_status(hs[0], c), ContextStatus::failed);
+    Decision d = decide(hs, c);
+    EXPECT_TRUE(d.contested.empty()) << "the rivals' fits could refute nothing";
+    fit_context(hs[2], 0.1);
+    d = decide(hs, c);
+    EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+    EXPECT_EQ(d.refuted, 0);
+    EXPECT_TRUE(d.context_rule.applied);
+    EXPECT_FALSE(d.context_rule.passed);
+    EXPECT_DOUBLE_EQ(d.context_rule.value, 0.0);
+  }
+}
+
+// Where the own map repeats the lead's place (its look-alike gate fails), the surroundings
+// of a look-alike repeat as the place's do (the corridor grid: wrong junctions conditioned
+// 21-41 on the wide spheres, right ones 34-50): the context refutes nothing, and no wide
+// fit is asked for.
+TEST(Verify, ContextRefutesNothingWhereTheOwnMapRepeatsTheLeadsPlace) {
+  const VerifyConfig c;
+  auto hs = right_pair_and_a_slide(c);
+  hs[0].look_alike = look_alike_gate(c.confirm_min_look_alike_q - 0.1, c);
+  Decision d = decide(hs, c);
+  EXPECT_TRUE(d.contested.empty());
+  fit_context(hs[0], 20.0);
+  fit_context(hs[2], 1.0);
+  d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_EQ(d.refuted, 0);
+  EXPECT_FALSE(d.context_rule.applied);
+  hs[0].look_alike = look_alike_gate(c.confirm_min_look_alike_q + 0.1, c);
+  EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted);
+}
+
+// A rival without a context fit (its wide sphere did not come) is counted; so is every rival
+// with the context rule off.
+TEST(Verify, ContextRefutesOnlyWhatWasFittedAndOnlyWhenOn) {
+  VerifyConfig c;
+  auto hs = right_pair_and_a_slide(c);
+  fit_context(hs[0], 20.0);
+  hs[2].context.asked = true;  // asked, nothing to fit
+  EXPECT_EQ(context_status(hs[2], c), ContextStatus::not_fitted);
+  Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_EQ(d.refuted, 0);
+  fit_context(hs[2], 1.0);
+  c.context = false;
+  d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_FALSE(d.context_rule.applied);
+  EXPECT_TRUE(d.contested.empty());
+}
+
 // A robot does not drive through walls: the peer path under T12 must keep clear of own points.
 TEST(FreeSpace, PeerPathThroughOwnWallsIsCounted) {
   // Own map: a corridor along x, walls at y = +-1.5 (0.1 m grid), 20 m long.

@@ -381,6 +381,78 @@ Decision confirm_lead(Session& s, const std::vector<Candidate>& candidates, Deci
   return decide(s.hypotheses, s.config.verify);
 }
 
+// Own points lie about a voxel apart on a surface of the wide spheres: an inlier distance
+// below the voxel would count the spacing, not the fit (unit: context voxels).
+constexpr double kContextInlierVoxels = 1.0;
+
+// The context fit of hypothesis h (core/verify/context.hpp): its lead's T12 fitted again on
+// the refinement's wider spheres (SphereConfig::refine_r) around its own and peer
+// keyframes, at refine_voxel_m, and measured as verification measures a fit. The peer
+// sphere comes through Session::fetch, so the accepted lead's refinement reuses it.
+// Not fitted (says nothing) without a wider sphere or when a side holds too few points.
+ContextFit context_fit(Session& s, const Hypothesis& h) {
+  ContextFit out;
+  const SphereConfig& sc = s.config.sphere;
+  const double voxel = sc.refine_voxel_m;
+  if (sc.refine_r <= sc.r || voxel <= 0.0) return out;
+  const Cloud* peer_points = s.fetch(h.peer_keyframe, sc.refine_r);
+  if (!peer_points) return out;
+  const Cloud peer = voxel_downsample(*peer_points, voxel);
+  const Cloud own = s.own.map.downsampled_sphere(h.own_position, sc.refine_r, voxel);
+  if (peer.size() < kMinSpherePoints || own.size() < kMinSpherePoints) return out;
+  GicpConfig gc = s.config.gicp;
+  gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * voxel);  // as the refinement's
+  const GicpCloudPair clouds = prepare_gicp_pair(own, peer, gc);
+  const GicpResult g = align_gicp(*clouds.target, *clouds.source, h.T_own_peer, gc);
+  const OverlapChecker overlap(own, h.own_position, sc.refine_r,
+                               std::max(s.config.verify.inlier_m, kContextInlierVoxels * voxel));
+  const OverlapStats ov = overlap.check(peer, g.T_target_source);
+  const VerifyConfig& v = s.config.verify;
+  const PathCheck pc = check_peer_path(s.own.map, s.peer_path, g.T_target_source, v.path_clearance_m, PathBend{},
+                                       static_cast<size_t>(std::max(0, v.max_path_collisions)));
+  out.fitted = true;
+  out.r_m = sc.refine_r;
+  out.voxel_m = voxel;
+  out.T_own_peer = g.T_target_source;
+  out.moved_m = (g.T_target_source * h.peer_position - h.T_own_peer * h.peer_position).norm();
+  out.moved_deg = rotation_error_deg(g.T_target_source, h.T_own_peer);
+  out.rmse_m = g.rmse_m;
+  out.common_inlier_ratio = ov.ratio;
+  out.surface_rms_m = ov.surface_rms_m;
+  out.min_eigenvalue = g.min_eigenvalue;
+  out.path_collisions = pc.collisions;
+  out.own_points = own.size();
+  out.peer_points = peer.size();
+  spdlog::debug("context of candidate {} (own {}, peer {}): moved {:.2f} m / {:.2f} deg, rmse {:.3f}, inliers {:.2f}, "
+                "surface {:.3f}, eig {:.2f}, path {}", h.candidate, h.own_keyframe, h.peer_keyframe, out.moved_m,
+                out.moved_deg, out.rmse_m, out.common_inlier_ratio, out.surface_rms_m, out.min_eigenvalue,
+                out.path_collisions);
+  return out;
+}
+
+// The decision's contested fits (Decision::contested: the strongest group's lead first),
+// each fitted once on its wider surroundings; then decided again. The strongest lead's
+// look-alike gate and its fit come first: when the own map repeats its place, or its own
+// surroundings do not hold it, the rivals' fits could refute nothing and are not made.
+Decision contest(Session& s, const std::vector<Candidate>& candidates, Decision d) {
+  while (!d.contested.empty() && !s.cancel_requested()) {
+    Hypothesis& lead = s.hypotheses[d.contested.front()];
+    if (!lead.look_alike.applied) {
+      lead.look_alike = own_look_alike(s, candidates[lead.candidate]);
+      d = decide(s.hypotheses, s.config.verify);
+      continue;
+    }
+    const auto next = std::find_if(d.contested.begin(), d.contested.end(),
+                                   [&](int i) { return !s.hypotheses[i].context.asked; });
+    if (next == d.contested.end()) break;
+    Hypothesis& h = s.hypotheses[*next];
+    h.context = context_fit(s, h);
+    h.context.asked = true;
+    d = decide(s.hypotheses, s.config.verify);
+  }
+  return d;
+}
+
 // Mean of poses that agree (rotations within degrees): normalised quaternion mean and
 // translation mean; exact to first order for rotations this close.
 Pose mean_pose(const std::vector<Pose>& poses) {
@@ -555,6 +627,11 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
       s.hypotheses.push_back(std::move(*h));
     }
     d = decide(s.hypotheses, config.verify);                                                      // decide
+    if (!d.contested.empty()) {                                          // rivals: fit their wider surroundings
+      const auto t_context = Clock::now();
+      d = contest(s, candidates, d);
+      out.timing.context_ms += ms_since(t_context);
+    }
     if (wants_confirmation(d, config.verify) && confirmed.insert(s.hypotheses[d.best].candidate).second) {
       const auto t_confirm = Clock::now();
       d = confirm_lead(s, candidates, d);                                  // fit, judge, decide where it predicts

@@ -100,6 +100,7 @@ struct MergeTiming {
   double candidates_ms = 0.0;     // candidate fits: spheres, offset search, basin + GICP, checks
   double confirmations_ms = 0.0;  // predicted confirmations of a lead
   double refinement_ms = 0.0;     // the larger-sphere refinement of the accepted T12
+  double context_ms = 0.0;        // context fits of contested leads (VerifyConfig::context)
   // Of refinement_ms, the clouds: spheres cut and downsampled, covariances and k-d trees
   // (the rest is the fits themselves).
   double refinement_prepare_ms = 0.0;

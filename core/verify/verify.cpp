@@ -152,6 +152,13 @@ double best_conditioning(const std::vector<const Hypothesis*>& group) {
 
 }  // namespace
 
+ContextStatus context_status(const Hypothesis& h, const VerifyConfig& c) {
+  const ContextFit& x = h.context;
+  if (!x.fitted) return ContextStatus::not_fitted;
+  const bool held = agree(x.T_own_peer, h.T_own_peer, h.peer_position, c);
+  return held && x.min_eigenvalue >= kContextMinEigenvalue ? ContextStatus::passed : ContextStatus::failed;
+}
+
 Independence independence_for(const Hypothesis& lead, const VerifyConfig& c) {
   return c.look_alike_independence && lead.look_alike.applied && !lead.look_alike.passed ? Independence::peer_map
                                                                                           : Independence::either_map;
@@ -207,15 +214,41 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     if (dominated[i]) evidence[i] = 0;
   }
   const size_t top = static_cast<size_t>(std::max_element(evidence.begin(), evidence.end()) - evidence.begin());
+  // The context rule: the strongest group's lead, where its surroundings hold it well,
+  // refutes a rival group whose fit they hold far less well. A lead whose own context check
+  // failed refutes nothing.
+  // Where the own map repeats the lead's place (its look-alike gate fails: a lattice of
+  // alike junctions), the surroundings of a look-alike repeat as well, and refute nothing.
+  const Hypothesis* top_lead = lead_of(groups[top]);
+  const bool top_gated = top_lead && top_lead->look_alike.applied && !top_lead->look_alike.passed;
+  const ContextStatus top_context =
+      c.context && top_lead && !top_gated ? context_status(*top_lead, c) : ContextStatus::not_fitted;
+  const double top_wide = top_context == ContextStatus::passed ? top_lead->context.min_eigenvalue : 0.0;
+  double rival_wide = 0.0;  // the strongest unrefuted rival's
   double rival_conditioning = 0.0;
+  std::vector<int> unrefuted;  // leads of the rival groups still counted
   for (size_t i = 0; i < groups.size(); ++i) {
     if (i == top) continue;
     // A group of confirmations alone, or one better conditioned than a slide, is never
     // discounted: no conditioning of the winner would do.
     rival_conditioning = std::max(rival_conditioning, lead_of(groups[i]) && conditioning[i] <= kSlideEigenvalue
                                                           ? conditioning[i] : HUGE_VAL);
-    if (dominated[i]) ++d.discounted;
-    else d.rivals = std::max(d.rivals, count(independent_members(groups[i], c, Independence::either_map)));
+    if (dominated[i]) {
+      ++d.discounted;
+      continue;
+    }
+    // The fit that stands for the group on the wide spheres: its lead, or a confirmation
+    // group's best (a confirmation converged away from its lead has a T12 of its own). It is
+    // compared wherever its wide fit converged: one that its surroundings pulled onto a
+    // well-conditioned place (often the right one) is not refuted.
+    const Hypothesis* l = lead_of(groups[i]) ? lead_of(groups[i]) : groups[i].front();
+    if (top_context == ContextStatus::passed && l->context.fitted && top_wide > kContextFactor * l->context.min_eigenvalue) {
+      ++d.refuted;
+      continue;
+    }
+    rival_wide = std::max(rival_wide, l->context.fitted ? l->context.min_eigenvalue : HUGE_VAL);
+    d.rivals = std::max(d.rivals, count(independent_members(groups[i], c, Independence::either_map)));
+    unrefuted.push_back(index_of(l));
   }
   if (groups.size() > 1) {
     d.dominance_rule.applied = true;
@@ -223,6 +256,20 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     d.dominance_rule.value = conditioning[top];
     d.dominance_rule.limit = kRivalDominanceFactor * rival_conditioning;
     d.dominance_rule.passed = d.discounted == static_cast<int>(groups.size()) - 1;
+  }
+  const int contenders = static_cast<int>(groups.size()) - 1 - d.discounted;  // rivals before the context rule
+  if (contenders > 0 && top_context != ContextStatus::not_fitted) {
+    d.context_rule.applied = true;
+    d.context_rule.strict = true;
+    d.context_rule.value = top_wide;
+    d.context_rule.limit = kContextFactor * rival_wide;
+    d.context_rule.passed = d.refuted == contenders;
+  }
+  // The context fits the merge loop may still make (after the lead's look-alike gate, when
+  // not applied yet): none once the strongest lead's own context check or its gate failed.
+  if (c.context && top_lead && !top_gated && !unrefuted.empty() && top_context != ContextStatus::failed) {
+    d.contested.push_back(index_of(top_lead));
+    d.contested.insert(d.contested.end(), unrefuted.begin(), unrefuted.end());
   }
   d.independence = rule[top];
   d.groups = static_cast<int>(groups.size());
@@ -292,6 +339,15 @@ const char* to_string(Check c) {
   return "?";
 }
 
+const char* to_string(ContextStatus s) {
+  switch (s) {
+    case ContextStatus::not_fitted: return "not_fitted";
+    case ContextStatus::passed: return "passed";
+    case ContextStatus::failed: return "failed";
+  }
+  return "?";
+}
+
 const char* to_string(Independence i) { return i == Independence::peer_map ? "peer_map" : "either_map"; }
 
 const char* to_string(Bound b) { return b == Bound::at_most ? "at_most" : "at_least"; }
@@ -313,6 +369,7 @@ const char* to_string(Rule r) {
     case Rule::strong_lead_eigenvalue: return "strong_lead_eigenvalue";
     case Rule::strong_lead_inlier_ratio: return "strong_lead_inlier_ratio";
     case Rule::strong_lead: return "strong_lead";
+    case Rule::context: return "context";
   }
   return "?";
 }
@@ -338,15 +395,20 @@ std::string describe(const Decision& d) {
       s << ": " << d.support << " independent hypothesis(es) agree";
       if (d.rivals > 0) s << ", " << d.rivals << " disagreeing outvoted";
       if (d.discounted > 0) s << ", " << d.discounted << " disagreeing group(s) far less conditioned not counted";
+      if (d.refuted > 0) s << ", " << d.refuted << " disagreeing group(s) refuted by their wider surroundings";
       s << "; the maps bend " << d.bend.translation_m << " m / " << d.bend.rotation_deg << " deg over "
         << d.bend.over_m << " m from one rigid transform";
       break;
     case Outcome::ambiguous:
       s << ": " << d.groups << " disagreeing transforms pass (" << d.rival_rule.value << " vs " << d.rivals
         << " independent hypotheses, more than " << kRivalEvidenceFactor << "x needed)";
+      if (d.context_rule.applied)
+        s << "; context: " << d.refuted << " of " << d.groups - 1 - d.discounted << " rival group(s) refuted, the lead's wide "
+          << "min_eigenvalue " << d.context_rule.value << " (more than " << d.context_rule.limit << " needed)";
       break;
     case Outcome::unconfirmed:
       s << ": " << d.support << " independent hypothesis(es) agree, " << d.support_rule.limit - 1 << " needed";
+      if (d.refuted > 0) s << " (" << d.refuted << " disagreeing group(s) refuted by their wider surroundings)";
       if (d.strong_lead.applied && !d.strong_lead.passed)
         s << " (a tunnel confirmation does not count: the lead is not strong; " << to_string(d.strong_lead.rule) << " "
           << d.strong_lead.value << ", at least " << d.strong_lead.limit << " needed)";

@@ -7,6 +7,7 @@
 #pragma once
 
 #include "core/registration/gicp.hpp"
+#include "core/verify/context.hpp"
 
 #include <array>
 #include <string>
@@ -116,6 +117,11 @@ struct VerifyConfig {
   // drift by a percent, where the rigid path refuses right local fits.
   bool path_grazes = false;
   double path_graze_window_m = 1.0;
+  // The context rule (Rule::context, kContextMinEigenvalue): when disagreeing transforms
+  // pass, the lead of each is fitted again on the refinement's wider spheres
+  // (SphereConfig::refine_r, at refine_voxel_m), and a rival that its surroundings refute is
+  // no rival. Off: the rival rule counts every passing group, and no wide sphere is asked for.
+  bool context = true;
 };
 
 // The rival rule: when two disagreeing transforms both pass, the winner needs more than
@@ -199,6 +205,10 @@ enum class Rule {
   strong_lead_eigenvalue,    // the lead's min_eigenvalue >= confirm_lead_eigenvalue
   strong_lead_inlier_ratio,  // the lead's common_inlier_ratio >= confirm_lead_inlier_ratio
   strong_lead,               // the lead's fit_score >= confirm_lead_fit_score
+  // The top group's lead passes its context check (context_status()), its own place has no
+  // look-alike (look_alike_gate(): in a lattice the surroundings repeat too), and every rival
+  // group is conditioned far less on the wide spheres (unit: wide min_eigenvalue).
+  context,
 };
 struct RuleResult {
   Rule rule = Rule::support;
@@ -225,6 +235,7 @@ struct Hypothesis {
   Quality quality;
   Verdict verdict;                  // set by judge() / judge_confirmation()
   RuleResult look_alike{Rule::look_alike};  // the look-alike gate, when the merge loop applied it
+  ContextFit context;               // the wide fit, when the merge loop asked for one (Rule::context)
   bool passes() const { return verdict.passes(); }
 };
 
@@ -276,6 +287,32 @@ struct Bend {
 // than r away (infinity when none).
 RuleResult look_alike_gate(double look_alike_q, const VerifyConfig& config);
 
+// The context check of one hypothesis (its ContextFit, core/verify/context.hpp). The wide
+// spheres hold what a 10 m one cannot: where the tunnel bends, ends or branches. Fitted from
+// the right T12 they hold every direction; from a slide, a flip or a turn they match the
+// tunnel's walls but not its bends, and the fit is conditioned far less.
+// failed: the wide fit moved its T12 beyond the agreement bounds (agree(), at its peer
+// site: the surroundings pull it elsewhere), or its min_eigenvalue (per inlier) is under
+// kContextMinEigenvalue. Measured (refine_r 25 m at 0.5 m; every passing candidate of the
+// scoreboard's balm groups, seeds 20261215 and 7, and of its drift groups and corridor
+// sweeps, seed 20261215): balm right fits 13.3-29.7, but for two lone leads with the own
+// side at 16 beams (10.0, 10.3); balm wrong fits the wide spheres held 2.9-8.7 (slides
+// along the tunnel 2.9-8.7, flips and turns 3.8-8.2; a wrong group of two slides with the
+// own side at 16 beams 6.6-6.7). Right fits moved at most 0.27 m / 1.4 deg on balm, 0.40 m
+// / 1.8 deg on the drift groups. The simulator's worlds differ: right fits 1.3-50, wrong
+// junctions of the corridor grid 3.1-41, flips of the self-similar corridors 43-52, where
+// the leads' own places have look-alikes (the gate, see Rule::context).
+inline constexpr double kContextMinEigenvalue = 12.0;
+// The context rule: a rival group is refuted when the strongest lead, passing its context
+// check, is conditioned on the wide spheres more than kContextFactor times as well as the
+// rival's wide fit, wherever that converged (unit: wide min_eigenvalue per the rival's).
+// Measured (as above): balm right leads against wrong rivals 2.1-10 times (held rivals),
+// 0.94 against a wrong rival whose wide fit slid onto the right place (27.9: not refuted);
+// wrong leads against wrong rivals 1.3-1.7 (balm, leads under kContextMinEigenvalue),
+// 0.98 (corridor grid).
+inline constexpr double kContextFactor = 2.0;
+ContextStatus context_status(const Hypothesis& h, const VerifyConfig& config);
+
 enum class Outcome {
   accepted,
   no_keyframes,          // one side has no keyframes yet
@@ -318,12 +355,22 @@ struct Decision {
   int support = 0;                  // further independent hypotheses that agree with `best`
   int rivals = 0;                   // independent hypotheses of the strongest disagreeing group
   int discounted = 0;               // disagreeing groups that the dominance rule did not count
+  int refuted = 0;                  // disagreeing groups that the context rule refuted
+  // The lead of the strongest group, then the fit that stands for each rival group still
+  // counted (not discounted, not refuted: its lead, or a confirmation group's best): the
+  // context fits the context rule asks for (those not fitted yet are for the merge loop to
+  // fit). Empty when no rival is counted, or when the strongest lead's context check failed.
+  std::vector<int> contested;
   int groups = 0;                   // disagreeing transforms that pass
   int hypotheses = 0;               // fits decided on (candidates and confirmations)
   std::vector<Supporter> supporters;  // the strongest group, lead first
   RuleResult support_rule{Rule::support};
   RuleResult rival_rule{Rule::rivals};
   RuleResult dominance_rule{Rule::dominance};  // applied when disagreeing groups pass
+  // Applied when rival groups pass (not discounted) and the strongest group's lead has a
+  // context fit: value is its wide min_eigenvalue (0 when its context check failed), limit
+  // kContextFactor times the strongest unrefuted rival's; passed when every rival is refuted.
+  RuleResult context_rule{Rule::context};
   RuleResult look_alike{Rule::look_alike};  // `best`'s, when the merge loop applied it
   // Applied when a confirmation of `best` failed min_eigenvalue: whether `best` was strong
   // enough for it to count (strong_lead_rule(): its `rule` names the limit that decided).
@@ -353,6 +400,7 @@ const char* to_string(Waiver w);
 const char* to_string(Rule r);
 const char* to_string(Outcome o);
 const char* to_string(Independence i);
+const char* to_string(ContextStatus s);
 // One line for logs and test messages (the JSON is daemon/decision_json.hpp).
 std::string describe(const Decision& d);
 

@@ -1,0 +1,53 @@
+// The context rule in the merge (VerifyConfig::context, Rule::context), on a real balm split
+// of the scoreboard's group whose nearest cross-robot keyframes are 4-6 m apart: the right
+// place and the same tunnel slid 6.7 m along its axis both pass every check of a 10 m
+// sphere, so the rival rule alone refuses (2 vs 1 independent hypotheses). On the 25 m
+// spheres the slide matches the walls but not the bends, and is refuted.
+#include "bench/scoreboard.hpp"
+#include "test_util.hpp"
+
+namespace frame {
+namespace {
+
+using namespace scoreboard;
+
+// The scoreboard's balm-far group, seed 20261215 (its rng seeded 20261215 + 3, the group's index): its 7th case (seam 131, own B, peer
+// dropped to 102 keyframes, nearest 5.63 m).
+constexpr uint64_t kSeed = 20261215 + static_cast<int>(BalmKind::Far);
+constexpr int kCase = 6;
+
+TEST(MergeContext, ASlideOfTheTunnelIsRefutedByItsSurroundings) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  const auto backend = make_descriptor_backend({});
+  const BalmData b = load_balm(test::data_path("balm"), *backend);
+  std::mt19937_64 rng(kSeed);
+  BalmSplit s;
+  for (int i = 0; i <= kCase; ++i) s = random_balm_split(b, BalmKind::Far, rng);
+  ASSERT_EQ(s.label.rfind("seam 131, own B", 0), 0u) << "the split drawn changed: " << s.label;
+  const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
+  const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
+  const Pose truth = leveled_frame(b.poses[s.own.front()]).inverse() * leveled_frame(b.poses[s.peer.front()]) * s.X.inverse();
+
+  const MergeOutcome m = merge_robot_maps(own, peer, *backend, MergeConfig{});
+  const Decision& d = m.decision;
+  ASSERT_EQ(m.status, MergeStatus::Merged) << describe(d);
+  // Where the data is: at the matched peer keyframe.
+  const Eigen::Vector3d at = m.hypotheses[d.accepted].peer_position;
+  EXPECT_LE((truth * at - m.T_own_peer * at).norm(), 0.20);
+  EXPECT_LE(rotation_error_deg(truth, m.T_own_peer), 1.0);
+  EXPECT_GE(d.refuted, 1) << describe(d);
+  EXPECT_EQ(d.rivals, 0);
+  ASSERT_TRUE(d.context_rule.applied);
+  EXPECT_TRUE(d.context_rule.passed);
+  EXPECT_GT(d.context_rule.value, d.context_rule.limit);
+  // The wide fits: the accepted lead's (it refutes) and the refuted rival's, no others.
+  int fitted = 0;
+  for (const Hypothesis& h : m.hypotheses) fitted += h.context.fitted;
+  EXPECT_GE(fitted, 2);
+  EXPECT_LT(fitted, static_cast<int>(m.hypotheses.size()));
+  EXPECT_TRUE(m.hypotheses[d.accepted].context.fitted);
+  EXPECT_GT(m.timing.context_ms, 0.0);
+}
+
+}  // namespace
+}  // namespace frame
