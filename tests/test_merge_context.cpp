@@ -11,8 +11,8 @@ namespace {
 
 using namespace scoreboard;
 
-// The scoreboard's balm-far group, seed 20261215 (its rng seeded 20261215 + 3, the group's index): its 7th case (seam 131, own B, peer
-// dropped to 102 keyframes, nearest 5.63 m).
+// The scoreboard's balm-far group, seed 20261215 (its rng seeded 20261215 + 3, the group's
+// index): its 7th case (seam 131, own B, peer dropped to 102 keyframes, nearest 5.63 m).
 constexpr uint64_t kSeed = 20261215 + static_cast<int>(BalmKind::Far);
 constexpr int kCase = 6;
 
@@ -28,7 +28,9 @@ TEST(MergeContext, ASlideOfTheTunnelIsRefutedByItsSurroundings) {
   const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
   const Pose truth = leveled_frame(b.poses[s.own.front()]).inverse() * leveled_frame(b.poses[s.peer.front()]) * s.X.inverse();
 
-  const MergeOutcome m = merge_robot_maps(own, peer, *backend, MergeConfig{});
+  MergeConfig config;
+  config.verify.context = true;  // off by default (VerifyConfig::context)
+  const MergeOutcome m = merge_robot_maps(own, peer, *backend, config);
   const Decision& d = m.decision;
   ASSERT_EQ(m.status, MergeStatus::Merged) << describe(d);
   // Where the data is: at the matched peer keyframe.

@@ -398,6 +398,13 @@ TEST(Verify, RivalsAreCountedInEitherMap) {
   EXPECT_EQ(d.outcome, Outcome::ambiguous) << "3 vs 2 is not more than twice";
 }
 
+// The context rule is off by default (VerifyConfig::context); these tests turn it on.
+VerifyConfig context_on() {
+  VerifyConfig c;
+  c.context = true;
+  return c;
+}
+
 // The context fit of h (core/verify/context.hpp), as the merge loop records it: fitted from
 // h's T12 on the wide spheres, which moved it by moved_m along x and conditioned it so.
 void fit_context(Hypothesis& h, double wide_eigenvalue, double moved_m = 0.0) {
@@ -417,7 +424,7 @@ std::vector<Hypothesis> right_pair_and_a_slide(const VerifyConfig& c) {
 // The context rule: on the wide spheres the right lead holds every direction, the slide
 // matches the walls but not the bends. A rival conditioned far less there is refuted.
 TEST(Verify, ContextRefutesARivalItsSurroundingsDoNotHold) {
-  const VerifyConfig c;
+  const VerifyConfig c = context_on();
   auto hs = right_pair_and_a_slide(c);
   Decision d = decide(hs, c);
   ASSERT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
@@ -445,7 +452,7 @@ TEST(Verify, ContextRefutesARivalItsSurroundingsDoNotHold) {
 // A rival the wide spheres hold about as well as the lead (a look-alike that continues as the
 // place does) stays a rival: no merge.
 TEST(Verify, ContextLeavesARivalHeldAsWellAsTheLead) {
-  const VerifyConfig c;
+  const VerifyConfig c = context_on();
   auto hs = right_pair_and_a_slide(c);
   fit_context(hs[0], 20.0);
   fit_context(hs[2], 20.0 / kContextFactor + 1.0);
@@ -463,7 +470,7 @@ TEST(Verify, ContextLeavesARivalHeldAsWellAsTheLead) {
 // surroundings hold well (often the right one, where the lead is) it is not refuted; pulled
 // off and conditioned far less, it is.
 TEST(Verify, ContextComparesARivalWhereverItsWideFitWent) {
-  const VerifyConfig c;
+  const VerifyConfig c = context_on();
   auto hs = right_pair_and_a_slide(c);
   fit_context(hs[0], 20.0);
   fit_context(hs[2], 25.0, 2.0 * c.agree_translation_m);
@@ -481,7 +488,7 @@ TEST(Verify, ContextComparesARivalWhereverItsWideFitWent) {
 // on the wide spheres it is judged like any rival (own16 seam 79 of the scoreboard: a slid
 // candidate, discounted, whose confirmation landed 2.4 m off the truth and refused the right lead).
 TEST(Verify, ContextJudgesAConfirmationThatIsARivalOfItsOwn) {
-  const VerifyConfig c;
+  const VerifyConfig c = context_on();
   auto hs = checked({hyp(0, 0, 5.0, 0.9, 8.0), hyp(1, 30, 5.1, 0.9, 8.0)}, c);
   Hypothesis away = confirmation_of(hs[0], 60, 1.0, c);
   away.T_own_peer.translation().x() = 12.0;
@@ -499,7 +506,7 @@ TEST(Verify, ContextJudgesAConfirmationThatIsARivalOfItsOwn) {
 // The strongest lead's own context check failing (its surroundings moved it, or hold it
 // poorly) refutes nothing: still ambiguous, and no rival's context fit is asked for.
 TEST(Verify, ContextOfAFailingLeadRefutesNothing) {
-  const VerifyConfig c;
+  const VerifyConfig c = context_on();
   for (const auto& [eigenvalue, moved] : {std::pair{20.0, 2.0 * c.agree_translation_m},
                                           std::pair{kContextMinEigenvalue - 0.5, 0.0}}) {
     auto hs = right_pair_and_a_slide(c);
@@ -522,7 +529,7 @@ TEST(Verify, ContextOfAFailingLeadRefutesNothing) {
 // 21-41 on the wide spheres, right ones 34-50): the context refutes nothing, and no wide
 // fit is asked for.
 TEST(Verify, ContextRefutesNothingWhereTheOwnMapRepeatsTheLeadsPlace) {
-  const VerifyConfig c;
+  const VerifyConfig c = context_on();
   auto hs = right_pair_and_a_slide(c);
   hs[0].look_alike = look_alike_gate(c.confirm_min_look_alike_q - 0.1, c);
   Decision d = decide(hs, c);
@@ -540,7 +547,7 @@ TEST(Verify, ContextRefutesNothingWhereTheOwnMapRepeatsTheLeadsPlace) {
 // A rival without a context fit (its wide sphere did not come) is counted; so is every rival
 // with the context rule off.
 TEST(Verify, ContextRefutesOnlyWhatWasFittedAndOnlyWhenOn) {
-  VerifyConfig c;
+  VerifyConfig c = context_on();
   auto hs = right_pair_and_a_slide(c);
   fit_context(hs[0], 20.0);
   hs[2].context.asked = true;  // asked, nothing to fit

@@ -121,7 +121,14 @@ struct VerifyConfig {
   // pass, the lead of each is fitted again on the refinement's wider spheres
   // (SphereConfig::refine_r, at refine_voxel_m), and a rival that its surroundings refute is
   // no rival. Off: the rival rule counts every passing group, and no wide sphere is asked for.
-  bool context = true;
+  // Off by default: on, it published a wrong merge on the corridor grid (scoreboard seed
+  // 20261215, case 72501 robot2[0,20) <- robot1[0,20): a 180 deg flip 48 m off, two
+  // independent fits, its own place passing the look-alike gate at q distance 0.64, its wide
+  // fit conditioned 27.6 against a 90 deg turn's 4.3). On the balm groups it gained (20
+  // cases, seeds 20261215 / 7): same 19 -> 20 / 20 -> 20, own side 16 beams 10 -> 11 / 9 -> 9,
+  // peer side 16 beams 15 -> 16 / 18 -> 18, keyframes 4-6 m apart 10 -> 12 / 10 -> 11, no
+  // wrong merge; sweep-grid seed 7, sweep-corridors and drift 0.5 % seed 7 as without it.
+  bool context = false;
 };
 
 // The rival rule: when two disagreeing transforms both pass, the winner needs more than
