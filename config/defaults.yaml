@@ -147,4 +147,4 @@ verify:
   max_path_collisions: 2           # ... save this many samples (a wall crossing is 3-4)
   path_grazes: false               # ... not counting grazes: collisions the bend allowance moves off (off: costs balm recall)
   path_graze_window_m: 1           # ... the path this far either side moved as one piece (m)
-  context: false                   # rivals: fit each contested lead on the refinement's wider spheres; a rival they refute is no rival (off: a wrong grid merge)
+  context: true                    # rivals: fit each contested lead on the refinement's wider spheres; a rival they explain worse and hold far less is no rival

@@ -517,6 +517,16 @@ void fit_context(Hypothesis& h, double wide_eigenvalue, double moved_m = 0.0) {
   h.context.T_own_peer.translation().x() += moved_m;
   h.context.moved_m = moved_m;
   h.context.min_eigenvalue = wide_eigenvalue;
+  // As a right balm lead's wide fit reads (the data figures explains_worse() compares).
+  h.context.common_inlier_ratio = 0.8;
+  h.context.surface_rms_m = 0.08;
+}
+
+// A rival's wide fit that explains the surroundings worse than a lead's: fewer of them, less
+// tightly (balm's slides along the tunnel read 0.62-0.71 and 0.081-0.104 m).
+void explained_worse(Hypothesis& h) {
+  h.context.common_inlier_ratio = 0.65;
+  h.context.surface_rms_m = 0.10;
 }
 
 // Two agreeing places against one slide of the tunnel, conditioned alike on 10 m spheres
@@ -538,6 +548,7 @@ TEST(Verify, ContextRefutesARivalItsSurroundingsDoNotHold) {
 
   fit_context(hs[0], 20.0);
   fit_context(hs[2], 20.0 / kContextFactor - 1.0);
+  explained_worse(hs[2]);
   d = decide(hs, c);
   EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
   EXPECT_EQ(d.accepted, 0);
@@ -583,6 +594,7 @@ TEST(Verify, ContextComparesARivalWhereverItsWideFitWent) {
   EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
   EXPECT_EQ(d.refuted, 0);
   fit_context(hs[2], 20.0 / kContextFactor - 1.0, 2.0 * c.agree_translation_m);
+  explained_worse(hs[2]);
   d = decide(hs, c);
   EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
   EXPECT_EQ(d.refuted, 1);
@@ -602,9 +614,36 @@ TEST(Verify, ContextJudgesAConfirmationThatIsARivalOfItsOwn) {
   EXPECT_EQ(d.contested, (std::vector<int>{0, 2}));
   fit_context(hs[0], 20.0);
   fit_context(hs[2], 20.0 / kContextFactor - 1.0);
+  explained_worse(hs[2]);
   d = decide(hs, c);
   EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
   EXPECT_EQ(d.refuted, 1);
+}
+
+// Weaker conditioning alone is no evidence against a rival: the surroundings must also
+// explain it worse, fewer of them and less tightly. The corridor grid (scoreboard seed
+// 20261215, case 72501 robot2[0,20) <- robot1[0,20)): a wrong 180 deg lead conditioned 27.6
+// on the wide spheres, a wrong 90 deg rival 4.3, inlier ratios 0.94 against 0.76, but surface
+// RMS 0.054 against the rival's 0.040. Refuting it published the flip, 48 m off.
+TEST(Verify, ContextRefutesOnlyARivalItsSurroundingsExplainWorse) {
+  const VerifyConfig c = context_on();
+  auto hs = right_pair_and_a_slide(c);
+  fit_context(hs[0], 27.6);
+  hs[0].context.common_inlier_ratio = 0.94, hs[0].context.surface_rms_m = 0.054;
+  fit_context(hs[2], 4.3);
+  hs[2].context.common_inlier_ratio = 0.76, hs[2].context.surface_rms_m = 0.040;
+  Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_EQ(d.refuted, 0);
+  // Fewer explained and less tightly: refuted.
+  hs[2].context.surface_rms_m = 0.060;
+  d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
+  EXPECT_EQ(d.refuted, 1);
+  // More of them explained, though less tightly: not refuted.
+  hs[2].context.surface_rms_m = 0.060, hs[2].context.common_inlier_ratio = 0.95;
+  EXPECT_EQ(decide(hs, c).outcome, Outcome::ambiguous);
+  EXPECT_FALSE(explains_worse(hs[0].context, hs[0].context)) << "a fit is not worse than itself";
 }
 
 // The strongest lead's own context check failing (its surroundings moved it, or hold it
@@ -640,6 +679,7 @@ TEST(Verify, ContextRefutesNothingWhereTheOwnMapRepeatsTheLeadsPlace) {
   EXPECT_TRUE(d.contested.empty());
   fit_context(hs[0], 20.0);
   fit_context(hs[2], 1.0);
+  explained_worse(hs[2]);
   d = decide(hs, c);
   EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
   EXPECT_EQ(d.refuted, 0);
@@ -660,6 +700,8 @@ TEST(Verify, ContextRefutesOnlyWhatWasFittedAndOnlyWhenOn) {
   EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
   EXPECT_EQ(d.refuted, 0);
   fit_context(hs[2], 1.0);
+  explained_worse(hs[2]);
+  EXPECT_EQ(decide(hs, c).refuted, 1) << "on, it would be refuted";
   c.context = false;
   d = decide(hs, c);
   EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);

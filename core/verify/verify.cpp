@@ -183,6 +183,10 @@ double best_conditioning(const std::vector<const Hypothesis*>& group) {
 
 }  // namespace
 
+bool explains_worse(const ContextFit& rival, const ContextFit& lead) {
+  return rival.common_inlier_ratio < lead.common_inlier_ratio && rival.surface_rms_m > lead.surface_rms_m;
+}
+
 ContextStatus context_status(const Hypothesis& h, const VerifyConfig& c) {
   const ContextFit& x = h.context;
   if (!x.fitted) return ContextStatus::not_fitted;
@@ -273,7 +277,8 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     // compared wherever its wide fit converged: one that its surroundings pulled onto a
     // well-conditioned place (often the right one) is not refuted.
     const Hypothesis* l = lead_of(groups[i]) ? lead_of(groups[i]) : groups[i].front();
-    if (top_context == ContextStatus::passed && l->context.fitted && top_wide > kContextFactor * l->context.min_eigenvalue) {
+    if (top_context == ContextStatus::passed && l->context.fitted && top_wide > kContextFactor * l->context.min_eigenvalue &&
+        explains_worse(l->context, top_lead->context)) {
       ++d.refuted;
       continue;
     }

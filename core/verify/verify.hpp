@@ -138,14 +138,12 @@ struct VerifyConfig {
   // pass, the lead of each is fitted again on the refinement's wider spheres
   // (SphereConfig::refine_r, at refine_voxel_m), and a rival that its surroundings refute is
   // no rival. Off: the rival rule counts every passing group, and no wide sphere is asked for.
-  // Off by default: on, it published a wrong merge on the corridor grid (scoreboard seed
-  // 20261215, case 72501 robot2[0,20) <- robot1[0,20): a 180 deg flip 48 m off, two
-  // independent fits, its own place passing the look-alike gate at q distance 0.64, its wide
-  // fit conditioned 27.6 against a 90 deg turn's 4.3). On the balm groups it gained (20
-  // cases, seeds 20261215 / 7): same 19 -> 20 / 20 -> 20, own side 16 beams 10 -> 11 / 9 -> 9,
-  // peer side 16 beams 15 -> 16 / 18 -> 18, keyframes 4-6 m apart 10 -> 12 / 10 -> 11, no
-  // wrong merge; sweep-grid seed 7, sweep-corridors and drift 0.5 % seed 7 as without it.
-  bool context = false;
+  // On by default. Measured (scoreboard, 20 cases a group, against the rule off, one
+  // session): balm seed 20261215 same 19 -> 20, own side 16 beams 11 -> 12, peer side 16
+  // beams 16 -> 17, keyframes 4-6 m apart 10 -> 12; seed 7 far 10 -> 11; every other case of
+  // both seeds (balm, drift, gallery, mine, corridor grid, corridors) as with it off, no new
+  // wrong merge. Without explains_worse() it published one on the corridor grid (case 72501).
+  bool context = true;
 };
 
 // The rival rule: when two disagreeing transforms both pass, the winner needs more than
@@ -369,6 +367,16 @@ inline constexpr double kContextMinEigenvalue = 12.0;
 // 0.98 (corridor grid).
 inline constexpr double kContextFactor = 2.0;
 ContextStatus context_status(const Hypothesis& h, const VerifyConfig& config);
+// ... and only a rival that the surroundings explain worse in both of their data figures:
+// a lower wide common_inlier_ratio and a higher wide surface_rms_m than the lead's. Weaker
+// conditioning alone is the absence of evidence for the rival; these are evidence against
+// it. Measured (as above, and the context rule's refutations): balm's refuted slides, flips
+// and turns 0.10-0.38 lower in inlier ratio and 0.003-0.14 m higher in surface RMS than
+// the right lead; on the corridor grid (seed 20261215, case 72501 robot2[0,20) <-
+// robot1[0,20)) a wrong 180 deg lead conditioned 27.6 against a wrong 90 deg rival's 4.3,
+// inlier ratios 0.94 against 0.76, but surface RMS 0.054 against the rival's 0.040: a
+// lattice's surroundings fit a turn as tightly as a flip, and the rival stays.
+bool explains_worse(const ContextFit& rival, const ContextFit& lead);
 
 enum class Outcome {
   accepted,
