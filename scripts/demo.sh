@@ -82,8 +82,9 @@ setsid bash -c 'tail -q -n +1 -F --pid="$0" "${@}" 2>/dev/null |
 tail_pid=$!
 
 # Done when every robot has a T12 (merged or composed) for both of its peers, its replay is
-# over (no keyframe can trigger a re-merge) and every merge it queued has ended (a T12 or a
-# "no overlap" line): not while re-merges are still running.
+# over (no keyframe can trigger a re-merge) and every merge it queued has ended (a T12, a
+# "no overlap" line, or given up for a likelier attempt, which is queued again and counted
+# again): not while re-merges are still running.
 have_all() {
   for r in "${ROBOTS[@]}"; do
     log="$OUT/logs/$r.log"
@@ -91,7 +92,7 @@ have_all() {
     [ "$n" -ge 2 ] || return 1
     grep -q "replay done" "$log" || return 1
     queued=$(grep -cE "merge with .* queued" "$log")
-    ended=$(grep -cE "T12 $r <- |no overlap with " "$log")
+    ended=$(grep -cE "T12 $r <- |no overlap with |merge with .* given up" "$log")
     [ "$ended" -ge "$queued" ] || return 1
   done
 }
