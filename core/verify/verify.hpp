@@ -138,11 +138,10 @@ struct VerifyConfig {
   // pass, the lead of each is fitted again on the refinement's wider spheres
   // (SphereConfig::refine_r, at refine_voxel_m), and a rival that its surroundings refute is
   // no rival. Off: the rival rule counts every passing group, and no wide sphere is asked for.
-  // On by default. Measured (scoreboard, 20 cases a group, against the rule off, one
-  // session): balm seed 20261215 same 19 -> 20, own side 16 beams 11 -> 12, peer side 16
-  // beams 16 -> 17, keyframes 4-6 m apart 10 -> 12; seed 7 far 10 -> 11; every other case of
-  // both seeds (balm, drift, gallery, mine, corridor grid, corridors) as with it off, no new
-  // wrong merge. Without explains_worse() it published one on the corridor grid (case 72501).
+  // On: on the scoreboard's balm groups it turns slides, flips and turns of the tunnel from
+  // rivals into refuted fits, and it refutes nothing on the simulator's lattices whose
+  // surroundings explain a look-alike as well as the place (explains_worse()); the figures
+  // are in docs/results.md.
   bool context = true;
 };
 
