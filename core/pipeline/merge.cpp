@@ -267,11 +267,19 @@ Hypothesis finish_candidate(const Session& s, int c, const Candidate& cand, cons
   return best;
 }
 
+// A predicted peer sphere is tried where the own map holds data in it: an own keyframe's
+// sphere shares at least half its volume (two spheres of radius r whose centres are d apart
+// share (4r + d)(2r - d)^2 / 16r^3 of it, one half at d = 0.695 r). Two robots that drove
+// the same tunnel 5-7 m apart (a wide gallery, the other lane) still map most of each
+// other's spheres, and every predicted site of theirs lies that far from the own keyframes
+// (unit: sphere radii).
+constexpr double kSiteOwnKeyframeR = 0.695;
+
 // Peer keyframes where hypothesis `h` predicts overlap with new data: at least
-// independent_m from its peer keyframe, mapped by its T12 within r/2 of an own keyframe
-// (so the own map holds data there). Best first: close to the own trajectory, and about
-// r from the first sphere, where most of the sphere is new. A radius query, not a scan over
-// every peer keyframe: the candidates lie within 2r.
+// independent_m from its peer keyframe, mapped by its T12 within kSiteOwnKeyframeR r of
+// an own keyframe (so the own map holds data there). Best first: close to the own
+// trajectory, and about r from the first sphere, where most of the sphere is new. A radius
+// query, not a scan over every peer keyframe: the candidates lie within 2r.
 std::vector<std::pair<int, int>> confirmation_sites(Session& s, const Hypothesis& h) {
   const double r = s.config.sphere.r;
   struct Site { double score; int peer; int own; };
@@ -281,7 +289,7 @@ std::vector<std::pair<int, int>> confirmation_sites(Session& s, const Hypothesis
     const double d = (p - h.peer_position).norm();
     if (d < s.config.verify.independent_m || d > 2.0 * r) continue;
     const Eigen::Vector3d predicted = h.T_own_peer * p;
-    const int own = s.nearest_own_keyframe(predicted, 0.5 * r);
+    const int own = s.nearest_own_keyframe(predicted, kSiteOwnKeyframeR * r);
     if (own < 0) continue;
     const double nearest = (s.own.keyframes[own].T_map_sensor.translation() - predicted).norm();
     sites.push_back({nearest + std::abs(std::min(d, r) - r), static_cast<int>(j), own});

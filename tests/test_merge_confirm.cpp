@@ -1,0 +1,51 @@
+// Predicted confirmations (core/pipeline/merge.cpp, confirmation_sites()) on a real balm
+// split of the scoreboard's group whose nearest cross-robot keyframes are 4-6 m apart: the
+// right lead stands alone once the context rule has refuted its rival (the tunnel slid
+// 6.7 m along its axis), and every peer keyframe it maps onto the own map lies more than
+// r/2 from the nearest own keyframe. Its confirmation is fitted there, where the own
+// keyframe's sphere still shares half the predicted sphere's volume.
+#include "bench/scoreboard.hpp"
+#include "test_util.hpp"
+
+namespace frame {
+namespace {
+
+using namespace scoreboard;
+
+// The scoreboard's balm-far group, seed 20261215 (its rng seeded 20261215 + 3, the group's
+// index): its 6th case (seam 140, own B, peer dropped to 117 keyframes, nearest 5.07 m).
+constexpr uint64_t kSeed = 20261215 + static_cast<int>(BalmKind::Far);
+constexpr int kCase = 5;
+
+TEST(MergeConfirm, ALeadIsConfirmedWhereTheRobotsDroveApart) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  const auto backend = make_descriptor_backend({});
+  const BalmData b = load_balm(test::data_path("balm"), *backend);
+  std::mt19937_64 rng(kSeed);
+  BalmSplit s;
+  for (int i = 0; i <= kCase; ++i) s = random_balm_split(b, BalmKind::Far, rng);
+  ASSERT_EQ(s.label.rfind("seam 140, own B", 0), 0u) << "the split drawn changed: " << s.label;
+  const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
+  const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
+  const Pose truth = leveled_frame(b.poses[s.own.front()]).inverse() * leveled_frame(b.poses[s.peer.front()]) * s.X.inverse();
+
+  const MergeConfig config;
+  const MergeOutcome m = merge_robot_maps(own, peer, *backend, config);
+  const Decision& d = m.decision;
+  ASSERT_EQ(m.status, MergeStatus::Merged) << describe(d);
+  const Eigen::Vector3d at = m.hypotheses[d.accepted].peer_position;
+  EXPECT_LE((truth * at - m.T_own_peer * at).norm(), 0.20);
+  EXPECT_LE(rotation_error_deg(truth, m.T_own_peer), 1.0);
+  // What carried it: a confirmation, counted, at a site more than r/2 from every own keyframe.
+  const auto confirmation = std::find_if(d.supporters.begin(), d.supporters.end(),
+                                         [](const Supporter& x) { return x.confirmation && x.independent; });
+  ASSERT_NE(confirmation, d.supporters.end()) << describe(d);
+  const Eigen::Vector3d site = m.hypotheses[confirmation->hypothesis].own_position;  // the predicted centre
+  double nearest = INFINITY;
+  for (const KeyframeDescriptor& k : own.keyframes) nearest = std::min(nearest, (k.T_map_sensor.translation() - site).norm());
+  EXPECT_GT(nearest, 0.5 * config.sphere.r);
+  EXPECT_LE(nearest, 0.695 * config.sphere.r);
+}
+
+}  // namespace
+}  // namespace frame
