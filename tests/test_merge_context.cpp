@@ -30,6 +30,10 @@ TEST(MergeContext, ASlideOfTheTunnelIsRefutedByItsSurroundings) {
 
   MergeConfig config;
   config.verify.context = true;  // off by default (VerifyConfig::context)
+  // Candidates alone: with predicted confirmations the lead is confirmed (a site 5-7 m from
+  // the own keyframes, confirmation_sites()) before the slide is fitted, and the rule that
+  // this test is about is never asked (tests/test_merge_confirm.cpp covers that path).
+  config.verify.confirmations = 0;
   const MergeOutcome m = merge_robot_maps(own, peer, *backend, config);
   const Decision& d = m.decision;
   ASSERT_EQ(m.status, MergeStatus::Merged) << describe(d);
