@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -67,15 +68,22 @@ void BM_MergeTotalBalm(benchmark::State& state) {
   state.counters["candidates_ms"] = m.timing.candidates_ms;
   state.counters["confirmations_ms"] = m.timing.confirmations_ms;
   state.counters["refinement_ms"] = m.timing.refinement_ms;
+  state.counters["context_ms"] = m.timing.context_ms;
   state.counters["refinement_prepare_ms"] = m.timing.refinement_prepare_ms;
   state.counters["candidates"] = m.candidates_tried;
   state.counters["own_map_pts"] = static_cast<double>(d.a.map.size());
   state.counters["peer_sphere_pts"] = static_cast<double>(m.peer_sphere_points);
-  // T12 to the last digits: a change meant to be exact must print the same line.
+  // T12 to the last digits: a change meant to be exact must print the same line. The
+  // library calls this function once per iteration-count trial: the line is printed when it
+  // differs from the last one printed, so a run prints it once unless a merge is not
+  // reproducible.
   const Eigen::Vector3d t = m.T_own_peer.translation();
   const Eigen::Quaterniond q(m.T_own_peer.linear());
-  std::fprintf(stderr, "MergeTotalBalm T12 t %.9f %.9f %.9f q %.9f %.9f %.9f %.9f rmse %.9f inliers %.9f\n", t.x(), t.y(),
-               t.z(), q.w(), q.x(), q.y(), q.z(), m.quality.rmse_m, m.quality.common_inlier_ratio);
+  char line[256];
+  std::snprintf(line, sizeof line, "MergeTotalBalm T12 t %.9f %.9f %.9f q %.9f %.9f %.9f %.9f rmse %.9f inliers %.9f\n",
+                t.x(), t.y(), t.z(), q.w(), q.x(), q.y(), q.z(), m.quality.rmse_m, m.quality.common_inlier_ratio);
+  static std::string printed;
+  if (printed != line) std::fputs(line, stderr), printed = line;
 }
 BENCHMARK(BM_MergeTotalBalm)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 

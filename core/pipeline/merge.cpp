@@ -257,7 +257,6 @@ Hypothesis finish_candidate(const Session& s, int c, const Candidate& cand, cons
   best.peer_keyframe = kf_peer.keyframe;
   best.descriptor_distance = cand.distance;
   best.own_position = os.centre;
-  best.peer_position = kf_peer.T_map_sensor.translation();
   best.own_points = os.points.size();
   best.peer_points = ps.points.size();
   spdlog::debug("candidate {} (own {}, peer {}, d={:.3f}, yaw={:.1f}): rmse {:.3f}, inliers {:.2f}, surface {:.3f}, "
