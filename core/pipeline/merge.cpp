@@ -9,6 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <chrono>
 #include <map>
@@ -61,6 +62,41 @@ struct PeerSphere {
 const GicpCloud& basin_of(const Cloud& points, GicpCloudPtr& basin, const GicpConfig& gc) {
   if (!basin) basin = prepare_basin_cloud(points, gc);
   return *basin;
+}
+
+// One side of the refinement's wide spheres (SphereConfig::refine_r), shared by the
+// context fits of contested leads and the accepted lead's refinement: a 25 m cut visits
+// 300-450k map points and its kNN covariances are most of a wide fit's preparation, so each
+// side is cut once a merge. Cut and downsampled once, to the finest size of
+// refine_voxels(); the coarser sizes come from that cloud (a tenth of the raw points).
+// Each size is prepared for GICP on first use.
+struct WideSphere {
+  struct Level {
+    Cloud points;
+    GicpCloudPtr gicp;
+  };
+  double finest = 0.0;
+  std::map<double, Level> levels;           // by voxel size; `finest` holds the cut
+  std::unique_ptr<OverlapChecker> overlap;  // own side: the context fit's (at refine_voxel_m)
+
+  Level& at(double voxel) {
+    auto it = levels.find(voxel);
+    if (it == levels.end()) it = levels.emplace(voxel, Level{voxel_downsample(levels.at(finest).points, voxel), {}}).first;
+    return it->second;
+  }
+};
+
+// Both sides of a wide fit at `voxel`, prepared for GICP: side by side when neither is
+// (prepare_gicp_pair()), else the one that is not.
+void prepare_wide(WideSphere::Level& own, WideSphere::Level& peer, const GicpConfig& gc) {
+  if (!own.gicp && !peer.gicp) {
+    GicpCloudPair p = prepare_gicp_pair(own.points, peer.points, gc);
+    own.gicp = std::move(p.target);
+    peer.gicp = std::move(p.source);
+    return;
+  }
+  if (!own.gicp) own.gicp = prepare_gicp_cloud(own.points, gc);
+  if (!peer.gicp) peer.gicp = prepare_gicp_cloud(peer.points, gc);
 }
 
 // GICP from `start`, then the overlap figures that verification needs.
@@ -122,6 +158,9 @@ struct Session {
   // The peer's descriptors completed with the w asked for (by index into `peer`).
   const PeerWRequest* peer_w;
   std::map<int, Descriptor> peer_descriptors;
+  // The wide spheres, own ones by centre (bitwise) and peer ones by keyframe.
+  std::map<std::array<double, 3>, WideSphere> own_wide;
+  std::map<int, WideSphere> peer_wide;
   const MergeCancelled* cancelled;  // MergeCancelled; not set: never
 
   bool cancel_requested() const { return *cancelled && (*cancelled)(); }
@@ -146,6 +185,31 @@ struct Session {
     if (!points) return nullptr;
     submap_bytes += points->size() * kBytesPerPoint;
     return &peer_spheres.emplace(key, std::move(*points)).first->second;
+  }
+
+  // The own wide sphere around `centre`, cut at `finest` on first use.
+  WideSphere& own_wide_at(const Eigen::Vector3d& centre, double finest) {
+    const std::array<double, 3> key{centre.x(), centre.y(), centre.z()};
+    auto it = own_wide.find(key);
+    if (it == own_wide.end()) {
+      WideSphere w;
+      w.finest = finest;
+      w.levels.emplace(finest, WideSphere::Level{own.map.downsampled_sphere(centre, config.sphere.refine_r, finest), {}});
+      it = own_wide.emplace(key, std::move(w)).first;
+    }
+    return it->second;
+  }
+
+  // The peer wide sphere around peer keyframe `peer_keyframe` (fetched), downsampled to
+  // `finest` on first use; nullptr when the peer did not answer.
+  WideSphere* peer_wide_at(int peer_keyframe, double finest) {
+    if (auto it = peer_wide.find(peer_keyframe); it != peer_wide.end()) return &it->second;
+    const Cloud* points = fetch(peer_keyframe, config.sphere.refine_r);
+    if (!points) return nullptr;
+    WideSphere w;
+    w.finest = finest;
+    w.levels.emplace(finest, WideSphere::Level{voxel_downsample(*points, finest), {}});
+    return &peer_wide.emplace(peer_keyframe, std::move(w)).first->second;
   }
 
   // Indices into s.peer of the peer keyframes within r_m of p, ascending. A float bound a
@@ -403,26 +467,34 @@ constexpr double kContextInlierVoxels = 1.0;
 
 // The context fit of hypothesis h (core/verify/context.hpp): its lead's T12 fitted again on
 // the refinement's wider spheres (SphereConfig::refine_r) around its own and peer
-// keyframes, at refine_voxel_m, and measured as verification measures a fit. The peer
-// sphere comes through Session::fetch, so the accepted lead's refinement reuses it.
+// keyframes, at refine_voxel_m, and measured as verification measures a fit. The spheres
+// are the refinement's (Session's WideSphere), so an accepted lead that was contested
+// has its middle refinement fit made here, and every cut, downsampling and covariance is
+// made once a merge.
 // Not fitted (says nothing) without a wider sphere or when a side holds too few points.
 ContextFit context_fit(Session& s, const Hypothesis& h) {
   ContextFit out;
   const SphereConfig& sc = s.config.sphere;
   const double voxel = sc.refine_voxel_m;
-  if (sc.refine_r <= sc.r || voxel <= 0.0) return out;
-  const Cloud* peer_points = s.fetch(h.peer_keyframe, sc.refine_r);
-  if (!peer_points) return out;
-  const Cloud peer = voxel_downsample(*peer_points, voxel);
-  const Cloud own = s.own.map.downsampled_sphere(h.own_position, sc.refine_r, voxel);
+  const std::vector<double> ladder = refine_voxels(sc);
+  if (sc.refine_r <= sc.r || ladder.empty()) return out;
+  const double finest = *std::min_element(ladder.begin(), ladder.end());
+  WideSphere* peer_wide = s.peer_wide_at(h.peer_keyframe, finest);
+  if (!peer_wide) return out;
+  WideSphere& own_wide = s.own_wide_at(h.own_position, finest);
+  WideSphere::Level& peer_level = peer_wide->at(voxel);
+  WideSphere::Level& own_level = own_wide.at(voxel);
+  const Cloud& peer = peer_level.points;
+  const Cloud& own = own_level.points;
   if (peer.size() < kMinSpherePoints || own.size() < kMinSpherePoints) return out;
   GicpConfig gc = s.config.gicp;
   gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * voxel);  // as the refinement's
-  const GicpCloudPair clouds = prepare_gicp_pair(own, peer, gc);
-  const GicpResult g = align_gicp(*clouds.target, *clouds.source, h.T_own_peer, gc);
-  const OverlapChecker overlap(own, h.own_position, sc.refine_r,
-                               std::max(s.config.verify.inlier_m, kContextInlierVoxels * voxel));
-  const OverlapStats ov = overlap.check(peer, g.T_target_source);
+  prepare_wide(own_level, peer_level, gc);
+  const GicpResult g = align_gicp(*own_level.gicp, *peer_level.gicp, h.T_own_peer, gc);
+  if (!own_wide.overlap)
+    own_wide.overlap = std::make_unique<OverlapChecker>(own, h.own_position, sc.refine_r,
+                                                        std::max(s.config.verify.inlier_m, kContextInlierVoxels * voxel));
+  const OverlapStats ov = own_wide.overlap->check(peer, g.T_target_source);
   const VerifyConfig& v = s.config.verify;
   const PathCheck pc = check_peer_path(s.own.map, s.peer_path, g.T_target_source, v.path_clearance_m, PathBend{},
                                        static_cast<size_t>(std::max(0, v.max_path_collisions)));
@@ -491,11 +563,11 @@ Pose mean_pose(const std::vector<Pose>& poses) {
 // once per voxel size of the ladder (SphereConfig::refine_voxels); the fits within the
 // agreement bounds of the sphere result are averaged. This step refines, it never decides:
 // with no fit within the bounds T12 stays the sphere result.
-// Cost (balm, bench_merge): the raw 25 m spheres hold 300-450k points of the 0.1 m map.
-// They are downsampled once, to the finest size; the coarser clouds come from that one
-// (a tenth of the points). The middle size is fitted from the sphere result and the
-// others from its result: they start where the middle one converged and stop after a
-// few iterations, instead of each walking the whole way from the sphere result.
+// Cost (balm, bench_merge): the raw 25 m spheres hold 300-450k points of the 0.1 m map;
+// they are cut and prepared once a merge (WideSphere), with the context fits'. The middle
+// size is fitted from the sphere result (the context fit of a contested lead is that fit)
+// and the others from its result: they start where the middle one converged and stop
+// after a few iterations, instead of each walking the whole way from the sphere result.
 // prepare_ms: adds the time spent on the clouds (MergeTiming::refinement_prepare_ms).
 Refinement refine_accepted(Session& s, const Hypothesis& h, double& prepare_ms) {
   const auto t_start = Clock::now();
@@ -510,31 +582,37 @@ Refinement refine_accepted(Session& s, const Hypothesis& h, double& prepare_ms) 
   const auto peer_kf = std::find_if(s.peer.begin(), s.peer.end(),
                                     [&](const KeyframeDescriptor& k) { return k.keyframe == h.peer_keyframe; });
   if (own_kf == s.own.keyframes.end() || peer_kf == s.peer.end()) return out;
-  const auto peer_points = s.fetch(h.peer_keyframe, sc.refine_r);
-  if (!peer_points) return out;
-  // Each side cut and downsampled once, to the finest size; the coarser sizes come from
-  // that cloud (a tenth of the raw points), and no cloud is copied for a fit.
   const double finest = *std::min_element(ladder.begin(), ladder.end());
-  const Cloud own_fine = s.own.map.downsampled_sphere(own_kf->T_map_sensor.translation(), sc.refine_r, finest);
-  const Cloud peer_fine = voxel_downsample(*peer_points, finest);
+  WideSphere* peer_wide = s.peer_wide_at(h.peer_keyframe, finest);
+  if (!peer_wide) return out;
+  const Eigen::Vector3d own_centre = own_kf->T_map_sensor.translation();
+  WideSphere& own_wide = s.own_wide_at(own_centre, finest);
   const Eigen::Vector3d at = peer_kf->T_map_sensor.translation();
   prepare_ms += ms_since(t_start);
 
   auto fit_at = [&](double voxel, const Pose& start) -> std::optional<Pose> {
     const auto t_prepare = Clock::now();
-    Cloud src_coarse, dst_coarse;
-    if (voxel != finest) src_coarse = voxel_downsample(peer_fine, voxel), dst_coarse = voxel_downsample(own_fine, voxel);
-    const Cloud& src = voxel == finest ? peer_fine : src_coarse;
-    const Cloud& dst = voxel == finest ? own_fine : dst_coarse;
-    if (src.size() < kMinSpherePoints || dst.size() < kMinSpherePoints) {
+    WideSphere::Level& src = peer_wide->at(voxel);
+    WideSphere::Level& dst = own_wide.at(voxel);
+    if (src.points.size() < kMinSpherePoints || dst.points.size() < kMinSpherePoints) {
       prepare_ms += ms_since(t_prepare);
       return std::nullopt;
     }
     GicpConfig gc = s.config.gicp;
     gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * voxel);
-    const GicpCloudPair clouds = prepare_gicp_pair(dst, src, gc);
-    prepare_ms += ms_since(t_prepare);
-    const Pose T = align_gicp(*clouds.target, *clouds.source, start, gc).T_target_source;
+    // The context fit of h (contest()) is this fit: the same spheres, size and start.
+    const bool fitted_as_context = h.context.fitted && h.context.voxel_m == voxel && start.matrix() == h.T_own_peer.matrix() &&
+                                   h.own_position == own_centre;
+    Pose T;
+    if (fitted_as_context) {
+      prepare_ms += ms_since(t_prepare);
+      T = h.context.T_own_peer;
+      out.middle_from_context = true;
+    } else {
+      prepare_wide(dst, src, gc);
+      prepare_ms += ms_since(t_prepare);
+      T = align_gicp(*dst.gicp, *src.gicp, start, gc).T_target_source;
+    }
     ++out.fits;
     if (agree(T, h.T_own_peer, at, s.config.verify)) return T;
     spdlog::debug("refinement at {:.2f} m moved T12 beyond the agreement bounds: not used", voxel);
@@ -619,7 +697,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
 
   const auto t_reg = Clock::now();
   Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, {}, 0, {}, {}, {}, {}, {}, &peer_w,
-            {}, &cancelled};
+            {}, {}, {}, &cancelled};
   // The fits so far, reported as Cancelled (what was judged is kept for the log).
   const auto cancelled_outcome = [&](const Decision& d) {
     out.submap_bytes = s.submap_bytes;
