@@ -49,10 +49,6 @@ TEST(MergeContext, ASlideOfTheTunnelIsRefutedByItsSurroundings) {
   EXPECT_LT(fitted, static_cast<int>(m.hypotheses.size()));
   EXPECT_TRUE(m.hypotheses[d.accepted].context.fitted);
   EXPECT_GT(m.timing.context_ms, 0.0);
-  // The accepted lead's context fit is its refinement's middle fit: the same wide spheres,
-  // voxel size and start, so it is not fitted twice.
-  EXPECT_TRUE(m.refinement.middle_from_context);
-  EXPECT_EQ(m.refinement.fits, 3);
 }
 
 }  // namespace

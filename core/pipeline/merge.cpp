@@ -64,12 +64,12 @@ const GicpCloud& basin_of(const Cloud& points, GicpCloudPtr& basin, const GicpCo
   return *basin;
 }
 
-// One side of the refinement's wide spheres (SphereConfig::refine_r), shared by the
-// context fits of contested leads and the accepted lead's refinement: a 25 m cut visits
-// 300-450k map points and its kNN covariances are most of a wide fit's preparation, so each
-// side is cut once a merge. Cut and downsampled once, to the finest size of
-// refine_voxels(); the coarser sizes come from that cloud (a tenth of the raw points).
-// Each size is prepared for GICP on first use.
+// One side of a wide sphere (SphereConfig::refine_r): a 25 m cut visits 300-450k map points
+// and its kNN covariances are most of a wide fit's preparation, so each side is cut once a
+// merge and shared by the fits on it. Cut and downsampled once, to `finest`; the coarser
+// sizes come from that cloud (a tenth of the raw points). Each size is prepared for GICP
+// on first use. The context fits keep their own (a direct cut at refine_voxel_m, on which
+// the context rule's limits were set), the refinement its ladder from the finest size.
 struct WideSphere {
   struct Level {
     Cloud points;
@@ -158,9 +158,12 @@ struct Session {
   // The peer's descriptors completed with the w asked for (by index into `peer`).
   const PeerWRequest* peer_w;
   std::map<int, Descriptor> peer_descriptors;
-  // The wide spheres, own ones by centre (bitwise) and peer ones by keyframe.
-  std::map<std::array<double, 3>, WideSphere> own_wide;
-  std::map<int, WideSphere> peer_wide;
+  // The wide spheres, own ones by centre (bitwise) and peer ones by keyframe: the
+  // refinement's and the context fits'.
+  using OwnWide = std::map<std::array<double, 3>, WideSphere>;
+  using PeerWide = std::map<int, WideSphere>;
+  OwnWide own_wide, own_context;
+  PeerWide peer_wide, peer_context;
   const MergeCancelled* cancelled;  // MergeCancelled; not set: never
 
   bool cancel_requested() const { return *cancelled && (*cancelled)(); }
@@ -187,29 +190,29 @@ struct Session {
     return &peer_spheres.emplace(key, std::move(*points)).first->second;
   }
 
-  // The own wide sphere around `centre`, cut at `finest` on first use.
-  WideSphere& own_wide_at(const Eigen::Vector3d& centre, double finest) {
+  // The own wide sphere of `cache` around `centre`, cut at `finest` on first use.
+  WideSphere& own_wide_at(OwnWide& cache, const Eigen::Vector3d& centre, double finest) {
     const std::array<double, 3> key{centre.x(), centre.y(), centre.z()};
-    auto it = own_wide.find(key);
-    if (it == own_wide.end()) {
+    auto it = cache.find(key);
+    if (it == cache.end()) {
       WideSphere w;
       w.finest = finest;
       w.levels.emplace(finest, WideSphere::Level{own.map.downsampled_sphere(centre, config.sphere.refine_r, finest), {}});
-      it = own_wide.emplace(key, std::move(w)).first;
+      it = cache.emplace(key, std::move(w)).first;
     }
     return it->second;
   }
 
-  // The peer wide sphere around peer keyframe `peer_keyframe` (fetched), downsampled to
-  // `finest` on first use; nullptr when the peer did not answer.
-  WideSphere* peer_wide_at(int peer_keyframe, double finest) {
-    if (auto it = peer_wide.find(peer_keyframe); it != peer_wide.end()) return &it->second;
+  // The peer wide sphere of `cache` around peer keyframe `peer_keyframe` (fetched),
+  // downsampled to `finest` on first use; nullptr when the peer did not answer.
+  WideSphere* peer_wide_at(PeerWide& cache, int peer_keyframe, double finest) {
+    if (auto it = cache.find(peer_keyframe); it != cache.end()) return &it->second;
     const Cloud* points = fetch(peer_keyframe, config.sphere.refine_r);
     if (!points) return nullptr;
     WideSphere w;
     w.finest = finest;
     w.levels.emplace(finest, WideSphere::Level{voxel_downsample(*points, finest), {}});
-    return &peer_wide.emplace(peer_keyframe, std::move(w)).first->second;
+    return &cache.emplace(peer_keyframe, std::move(w)).first->second;
   }
 
   // Indices into s.peer of the peer keyframes within r_m of p, ascending. A float bound a
@@ -467,21 +470,20 @@ constexpr double kContextInlierVoxels = 1.0;
 
 // The context fit of hypothesis h (core/verify/context.hpp): its lead's T12 fitted again on
 // the refinement's wider spheres (SphereConfig::refine_r) around its own and peer
-// keyframes, at refine_voxel_m, and measured as verification measures a fit. The spheres
-// are the refinement's (Session's WideSphere), so an accepted lead that was contested
-// has its middle refinement fit made here, and every cut, downsampling and covariance is
-// made once a merge.
+// keyframes, at refine_voxel_m, and measured as verification measures a fit. Each side is
+// cut directly at refine_voxel_m, once a merge (Session::own_context, peer_context): the
+// refinement's 0.5 m cloud comes from its finer cut and holds a fifth fewer points, with a
+// wide min_eigenvalue 10-30 % lower than the one the context rule's limits were set on, so
+// the two fits are not the same fit. The raw peer sphere is fetched once for both.
 // Not fitted (says nothing) without a wider sphere or when a side holds too few points.
 ContextFit context_fit(Session& s, const Hypothesis& h) {
   ContextFit out;
   const SphereConfig& sc = s.config.sphere;
   const double voxel = sc.refine_voxel_m;
-  const std::vector<double> ladder = refine_voxels(sc);
-  if (sc.refine_r <= sc.r || ladder.empty()) return out;
-  const double finest = *std::min_element(ladder.begin(), ladder.end());
-  WideSphere* peer_wide = s.peer_wide_at(h.peer_keyframe, finest);
+  if (sc.refine_r <= sc.r || voxel <= 0.0) return out;
+  WideSphere* peer_wide = s.peer_wide_at(s.peer_context, h.peer_keyframe, voxel);
   if (!peer_wide) return out;
-  WideSphere& own_wide = s.own_wide_at(h.own_position, finest);
+  WideSphere& own_wide = s.own_wide_at(s.own_context, h.own_position, voxel);
   WideSphere::Level& peer_level = peer_wide->at(voxel);
   WideSphere::Level& own_level = own_wide.at(voxel);
   const Cloud& peer = peer_level.points;
@@ -564,9 +566,8 @@ Pose mean_pose(const std::vector<Pose>& poses) {
 // agreement bounds of the sphere result are averaged. This step refines, it never decides:
 // with no fit within the bounds T12 stays the sphere result.
 // Cost (balm, bench_merge): the raw 25 m spheres hold 300-450k points of the 0.1 m map;
-// they are cut and prepared once a merge (WideSphere), with the context fits'. The middle
-// size is fitted from the sphere result (the context fit of a contested lead is that fit)
-// and the others from its result: they start where the middle one converged and stop
+// they are cut and prepared once a merge (WideSphere). The middle size is fitted from the
+// sphere result and the others from its result: they start where the middle one converged and stop
 // after a few iterations, instead of each walking the whole way from the sphere result.
 // prepare_ms: adds the time spent on the clouds (MergeTiming::refinement_prepare_ms).
 Refinement refine_accepted(Session& s, const Hypothesis& h, double& prepare_ms) {
@@ -583,10 +584,9 @@ Refinement refine_accepted(Session& s, const Hypothesis& h, double& prepare_ms) 
                                     [&](const KeyframeDescriptor& k) { return k.keyframe == h.peer_keyframe; });
   if (own_kf == s.own.keyframes.end() || peer_kf == s.peer.end()) return out;
   const double finest = *std::min_element(ladder.begin(), ladder.end());
-  WideSphere* peer_wide = s.peer_wide_at(h.peer_keyframe, finest);
+  WideSphere* peer_wide = s.peer_wide_at(s.peer_wide, h.peer_keyframe, finest);
   if (!peer_wide) return out;
-  const Eigen::Vector3d own_centre = own_kf->T_map_sensor.translation();
-  WideSphere& own_wide = s.own_wide_at(own_centre, finest);
+  WideSphere& own_wide = s.own_wide_at(s.own_wide, own_kf->T_map_sensor.translation(), finest);
   const Eigen::Vector3d at = peer_kf->T_map_sensor.translation();
   prepare_ms += ms_since(t_start);
 
@@ -600,19 +600,9 @@ Refinement refine_accepted(Session& s, const Hypothesis& h, double& prepare_ms) 
     }
     GicpConfig gc = s.config.gicp;
     gc.max_correspondence_m = std::max(gc.max_correspondence_m, 2.0 * voxel);
-    // The context fit of h (contest()) is this fit: the same spheres, size and start.
-    const bool fitted_as_context = h.context.fitted && h.context.voxel_m == voxel && start.matrix() == h.T_own_peer.matrix() &&
-                                   h.own_position == own_centre;
-    Pose T;
-    if (fitted_as_context) {
-      prepare_ms += ms_since(t_prepare);
-      T = h.context.T_own_peer;
-      out.middle_from_context = true;
-    } else {
-      prepare_wide(dst, src, gc);
-      prepare_ms += ms_since(t_prepare);
-      T = align_gicp(*dst.gicp, *src.gicp, start, gc).T_target_source;
-    }
+    prepare_wide(dst, src, gc);
+    prepare_ms += ms_since(t_prepare);
+    const Pose T = align_gicp(*dst.gicp, *src.gicp, start, gc).T_target_source;
     ++out.fits;
     if (agree(T, h.T_own_peer, at, s.config.verify)) return T;
     spdlog::debug("refinement at {:.2f} m moved T12 beyond the agreement bounds: not used", voxel);
@@ -697,7 +687,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
 
   const auto t_reg = Clock::now();
   Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, {}, 0, {}, {}, {}, {}, {}, &peer_w,
-            {}, {}, {}, &cancelled};
+            {}, {}, {}, {}, {}, &cancelled};
   // The fits so far, reported as Cancelled (what was judged is kept for the log).
   const auto cancelled_outcome = [&](const Decision& d) {
     out.submap_bytes = s.submap_bytes;

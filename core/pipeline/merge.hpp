@@ -111,9 +111,6 @@ struct Refinement {
   Pose T_own_peer = Pose::Identity();  // the mean of the fits used, else the sphere result
   int fits = 0;                        // voxel sizes fitted
   int used = 0;                        // of those, within the agreement bounds of the sphere result
-  // The middle size's fit was the accepted lead's context fit (the same spheres, size and
-  // start: contested leads are fitted on the refinement's spheres), not made again.
-  bool middle_from_context = false;
   double spread_m = 0.0;               // largest distance of a fit used from the mean, at the peer keyframe
   double spread_deg = 0.0;             // largest rotation of a fit used from the mean
 };
