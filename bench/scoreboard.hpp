@@ -195,6 +195,17 @@ inline bool& diagnose() {
   return on;
 }
 
+// --only S1,S2: run only the cases whose label contains one of these (to look at a few
+// cases again without the whole group); empty: every case.
+inline std::vector<std::string>& only() {
+  static std::vector<std::string> labels;
+  return labels;
+}
+inline bool selected(const std::string& label) {
+  return only().empty() ||
+         std::any_of(only().begin(), only().end(), [&](const std::string& s) { return label.find(s) != std::string::npos; });
+}
+
 inline void print_case(const GroupResult& g, const CaseResult& c) {
   if (diagnose() && (!c.right || c.status == MergeStatus::Merged))  // a right merge: what carried it
     for (const std::string& h : c.hypotheses) std::printf("    %s\n", h.c_str());
@@ -354,6 +365,11 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
                   h.quality.common_points, h.quality.reverse_inlier_ratio, h.quality.reverse_rmse_m, axis,
                   h.passes() ? "pass" : failed_checks(h.verdict).c_str(), role);
     std::string line = buf;
+    {  // the look-alike gate in the peer's map, when applied
+      char la[64];
+      std::snprintf(la, sizeof la, " pla %.2f", h.peer_look_alike.applied ? h.peer_look_alike.value : -1.0);
+      line += la;
+    }
     if (h.context.fitted) {  // the context fit (Rule::context), when one was made
       const VerifyConfig vc;
       char ctx[200];
@@ -536,6 +552,7 @@ inline GroupResult run_balm_group(const BalmData& b, BalmKind kind, int cases, u
   std::mt19937_64 rng(seed);
   for (int i = 0; i < cases; ++i) {
     const BalmSplit s = random_balm_split(b, kind, rng);
+    if (!selected(s.label)) continue;
     const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
     const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
     const Pose L_own = leveled_frame(b.poses[s.own.front()]), L_peer = leveled_frame(b.poses[s.peer.front()]);
@@ -599,6 +616,7 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
   for (uint64_t seed : seeds) {
     sim::SimConfig c = base;
     c.seed = seed;
+    if (!selected("seed " + std::to_string(seed))) continue;
     const sim::SimOutput s = sim::simulate(c);
     const RobotMap own = sim_robot(s, 0, backend), peer = sim_robot(s, 1, backend);
     const Pose truth = sim::ground_truth_between(s, 0, 1);
@@ -675,6 +693,7 @@ inline void sweep_prefixes(GroupResult& g, const sim::SimOutput& s, const std::v
           CaseResult c;
           c.label = tag + " robot" + std::to_string(own + 1) + "[0," + std::to_string(prefixes[i]) + ") <- robot" +
                     std::to_string(peer + 1) + "[0," + std::to_string(prefixes[j]) + ")";
+          if (!selected(c.label)) continue;
           const double nearest = nearest_between(s, own, prefixes[i], peer, prefixes[j]);
           c.overlaps = truly_overlap(nearest, config.sphere.r);
           c.place_m = place_radius(nearest);

@@ -58,7 +58,8 @@ nlohmann::json decision_json(const Decision& d) {
                  {"over_m", number(d.bend.over_m)}, {"surface_m", number(d.bend.surface_m)}};
   j["independence"] = to_string(d.independence);
   j["rules"] = nlohmann::json::array();
-  for (const RuleResult* r : {&d.rival_rule, &d.dominance_rule, &d.context_rule, &d.support_rule, &d.look_alike, &d.strong_lead})
+  for (const RuleResult* r : {&d.rival_rule, &d.dominance_rule, &d.context_rule, &d.support_rule, &d.look_alike, &d.peer_look_alike,
+                               &d.strong_lead})
     if (r->applied) j["rules"].push_back(rule_json(*r));
   return j;
 }

@@ -10,7 +10,7 @@
 //                "waiver": "none"|"strong_lead", "margin"}],   // the lead's (or closest fit's)
 //    "supporters": [{"hypothesis", "candidate", "confirmation", "own_keyframe",
 //                    "peer_keyframe", "independent", "waived": [check names]}],
-//    "rules": [{"rule": "rivals"|"dominance"|"context"|"support"|"look_alike"|"strong_lead"|"strong_lead_eigenvalue"|"strong_lead_inlier_ratio", "value", "limit", "strict",
+//    "rules": [{"rule": "rivals"|"dominance"|"context"|"support"|"look_alike"|"peer_look_alike"|"strong_lead"|"strong_lead_eigenvalue"|"strong_lead_inlier_ratio", "value", "limit", "strict",
 //               "passed", "margin"}]}                           // only the rules applied
 // A value that is not finite (no look-alike at all: infinity) is written as null.
 #pragma once

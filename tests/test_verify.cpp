@@ -488,6 +488,72 @@ TEST(Verify, OnePeerStretchOnTwoOwnLookAlikesIsOneOpinion) {
   EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted);
 }
 
+// The self-similar corridors (seed 82507, both ways) published a 180 deg flip 26 m and 90 m
+// off: own 35 / peer 10 and own 43 / peer 2, own look-alike q 0.07 and 0.32, and the peer's
+// places repeat in the peer's map as well (0.10, 0.32). Where both maps repeat the place
+// (VerifyConfig::peer_look_alike_independence), one peer stretch on two own spheres is one opinion,
+// without the own-map rule (look_alike_independence) that the mine's right merges fail.
+TEST(Verify, APlaceRepeatingInBothMapsCountsPeerSitesApart) {
+  VerifyConfig c;
+  auto hs = checked({hyp(0, 0, 5.0), hyp(1, 0, 5.05)}, c);
+  hs[1].own_position.x() = 8.0;         // another own sphere, 8 m away
+  hs[1].peer_position.y() = 8.0;        // the peer 8 m on: its spheres share most of their volume
+  for (auto& h : hs) {
+    h.look_alike = look_alike_gate(0.2, c);
+    h.peer_look_alike = look_alike_gate(0.2, c, Rule::peer_look_alike);
+  }
+  EXPECT_EQ(hs[0].peer_look_alike.rule, Rule::peer_look_alike);
+  EXPECT_FALSE(hs[0].peer_look_alike.passed);
+  ASSERT_FALSE(c.peer_look_alike_independence) << "off by default";
+  EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted) << "off: either map, as before";
+  c.peer_look_alike = true;
+  EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted) << "the peer gate alone does not change the count";
+  c.peer_look_alike = false;
+  c.peer_look_alike_independence = true;
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::unconfirmed) << describe(d);
+  EXPECT_EQ(d.independence, Independence::peer_map);
+  EXPECT_TRUE(d.peer_look_alike.applied);
+  EXPECT_FALSE(d.peer_look_alike.passed);
+  // The peer map alone repeating the place is not enough to count its sites only ...
+  for (auto& h : hs) h.look_alike = look_alike_gate(0.8, c);
+  EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted);
+  EXPECT_EQ(decide(hs, c).independence, Independence::either_map);
+  // ... nor the own map alone (the mine: a peer stretch on two own look-alikes, right).
+  for (auto& h : hs) {
+    h.look_alike = look_alike_gate(0.2, c);
+    h.peer_look_alike = look_alike_gate(0.8, c, Rule::peer_look_alike);
+  }
+  EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted);
+  // An own map too small to hold any keyframe more than r away says nothing (the corridor
+  // grid, seed 51700, robot2[0,20) <- robot1[0,20): a 34 m shift on own keyframes 12 and 7,
+  // peer keyframes 3 and 2): the peer's map then tells alone.
+  for (auto& h : hs) {
+    h.look_alike = look_alike_gate(std::numeric_limits<double>::infinity(), c);
+    h.peer_look_alike = look_alike_gate(0.2, c, Rule::peer_look_alike);
+  }
+  EXPECT_EQ(decide(hs, c).outcome, Outcome::unconfirmed);
+  // A second stretch look_alike_independent_m away is a second opinion again.
+  hs[1].peer_position.y() = 0.5 + c.look_alike_independent_m;
+  EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted);
+}
+
+// Whether a place repeats, as the gates applied to it say: the own gate always, the peer's
+// only with VerifyConfig::peer_look_alike; a gate not applied says nothing.
+TEST(Verify, APlaceRepeatsWhenEitherAppliedGateFails) {
+  VerifyConfig c;
+  Hypothesis h = hyp(0, 0, 5.0);
+  EXPECT_FALSE(place_repeats(h, c));
+  h.peer_look_alike = look_alike_gate(0.2, c, Rule::peer_look_alike);
+  EXPECT_FALSE(place_repeats(h, c)) << "off: the peer's gate is not read";
+  c.peer_look_alike = true;
+  EXPECT_TRUE(place_repeats(h, c));
+  h.peer_look_alike = look_alike_gate(0.8, c, Rule::peer_look_alike);
+  EXPECT_FALSE(place_repeats(h, c));
+  h.look_alike = look_alike_gate(0.2, c);
+  EXPECT_TRUE(place_repeats(h, c));
+}
+
 // A rival is counted the loose way: a stricter count of the winner's group never makes
 // the rival look weaker than it is.
 TEST(Verify, RivalsAreCountedInEitherMap) {
@@ -686,6 +752,25 @@ TEST(Verify, ContextRefutesNothingWhereTheOwnMapRepeatsTheLeadsPlace) {
   EXPECT_FALSE(d.context_rule.applied);
   hs[0].look_alike = look_alike_gate(c.confirm_min_look_alike_q + 0.1, c);
   EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted);
+}
+
+// A 20-keyframe own map holds one junction of the corridor grid and no look-alike of it; the
+// peer's longer map shows the lattice. With VerifyConfig::peer_look_alike the peer's gate
+// counts as the own one does: the context refutes nothing.
+TEST(Verify, ContextRefutesNothingWhereThePeerMapRepeatsTheLeadsPlace) {
+  VerifyConfig c = context_on();
+  auto hs = right_pair_and_a_slide(c);
+  hs[0].look_alike = look_alike_gate(c.confirm_min_look_alike_q + 0.1, c);
+  hs[0].peer_look_alike = look_alike_gate(c.confirm_min_look_alike_q - 0.1, c, Rule::peer_look_alike);
+  fit_context(hs[0], 20.0);
+  fit_context(hs[2], 1.0);
+  explained_worse(hs[2]);
+  EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted) << "off: the own gate alone, which passes";
+  c.peer_look_alike = true;
+  const Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_EQ(d.refuted, 0);
+  EXPECT_TRUE(d.contested.empty());
 }
 
 // A rival without a context fit (its wide sphere did not come) is counted; so is every rival

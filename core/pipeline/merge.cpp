@@ -123,6 +123,8 @@ struct Session {
   const PeerWRequest* peer_w;
   std::map<int, Descriptor> peer_descriptors;
   const MergeCancelled* cancelled;  // MergeCancelled; not set: never
+  // The peer's q, for the look-alike gate in the peer's map (built on first use).
+  std::unique_ptr<PlaceIndex> peer_index;
 
   bool cancel_requested() const { return *cancelled && (*cancelled)(); }
 
@@ -323,6 +325,18 @@ RuleResult own_look_alike(const Session& s, const Candidate& cand) {
   return look_alike_gate(look_alike_distance(s.index, s.own.keyframes, cand.own, s.config.sphere.r), s.config.verify);
 }
 
+// The look-alike gates of h's places, where not applied yet: the own one, and the peer's
+// (in the peer's map, whose every keyframe q was received) when verify.peer_look_alike or
+// verify.peer_look_alike_independence reads it.
+void apply_look_alike_gates(Session& s, const Candidate& cand, Hypothesis& h) {
+  if (!h.look_alike.applied) h.look_alike = own_look_alike(s, cand);
+  const VerifyConfig& v = s.config.verify;
+  if (!(v.peer_look_alike || v.peer_look_alike_independence) || h.peer_look_alike.applied) return;
+  if (!s.peer_index) s.peer_index = std::make_unique<PlaceIndex>(s.peer);
+  h.peer_look_alike = look_alike_gate(look_alike_distance(*s.peer_index, s.peer, cand.peer, s.config.sphere.r),
+                                      s.config.verify, Rule::peer_look_alike);
+}
+
 // Fits the peer sphere of a confirmation site from h's T12, on the peer points that h's
 // own sphere did not hold: the check is then on new data only, and a look-alike place
 // that fitted once has to fit again where it predicts the map to continue.
@@ -381,10 +395,11 @@ void measure_own_side(const Session& s, const Candidate& cand, Hypothesis& lead)
 // matched place (the look-alike gate), only independent candidates confirm.
 Decision confirm_lead(Session& s, const std::vector<Candidate>& candidates, Decision d) {
   Hypothesis& lead = s.hypotheses[d.best];
-  if (!lead.look_alike.applied) lead.look_alike = own_look_alike(s, candidates[lead.candidate]);
-  if (!lead.look_alike.passed) {
-    spdlog::debug("candidate {}: own place has a look-alike (q distance {:.3f}): no predicted confirmation",
-                  lead.candidate, lead.look_alike.value);
+  apply_look_alike_gates(s, candidates[lead.candidate], lead);
+  if (place_repeats(lead, s.config.verify)) {
+    spdlog::debug("candidate {}: its place has a look-alike (q distance {:.3f} own, {:.3f} peer): no predicted "
+                  "confirmation", lead.candidate, lead.look_alike.value,
+                  lead.peer_look_alike.applied ? lead.peer_look_alike.value : -1.0);
     return decide(s.hypotheses, s.config.verify);
   }
   measure_own_side(s, candidates[lead.candidate], lead);
@@ -454,8 +469,8 @@ ContextFit context_fit(Session& s, const Hypothesis& h) {
 Decision contest(Session& s, const std::vector<Candidate>& candidates, Decision d) {
   while (!d.contested.empty() && !s.cancel_requested()) {
     Hypothesis& lead = s.hypotheses[d.contested.front()];
-    if (!lead.look_alike.applied) {
-      lead.look_alike = own_look_alike(s, candidates[lead.candidate]);
+    if (!lead.look_alike.applied || (s.config.verify.peer_look_alike && !lead.peer_look_alike.applied)) {
+      apply_look_alike_gates(s, candidates[lead.candidate], lead);
       d = decide(s.hypotheses, s.config.verify);
       continue;
     }
@@ -639,8 +654,8 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
     std::optional<Hypothesis> h = refine_candidate(s, c, candidates[c]);
     out.timing.candidates_ms += ms_since(t_candidate);
     if (h) {                                                                                      // fit, judge
-      if (config.verify.look_alike_independence)  // its gate decides how its support is counted
-        h->look_alike = own_look_alike(s, candidates[c]);
+      if (config.verify.look_alike_independence || config.verify.peer_look_alike_independence)
+        apply_look_alike_gates(s, candidates[c], *h);  // its gates decide how its support is counted
       s.hypotheses.push_back(std::move(*h));
     }
     d = decide(s.hypotheses, config.verify);                                                      // decide

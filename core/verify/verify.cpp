@@ -131,9 +131,9 @@ bool agree_bent(const Pose& a, const Eigen::Vector3d& at_a, const Pose& b, const
   return (a * at_a - b * at_a).norm() <= t && (a * at_b - b * at_b).norm() <= t && rotation_error_deg(a, b) <= r;
 }
 
-RuleResult look_alike_gate(double look_alike_q, const VerifyConfig& c) {
+RuleResult look_alike_gate(double look_alike_q, const VerifyConfig& c, Rule rule) {
   RuleResult r;
-  r.rule = Rule::look_alike;
+  r.rule = rule;
   r.value = look_alike_q;
   r.limit = c.confirm_min_look_alike_q;
   r.applied = true;
@@ -194,9 +194,23 @@ ContextStatus context_status(const Hypothesis& h, const VerifyConfig& c) {
   return held && x.min_eigenvalue >= kContextMinEigenvalue ? ContextStatus::passed : ContextStatus::failed;
 }
 
+namespace {
+
+bool gate_failed(const RuleResult& r) { return r.applied && !r.passed; }
+
+}  // namespace
+
 Independence independence_for(const Hypothesis& lead, const VerifyConfig& c) {
-  return c.look_alike_independence && lead.look_alike.applied && !lead.look_alike.passed ? Independence::peer_map
-                                                                                          : Independence::either_map;
+  const bool own = gate_failed(lead.look_alike);
+  // An own map with no keyframe more than r from the lead's (a gate value of infinity) is
+  // too small to show whether the place repeats: the peer's map then tells alone.
+  const bool own_silent = lead.look_alike.applied && !std::isfinite(lead.look_alike.value);
+  const bool both = (own || own_silent) && c.peer_look_alike_independence && gate_failed(lead.peer_look_alike);
+  return (c.look_alike_independence && own) || both ? Independence::peer_map : Independence::either_map;
+}
+
+bool place_repeats(const Hypothesis& h, const VerifyConfig& c) {
+  return gate_failed(h.look_alike) || (c.peer_look_alike && gate_failed(h.peer_look_alike));
 }
 
 Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c) {
@@ -255,7 +269,7 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   // Where the own map repeats the lead's place (its look-alike gate fails: a lattice of
   // alike junctions), the surroundings of a look-alike repeat as well, and refute nothing.
   const Hypothesis* top_lead = lead_of(groups[top]);
-  const bool top_gated = top_lead && top_lead->look_alike.applied && !top_lead->look_alike.passed;
+  const bool top_gated = top_lead && place_repeats(*top_lead, c);
   const ContextStatus top_context =
       c.context && top_lead && !top_gated ? context_status(*top_lead, c) : ContextStatus::not_fitted;
   const double top_wide = top_context == ContextStatus::passed ? top_lead->context.min_eigenvalue : 0.0;
@@ -335,6 +349,7 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     d.bend.rotation_deg = std::max(d.bend.rotation_deg, rotation_error_deg((*lead)->T_own_peer, h->T_own_peer));
   }
   d.look_alike = (*lead)->look_alike;
+  d.peer_look_alike = (*lead)->peer_look_alike;
   // The rule is recorded against a confirmation it waived, if any (each is judged on its own axis).
   auto tunnel = [&](bool waived) {
     return std::find_if(hypotheses.begin(), hypotheses.end(), [&, waived](const Hypothesis& h) {
@@ -409,6 +424,7 @@ const char* to_string(Rule r) {
     case Rule::rivals: return "rivals";
     case Rule::dominance: return "dominance";
     case Rule::look_alike: return "look_alike";
+    case Rule::peer_look_alike: return "peer_look_alike";
     case Rule::strong_lead_eigenvalue: return "strong_lead_eigenvalue";
     case Rule::strong_lead_inlier_ratio: return "strong_lead_inlier_ratio";
     case Rule::strong_lead: return "strong_lead";

@@ -114,6 +114,22 @@ struct VerifyConfig {
   // (default descriptor): balm's right leads 0.55-1.0; wrong leads of the corridor grid
   // 0.07-0.36, which predicted spheres had confirmed.
   double confirm_min_look_alike_q = 0.45;
+  // The peer's map can show a lattice that the own map cannot: a 20-keyframe own map holds
+  // one junction of the corridor grid, with no look-alike to be found in it, while the
+  // peer's longer map holds several (every peer keyframe's q is received). The look-alike
+  // gate in the peer's map (Hypothesis::peer_look_alike): a peer keyframe more than r from
+  // the lead's peer keyframe with a q closer than confirm_min_look_alike_q.
+  // peer_look_alike: a place that repeats in either map is not confirmed on predicted
+  // spheres and refutes no rival on its wider surroundings. Off by default: balm's tunnel
+  // repeats in the peer's map at most right places, and its right merges rest on predicted
+  // confirmations and the context rule (figures in docs/results.md).
+  bool peer_look_alike = false;
+  // peer_look_alike_independence: where the lead's place repeats in both maps (or in the
+  // peer's, when the own map is too small to hold any keyframe more than r away), agreeing
+  // fits count as independent only from peer sites look_alike_independent_m apart
+  // (Independence::peer_map): a stretch of a self-similar corridor that fits one look-alike
+  // fits the next stretch of it as well.
+  bool peer_look_alike_independence = false;
   // The peer's path under T12 must keep path_clearance_m clear of own points: a robot does
   // not drive through walls. A crossing is 3-4 samples (0.1 m apart); more than
   // max_path_collisions fails. Measured: right fits 0 (simulated worlds and balm); wrong
@@ -231,6 +247,7 @@ enum class Rule {
   dominance,   // the winner's best min_eigenvalue > kRivalDominanceFactor x the best-conditioned
                // rival group's, itself a slide: every rival discounted (unit: min_eigenvalue)
   look_alike,  // the lead's own place has no look-alike: q distance >= confirm_min_look_alike_q
+  peer_look_alike,  // the same in the peer's map, at the lead's peer place (VerifyConfig::peer_look_alike)
   // A tunnel confirmation (min_eigenvalue failed) counts only for a strong lead (strong_lead()),
   // which needs three limits; the rule is recorded under the limit that decided it: the first
   // that fails, in this order, else the fit score.
@@ -268,6 +285,9 @@ struct Hypothesis {
   Verdict verdict;                  // set by judge() / judge_confirmation()
   RuleResult look_alike{Rule::look_alike};  // the look-alike gate, when the merge loop applied it
   ContextFit context;               // the wide fit, when the merge loop asked for one (Rule::context)
+  // The same gate at its peer place, in the peer's own map (VerifyConfig::peer_look_alike,
+  // peer_look_alike_independence), when the merge loop applied it.
+  RuleResult peer_look_alike{Rule::peer_look_alike};
   bool passes() const { return verdict.passes(); }
 };
 
@@ -339,7 +359,9 @@ struct Bend {
 // The look-alike gate: may the lead be confirmed on spheres its own T12 predicts?
 // look_alike_q: distance from the lead's own q to that of the nearest own keyframe more
 // than r away (infinity when none).
-RuleResult look_alike_gate(double look_alike_q, const VerifyConfig& config);
+// The same gate in the peer's map (Rule::peer_look_alike): look_alike_q measured among the
+// peer's keyframes around the lead's peer keyframe.
+RuleResult look_alike_gate(double look_alike_q, const VerifyConfig& config, Rule rule = Rule::look_alike);
 
 // The context check of one hypothesis (its ContextFit, core/verify/context.hpp). The wide
 // spheres hold what a 10 m one cannot: where the tunnel bends, ends or branches. Fitted from
@@ -401,6 +423,9 @@ enum class Independence {
 // The independence a group of agreeing hypotheses is counted with: the lead's look-alike
 // gate decides (not applied = the own place was not checked: either_map).
 Independence independence_for(const Hypothesis& lead, const VerifyConfig& config);
+// Whether h's place repeats, as far as the look-alike gates applied to it tell: its own
+// gate failed, or (VerifyConfig::peer_look_alike) its peer gate did.
+bool place_repeats(const Hypothesis& h, const VerifyConfig& config);
 
 struct Supporter {
   int hypothesis = -1;              // index into the hypotheses decided on
@@ -436,6 +461,7 @@ struct Decision {
   // kContextFactor times the strongest unrefuted rival's; passed when every rival is refuted.
   RuleResult context_rule{Rule::context};
   RuleResult look_alike{Rule::look_alike};  // `best`'s, when the merge loop applied it
+  RuleResult peer_look_alike{Rule::peer_look_alike};  // `best`'s peer gate, likewise
   // Applied when a confirmation of `best` failed min_eigenvalue: whether `best` was strong
   // enough for it to count (strong_lead_rule(): its `rule` names the limit that decided).
   RuleResult strong_lead{Rule::strong_lead};
