@@ -354,6 +354,7 @@ void visit_merge(V& v, C& m) {
   v.field("confirm_min_look_alike_q", m.verify.confirm_min_look_alike_q, non_negative());
   v.field("peer_look_alike", m.verify.peer_look_alike);
   v.field("peer_look_alike_independence", m.verify.peer_look_alike_independence);
+  v.field("peer_look_alike_silent_own", m.verify.peer_look_alike_silent_own);
   v.field("path_clearance_m", m.verify.path_clearance_m, positive());
   v.field("max_path_collisions", m.verify.max_path_collisions, int_range(0, 1000000));
   v.field("path_grazes", m.verify.path_grazes);

@@ -145,6 +145,7 @@ verify:
   confirm_min_look_alike_q: 0.45   # ... and only where the own map has no look-alike of the place (q distance)
   peer_look_alike: false           # ... and the peer map too (off: costs balm recall)
   peer_look_alike_independence: false  # where both maps repeat the place: peer sites look_alike_independent_m apart
+  peer_look_alike_silent_own: false    # the peer gate stands in for an own map too small to show a look-alike
   path_clearance_m: 0.2            # the peer path under T12 keeps this clear of own points (m)
   max_path_collisions: 2           # ... save this many samples (a wall crossing is 3-4)
   path_grazes: false               # ... not counting grazes: collisions the bend allowance moves off (off: costs balm recall)

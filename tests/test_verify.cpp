@@ -552,6 +552,16 @@ TEST(Verify, APlaceRepeatsWhenEitherAppliedGateFails) {
   EXPECT_FALSE(place_repeats(h, c));
   h.look_alike = look_alike_gate(0.2, c);
   EXPECT_TRUE(place_repeats(h, c));
+  // The peer's gate standing in only for an own map too small to tell (gate value infinity).
+  c.peer_look_alike = false;
+  c.peer_look_alike_silent_own = true;
+  h.look_alike = look_alike_gate(0.8, c);
+  h.peer_look_alike = look_alike_gate(0.2, c, Rule::peer_look_alike);
+  EXPECT_FALSE(place_repeats(h, c)) << "the own map shows no look-alike: it tells";
+  h.look_alike = look_alike_gate(std::numeric_limits<double>::infinity(), c);
+  EXPECT_TRUE(place_repeats(h, c)) << "the own map is silent: the peer's tells";
+  c.peer_look_alike_silent_own = false;
+  EXPECT_FALSE(place_repeats(h, c));
 }
 
 // A rival is counted the loose way: a stricter count of the winner's group never makes

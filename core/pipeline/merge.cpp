@@ -331,7 +331,9 @@ RuleResult own_look_alike(const Session& s, const Candidate& cand) {
 void apply_look_alike_gates(Session& s, const Candidate& cand, Hypothesis& h) {
   if (!h.look_alike.applied) h.look_alike = own_look_alike(s, cand);
   const VerifyConfig& v = s.config.verify;
-  if (!(v.peer_look_alike || v.peer_look_alike_independence) || h.peer_look_alike.applied) return;
+  if (!(v.peer_look_alike || v.peer_look_alike_independence || v.peer_look_alike_silent_own) ||
+      h.peer_look_alike.applied)
+    return;
   if (!s.peer_index) s.peer_index = std::make_unique<PlaceIndex>(s.peer);
   h.peer_look_alike = look_alike_gate(look_alike_distance(*s.peer_index, s.peer, cand.peer, s.config.sphere.r),
                                       s.config.verify, Rule::peer_look_alike);
@@ -469,7 +471,9 @@ ContextFit context_fit(Session& s, const Hypothesis& h) {
 Decision contest(Session& s, const std::vector<Candidate>& candidates, Decision d) {
   while (!d.contested.empty() && !s.cancel_requested()) {
     Hypothesis& lead = s.hypotheses[d.contested.front()];
-    if (!lead.look_alike.applied || (s.config.verify.peer_look_alike && !lead.peer_look_alike.applied)) {
+    const VerifyConfig& v = s.config.verify;
+    const bool peer_gate = v.peer_look_alike || v.peer_look_alike_silent_own;
+    if (!lead.look_alike.applied || (peer_gate && !lead.peer_look_alike.applied)) {
       apply_look_alike_gates(s, candidates[lead.candidate], lead);
       d = decide(s.hypotheses, s.config.verify);
       continue;

@@ -210,7 +210,9 @@ Independence independence_for(const Hypothesis& lead, const VerifyConfig& c) {
 }
 
 bool place_repeats(const Hypothesis& h, const VerifyConfig& c) {
-  return gate_failed(h.look_alike) || (c.peer_look_alike && gate_failed(h.peer_look_alike));
+  const bool own_silent = h.look_alike.applied && !std::isfinite(h.look_alike.value);
+  const bool peer_reads = c.peer_look_alike || (c.peer_look_alike_silent_own && own_silent);
+  return gate_failed(h.look_alike) || (peer_reads && gate_failed(h.peer_look_alike));
 }
 
 Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c) {

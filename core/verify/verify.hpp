@@ -130,6 +130,12 @@ struct VerifyConfig {
   // (Independence::peer_map): a stretch of a self-similar corridor that fits one look-alike
   // fits the next stretch of it as well.
   bool peer_look_alike_independence = false;
+  // peer_look_alike_silent_own: the peer's gate stands in for the own one (no predicted
+  // confirmation, no context refutation) only where the own map is too small to hold any
+  // keyframe more than r from the lead's own keyframe (its gate reads infinity): the
+  // corridor grid's 34 m shift of a 20-keyframe own map was confirmed on a predicted sphere
+  // that continues the lattice. Balm's own maps always hold such keyframes.
+  bool peer_look_alike_silent_own = false;
   // The peer's path under T12 must keep path_clearance_m clear of own points: a robot does
   // not drive through walls. A crossing is 3-4 samples (0.1 m apart); more than
   // max_path_collisions fails. Measured: right fits 0 (simulated worlds and balm); wrong
