@@ -3,7 +3,7 @@
 //
 //   OMP_WAIT_POLICY=passive nice build/bench/bench_scoreboard [--cases 20] [--seed 20261215]
 //       [--groups balm-same,balm-own16,balm-peer16,balm-far,drift-0.5%,drift-1%,gallery,
-//                 sweep-mine,sweep-grid,sweep-corridors] [--quiet] [--diagnose] [--config FILE]
+//                 sweep-mine,sweep-grid,sweep-corridors] [--quiet] [--diagnose] [--only "S1|S2"] [--config FILE]
 //
 // Every case is drawn from one seed (printed), so a run is reproducible; the simulator
 // seeds are not the tests'. Not a Google Benchmark: it measures quality, not time.
@@ -25,7 +25,7 @@ using namespace frame::scoreboard;
 namespace {
 
 int usage() {
-  std::cerr << "usage: bench_scoreboard [--cases N] [--seed S] [--groups g1,g2,...] [--quiet] [--diagnose] [--only S1,S2] [--look-alike-independence] [--config FILE]\n"
+  std::cerr << "usage: bench_scoreboard [--cases N] [--seed S] [--groups g1,g2,...] [--quiet] [--diagnose] [--only 'S1|S2'] [--look-alike-independence] [--config FILE]\n"
                "groups: balm-same balm-own16 balm-peer16 balm-far drift-0.5% drift-1% gallery sweep-mine "
                "sweep-grid sweep-corridors\n";
   return 2;
@@ -45,9 +45,9 @@ int main(int argc, char** argv) {
     if (a == "--cases" && i + 1 < argc) cases = std::atoi(argv[++i]);
     else if (a == "--seed" && i + 1 < argc) seed = std::strtoull(argv[++i], nullptr, 10);
     else if (a == "--quiet") verbose = false;
-    else if (a == "--only" && i + 1 < argc) {  // cases whose label contains one of these
+    else if (a == "--only" && i + 1 < argc) {  // cases whose label contains one of these ('|': labels hold commas)
       std::stringstream ss(argv[++i]);
-      for (std::string l; std::getline(ss, l, ',');) only().push_back(l);
+      for (std::string l; std::getline(ss, l, '|');) only().push_back(l);
     } else if (a == "--diagnose") diagnose() = true;  // every fit of a case not merged right
     else if (a == "--look-alike-independence") config.verify.look_alike_independence = true;  // opt-in rule, to measure it
     else if (a == "--config" && i + 1 < argc) config = load_merge_config(argv[++i]);  // a variant to measure, as `frame merge --config`

@@ -195,7 +195,7 @@ inline bool& diagnose() {
   return on;
 }
 
-// --only S1,S2: run only the cases whose label contains one of these (to look at a few
+// --only "S1|S2": run only the cases whose label contains one of these (to look at a few
 // cases again without the whole group); empty: every case.
 inline std::vector<std::string>& only() {
   static std::vector<std::string> labels;
