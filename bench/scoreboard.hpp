@@ -544,6 +544,21 @@ inline BalmSplit random_balm_split(const BalmData& b, BalmKind kind, std::mt1993
   }
 }
 
+// The truth of split s: the peer frame as the own one sees it (both leveled at their first
+// keyframe, the peer's moved by s.X).
+inline Pose balm_truth(const BalmData& b, const BalmSplit& s) {
+  return leveled_frame(b.poses[s.own.front()]).inverse() * leveled_frame(b.poses[s.peer.front()]) * s.X.inverse();
+}
+
+// The index-th split (from 0) that run_balm_group() draws for `kind` from `seed`: a test
+// takes one scoreboard case by its place in the group.
+inline BalmSplit nth_balm_split(const BalmData& b, BalmKind kind, uint64_t seed, int index) {
+  std::mt19937_64 rng(seed);
+  BalmSplit s;
+  for (int i = 0; i <= index; ++i) s = random_balm_split(b, kind, rng);
+  return s;
+}
+
 inline GroupResult run_balm_group(const BalmData& b, BalmKind kind, int cases, uint64_t seed,
                                   const DescriptorBackend& backend, const MergeConfig& config, bool verbose) {
   GroupResult g;
@@ -555,8 +570,7 @@ inline GroupResult run_balm_group(const BalmData& b, BalmKind kind, int cases, u
     if (!selected(s.label)) continue;
     const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
     const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
-    const Pose L_own = leveled_frame(b.poses[s.own.front()]), L_peer = leveled_frame(b.poses[s.peer.front()]);
-    const Pose truth = L_own.inverse() * L_peer * s.X.inverse();
+    const Pose truth = balm_truth(b, s);
     const double cpu0 = process_cpu_ms();
     const MergeOutcome m = merge_robot_maps(own, peer, backend, config);
     CaseResult c;

@@ -20,13 +20,11 @@ TEST(MergeContext, ASlideOfTheTunnelIsRefutedByItsSurroundings) {
   FRAME_REQUIRE_DATA("balm/poses.txt");
   const auto backend = make_descriptor_backend({});
   const BalmData b = load_balm(test::data_path("balm"), *backend);
-  std::mt19937_64 rng(kSeed);
-  BalmSplit s;
-  for (int i = 0; i <= kCase; ++i) s = random_balm_split(b, BalmKind::Far, rng);
+  const BalmSplit s = nth_balm_split(b, BalmKind::Far, kSeed, kCase);
   ASSERT_EQ(s.label.rfind("seam 131, own B", 0), 0u) << "the split drawn changed: " << s.label;
   const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
   const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
-  const Pose truth = leveled_frame(b.poses[s.own.front()]).inverse() * leveled_frame(b.poses[s.peer.front()]) * s.X.inverse();
+  const Pose truth = balm_truth(b, s);
 
   MergeConfig config;
   config.verify.context = true;  // off by default (VerifyConfig::context)
