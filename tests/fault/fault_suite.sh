@@ -257,34 +257,61 @@ case_loss() {
 
 # kill BACKEND_A BACKEND_B: robot3 (requester) in A, robot4 (responder) in B; robot4 is
 # killed with SIGKILL while robot3 fetches its spheres, and restarted after 1 s.
-case_kill() {
-  local tried=0
-  local backend_a=$1 backend_b=$2 try survived=0 figures="" p3 p4 t0 out rc mid
-  local name=$backend_a; [ "$backend_b" = "$backend_a" ] || name="$backend_a+$backend_b"
-  for (( try = 1; try <= TRIES; try++ )); do
-    local case="kill_${name}_$try" dir="$WORK/kill_${name}_$try" budget
-    budget=$(case_budget)
-    [ "$budget" -gt 0 ] || { figures+="the suite's deadline (${DEADLINE_S}s) was reached "; continue; }
-    tried=$(( tried + 1 ))
-    start_daemon "$case" robot3 "$backend_a" A; p3=$started_pid
-    start_daemon "$case" robot4 "$backend_b" B; p4=$started_pid
-    # "merge with robot4 queued": robot3 is about to request robot4's spheres.
-    t0=$SECONDS
-    until grep -q "merge with robot4 queued" "$dir/robot3.log" 2>/dev/null || (( SECONDS - t0 > 60 )); do
-      sleep 0.05
-    done
-    sleep 0.2
-    # Mid-transfer means: robot3 has no result for robot4 yet when robot4 dies.
-    mid=$(python3 - "$dir/state_robot3/results.json" <<'PY'
+# Mid-transfer by construction, not by timing: robot4 is frozen (SIGSTOP) the moment robot3
+# logs its merge as queued, so nothing more of robot4's leaves; robot3 gets FREEZE_S to
+# finish with what it already holds. No robot4 result by then means robot3 was waiting for
+# robot4's spheres, and the frozen robot4 is killed. A result means every sphere had crossed
+# before the freeze: that attempt is no kill mid-transfer, so it is redone on fresh state
+# (at most KILL_ATTEMPTS), and counted lost only when no attempt lands mid-transfer.
+KILL_ATTEMPTS=${FAULT_KILL_ATTEMPTS:-4}
+FREEZE_S=1
+# robot3 holds a result for robot4 (merged or composed): "yes" or "no".
+has_result() {
+  python3 - "$1" <<'PY'
 import json, sys
 try:
     r = json.load(open(sys.argv[1])).get("results", [])
 except (OSError, ValueError):
     r = []
-print("no" if any(x.get("peer_id") == "robot4" and x.get("status") in ("merged", "composed") for x in r) else "yes")
+print("yes" if any(x.get("peer_id") == "robot4" and x.get("status") in ("merged", "composed") for x in r) else "no")
 PY
-)
-    kill -KILL "$p4"; wait "$p4" 2>/dev/null; forget "$p4"
+}
+case_kill() {
+  local tried=0
+  local backend_a=$1 backend_b=$2 try survived=0 figures="" p3 p4 t0 out rc mid attempt
+  local name=$backend_a; [ "$backend_b" = "$backend_a" ] || name="$backend_a+$backend_b"
+  for (( try = 1; try <= TRIES; try++ )); do
+    local case dir budget
+    budget=$(case_budget)
+    [ "$budget" -gt 0 ] || { figures+="the suite's deadline (${DEADLINE_S}s) was reached "; continue; }
+    tried=$(( tried + 1 ))
+    mid=no
+    for (( attempt = 1; attempt <= KILL_ATTEMPTS; attempt++ )); do
+      case="kill_${name}_${try}_$attempt"; dir="$WORK/$case"
+      start_daemon "$case" robot3 "$backend_a" A; p3=$started_pid
+      start_daemon "$case" robot4 "$backend_b" B; p4=$started_pid
+      # "merge with robot4 queued": robot3 is about to request robot4's spheres.
+      t0=$SECONDS
+      until grep -q "merge with robot4 queued" "$dir/robot3.log" 2>/dev/null || (( SECONDS - t0 > 60 )); do
+        sleep 0.01
+      done
+      if ! grep -q "merge with robot4 queued" "$dir/robot3.log" 2>/dev/null; then
+        echo "  [$case] robot3 queued no merge with robot4 within 60 s"
+        stop_daemons "$p3" "$p4"; mid=never; break
+      fi
+      kill -STOP "$p4"
+      sleep "$FREEZE_S"
+      [ "$(has_result "$dir/state_robot3/results.json")" = no ] && mid=yes
+      kill -KILL "$p4"; wait "$p4" 2>/dev/null; forget "$p4"
+      [ "$mid" = yes ] && break
+      echo "  [$case] robot3 had every sphere before robot4 froze: not a mid-transfer kill, attempt redone"
+      stop_daemons "$p3"
+    done
+    case $mid in
+      never) figures+="no merge queued before the kill "; continue ;;
+      no) figures+="no mid-transfer kill in $KILL_ATTEMPTS attempts "
+          echo "  [$case] no attempt landed mid-transfer: counted lost"; continue ;;
+    esac
     sleep 1
     start_daemon "$case" robot4 "$backend_b" B; p4=$started_pid
     out=$(python3 "$HERE/merges.py" "$GT" "$budget" "$dir/state_robot3:robot3" "$dir/state_robot4:robot4")
@@ -293,12 +320,11 @@ PY
     stop_daemons "$p3" "$p4"
     echo "$out" | sed "s/^/  [$case] /"
     if [ "$rc" -eq 0 ]; then
-      figures+="killed mid-transfer: $mid, both merged $(echo "$out" | sed -n 's/^ELAPSED //p')s after the restart "
+      figures+="killed mid-transfer (attempt $attempt), both merged $(echo "$out" | sed -n 's/^ELAPSED //p')s after the restart "
     else
-      figures+="killed mid-transfer: $mid, no merge within ${budget}s of the restart "
+      figures+="killed mid-transfer (attempt $attempt), no merge within ${budget}s of the restart "
     fi
-    [ "$rc" -eq 0 ] && [ "$mid" = yes ] && survived=$(( survived + 1 ))
-    [ "$mid" = yes ] || echo "  [$case] robot3 had its result before the kill: not a mid-transfer kill, counted lost"
+    [ "$rc" -eq 0 ] && survived=$(( survived + 1 ))
   done
   report "kill -9 ${name}" "$tried" "$survived" "$figures"
 }
