@@ -311,6 +311,40 @@ TEST(RegistrationGicp, ReusedCorrespondencesChangeNothing) {
       }
 }
 
+// A correspondence searched among the k nearest neighbours of the point's last
+// correspondence, where the search ball lies inside their ball, is the k-d tree's: the same
+// iterations, transform and H to the last bit, in a room and in a corridor, from near and
+// far starts; and the late iterations' searches are mostly answered from the lists.
+TEST(RegistrationGicp, NeighborListSearchChangesNothing) {
+  const Pose truth = make_pose(1.0, -2.0, 6.0, {0.5, -0.3, 0.1});
+  const std::vector<std::pair<Cloud, Cloud>> scenes = {{room(41), transformed(room(42), truth.inverse())},
+                                                       {corridor(43), transformed(corridor(44), truth.inverse())}};
+  for (size_t sc = 0; sc < scenes.size(); ++sc)
+    for (const Pose& start : {Pose::Identity(), make_pose(0.0, 0.0, 3.0, {0.8, 0.4, -0.1})})
+      for (const bool reuse : {true, false}) {
+        frame::GicpConfig on;
+        on.reuse_correspondences = reuse;
+        frame::GicpConfig off = on;
+        off.neighbor_list_search = false;
+        const frame::GicpResult a = frame::align_gicp(scenes[sc].first, scenes[sc].second, start, on);
+        const frame::GicpResult b = frame::align_gicp(scenes[sc].first, scenes[sc].second, start, off);
+        const std::string what = "scene " + std::to_string(sc) + (reuse ? " reuse" : " no reuse");
+        EXPECT_GT(a.iterations, 2) << what;
+        EXPECT_EQ(a.iterations, b.iterations) << what;
+        EXPECT_EQ(a.converged, b.converged) << what;
+        EXPECT_EQ(a.inliers, b.inliers) << what;
+        EXPECT_EQ(a.searches, b.searches) << what;
+        EXPECT_TRUE(a.T_target_source.matrix() == b.T_target_source.matrix()) << what;
+        EXPECT_TRUE(a.H == b.H) << what;
+        EXPECT_EQ(a.rmse_m, b.rmse_m) << what;
+        EXPECT_EQ(b.list_searches, 0u) << what;
+        // The first linearisation has no last correspondence (the tree's alone); of the
+        // others' searches, a third or more (early steps move points farther than the lists reach).
+        EXPECT_GT(a.list_searches * 3, a.searches - scenes[sc].second.size()) << what;
+        std::cout << what << ": " << a.list_searches << " of " << a.searches << " searches from the lists\n";
+      }
+}
+
 // The radius query (the merge's confirmation sites) returns exactly the points a scan over
 // every point finds, in ascending order.
 TEST(RegistrationGicp, WithinRadiusMatchesAScan) {

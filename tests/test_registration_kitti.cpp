@@ -102,7 +102,8 @@ TEST(RegistrationKitti, GridNeighboursAndReusedCorrespondencesChangeNothing) {
   const frame::GicpResult b = frame::align_gicp(target, source, Pose::Identity(), off);
   std::cout << "pair " << p.target << "-" << p.source << ": " << identical << "/" << target.size()
             << " identical neighbour lists; " << a.iterations << " iterations, " << a.searches
-            << " correspondence searches instead of " << b.searches << "\n";
+            << " correspondence searches instead of " << b.searches << " (" << a.list_searches
+            << " from the neighbour lists)\n";
   EXPECT_EQ(a.iterations, b.iterations);
   EXPECT_TRUE(a.T_target_source.matrix() == b.T_target_source.matrix());
   EXPECT_TRUE(a.H == b.H);

@@ -48,6 +48,14 @@ struct GicpCloud {
   // then emptied but kept, since another thread may be waiting on its mutex.
   mutable std::atomic<bool> complete{false};
   std::unique_ptr<LazyCovariances> lazy;
+  // The k nearest neighbours (leaf positions) of every point whose kNN covariance has been
+  // computed, kept for the correspondence search (list_search()), and the distance of each
+  // one's k-th: every point closer than that is in its list. reach is 0 for a point without
+  // a list, +inf when the cloud has at most k points (all listed). Written with the
+  // covariance, before any read; not allocated for the moment covariances (no kNN).
+  size_t list_k = 0;
+  std::unique_ptr<uint32_t[]> neighbors;  // list_k a point, by leaf position
+  std::vector<float> reach;
 };
 
 void GicpCloudDeleter::operator()(GicpCloud* c) const { delete c; }
@@ -109,9 +117,12 @@ void ensure_covariances(const GicpCloud& c, int threads, Need&& need) {
   GicpCloud& mc = const_cast<GicpCloud&>(c);  // covs: written once a point, before any read
   lz.grid->visit_cells(
       cells.data(), cells.size(), threads, [&](size_t i) { return lz.state[lz.leaf_of[i]] == kWanted; },
-      [&](size_t i, const uint32_t* idx, const float*, size_t n) {
+      [&](size_t i, const uint32_t* idx, const float* d2, size_t n) {
         const uint32_t leaf = lz.leaf_of[i];
         mc.covs[leaf] = regularized_covariance(lz.points, idx, n, lz.plane_eps);
+        uint32_t* list = &mc.neighbors[leaf * mc.list_k];
+        for (size_t m = 0; m < n; ++m) list[m] = lz.leaf_of[idx[m]];
+        mc.reach[leaf] = n == mc.list_k && n > 0 ? std::sqrt(d2[n - 1]) : std::numeric_limits<float>::infinity();
         lz.state[leaf] = kReady;
       });
   lz.left -= wanted;
@@ -150,6 +161,10 @@ GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config) {
   lz->left = c->points.size();
   lz->plane_eps = config.plane_eps;
   c->lazy = std::move(lz);
+  // Not value-initialised: only the lists of points a fit pairs are ever written (or read).
+  c->list_k = static_cast<size_t>(std::max(config.k_neighbors, 1));
+  c->neighbors.reset(new uint32_t[c->points.size() * c->list_k]);
+  c->reach.assign(c->points.size(), 0.0f);
   return c;
 }
 
@@ -182,6 +197,7 @@ struct Problem {
   std::vector<Eigen::Vector3f> searched_at;
   std::vector<float> keep_sq;
   bool reuse = true;  // GicpConfig::reuse_correspondences
+  bool list_search = true;  // GicpConfig::neighbor_list_search
   // M'_i = (R^T C_j R + C_i)^-1 of point i at the last linearisation (in the source frame,
   // rotation R_linearized; see add_factor()). The Levenberg-Marquardt
   // trials of that iteration reuse it: it is the inverse of a 3x3 a point a trial otherwise,
@@ -234,6 +250,40 @@ constexpr float kReuseWideningM = 0.05f;
 // gap is shrunk by this much so that rounding cannot make another point the nearest.
 constexpr float kReuseMarginM = 1e-3f;
 
+// Float distances of points at map coordinates are good to about 1e-4 m: a search ball must
+// lie this much inside a neighbour list's ball for the list to hold every point of it.
+constexpr float kListMarginM = 1e-3f;
+
+enum class ListSearch { kAnswered, kTie };
+
+// The nearest and second nearest target points to q closer than sqrt(bound), among the k
+// nearest neighbours of target point `last`, when the search ball around q lies inside their
+// ball (|q - last| + sqrt(bound) + margin <= reach[last]): every target point within the
+// search ball is then in the list (triangle inequality), so this is what the k-d tree finds,
+// with the tree's float distance (x, y, z summed in that order) and its result-set rule.
+// kTie when two listed points are exactly as near: which one the tree keeps depends on its
+// visiting order, so the caller asks the tree.
+ListSearch nearest_two_in_list(const GicpCloud& target, int64_t last, const Eigen::Vector3f& q, float bound,
+                               int64_t* nearest, float* sq_dist, float* second_sq_dist) {
+  NearestTwoWithin result(bound);
+  bool tie = false;
+  const uint32_t* list = &target.neighbors[static_cast<size_t>(last) * target.list_k];
+  for (size_t m = 0; m < target.list_k; ++m) {
+    const Eigen::Vector3f& p = target.points[list[m]];
+    const float dx = q.x() - p.x(), dy = q.y() - p.y(), dz = q.z() - p.z();
+    const float d = dx * dx + dy * dy + dz * dz;
+    if (!(d < result.worstDist())) continue;
+    if (result.found && d == result.sq_dist) tie = true;
+    if (d < result.sq_dist) tie = false;
+    result.addPoint(d, list[m]);
+  }
+  if (tie) return ListSearch::kTie;
+  *second_sq_dist = result.second_sq_dist;
+  *nearest = result.found ? static_cast<int64_t>(result.index) : -1;
+  if (result.found) *sq_dist = result.sq_dist;
+  return ListSearch::kAnswered;
+}
+
 // Finds every source point's correspondence at T and builds the normal equations.
 // The search radius of a point starts at its last correspondence's distance at T (when
 // that is within the outlier distance), widened by kReuseWideningM: the nearest point is no
@@ -266,13 +316,23 @@ LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
       return;
     }
     float bound = pb.max_sq_dist;
+    float last_sq = 0.0f;
     if (last >= 0) {
-      const float d = std::sqrt(kBoundSlack * (pb.target.points[last] - q).squaredNorm() + 1e-12f) +
-                      (pb.reuse ? kReuseWideningM : 0.0f);
+      last_sq = (pb.target.points[last] - q).squaredNorm();
+      const float d = std::sqrt(kBoundSlack * last_sq + 1e-12f) + (pb.reuse ? kReuseWideningM : 0.0f);
       bound = std::min(bound, d * d);
     }
     float d2 = 0.0f, second = 0.0f;
-    const int64_t j = nearest_two_within(*pb.target.tree, q, bound, &d2, &second);
+    int64_t j = -1;
+    // The last correspondence's neighbour list holds the ball when its own reach exceeds the
+    // distance to q plus the ball's radius (reach 0 where no list was kept).
+    if (pb.list_search && last >= 0 && !pb.target.reach.empty() &&
+        std::sqrt(last_sq) + std::sqrt(bound) + kListMarginM <= pb.target.reach[static_cast<size_t>(last)] &&
+        nearest_two_in_list(pb.target, last, q, bound, &j, &d2, &second) == ListSearch::kAnswered) {
+      ++sys.list_searches;
+    } else {
+      j = nearest_two_within(*pb.target.tree, q, bound, &d2, &second);
+    }
     ++sys.searches;
     pb.correspondence[i] = j;
     pb.searched_at[i] = q;
@@ -282,7 +342,7 @@ LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
   };
   LinearSystem total = reduce_omp(pb.source.points.size(), pb.ws, search);
   if (!fused) {
-    const size_t searches = total.searches;
+    const size_t searches = total.searches, list_searches = total.list_searches;
     ensure_covariances(pb.source, pb.ws.threads, [&](auto&& mark) {
       for (size_t i = 0; i < pb.correspondence.size(); ++i)
         if (pb.correspondence[i] >= 0) mark(i);
@@ -296,6 +356,7 @@ LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
       if (j >= 0) add_factor(pb, T, Rt, i, j, sys);
     });
     total.searches = searches;
+    total.list_searches = list_searches;
   }
   // add_factor() fills H's upper blocks only; the lower-left one is their transpose.
   total.H.bottomLeftCorner<3, 3>() = total.H.topRightCorner<3, 3>().transpose();
@@ -351,7 +412,7 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
   const float max_d = static_cast<float>(config.max_correspondence_m);
   Problem pb{target, source, max_d * max_d, std::vector<int64_t>(source.points.size(), -1),
              std::vector<Eigen::Vector3f>(source.points.size()), std::vector<float>(source.points.size(), 0.0f),
-             config.reuse_correspondences, std::vector<Eigen::Matrix3d>(source.points.size()),
+             config.reuse_correspondences, config.neighbor_list_search, std::vector<Eigen::Matrix3d>(source.points.size()),
              ReductionWorkspace(config.threads)};
 
   Eigen::Isometry3d T = T_init;
@@ -366,6 +427,7 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
     out.iterations = it + 1;
     const LinearSystem sys = linearize(pb, T);
     out.searches += sys.searches;
+    out.list_searches += sys.list_searches;
     last = sys;
     last_at_T = true;
     if (sys.inliers < kMinInliers) break;
@@ -403,6 +465,7 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
   } else {
     const LinearSystem final_sys = linearize(pb, T);
     out.searches += final_sys.searches;
+    out.list_searches += final_sys.list_searches;
     fill_statistics(final_sys, source.points.size(), out);
   }
   out.T_target_source = T;

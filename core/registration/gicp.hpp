@@ -23,6 +23,10 @@ struct GicpConfig {
   // point since its last search keeps its correspondence without a search: the same
   // correspondences, so the same result. Off only to check that.
   bool reuse_correspondences = true;
+  // A point whose search ball lies within the k nearest neighbours' ball of its last
+  // correspondence (kept from that point's covariance) is searched among those k: the same
+  // nearest and second nearest as the k-d tree, without its descent. Off only to check that.
+  bool neighbor_list_search = true;
 };
 
 // A cloud prepared for GICP: points, per-point regularised covariances and a k-d tree.
@@ -58,7 +62,8 @@ struct GicpResult {
   bool converged = false;             // the update fell below the epsilons (or could not
                                       // lower the cost any more) within max_iterations
   int iterations = 0;
-  size_t searches = 0;                // correspondence searches (k-d tree queries) made
+  size_t searches = 0;                // correspondence searches made
+  size_t list_searches = 0;           // of those, answered from a neighbour list, not the k-d tree
   size_t inliers = 0;                 // source points with a correspondence at the end
   double inlier_ratio = 0.0;          // inliers / source size
   double rmse_m = 0.0;                // Euclidean RMSE over inliers

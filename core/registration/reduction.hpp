@@ -24,6 +24,7 @@ struct LinearSystem {
   double sq_dist = 0.0;           // sum of |r|^2 (Euclidean, for rmse and fitness)
   size_t inliers = 0;
   size_t searches = 0;            // nearest-neighbour searches that built it
+  size_t list_searches = 0;       // of those, scans of a neighbour list instead of the tree
 
   LinearSystem& operator+=(const LinearSystem& o) {
     H += o.H;
@@ -32,6 +33,7 @@ struct LinearSystem {
     sq_dist += o.sq_dist;
     inliers += o.inliers;
     searches += o.searches;
+    list_searches += o.list_searches;
     return *this;
   }
 };
