@@ -2,7 +2,8 @@
 // (../shared/data/kitti00): same downsampled inputs, same start (identity), same
 // neighbourhoods, outlier distance and convergence thresholds, same binary. Each timed run
 // includes everything after downsampling (covariances, k-d trees, iterations) for both.
-// Counters: ms of each, the time ratio pcl/frame, and both errors against the ground truth.
+// Counters: ms of each, the time ratio pcl/frame (wall clock, and CPU time of all threads),
+// and both errors against the ground truth.
 // Also times estimate_offset on a balm sphere pair whose keyframes are ~4 m apart.
 #include "bench/data_dir.hpp"
 #include "bench/bench_main.hpp"
@@ -17,6 +18,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -77,6 +79,14 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// The process's CPU time (every thread's), in ms: on a machine shared with other jobs the
+// wall-clock ratio follows their load, the CPU ratio much less.
+double process_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
+}
+
 // Both GICPs on one pair in every iteration, timed separately: the ratio is measured under
 // the same machine load. The iteration time reported by the framework is the sum.
 void BM_GicpVsPcl(benchmark::State& state) {
@@ -85,16 +95,20 @@ void BM_GicpVsPcl(benchmark::State& state) {
   state.SetLabel(p.name + (state.range(1) == 1 ? " moments" : " knn"));
   const frame::GicpConfig c = gicp_config();
   const auto target = frame::baseline::to_pcl(p.target), source = frame::baseline::to_pcl(p.source);
-  double frame_ms = 0, pcl_ms = 0;
+  double frame_ms = 0, pcl_ms = 0, frame_cpu_ms = 0, pcl_cpu_ms = 0;
   Pose T_frame, T_pcl;
   const bool moments = state.range(1) == 1;
   for (auto _ : state) {
     auto t0 = std::chrono::steady_clock::now();
+    double c0 = process_cpu_ms();
     T_frame = moments ? run_frame_moments(p, c) : run_frame(p, c);
     frame_ms += ms_since(t0);
+    frame_cpu_ms += process_cpu_ms() - c0;
     t0 = std::chrono::steady_clock::now();
+    c0 = process_cpu_ms();
     T_pcl = frame::baseline::pcl_gicp(target, source, c);
     pcl_ms += ms_since(t0);
+    pcl_cpu_ms += process_cpu_ms() - c0;
     benchmark::DoNotOptimize(T_frame);
     benchmark::DoNotOptimize(T_pcl);
   }
@@ -103,6 +117,8 @@ void BM_GicpVsPcl(benchmark::State& state) {
   state.counters["frame_ms"] = frame_ms / n;
   state.counters["pcl_ms"] = pcl_ms / n;
   state.counters["speedup"] = pcl_ms / frame_ms;
+  // The same in CPU time: this GICP's threads all count, so it is its work against PCL's.
+  state.counters["cpu_speedup"] = pcl_cpu_ms / frame_cpu_ms;
   state.counters["frame_t_cm"] = 100.0 * frame::translation_error(p.truth, T_frame);
   state.counters["pcl_t_cm"] = 100.0 * frame::translation_error(p.truth, T_pcl);
   state.counters["frame_r_deg"] = frame::rotation_error_deg(p.truth, T_frame);
