@@ -340,6 +340,33 @@ TEST(PointFile, GarbageHeadersAreErrors) {
     }
 }
 
+// Scans are read into one buffer a thread: a short file after a long one is exactly its own
+// bytes (the view ends at the file's size, not the buffer's), and so is its cloud.
+TEST(PointFile, ReusedBufferHoldsOnlyTheFileRead) {
+  const auto bin = [](size_t points, float base) {
+    std::string b;
+    for (size_t i = 0; i < points; ++i) {
+      const float v[4] = {base + static_cast<float>(i), 1.0f, 2.0f, 0.5f};
+      b.append(reinterpret_cast<const char*>(v), sizeof v);
+    }
+    return b;
+  };
+  const std::string large = temp_file("reuse_large.bin", bin(1000, 100.0f));
+  const std::string small = temp_file("reuse_small.bin", bin(3, -5.0f));
+  std::vector<char> buffer;
+  EXPECT_EQ(read_file_bounded(large, 1 << 20, buffer).size(), 16000u);
+  const std::string_view view = read_file_bounded(small, 1 << 20, buffer);
+  EXPECT_EQ(view.size(), 48u);
+  EXPECT_GE(buffer.size(), 16000u);  // kept for the next file
+  EXPECT_EQ(std::string(view), bin(3, -5.0f));
+  EXPECT_EQ(load_cloud(large).size(), 1000u);
+  const Cloud c = load_cloud(small);  // the same thread's buffer, after the long file
+  ASSERT_EQ(c.size(), 3u);
+  EXPECT_EQ(c[2].x(), -3.0f);
+  fs::remove(large);
+  fs::remove(small);
+}
+
 TEST(PointFile, PcdWithoutXyzNamesTheFile) {
   const std::string path = temp_file("noxyz.pcd", pcd_header("ascii", "1", "a b c") + "1 2 3\n");
   try {

@@ -573,18 +573,36 @@ Cloud parse_kitti_bin(std::string_view bytes, const std::string& name) {
   return out;
 }
 
-std::string read_file_bounded(const std::string& path, size_t max_bytes) {
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
+namespace {
+// Opens path and returns its size, refused beyond max_bytes.
+size_t open_bounded(std::ifstream& in, const std::string& path, size_t max_bytes) {
+  in.open(path, std::ios::binary | std::ios::ate);
   if (!in) fail(path, "cannot open");
   const std::streamoff end = in.tellg();
   if (end < 0) fail(path, "cannot read (not a regular file?)");
   if (static_cast<uint64_t>(end) > max_bytes)
     fail(path, std::to_string(end) + " bytes, more than the " + std::to_string(max_bytes) + " such a file may have");
-  std::string s(static_cast<size_t>(end), '\0');
   in.seekg(0);
+  return static_cast<size_t>(end);
+}
+}  // namespace
+
+std::string read_file_bounded(const std::string& path, size_t max_bytes) {
+  std::ifstream in;
+  const auto end = static_cast<std::streamsize>(open_bounded(in, path, max_bytes));
+  std::string s(static_cast<size_t>(end), '\0');
   in.read(s.data(), end);
   if (!in || in.gcount() != end) fail(path, "read error");
   return s;
+}
+
+std::string_view read_file_bounded(const std::string& path, size_t max_bytes, std::vector<char>& buffer) {
+  std::ifstream in;
+  const auto end = static_cast<std::streamsize>(open_bounded(in, path, max_bytes));
+  if (buffer.size() < static_cast<size_t>(end)) buffer.resize(static_cast<size_t>(end));
+  in.read(buffer.data(), end);
+  if (!in || in.gcount() != end) fail(path, "read error");
+  return {buffer.data(), static_cast<size_t>(end)};
 }
 
 }  // namespace frame

@@ -13,6 +13,7 @@
 #include <cstddef>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace frame {
 
@@ -40,5 +41,9 @@ Cloud parse_ply(std::string_view bytes, const std::string& name);
 
 // The whole file, refusing one larger than max_bytes (InputError naming the file).
 std::string read_file_bounded(const std::string& path, size_t max_bytes);
+// The same into `buffer`, which is grown and never zeroed: a loader reusing one buffer a
+// thread writes no new pages a file (a fresh string was a zeroing pass and its page faults
+// on every scan). The view is valid until the buffer's next use.
+std::string_view read_file_bounded(const std::string& path, size_t max_bytes, std::vector<char>& buffer);
 
 }  // namespace frame

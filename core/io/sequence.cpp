@@ -83,7 +83,13 @@ Cloud load_cloud(const std::string& path) {
   else if (ext == ".ply") parse = parse_ply;
   else if (ext == ".bin") parse = parse_kitti_bin;
   else throw InputError(path + ": unknown point-cloud extension (.bin, .pcd, .ply)");
-  return parse(read_file_bounded(path, kMaxCloudFileBytes), path);
+  // One buffer a thread, reused by the scans it reads (loaders read scans on every core).
+  // One kept beyond a scan's usual size would hold that memory for the thread's life.
+  constexpr size_t kKeptBufferBytes = 16u << 20;
+  thread_local std::vector<char> buffer;
+  const Cloud cloud = parse(read_file_bounded(path, kMaxCloudFileBytes, buffer), path);
+  if (buffer.size() > kKeptBufferBytes) std::vector<char>().swap(buffer);
+  return cloud;
 }
 
 Cloud load_scan(const Sequence& seq, size_t k) {

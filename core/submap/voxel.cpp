@@ -44,15 +44,15 @@ size_t VoxelMap::slot_of(uint64_t key) const {
 const VoxelMap::Cell* VoxelMap::find(uint64_t key) const {
   if (table_.empty()) return nullptr;
   const Entry& e = table_[slot_of(key)];
-  return e.chunk == kEmpty ? nullptr : &chunks_[e.chunk].cells[e.cell];
+  return e.chunk == kEmpty ? nullptr : &chunks_[e.chunk - 1].cells[e.cell];
 }
 
 void VoxelMap::grow(size_t min_size) {
   size_t cap = std::max(kMinTable, table_.size());
   while (cap < 2 * min_size) cap *= 2;
   if (cap == table_.size()) return;
-  std::vector<Entry> old = std::move(table_);
-  table_.assign(cap, Entry{});
+  decltype(table_) old(cap);
+  old.swap(table_);
   for (const Entry& e : old)
     if (e.chunk != kEmpty) table_[slot_of(e.key)] = e;
 }
@@ -105,28 +105,29 @@ void VoxelMap::insert_keyed(const Eigen::Vector3f* pts, const uint64_t* keys, si
   grow(size_ + 1);
   // Consecutive points of a scan mostly fall in the same chunk: its lookup is cached.
   uint64_t last_chunk_key = 0;
-  uint32_t last_chunk = kEmpty;
+  constexpr uint32_t kNone = UINT32_MAX;
+  uint32_t last_chunk = kNone;
   for (size_t i = 0; i < n; ++i) {
     if (i + kPrefetch < n) __builtin_prefetch(&table_[hash_slot(keys[i + kPrefetch], table_.size())]);
     if (i + kPrefetch / 2 < n) {
       const Entry& ahead = table_[hash_slot(keys[i + kPrefetch / 2], table_.size())];
-      if (ahead.chunk != kEmpty) __builtin_prefetch(chunks_[ahead.chunk].cells.data() + ahead.cell);
+      if (ahead.chunk != kEmpty) __builtin_prefetch(chunks_[ahead.chunk - 1].cells.data() + ahead.cell);
     }
     if (2 * (size_ + 1) > table_.size()) grow(size_ + 1);
     Entry& e = table_[slot_of(keys[i])];
     if (e.chunk == kEmpty) {
       const uint64_t ck = voxel_key(pts[i], inv_chunk);
-      if (last_chunk == kEmpty || ck != last_chunk_key) {
+      if (last_chunk == kNone || ck != last_chunk_key) {
         const auto [it, added] = chunk_ids_.try_emplace(ck, static_cast<uint32_t>(chunks_.size()));
         if (added) chunks_.emplace_back();
         last_chunk = it->second, last_chunk_key = ck;
       }
       std::vector<Cell>& cells = chunks_[last_chunk].cells;
-      e = {keys[i], last_chunk, static_cast<uint32_t>(cells.size())};
+      e = {keys[i], last_chunk + 1, static_cast<uint32_t>(cells.size())};
       cells.emplace_back();
       ++size_;
     }
-    Cell& c = chunks_[e.chunk].cells[e.cell];
+    Cell& c = chunks_[e.chunk - 1].cells[e.cell];
     c.sum += pts[i];
     ++c.n;
   }

@@ -5,6 +5,8 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
+#include <new>
 #include <vector>
 #include <unordered_map>
 
@@ -16,6 +18,31 @@ inline int64_t floor_to_int(float x) {
   const auto i = static_cast<int64_t>(x);  // truncates towards zero
   return i - static_cast<int64_t>(x < static_cast<float>(i));
 }
+
+// An allocator whose new elements are zero bytes that nobody wrote: calloc hands out fresh
+// pages zeroed by the kernel, and value-initialisation is skipped, so a table of tens of MB
+// costs only the pages a query or an insertion touches, not a pass filling it first. For
+// trivial types whose value-initialised state is all zero bytes only.
+template <class T>
+struct ZeroPageAllocator {
+  using value_type = T;
+  ZeroPageAllocator() = default;
+  template <class U>
+  ZeroPageAllocator(const ZeroPageAllocator<U>&) {}
+  T* allocate(size_t n) {
+    if (void* p = std::calloc(n, sizeof(T))) return static_cast<T*>(p);
+    throw std::bad_alloc();
+  }
+  void deallocate(T* p, size_t) { std::free(p); }
+  template <class U>
+  void construct(U*) {}  // already zero
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) { ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...); }
+  template <class U>
+  bool operator==(const ZeroPageAllocator<U>&) const { return true; }
+  template <class U>
+  bool operator!=(const ZeroPageAllocator<U>&) const { return false; }
+};
 
 // Integer voxel coordinates packed in 64 bits (21 bits an axis, +-1e6 voxels).
 inline uint64_t voxel_key(const Eigen::Vector3f& p, float inv_voxel) {
@@ -75,13 +102,14 @@ class VoxelMap {
   // (millions a map): a node-based std::unordered_map cost a dependent cache miss for the
   // node on top of the cell's, and rehashing; here the slot and the cell are prefetched
   // (bench/bench_load BM_InsertLegacy vs BM_InsertVoxelMap).
+  // `chunk` is the chunk id + 1, 0 for an empty slot: a new table is all zero bytes.
   struct Entry { uint64_t key = 0; uint32_t chunk = kEmpty; uint32_t cell = 0; };
-  static constexpr uint32_t kEmpty = UINT32_MAX;
+  static constexpr uint32_t kEmpty = 0;
   static constexpr float kChunkM = 4.0f;
   double voxel_;
   float inv_voxel_;
   size_t size_ = 0;
-  std::vector<Entry> table_;                          // voxel key -> chunk, cell
+  std::vector<Entry, ZeroPageAllocator<Entry>> table_;  // voxel key -> chunk + 1, cell
   std::vector<Chunk> chunks_;                         // by chunk id
   std::unordered_map<uint64_t, uint32_t> chunk_ids_;  // chunk key -> chunk id
   // Calls visit(points, n) on the points of the sphere, chunk by chunk, in sphere()'s order.
