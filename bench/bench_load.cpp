@@ -3,7 +3,7 @@
 //   Legacy = the node-based std::unordered_map index it replaced (kept here as the baseline),
 //   VoxelMap = core/submap/voxel's open-addressing index.
 // BM_BuildBalmSplit: build_robot_map for both robots from disk (read, descriptors, insert),
-//   with the counters load_ms / descriptors_ms it reports; argument = threads.
+//   with the counters load_ms / descriptors_ms / insert_ms it reports; argument = threads.
 #include "bench/bench_main.hpp"
 #include "core/io/sequence.hpp"
 #include "core/pipeline/offline.hpp"
@@ -101,7 +101,7 @@ void BM_BuildBalmSplit(benchmark::State& state) {
   BuildOptions a, b;
   a.last = 115, b.first = 115;
   a.threads = b.threads = static_cast<int>(state.range(0));
-  double load = 0, desc = 0;
+  double load = 0, desc = 0, insert = 0;
   for (auto _ : state) {
     BuildStats sa, sb;
     const RobotMap ra = build_robot_map(seq, *backend, a, &sa);
@@ -109,11 +109,13 @@ void BM_BuildBalmSplit(benchmark::State& state) {
     benchmark::DoNotOptimize(ra.map.size() + rb.map.size());
     load += sa.load_ms + sb.load_ms;
     desc += sa.descriptors_ms + sb.descriptors_ms;
+    insert += sa.insert_ms + sb.insert_ms;
   }
   const double n = static_cast<double>(state.iterations());
   state.counters["threads"] = threads_or_default(a.threads);
   state.counters["load_ms"] = load / n;
   state.counters["descriptors_ms"] = desc / n;
+  state.counters["insert_ms"] = insert / n;
 }
 BENCHMARK(BM_BuildBalmSplit)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->Iterations(3);
 

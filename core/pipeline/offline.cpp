@@ -46,6 +46,7 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
     std::vector<std::string> errors;
   };
   auto insert_block = [&](Block& blk) {
+    const auto t = Clock::now();
     for (size_t i = 0; i < blk.scans.size(); ++i) {
       if (!blk.errors[i].empty()) {
         spdlog::warn("skipping scan {}: {}", blk.first + i, blk.errors[i]);
@@ -57,6 +58,7 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
     }
     blk.scans.clear();
     blk.moved.clear();
+    st.insert_ms += ms(Clock::now() - t);
   };
   auto read = [&](Block& blk, size_t i) {
     try {

@@ -30,6 +30,9 @@ struct BuildStats {
   // the threads (a part of load_ms's work, not an addition to it).
   double load_ms = 0.0;
   double descriptors_ms = 0.0;
+  // Wall time inserting into the voxel map (serial, on one thread, overlapping the others'
+  // reading and describing): when it is close to load_ms, the insertion bounds the loading.
+  double insert_ms = 0.0;
 };
 
 // Reads every scan, computes its descriptor and accumulates it into the voxel map.
