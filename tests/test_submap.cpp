@@ -62,6 +62,26 @@ TEST(VoxelDownsample, BoundsPointSpacing) {
 namespace frame {
 namespace {
 
+// The voxel table marks an empty slot with zero bytes (fresh calloc pages, never filled):
+// the map's first chunk (id 0) must not read as empty, through growth and in a copy.
+TEST(VoxelMap, FirstChunkSurvivesTableGrowth) {
+  VoxelMap m(0.1);
+  Cloud pts;  // 20 x 20 x 15 = 6000 voxels inside one 4 m chunk: the table grows 1024 -> 16384
+  for (int x = 0; x < 20; ++x)
+    for (int y = 0; y < 20; ++y)
+      for (int z = 0; z < 15; ++z) pts.emplace_back(0.05f + 0.1f * x, 0.05f + 0.1f * y, 0.05f + 0.1f * z);
+  m.insert(pts);
+  m.insert(pts);  // every voxel found again, none added
+  EXPECT_EQ(m.size(), pts.size());
+  const VoxelMap copy = m;
+  for (const auto& p : pts) {
+    ASSERT_TRUE(m.occupied_near(p, 0.01f)) << p.transpose();
+    ASSERT_TRUE(copy.occupied_near(p, 0.01f)) << p.transpose();
+  }
+  EXPECT_FALSE(m.occupied_near(Eigen::Vector3f(10.0f, 10.0f, 10.0f), 0.05f));
+  EXPECT_EQ(m.sphere(Eigen::Vector3d(1.0, 1.0, 0.75), 10.0).size(), pts.size());
+}
+
 TEST(VoxelMap, CopiesAreIndependent) {
   VoxelMap a(0.5);
   a.insert(Cloud{{0.1f, 0.1f, 0.1f}});
