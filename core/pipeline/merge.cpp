@@ -254,6 +254,8 @@ void measure_path(const Session& s, Hypothesis& h) {
 
 Hypothesis finish_candidate(const Session& s, int c, const Candidate& cand, const OwnSphere& os, const PeerSphere& ps,
                             Hypothesis best);
+Hypothesis widen_conditioning(Session& s, const Candidate& cand, const OwnSphere& os, const PeerSphere& ps,
+                              Hypothesis h);
 
 // One candidate pair: T0 for each yaw peak of w, offset search, GICP; the better fit
 // (core/verify's one ranking rule) is kept.
@@ -313,7 +315,7 @@ std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& c
     if (!best || better(h, *best, config.verify)) best = h;
   }
   if (!best) return std::nullopt;
-  return finish_candidate(s, c, cand, os, ps, std::move(*best));
+  return widen_conditioning(s, cand, os, ps, finish_candidate(s, c, cand, os, ps, std::move(*best)));
 }
 
 // Names a candidate's fit and logs it.
@@ -543,6 +545,39 @@ ContextFit context_fit(Session& s, const Hypothesis& h) {
                 out.moved_deg, out.rmse_m, out.common_inlier_ratio, out.surface_rms_m, out.min_eigenvalue,
                 out.path_collisions);
   return out;
+}
+
+// A candidate's fit that fails its conditioning alone (VerifyConfig::wide_conditioning): a
+// 10 m sphere in a straight stretch of tunnel leaves the axis free, and GICP stops wherever
+// the offset search put it along that axis (and turns it by a degree or two to fit there),
+// while the context fit's 25 m spheres hold the bends and side passages that fix it. Where
+// the own place has no look-alike (a lattice's surroundings repeat too), the fit is carried
+// to those spheres; where they condition it, the wide fit's T12 becomes the hypothesis':
+// the 10 m figures are measured at it (GICP statistics without a step: a 10 m fit from there
+// would slide back along the axis), and its own context fit, from that T12, decides the
+// min_eigenvalue waiver as the context check decides (judge(), context_status(): held and
+// conditioned). Otherwise the candidate's fit stays as it was, its context fit recorded.
+Hypothesis widen_conditioning(Session& s, const Candidate& cand, const OwnSphere& os, const PeerSphere& ps,
+                              Hypothesis h) {
+  const VerifyConfig& v = s.config.verify;
+  if (!v.wide_conditioning || !v.context || !fails_only_conditioning(h)) return h;
+  if (!h.look_alike.applied) h.look_alike = own_look_alike(s, cand);
+  if (!h.look_alike.passed) return h;
+  h.context = context_fit(s, h);
+  h.context.asked = true;
+  if (!h.context.fitted || h.context.min_eigenvalue < kContextMinEigenvalue) return h;
+  Hypothesis w = h;
+  GicpConfig at_wide = s.config.gicp;
+  at_wide.max_iterations = 0;  // the statistics at the wide T12, no step
+  fit(os, ps, h.context.T_own_peer, at_wide, w);
+  measure_path(s, w);
+  w.context = context_fit(s, w);
+  w.context.asked = true;
+  judge(w, v);
+  spdlog::debug("candidate {}: on the wide spheres moved {:.2f} m / {:.2f} deg (eig {:.2f}), held {:.2f} m (eig "
+                "{:.2f}): {} failure(s)", h.candidate, h.context.moved_m, h.context.moved_deg, h.context.min_eigenvalue,
+                w.context.moved_m, w.context.min_eigenvalue, w.verdict.failures());
+  return w.passes() ? w : h;
 }
 
 // The decision's contested fits (Decision::contested: the strongest group's lead first),

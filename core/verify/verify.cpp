@@ -51,7 +51,19 @@ Verdict verdict_of(const Quality& q, const VerifyConfig& c) {
 
 }  // namespace
 
-void judge(Hypothesis& h, const VerifyConfig& c) { h.verdict = verdict_of(h.quality, c); }
+void judge(Hypothesis& h, const VerifyConfig& c) {
+  h.verdict = verdict_of(h.quality, c);
+  CheckResult& eig = h.verdict.checks[static_cast<size_t>(Check::min_eigenvalue)];
+  const bool gate_passed = h.look_alike.applied && h.look_alike.passed;
+  if (!eig.passed && c.wide_conditioning && !h.confirmation && gate_passed &&
+      context_status(h, c) == ContextStatus::passed)
+    eig.waiver = Waiver::wide_conditioned;
+}
+
+bool fails_only_conditioning(const Hypothesis& h) {
+  if (h.confirmation || h.verdict[Check::min_eigenvalue].ok()) return false;
+  return h.verdict.failures() == 1;
+}
 
 SideFit sparse_side(const Quality& q) {
   if (q.reverse_common_points > 0 && q.reverse_common_points < q.common_points)
@@ -416,6 +428,7 @@ const char* to_string(Waiver w) {
   switch (w) {
     case Waiver::none: return "none";
     case Waiver::strong_lead: return "strong_lead";
+    case Waiver::wide_conditioned: return "wide_conditioned";
   }
   return "?";
 }

@@ -165,6 +165,12 @@ struct VerifyConfig {
   // surroundings explain a look-alike as well as the place (explains_worse()); the figures
   // are in docs/results.md.
   bool context = true;
+  // Wide conditioning (Waiver::wide_conditioned): a candidate's fit that fails min_eigenvalue
+  // alone, at a place with no look-alike in the own map, is carried to the context fit's wider
+  // spheres; where they condition it (its context check passes, context_status()), the 10 m
+  // fit from the wide T12 is judged with its min_eigenvalue waived. A 10 m sphere in a
+  // straight stretch leaves the tunnel axis free; the 25 m one holds the bends that fix it.
+  bool wide_conditioning = true;
 };
 
 // The rival rule: when two disagreeing transforms both pass, the winner needs more than
@@ -223,6 +229,9 @@ enum class Waiver {
   // min_eigenvalue of a confirmation whose lead is strong (VerifyConfig::confirm_lead_*):
   // a predicted sphere in a straight stretch checks the five directions its lead does not need.
   strong_lead,
+  // min_eigenvalue of a candidate's fit whose context fit passes its context check
+  // (VerifyConfig::wide_conditioning): the wider surroundings hold the axis the sphere leaves free.
+  wide_conditioned,
 };
 
 struct CheckResult {
@@ -319,8 +328,13 @@ SideFit sparse_side(const Quality& q);
 // either matrix was not measured.
 double axis_information(const Quality& lead, const Quality& confirmation);
 
-// Evaluates every check of h's quality (sets h.verdict).
+// Evaluates every check of h's quality (sets h.verdict). A candidate's min_eigenvalue is
+// waived (Waiver::wide_conditioned) when VerifyConfig::wide_conditioning is on, its own
+// place passed the look-alike gate and its context fit passes (context_status()).
 void judge(Hypothesis& h, const VerifyConfig& config);
+// Whether h is worth its context fit for the wide-conditioning waiver: a candidate that
+// fails min_eigenvalue and no other check.
+bool fails_only_conditioning(const Hypothesis& h);
 // The same for a confirmation of `lead`: min_eigenvalue is waived for a strong lead.
 void judge_confirmation(Hypothesis& c, const Hypothesis& lead, const VerifyConfig& config);
 bool strong_lead(const Hypothesis& lead, const VerifyConfig& config);
