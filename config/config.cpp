@@ -360,6 +360,7 @@ void visit_merge(V& v, C& m) {
   v.field("path_grazes", m.verify.path_grazes);
   v.field("path_graze_window_m", m.verify.path_graze_window_m, positive());
   v.field("context", m.verify.context);
+  v.field("wide_conditioning", m.verify.wide_conditioning);
   v.end();
 }
 

@@ -145,9 +145,10 @@ TEST(ConfigMerge, LoadMergeConfigTakesTheMergePart) {
   const auto dir = std::filesystem::temp_directory_path() / ("frame_cfg_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const auto path = (dir / "m.yaml").string();
-  std::ofstream(path) << "robot_id: x\nsphere: {r: 20}\nverify: {max_rmse_m: 0.3}\n";
+  std::ofstream(path) << "robot_id: x\nsphere: {r: 20}\nverify: {max_rmse_m: 0.3, wide_conditioning: false}\n";
   const frame::MergeConfig m = frame::load_merge_config(path);
   EXPECT_DOUBLE_EQ(m.sphere.r, 20.0);
   EXPECT_DOUBLE_EQ(m.verify.max_rmse_m, 0.3);
+  EXPECT_FALSE(m.verify.wide_conditioning) << "the key reaches the merge (default true)";
   std::filesystem::remove_all(dir);
 }

@@ -605,6 +605,58 @@ void explained_worse(Hypothesis& h) {
   h.context.surface_rms_m = 0.10;
 }
 
+// Wide conditioning (VerifyConfig::wide_conditioning): a candidate failing min_eigenvalue
+// alone is waived only when its own place passed the look-alike gate and its context fit
+// holds its T12 conditioned at least kContextMinEigenvalue; nothing else is waived.
+TEST(Verify, WideConditioningWaivesOnlyAHeldConditionedFitOfAPlaceWithoutLookAlike) {
+  VerifyConfig c;
+  ASSERT_TRUE(c.wide_conditioning) << "on by default";
+  Hypothesis tunnel = hyp(0, 0, 5.0, 0.9, 0.56);  // a straight 10 m stretch
+  tunnel.look_alike = look_alike_gate(0.8, c);
+  judge(tunnel, c);
+  EXPECT_FALSE(tunnel.passes()) << "no context fit: nothing to waive on";
+  EXPECT_TRUE(fails_only_conditioning(tunnel));
+
+  fit_context(tunnel, kContextMinEigenvalue + 7.0);
+  judge(tunnel, c);
+  const CheckResult& eig = tunnel.verdict[Check::min_eigenvalue];
+  EXPECT_TRUE(tunnel.passes());
+  EXPECT_FALSE(eig.passed) << "the check keeps its value and limit";
+  EXPECT_DOUBLE_EQ(eig.value, 0.56);
+  EXPECT_EQ(eig.waiver, Waiver::wide_conditioned);
+  EXPECT_STREQ(to_string(eig.waiver), "wide_conditioned");
+
+  Hypothesis weak = tunnel;  // the surroundings hold it, but no better than the tunnel's other stretches
+  fit_context(weak, kContextMinEigenvalue - 0.1);
+  judge(weak, c);
+  EXPECT_FALSE(weak.passes());
+  Hypothesis pulled = tunnel;  // conditioned, but elsewhere: the wide fit moved it beyond the bounds
+  fit_context(pulled, kContextMinEigenvalue + 7.0, 2.0 * c.agree_translation_m);
+  judge(pulled, c);
+  EXPECT_FALSE(pulled.passes());
+  Hypothesis repeated = tunnel;  // a lattice: the surroundings of a look-alike repeat too
+  repeated.look_alike = look_alike_gate(0.2, c);
+  judge(repeated, c);
+  EXPECT_FALSE(repeated.passes());
+  Hypothesis unchecked = tunnel;  // the gate not applied: not known to be free of look-alikes
+  unchecked.look_alike = RuleResult{Rule::look_alike};
+  judge(unchecked, c);
+  EXPECT_FALSE(unchecked.passes());
+  Hypothesis confirmation = tunnel;  // a confirmation's conditioning is its lead's to answer for
+  confirmation.confirmation = true;
+  judge(confirmation, c);
+  EXPECT_FALSE(confirmation.passes());
+  EXPECT_FALSE(fails_only_conditioning(confirmation));
+  Hypothesis poor = tunnel;  // a fit that fails another check is not carried
+  poor.quality.common_inlier_ratio = 0.1;
+  judge(poor, c);
+  EXPECT_FALSE(poor.passes());
+  EXPECT_FALSE(fails_only_conditioning(poor));
+  c.wide_conditioning = false;
+  judge(tunnel, c);
+  EXPECT_FALSE(tunnel.passes()) << "off: min_eigenvalue as before";
+}
+
 // Two agreeing places against one slide of the tunnel, conditioned alike on 10 m spheres
 // (neither discounted): 2 vs 1 is not more than twice, so without the context no merge.
 std::vector<Hypothesis> right_pair_and_a_slide(const VerifyConfig& c) {

@@ -1,0 +1,74 @@
+// Wide conditioning in the merge (VerifyConfig::wide_conditioning, Waiver::wide_conditioned),
+// on a real balm split of the scoreboard's 16-beam-peer group whose matched places lie in a
+// straight stretch of the tunnel: every candidate's 10 m fit fails min_eigenvalue (0.54-0.63
+// against 0.9), the right-place ones slid along the axis and turned a degree or two. On the
+// 25 m context spheres the right-place fits are conditioned (about 19) and move onto the
+// place; the wrong places are not (0.7-2.9).
+#include "bench/scoreboard.hpp"
+#include "test_util.hpp"
+
+namespace frame {
+namespace {
+
+using namespace scoreboard;
+
+// The scoreboard's balm-peer16 group, seed 20261215 (its rng seeded 20261215 + 2, the
+// group's index): its 19th case (seam 138, own B).
+constexpr uint64_t kSeed = 20261215 + static_cast<int>(BalmKind::Peer16);
+constexpr int kCase = 18;
+
+struct Split {
+  RobotMap own, peer;
+  Pose truth;
+};
+
+Split load_split(const DescriptorBackend& backend) {
+  const BalmData b = load_balm(test::data_path("balm"), backend);
+  const BalmSplit s = nth_balm_split(b, BalmKind::Peer16, kSeed, kCase);
+  EXPECT_EQ(s.label.rfind("seam 138, own B", 0), 0u) << "the split drawn changed: " << s.label;
+  return {balm_robot(b, s.own, s.own16, Pose::Identity()), balm_robot(b, s.peer, s.peer16, s.X), balm_truth(b, s)};
+}
+
+TEST(MergeWide, ATunnelStretchIsConditionedByItsSurroundings) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  const auto backend = make_descriptor_backend({});
+  const Split sp = load_split(*backend);
+
+  MergeConfig config;
+  ASSERT_TRUE(config.verify.wide_conditioning) << "on by default";
+  const MergeOutcome m = merge_robot_maps(sp.own, sp.peer, *backend, config);
+  const Decision& d = m.decision;
+  ASSERT_EQ(m.status, MergeStatus::Merged) << describe(d);
+  const Eigen::Vector3d at = m.hypotheses[d.accepted].peer_position;
+  EXPECT_LE((sp.truth * at - m.T_own_peer * at).norm(), 0.20);
+  EXPECT_LE(rotation_error_deg(sp.truth, m.T_own_peer), 1.0);
+  // The accepted fit is a waived one: conditioned on the wide spheres, not on its own.
+  const Hypothesis& accepted = m.hypotheses[d.accepted];
+  const CheckResult& eig = accepted.verdict[Check::min_eigenvalue];
+  EXPECT_FALSE(eig.passed);
+  EXPECT_EQ(eig.waiver, Waiver::wide_conditioned) << describe(d);
+  EXPECT_EQ(context_status(accepted, config.verify), ContextStatus::passed);
+  EXPECT_GE(accepted.context.min_eigenvalue, kContextMinEigenvalue);
+  // Every waived fit lies at the place (the wide spheres refuse the tunnel's other stretches).
+  for (const Hypothesis& h : m.hypotheses) {
+    if (h.verdict[Check::min_eigenvalue].waiver != Waiver::wide_conditioned) continue;
+    const Eigen::Vector3d p = h.peer_position;
+    EXPECT_LE((sp.truth * p - h.T_own_peer * p).norm(), 0.5) << "candidate " << h.candidate;
+  }
+}
+
+TEST(MergeWide, WithoutItNoFitOfTheStretchPasses) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  const auto backend = make_descriptor_backend({});
+  const Split sp = load_split(*backend);
+
+  MergeConfig config;
+  config.verify.wide_conditioning = false;
+  const MergeOutcome m = merge_robot_maps(sp.own, sp.peer, *backend, config);
+  EXPECT_EQ(m.status, MergeStatus::NoOverlap) << describe(m.decision);
+  EXPECT_EQ(m.decision.outcome, Outcome::none_passed) << describe(m.decision);
+  for (const Hypothesis& h : m.hypotheses) EXPECT_EQ(h.verdict[Check::min_eigenvalue].waiver == Waiver::wide_conditioned, false);
+}
+
+}  // namespace
+}  // namespace frame
