@@ -657,6 +657,48 @@ TEST(Verify, WideConditioningWaivesOnlyAHeldConditionedFitOfAPlaceWithoutLookAli
   EXPECT_FALSE(tunnel.passes()) << "off: min_eigenvalue as before";
 }
 
+// A lead conditioned only on its wide spheres (Waiver::wide_conditioned) is read there by
+// the strong-lead rule: its tunnel confirmation counts when the wide fit is conditioned and
+// the lead explains its volume as a strong lead does; the inlier and fit-score limits stand.
+TEST(Verify, AWideConditionedLeadIsReadOnItsWideSpheresByTheStrongLeadRule) {
+  const VerifyConfig c;
+  Hypothesis lead = hyp(0, 0, 5.0, 0.99, 0.57);  // balm own16 seed 20261215 seam 142: a straight stretch
+  lead.look_alike = look_alike_gate(0.8, c);
+  fit_context(lead, 20.7);
+  judge(lead, c);
+  ASSERT_TRUE(lead.passes());
+  ASSERT_EQ(lead.verdict[Check::min_eigenvalue].waiver, Waiver::wide_conditioned);
+  const Hypothesis along = confirmation_of(lead, 10, 0.76, c);
+  EXPECT_TRUE(along.passes());
+  EXPECT_EQ(along.verdict[Check::min_eigenvalue].waiver, Waiver::strong_lead);
+  const Decision d = decide({lead, along}, c);
+  EXPECT_EQ(d.accepted, 0) << describe(d);
+  EXPECT_EQ(d.strong_lead.rule, Rule::strong_lead) << "the eigenvalue limit passed, the fit score decided";
+  // The eigenvalue limit it is read on: the wide one (a wide figure under it fails there).
+  Hypothesis weaker = lead;
+  weaker.context.min_eigenvalue = kContextMinEigenvalue - 1.0;
+  const RuleResult eig = strong_lead_rule(weaker, along, c);
+  EXPECT_EQ(eig.rule, Rule::strong_lead_eigenvalue);
+  EXPECT_FALSE(eig.passed);
+  EXPECT_DOUBLE_EQ(eig.value, kContextMinEigenvalue - 1.0);
+  EXPECT_DOUBLE_EQ(eig.limit, kContextMinEigenvalue);
+
+  // Read against the 10 m limit on its 10 m figure, the same lead is not strong.
+  Hypothesis unwaived = lead;
+  unwaived.context = ContextFit{};
+  judge(unwaived, c);
+  EXPECT_FALSE(unwaived.passes());
+  // A waived lead that explains 85 % of its volume (the corridors' look-alike junctions) is no strong lead.
+  Hypothesis loose = hyp(0, 0, 5.0, 0.85, 0.57);
+  loose.look_alike = look_alike_gate(0.8, c);
+  fit_context(loose, 20.7);
+  judge(loose, c);
+  ASSERT_TRUE(loose.passes());
+  const Hypothesis along2 = confirmation_of(loose, 10, 0.76, c);
+  EXPECT_FALSE(along2.passes());
+  EXPECT_EQ(decide({loose, along2}, c).accepted, -1);
+}
+
 // Two agreeing places against one slide of the tunnel, conditioned alike on 10 m spheres
 // (neither discounted): 2 vs 1 is not more than twice, so without the context no merge.
 std::vector<Hypothesis> right_pair_and_a_slide(const VerifyConfig& c) {

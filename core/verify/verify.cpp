@@ -81,9 +81,9 @@ double axis_information(const Quality& lead, const Quality& confirmation) {
 
 namespace {
 
-RuleResult strong_lead_limits(double eigenvalue, const SideFit& side, const VerifyConfig& c) {
+RuleResult strong_lead_limits(double eigenvalue, double eigenvalue_limit, const SideFit& side, const VerifyConfig& c) {
   const struct { Rule rule; double value, limit; } limits[] = {
-      {Rule::strong_lead_eigenvalue, eigenvalue, c.confirm_lead_eigenvalue},
+      {Rule::strong_lead_eigenvalue, eigenvalue, eigenvalue_limit},
       {Rule::strong_lead_inlier_ratio, side.inlier_ratio, c.confirm_lead_inlier_ratio},
       {Rule::strong_lead, fit_score(side.inlier_ratio, side.rmse_m, c.max_rmse_m), c.confirm_lead_fit_score},
   };
@@ -103,14 +103,20 @@ RuleResult strong_lead_limits(double eigenvalue, const SideFit& side, const Veri
 
 RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& c) {
   const Quality& q = lead.quality;
-  return strong_lead_limits(q.min_eigenvalue, {q.common_inlier_ratio, q.rmse_m, false}, c);
+  return strong_lead_limits(q.min_eigenvalue, c.confirm_lead_eigenvalue, {q.common_inlier_ratio, q.rmse_m, false}, c);
 }
 
 RuleResult strong_lead_rule(const Hypothesis& lead, const Hypothesis& confirmation, const VerifyConfig& c) {
   const Quality& q = lead.quality;
-  const double eigenvalue = c.confirm_lead_axis ? axis_information(q, confirmation.quality) : q.min_eigenvalue;
   const SideFit side = c.confirm_lead_sparse_side ? sparse_side(q) : SideFit{q.common_inlier_ratio, q.rmse_m, false};
-  return strong_lead_limits(eigenvalue, side, c);
+  // A lead conditioned only on its wide spheres (Waiver::wide_conditioned) holds the axis
+  // there, and is read there: its wide min_eigenvalue (a bound on its information along any
+  // axis) against the wide limit. Its 10 m sphere lies in the same straight stretch as the
+  // confirmation, with the axis free in both.
+  if (lead.verdict[Check::min_eigenvalue].waiver == Waiver::wide_conditioned)
+    return strong_lead_limits(lead.context.min_eigenvalue, kContextMinEigenvalue, side, c);
+  const double eigenvalue = c.confirm_lead_axis ? axis_information(q, confirmation.quality) : q.min_eigenvalue;
+  return strong_lead_limits(eigenvalue, c.confirm_lead_eigenvalue, side, c);
 }
 
 bool strong_lead(const Hypothesis& lead, const VerifyConfig& c) { return strong_lead_rule(lead, c).passed; }
