@@ -657,6 +657,44 @@ TEST(Verify, WideConditioningWaivesOnlyAHeldConditionedFitOfAPlaceWithoutLookAli
   EXPECT_FALSE(tunnel.passes()) << "off: min_eigenvalue as before";
 }
 
+// The corridor grid (seed 20261215, run 72501, robot2[0,20) <- robot3[0,20)): a junction's
+// look-alike, conditioned on its 10 m sphere, and beside it a corridor stretch conditioned
+// only by its 25 m spheres, which hold that junction. The stretch repeats the junction's
+// evidence: it counts as no second opinion, and the lead stays unconfirmed. As a rival it is
+// counted in full.
+TEST(Verify, AWideConditionedFitIsNoIndependentSupporter) {
+  const VerifyConfig c;
+  const Hypothesis junction = judged(hyp(0, 0, 5.0, 0.99, 32.0), c);
+  Hypothesis stretch = hyp(1, 30, 5.1, 0.99, 0.62);
+  stretch.look_alike = look_alike_gate(0.64, c);
+  fit_context(stretch, 41.4);
+  judge(stretch, c);
+  ASSERT_TRUE(stretch.passes());
+  ASSERT_EQ(stretch.verdict[Check::min_eigenvalue].waiver, Waiver::wide_conditioned);
+  const Decision d = decide({junction, stretch}, c);
+  EXPECT_EQ(d.outcome, Outcome::unconfirmed) << describe(d);
+  EXPECT_EQ(d.best, 0);
+  EXPECT_EQ(d.support, 0);
+  ASSERT_EQ(d.supporters.size(), 2u) << "it agrees, and is listed";
+  EXPECT_FALSE(d.supporters[1].independent);
+
+  // Conditioned on its own sphere, the same stretch would be a second opinion.
+  const Hypothesis room = judged(hyp(1, 30, 5.1, 0.99, 4.0), c);
+  EXPECT_TRUE(decide({junction, room}, c).merged());
+
+  // As a rival it counts: two agreeing fits (conditioned too weakly for the dominance rule
+  // to discount it) have no more than twice its evidence.
+  Hypothesis apart = stretch;
+  apart.T_own_peer.translation().x() = 40.0;
+  fit_context(apart, 41.4);
+  judge(apart, c);
+  ASSERT_TRUE(apart.passes());
+  const Hypothesis weak_a = judged(hyp(0, 0, 5.0, 0.99, 2.0), c), weak_b = judged(hyp(2, 60, 5.0, 0.95, 2.0), c);
+  const Decision r = decide({weak_a, weak_b, apart}, c);
+  EXPECT_EQ(r.rivals, 1) << describe(r);
+  EXPECT_EQ(r.outcome, Outcome::ambiguous);
+}
+
 // A lead conditioned only on its wide spheres (Waiver::wide_conditioned) is read there by
 // the strong-lead rule: its tunnel confirmation counts when the wide fit is conditioned and
 // the lead explains its volume as a strong lead does; the inlier and fit-score limits stand.

@@ -167,14 +167,24 @@ bool independent(const Hypothesis& a, const Hypothesis& b, const VerifyConfig& c
   return peer > c.independent_m || (a.own_position - b.own_position).norm() > c.independent_m;
 }
 
+bool wide_conditioned(const Hypothesis& h) {
+  return h.verdict[Check::min_eigenvalue].waiver == Waiver::wide_conditioned;
+}
+
 // Hypotheses of a group that are mutually independent (greedy, best first): agreement
 // between two candidates that cut the same two spheres is no second opinion.
+// own_conditioning: a fit conditioned only by its wide spheres (Waiver::wide_conditioned)
+// counts only first (as the lead): its position along the axis comes from the 25 m around
+// it, which holds the other members' 10 m spheres and what conditions them (a lattice's
+// junction fixed the stretch beside it onto the junction's look-alike), so it repeats their
+// evidence. Rivals are counted without it, so that no rival looks weaker than it is.
 std::vector<bool> independent_members(const std::vector<const Hypothesis*>& group, const VerifyConfig& c,
-                                      Independence rule) {
+                                      Independence rule, bool own_conditioning = false) {
   std::vector<const Hypothesis*> kept;
   std::vector<bool> out;
   for (const Hypothesis* h : group) {
     const bool ind =
+        (kept.empty() || !own_conditioning || !wide_conditioned(*h)) &&
         std::all_of(kept.begin(), kept.end(), [&](const Hypothesis* k) { return independent(*h, *k, c, rule); });
     if (ind) kept.push_back(h);
     out.push_back(ind);
@@ -268,7 +278,7 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   std::vector<Independence> rule(groups.size(), Independence::either_map);
   for (size_t i = 0; i < groups.size(); ++i) {
     if (const Hypothesis* l = lead_of(groups[i])) rule[i] = independence_for(*l, c);
-    members[i] = independent_members(groups[i], c, rule[i]);
+    members[i] = independent_members(groups[i], c, rule[i], true);
     evidence[i] = count(members[i]);
   }
   // The dominance rule, before the strongest group is chosen: a group far less conditioned
