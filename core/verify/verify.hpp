@@ -167,9 +167,15 @@ struct VerifyConfig {
   bool context = true;
   // Wide conditioning (Waiver::wide_conditioned): a candidate's fit that fails min_eigenvalue
   // alone, at a place with no look-alike in the own map, is carried to the context fit's wider
-  // spheres; where they condition it (its context check passes, context_status()), the 10 m
-  // fit from the wide T12 is judged with its min_eigenvalue waived. A 10 m sphere in a
-  // straight stretch leaves the tunnel axis free; the 25 m one holds the bends that fix it.
+  // spheres; where they condition it, it takes the wide fit's T12, its 10 m checks measured
+  // there, and min_eigenvalue is waived when a wide fit from that T12 holds it and is
+  // conditioned (context_status()). A 10 m sphere in a straight stretch leaves the tunnel axis
+  // free; the 25 m one holds the bends that fix it. Measured on balm's 16-beam and far groups
+  // (seeds 20261215, 7): right-place fits 0.3-1.6 m along the axis read 19.2-20.7 on the wide
+  // spheres, the tunnel's other stretches and flips carried there 0.69-4.67. Such a lead is
+  // read on its wide spheres by the strong-lead rule, and such a fit is independent support
+  // only as its group's lead (decide()): on the corridor grid a stretch beside a junction's
+  // look-alike read 41.4, conditioned by that junction.
   bool wide_conditioning = true;
 };
 
@@ -343,7 +349,8 @@ bool strong_lead(const Hypothesis& lead, const VerifyConfig& config);
 // that a failed rule always shows a value outside its limit.
 // With its tunnel confirmation: the eigenvalue limit applies to the lead's information along
 // the confirmation's free axis (axis_information()), and the inlier ratio and fit score are
-// taken from the sparser side (sparse_side()). Without: the lead's min_eigenvalue.
+// taken from the sparser side (sparse_side()). Without: the lead's min_eigenvalue. A lead
+// waived Waiver::wide_conditioned: its wide min_eigenvalue against kContextMinEigenvalue.
 RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& config);
 RuleResult strong_lead_rule(const Hypothesis& lead, const Hypothesis& confirmation, const VerifyConfig& config);
 
