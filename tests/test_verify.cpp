@@ -605,6 +605,138 @@ void explained_worse(Hypothesis& h) {
   h.context.surface_rms_m = 0.10;
 }
 
+// Wide conditioning (VerifyConfig::wide_conditioning): a candidate failing min_eigenvalue
+// alone is waived only when its own place passed the look-alike gate and its context fit
+// holds its T12 conditioned at least kContextMinEigenvalue; nothing else is waived.
+TEST(Verify, WideConditioningWaivesOnlyAHeldConditionedFitOfAPlaceWithoutLookAlike) {
+  VerifyConfig c;
+  ASSERT_TRUE(c.wide_conditioning) << "on by default";
+  Hypothesis tunnel = hyp(0, 0, 5.0, 0.9, 0.56);  // a straight 10 m stretch
+  tunnel.look_alike = look_alike_gate(0.8, c);
+  judge(tunnel, c);
+  EXPECT_FALSE(tunnel.passes()) << "no context fit: nothing to waive on";
+  EXPECT_TRUE(fails_only_conditioning(tunnel));
+
+  fit_context(tunnel, kContextMinEigenvalue + 7.0);
+  judge(tunnel, c);
+  const CheckResult& eig = tunnel.verdict[Check::min_eigenvalue];
+  EXPECT_TRUE(tunnel.passes());
+  EXPECT_FALSE(eig.passed) << "the check keeps its value and limit";
+  EXPECT_DOUBLE_EQ(eig.value, 0.56);
+  EXPECT_EQ(eig.waiver, Waiver::wide_conditioned);
+  EXPECT_STREQ(to_string(eig.waiver), "wide_conditioned");
+
+  Hypothesis weak = tunnel;  // the surroundings hold it, but no better than the tunnel's other stretches
+  fit_context(weak, kContextMinEigenvalue - 0.1);
+  judge(weak, c);
+  EXPECT_FALSE(weak.passes());
+  Hypothesis pulled = tunnel;  // conditioned, but elsewhere: the wide fit moved it beyond the bounds
+  fit_context(pulled, kContextMinEigenvalue + 7.0, 2.0 * c.agree_translation_m);
+  judge(pulled, c);
+  EXPECT_FALSE(pulled.passes());
+  Hypothesis repeated = tunnel;  // a lattice: the surroundings of a look-alike repeat too
+  repeated.look_alike = look_alike_gate(0.2, c);
+  judge(repeated, c);
+  EXPECT_FALSE(repeated.passes());
+  Hypothesis unchecked = tunnel;  // the gate not applied: not known to be free of look-alikes
+  unchecked.look_alike = RuleResult{Rule::look_alike};
+  judge(unchecked, c);
+  EXPECT_FALSE(unchecked.passes());
+  Hypothesis confirmation = tunnel;  // a confirmation's conditioning is its lead's to answer for
+  confirmation.confirmation = true;
+  judge(confirmation, c);
+  EXPECT_FALSE(confirmation.passes());
+  EXPECT_FALSE(fails_only_conditioning(confirmation));
+  Hypothesis poor = tunnel;  // a fit that fails another check is not carried
+  poor.quality.common_inlier_ratio = 0.1;
+  judge(poor, c);
+  EXPECT_FALSE(poor.passes());
+  EXPECT_FALSE(fails_only_conditioning(poor));
+  c.wide_conditioning = false;
+  judge(tunnel, c);
+  EXPECT_FALSE(tunnel.passes()) << "off: min_eigenvalue as before";
+}
+
+// The corridor grid (seed 20261215, run 72501, robot2[0,20) <- robot3[0,20)): a junction's
+// look-alike, conditioned on its 10 m sphere, and beside it a corridor stretch conditioned
+// only by its 25 m spheres, which hold that junction. The stretch repeats the junction's
+// evidence: it counts as no second opinion, and the lead stays unconfirmed. As a rival it is
+// counted in full.
+TEST(Verify, AWideConditionedFitIsNoIndependentSupporter) {
+  const VerifyConfig c;
+  const Hypothesis junction = judged(hyp(0, 0, 5.0, 0.99, 32.0), c);
+  Hypothesis stretch = hyp(1, 30, 5.1, 0.99, 0.62);
+  stretch.look_alike = look_alike_gate(0.64, c);
+  fit_context(stretch, 41.4);
+  judge(stretch, c);
+  ASSERT_TRUE(stretch.passes());
+  ASSERT_EQ(stretch.verdict[Check::min_eigenvalue].waiver, Waiver::wide_conditioned);
+  const Decision d = decide({junction, stretch}, c);
+  EXPECT_EQ(d.outcome, Outcome::unconfirmed) << describe(d);
+  EXPECT_EQ(d.best, 0);
+  EXPECT_EQ(d.support, 0);
+  ASSERT_EQ(d.supporters.size(), 2u) << "it agrees, and is listed";
+  EXPECT_FALSE(d.supporters[1].independent);
+
+  // Conditioned on its own sphere, the same stretch would be a second opinion.
+  const Hypothesis room = judged(hyp(1, 30, 5.1, 0.99, 4.0), c);
+  EXPECT_TRUE(decide({junction, room}, c).merged());
+
+  // As a rival it counts: two agreeing fits (conditioned too weakly for the dominance rule
+  // to discount it) have no more than twice its evidence.
+  Hypothesis apart = stretch;
+  apart.T_own_peer.translation().x() = 40.0;
+  fit_context(apart, 41.4);
+  judge(apart, c);
+  ASSERT_TRUE(apart.passes());
+  const Hypothesis weak_a = judged(hyp(0, 0, 5.0, 0.99, 2.0), c), weak_b = judged(hyp(2, 60, 5.0, 0.95, 2.0), c);
+  const Decision r = decide({weak_a, weak_b, apart}, c);
+  EXPECT_EQ(r.rivals, 1) << describe(r);
+  EXPECT_EQ(r.outcome, Outcome::ambiguous);
+}
+
+// A lead conditioned only on its wide spheres (Waiver::wide_conditioned) is read there by
+// the strong-lead rule: its tunnel confirmation counts when the wide fit is conditioned and
+// the lead explains its volume as a strong lead does; the inlier and fit-score limits stand.
+TEST(Verify, AWideConditionedLeadIsReadOnItsWideSpheresByTheStrongLeadRule) {
+  const VerifyConfig c;
+  Hypothesis lead = hyp(0, 0, 5.0, 0.99, 0.57);  // balm own16 seed 20261215 seam 142: a straight stretch
+  lead.look_alike = look_alike_gate(0.8, c);
+  fit_context(lead, 20.7);
+  judge(lead, c);
+  ASSERT_TRUE(lead.passes());
+  ASSERT_EQ(lead.verdict[Check::min_eigenvalue].waiver, Waiver::wide_conditioned);
+  const Hypothesis along = confirmation_of(lead, 10, 0.76, c);
+  EXPECT_TRUE(along.passes());
+  EXPECT_EQ(along.verdict[Check::min_eigenvalue].waiver, Waiver::strong_lead);
+  const Decision d = decide({lead, along}, c);
+  EXPECT_EQ(d.accepted, 0) << describe(d);
+  EXPECT_EQ(d.strong_lead.rule, Rule::strong_lead) << "the eigenvalue limit passed, the fit score decided";
+  // The eigenvalue limit it is read on: the wide one (a wide figure under it fails there).
+  Hypothesis weaker = lead;
+  weaker.context.min_eigenvalue = kContextMinEigenvalue - 1.0;
+  const RuleResult eig = strong_lead_rule(weaker, along, c);
+  EXPECT_EQ(eig.rule, Rule::strong_lead_eigenvalue);
+  EXPECT_FALSE(eig.passed);
+  EXPECT_DOUBLE_EQ(eig.value, kContextMinEigenvalue - 1.0);
+  EXPECT_DOUBLE_EQ(eig.limit, kContextMinEigenvalue);
+
+  // Read against the 10 m limit on its 10 m figure, the same lead is not strong.
+  Hypothesis unwaived = lead;
+  unwaived.context = ContextFit{};
+  judge(unwaived, c);
+  EXPECT_FALSE(unwaived.passes());
+  // A waived lead that explains 85 % of its volume (the corridors' look-alike junctions) is no strong lead.
+  Hypothesis loose = hyp(0, 0, 5.0, 0.85, 0.57);
+  loose.look_alike = look_alike_gate(0.8, c);
+  fit_context(loose, 20.7);
+  judge(loose, c);
+  ASSERT_TRUE(loose.passes());
+  const Hypothesis along2 = confirmation_of(loose, 10, 0.76, c);
+  EXPECT_FALSE(along2.passes());
+  EXPECT_EQ(decide({loose, along2}, c).accepted, -1);
+}
+
 // Two agreeing places against one slide of the tunnel, conditioned alike on 10 m spheres
 // (neither discounted): 2 vs 1 is not more than twice, so without the context no merge.
 std::vector<Hypothesis> right_pair_and_a_slide(const VerifyConfig& c) {

@@ -51,7 +51,19 @@ Verdict verdict_of(const Quality& q, const VerifyConfig& c) {
 
 }  // namespace
 
-void judge(Hypothesis& h, const VerifyConfig& c) { h.verdict = verdict_of(h.quality, c); }
+void judge(Hypothesis& h, const VerifyConfig& c) {
+  h.verdict = verdict_of(h.quality, c);
+  CheckResult& eig = h.verdict.checks[static_cast<size_t>(Check::min_eigenvalue)];
+  const bool gate_passed = h.look_alike.applied && h.look_alike.passed;
+  if (!eig.passed && c.wide_conditioning && !h.confirmation && gate_passed &&
+      context_status(h, c) == ContextStatus::passed)
+    eig.waiver = Waiver::wide_conditioned;
+}
+
+bool fails_only_conditioning(const Hypothesis& h) {
+  if (h.confirmation || h.verdict[Check::min_eigenvalue].ok()) return false;
+  return h.verdict.failures() == 1;
+}
 
 SideFit sparse_side(const Quality& q) {
   if (q.reverse_common_points > 0 && q.reverse_common_points < q.common_points)
@@ -69,9 +81,9 @@ double axis_information(const Quality& lead, const Quality& confirmation) {
 
 namespace {
 
-RuleResult strong_lead_limits(double eigenvalue, const SideFit& side, const VerifyConfig& c) {
+RuleResult strong_lead_limits(double eigenvalue, double eigenvalue_limit, const SideFit& side, const VerifyConfig& c) {
   const struct { Rule rule; double value, limit; } limits[] = {
-      {Rule::strong_lead_eigenvalue, eigenvalue, c.confirm_lead_eigenvalue},
+      {Rule::strong_lead_eigenvalue, eigenvalue, eigenvalue_limit},
       {Rule::strong_lead_inlier_ratio, side.inlier_ratio, c.confirm_lead_inlier_ratio},
       {Rule::strong_lead, fit_score(side.inlier_ratio, side.rmse_m, c.max_rmse_m), c.confirm_lead_fit_score},
   };
@@ -91,14 +103,20 @@ RuleResult strong_lead_limits(double eigenvalue, const SideFit& side, const Veri
 
 RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& c) {
   const Quality& q = lead.quality;
-  return strong_lead_limits(q.min_eigenvalue, {q.common_inlier_ratio, q.rmse_m, false}, c);
+  return strong_lead_limits(q.min_eigenvalue, c.confirm_lead_eigenvalue, {q.common_inlier_ratio, q.rmse_m, false}, c);
 }
 
 RuleResult strong_lead_rule(const Hypothesis& lead, const Hypothesis& confirmation, const VerifyConfig& c) {
   const Quality& q = lead.quality;
-  const double eigenvalue = c.confirm_lead_axis ? axis_information(q, confirmation.quality) : q.min_eigenvalue;
   const SideFit side = c.confirm_lead_sparse_side ? sparse_side(q) : SideFit{q.common_inlier_ratio, q.rmse_m, false};
-  return strong_lead_limits(eigenvalue, side, c);
+  // A lead conditioned only on its wide spheres (Waiver::wide_conditioned) holds the axis
+  // there, and is read there: its wide min_eigenvalue (a bound on its information along any
+  // axis) against the wide limit. Its 10 m sphere lies in the same straight stretch as the
+  // confirmation, with the axis free in both.
+  if (lead.verdict[Check::min_eigenvalue].waiver == Waiver::wide_conditioned)
+    return strong_lead_limits(lead.context.min_eigenvalue, kContextMinEigenvalue, side, c);
+  const double eigenvalue = c.confirm_lead_axis ? axis_information(q, confirmation.quality) : q.min_eigenvalue;
+  return strong_lead_limits(eigenvalue, c.confirm_lead_eigenvalue, side, c);
 }
 
 bool strong_lead(const Hypothesis& lead, const VerifyConfig& c) { return strong_lead_rule(lead, c).passed; }
@@ -149,14 +167,24 @@ bool independent(const Hypothesis& a, const Hypothesis& b, const VerifyConfig& c
   return peer > c.independent_m || (a.own_position - b.own_position).norm() > c.independent_m;
 }
 
+bool wide_conditioned(const Hypothesis& h) {
+  return h.verdict[Check::min_eigenvalue].waiver == Waiver::wide_conditioned;
+}
+
 // Hypotheses of a group that are mutually independent (greedy, best first): agreement
 // between two candidates that cut the same two spheres is no second opinion.
+// own_conditioning: a fit conditioned only by its wide spheres (Waiver::wide_conditioned)
+// counts only first (as the lead): its position along the axis comes from the 25 m around
+// it, which holds the other members' 10 m spheres and what conditions them (a lattice's
+// junction fixed the stretch beside it onto the junction's look-alike), so it repeats their
+// evidence. Rivals are counted without it, so that no rival looks weaker than it is.
 std::vector<bool> independent_members(const std::vector<const Hypothesis*>& group, const VerifyConfig& c,
-                                      Independence rule) {
+                                      Independence rule, bool own_conditioning = false) {
   std::vector<const Hypothesis*> kept;
   std::vector<bool> out;
   for (const Hypothesis* h : group) {
     const bool ind =
+        (kept.empty() || !own_conditioning || !wide_conditioned(*h)) &&
         std::all_of(kept.begin(), kept.end(), [&](const Hypothesis* k) { return independent(*h, *k, c, rule); });
     if (ind) kept.push_back(h);
     out.push_back(ind);
@@ -250,7 +278,7 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   std::vector<Independence> rule(groups.size(), Independence::either_map);
   for (size_t i = 0; i < groups.size(); ++i) {
     if (const Hypothesis* l = lead_of(groups[i])) rule[i] = independence_for(*l, c);
-    members[i] = independent_members(groups[i], c, rule[i]);
+    members[i] = independent_members(groups[i], c, rule[i], true);
     evidence[i] = count(members[i]);
   }
   // The dominance rule, before the strongest group is chosen: a group far less conditioned
@@ -416,6 +444,7 @@ const char* to_string(Waiver w) {
   switch (w) {
     case Waiver::none: return "none";
     case Waiver::strong_lead: return "strong_lead";
+    case Waiver::wide_conditioned: return "wide_conditioned";
   }
   return "?";
 }
