@@ -695,6 +695,40 @@ TEST(Verify, AWideConditionedFitIsNoIndependentSupporter) {
   EXPECT_EQ(r.outcome, Outcome::ambiguous);
 }
 
+// A fit conditioned only by its wide spheres, and the confirmations fitted for it, do not
+// contest a lead its own 10 m sphere conditions better than a slide: without the waiver
+// they would not have passed. The shape of test_merge_balm's 16-beam peer, seed 1: a lead
+// conditioned 7.2, a waived stretch of tunnel agreeing with it, and that stretch's
+// confirmation slid 1.8 m along the axis, alone in its group. A slide-grade lead is
+// contested by them in full.
+TEST(Verify, BorrowedConditioningDoesNotContestALeadItsOwnSphereConditions) {
+  const VerifyConfig c;
+  const auto merge_of = [&](double lead_eigenvalue) {
+    Hypothesis lead = judged(hyp(0, 0, 5.0, 0.99, lead_eigenvalue), c);
+    fit_context(lead, 22.0);
+    const Hypothesis other = judged(hyp(2, 60, 5.0, 0.99, lead_eigenvalue), c);
+    Hypothesis stretch = hyp(1, 30, 5.0, 0.99, 0.57);
+    stretch.look_alike = look_alike_gate(0.8, c);
+    fit_context(stretch, 23.7);
+    judge(stretch, c);
+    EXPECT_EQ(stretch.verdict[Check::min_eigenvalue].waiver, Waiver::wide_conditioned);
+    Hypothesis slid = confirmation_of(stretch, 40, 0.55, c);
+    slid.T_own_peer.translation().x() = 6.8;
+    judge_confirmation(slid, stretch, c);
+    EXPECT_TRUE(slid.passes());
+    return decide({lead, other, stretch, slid}, c);
+  };
+  const Decision d = merge_of(7.2);
+  EXPECT_TRUE(d.merged()) << describe(d);
+  EXPECT_EQ(d.best, 0);
+  EXPECT_EQ(d.rivals, 0);
+  EXPECT_EQ(d.discounted, 1);
+  const Decision slide = merge_of(1.9);
+  EXPECT_EQ(slide.outcome, Outcome::ambiguous) << describe(slide);
+  EXPECT_EQ(slide.rivals, 1);
+  EXPECT_EQ(slide.discounted, 0);
+}
+
 // A lead conditioned only on its wide spheres (Waiver::wide_conditioned) is read there by
 // the strong-lead rule: its tunnel confirmation counts when the wide fit is conditioned and
 // the lead explains its volume as a strong lead does; the inlier and fit-score limits stand.

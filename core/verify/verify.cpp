@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <iterator>
 #include <cmath>
 #include <sstream>
 
@@ -306,8 +307,26 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   double rival_wide = 0.0;  // the strongest unrefuted rival's
   double rival_conditioning = 0.0;
   std::vector<int> unrefuted;  // leads of the rival groups still counted
+  // A fit conditioned only by its wide spheres does not contest a lead that its own 10 m
+  // sphere conditions better than a slide: it stands on borrowed evidence (its own sphere
+  // leaves the axis free), and without the waiver it would not pass at all. The
+  // confirmations fitted for such a fit stand on it, and contest no more than it does. A
+  // lead conditioned no better than a slide, or itself waived, is contested by them in full.
+  const bool top_own_conditioned = top_lead && !wide_conditioned(*top_lead) &&
+                                   top_lead->quality.min_eigenvalue > kSlideEigenvalue;
+  const auto on_borrowed_conditioning = [&](const Hypothesis* h) {
+    if (!h->confirmation) return wide_conditioned(*h);
+    return std::any_of(hypotheses.begin(), hypotheses.end(), [&](const Hypothesis& g) {
+      return !g.confirmation && g.candidate == h->candidate && wide_conditioned(g);
+    });
+  };
+  const auto contests = [&](const Hypothesis* h) { return !top_own_conditioned || !on_borrowed_conditioning(h); };
   for (size_t i = 0; i < groups.size(); ++i) {
     if (i == top) continue;
+    if (std::none_of(groups[i].begin(), groups[i].end(), contests)) {
+      ++d.discounted;
+      continue;
+    }
     // A group of confirmations alone, or one better conditioned than a slide, is never
     // discounted: no conditioning of the winner would do.
     rival_conditioning = std::max(rival_conditioning, lead_of(groups[i]) && conditioning[i] <= kSlideEigenvalue
@@ -327,7 +346,9 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
       continue;
     }
     rival_wide = std::max(rival_wide, l->context.fitted ? l->context.min_eigenvalue : HUGE_VAL);
-    d.rivals = std::max(d.rivals, count(independent_members(groups[i], c, Independence::either_map)));
+    std::vector<const Hypothesis*> contesting;
+    std::copy_if(groups[i].begin(), groups[i].end(), std::back_inserter(contesting), contests);
+    d.rivals = std::max(d.rivals, count(independent_members(contesting, c, Independence::either_map)));
     unrefuted.push_back(index_of(l));
   }
   if (groups.size() > 1) {

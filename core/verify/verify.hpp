@@ -175,7 +175,8 @@ struct VerifyConfig {
   // spheres, the tunnel's other stretches and flips carried there 0.69-4.67. Such a lead is
   // read on its wide spheres by the strong-lead rule, and such a fit is independent support
   // only as its group's lead (decide()): on the corridor grid a stretch beside a junction's
-  // look-alike read 41.4, conditioned by that junction.
+  // look-alike read 41.4, conditioned by that junction. Nor does it contest a lead its own
+  // sphere conditions better than a slide (decide()).
   bool wide_conditioning = true;
 };
 
