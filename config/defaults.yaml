@@ -151,3 +151,4 @@ verify:
   path_grazes: false               # ... not counting grazes: collisions the bend allowance moves off (off: costs balm recall)
   path_graze_window_m: 1           # ... the path this far either side moved as one piece (m)
   context: true                    # rivals: fit each contested lead on the refinement's wider spheres; a rival they explain worse and hold far less is no rival
+  wide_conditioning: true          # a fit failing only min_eigenvalue where the own map has no look-alike: conditioned and held by the context spheres, it passes (waiver wide_conditioned)
