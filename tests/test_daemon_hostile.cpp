@@ -206,6 +206,21 @@ TEST_P(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
   });
 
   const bool merged = eventually([&] { return pair.merged(0) && pair.merged(1); }, 120.0);
+  // The flood goes on until A has received every kind of it (30 s at most): the honest pair
+  // can merge before DDS has matched each of the attacker's writers, and a forgery A never
+  // received proves nothing either way. The assertions below are on what A did with it.
+  eventually([&] {
+    const DaemonStats s = pair.a->stats();
+    return s.dropped_of(MessageKind::status, DropReason::impostor) > 0 &&
+           s.dropped_of(MessageKind::merge_result, DropReason::impostor) > 0 &&
+           s.dropped_of(MessageKind::merge_result, DropReason::own_id) > 0 &&
+           s.dropped_of(MessageKind::merge_result, DropReason::invalid) > 0 &&
+           s.dropped_of(MessageKind::merge_result, DropReason::unknown_robot) > 0 &&
+           s.dropped_of(MessageKind::descriptors, DropReason::impostor) > 0 &&
+           s.dropped_of(MessageKind::descriptors, DropReason::wrong_dims) > 0 &&
+           s.dropped_of(MessageKind::submap_chunk, DropReason::invalid) > 0 && s.sphere_radius_clamped > 0 &&
+           s.sphere_requests_replaced + s.sphere_requests_coalesced > 0;
+  }, 30.0);
   stop = true;
   flood.join();
   ASSERT_TRUE(merged) << "the honest pair merges under attack";
