@@ -276,6 +276,18 @@ TEST(RegistrationGicp, SameResultForEveryThreadCount) {
   }
 }
 
+// Two fits of one problem are the same fit: the same iterations, convergence, inliers,
+// transform, H and RMSE, to the last bit.
+void expect_same_fit(const frame::GicpResult& a, const frame::GicpResult& b, const std::string& what) {
+  EXPECT_GT(a.iterations, 2) << what;
+  EXPECT_EQ(a.iterations, b.iterations) << what;
+  EXPECT_EQ(a.converged, b.converged) << what;
+  EXPECT_EQ(a.inliers, b.inliers) << what;
+  EXPECT_TRUE(a.T_target_source.matrix() == b.T_target_source.matrix()) << what;
+  EXPECT_TRUE(a.H == b.H) << what;
+  EXPECT_EQ(a.rmse_m, b.rmse_m) << what;
+}
+
 // Keeping a correspondence while the point moved less than half the gap to the second
 // nearest target point gives the correspondences a search gives: the same iterations, the
 // same transform and H to the last bit, from near and far starts, in a room and in a
@@ -295,13 +307,7 @@ TEST(RegistrationGicp, ReusedCorrespondencesChangeNothing) {
         const frame::GicpResult a = frame::align_gicp(scenes[sc].first, scenes[sc].second, start, on);
         const frame::GicpResult b = frame::align_gicp(scenes[sc].first, scenes[sc].second, start, off);
         const std::string what = "scene " + std::to_string(sc) + " eps " + std::to_string(eps_m);
-        EXPECT_GT(a.iterations, 2) << what;
-        EXPECT_EQ(a.iterations, b.iterations) << what;
-        EXPECT_EQ(a.converged, b.converged) << what;
-        EXPECT_EQ(a.inliers, b.inliers) << what;
-        EXPECT_TRUE(a.T_target_source.matrix() == b.T_target_source.matrix()) << what;
-        EXPECT_TRUE(a.H == b.H) << what;
-        EXPECT_EQ(a.rmse_m, b.rmse_m) << what;
+        expect_same_fit(a, b, what);
         const size_t n = scenes[sc].second.size();  // without reuse every pass searches every point
         EXPECT_EQ(b.searches % n, 0u) << what;
         EXPECT_GE(b.searches, static_cast<size_t>(b.iterations) * n) << what;
@@ -329,14 +335,8 @@ TEST(RegistrationGicp, NeighborListSearchChangesNothing) {
         const frame::GicpResult a = frame::align_gicp(scenes[sc].first, scenes[sc].second, start, on);
         const frame::GicpResult b = frame::align_gicp(scenes[sc].first, scenes[sc].second, start, off);
         const std::string what = "scene " + std::to_string(sc) + (reuse ? " reuse" : " no reuse");
-        EXPECT_GT(a.iterations, 2) << what;
-        EXPECT_EQ(a.iterations, b.iterations) << what;
-        EXPECT_EQ(a.converged, b.converged) << what;
-        EXPECT_EQ(a.inliers, b.inliers) << what;
+        expect_same_fit(a, b, what);
         EXPECT_EQ(a.searches, b.searches) << what;
-        EXPECT_TRUE(a.T_target_source.matrix() == b.T_target_source.matrix()) << what;
-        EXPECT_TRUE(a.H == b.H) << what;
-        EXPECT_EQ(a.rmse_m, b.rmse_m) << what;
         EXPECT_EQ(b.list_searches, 0u) << what;
         // The first linearisation has no last correspondence (the tree's alone); of the
         // others' searches, a third or more (early steps move points farther than the lists reach).
