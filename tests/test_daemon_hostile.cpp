@@ -2,6 +2,7 @@
 // it forges statuses, results and descriptors under the honest robots' ids, sends
 // malformed messages, floods sphere requests, and plays a robot that never answers. Two
 // honest daemons must still merge, in their usual time, and publish only their own results.
+#include "test_domain.hpp"
 #include "daemon/daemon.hpp"
 #include "daemon/swarm_view.hpp"
 #include "transport/descriptor_wire.hpp"
@@ -22,12 +23,11 @@ using namespace frame::daemon;
 
 namespace {
 
-// inproc domains are per process; DDS domains 221..232 (above the other DDS tests' ranges),
-// from the pid so that parallel test processes do not meet.
+// inproc domains are per process; a DDS domain is this process's alone (test_domain.hpp).
 int next_domain(const std::string& backend) {
   static std::atomic<int> d{400};
   if (backend == "inproc") return d++;
-  return 221 + static_cast<int>(::getpid() % 12);
+  return frame::test::claim_domain(0);
 }
 
 DaemonConfig config_for(const std::string& id, int domain, const std::string& backend) {

@@ -7,6 +7,7 @@
 //
 // THE NETWORK RULE: every participant here is bound to loopback (interfaces: [lo]) and the
 // domain id is derived from the pid, so that parallel runs do not meet.
+#include "test_domain.hpp"
 #include "core/io/sequence.hpp"
 #include "sim/simulate.hpp"
 #include "swarm_harness.hpp"
@@ -29,8 +30,8 @@ namespace {
 // world frame is level to ~3 deg): the tolerance of tests/test_merge_balm.cpp.
 const Tolerance kBalm{0.20, 1.0};
 
-// A domain id for this process and case: 0..232, away from the default 0.
-int test_domain(int case_index) { return 100 + static_cast<int>((::getpid() * 7 + case_index * 31) % 120); }
+// A domain of this process alone (test_domain.hpp), one per case.
+int test_domain(int case_index) { return frame::test::claim_domain(case_index); }
 
 class Swarm : public ::testing::Test {
  protected:

@@ -10,6 +10,7 @@
 //
 // THE NETWORK RULE: every participant is bound to loopback (interfaces: [lo], the default)
 // and the domain id is derived from the pid, so that parallel runs do not meet.
+#include "test_domain.hpp"
 #include "sim/simulate.hpp"
 #include "swarm_harness.hpp"
 #include "test_transport_common.hpp"
@@ -33,9 +34,8 @@ using namespace frame::test::swarm;
 
 namespace {
 
-// A domain id for this process and case: 0..232, away from the default 0 and from the
-// ranges of test_transport_dds (1..200 from its pid) as far as a pid allows.
-int mixed_domain(int case_index) { return 100 + static_cast<int>((::getpid() * 13 + case_index * 37) % 130); }
+// A domain of this process alone (test_domain.hpp), one per case.
+int mixed_domain(int case_index) { return frame::test::claim_domain(1000 + case_index); }
 
 // The delay of the report: a Cyclone participant that joins 0.3 s after a Fast DDS one.
 constexpr double kJoinDelayS = 0.3;

@@ -10,6 +10,7 @@
 // Loopback only. What a vendor cannot do in this version is asserted as such: FRAME's Fast
 // DDS writers announce no type information, and a Fast DDS 2.9.1 monitor receives none from
 // Cyclone's writers (why: transport/README.md "Monitoring").
+#include "test_domain.hpp"
 #include <gtest/gtest.h>
 
 #ifdef FRAME_MONITORING_NOT_BUILT
@@ -61,7 +62,7 @@ const std::vector<Expected> kTopics = {
     {"frame/keyframes", "frame::idl::KeyframeInput", {"robot_id", "keyframe", "xyz"}, {}},
 };
 
-int test_domain(int offset) { return 1 + static_cast<int>((getpid() * 13 + offset) % 200); }
+int test_domain(int offset) { return frame::test::claim_domain(offset); }
 
 // The other process: a FRAME transport of `backend` publishing on every topic.
 class Peer {

@@ -11,9 +11,10 @@
 // Malformed clouds (truncated, absurd sizes, no z) and an invalid pose sent over DDS first
 // must be counted by reason, and ingestion must go on.
 //
-// THE NETWORK RULE: every participant is bound to loopback; the ROS domain is derived from
-// the pid so that parallel runs do not meet.
+// THE NETWORK RULE: every participant is bound to loopback; the ROS domain is this
+// process's alone (test_domain.hpp), so that parallel runs do not meet.
 #include "daemon/ros2_bridge.hpp"
+#include "test_domain.hpp"
 #include "sim/simulate.hpp"
 #include "transport/ros2/node.hpp"
 #include "transport/ros2/pointcloud2.hpp"
@@ -37,7 +38,7 @@ using frame::test::eventually;
 
 namespace {
 
-int ros_domain(int k) { return 120 + static_cast<int>((::getpid() * 13 + k * 17) % 100); }
+int ros_domain(int k) { return frame::test::claim_domain(k); }
 int inproc_domain() {
   static std::atomic<int> d{500};
   return d++;

@@ -3,7 +3,8 @@
 // FAST-LIO does, merges with a peer daemon (in this process, Fast DDS), and a late "RViz"
 // reads T12 from rt/tf_static within 0.10 m and 0.5 deg; SIGTERM stops it cleanly.
 //
-// THE NETWORK RULE: loopback only (interfaces: [lo]); domains derived from the pid.
+// THE NETWORK RULE: loopback only (interfaces: [lo]); domains of this process alone (test_domain.hpp).
+#include "test_domain.hpp"
 #include "daemon/daemon.hpp"
 #include "sim/simulate.hpp"
 #include "transport/ros2/keyframes.hpp"
@@ -41,8 +42,8 @@ TEST(Ros2Framed, IngestsASlamMergesAndPublishesTfStatic) {
   const fs::path dir = fs::temp_directory_path() / ("frame_ros2_framed_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
-  const int frame_domain = 100 + static_cast<int>((::getpid() * 11) % 120);
-  const int ros_domain = 10 + static_cast<int>((::getpid() * 3 + 50) % 90);
+  const int frame_domain = frame::test::claim_domain(0);
+  const int ros_domain = frame::test::claim_domain(1);
   const sim::SimOutput sim = sim::simulate(sim::scenario_config("overlap", 7, 120));
   const auto& r1 = sim.robots[0];
   const auto& r2b = sim.robots[1];

@@ -3,7 +3,8 @@
 // payload claims more fields than any driver sends is refused before the generated code
 // allocates for it (Fast DDS) or by the decoder (Cyclone, whose CDR check bounds it already).
 //
-// THE NETWORK RULE: loopback only; the ROS domain is derived from the pid.
+// THE NETWORK RULE: loopback only; the ROS domain is this process's alone (test_domain.hpp).
+#include "test_domain.hpp"
 #include "transport/ros2/node.hpp"
 #include "transport/ros2/pointcloud2.hpp"
 
@@ -36,7 +37,7 @@ class Ros2Node2Vendors : public ::testing::TestWithParam<std::tuple<std::string,
 
 TEST_P(Ros2Node2Vendors, EveryMemberArrives) {
   const auto [from, to] = GetParam();
-  const int domain = 10 + static_cast<int>((::getpid() * 7 + from.size() * 5 + to.size()) % 100);
+  const int domain = frame::test::claim_domain(static_cast<int>(from.size() * 5 + to.size()));
   auto tx = node(from, domain, "tx");
   auto rx = node(to, domain, "rx");
   const r2::Qos q{true, false, 10};

@@ -7,6 +7,8 @@
 #include <gtest/gtest.h>
 
 #include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
 #include <spawn.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -178,14 +180,29 @@ class Peer {
     posix_spawn_file_actions_destroy(&fa);
     close(out[1]);
     fd_ = out[0];
+    deadline_ = std::chrono::steady_clock::now() +
+                std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(seconds + kExitGraceS));
   }
   ~Peer() { output(); }
 
+  // Everything the peer printed, once it has ended. A peer that has not ended kExitGraceS
+  // after its run (a vendor stuck in its own shutdown) is killed, and that is in the output:
+  // the test then fails on what it reads, in seconds, not at ctest's timeout.
   const std::string& output() {
     if (fd_ < 0) return out_;
     std::array<char, 4096> buf{};
-    ssize_t n;
-    while ((n = read(fd_, buf.data(), buf.size())) > 0) out_.append(buf.data(), static_cast<size_t>(n));
+    for (;;) {
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline_ - std::chrono::steady_clock::now());
+      pollfd p{fd_, POLLIN, 0};
+      if (left.count() <= 0 || poll(&p, 1, static_cast<int>(left.count())) == 0) {
+        kill(pid_, SIGKILL);
+        out_ += "\n[killed: security_peer had not ended " + std::to_string(kExitGraceS) + " s after its run]\n";
+        break;
+      }
+      const ssize_t n = read(fd_, buf.data(), buf.size());
+      if (n <= 0) break;
+      out_.append(buf.data(), static_cast<size_t>(n));
+    }
     close(fd_);
     fd_ = -1;
     int st = 0;
@@ -194,11 +211,14 @@ class Peer {
   }
   bool got(const std::string& line) { return output().find("got " + line + "\n") != std::string::npos; }
   bool got_anything() { return output().find("got ") != std::string::npos; }
+  bool ended() { return output().find("[killed: ") == std::string::npos; }
 
  private:
+  static constexpr double kExitGraceS = 60.0;  // a peer's shutdown takes < 1 s unloaded
   pid_t pid_ = -1;
   int fd_ = -1;
   std::string out_;
+  std::chrono::steady_clock::time_point deadline_;
 };
 
 bool has(Collector& c, const std::string& robot) {
@@ -362,6 +382,7 @@ TEST_P(SecuredPair, ExchangeDescriptorsAndResults) {
   const double left = kPeerSeconds - std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   publish_until(*t, "robot1", left + 0.5, [] { return false; });
   const std::string out = peer.output();
+  EXPECT_TRUE(peer.ended()) << out;
   if (!GetParam().exchange) {
     EXPECT_FALSE(has(got, "robot2")) << "the vendors now interoperate here: update README and this test";
     EXPECT_FALSE(peer.got_anything()) << out;
@@ -393,6 +414,7 @@ TEST_P(SecuredDaemons, TwoRobotsMerge) {
   const SecuredMerge m = run_secured_daemon(simout, 0, secured(GetParam().parent, domain, "robot1", s.robot(s.real, "robot1")),
                                             kTimeoutS, 3.0);
   const std::string out = peer.output();
+  EXPECT_TRUE(peer.ended()) << out;
   std::printf("[ figure ] secured %s robot1 <- %s robot2: merged %d after %.1f s, %.3f m %.3f deg; peer: %s",
               GetParam().parent, GetParam().peer, m.merged, m.seconds, m.t_err_m, m.r_err_deg, out.c_str());
   EXPECT_TRUE(m.merged) << "robot1 did not merge; peer: " << out;

@@ -2,6 +2,7 @@
 // type, field-wise equality, a domain id from the PID, a small waiting collector.
 #pragma once
 
+#include "test_domain.hpp"
 #include <unistd.h>
 
 #include <chrono>
@@ -22,8 +23,8 @@ namespace frame::test {
 
 using namespace frame::transport;
 
-// Domain ids 1..200 from the PID (plus an offset for a second domain in one test).
-inline int test_domain(int offset = 0) { return 1 + static_cast<int>((getpid() * 7 + offset) % 200); }
+// A domain of this process alone (test_domain.hpp), one per offset.
+inline int test_domain(int offset = 0) { return claim_domain(offset); }
 
 inline Pose12 sample_pose(double s) {
   Pose12 p{};

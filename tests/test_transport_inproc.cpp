@@ -2,6 +2,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <sys/wait.h>
 
 #include "test_transport_common.hpp"
 #include "transport/descriptor_wire.hpp"
@@ -19,6 +24,27 @@ TransportConfig inproc_config(int domain) {
 }
 
 }  // namespace
+
+// The DDS tests' domains (test_domain.hpp): one per key in a process, and a domain one live
+// process holds cannot be taken by another, so ctest's parallel processes never meet.
+TEST(TestDomain, ADomainHeldByOneProcessIsRefusedToAnother) {
+  const int mine = test_domain(5);
+  EXPECT_EQ(test_domain(5), mine) << "the same key, the same domain";
+  EXPECT_NE(test_domain(6), mine) << "another key, another domain";
+  EXPECT_GE(mine, kFirstTestDomain);
+  EXPECT_LE(mine, kLastTestDomain);
+  const std::string file = (std::filesystem::temp_directory_path() / "frame-test-domains" / std::to_string(mine)).string();
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    // Another process: only system calls here (the parent may have threads).
+    const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+    _exit(fd >= 0 && ::flock(fd, LOCK_EX | LOCK_NB) != 0 ? 0 : 1);
+  }
+  int st = 0;
+  ASSERT_EQ(waitpid(child, &st, 0), child);
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0) << "another process could take domain " << mine;
+}
 
 TEST(TransportInproc, UnknownBackendThrows) {
   TransportConfig c;
