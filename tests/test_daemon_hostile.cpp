@@ -150,7 +150,7 @@ TEST_P(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
   const int domain = next_domain(backend);
   HonestPair pair(domain, backend);
   pair.start_and_feed();
-  Attacker evil(domain, backend);
+  auto evil = std::make_unique<Attacker>(domain, backend);
   const std::string A = pair.id(0), B = pair.id(1);
   ASSERT_TRUE(pair.a->wait_ingested(120.0));
 
@@ -159,15 +159,15 @@ TEST_P(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
     uint32_t id = 1;
     while (!stop) try {
       // Statuses under B's id with another instance: before, a "robot id collision".
-      evil.t->publish(status_as(B, 0xBAD));
+      evil->t->publish(status_as(B, 0xBAD));
       // A forged result "A <- B" under B's id and one under A's own id.
-      evil.t->publish(result_as(B, A));
-      evil.t->publish(result_as(A, B));
+      evil->t->publish(result_as(B, A));
+      evil->t->publish(result_as(A, B));
       // A result about a robot that does not exist, one with NaN.
-      evil.t->publish(result_as("evil", "ghost"));
+      evil->t->publish(result_as("evil", "ghost"));
       auto nan = result_as("evil", A);
       nan.rmse_m = std::numeric_limits<double>::quiet_NaN();
-      evil.t->publish(nan);
+      evil->t->publish(nan);
       // Descriptors under B's id with a wrong q size, and as itself.
       transport::DescriptorBatch d;
       d.robot_id = B;
@@ -178,9 +178,9 @@ TEST_P(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
       k.rotation = {0.0f, 0.0f, 0.0f, 1.0f};
       k.q_codes = {1, 2, 3};
       d.keyframes.push_back(k);
-      evil.t->publish(d);
+      evil->t->publish(d);
       d.robot_id = "evil";
-      evil.t->publish(d);
+      evil->t->publish(d);
       // A reply chunk claiming 2^32 - 1 chunks, addressed to A as if from B.
       transport::SubmapChunk c;
       c.requester = A;
@@ -188,7 +188,7 @@ TEST_P(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
       c.request_id = id;
       c.chunk_count = 0xFFFFFFFFu;
       c.total_points = 0xFFFFFFFFu;
-      evil.t->publish(c);
+      evil->t->publish(c);
       // Sphere requests for a 500 m sphere, 50 a round.
       for (int i = 0; i < 50; ++i) {
         transport::SubmapRequest r;
@@ -197,11 +197,19 @@ TEST_P(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
         r.request_id = id++;
         r.keyframe = static_cast<int32_t>(id % 120);
         r.radius = 500.0f;
-        evil.t->publish(r);
+        evil->t->publish(r);
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     } catch (const std::exception&) {
-      // A DDS writer whose history filled up (the daemons read slower than it floods).
+      // A writer blocked for kWriterMaxBlockingS and gave up: its history is full of samples
+      // a reader has not acknowledged. Seen with Fast DDS 2.9.1 (all three participants in
+      // this process), 2 runs in 5: the attacker's request writer stalled so, and none of its
+      // requests had reached A, then or in the next 30 s. An attacker whose writes stall
+      // starts again, as a new participant.
+      try {
+        evil = std::make_unique<Attacker>(domain, backend);
+      } catch (const std::exception&) {
+      }
     }
   });
 
