@@ -218,7 +218,12 @@ int main(int argc, char** argv) {
     ++batch;
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
   }
+  // Said before and after, so that a peer killed for not ending shows where it was stuck.
+  std::printf("stopping\n");
+  std::fflush(stdout);
   t->stop();
+  std::printf("stopped\n");
+  std::fflush(stdout);
   std::printf("identity_mismatch %llu\n",
               static_cast<unsigned long long>(c.security.counters->identity_mismatch.load()));
   std::fflush(stdout);
