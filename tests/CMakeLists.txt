@@ -32,6 +32,15 @@ if(TARGET test_registration_kitti)
   target_compile_options(test_registration_kitti PRIVATE -Wno-array-bounds)
 endif()
 
+# test_fastdds_payload reads payloads written by the fastddsgen-generated types.
+if(TARGET test_fastdds_payload)
+  if(TARGET frame_idl_fastdds)
+    target_link_libraries(test_fastdds_payload PRIVATE frame_idl_fastdds)
+  else()
+    set_target_properties(test_fastdds_payload PROPERTIES EXCLUDE_FROM_ALL TRUE)
+  endif()
+endif()
+
 # Multi-process and script tests register themselves here (swarm, systemd unit, CLI).
 file(GLOB FRAME_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
 foreach(f ${FRAME_SCRIPT_TESTS})

@@ -11,7 +11,9 @@ dir=$(mktemp -d); pids=()
 cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done; wait 2>/dev/null; rm -rf "$dir"; }
 trap cleanup EXIT
 fail() { echo "FAIL: $*"; exit 1; }
-D=$((150 + RANDOM % 70))
+. "$SRC/tests/claim_domain.sh"
+# One domain for each vendor's echo and one for the export, each this test's alone.
+claim_domain D_fastdds && claim_domain D_cyclonedds && claim_domain D || fail "no DDS domain to claim"
 
 # --- config errors name the file and the key ---------------------------------------------
 printf 'robot_id: r1\nnetwork: {interfaces: [nosuch0]}\n' > "$dir/bad_if.yaml"
@@ -30,9 +32,10 @@ echo "ok: config errors name file and key, exit 2"
 
 # --- echo, both vendors --------------------------------------------------------------------
 for v in fastdds cyclonedds; do
-  ( sleep 30 ) | "$PEER" $v $D 1 robot-e 200 > /dev/null & pids+=($!)
+  dv=D_$v; E=${!dv}
+  ( sleep 30 ) | "$PEER" $v $E 1 robot-e 200 > /dev/null & pids+=($!)
   for t in descriptors merge_result submap_reply status; do
-    timeout 25 "$FRAME" echo $t --backend $v --domain $D --count 2 --timeout 20 > "$dir/echo.jsonl" 2> "$dir/err" ||
+    timeout 25 "$FRAME" echo $t --backend $v --domain $E --count 2 --timeout 20 > "$dir/echo.jsonl" 2> "$dir/err" ||
       fail "$v echo $t: exit $? $(cat "$dir/err")"
     [ "$(wc -l < "$dir/echo.jsonl")" -eq 2 ] || fail "$v echo $t: not 2 lines"
     python3 - "$dir/echo.jsonl" "$t" <<'PY' || fail "$v echo $t: $(head -1 "$dir/echo.jsonl")"
@@ -55,11 +58,10 @@ for line in open(sys.argv[1]):
         assert j["robot"] == "robot-e" and j["version"] == "0.1.0", j
 PY
   done
-  "$FRAME" results --backend $v --domain $D --wait 2 --json > "$dir/results.json" || fail "$v results --json"
+  "$FRAME" results --backend $v --domain $E --wait 2 --json > "$dir/results.json" || fail "$v results --json"
   python3 -c "import json,sys; r=json.load(open(sys.argv[1])); T=r[0]['T_own_peer']; assert len(T)==4 and T[3]==[0,0,0,1]" \
     "$dir/results.json" || fail "$v results --json: T_own_peer is not 4x4: $(cat "$dir/results.json")"
   kill "${pids[-1]}" 2>/dev/null; wait "${pids[-1]}" 2>/dev/null
-  D=$((D + 1))
 done
 timeout 10 "$FRAME" echo status --domain $D --count 1 --timeout 2 > /dev/null 2>&1; rc=$?
 [ $rc -eq 1 ] || fail "echo with nobody there: exit $rc, not 1 (--timeout before --count)"

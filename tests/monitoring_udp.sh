@@ -11,9 +11,11 @@ dir=$(mktemp -d); trap 'rm -rf "$dir"' EXIT
 timeout 3 tcpdump -i lo -c 1 -w /dev/null udp >/dev/null 2>&1; rc=$?
 [ $rc -eq 0 ] || [ $rc -eq 124 ] || { echo "SKIP: tcpdump cannot capture on lo here (rc $rc)"; exit 77; }
 fail() { echo "FAIL: $*"; exit 1; }
+. "$(dirname "$0")/claim_domain.sh"
 
 run() {  # run SHM(true|false) -> prints "<samples echoed> <large datagrams>"
-  local shm=$1 D=$((150 + RANDOM % 70)) base
+  local shm=$1 D base
+  claim_domain D || return 1
   base=$((7400 + 250 * D))
   printf 'network: {domain_id: %d, interfaces: [lo], shared_memory: %s}\n' "$D" "$shm" > "$dir/echo.yaml"
   tcpdump -i lo -nn -q -w "$dir/cap-$shm.pcap" "udp portrange $base-$((base + 249))" 2>/dev/null &

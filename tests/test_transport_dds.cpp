@@ -723,6 +723,8 @@ TEST(TransportDds, OverlongKeyframeClaimAllocatesNothingLarge) {
   u32(2); amp.bytes.insert(amp.bytes.end(), {'x', 0, 0, 0});  // robot_id "x"
   u32(0);                                                     // batch
   u32(2); amp.bytes.insert(amp.bytes.end(), {'f', 0, 0, 0});  // backend "f"
+  u32(0);                                                     // padding: origin is 8-aligned
+  amp.bytes.resize(amp.bytes.size() + 3 * sizeof(double), 0);  // origin
   u32(1000000);                                               // keyframes claimed
   amp.bytes.resize(amp.bytes.size() + 1000000, 0);
   g_largest = 0;

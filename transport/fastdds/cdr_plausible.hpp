@@ -8,6 +8,7 @@
 #include <fastcdr/FastBuffer.h>
 #include <fastdds/rtps/common/SerializedPayload.h>
 
+#include <array>
 #include <cstdint>
 #include <string>
 
@@ -24,6 +25,10 @@ template <class Idl>
 inline bool plausible(const eprosima::fastrtps::rtps::SerializedPayload_t&) {
   return true;
 }
+// DescriptorBatch's fields before its keyframes, read in idl/frame.idl's order: robot_id,
+// batch, backend, origin[3], then the keyframes' count. Every one of them must be read:
+// fastcdr does not write alignment padding (the bytes before a double are whatever the
+// payload buffer held), so a count read where the origin begins reads padding or a double.
 template <>
 inline bool plausible<idl::DescriptorBatch>(const eprosima::fastrtps::rtps::SerializedPayload_t& p) {
   eprosima::fastcdr::FastBuffer buffer(reinterpret_cast<char*>(p.data), p.length);
@@ -31,7 +36,8 @@ inline bool plausible<idl::DescriptorBatch>(const eprosima::fastrtps::rtps::Seri
   cdr.read_encapsulation();
   std::string robot_id, backend;
   uint32_t batch = 0, keyframes = 0;
-  cdr >> robot_id >> batch >> backend >> keyframes;
+  std::array<double, 3> origin{};
+  cdr >> robot_id >> batch >> backend >> origin >> keyframes;
   return keyframes <= WireLimits{}.max_batch_keyframes;
 }
 
