@@ -598,6 +598,16 @@ void fit_context(Hypothesis& h, double wide_eigenvalue, double moved_m = 0.0) {
   h.context.surface_rms_m = 0.08;
 }
 
+// h as the merge loop leaves a fit that failed only min_eigenvalue at a place whose own map
+// shows no look-alike (the nearest at `look_alike`, in q distance): carried to its wide
+// spheres, which conditioned it `wide_eigenvalue`, and judged.
+Hypothesis widened(Hypothesis h, double wide_eigenvalue, const VerifyConfig& c, double look_alike = 0.8) {
+  h.look_alike = look_alike_gate(look_alike, c);
+  fit_context(h, wide_eigenvalue);
+  judge(h, c);
+  return h;
+}
+
 // A rival's wide fit that explains the surroundings worse than a lead's: fewer of them, less
 // tightly (balm's slides along the tunnel read 0.62-0.71 and 0.081-0.104 m).
 void explained_worse(Hypothesis& h) {
@@ -665,10 +675,7 @@ TEST(Verify, WideConditioningWaivesOnlyAHeldConditionedFitOfAPlaceWithoutLookAli
 TEST(Verify, AWideConditionedFitIsNoIndependentSupporter) {
   const VerifyConfig c;
   const Hypothesis junction = judged(hyp(0, 0, 5.0, 0.99, 32.0), c);
-  Hypothesis stretch = hyp(1, 30, 5.1, 0.99, 0.62);
-  stretch.look_alike = look_alike_gate(0.64, c);
-  fit_context(stretch, 41.4);
-  judge(stretch, c);
+  const Hypothesis stretch = widened(hyp(1, 30, 5.1, 0.99, 0.62), 41.4, c, 0.64);
   ASSERT_TRUE(stretch.passes());
   ASSERT_EQ(stretch.verdict[Check::min_eigenvalue].waiver, Waiver::wide_conditioned);
   const Decision d = decide({junction, stretch}, c);
@@ -707,10 +714,7 @@ TEST(Verify, BorrowedConditioningDoesNotContestALeadItsOwnSphereConditions) {
     Hypothesis lead = judged(hyp(0, 0, 5.0, 0.99, lead_eigenvalue), c);
     fit_context(lead, 22.0);
     const Hypothesis other = judged(hyp(2, 60, 5.0, 0.99, lead_eigenvalue), c);
-    Hypothesis stretch = hyp(1, 30, 5.0, 0.99, 0.57);
-    stretch.look_alike = look_alike_gate(0.8, c);
-    fit_context(stretch, 23.7);
-    judge(stretch, c);
+    const Hypothesis stretch = widened(hyp(1, 30, 5.0, 0.99, 0.57), 23.7, c);
     EXPECT_EQ(stretch.verdict[Check::min_eigenvalue].waiver, Waiver::wide_conditioned);
     Hypothesis slid = confirmation_of(stretch, 40, 0.55, c);
     slid.T_own_peer.translation().x() = 6.8;
@@ -734,10 +738,8 @@ TEST(Verify, BorrowedConditioningDoesNotContestALeadItsOwnSphereConditions) {
 // the lead explains its volume as a strong lead does; the inlier and fit-score limits stand.
 TEST(Verify, AWideConditionedLeadIsReadOnItsWideSpheresByTheStrongLeadRule) {
   const VerifyConfig c;
-  Hypothesis lead = hyp(0, 0, 5.0, 0.99, 0.57);  // balm own16 seed 20261215 seam 142: a straight stretch
-  lead.look_alike = look_alike_gate(0.8, c);
-  fit_context(lead, 20.7);
-  judge(lead, c);
+  // balm own16 seed 20261215 seam 142: a straight stretch
+  const Hypothesis lead = widened(hyp(0, 0, 5.0, 0.99, 0.57), 20.7, c);
   ASSERT_TRUE(lead.passes());
   ASSERT_EQ(lead.verdict[Check::min_eigenvalue].waiver, Waiver::wide_conditioned);
   const Hypothesis along = confirmation_of(lead, 10, 0.76, c);
@@ -761,10 +763,7 @@ TEST(Verify, AWideConditionedLeadIsReadOnItsWideSpheresByTheStrongLeadRule) {
   judge(unwaived, c);
   EXPECT_FALSE(unwaived.passes());
   // A waived lead that explains 85 % of its volume (the corridors' look-alike junctions) is no strong lead.
-  Hypothesis loose = hyp(0, 0, 5.0, 0.85, 0.57);
-  loose.look_alike = look_alike_gate(0.8, c);
-  fit_context(loose, 20.7);
-  judge(loose, c);
+  const Hypothesis loose = widened(hyp(0, 0, 5.0, 0.85, 0.57), 20.7, c);
   ASSERT_TRUE(loose.passes());
   const Hypothesis along2 = confirmation_of(loose, 10, 0.76, c);
   EXPECT_FALSE(along2.passes());
