@@ -202,10 +202,10 @@ TEST_P(DaemonHostile, ForgeriesAndFloodsChangeNothing) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     } catch (const std::exception&) {
       // A writer blocked for kWriterMaxBlockingS and gave up: its history is full of samples
-      // a reader has not acknowledged. Seen with Fast DDS 2.9.1 (all three participants in
-      // this process), 2 runs in 5: the attacker's request writer stalled so, and none of its
-      // requests had reached A, then or in the next 30 s. An attacker whose writes stall
-      // starts again, as a new participant.
+      // a reader has not acknowledged. With Fast DDS (all three participants in this
+      // process) the attacker's request writer can stall so before any of its requests has
+      // reached A, and stay stalled. An attacker whose writes stall starts again, as a new
+      // participant.
       try {
         evil = std::make_unique<Attacker>(domain, backend);
       } catch (const std::exception&) {

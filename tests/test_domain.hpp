@@ -1,9 +1,9 @@
 // DDS domain ids for tests. ctest runs test processes side by side (-j, one a core), and two
 // processes on one domain see each other's robots: same names, another participant, so each
-// believes the other's daemons are impostors or peers. A pid hash made that a matter of luck
-// (about 1 in 12 for the two DaemonHostile backends). Here a process claims each domain it
-// uses by an flock on a file named after it, held until the process ends (the kernel drops
-// it even on a crash), so that no two live test processes share a domain.
+// believes the other's daemons are impostors or peers. A process claims each domain it uses
+// by an flock on a file named after it, held until the process ends (the kernel drops it
+// even on a crash), so that no two live test processes share a domain. tests/claim_domain.sh
+// takes the same files for the shell tests.
 #pragma once
 
 #include <fcntl.h>

@@ -41,9 +41,8 @@ bool serialize_into_used_buffer(idl::DescriptorBatch& b, SerializedPayload_t& pa
 
 }  // namespace
 
-// An honest batch is plausible whatever its padding holds: the check once read the keyframe
-// count where the origin begins, and dropped robot1's batches whenever the buffer had held
-// something else there (tests/cli_swarm.sh, beside another participant).
+// An honest batch is plausible whatever its padding holds: a count read at the wrong offset
+// reads padding or the origin, and refuses the batch.
 TEST(FastddsPayload, AnHonestDescriptorBatchIsPlausibleWhateverItsPaddingHolds) {
   for (const uint8_t old_byte : {uint8_t{0x00}, uint8_t{0xAB}, uint8_t{0xFF}}) {
     idl::DescriptorBatch b = batch_of(10);
