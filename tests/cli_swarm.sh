@@ -4,16 +4,17 @@
 #   frame results --json (4x4); frame export --frame robot9 (exit 2 at once, naming it);
 #   a partial export (exit non-zero and a warning; 0 with --allow-partial; --json says who);
 #   config errors that name the file and the key (framed --check-config, framed at start, frame).
-#   cli_swarm.sh FRAME FRAMED MONITORING_PEER SOURCE_DIR
+#   claim_domains 3 -- cli_swarm.sh FRAME FRAMED MONITORING_PEER SOURCE_DIR
 set -uo pipefail
 FRAME=$1 FRAMED=$2 PEER=$3 SRC=$4
 dir=$(mktemp -d); pids=()
 cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done; wait 2>/dev/null; rm -rf "$dir"; }
 trap cleanup EXIT
 fail() { echo "FAIL: $*"; exit 1; }
-. "$SRC/tests/claim_domain.sh"
-# One domain for each vendor's echo and one for the export, each this test's alone.
-claim_domain D_fastdds && claim_domain D_cyclonedds && claim_domain D || fail "no DDS domain to claim"
+# One domain for each vendor's echo and one for the export, each this test's alone: ctest
+# runs this under tests/claim_domains, which holds them while the test lives.
+read -r D_fastdds D_cyclonedds D _ <<< "${FRAME_TEST_DOMAINS:-}"
+[ -n "${D:-}" ] || fail "FRAME_TEST_DOMAINS holds no 3 domains: run under claim_domains 3 -- (ctest does)"
 
 # --- config errors name the file and the key ---------------------------------------------
 printf 'robot_id: r1\nnetwork: {interfaces: [nosuch0]}\n' > "$dir/bad_if.yaml"

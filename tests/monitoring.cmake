@@ -21,11 +21,18 @@ if(TARGET test_monitoring)
   endif()
 endif()
 
+# The shell tests' DDS domains, claimed by the C++ tests' lock files (test_domain.hpp).
+add_executable(claim_domains ${CMAKE_CURRENT_SOURCE_DIR}/claim_domains.cpp)
+target_compile_options(claim_domains PRIVATE ${FRAME_WARNINGS})
+add_test(NAME claim_domains
+  COMMAND claim_domains 2 -- bash ${CMAKE_CURRENT_SOURCE_DIR}/claim_domains_test.sh $<TARGET_FILE:claim_domains>)
+set_tests_properties(claim_domains PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 30)
+
 # Samples between two Fast DDS participants on one host: over shared memory by default,
 # over UDP on lo with network.shared_memory false (tcpdump; skipped without capture rights).
 if(TARGET monitoring_peer AND TARGET frame)
   add_test(NAME monitoring_udp
-    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/monitoring_udp.sh $<TARGET_FILE:monitoring_peer> $<TARGET_FILE:frame>)
+    COMMAND claim_domains 2 -- bash ${CMAKE_CURRENT_SOURCE_DIR}/monitoring_udp.sh $<TARGET_FILE:monitoring_peer> $<TARGET_FILE:frame>)
   set_tests_properties(monitoring_udp PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180)
 endif()
 
@@ -33,7 +40,7 @@ endif()
 # exports, unknown robots, config errors that name the file and the key, exit codes.
 if(TARGET monitoring_peer AND TARGET frame AND TARGET framed)
   add_test(NAME cli_swarm
-    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_swarm.sh $<TARGET_FILE:frame> $<TARGET_FILE:framed>
+    COMMAND claim_domains 3 -- bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_swarm.sh $<TARGET_FILE:frame> $<TARGET_FILE:framed>
             $<TARGET_FILE:monitoring_peer> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_swarm PROPERTIES TIMEOUT 600)
 endif()

@@ -3,7 +3,7 @@
 # descriptor batches, `frame echo` reading them): with network.shared_memory true (the
 # default) the samples go over shared memory, no descriptor datagram on lo; with false,
 # every batch crosses UDP on lo, where tcpdump (and Wireshark) see it.
-#   monitoring_udp.sh MONITORING_PEER FRAME          (77 = skipped: cannot capture on lo)
+#   claim_domains 2 -- monitoring_udp.sh MONITORING_PEER FRAME   (77 = skipped: cannot capture on lo)
 set -uo pipefail
 PEER=$1 FRAME=$2
 command -v tcpdump >/dev/null || { echo "SKIP: no tcpdump"; exit 77; }
@@ -11,11 +11,12 @@ dir=$(mktemp -d); trap 'rm -rf "$dir"' EXIT
 timeout 3 tcpdump -i lo -c 1 -w /dev/null udp >/dev/null 2>&1; rc=$?
 [ $rc -eq 0 ] || [ $rc -eq 124 ] || { echo "SKIP: tcpdump cannot capture on lo here (rc $rc)"; exit 77; }
 fail() { echo "FAIL: $*"; exit 1; }
-. "$(dirname "$0")/claim_domain.sh"
+# A domain for each run, this test's alone: ctest runs this under tests/claim_domains.
+read -r D_shm D_udp _ <<< "${FRAME_TEST_DOMAINS:-}"
+[ -n "${D_udp:-}" ] || fail "FRAME_TEST_DOMAINS holds no 2 domains: run under claim_domains 2 -- (ctest does)"
 
-run() {  # run SHM(true|false) -> prints "<samples echoed> <large datagrams>"
-  local shm=$1 D base
-  claim_domain D || return 1
+run() {  # run SHM(true|false) DOMAIN -> prints "<samples echoed> <large datagrams>"
+  local shm=$1 D=$2 base
   base=$((7400 + 250 * D))
   printf 'network: {domain_id: %d, interfaces: [lo], shared_memory: %s}\n' "$D" "$shm" > "$dir/echo.yaml"
   tcpdump -i lo -nn -q -w "$dir/cap-$shm.pcap" "udp portrange $base-$((base + 249))" 2>/dev/null &
@@ -37,9 +38,9 @@ run() {  # run SHM(true|false) -> prints "<samples echoed> <large datagrams>"
   echo "$n $big"
 }
 
-read -r n_shm big_shm < <(run true)
+read -r n_shm big_shm < <(run true "$D_shm")
 echo "shared_memory true:  $n_shm batches echoed, $big_shm descriptor-sized datagrams on lo"
-read -r n_udp big_udp < <(run false)
+read -r n_udp big_udp < <(run false "$D_udp")
 echo "shared_memory false: $n_udp batches echoed, $big_udp descriptor-sized datagrams on lo"
 [ "$n_shm" -eq 20 ] || fail "shared memory on: $n_shm of 20 batches echoed"
 [ "$n_udp" -eq 20 ] || fail "shared memory off: $n_udp of 20 batches echoed"

@@ -2,8 +2,8 @@
 // processes on one domain see each other's robots: same names, another participant, so each
 // believes the other's daemons are impostors or peers. A process claims each domain it uses
 // by an flock on a file named after it, held until the process ends (the kernel drops it
-// even on a crash), so that no two live test processes share a domain. tests/claim_domain.sh
-// takes the same files for the shell tests.
+// even on a crash), so that no two live test processes share a domain. The shell tests run
+// under tests/claim_domains.cpp, which claims theirs here and keeps the locks across exec.
 #pragma once
 
 #include <fcntl.h>
@@ -24,9 +24,14 @@ namespace frame::test {
 constexpr int kFirstTestDomain = 1;
 constexpr int kLastTestDomain = 230;
 
+// Whether a claim's lock passes to a program this process execs (claim_domains) or ends
+// with this process image (every test binary: its children are vendors' helpers and peers
+// that must not hold a domain after the test).
+enum class OnExec { release, keep };
+
 // The domain held for `key` by this process: the same key gives the same domain for the
 // life of the process, another key another domain. Throws when every domain is held.
-inline int claim_domain(int key) {
+inline int claim_domain(int key, OnExec on_exec = OnExec::release) {
   static std::mutex m;
   static std::map<int, int> held;  // key -> domain
   std::lock_guard<std::mutex> l(m);
@@ -43,7 +48,7 @@ inline int claim_domain(int key) {
     for (const auto& [k, d] : held) mine = mine || d == domain;
     if (mine) continue;
     const std::string path = (dir / std::to_string(domain)).string();
-    const int fd = ::open(path.c_str(), O_RDONLY | O_CREAT | O_CLOEXEC, 0666);
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CREAT | (on_exec == OnExec::release ? O_CLOEXEC : 0), 0666);
     if (fd < 0) throw std::runtime_error("claim_domain: cannot open " + path);
     if (::flock(fd, LOCK_EX | LOCK_NB) == 0) {
       held[key] = domain;  // fd stays open: the lock lives as long as the process

@@ -15,8 +15,10 @@
 #include <unistd.h>
 
 #include <array>
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -194,29 +196,40 @@ class Peer {
     for (;;) {
       const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline_ - std::chrono::steady_clock::now());
       pollfd p{fd_, POLLIN, 0};
-      if (left.count() <= 0 || poll(&p, 1, static_cast<int>(left.count())) == 0) {
+      const int ready = left.count() <= 0 ? 0 : poll(&p, 1, static_cast<int>(left.count()));
+      if (ready < 0 && errno == EINTR) continue;
+      if (ready <= 0) {  // the deadline passed, or poll itself failed: either way the peer is not read to its end
         kill(pid_, SIGKILL);
-        out_ += "\n[killed: security_peer had not ended " + std::to_string(kExitGraceS) + " s after its run]\n";
+        killed_ = true;
+        out_ += "\n[killed: security_peer had not ended " + std::to_string(kExitGraceS) + " s after its run" +
+                (ready < 0 ? std::string(" (poll: ") + std::strerror(errno) + ")" : std::string()) + "]\n";
         break;
       }
       const ssize_t n = read(fd_, buf.data(), buf.size());
+      if (n < 0 && errno == EINTR) continue;
       if (n <= 0) break;
       out_.append(buf.data(), static_cast<size_t>(n));
     }
     close(fd_);
     fd_ = -1;
     int st = 0;
-    waitpid(pid_, &st, 0);
+    while (waitpid(pid_, &st, 0) < 0 && errno == EINTR) {
+    }
     return out_;
   }
   bool got(const std::string& line) { return output().find("got " + line + "\n") != std::string::npos; }
   bool got_anything() { return output().find("got ") != std::string::npos; }
-  bool ended() { return output().find("[killed: ") == std::string::npos; }
+  // Whether the peer ended by itself, rather than being killed by output().
+  bool ended() {
+    output();
+    return !killed_;
+  }
 
  private:
   static constexpr double kExitGraceS = 60.0;  // a peer's shutdown takes < 1 s unloaded
   pid_t pid_ = -1;
   int fd_ = -1;
+  bool killed_ = false;
   std::string out_;
   std::chrono::steady_clock::time_point deadline_;
 };
