@@ -5,12 +5,16 @@
 #pragma once
 
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/topic/TopicDataType.hpp>
 #include <fastdds/rtps/common/SerializedPayload.h>
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 
+#include <exception>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace frame::transport {
@@ -81,5 +85,45 @@ class CheckedType final : public eprosima::fastdds::dds::TopicDataType {
  private:
   std::unique_ptr<eprosima::fastdds::dds::TopicDataType> inner_;
 };
+
+// A reader's receive loop (on_data_available): takes its samples one at a time until none is
+// left. It runs on a Fast DDS receive thread, where an exception would end the process, so
+// nothing escapes it:
+// - each valid sample goes to `on_sample(Idl&&, const SampleInfo&)`;
+// - a sample that did not deserialise (CheckedType) is already dropped, and counted by
+//   `on_undeserialisable()`;
+// - an exception from a take or from `on_sample` is counted by `on_fault(const char* what)`,
+//   and the loop goes on to the next sample. `on_fault` and `on_undeserialisable` must not
+//   throw.
+// Takes that throw kMaxFaultsInARow times in a row end this notification: a take that keeps
+// failing must not spin the receive thread. What is left is taken at the next notification.
+template <class Idl, class OnSample, class OnUndeserialisable, class OnFault>
+void take_each(eprosima::fastdds::dds::DataReader* r, OnSample&& on_sample, OnUndeserialisable&& on_undeserialisable,
+               OnFault&& on_fault) noexcept {
+  constexpr int kMaxFaultsInARow = 16;
+  int faults_in_a_row = 0;
+  for (;;) {
+    try {
+      Idl sample;
+      eprosima::fastdds::dds::SampleInfo info;
+      t_deserialize_failed = false;
+      const eprosima::fastrtps::types::ReturnCode_t rc = r->take_next_sample(&sample, &info);
+      if (t_deserialize_failed) {  // Fast DDS dropped it (rc is not OK) or, should it not, it is dropped here
+        on_undeserialisable();
+        continue;
+      }
+      if (rc != eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) return;
+      faults_in_a_row = 0;
+      if (!info.valid_data) continue;
+      on_sample(std::move(sample), info);
+    } catch (const std::exception& e) {
+      on_fault(e.what());
+      if (++faults_in_a_row >= kMaxFaultsInARow) return;
+    } catch (...) {
+      on_fault("an exception that is not a std::exception");
+      if (++faults_in_a_row >= kMaxFaultsInARow) return;
+    }
+  }
+}
 
 }  // namespace frame::transport

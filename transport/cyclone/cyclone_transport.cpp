@@ -16,6 +16,7 @@
 #include <spdlog/spdlog.h>
 
 #include "frame.h"
+#include "transport/cyclone/take_all.hpp"
 #include "transport/dispatcher.hpp"
 #include "transport/net_util.hpp"
 #include "transport/security.hpp"
@@ -24,6 +25,9 @@
 
 namespace frame::transport {
 namespace {
+
+// Samples a dds_take: one loan a batch, on the listener thread's stack.
+constexpr int kTakeBatch = 16;
 
 // ---- plain messages <-> generated C types ------------------------------------------------
 // Field by field by name (d.name <-> m.name) for every struct of transport/messages.hpp, so a
@@ -382,28 +386,16 @@ class CycloneTransport final : public Transport {
   // counted and dropped; the loan is returned whatever happens.
   template <class Msg>
   static void take(CycloneTransport* self, dds_entity_t reader, const std::string& partition) {
-    constexpr int kMax = 16;
-    void* samples[kMax] = {};
-    dds_sample_info_t infos[kMax];
-    for (;;) {
-      const dds_return_t n = dds_take(reader, samples, infos, kMax, kMax);
-      if (n <= 0) break;
-      for (int i = 0; i < n; ++i) {
-        if (!infos[i].valid_data) continue;
-        try {
+    take_all<kTakeBatch>(
+        reader,
+        [&](const void* sample, const dds_sample_info_t& info) {
+          if (!info.valid_data) return;
           Msg m;
-          from_c(m, *static_cast<const typename COf<Msg>::type*>(samples[i]));
+          from_c(m, *static_cast<const typename COf<Msg>::type*>(sample));
           if (publisher_matches_partition(m, partition, self->config_.security.counters.get()))
-            self->dispatcher_.deliver(std::move(m), self->origin_of(reader, infos[i].publication_handle));
-        } catch (const std::exception& e) {
-          self->receive_fault(e.what());
-        } catch (...) {
-          self->receive_fault("an exception that is not a std::exception");
-        }
-      }
-      dds_return_loan(reader, samples, n);
-      if (n < kMax) break;
-    }
+            self->dispatcher_.deliver(std::move(m), self->origin_of(reader, info.publication_handle));
+        },
+        [self](const char* what) { self->receive_fault(what); });
   }
 
   void receive_fault(const char* what) noexcept {
@@ -437,42 +429,33 @@ class CycloneTransport final : public Transport {
   }
 
   static void take_participants(CycloneTransport* self, dds_entity_t reader, const std::string&) {
-    constexpr int kMax = 16;
-    void* samples[kMax] = {};
-    dds_sample_info_t infos[kMax];
-    for (;;) {
-      const dds_return_t n = dds_take(reader, samples, infos, kMax, kMax);
-      if (n <= 0) break;
-      for (int i = 0; i < n; ++i) {
-        try {
-          const auto* p = static_cast<const dds_builtintopic_participant_t*>(samples[i]);
+    take_all<kTakeBatch>(
+        reader,
+        [self](const void* sample, const dds_sample_info_t& info) {
+          const auto* p = static_cast<const dds_builtintopic_participant_t*>(sample);
           std::string id;
           bool alive = false;
           {
             std::lock_guard<std::mutex> lock(self->known_mutex_);
-            if (infos[i].valid_data && infos[i].instance_state == DDS_IST_ALIVE) {
+            if (info.valid_data && info.instance_state == DDS_IST_ALIVE) {
               id = guid_string(p->key);
-              if (id == self->self_guid_ || self->known_.count(infos[i].instance_handle)) continue;
-              self->known_[infos[i].instance_handle] = id;
+              if (id == self->self_guid_ || self->known_.count(info.instance_handle)) return;
+              self->known_[info.instance_handle] = id;
               alive = true;
-            } else if (infos[i].instance_state != DDS_IST_ALIVE) {
-              auto it = self->known_.find(infos[i].instance_handle);
-              if (it == self->known_.end()) continue;
+            } else if (info.instance_state != DDS_IST_ALIVE) {
+              auto it = self->known_.find(info.instance_handle);
+              if (it == self->known_.end()) return;
               id = it->second;
               self->known_.erase(it);
             } else {
-              continue;
+              return;
             }
           }
           self->dispatcher_.participant(id, alive);
-        } catch (...) {
-          self->receive_fault("participant discovery: could not queue the event");
-        }
-      }
-      dds_return_loan(reader, samples, n);
-      if (n < kMax) break;
-    }
+        },
+        [self](const char*) { self->receive_fault("participant discovery: could not queue the event"); });
   }
+
 
   TransportConfig config_;
   std::string xml_;

@@ -119,40 +119,20 @@ class Reader final : public ReaderBase {
       : topic_(topic), self_(self), faults_(faults), sink_(std::move(sink)), partition_(std::move(partition)),
         counters_(std::move(counters)) {}
 
-  // Runs on a Fast DDS receive thread: nothing may escape it (an exception here would end
-  // the process). A sample that throws while being taken or mapped is counted and dropped.
+  // Runs on a Fast DDS receive thread: take_each lets nothing escape. A sample that throws
+  // while being taken or mapped is counted and dropped.
   void on_data_available(dds::DataReader* r) override {
-    // Consecutive faults before giving up on this notification (a sample that keeps
-    // throwing must not spin the receive thread); the rest is taken at the next one.
-    constexpr int kMaxFaultsInARow = 16;
-    int faults_in_a_row = 0;
-    for (;;) {
-      try {
-        Idl sample;
-        dds::SampleInfo info;
-        t_deserialize_failed = false;
-        const ReturnCode_t rc = r->take_next_sample(&sample, &info);
-        if (t_deserialize_failed) {
-          // Fast DDS dropped it (rc is not OK) or, should it not, it is dropped here.
-          faults_->add(topic_, "the payload does not deserialise");
-          continue;
-        }
-        if (rc != ReturnCode_t::RETCODE_OK) return;
-        faults_in_a_row = 0;
-        if (!info.valid_data) continue;
-        // Also delivered locally by DDS: drop what this participant published itself.
-        if (info.sample_identity.writer_guid().guidPrefix == self_) continue;
-        Msg m = from_idl<Msg>(sample);
-        if (!publisher_matches_partition(m, partition_, counters_.get())) continue;
-        sink_(std::move(m), origin_of(info));
-      } catch (const std::exception& e) {
-        faults_->add(topic_, e.what());
-        if (++faults_in_a_row >= kMaxFaultsInARow) return;
-      } catch (...) {
-        faults_->add(topic_, "an exception that is not a std::exception");
-        if (++faults_in_a_row >= kMaxFaultsInARow) return;
-      }
-    }
+    take_each<Idl>(
+        r,
+        [this](Idl&& sample, const dds::SampleInfo& info) {
+          // Also delivered locally by DDS: drop what this participant published itself.
+          if (info.sample_identity.writer_guid().guidPrefix == self_) return;
+          Msg m = from_idl<Msg>(sample);
+          if (!publisher_matches_partition(m, partition_, counters_.get())) return;
+          sink_(std::move(m), origin_of(info));
+        },
+        [this] { faults_->add(topic_, "the payload does not deserialise"); },
+        [this](const char* what) { faults_->add(topic_, what); });
   }
 
  private:

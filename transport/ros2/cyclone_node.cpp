@@ -16,6 +16,7 @@
 
 #include "ros2_msgs.h"
 #include "transport/cyclone/cyclone_transport.hpp"
+#include "transport/cyclone/take_all.hpp"
 #include "transport/transport.hpp"
 
 namespace frame::transport::ros2 {
@@ -155,6 +156,9 @@ dds_qos_t* make_qos(const Qos& t) {
   return q;
 }
 
+// Samples a dds_take: one loan a batch, on the listener thread's stack.
+constexpr int kTakeBatch = 8;
+
 struct ReaderCtxBase {
   virtual ~ReaderCtxBase() = default;
   dds_entity_t reader = 0;
@@ -167,23 +171,12 @@ struct ReaderCtx final : ReaderCtxBase {
   std::function<void(Msg&&)> cb;
   static void on_data(dds_entity_t reader, void* arg) {
     auto* self = static_cast<ReaderCtx*>(arg);
-    constexpr int kMax = 8;
-    void* samples[kMax] = {};
-    dds_sample_info_t infos[kMax];
-    for (;;) {
-      const dds_return_t n = dds_take(reader, samples, infos, kMax, kMax);
-      if (n <= 0) break;
-      for (int i = 0; i < n; ++i) {
-        if (!infos[i].valid_data) continue;
-        try {
-          self->cb(from_c(*static_cast<const typename Traits<Msg>::C*>(samples[i])));
-        } catch (...) {
-          ++*self->faults;
-        }
-      }
-      dds_return_loan(reader, samples, n);
-      if (n < kMax) break;
-    }
+    take_all<kTakeBatch>(
+        reader,
+        [self](const void* sample, const dds_sample_info_t& info) {
+          if (info.valid_data) self->cb(from_c(*static_cast<const typename Traits<Msg>::C*>(sample)));
+        },
+        [self](const char*) { ++*self->faults; });
   }
 };
 

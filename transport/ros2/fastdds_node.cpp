@@ -201,28 +201,11 @@ class Reader final : public ReaderBase {
  public:
   using Idl = typename Traits<Msg>::Idl;
   Reader(std::function<void(Msg&&)> cb, Faults* f) : cb_(std::move(cb)), faults_(f) {}
+  // Runs on a Fast DDS receive thread: take_each lets nothing escape.
   void on_data_available(dds::DataReader* r) override {
-    constexpr int kMaxFaultsInARow = 16;
-    int faults = 0;
-    for (;;) {
-      try {
-        Idl sample;
-        dds::SampleInfo info;
-        t_deserialize_failed = false;
-        const ReturnCode_t rc = r->take_next_sample(&sample, &info);
-        if (t_deserialize_failed) {
-          ++faults_->implausible;
-          continue;
-        }
-        if (rc != ReturnCode_t::RETCODE_OK) return;
-        if (!info.valid_data) continue;
-        cb_(from_idl(std::move(sample)));
-        faults = 0;
-      } catch (...) {
-        ++faults_->receive;
-        if (++faults >= kMaxFaultsInARow) return;
-      }
-    }
+    take_each<Idl>(
+        r, [this](Idl&& sample, const dds::SampleInfo&) { cb_(from_idl(std::move(sample))); },
+        [this] { ++faults_->implausible; }, [this](const char*) { ++faults_->receive; });
   }
 
  private:
