@@ -295,19 +295,16 @@ inline std::string failed_checks(const Verdict& v) {
 }
 
 // Sets c.failure for a truly overlapping case that did not merge right (after judge()'s
-// figures): retrieval when no candidate paired the place, registration when the ones that
-// did landed off, else verification, with what refused the best right fit (core/verify's
-// ranking rule picks it).
+// figures): verification when a fit landed right, with what refused the best one (core/verify's
+// ranking rule picks it); else registration when a candidate paired the place, retrieval when
+// none did. A right fit settles it even when no candidate passed the place check: a pair
+// farther apart than place_m whose spheres share the place still fits it.
 // `right_fit` says whether one fit landed within the tolerance (default: against `truth`
 // within c.allow_t / c.allow_r; the drift groups judge each fit at its own keyframes).
 using RightFit = std::function<bool(const Hypothesis&)>;
 inline void classify_failure(CaseResult& c, const MergeOutcome& m, const Pose& truth, const RightFit& right_fit = {}) {
   c.failure = Failure::none;
   if (!c.overlaps || c.right) return;
-  if (!c.place_found) {
-    c.failure = Failure::retrieval;
-    return;
-  }
   const VerifyConfig verify;
   const Hypothesis* right = nullptr;
   for (const Hypothesis& h : m.hypotheses)
@@ -317,7 +314,7 @@ inline void classify_failure(CaseResult& c, const MergeOutcome& m, const Pose& t
         (!right || better(h, *right, verify)))
       right = &h;
   if (!right) {
-    c.failure = Failure::registration;
+    c.failure = c.place_found ? Failure::registration : Failure::retrieval;
     return;
   }
   c.failure = Failure::verification;

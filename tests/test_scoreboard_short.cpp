@@ -89,5 +89,39 @@ TEST(ScoreboardSim, GalleryNeverWrongRecallOpen) {
                0, 0.75);
 }
 
+// The diagnosis names the stage that lost a case: a fit that landed right is a loss in
+// verification even when no candidate passed the place check (its keyframes farther apart
+// than place_m, its spheres sharing the place); without one, registration when a candidate
+// paired the place and retrieval when none did.
+TEST(ScoreboardDiagnosis, ARightFitIsAVerificationLossWhereverItsKeyframesAre) {
+  Pose truth = Pose::Identity();
+  truth.translation() = Eigen::Vector3d(30.0, -4.0, 0.5);
+  Hypothesis right;
+  right.candidate = 0;
+  right.T_own_peer = truth;
+  Hypothesis off = right;
+  off.candidate = 1;
+  off.T_own_peer.translation() += Eigen::Vector3d(12.0, 0.0, 0.0);
+  MergeOutcome m;
+  CaseResult c;
+  c.allow_t = 0.20;
+  c.allow_r = 1.0;
+
+  c.place_found = false;
+  m.hypotheses = {off, right};
+  classify_failure(c, m, truth);
+  EXPECT_EQ(c.failure, Failure::verification) << "a right fit, no candidate within place_m";
+  c.place_found = true;
+  classify_failure(c, m, truth);
+  EXPECT_EQ(c.failure, Failure::verification);
+
+  m.hypotheses = {off};
+  classify_failure(c, m, truth);
+  EXPECT_EQ(c.failure, Failure::registration) << "the place paired, no fit landed right";
+  c.place_found = false;
+  classify_failure(c, m, truth);
+  EXPECT_EQ(c.failure, Failure::retrieval) << "no candidate paired the place, no fit landed right";
+}
+
 }  // namespace
 }  // namespace frame
