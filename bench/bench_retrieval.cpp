@@ -244,6 +244,41 @@ void score_case(Tally& t, const Side& own, const Side& peer, const CandidateConf
                   bp, bo >= 0 ? (own.world[bo] - peer.world[bp]).norm() : NAN, 100.0 * best);
     }
   }
+  if (verbose && dump) {
+    // Where the two paths come near: each peer keyframe within 2 kSphereM of the own path,
+    // with its nearest own keyframe and their distance.
+    std::printf("    contact (peer kf:own kf:m):");
+    for (size_t p = 0; p < peer.world.size(); ++p) {
+      int bo = -1;
+      double bd = INFINITY;
+      for (size_t o = 0; o < own.world.size(); ++o)
+        if (const double d = (own.world[o] - peer.world[p]).norm(); d < bd) bd = d, bo = static_cast<int>(o);
+      if (bd < 2.0 * kSphereM) std::printf(" %zu:%d:%.1f", p, bo, bd);
+    }
+    std::printf("\n");
+  }
+  if (verbose && dump) {
+    // The right pairs nearest in q (up to kRightListed), with their rank among all pairs.
+    constexpr size_t kRightListed = 12;
+    std::vector<std::tuple<float, int, int>> pairs;
+    for (size_t p = 0; p < peer.kf.size(); ++p)
+      for (size_t o = 0; o < own.kf.size(); ++o) {
+        float d = 0;
+        for (size_t i = 0; i < own.kf[o].d.q.size(); ++i) d += std::pow(own.kf[o].d.q[i] - peer.kf[p].d.q[i], 2.0f);
+        pairs.emplace_back(std::sqrt(d), static_cast<int>(o), static_cast<int>(p));
+      }
+    std::sort(pairs.begin(), pairs.end());
+    std::printf("    right pairs (rank:own:peer:d_q:m):");
+    size_t listed = 0;
+    for (size_t r = 0; r < pairs.size() && listed < kRightListed; ++r)
+      if (const auto [d, o, p] = pairs[r]; right(o, p))
+        ++listed, std::printf(" %zu:%d:%d:%.3f:%.1f", r, o, p, d, (own.world[o] - peer.world[p]).norm());
+    std::printf("\n");
+  }
+  if (verbose && dump)
+    for (const Candidate& c : cands)
+      std::printf("    candidate own %d peer %d d_q %.3f: %.1f m apart (truth)%s\n", c.own, c.peer, c.distance,
+                  (own.world[c.own] - peer.world[c.peer]).norm(), right(c.own, c.peer) ? " RIGHT PLACE" : "");
   if (verbose)
     std::printf("  %s %s: %s, first right pair (<= %.1f m) at rank %.0f of %zu (d %.3f, median %.3f)\n", t.name.c_str(),
                 label.c_str(), found ? "found" : "NOT FOUND", place_m, rank, all.size(), d_right, all[all.size() / 2].first);
@@ -433,14 +468,17 @@ int main(int argc, char** argv) {
     else if (a == "--dump") dump = true;
     else if (a == "--oracle") oracle = true;
     else if (a == "--stages") stages = true;
-    else if (a == "--neighbors-per-query" && i + 1 < argc) neighbors_per_query = std::atoi(argv[++i]);
+    else if (a == "--only" && i + 1 < argc) {  // sweep cases whose label contains one of these ('|')
+      std::stringstream ss(argv[++i]);
+      for (std::string l; std::getline(ss, l, '|');) only().push_back(l);
+    } else if (a == "--neighbors-per-query" && i + 1 < argc) neighbors_per_query = std::atoi(argv[++i]);
     else if (a == "--oracle-yaws" && i + 1 < argc) oracle = true, oracle_yaws = std::atoi(argv[++i]);
     else if (a == "--groups" && i + 1 < argc) {
       groups.clear();
       std::stringstream ss(argv[++i]);
       for (std::string g; std::getline(ss, g, ',');) groups.insert(g);
     } else {
-      std::cerr << "usage: bench_retrieval [--cases N] [--seed S] [--groups g1,...] [--verbose] [--dump] [--oracle | --oracle-yaws N] [--stages] [--neighbors-per-query K]\n";
+      std::cerr << "usage: bench_retrieval [--cases N] [--seed S] [--groups g1,...] [--verbose] [--dump] [--oracle | --oracle-yaws N] [--stages] [--neighbors-per-query K] [--only \"S1|S2\"]\n";
       return 2;
     }
   }
@@ -487,6 +525,7 @@ int main(int argc, char** argv) {
     for (uint64_t sd : seeds) {
       sim::SimConfig c = base;
       c.seed = sd;
+      if (!selected(name + " seed " + std::to_string(sd))) continue;
       const sim::SimOutput s = sim::simulate(c);
       if (oracle) {
         // The nearest cross-robot pair in the truth.
@@ -511,6 +550,37 @@ int main(int argc, char** argv) {
     for (int k = 0; k < n; ++k) v.push_back(1000 + (seed % 1000) * 100 + group * 10000 + static_cast<uint64_t>(k));
     return v;
   };
+  if (groups.count("sweep-mine")) {
+    // bench_scoreboard's mine sweep: every ordered robot pair and prefix pair of each run
+    // whose nearest cross-robot keyframes are within truly_overlap().
+    Tally t;
+    t.name = "sweep-mine";
+    const std::vector<size_t> prefixes = {20, 40, 60, 80, 120};
+    for (uint64_t sd : sim_seeds(4, std::max(1, cases / 10))) {
+      const sim::SimOutput s = sim::simulate(sweep_config(sd, sim::WorldType::Mine, 3, 120));
+      std::vector<Side> sides;
+      for (size_t r = 0; r < s.robots.size(); ++r) sides.push_back(sim_side(s, r, *backend, dump));
+      auto prefix = [](Side side, size_t n) {
+        n = std::min(n, side.kf.size());
+        side.kf.resize(n), side.world.resize(n), side.world_yaw.resize(n);
+        return side;
+      };
+      for (size_t own = 0; own < sides.size(); ++own)
+        for (size_t peer = 0; peer < sides.size(); ++peer) {
+          if (own == peer) continue;
+          for (size_t i : prefixes)
+            for (size_t j : prefixes) {
+              if (!truly_overlap(nearest_between(s, own, i, peer, j), MergeConfig{}.sphere.r)) continue;
+              const std::string label = "seed " + std::to_string(sd) + " robot" + std::to_string(own + 1) + "[0," +
+                                        std::to_string(i) + ") <- robot" + std::to_string(peer + 1) + "[0," +
+                                        std::to_string(j) + ")";
+              if (!selected(label)) continue;
+              score_case(t, prefix(sides[own], i), prefix(sides[peer], j), cc, verbose, dump, *backend, label);
+            }
+        }
+    }
+    t.print();
+  }
   if (groups.count("gallery")) sim_group("gallery", pair_config(0.0, sim::PathMode::Gallery, 120), sim_seeds(3, cases));
   if (groups.count("drift-0.5%")) sim_group("drift-0.5%", pair_config(0.005, sim::PathMode::Overlap, 120), sim_seeds(1, cases));
   return 0;
