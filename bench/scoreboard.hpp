@@ -617,6 +617,35 @@ inline Pose local_truth(const sim::SimOutput& s, size_t own, int i, size_t peer,
          p.poses[j].inverse();
 }
 
+// With drift, the own map holds a place it passed twice twice, the passes apart by the
+// drift between them, and a sphere cut at one pass holds the other: a fit may align the peer
+// to either. The local truth is taken at the fit's own keyframe; this is the own keyframe of
+// another pass through the sphere (within r of it, more than 2 r from it along the own path)
+// whose local truth the fit is nearest to, in rotation (keyframe -1: no other pass).
+struct OtherPass {
+  int keyframe = -1;
+  double apart_m = 0.0, arc_m = 0.0;  // from the fit's own keyframe: in the own map, along the own path
+  double error_m = 0.0, error_deg = 0.0;  // the fit against the local truth there, at the peer site
+};
+inline OtherPass other_pass(const sim::SimOutput& s, const Hypothesis& h, double r) {
+  const std::vector<Pose>& poses = s.robots[0].poses;
+  OtherPass out;
+  if (h.own_keyframe < 0 || static_cast<size_t>(h.own_keyframe) >= poses.size()) return out;
+  std::vector<double> arc(poses.size(), 0.0);
+  for (size_t i = 1; i < poses.size(); ++i) arc[i] = arc[i - 1] + (poses[i].translation() - poses[i - 1].translation()).norm();
+  const Eigen::Vector3d at = h.peer_position;
+  for (size_t j = 0; j < poses.size(); ++j) {
+    const double apart = (poses[j].translation() - poses[h.own_keyframe].translation()).norm();
+    const double along = std::abs(arc[j] - arc[h.own_keyframe]);
+    if (apart > r || along <= 2.0 * r) continue;
+    const Pose local = local_truth(s, 0, static_cast<int>(j), 1, h.peer_keyframe);
+    const double deg = rotation_error_deg(local, h.T_own_peer);
+    if (out.keyframe < 0 || deg < out.error_deg)
+      out = {static_cast<int>(j), apart, along, (local * at - h.T_own_peer * at).norm(), deg};
+  }
+  return out;
+}
+
 // Two-robot simulated runs, one case each seed (own = robot 1, peer = robot 2). With drift
 // the error is against the start-frame truth, allowed as much more as the local truth at
 // the matched keyframes differs from it; a merge is wrong when it is off the local truth,
@@ -660,6 +689,11 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
         std::snprintf(buf, sizeof buf, ", local %.2f m / %.2f deg%s", (local * at - h.T_own_peer * at).norm(),
                       rotation_error_deg(local, h.T_own_peer), static_cast<int>(k) == m.decision.accepted ? " ACCEPTED" : "");
         cr.hypotheses[k] += buf;
+        if (const OtherPass o = other_pass(s, h, config.sphere.r); o.keyframe >= 0) {
+          std::snprintf(buf, sizeof buf, ", other pass kf %d (%.1f m off, %.0f m along the path): %.2f m / %.2f deg", o.keyframe,
+                        o.apart_m, o.arc_m, o.error_m, o.error_deg);
+          cr.hypotheses[k] += buf;
+        }
         if (m.decision.best >= 0 && static_cast<int>(k) != m.decision.best && h.passes()) {  // the bend to the lead
           const Hypothesis& l = m.hypotheses[m.decision.best];
           std::snprintf(buf, sizeof buf, ", to lead %.1f m apart: %.2f m / %.2f deg", (at - l.peer_position).norm(),
@@ -681,6 +715,18 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
         return translation_error(truth, h.T_own_peer) <= tol_t + translation_error(truth, local) &&
                rotation_error_deg(truth, h.T_own_peer) <= tol_r + rotation_error_deg(truth, local);
       });
+    if (m.status == MergeStatus::Merged && c.drift > 0 && m.decision.accepted >= 0) {  // the published T12, likewise
+      Hypothesis published = m.hypotheses[m.decision.accepted];
+      published.T_own_peer = m.T_own_peer;
+      const Pose local = local_truth(s, 0, published.own_keyframe, 1, published.peer_keyframe);
+      const Eigen::Vector3d at = published.peer_position;
+      char buf[200];
+      int n = std::snprintf(buf, sizeof buf, "published T12: local %.2f m / %.2f deg", (local * at - m.T_own_peer * at).norm(),
+                            rotation_error_deg(local, m.T_own_peer));
+      if (const OtherPass o = other_pass(s, published, config.sphere.r); o.keyframe >= 0 && n > 0)
+        std::snprintf(buf + n, sizeof buf - n, ", other pass kf %d: %.2f m / %.2f deg", o.keyframe, o.error_m, o.error_deg);
+      cr.hypotheses.push_back(buf);
+    }
     print_path_diagnosis(name, cr, own, peer, m, [&](const Hypothesis& h) {
       return c.drift > 0 ? local_truth(s, 0, h.own_keyframe, 1, h.peer_keyframe) : truth;
     });
