@@ -351,6 +351,7 @@ void visit_merge(V& v, C& m) {
   v.field("confirm_lead_fit_score", m.verify.confirm_lead_fit_score, in_range(-1, 1));
   v.field("confirm_lead_axis", m.verify.confirm_lead_axis);
   v.field("confirm_lead_sparse_side", m.verify.confirm_lead_sparse_side);
+  v.field("confirm_sparse_side", m.verify.confirm_sparse_side);
   v.field("confirm_min_look_alike_q", m.verify.confirm_min_look_alike_q, non_negative());
   v.field("peer_look_alike", m.verify.peer_look_alike);
   v.field("peer_look_alike_independence", m.verify.peer_look_alike_independence);

@@ -415,6 +415,25 @@ void apply_look_alike_gates(Session& s, const Candidate& cand, Hypothesis& h) {
                                       s.config.verify, Rule::peer_look_alike);
 }
 
+// A confirmation's common volume counted from the own side too (Quality::reverse_*,
+// VerifyConfig::confirm_sparse_side): the own points of its sphere outside the lead's
+// sphere (whose peer points the confirmation does not hold), against its fresh peer points.
+void measure_own_side(const Session& s, const Hypothesis& lead, const OwnSphere& os, const PeerSphere& ps,
+                      Hypothesis& c) {
+  const double r = s.config.sphere.r;
+  const Eigen::Vector3f lead_centre = (c.T_own_peer * lead.peer_position).cast<float>();
+  const float r2 = static_cast<float>(r * r);
+  Cloud own;
+  own.reserve(os.points.size());
+  for (const Eigen::Vector3f& p : os.points)
+    if ((p - lead_centre).squaredNorm() > r2) own.push_back(p);
+  const ReverseOverlap rev = reverse_overlap(own, ps.points, c.T_own_peer, c.peer_position, r,
+                                             s.config.verify.inlier_m, s.config.gicp.max_correspondence_m);
+  c.quality.reverse_common_points = rev.common;
+  c.quality.reverse_inlier_ratio = rev.ratio;
+  c.quality.reverse_rmse_m = rev.rmse_m;
+}
+
 // Fits the peer sphere of a confirmation site from h's T12, on the peer points that h's
 // own sphere did not hold: the check is then on new data only, and a look-alike place
 // that fitted once has to fit again where it predicts the map to continue.
@@ -446,6 +465,7 @@ std::optional<Hypothesis> confirm_at(Session& s, const Hypothesis& h, int peer_i
   c.peer_position = kf_peer.T_map_sensor.translation();
   c.own_points = os.points.size();
   c.peer_points = ps.points.size();
+  if (config.verify.confirm_sparse_side) measure_own_side(s, h, os, ps, c);
   measure_path(s, c);
   judge_confirmation(c, h, config.verify);
   spdlog::debug("confirmation of candidate {} at peer keyframe {}: inliers {:.2f}, surface {:.3f}, eig {:.3f} -> {} "

@@ -37,13 +37,17 @@ double surface_rms_limit(const Quality& q, const VerifyConfig& c) {
 
 namespace {
 
-Verdict verdict_of(const Quality& q, const VerifyConfig& c) {
+SideFit peer_side(const Quality& q) { return {q.common_inlier_ratio, q.rmse_m, false}; }
+
+// side: where the RMSE and the inlier ratio are read (sparse_side() for a confirmation under
+// VerifyConfig::confirm_sparse_side, else the peer's side: the GICP RMSE and common_inlier_ratio).
+Verdict verdict_of(const Quality& q, const VerifyConfig& c, const SideFit& side) {
   Verdict v;
   auto set = [&](Check check, double value, double limit, Bound bound) {
     v.checks[static_cast<size_t>(check)] = evaluate(check, value, limit, bound);
   };
-  set(Check::rmse, q.rmse_m, c.max_rmse_m, Bound::at_most);
-  set(Check::common_inlier_ratio, q.common_inlier_ratio, c.min_inlier_ratio, Bound::at_least);
+  set(Check::rmse, side.rmse_m, c.max_rmse_m, Bound::at_most);
+  set(Check::common_inlier_ratio, side.inlier_ratio, c.min_inlier_ratio, Bound::at_least);
   set(Check::surface_rms, q.surface_rms_m, surface_rms_limit(q, c), Bound::at_most);
   set(Check::path_collisions, static_cast<double>(q.path_collisions), c.max_path_collisions, Bound::at_most);
   set(Check::min_eigenvalue, q.min_eigenvalue, c.min_eigenvalue, Bound::at_least);
@@ -53,7 +57,7 @@ Verdict verdict_of(const Quality& q, const VerifyConfig& c) {
 }  // namespace
 
 void judge(Hypothesis& h, const VerifyConfig& c) {
-  h.verdict = verdict_of(h.quality, c);
+  h.verdict = verdict_of(h.quality, c, peer_side(h.quality));
   CheckResult& eig = h.verdict.checks[static_cast<size_t>(Check::min_eigenvalue)];
   const bool gate_passed = h.look_alike.applied && h.look_alike.passed;
   if (!eig.passed && c.wide_conditioning && !h.confirmation && gate_passed &&
@@ -123,7 +127,7 @@ RuleResult strong_lead_rule(const Hypothesis& lead, const Hypothesis& confirmati
 bool strong_lead(const Hypothesis& lead, const VerifyConfig& c) { return strong_lead_rule(lead, c).passed; }
 
 void judge_confirmation(Hypothesis& h, const Hypothesis& lead, const VerifyConfig& c) {
-  h.verdict = verdict_of(h.quality, c);
+  h.verdict = verdict_of(h.quality, c, c.confirm_sparse_side ? sparse_side(h.quality) : peer_side(h.quality));
   CheckResult& eig = h.verdict.checks[static_cast<size_t>(Check::min_eigenvalue)];
   if (!eig.passed && strong_lead_rule(lead, h, c).passed) eig.waiver = Waiver::strong_lead;
 }
