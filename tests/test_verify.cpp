@@ -405,6 +405,41 @@ TEST(Verify, ALeadSlidAlongTheConfirmationsTunnelIsNoStrongLead) {
   EXPECT_DOUBLE_EQ(axis_information(slide.quality, hyp(0, 10, 5.0).quality), 1.59);
 }
 
+// balm, own side thinned to 16 beams (seed 20261215, seam 138): the right lead's confirmation
+// (0.11 m from the truth) explains 40 % of its common volume at RMSE 0.367 m from the
+// 64-beam peer's side, whose points between the own rings have no own point within
+// inlier_m; from the own side (3069 own points against 8570 peer points there) 92 % at
+// 0.165 m. Its spheres are concentric, so the sparser side is the sparser sensor's.
+TEST(Verify, ASparseOwnMapsConfirmationIsJudgedFromItsOwnSide) {
+  VerifyConfig c;
+  const Hypothesis lead = judged(with_own_side(hyp(0, 0, 5.0, 0.73, 8.7, 0.26), 9000, 5700, 0.95, 0.166), c);
+  ASSERT_TRUE(lead.passes());
+  auto confirmation = [&](size_t peer_points, size_t own_points, double own_ratio, double own_rmse) {
+    Hypothesis h = with_own_side(hyp(0, 10, 5.0, 0.40, 2.85, 0.367), peer_points, own_points, own_ratio, own_rmse);
+    h.confirmation = true;
+    judge_confirmation(h, lead, c);
+    return h;
+  };
+  const Hypothesis right = confirmation(8570, 3069, 0.92, 0.165);
+  EXPECT_TRUE(right.passes()) << "from the own side every check passes";
+  EXPECT_DOUBLE_EQ(right.verdict[Check::rmse].value, 0.165);
+  EXPECT_DOUBLE_EQ(right.verdict[Check::common_inlier_ratio].value, 0.92);
+  const Decision d = decide({lead, right}, c);
+  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
+
+  // Its own points explained no better than the peer's: still refused on both checks.
+  const Hypothesis poor = confirmation(8570, 3069, 0.40, 0.367);
+  EXPECT_EQ(failed(poor), (std::vector<Check>{Check::rmse, Check::common_inlier_ratio}));
+  // The own side the denser one: the peer's figures stand.
+  const Hypothesis dense_own = confirmation(3069, 8570, 0.92, 0.165);
+  EXPECT_EQ(failed(dense_own), (std::vector<Check>{Check::rmse, Check::common_inlier_ratio}));
+  // Off: the peer's figures stand, the lead stays unconfirmed.
+  c.confirm_sparse_side = false;
+  const Hypothesis off = confirmation(8570, 3069, 0.92, 0.165);
+  EXPECT_EQ(failed(off), (std::vector<Check>{Check::rmse, Check::common_inlier_ratio}));
+  EXPECT_EQ(decide({lead, off}, c).outcome, Outcome::unconfirmed);
+}
+
 TEST(Overlap, ReverseOverlapCountsFromTheOwnSide) {
   // A dense peer floor (0.1 m) and a sparse own one: rows 1.6 m apart, as rings far out are.
   Cloud own, peer;
