@@ -412,6 +412,7 @@ TEST(Verify, ALeadSlidAlongTheConfirmationsTunnelIsNoStrongLead) {
 // 0.165 m. Its spheres are concentric, so the sparser side is the sparser sensor's.
 TEST(Verify, ASparseOwnMapsConfirmationIsJudgedFromItsOwnSide) {
   VerifyConfig c;
+  c.confirm_sparse_side = true;
   const Hypothesis lead = judged(with_own_side(hyp(0, 0, 5.0, 0.73, 8.7, 0.26), 9000, 5700, 0.95, 0.166), c);
   ASSERT_TRUE(lead.passes());
   auto confirmation = [&](size_t peer_points, size_t own_points, double own_ratio, double own_rmse) {
@@ -433,6 +434,14 @@ TEST(Verify, ASparseOwnMapsConfirmationIsJudgedFromItsOwnSide) {
   // The own side the denser one: the peer's figures stand.
   const Hypothesis dense_own = confirmation(3069, 8570, 0.92, 0.165);
   EXPECT_EQ(failed(dense_own), (std::vector<Check>{Check::rmse, Check::common_inlier_ratio}));
+  // A tunnel confirmation (min_eigenvalue failed, waived for this strong lead) stays on the
+  // peer's figures: the corridor grid's 180 deg flip was confirmed by one whose 329 own
+  // points fitted it at 0.10 m, 1431 peer points at 0.357 m.
+  Hypothesis tunnel = with_own_side(hyp(0, 10, 5.0, 0.40, 0.64, 0.367), 8570, 3069, 0.92, 0.165);
+  tunnel.confirmation = true;
+  judge_confirmation(tunnel, lead, c);
+  EXPECT_EQ(tunnel.verdict[Check::min_eigenvalue].waiver, Waiver::strong_lead);
+  EXPECT_EQ(failed(tunnel), (std::vector<Check>{Check::rmse, Check::common_inlier_ratio}));
   // Off: the peer's figures stand, the lead stays unconfirmed.
   c.confirm_sparse_side = false;
   const Hypothesis off = confirmation(8570, 3069, 0.92, 0.165);

@@ -108,16 +108,18 @@ struct VerifyConfig {
   // 16-beam-peer lead conditioned 1.73 held its confirmation's axis at 15.1.
   bool confirm_lead_axis = true;
   bool confirm_lead_sparse_side = true;
-  // A confirmation's RMSE and inlier ratio are read from the sparser side too
-  // (sparse_side(), judge_confirmation()): its spheres are concentric (the own one is cut
-  // where the lead maps the peer keyframe), so the side with fewer points in the common
-  // volume is the sparser sensor, and a 16-beam own map leaves the 64-beam peer's points
-  // between its rings with no own point within inlier_m though the fit is right, which
-  // also lengthens the GICP RMSE. Measured on balm (own16, seeds 20261215, 7): right
-  // confirmations 0.05-0.11 m from the truth read 0.36-0.48 inliers and 0.34-0.43 m RMSE
-  // from the peer side, under the limits their leads pass at 0.97-1.00 and 0.10-0.14 m from
-  // the own side. The surface check stays on the peer's inliers against the own surface.
-  bool confirm_sparse_side = true;
+  // A confirmation's RMSE and inlier ratio read from the sparser side too (sparse_side(),
+  // judge_confirmation()), where it holds all six directions itself: its spheres are
+  // concentric, and a 16-beam own map leaves the 64-beam peer's points between its rings
+  // with no own point within inlier_m though the fit is right. Measured on balm (own16,
+  // seeds 20261215, 7): right confirmations 0.06-0.11 m from the truth read 0.40-0.53 inliers
+  // at 0.34-0.38 m from the peer side, 0.92-1.00 at 0.11-0.17 m from the own side. Off by
+  // default: where the own map simply covers less of the sphere (the corridor grid's
+  // 20-keyframe maps, both sensors alike) its few points all fit a wrong place (a 180 deg
+  // flip 2.5 m off, seed 20261215 case 72501: 329 own points against 1431 peer points, 1.00
+  // at 0.10 m) and a tunnel confirmation confirmed it; the fewer points tell a sparser
+  // sensor from a narrower view only with more than their count (docs: session 17).
+  bool confirm_sparse_side = false;
   // The look-alike gate (look_alike_gate()): predicted spheres continue a look-alike as well
   // as the place, so they are tried only where the own map holds no look-alike of the
   // lead's place: no own keyframe more than r away has a q closer than this. Measured
