@@ -111,15 +111,14 @@ struct VerifyConfig {
   // A confirmation's RMSE and inlier ratio read from the sparser side too (sparse_side(),
   // judge_confirmation()), where it holds all six directions itself: its spheres are
   // concentric, and a 16-beam own map leaves the 64-beam peer's points between its rings
-  // with no own point within inlier_m though the fit is right. Measured on balm (own16,
-  // seeds 20261215, 7): right confirmations 0.06-0.11 m from the truth read 0.40-0.53 inliers
-  // at 0.34-0.38 m from the peer side, 0.92-1.00 at 0.11-0.17 m from the own side. Off by
-  // default: where the own map simply covers less of the sphere (the corridor grid's
-  // 20-keyframe maps, both sensors alike) its few points all fit a wrong place (a 180 deg
-  // flip 2.5 m off, seed 20261215 case 72501: 329 own points against 1431 peer points, 1.00
-  // at 0.10 m) and a tunnel confirmation confirmed it; the fewer points tell a sparser
-  // sensor from a narrower view only with more than their count (docs: session 17).
-  bool confirm_sparse_side = false;
+  // with no own point within inlier_m though the fit is right (balm own16: right
+  // confirmations 0.06-0.11 m from the truth read 0.40-0.53 inliers at 0.34-0.38 m from the
+  // peer side, 0.92-1.00 at 0.11-0.17 m from the own side). Not for a tunnel confirmation
+  // (min_eigenvalue waived): where the own map only covers less of the sphere (the corridor
+  // grid's 20-keyframe maps, one sensor), its few points fit a wrong place as well, and a
+  // tunnel confirmation read that way confirmed a 180 deg flip 2.5 m off (seed 20261215,
+  // case 72501: 329 own points against 1431 peer points, 1.00 at 0.10 m).
+  bool confirm_sparse_side = true;
   // The look-alike gate (look_alike_gate()): predicted spheres continue a look-alike as well
   // as the place, so they are tried only where the own map holds no look-alike of the
   // lead's place: no own keyframe more than r away has a q closer than this. Measured
