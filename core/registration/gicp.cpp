@@ -71,21 +71,24 @@ GicpCloudPtr finite_points_and_tree(const Cloud& points) {
   return c;
 }
 
-// The points and their covariances in the tree's leaf order, and the tree's index list made
-// the identity: a leaf's points are then contiguous (a search reads them in one pass instead
-// of gathering them from all over the cloud), and a source in this order queries
-// neighbouring points one after the other. The nodes hold ranges of that list, so they stay
-// valid. After the covariances: the moment grid is anchored at the cloud's first point, so
-// they are computed in the caller's order (the same covariance for each point as without
-// the reordering).
+// The points and their covariances (where already computed: the moments') in the tree's
+// leaf order, and the tree's index list made the identity: a leaf's points are then
+// contiguous (a search reads them in one pass instead of gathering them from all over the
+// cloud), and a source in this order queries neighbouring points one after the other. The
+// nodes hold ranges of that list, so they stay valid. After the covariances: the moment
+// grid is anchored at the cloud's first point, so they are computed in the caller's order
+// (the same covariance for each point as without the reordering).
 // Returns the points in the caller's order and that order (leaf position -> caller index).
 void to_leaf_order(GicpCloud& c, Cloud* caller_points = nullptr, std::vector<uint32_t>* caller_index = nullptr) {
   auto& order = c.tree->index.vAcc;
   Cloud points(c.points.size());
-  Covariances covs(c.covs.size());
-  for (size_t i = 0; i < order.size(); ++i) points[i] = c.points[order[i]], covs[i] = c.covs[order[i]];
+  for (size_t i = 0; i < order.size(); ++i) points[i] = c.points[order[i]];
   c.points.swap(points);
-  c.covs.swap(covs);
+  if (!c.covs.empty()) {
+    Covariances covs(c.covs.size());
+    for (size_t i = 0; i < order.size(); ++i) covs[i] = c.covs[order[i]];
+    c.covs.swap(covs);
+  }
   if (caller_points) caller_points->swap(points);
   if (caller_index) caller_index->assign(order.begin(), order.end());
   for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
@@ -145,9 +148,10 @@ void complete_covariances(const GicpCloud& c, int threads) {
 
 GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config) {
   GicpCloudPtr c = finite_points_and_tree(points);
-  c->covs.assign(c->points.size(), Eigen::Matrix3f::Identity());
   auto lz = std::make_unique<LazyCovariances>();
   to_leaf_order(*c, &lz->points, &lz->original_of);
+  // Not initialised: each covariance is written when it is computed, before any read.
+  c->covs.resize(c->points.size());
   if (c->points.empty()) {
     c->complete = true;
     return c;
@@ -186,24 +190,51 @@ bool gicp_cloud_covariances_complete(const GicpCloud& cloud) { return cloud.comp
 
 namespace {
 
-// State of one registration, allocated once and reused by every iteration.
-struct Problem {
-  const GicpCloud& target;
-  const GicpCloud& source;
-  float max_sq_dist;
+// The per-point state of a fit (about 100 bytes a source point), kept by each thread from
+// one fit to the next: a merge runs dozens of fits on the same threads, and memory freed
+// between them goes back to the system, so fresh buffers would be paid as page faults (an
+// eighth of a KITTI fit's time on one thread) rather than as computation. Every entry a fit
+// reads is reset or written by that fit first, so a fit's result does not depend on the one
+// before. Held until the thread ends, at the size of its largest source.
+struct FitState {
   std::vector<int64_t> correspondence;  // target index of source point i, -1 = none
   // Where point i was when its correspondence was last searched, and the squared distance it
   // may move from there with that correspondence staying its nearest target point (0: none).
   std::vector<Eigen::Vector3f> searched_at;
   std::vector<float> keep_sq;
-  bool reuse = true;  // GicpConfig::reuse_correspondences
-  bool list_search = true;  // GicpConfig::neighbor_list_search
   // M'_i = (R^T C_j R + C_i)^-1 of point i at the last linearisation (in the source frame,
   // rotation R_linearized; see add_factor()). The Levenberg-Marquardt
   // trials of that iteration reuse it: it is the inverse of a 3x3 a point a trial otherwise,
   // most of a trial's cost, and the trial only has to tell whether the step lowers the cost
   // of the problem that was linearised (correspondences and weights fixed).
   std::vector<Eigen::Matrix3d> mahalanobis;
+
+  // Ready for a source of n points: no correspondences, nothing kept. searched_at and
+  // mahalanobis are only read where a correspondence of this fit wrote them.
+  void reset(size_t n) {
+    correspondence.assign(n, -1);
+    keep_sq.assign(n, 0.0f);
+    searched_at.resize(n);
+    mahalanobis.resize(n);
+  }
+};
+
+FitState& thread_fit_state() {
+  thread_local FitState state;
+  return state;
+}
+
+// State of one registration, allocated once and reused by every iteration.
+struct Problem {
+  const GicpCloud& target;
+  const GicpCloud& source;
+  float max_sq_dist;
+  std::vector<int64_t>& correspondence;  // FitState's
+  std::vector<Eigen::Vector3f>& searched_at;
+  std::vector<float>& keep_sq;
+  bool reuse = true;  // GicpConfig::reuse_correspondences
+  bool list_search = true;  // GicpConfig::neighbor_list_search
+  std::vector<Eigen::Matrix3d>& mahalanobis;
   ReductionWorkspace ws;
   Eigen::Matrix3d R_linearized = Eigen::Matrix3d::Identity();  // T.linear() at the last linearisation
 };
@@ -410,9 +441,10 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
   if (target.points.size() < kMinInliers || source.points.size() < kMinInliers) return out;
 
   const float max_d = static_cast<float>(config.max_correspondence_m);
-  Problem pb{target, source, max_d * max_d, std::vector<int64_t>(source.points.size(), -1),
-             std::vector<Eigen::Vector3f>(source.points.size()), std::vector<float>(source.points.size(), 0.0f),
-             config.reuse_correspondences, config.neighbor_list_search, std::vector<Eigen::Matrix3d>(source.points.size()),
+  FitState& state = thread_fit_state();
+  state.reset(source.points.size());
+  Problem pb{target, source, max_d * max_d, state.correspondence, state.searched_at, state.keep_sq,
+             config.reuse_correspondences, config.neighbor_list_search, state.mahalanobis,
              ReductionWorkspace(config.threads)};
 
   Eigen::Isometry3d T = T_init;
