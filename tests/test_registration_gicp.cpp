@@ -15,6 +15,7 @@
 #include <limits>
 #include <random>
 #include <string>
+#include <thread>
 
 namespace {
 
@@ -315,6 +316,45 @@ TEST(RegistrationGicp, ReusedCorrespondencesChangeNothing) {
         std::cout << what << ": " << a.iterations << " iterations, " << a.searches << " searches instead of "
                   << b.searches << "\n";
       }
+}
+
+// A thread keeps a fit's per-point state (correspondences, search positions, keep radii,
+// M') for its next fit: a fit after others on the same thread is the fit a fresh thread
+// makes, to the last bit and with as many searches. Before it: a fit with a larger source,
+// and a one-step fit of the same source against another target that ends where the next
+// fit starts (its last search positions are the next fit's first, and its keep radii would
+// hold there).
+TEST(RegistrationGicp, AFitDoesNotDependOnTheFitsBeforeItOnItsThread) {
+  const Pose truth = make_pose(1.0, -2.0, 6.0, {0.5, -0.3, 0.1});
+  const Cloud room_t = room(51), other_room_t = room(55), room_s = transformed(room(52), truth.inverse());
+  const Cloud corridor_t = corridor(53), corridor_s = transformed(corridor(54), truth.inverse());
+  ASSERT_GT(corridor_s.size(), room_s.size());
+  frame::GicpConfig config;
+  config.threads = 1;  // every fit on the calling thread
+  frame::GicpConfig one_step = config;
+  one_step.max_iterations = 1;
+  const Pose start = make_pose(0.0, 0.0, 3.0, {0.8, 0.4, -0.1});
+  Pose stepped;
+  std::thread([&] { stepped = frame::align_gicp(other_room_t, room_s, start, one_step).T_target_source; }).join();
+  ASSERT_FALSE(stepped.matrix() == start.matrix());
+  frame::GicpResult fresh_room, fresh_stepped, fresh_corridor;
+  std::thread([&] { fresh_room = frame::align_gicp(room_t, room_s, start, config); }).join();
+  std::thread([&] { fresh_stepped = frame::align_gicp(room_t, room_s, stepped, config); }).join();
+  std::thread([&] { fresh_corridor = frame::align_gicp(corridor_t, corridor_s, start, config); }).join();
+  frame::GicpResult room_after, stepped_after, corridor_after;
+  std::thread([&] {
+    frame::align_gicp(corridor_t, corridor_s, Pose::Identity(), config);
+    room_after = frame::align_gicp(room_t, room_s, start, config);
+    frame::align_gicp(other_room_t, room_s, start, one_step);
+    stepped_after = frame::align_gicp(room_t, room_s, stepped, config);
+    corridor_after = frame::align_gicp(corridor_t, corridor_s, start, config);
+  }).join();
+  expect_same_fit(fresh_room, room_after, "room after a corridor");
+  expect_same_fit(fresh_stepped, stepped_after, "room after a step against another room");
+  expect_same_fit(fresh_corridor, corridor_after, "corridor after rooms");
+  EXPECT_EQ(room_after.searches, fresh_room.searches);
+  EXPECT_EQ(stepped_after.searches, fresh_stepped.searches);
+  EXPECT_EQ(corridor_after.searches, fresh_corridor.searches);
 }
 
 // A correspondence searched among the k nearest neighbours of the point's last
