@@ -45,5 +45,37 @@ TEST(MergeConfirm, ALeadIsConfirmedWhereTheRobotsDroveApart) {
   EXPECT_LE(nearest, 0.695 * config.sphere.r);
 }
 
+// A confirmation's own side (Quality::reverse_*) is measured where judge_confirmation()
+// reads it (confirmation_reads_own_side()), and only there. The same group's 11th case
+// (seam 74, own A, peer dropped to 94 keyframes) has confirmations both ways: one in a
+// tunnel fails min_eigenvalue (0.73) and is read from the peer's side, one holds (8.5).
+constexpr int kCaseBothSides = 10;
+
+TEST(MergeConfirm, AConfirmationsOwnSideIsMeasuredOnlyWhereItIsRead) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  const auto backend = make_descriptor_backend({});
+  const BalmData b = load_balm(test::data_path("balm"), *backend);
+  const BalmSplit s = nth_balm_split(b, BalmKind::Far, kSeed, kCaseBothSides);
+  ASSERT_EQ(s.label.rfind("seam 74, own A", 0), 0u) << "the split drawn changed: " << s.label;
+  const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
+  const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
+
+  const MergeConfig config;
+  const MergeOutcome m = merge_robot_maps(own, peer, *backend, config);
+  int read = 0, unread = 0;
+  for (const Hypothesis& h : m.hypotheses) {
+    if (!h.confirmation) continue;
+    if (confirmation_reads_own_side(h.quality, config.verify)) {
+      ++read;
+      EXPECT_GT(h.quality.reverse_common_points, 0u) << "own side read, not measured";
+    } else {
+      ++unread;
+      EXPECT_EQ(h.quality.reverse_common_points, 0u) << "own side measured, never read";
+    }
+  }
+  EXPECT_GT(read, 0) << describe(m.decision);
+  EXPECT_GT(unread, 0) << describe(m.decision);
+}
+
 }  // namespace
 }  // namespace frame

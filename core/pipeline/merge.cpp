@@ -418,6 +418,8 @@ void apply_look_alike_gates(Session& s, const Candidate& cand, Hypothesis& h) {
 // A confirmation's common volume counted from the own side too (Quality::reverse_*,
 // VerifyConfig::confirm_sparse_side): the own points of its sphere outside the lead's
 // sphere (whose peer points the confirmation does not hold), against its fresh peer points.
+// Measured only where judge_confirmation() reads it (confirmation_reads_own_side()): a
+// k-d tree and a nearest-neighbour query an own point, for every confirmation otherwise.
 void measure_own_side(const Session& s, const Hypothesis& lead, const OwnSphere& os, const PeerSphere& ps,
                       Hypothesis& c) {
   const double r = s.config.sphere.r;
@@ -465,7 +467,7 @@ std::optional<Hypothesis> confirm_at(Session& s, const Hypothesis& h, int peer_i
   c.peer_position = kf_peer.T_map_sensor.translation();
   c.own_points = os.points.size();
   c.peer_points = ps.points.size();
-  if (config.verify.confirm_sparse_side) measure_own_side(s, h, os, ps, c);
+  if (confirmation_reads_own_side(c.quality, config.verify)) measure_own_side(s, h, os, ps, c);
   measure_path(s, c);
   judge_confirmation(c, h, config.verify);
   spdlog::debug("confirmation of candidate {} at peer keyframe {}: inliers {:.2f}, surface {:.3f}, eig {:.3f} -> {} "

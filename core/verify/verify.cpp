@@ -126,10 +126,14 @@ RuleResult strong_lead_rule(const Hypothesis& lead, const Hypothesis& confirmati
 
 bool strong_lead(const Hypothesis& lead, const VerifyConfig& c) { return strong_lead_rule(lead, c).passed; }
 
-void judge_confirmation(Hypothesis& h, const Hypothesis& lead, const VerifyConfig& c) {
+bool confirmation_reads_own_side(const Quality& q, const VerifyConfig& c) {
   // A tunnel confirmation leans on its lead for its axis (Waiver::strong_lead): it is judged
   // on the peer's figures, so that no confirmation passes on two leniencies at once.
-  const bool own_side = c.confirm_sparse_side && h.quality.min_eigenvalue >= c.min_eigenvalue;
+  return c.confirm_sparse_side && q.min_eigenvalue >= c.min_eigenvalue;
+}
+
+void judge_confirmation(Hypothesis& h, const Hypothesis& lead, const VerifyConfig& c) {
+  const bool own_side = confirmation_reads_own_side(h.quality, c);
   h.verdict = verdict_of(h.quality, c, own_side ? sparse_side(h.quality) : peer_side(h.quality));
   CheckResult& eig = h.verdict.checks[static_cast<size_t>(Check::min_eigenvalue)];
   if (!eig.passed && strong_lead_rule(lead, h, c).passed) eig.waiver = Waiver::strong_lead;

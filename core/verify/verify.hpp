@@ -355,6 +355,10 @@ void judge(Hypothesis& h, const VerifyConfig& config);
 bool fails_only_conditioning(const Hypothesis& h);
 // The same for a confirmation of `lead`: min_eigenvalue is waived for a strong lead.
 void judge_confirmation(Hypothesis& c, const Hypothesis& lead, const VerifyConfig& config);
+// Whether judge_confirmation() reads a confirmation's own side (Quality::reverse_*,
+// sparse_side()): under confirm_sparse_side, for one that holds all six directions itself.
+// The merge measures that side only where this says it is read.
+bool confirmation_reads_own_side(const Quality& q, const VerifyConfig& config);
 bool strong_lead(const Hypothesis& lead, const VerifyConfig& config);
 // The same as a rule, for the decision: value and limit are those of the limit that decided
 // (Rule::strong_lead_eigenvalue, strong_lead_inlier_ratio or strong_lead, the fit score), so
