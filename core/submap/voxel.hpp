@@ -45,12 +45,23 @@ struct ZeroPageAllocator {
 };
 
 // Integer voxel coordinates packed in 64 bits (21 bits an axis, +-1e6 voxels).
-inline uint64_t voxel_key(const Eigen::Vector3f& p, float inv_voxel) {
-  const auto ix = floor_to_int(p.x() * inv_voxel) + (1 << 20);
-  const auto iy = floor_to_int(p.y() * inv_voxel) + (1 << 20);
-  const auto iz = floor_to_int(p.z() * inv_voxel) + (1 << 20);
+inline uint64_t voxel_key_of(int64_t ix, int64_t iy, int64_t iz) {
+  ix += 1 << 20, iy += 1 << 20, iz += 1 << 20;
   return (static_cast<uint64_t>(ix & 0x1FFFFF) << 42) | (static_cast<uint64_t>(iy & 0x1FFFFF) << 21) |
          static_cast<uint64_t>(iz & 0x1FFFFF);
+}
+
+// The key of the voxel holding p.
+inline uint64_t voxel_key(const Eigen::Vector3f& p, float inv_voxel) {
+  return voxel_key_of(floor_to_int(p.x() * inv_voxel), floor_to_int(p.y() * inv_voxel), floor_to_int(p.z() * inv_voxel));
+}
+
+// The voxel coordinate along one axis of x + d * step, for d = -n..n (out[d + n]): the keys
+// of the (2n + 1)^3 block voxel_key(p + Vector3f(dx, dy, dz) * step) visits, the same
+// float operations an axis, from 3 (2n + 1) floors instead of 3 (2n + 1)^3.
+template <int n>
+inline void voxel_coords_around(float x, float step, float inv_voxel, int64_t (&out)[2 * n + 1]) {
+  for (int d = -n; d <= n; ++d) out[d + n] = floor_to_int((x + static_cast<float>(d) * step) * inv_voxel);
 }
 
 // One point a voxel: the centroid of the points that fell in it. The order of the output

@@ -90,12 +90,15 @@ const Eigen::Vector3f& normal(Cells& cells, float inv, Surfel& sf) {
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   Eigen::Matrix3d sum2 = Eigen::Matrix3d::Zero();
   int n = 0;
-  for (int dx = -2; dx <= 2; ++dx)
-    for (int dy = -2; dy <= 2; ++dy)
-      for (int dz = -2; dz <= 2; ++dz) {
+  int64_t kx[5], ky[5], kz[5];
+  voxel_coords_around<2>(sf.p.x(), s, inv, kx);
+  voxel_coords_around<2>(sf.p.y(), s, inv, ky);
+  voxel_coords_around<2>(sf.p.z(), s, inv, kz);
+  for (int dx = 0; dx < 5; ++dx)
+    for (int dy = 0; dy < 5; ++dy)
+      for (int dz = 0; dz < 5; ++dz) {
         Surfel* end = nullptr;
-        for (const Surfel* o = cells.begin_of(voxel_key(sf.p + Eigen::Vector3f(dx * s, dy * s, dz * s), inv), end);
-             o != end; ++o) {
+        for (const Surfel* o = cells.begin_of(voxel_key_of(kx[dx], ky[dy], kz[dz]), end); o != end; ++o) {
           if ((o->p - sf.p).squaredNorm() > r2) continue;
           const Eigen::Vector3d q = o->p.cast<double>();
           sum += q, sum2 += q * q.transpose(), ++n;
@@ -190,12 +193,15 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
     ++st.common;
     Surfel* nearest = nullptr;
     float best = impl_->inlier2;
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz) {
+    int64_t kx[3], ky[3], kz[3];
+    voxel_coords_around<1>(p.x(), s, impl_->inv, kx);
+    voxel_coords_around<1>(p.y(), s, impl_->inv, ky);
+    voxel_coords_around<1>(p.z(), s, impl_->inv, kz);
+    for (int dx = 0; dx < 3; ++dx)
+      for (int dy = 0; dy < 3; ++dy)
+        for (int dz = 0; dz < 3; ++dz) {
           Surfel* end = nullptr;
-          for (Surfel* q = impl_->cells.begin_of(voxel_key(p + Eigen::Vector3f(dx * s, dy * s, dz * s), impl_->inv), end);
-               q != end; ++q) {
+          for (Surfel* q = impl_->cells.begin_of(voxel_key_of(kx[dx], ky[dy], kz[dz]), end); q != end; ++q) {
             const float d2 = (q->p - p).squaredNorm();
             if (d2 <= best) best = d2, nearest = q;
           }
