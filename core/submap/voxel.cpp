@@ -144,15 +144,13 @@ Cloud VoxelMap::points() const {
 }
 
 template <class Visit>
-void VoxelMap::for_each_in_sphere(const Eigen::Vector3d& center, double r, Visit&& visit) const {
+void VoxelMap::for_each_chunk_near(const Eigen::Vector3d& center, double r, Visit&& visit) const {
   const Eigen::Vector3f c = center.cast<float>();
-  const float r2 = static_cast<float>(r * r);
   // A centroid lies in its voxel, which may poke one voxel out of its chunk's cube.
   const float reach = static_cast<float>(r + voxel_);
   const int n = static_cast<int>(std::ceil(reach / kChunkM)) + 1;
   constexpr float inv_chunk = 1.0f / kChunkM;
   const Eigen::Vector3f base = (c * inv_chunk).array().floor().matrix() * kChunkM;
-  Cloud in_chunk;  // reused: one chunk's points at a time
   for (int dx = -n; dx <= n; ++dx)
     for (int dy = -n; dy <= n; ++dy)
       for (int dz = -n; dz <= n; ++dz) {
@@ -161,18 +159,33 @@ void VoxelMap::for_each_in_sphere(const Eigen::Vector3d& center, double r, Visit
         const Eigen::Vector3f d = (lo - c).cwiseMax(c - lo - Eigen::Vector3f::Constant(kChunkM)).cwiseMax(0.0f);
         if (d.norm() > reach) continue;
         const auto chunk = chunk_ids_.find(voxel_key(lo + Eigen::Vector3f::Constant(0.5f * kChunkM), inv_chunk));
-        if (chunk == chunk_ids_.end()) continue;
-        in_chunk.clear();
-        for (const Cell& cell : chunks_[chunk->second].cells) {
-          const Eigen::Vector3f p = cell.sum / static_cast<float>(cell.n);
-          if ((p - c).squaredNorm() <= r2) in_chunk.push_back(p);
-        }
-        if (!in_chunk.empty()) visit(in_chunk.data(), in_chunk.size());
+        if (chunk != chunk_ids_.end()) visit(chunks_[chunk->second]);
       }
 }
 
+template <class Visit>
+void VoxelMap::for_each_in_sphere(const Eigen::Vector3d& center, double r, Visit&& visit) const {
+  const Eigen::Vector3f c = center.cast<float>();
+  const float r2 = static_cast<float>(r * r);
+  Cloud in_chunk;  // reused: one chunk's points at a time
+  for_each_chunk_near(center, r, [&](const Chunk& chunk) {
+    in_chunk.clear();
+    for (const Cell& cell : chunk.cells) {
+      const Eigen::Vector3f p = cell.sum / static_cast<float>(cell.n);
+      if ((p - c).squaredNorm() <= r2) in_chunk.push_back(p);
+    }
+    if (!in_chunk.empty()) visit(in_chunk.data(), in_chunk.size());
+  });
+}
+
 Cloud VoxelMap::sphere(const Eigen::Vector3d& center, double r) const {
+  // Reserved for every point of the chunks it touches (a bound, counted from the chunks
+  // alone): a 25 m sphere is 300-450k points, and growing the cloud by doubling copied and
+  // faulted in its pages about twice.
+  size_t bound = 0;
+  for_each_chunk_near(center, r, [&](const Chunk& chunk) { bound += chunk.cells.size(); });
   Cloud out;
+  out.reserve(bound);
   for_each_in_sphere(center, r, [&](const Eigen::Vector3f* p, size_t n) { out.insert(out.end(), p, p + n); });
   return out;
 }

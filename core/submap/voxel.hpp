@@ -123,6 +123,9 @@ class VoxelMap {
   std::vector<Entry, ZeroPageAllocator<Entry>> table_;  // voxel key -> chunk + 1, cell
   std::vector<Chunk> chunks_;                         // by chunk id
   std::unordered_map<uint64_t, uint32_t> chunk_ids_;  // chunk key -> chunk id
+  // Calls visit(chunk) on every chunk that may hold a point within r of center.
+  template <class Visit>
+  void for_each_chunk_near(const Eigen::Vector3d& center, double r, Visit&& visit) const;
   // Calls visit(points, n) on the points of the sphere, chunk by chunk, in sphere()'s order.
   template <class Visit>
   void for_each_in_sphere(const Eigen::Vector3d& center, double r, Visit&& visit) const;
