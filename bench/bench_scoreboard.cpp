@@ -10,6 +10,7 @@
 #include "bench/data_dir.hpp"
 #include "bench/scoreboard.hpp"
 #include "config/config.hpp"
+#include "core/common/memory_policy.hpp"
 
 #include <chrono>
 #include <cstdlib>
@@ -34,6 +35,7 @@ int usage() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  frame::retain_freed_memory();  // as frame and framed: the merge timings are theirs
   int cases = 20;
   MergeConfig config;
   uint64_t seed = 20261215;

@@ -1,6 +1,7 @@
 // `frame`: the command-line tool. Each subcommand lives in its own file and registers
 // itself here: merge/describe (cmd_merge.cpp), simulate (sim/), peers/results/export
 // (cmd_swarm.cpp), echo (cmd_echo.cpp), security (cmd_security.cpp).
+#include "core/common/memory_policy.hpp"
 #include "core/common/thread_policy.hpp"
 #include "core/io/exit_codes.hpp"
 #include "daemon/commands.hpp"
@@ -17,6 +18,7 @@ void add_security_commands(CLI::App& app, Status& status);  // security init/add
 
 int main(int argc, char** argv) {
   frame::ensure_passive_wait(argv);  // merges share the CPU with a SLAM: idle workers sleep
+  frame::retain_freed_memory();      // a merge's buffers are reused, not faulted in again
   CLI::App app{"FRAME: merges the 3D LiDAR maps of a team of robots, with no initial guess.", "frame"};
   app.set_version_flag("--version", std::string("frame ") + FRAME_VERSION);
   app.require_subcommand(1);

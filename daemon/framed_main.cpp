@@ -3,6 +3,7 @@
 // peer it discovers, and stops cleanly on SIGTERM/SIGINT within 2 s. Type=notify: READY=1
 // once the transport is up, WATCHDOG=1 from the main loop, STATUS= with progress.
 #include "config/config.hpp"
+#include "core/common/memory_policy.hpp"
 #include "core/common/thread_policy.hpp"
 #include "core/io/exit_codes.hpp"
 #include "core/io/sequence.hpp"
@@ -70,6 +71,7 @@ void notify(const std::string& s) { sd_notify(0, s.c_str()); }
 int main(int argc, char** argv) {
   // GICP and the descriptors share the CPU with SLAM and other daemons: idle workers sleep.
   frame::ensure_passive_wait(argv);
+  frame::retain_freed_memory();  // a merge's buffers are reused, not faulted in again
   CLI::App app{"framed: the FRAME map-merging daemon (one a robot).", "framed"};
   app.set_version_flag("--version", std::string("framed ") + FRAME_VERSION);
   app.footer(frame::exit_codes_help());
