@@ -8,7 +8,9 @@
 // brute-force k nearest), merge_total_ms (both robots N keyframes), descriptor_bytes (as
 // frame merge counts them: id, pose, q, w), index_bytes (what the index holds),
 // engine_keyframe_bytes (descriptors and poses of both robots), robots_rss_mb (what making
-// them added to the resident set). BM_RescoreRefresh: the daemon's own-index rebuilds
+// them added to the resident set), and what the bounded searches did (leaves, examined,
+// floats, completed, exact_ends: SearchCounts). BM_IndexCompletion: how far into the
+// search order the exact answer lies. BM_RescoreRefresh: the daemon's own-index rebuilds
 // while its map grows (rescore_builds, rescore_build_s, rescore_core_share).
 #include "bench/bench_main.hpp"
 #include "core/index/index_refresh.hpp"
@@ -158,9 +160,10 @@ void BM_IndexScale(benchmark::State& state) {
   const PlaceIndex index(r.own.keyframes, policy);
   std::mt19937_64 rng(3);
   size_t found = 0, wanted = 0;
+  SearchCounts counts;
   for (int i = 0; i < kQueries; ++i) {
     const auto& q = r.peer.keyframes[rng() % n].d.q;
-    const auto got = index.knn(q, k), truth = index.knn_brute_force(q, k);
+    const auto got = index.knn(q, k, &counts), truth = index.knn_brute_force(q, k);
     for (const Neighbor& t : truth) {
       ++wanted;
       for (const Neighbor& g : got) found += g.index == t.index;
@@ -175,6 +178,14 @@ void BM_IndexScale(benchmark::State& state) {
   state.counters["query_us"] = query / it;
   state.counters["query_cpu_us"] = query_cpu / it;
   state.counters["recall"] = static_cast<double>(found) / static_cast<double>(wanted);
+  if (counts.searches > 0) {
+    const double s = static_cast<double>(counts.searches);
+    state.counters["leaves"] = static_cast<double>(counts.leaves) / s;
+    state.counters["examined"] = static_cast<double>(counts.examined) / s;
+    state.counters["floats"] = static_cast<double>(counts.floats) / s;
+    state.counters["exact_ends"] = static_cast<double>(counts.exact_ends) / s;
+    state.counters["completed"] = static_cast<double>(counts.completed) / s;
+  }
   state.counters["descriptor_bytes"] = static_cast<double>(desc);
   state.counters["index_bytes"] = static_cast<double>(memory);
   state.counters["index_bytes_a_keyframe"] = static_cast<double>(memory) / static_cast<double>(n);
@@ -185,6 +196,49 @@ BENCHMARK(BM_IndexScale)
     ->Args({static_cast<int64_t>(kWithoutW), 1})
     ->ArgNames({"keyframes", "policy"})
     ->Iterations(3)
+    ->Unit(benchmark::kMillisecond);
+
+// How far into the best-bin-first order a query's exact answer lies: the bounded search
+// with no budget, and for each of the 1000 queries the rows it had examined when its k
+// nearest last changed (quantiles complete_p50 ... complete_max), against the rows an
+// exact search examines in all (examined: the rest proves the answer). A budget reaches a
+// recall only if it covers these ranks; their growth with the map is the growth of any
+// best-bin-first search that keeps its recall.
+void BM_IndexCompletion(benchmark::State& state) {
+  const size_t n = static_cast<size_t>(state.range(0));
+  const Robots& r = robots(n, n < kWithoutW);
+  IndexSearchPolicy policy;
+  policy.exact_up_to = 0;
+  policy.examined_budget = SIZE_MAX;
+  const int k = MergeConfig{}.candidates.neighbors_per_query;
+  std::vector<double> complete;
+  SearchCounts counts;
+  for (auto _ : state) {
+    const PlaceIndex index(r.own.keyframes, policy);
+    std::mt19937_64 rng(3);
+    complete.clear();
+    counts = {};
+    for (int i = 0; i < 1000; ++i) {
+      const size_t before = counts.completed;
+      benchmark::DoNotOptimize(index.knn(r.peer.keyframes[rng() % n].d.q, k, &counts));
+      complete.push_back(static_cast<double>(counts.completed - before));
+    }
+  }
+  std::sort(complete.begin(), complete.end());
+  const auto at = [&](double p) { return complete[std::min(complete.size() - 1, static_cast<size_t>(p * static_cast<double>(complete.size())))]; };
+  state.counters["keyframes"] = static_cast<double>(n);
+  state.counters["complete_p50"] = at(0.5);
+  state.counters["complete_p90"] = at(0.9);
+  state.counters["complete_p99"] = at(0.99);
+  state.counters["complete_p999"] = at(0.999);
+  state.counters["complete_max"] = complete.back();
+  state.counters["examined"] = static_cast<double>(counts.examined) / 1000.0;
+  state.counters["leaves"] = static_cast<double>(counts.leaves) / 1000.0;
+}
+BENCHMARK(BM_IndexCompletion)
+    ->Arg(10000)->Arg(100000)->Arg(static_cast<int64_t>(kWithoutW))
+    ->ArgNames({"keyframes"})
+    ->Iterations(1)
     ->Unit(benchmark::kMillisecond);
 
 // The daemon's rescore keeps an index over its own map, which grows a keyframe a second

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <numeric>
 #include <stdexcept>
 
@@ -36,14 +37,15 @@ class KBest {
   explicit KBest(size_t k) : k_(k) { heap_.reserve(k + 1); }
   bool full() const { return heap_.size() == k_; }
   float worst() const { return full() ? heap_.front().first : INFINITY; }
-  void offer(float d2, uint32_t row) {
-    if (full() && d2 >= heap_.front().first) return;
+  bool offer(float d2, uint32_t row) {
+    if (full() && d2 >= heap_.front().first) return false;
     heap_.emplace_back(d2, row);
     std::push_heap(heap_.begin(), heap_.end());
     if (heap_.size() > k_) {
       std::pop_heap(heap_.begin(), heap_.end());
       heap_.pop_back();
     }
+    return true;
   }
   std::vector<std::pair<float, uint32_t>> sorted() {
     std::sort_heap(heap_.begin(), heap_.end());
@@ -66,24 +68,34 @@ inline void prefetch(const void* p, size_t bytes) {
 }
 
 // A k-d tree over the first `axes` coordinates of the rows, with each node's bounding box
-// in those coordinates (as codes, rounded outwards: a box still holds its rows). Rows are
-// stored in leaf order, so that a leaf is contiguous, and a node's two children are
-// adjacent, so that a descent reads both children's boxes from one or two cache lines.
+// in those coordinates (as codes, rounded outwards: a box still holds its rows). Every
+// split halves its rows, so the tree is implicit: node i's children are 2i and 2i + 1 (the
+// root is 1) and a node's rows follow from its parent's, which leaves only the boxes to
+// store. The two children's boxes are one aligned block (a cache line at 16 axes), which
+// a descent reads in one miss, and the blocks of a node's four grandchildren are adjacent,
+// so that a descent fetches two levels ahead. Rows are stored in leaf order.
 struct SubspaceTree {
-  struct Node {
-    uint32_t begin = 0, end = 0;  // rows
-    int32_t left = -1;            // children left, left + 1; -1 for a leaf
-  };
+  static constexpr size_t kLine = 64;  // bytes: the cache line a block of boxes is aligned to
   size_t axes = 0, width = 0;  // axes split on, and axes a stored box (padded to kLanes)
+  size_t leaf_size = 0;
+  uint32_t rows = 0;
   std::vector<float> scale;    // width: float a code unit on the axis (RowCodes::scale)
   std::vector<float> mask;     // width: 1 on the tree's axes, 0 in the padding
-  std::vector<Node> nodes;
-  std::vector<int8_t> boxes;   // node -> lo[width], hi[width]
+  std::vector<int8_t> storage; // node -> lo[width], hi[width], from `first` (aligned)
+  size_t first = 0;            // offset of node 0's box in `storage`
+  size_t nodes = 0;            // node indices (some unused where the tree is not full)
+
+  const int8_t* box(size_t node) const { return &storage[first + node * 2 * width]; }
+  int8_t* box(size_t node) { return &storage[first + node * 2 * width]; }
+  // The four grandchildren's boxes (4 node .. 4 node + 3): one block, the next level's.
+  void prefetch_grandchildren(size_t node) const {
+    if (4 * node + 3 < nodes) prefetch(box(4 * node), 4 * 2 * width);
+  }
 
   // Squared distance from r (padded) to node's box in the tree's axes: a lower bound on
   // the squared distance, in the whole of q, to any row under the node.
   float bound(const float* r, size_t node) const {
-    const int8_t* lo = &boxes[node * 2 * width];
+    const int8_t* lo = box(node);
     const int8_t* hi = lo + width;
 #if defined(__SSE2__)
     __m128 acc[4] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
@@ -109,10 +121,19 @@ struct SubspaceTree {
 #endif
   }
 
+  bool leaf(uint32_t begin, uint32_t end) const { return end - begin <= leaf_size; }
+  // Equal halves even when values repeat: the depth is log(n), and the tree implicit.
+  static uint32_t middle(uint32_t begin, uint32_t end) { return begin + (end - begin) / 2; }
+
+  // The highest node index of a subtree over `count` rows rooted at `node`.
+  size_t last_node(size_t node, uint32_t count) const {
+    while (count > leaf_size) node = 2 * node + 1, count -= count / 2;  // the right half is the larger
+    return node;
+  }
+
   // Builds node `id` over rows order[begin, end) of Q, permuting `order` into leaf order.
-  void build(const std::vector<float>& Q, size_t dim, int32_t id, size_t leaf_size, std::vector<uint32_t>& order) {
-    const uint32_t begin = nodes[id].begin, end = nodes[id].end;
-    int8_t* box = &boxes[static_cast<size_t>(id) * 2 * width];
+  void build(const std::vector<float>& Q, size_t dim, size_t id, uint32_t begin, uint32_t end, std::vector<uint32_t>& order) {
+    int8_t* b = box(id);
     std::vector<float> lo(axes, INFINITY), hi(axes, -INFINITY);
     for (uint32_t i = begin; i < end; ++i)
       for (size_t a = 0; a < axes; ++a) {
@@ -123,31 +144,30 @@ struct SubspaceTree {
     for (size_t a = 0; a < axes; ++a) {
       if (hi[a] - lo[a] > hi[axis] - lo[axis]) axis = a;  // split where the rows spread most
       // One code outwards beyond the rounding: a float division may land either side.
-      box[a] = static_cast<int8_t>(std::clamp(std::floor(lo[a] / scale[a]) - 1.0f, -128.0f, 127.0f));
-      box[width + a] = static_cast<int8_t>(std::clamp(std::ceil(hi[a] / scale[a]) + 1.0f, -128.0f, 127.0f));
+      b[a] = static_cast<int8_t>(std::clamp(std::floor(lo[a] / scale[a]) - 1.0f, -128.0f, 127.0f));
+      b[width + a] = static_cast<int8_t>(std::clamp(std::ceil(hi[a] / scale[a]) + 1.0f, -128.0f, 127.0f));
     }
-    if (end - begin <= leaf_size) return;
-    const uint32_t mid = begin + (end - begin) / 2;  // equal halves even when values repeat: depth is log(n)
+    if (leaf(begin, end)) return;
+    const uint32_t mid = middle(begin, end);
     std::nth_element(order.begin() + begin, order.begin() + mid, order.begin() + end,
                      [&](uint32_t x, uint32_t y) { return Q[x * dim + axis] < Q[y * dim + axis]; });
-    const auto left = static_cast<int32_t>(nodes.size());
-    nodes[id].left = left;
-    nodes.push_back({begin, mid, -1});
-    nodes.push_back({mid, end, -1});
-    boxes.resize(nodes.size() * 2 * width);
-    build(Q, dim, left, leaf_size, order);
-    build(Q, dim, left + 1, leaf_size, order);
+    build(Q, dim, 2 * id, begin, mid, order);
+    build(Q, dim, 2 * id + 1, mid, end, order);
   }
 
-  void build(const std::vector<float>& Q, size_t dim, const std::vector<float>& code_scale, size_t leaf_size,
+  void build(const std::vector<float>& Q, size_t dim, const std::vector<float>& code_scale, size_t leaf_rows,
              std::vector<uint32_t>& order) {
     width = index_detail::padded(axes);
+    leaf_size = leaf_rows;
+    rows = static_cast<uint32_t>(order.size());
     scale.assign(width, 0.0f);
     mask.assign(width, 0.0f);
     for (size_t a = 0; a < axes; ++a) scale[a] = code_scale[a], mask[a] = 1.0f;
-    nodes.assign(1, {0, static_cast<uint32_t>(order.size()), -1});
-    boxes.assign(2 * width, 0);
-    build(Q, dim, 0, leaf_size, order);
+    nodes = last_node(1, rows) + 1;
+    storage.assign(nodes * 2 * width + kLine, 0);
+    first = (kLine - reinterpret_cast<uintptr_t>(storage.data()) % kLine) % kLine;
+    storage.resize(first + nodes * 2 * width);
+    build(Q, dim, 1, 0, rows, order);
   }
 };
 
@@ -173,11 +193,59 @@ struct PlaceIndex::Impl {
     Eigen::Map<Eigen::VectorXf>(out, mean.size()).noalias() = basis.transpose().lazyProduct(v - mean);
   }
 
+  // A node waiting in the best-bin-first queue, and its rows.
+  struct Pending {
+    float bound;
+    uint32_t node, begin, end;
+    // Nearest bound first; ties (a query inside both children's rounded boxes) in node
+    // order, so that the order of the leaves does not depend on the queue's layout.
+    bool operator>(const Pending& o) const { return bound > o.bound || (bound == o.bound && node > o.node); }
+  };
+  // A leaf to rank, with the bound of the queued node its descent started from.
+  struct Leaf {
+    float start_bound = INFINITY, bound = INFINITY;
+    uint32_t begin = 0, end = 0;
+  };
+
+  // The next leaf of the best-bin-first order: the nearest queued node, down to its nearer
+  // leaf, queueing the farther sides that `worst` does not rule out. False once the queue
+  // is empty. The leaf's codes and errors are prefetched: they arrive while the caller
+  // ranks the leaf before it.
+  bool next_leaf(const float* r, float worst, std::vector<Pending>& queue, Leaf& leaf) const {
+    if (queue.empty()) return false;
+    std::pop_heap(queue.begin(), queue.end(), std::greater<>());
+    Pending p = queue.back();
+    queue.pop_back();
+    leaf.start_bound = p.bound;
+    sub.prefetch_grandchildren(p.node);
+    while (!sub.leaf(p.begin, p.end)) {
+      sub.prefetch_grandchildren(2 * p.node);
+      sub.prefetch_grandchildren(2 * p.node + 1);
+      const uint32_t mid = SubspaceTree::middle(p.begin, p.end), l = 2 * p.node;
+      const Pending left{sub.bound(r, l), l, p.begin, mid}, right{sub.bound(r, l + 1), l + 1, mid, p.end};
+      const bool left_first = left.bound <= right.bound;
+      const Pending& far = left_first ? right : left;
+      if (far.bound < worst) {
+        queue.push_back(far);
+        std::push_heap(queue.begin(), queue.end(), std::greater<>());
+      }
+      p = left_first ? left : right;
+    }
+    leaf.bound = p.bound, leaf.begin = p.begin, leaf.end = p.end;
+    prefetch(&codes.codes[size_t{p.begin} * codes.width], size_t{p.end - p.begin} * codes.width);
+    prefetch(&codes.error[p.begin], size_t{p.end - p.begin} * sizeof(float));
+    return true;
+  }
+
   // Best-bin-first: leaves in the order of their boxes' bound, until `budget` rows are
   // ranked or the bound proves the rest farther. A row is ranked by its code; its float
   // distance is taken only when the code, less the row's rounding error, does not already
-  // put it beyond the k-th best, so an unbounded search is still exact.
-  std::vector<std::pair<float, uint32_t>> bounded_search(const float* rotated, size_t k) const {
+  // put it beyond the k-th best, so an unbounded search is still exact. The next leaf is
+  // found before the current one is ranked, so that its memory is fetched meanwhile: it is
+  // found with the k-th best as it was (it may queue a node that the ranking then rules
+  // out, which the bound check drops), and the leaves and the result are those of finding
+  // each leaf after ranking the one before.
+  std::vector<std::pair<float, uint32_t>> bounded_search(const float* rotated, size_t k, SearchCounts* counts) const {
     const size_t dim = q.dim;
     std::vector<float> padded(codes.width, 0.0f);  // the kernels' width, zeros beyond q
     std::copy_n(rotated, dim, padded.data());
@@ -186,35 +254,20 @@ struct PlaceIndex::Impl {
     kept.reserve(policy.leaf_size);
     KBest best(k);
     const size_t budget = std::max(policy.examined_budget, 8 * k);
-    size_t examined = 0;
-    using Item = std::pair<float, int32_t>;  // bound, node
-    std::vector<Item> heap;
-    heap.reserve(256);
-    const auto later = [](const Item& a, const Item& b) { return a.first > b.first; };
-    heap.emplace_back(sub.bound(r, 0), 0);
-    while (!heap.empty() && examined < budget) {
-      std::pop_heap(heap.begin(), heap.end(), later);
-      auto [bound, node] = heap.back();
-      heap.pop_back();
-      if (bound >= best.worst()) break;  // every node left is farther: the result is exact
-      // Down to the nearer leaf, queueing the farther sides.
-      while (sub.nodes[node].left >= 0) {
-        const int32_t l = sub.nodes[node].left;
-        const float bl = sub.bound(r, l), br = sub.bound(r, l + 1);
-        const bool left_first = bl <= br;
-        const float far_bound = left_first ? br : bl;
-        if (far_bound < best.worst()) {
-          heap.emplace_back(far_bound, left_first ? l + 1 : l);
-          std::push_heap(heap.begin(), heap.end(), later);
-        }
-        node = left_first ? l : l + 1;
-        bound = left_first ? bl : br;
+    size_t examined = 0, completed = 0;
+    std::vector<Pending> queue;
+    queue.reserve(256);
+    queue.push_back({sub.bound(r, 1), 1, 0, sub.rows});
+    Leaf leaf, next;
+    bool more = next_leaf(r, best.worst(), queue, next);
+    while (more && examined < budget) {
+      leaf = next;
+      more = next_leaf(r, best.worst(), queue, next);
+      if (leaf.start_bound >= best.worst()) {
+        if (counts) ++counts->exact_ends;
+        break;  // every node left is farther: the result is exact
       }
-      if (bound >= best.worst()) continue;
-      const auto& leaf = sub.nodes[node];
-      // The leaf's codes are fetched at once, and then the float rows that its codes do not
-      // rule out: a leaf is a few cache misses in flight instead of one after the other.
-      prefetch(&codes.codes[leaf.begin * codes.width], (leaf.end - leaf.begin) * codes.width);
+      if (leaf.bound >= best.worst()) continue;
       kept.clear();
       const float reach = std::sqrt(best.worst());
       for (uint32_t row = leaf.begin; row < leaf.end; ++row) {
@@ -222,13 +275,17 @@ struct PlaceIndex::Impl {
         const float limit = (reach + codes.error[row]) * (reach + codes.error[row]);
         if (codes.distance2(r, row, limit) >= limit) continue;
         kept.push_back(row);
-        prefetch(&q.data[row * dim], dim * sizeof(float));
+        prefetch(&q.data[size_t{row} * dim], dim * sizeof(float));
       }
+      bool changed = false;
       for (const uint32_t row : kept) {
-        best.offer(distance2(r, &q.data[row * dim], dim, best.worst()), row);
+        changed |= best.offer(distance2(r, &q.data[size_t{row} * dim], dim, best.worst()), row);
       }
       examined += leaf.end - leaf.begin;
+      if (changed) completed = examined;
+      if (counts) ++counts->leaves, counts->examined += leaf.end - leaf.begin, counts->floats += kept.size();
     }
+    if (counts) ++counts->searches, counts->completed += completed;
     return best.sorted();
   }
 };
@@ -301,7 +358,7 @@ size_t PlaceIndex::memory_bytes() const {
   size_t b = impl_->q.data.size() * sizeof(float) + impl_->ids.size() * sizeof(uint32_t) +
              static_cast<size_t>(impl_->basis.size() + impl_->mean.size()) * sizeof(float);
   if (impl_->tree) b += impl_->tree->usedMemory(*impl_->tree);
-  b += impl_->sub.nodes.size() * sizeof(SubspaceTree::Node) + impl_->sub.boxes.size();
+  b += impl_->sub.storage.size();
   b += impl_->codes.codes.size() + (impl_->codes.error.size() + impl_->codes.scale.size()) * sizeof(float);
   return b;
 }
@@ -314,7 +371,7 @@ void check_query(const std::vector<float>& q, size_t dim) {
 }
 }  // namespace
 
-std::vector<Neighbor> PlaceIndex::knn(const std::vector<float>& q, int k) const {
+std::vector<Neighbor> PlaceIndex::knn(const std::vector<float>& q, int k, SearchCounts* counts) const {
   if (size() == 0 || k <= 0) return {};
   check_query(q, impl_->q.dim);
   const size_t n = std::min<size_t>(static_cast<size_t>(k), size());
@@ -331,7 +388,7 @@ std::vector<Neighbor> PlaceIndex::knn(const std::vector<float>& q, int k) const 
     for (size_t i = 0; i < result.size(); ++i) out.push_back({static_cast<int>(idx[i]), std::sqrt(d2[i])});
     return out;
   }
-  for (const auto& [d2, row] : impl_->bounded_search(rotated.data(), n))
+  for (const auto& [d2, row] : impl_->bounded_search(rotated.data(), n, counts))
     out.push_back({static_cast<int>(impl_->ids[row]), std::sqrt(d2)});
   return out;
 }

@@ -32,6 +32,17 @@ struct IndexSearchPolicy {
   size_t examined_budget = 1024;    // keyframes ranked in full q a query (recall vs time: bench_scale)
 };
 
+// What bounded searches did, summed over the searches (bench_scale's counters: where a
+// query's time goes, and how far into the best-bin-first order its answer lies).
+struct SearchCounts {
+  size_t searches = 0;
+  size_t leaves = 0;      // leaves whose rows were ranked
+  size_t examined = 0;    // rows ranked by their codes
+  size_t floats = 0;      // rows whose float distance was taken
+  size_t completed = 0;   // rows examined when the result last changed
+  size_t exact_ends = 0;  // searches the tree's bound ended (the others: the budget, or the map)
+};
+
 class PlaceIndex {
  public:
   explicit PlaceIndex(const std::vector<KeyframeDescriptor>& own, const IndexSearchPolicy& policy = {});
@@ -42,8 +53,9 @@ class PlaceIndex {
   size_t size() const;
   int dim() const;
   bool exact() const;  // whether knn is exact at this size
-  // The k nearest own q to a query q, nearest first.
-  std::vector<Neighbor> knn(const std::vector<float>& q, int k) const;
+  // The k nearest own q to a query q, nearest first; `counts` (if given) adds what a
+  // bounded search did.
+  std::vector<Neighbor> knn(const std::vector<float>& q, int k, SearchCounts* counts = nullptr) const;
   // The same by scanning every q: the reference the approximate search is measured against.
   std::vector<Neighbor> knn_brute_force(const std::vector<float>& q, int k) const;
   // Bytes the index holds (q in the principal axes, their codes, the trees).
