@@ -116,6 +116,59 @@ TEST(PlaceIndex, BoundedSearchIsExactWithoutABudgetOnIsotropicQ) {
   }
 }
 
+// The bounded search's tree is implicit (node i's children 2i and 2i + 1, every split in
+// halves), so its shape depends on the map's size: over sizes that fill the tree's last
+// level to every degree (one row a leaf past a power of two, a partial last level, maps
+// smaller than a leaf), the search with an unbounded budget is the brute-force answer.
+TEST(PlaceIndex, BoundedSearchIsExactWithoutABudgetAtEverySize) {
+  const auto peer = walk(40, 8);
+  for (const size_t n : {1u, 5u, 16u, 17u, 33u, 255u, 257u, 1000u, 4097u}) {
+    const auto own = walk(n, 7);
+    IndexSearchPolicy unbounded;
+    unbounded.exact_up_to = 0;
+    unbounded.examined_budget = SIZE_MAX;
+    const PlaceIndex index(own, unbounded);
+    ASSERT_FALSE(index.exact());
+    for (const auto& kf : peer) {
+      const auto truth = index.knn_brute_force(kf.d.q, 5), got = index.knn(kf.d.q, 5);
+      ASSERT_EQ(got.size(), truth.size()) << n << " keyframes";
+      for (size_t i = 0; i < got.size(); ++i) {
+        EXPECT_EQ(got[i].index, truth[i].index) << n << " keyframes";
+        EXPECT_NEAR(got[i].distance, truth[i].distance, 1e-5f);
+      }
+    }
+  }
+}
+
+// What a bounded search reports doing (bench_scale's counters): a budget stops it within
+// one leaf past the budget; without one every search ends by the tree's bound, its answer
+// complete within the rows it examined; and the rows ranked in float are some of those.
+TEST(PlaceIndex, BoundedSearchCountsItsWork) {
+  const auto own = walk(30000, 3), peer = walk(100, 4);
+  IndexSearchPolicy bounded;
+  bounded.exact_up_to = 1000;
+  bounded.examined_budget = 128;
+  IndexSearchPolicy unbounded = bounded;
+  unbounded.examined_budget = SIZE_MAX;
+  const PlaceIndex a(own, bounded), b(own, unbounded);
+  SearchCounts ca, cb;
+  for (const auto& kf : peer) {
+    const size_t before = ca.examined;
+    a.knn(kf.d.q, 3, &ca);
+    EXPECT_LT(ca.examined - before, bounded.examined_budget + bounded.leaf_size);
+    b.knn(kf.d.q, 3, &cb);
+  }
+  EXPECT_EQ(ca.searches, peer.size());
+  EXPECT_EQ(cb.searches, peer.size());
+  EXPECT_EQ(cb.exact_ends, peer.size()) << "an unbounded search ends by the tree's bound";
+  EXPECT_LT(ca.exact_ends, peer.size()) << "the walk's searches need more than 128 rows";
+  EXPECT_GT(cb.examined, ca.examined);
+  EXPECT_LE(cb.completed, cb.examined);
+  EXPECT_LE(cb.floats, cb.examined);
+  EXPECT_GE(cb.leaves, peer.size());
+  EXPECT_LE(cb.examined, cb.leaves * unbounded.leaf_size);
+}
+
 // A growing map's index: rebuilt every min_period_s while a build is cheap, and no more
 // often than its build time over max_core_share once it is not; never for an unchanged map.
 TEST(IndexRefresh, RebuildsTakeAtMostTheirShareOfACore) {
