@@ -87,6 +87,10 @@ struct SubspaceTree {
 
   const int8_t* box(size_t node) const { return &storage[first + node * 2 * width]; }
   int8_t* box(size_t node) { return &storage[first + node * 2 * width]; }
+  // The two children's boxes (2 node, 2 node + 1): one block.
+  void prefetch_children(size_t node) const {
+    if (2 * node + 1 < nodes) prefetch(box(2 * node), 2 * 2 * width);
+  }
   // The four grandchildren's boxes (4 node .. 4 node + 3): one block, the next level's.
   void prefetch_grandchildren(size_t node) const {
     if (4 * node + 3 < nodes) prefetch(box(4 * node), 4 * 2 * width);
@@ -232,6 +236,12 @@ struct PlaceIndex::Impl {
       p = left_first ? left : right;
     }
     leaf.bound = p.bound, leaf.begin = p.begin, leaf.end = p.end;
+    // The node the next call pops, queued long ago and out of cache by now: its children's
+    // and grandchildren's boxes, which that descent reads first.
+    if (!queue.empty()) {
+      sub.prefetch_children(queue.front().node);
+      sub.prefetch_grandchildren(queue.front().node);
+    }
     prefetch(&codes.codes[size_t{p.begin} * codes.width], size_t{p.end - p.begin} * codes.width);
     prefetch(&codes.error[p.begin], size_t{p.end - p.begin} * sizeof(float));
     return true;
