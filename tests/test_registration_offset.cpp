@@ -231,6 +231,62 @@ TEST(RegistrationOffset, PreparedBasinCloudsFitAsFreshOnes) {
   }
 }
 
+bool same_result(const frame::CoarseResult& a, const frame::CoarseResult& b) {
+  return a.T_target_source.matrix() == b.T_target_source.matrix() && a.score == b.score &&
+         a.second_score == b.second_score && a.hypotheses == b.hypotheses;
+}
+
+// The merge keeps one CoarseTarget per own sphere and searches every yaw peak of every
+// candidate on that keyframe against it: each search must return exactly what a search
+// against the cloud alone returns, whether its grids were kept from an earlier source or
+// (a source placed far off, whose crop drops target points) built for it.
+TEST(RegistrationOffset, APreparedTargetSearchesExactlyAsTheCloudAlone) {
+  frame::VoxelMap map_a(0.1), map_b(0.1);
+  map_a.insert(hall(4));
+  map_b.insert(hall(5));
+  const Pose G = yaw_pose(-124.0, {-18.0, 31.0, -0.7});
+  const Pose truth = G.inverse();
+  const frame::CoarseConfig cc;
+  const Eigen::Vector3d at(-6, -3, 1.5);
+  const frame::SphereRegion sphere{at, kSphereR};
+  const Cloud target = frame::voxel_downsample(map_a.sphere(at, kSphereR), kSphereVoxel);
+  frame::CoarseTarget prepared = frame::prepare_coarse_target(target, cc, sphere);
+  struct Start { Eigen::Vector3d b; double yaw_err_deg; Eigen::Vector3d off; };
+  const std::vector<Start> starts = {{{-2, 0.5, 1.4}, 12.0, {0, 0, 0}},
+                                     {{-2, 0.5, 1.4}, -6.0, {0, 0, 0}},
+                                     {{-7, -1, 1.5}, 8.0, {0, 0, 0}},
+                                     {{-7, -1, 1.5}, 8.0, {30.0, 0, 0}}};  // crop drops target points
+  int reused = 0;
+  for (const Start& st : starts) {
+    const Cloud source = transformed(frame::voxel_downsample(map_b.sphere(st.b, kSphereR), kSphereVoxel), G);
+    Pose T0 = keyframe_T0(truth, st.yaw_err_deg, at, G * st.b);
+    T0.translation() += st.off;
+    const frame::CoarseResult fresh = frame::estimate_offset(target, source, T0, cc, sphere);
+    const frame::CoarseResult kept = frame::estimate_offset(prepared, source, T0);
+    EXPECT_TRUE(same_result(fresh, kept)) << "fresh " << fresh.score << " " << fresh.second_score << "\n"
+                                          << fresh.T_target_source.matrix() << "\nkept " << kept.score << " "
+                                          << kept.second_score << "\n" << kept.T_target_source.matrix();
+    EXPECT_EQ(fresh.grids_reused, 0);
+    if (st.off.norm() > 0) {  // it searched, on its own cropped grids
+      EXPECT_GT(kept.hypotheses, 0);
+      EXPECT_EQ(kept.grids_reused, 0);
+    }
+    reused += kept.grids_reused;
+  }
+  EXPECT_EQ(reused, 2 * 2);  // both levels' grids, kept for the second and third searches
+  ASSERT_EQ(prepared.grids.size(), 2u);
+
+  // The comparison sees a kept grid that is not the fresh one: the same cells half a voxel
+  // off.
+  const Cloud source = transformed(frame::voxel_downsample(map_b.sphere(starts[0].b, kSphereR), kSphereVoxel), G);
+  const Pose T0 = keyframe_T0(truth, starts[0].yaw_err_deg, at, G * starts[0].b);
+  const frame::CoarseResult fresh = frame::estimate_offset(target, source, T0, cc, sphere);
+  for (frame::CoarseTarget::Level& l : prepared.grids) l.grid.origin.x() += 0.5f * l.voxel;
+  const frame::CoarseResult shifted = frame::estimate_offset(prepared, source, T0);
+  EXPECT_EQ(shifted.grids_reused, 2);
+  EXPECT_FALSE(same_result(fresh, shifted));
+}
+
 TEST(RegistrationOffset, EmptyInputsReturnTheInitialGuess) {
   const Pose T0 = yaw_pose(10, {1, 2, 3});
   const frame::CoarseConfig cc;

@@ -39,6 +39,10 @@ struct OwnSphere {
   GicpCloudPtr gicp;
   std::unique_ptr<OverlapChecker> overlap;
   GicpCloudPtr basin;  // points at kBasinVoxelM, prepared for the first candidate that gets GICP
+  // The offset search's target, prepared for the first candidate and kept for every yaw peak
+  // of every candidate on this keyframe (its grids are built once where a search reaches
+  // the whole sphere).
+  std::unique_ptr<CoarseTarget> coarse;
 };
 
 OwnSphere cut_own_sphere(const RobotMap& own, const Eigen::Vector3d& centre, const MergeConfig& config) {
@@ -291,10 +295,12 @@ std::optional<Hypothesis> refine_candidate(Session& s, int c, const Candidate& c
   struct Start { YawEstimate yaw; CoarseResult coarse; };
   std::vector<Start> starts;
   double best_coarse = 0.0;
+  if (!os.coarse)
+    os.coarse = std::make_unique<CoarseTarget>(
+        prepare_coarse_target(os.points, config.coarse, SphereRegion{os.centre, config.sphere.r}));
   for (const YawEstimate& y : s.backend.estimate_yaws(kf_own.d, *d_peer, config.candidates.yaw_hypotheses)) {
     const Pose T0 = initial_transform(kf_own.T_map_sensor, kf_peer.T_map_sensor, y.yaw_rad);
-    starts.push_back({y, estimate_offset(os.points, ps.points, T0, config.coarse,
-                                         SphereRegion{os.centre, config.sphere.r})});
+    starts.push_back({y, estimate_offset(*os.coarse, ps.points, T0)});
     best_coarse = std::max(best_coarse, starts.back().coarse.score);
   }
   std::optional<Hypothesis> best;

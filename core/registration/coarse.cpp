@@ -43,7 +43,11 @@ struct Hypothesis {
 struct Search {
   CoarseConfig config;
   KnownRegion known;            // support_m and the target sphere (shrunk per level)
-  const Cloud* target = nullptr;
+  const Cloud* target = nullptr;  // the target points the source can reach
+  // The prepared target, whose whole-cloud grids are this search's when `target` holds
+  // every one of its points; nullptr when the crop dropped some.
+  CoarseTarget* whole = nullptr;
+  int grids_reused = 0;
   Cloud placed;                 // source after T_init (target frame), finite points only
   Cloud horizontal, other;      // placed, split by split_horizontal
   Eigen::Vector3f pivot = Eigen::Vector3f::Zero();
@@ -207,10 +211,24 @@ SphereRegion bounding_sphere(const Cloud& target) {
 
 // The grid of a level of voxel v and window w: the known sphere is shrunk by a voxel, since
 // the target's boundary voxels are only partly inside it.
-OccupancyGrid level_grid(const Search& s, float v, const Eigen::Vector3i& w) {
+OccupancyGrid build_level_grid(const Search& s, float v, const Eigen::Vector3i& w) {
   KnownRegion k = s.known;
   if (k.known_r > 0.0f) k.known_r = std::max(v, k.known_r - v);
   return build_occupancy(*s.target, v, 2 * w + Eigen::Vector3i::Ones(), k, kMaxGridCells);
+}
+
+// The same grid, from the prepared target when the search reaches all of it (the grid is a
+// function of the points, v, w and the known region alone, and the last two are the
+// target's); else built into `own`.
+const OccupancyGrid& level_grid(Search& s, float v, const Eigen::Vector3i& w, OccupancyGrid& own) {
+  if (!s.whole) return own = build_level_grid(s, v, w);
+  for (const CoarseTarget::Level& l : s.whole->grids)
+    if (l.voxel == v && l.window == w) {
+      ++s.grids_reused;
+      return l.grid;
+    }
+  s.whole->grids.push_back({v, w, build_level_grid(s, v, w)});
+  return s.whole->grids.back().grid;
 }
 
 // Coarsest level: every yaw step and every translation in the window; returns the best few
@@ -220,7 +238,8 @@ std::vector<Hypothesis> coarse_peaks(Search& s, const Cloud& sample) {
   const float v = level_voxel(c, 0);
   const int wxy = static_cast<int>(std::ceil(c.search_xy_m / v));
   const Eigen::Vector3i w(wxy, wxy, static_cast<int>(std::ceil(c.search_z_m / v)));
-  const OccupancyGrid g = level_grid(s, v, w);
+  OccupancyGrid own;
+  const OccupancyGrid& g = level_grid(s, v, w, own);
   if (g.cells.empty()) return {};
   const int n_yaw = std::max(0, static_cast<int>(std::lround(c.yaw_search_deg / c.yaw_step_deg)));
   const int yaws = 2 * n_yaw + 1;
@@ -327,14 +346,31 @@ double fraction_near(const Search& s, const Cloud& sample, const OccupancyGrid& 
 
 }  // namespace
 
+CoarseTarget prepare_coarse_target(const Cloud& target, const CoarseConfig& config,
+                                   const SphereRegion& target_sphere) {
+  CoarseTarget t;
+  t.points.reserve(target.size());
+  for (const auto& p : target)
+    if (p.allFinite()) t.points.push_back(p);
+  t.sphere = target_sphere.r > 0.0 ? target_sphere : bounding_sphere(t.points);
+  t.config = config;
+  t.config.levels = std::max(1, config.levels);
+  t.config.candidates = std::max(1, config.candidates);
+  return t;
+}
+
 CoarseResult estimate_offset(const Cloud& target, const Cloud& source, const Pose& T_init,
                              const CoarseConfig& config, const SphereRegion& target_sphere) {
+  CoarseTarget prepared = prepare_coarse_target(target, config, target_sphere);
+  return estimate_offset(prepared, source, T_init);
+}
+
+CoarseResult estimate_offset(CoarseTarget& target, const Cloud& source, const Pose& T_init) {
+  const CoarseConfig& config = target.config;
   CoarseResult out;
   out.T_target_source = T_init;
   Search s;
   s.config = config;
-  s.config.levels = std::max(1, config.levels);
-  s.config.candidates = std::max(1, config.candidates);
   s.threads = threads_or_default(config.threads);
   const Eigen::Matrix3f R = T_init.linear().cast<float>();
   const Eigen::Vector3f t = T_init.translation().cast<float>();
@@ -345,15 +381,16 @@ CoarseResult estimate_offset(const Cloud& target, const Cloud& source, const Pos
     s.placed.push_back(R * p + t);
     sum += s.placed.back().cast<double>();
   }
-  if (s.placed.empty() || target.empty()) return out;
+  if (s.placed.empty() || target.points.empty()) return out;
   s.pivot = (sum / static_cast<double>(s.placed.size())).cast<float>();
-  const Cloud reachable = crop_reachable(target, s.placed, s.pivot, s.config);
+  const Cloud reachable = crop_reachable(target.points, s.placed, s.pivot, s.config);
   if (reachable.empty()) return out;
   s.target = &reachable;
-  const SphereRegion sphere = target_sphere.r > 0.0 ? target_sphere : bounding_sphere(target);
+  // The crop keeps the points' order, so keeping as many is keeping the same cloud.
+  if (reachable.size() == target.points.size()) s.whole = &target;
   s.known.support_m = static_cast<float>(config.support_m);
-  s.known.center = sphere.center.cast<float>();
-  s.known.known_r = static_cast<float>(sphere.r);
+  s.known.center = target.sphere.center.cast<float>();
+  s.known.known_r = static_cast<float>(target.sphere.r);
 
   const int levels = s.config.levels;
   split_horizontal(s.placed, level_voxel(s.config, levels - 1), s.horizontal, s.other);
@@ -364,13 +401,16 @@ CoarseResult estimate_offset(const Cloud& target, const Cloud& source, const Pos
     return sample_of(s, std::max(kMinSample, n));
   };
   std::vector<Hypothesis> hyps = coarse_peaks(s, sample_at(0));
+  out.grids_reused = s.grids_reused;
   if (hyps.empty()) return out;
-  OccupancyGrid g;  // the last level's, kept for the scores
+  OccupancyGrid own;
+  const OccupancyGrid* g = nullptr;  // the last level's, kept for the scores
   for (int level = 1; level < levels; ++level) {
-    g = level_grid(s, level_voxel(s.config, level), Eigen::Vector3i::Constant(kRefineHalfWindow));
-    refine(s, g, sample_at(level), level, hyps);
+    g = &level_grid(s, level_voxel(s.config, level), Eigen::Vector3i::Constant(kRefineHalfWindow), own);
+    refine(s, *g, sample_at(level), level, hyps);
   }
-  if (levels == 1) g = level_grid(s, level_voxel(s.config, 0), Eigen::Vector3i::Ones());
+  if (levels == 1) g = &level_grid(s, level_voxel(s.config, 0), Eigen::Vector3i::Ones(), own);
+  out.grids_reused = s.grids_reused;
 
   std::stable_sort(hyps.begin(), hyps.end(), [](const Hypothesis& a, const Hypothesis& b) { return a.rank > b.rank; });
   const Hypothesis& best = hyps.front();
@@ -379,11 +419,11 @@ CoarseResult estimate_offset(const Cloud& target, const Cloud& source, const Pos
 
   // Scores on the finest level's grid: near a target point or not.
   const Cloud sample = sample_at(levels - 1);
-  out.score = fraction_near(s, sample, g, best);
+  out.score = fraction_near(s, sample, *g, best);
   const double yaw_distinct = 2.0 * s.config.yaw_step_deg * M_PI / 180.0;
   for (size_t k = 1; k < hyps.size(); ++k) {
     if ((hyps[k].t - best.t).norm() <= kDistinctM && std::abs(hyps[k].yaw - best.yaw) <= yaw_distinct) continue;
-    out.second_score = std::max(out.second_score, fraction_near(s, sample, g, hyps[k]));
+    out.second_score = std::max(out.second_score, fraction_near(s, sample, *g, hyps[k]));
   }
   return out;
 }

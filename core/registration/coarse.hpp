@@ -5,6 +5,9 @@
 #pragma once
 
 #include "core/common/types.hpp"
+#include "core/registration/occupancy_grid.hpp"
+
+#include <deque>
 
 namespace frame {
 
@@ -40,6 +43,7 @@ struct CoarseResult {
   // (0 if none): close to score means the place is ambiguous (a self-similar tunnel).
   double second_score = 0.0;
   int hypotheses = 0;           // hypotheses scored over all levels
+  int grids_reused = 0;         // level grids taken from the CoarseTarget, not rebuilt
 };
 
 // The sphere the target cloud was cut from (target frame): beyond it the target kept no
@@ -50,8 +54,34 @@ struct SphereRegion {
   double r = 0.0;
 };
 
+// The target side of the offset search, kept for every source searched against it: the
+// merge searches each yaw peak of each candidate on an own keyframe against the same own
+// sphere. A level's grid is built over the target points the source can reach, so it
+// depends on the source only where that crop drops target points; where it keeps them all,
+// the grid is the one over the whole target, built on first use and kept here.
+struct CoarseTarget {
+  Cloud points;          // the target's finite points, in their order
+  SphereRegion sphere;   // the one given, or the points' bounding sphere
+  CoarseConfig config;   // the search run against it (its grids depend on it)
+  struct Level {
+    float voxel = 0.0f;
+    Eigen::Vector3i window = Eigen::Vector3i::Zero();
+    OccupancyGrid grid;
+  };
+  std::deque<Level> grids;  // over all of `points`, by voxel and search window (a deque:
+                            // a level in use stays put while another is added)
+};
+
+CoarseTarget prepare_coarse_target(const Cloud& target, const CoarseConfig& config,
+                                   const SphereRegion& target_sphere = SphereRegion());
+
 // T_init: p_target = T_init * p_source, the initial transform T0. Both clouds in their own
-// map frames, gravity-aligned (the yaw search turns about the target's z axis).
+// map frames, gravity-aligned (the yaw search turns about the target's z axis). Builds the
+// target's whole-cloud grids into `target` on first use (not safe to call concurrently on
+// one CoarseTarget); the result is the same as from a freshly prepared one.
+CoarseResult estimate_offset(CoarseTarget& target, const Cloud& source, const Pose& T_init);
+
+// The same for a target searched once.
 CoarseResult estimate_offset(const Cloud& target, const Cloud& source, const Pose& T_init,
                              const CoarseConfig& config,
                              const SphereRegion& target_sphere = SphereRegion());
