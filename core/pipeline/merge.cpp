@@ -777,7 +777,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
 
   const auto t_reg = Clock::now();
   Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, {}, 0, {}, {}, {}, {}, {}, &peer_w,
-            {}, {}, {}, {}, {}, &cancelled};
+            {}, {}, {}, {}, {}, &cancelled, {}};
   // The fits so far, reported as Cancelled (what was judged is kept for the log).
   const auto cancelled_outcome = [&](const Decision& d) {
     out.submap_bytes = s.submap_bytes;
