@@ -376,9 +376,7 @@ constexpr double kStartNearM = 1.0;
 constexpr double kSphereRightM = 0.3, kSphereRightDeg = 1.0;
 
 void stage_case(StageTally& t, const BalmData& b, const BalmSplit& s, const DescriptorBackend& backend) {
-  const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
-  const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
-  const Pose truth = balm_truth(b, s);
+  const auto [own, peer, truth] = balm_case(b, s);
   const MergeConfig mc;
   const PlaceIndex index(own.keyframes);
   const std::vector<Candidate> cands = find_candidates(index, own.keyframes, peer.keyframes, mc.candidates);

@@ -547,6 +547,16 @@ inline Pose balm_truth(const BalmData& b, const BalmSplit& s) {
   return leveled_frame(b.poses[s.own.front()]).inverse() * leveled_frame(b.poses[s.peer.front()]) * s.X.inverse();
 }
 
+// Split s as two robots: the own map in its own frame, the peer's moved by s.X, and the
+// truth that relates them (balm_truth()).
+struct BalmCase {
+  RobotMap own, peer;
+  Pose truth;
+};
+inline BalmCase balm_case(const BalmData& b, const BalmSplit& s) {
+  return {balm_robot(b, s.own, s.own16, Pose::Identity()), balm_robot(b, s.peer, s.peer16, s.X), balm_truth(b, s)};
+}
+
 // The index-th split (from 0) that run_balm_group() draws for `kind` from `seed`: a test
 // takes one scoreboard case by its place in the group.
 inline BalmSplit nth_balm_split(const BalmData& b, BalmKind kind, uint64_t seed, int index) {
@@ -565,9 +575,7 @@ inline GroupResult run_balm_group(const BalmData& b, BalmKind kind, int cases, u
   for (int i = 0; i < cases; ++i) {
     const BalmSplit s = random_balm_split(b, kind, rng);
     if (!selected(s.label)) continue;
-    const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
-    const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
-    const Pose truth = balm_truth(b, s);
+    const auto [own, peer, truth] = balm_case(b, s);
     const double cpu0 = process_cpu_ms();
     const MergeOutcome m = merge_robot_maps(own, peer, backend, config);
     CaseResult c;

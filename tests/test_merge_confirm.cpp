@@ -23,9 +23,7 @@ TEST(MergeConfirm, ALeadIsConfirmedWhereTheRobotsDroveApart) {
   const BalmData b = load_balm(test::data_path("balm"), *backend);
   const BalmSplit s = nth_balm_split(b, BalmKind::Far, kSeed, kCase);
   ASSERT_EQ(s.label.rfind("seam 140, own B", 0), 0u) << "the split drawn changed: " << s.label;
-  const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
-  const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
-  const Pose truth = balm_truth(b, s);
+  const auto [own, peer, truth] = balm_case(b, s);
 
   const MergeConfig config;
   const MergeOutcome m = merge_robot_maps(own, peer, *backend, config);
@@ -57,8 +55,7 @@ TEST(MergeConfirm, AConfirmationsOwnSideIsMeasuredOnlyWhereItIsRead) {
   const BalmData b = load_balm(test::data_path("balm"), *backend);
   const BalmSplit s = nth_balm_split(b, BalmKind::Far, kSeed, kCaseBothSides);
   ASSERT_EQ(s.label.rfind("seam 74, own A", 0), 0u) << "the split drawn changed: " << s.label;
-  const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
-  const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
+  const auto [own, peer, truth] = balm_case(b, s);
 
   const MergeConfig config;
   const MergeOutcome m = merge_robot_maps(own, peer, *backend, config);

@@ -22,9 +22,7 @@ TEST(MergeContext, ASlideOfTheTunnelIsRefutedByItsSurroundings) {
   const BalmData b = load_balm(test::data_path("balm"), *backend);
   const BalmSplit s = nth_balm_split(b, BalmKind::Far, kSeed, kCase);
   ASSERT_EQ(s.label.rfind("seam 131, own B", 0), 0u) << "the split drawn changed: " << s.label;
-  const RobotMap own = balm_robot(b, s.own, s.own16, Pose::Identity());
-  const RobotMap peer = balm_robot(b, s.peer, s.peer16, s.X);
-  const Pose truth = balm_truth(b, s);
+  const auto [own, peer, truth] = balm_case(b, s);
 
   MergeConfig config;
   config.verify.context = true;  // off by default (VerifyConfig::context)

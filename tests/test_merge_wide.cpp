@@ -17,22 +17,17 @@ using namespace scoreboard;
 constexpr uint64_t kSeed = 20261215 + static_cast<int>(BalmKind::Peer16);
 constexpr int kCase = 18;
 
-struct Split {
-  RobotMap own, peer;
-  Pose truth;
-};
-
-Split load_split(const DescriptorBackend& backend) {
+BalmCase load_split(const DescriptorBackend& backend) {
   const BalmData b = load_balm(test::data_path("balm"), backend);
   const BalmSplit s = nth_balm_split(b, BalmKind::Peer16, kSeed, kCase);
   EXPECT_EQ(s.label.rfind("seam 138, own B", 0), 0u) << "the split drawn changed: " << s.label;
-  return {balm_robot(b, s.own, s.own16, Pose::Identity()), balm_robot(b, s.peer, s.peer16, s.X), balm_truth(b, s)};
+  return balm_case(b, s);
 }
 
 TEST(MergeWide, ATunnelStretchIsConditionedByItsSurroundings) {
   FRAME_REQUIRE_DATA("balm/poses.txt");
   const auto backend = make_descriptor_backend({});
-  const Split sp = load_split(*backend);
+  const BalmCase sp = load_split(*backend);
 
   MergeConfig config;
   ASSERT_TRUE(config.verify.wide_conditioning) << "on by default";
@@ -60,7 +55,7 @@ TEST(MergeWide, ATunnelStretchIsConditionedByItsSurroundings) {
 TEST(MergeWide, WithoutItNoFitOfTheStretchPasses) {
   FRAME_REQUIRE_DATA("balm/poses.txt");
   const auto backend = make_descriptor_backend({});
-  const Split sp = load_split(*backend);
+  const BalmCase sp = load_split(*backend);
 
   MergeConfig config;
   config.verify.wide_conditioning = false;
