@@ -5,9 +5,10 @@
 // block above its mmap threshold (128 KB at start, raised as such blocks are freed, at most
 // 32 MB) with a mapping of its own and returns it to the kernel when freed, and it trims the
 // heap's free top above its trim threshold: the next buffer's pages are then faulted in and
-// zeroed again, one fault a 4 KB page (on a balm split, a quarter of `frame merge`'s CPU time
-// was system time). retain_freed_memory() keeps freed blocks of up to kMmapThresholdBytes in the heap and up
-// to kTrimThresholdBytes of free heap top for the next buffer.
+// zeroed again, one fault a 4 KB page: with glibc's defaults about a quarter of `frame
+// merge`'s CPU time on a balm split is system time, most of it those faults.
+// retain_freed_memory() keeps freed blocks of up to kMmapThresholdBytes in the heap and up to
+// kTrimThresholdBytes of free heap top for the next buffer.
 #pragma once
 
 #include <cstddef>
