@@ -367,6 +367,12 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
       std::snprintf(la, sizeof la, " pla %.2f", h.peer_look_alike.applied ? h.peer_look_alike.value : -1.0);
       line += la;
     }
+    if (h.quality.reverse_surface_points > 0) {  // the surface check from the own side, when measured
+      char os[64];
+      std::snprintf(os, sizeof os, " own-surf %.3f/%zu", h.quality.reverse_surface_rms_m,
+                    h.quality.reverse_surface_points);
+      line += os;
+    }
     if (h.context.fitted) {  // the context fit (Rule::context), when one was made
       const VerifyConfig vc;
       char ctx[200];

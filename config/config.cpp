@@ -352,6 +352,7 @@ void visit_merge(V& v, C& m) {
   v.field("confirm_lead_axis", m.verify.confirm_lead_axis);
   v.field("confirm_lead_sparse_side", m.verify.confirm_lead_sparse_side);
   v.field("confirm_sparse_side", m.verify.confirm_sparse_side);
+  v.field("confirm_sparse_surface_inlier_ratio", m.verify.confirm_sparse_surface_inlier_ratio, in_range(0, 1));
   v.field("confirm_min_look_alike_q", m.verify.confirm_min_look_alike_q, non_negative());
   v.field("peer_look_alike", m.verify.peer_look_alike);
   v.field("peer_look_alike_independence", m.verify.peer_look_alike_independence);

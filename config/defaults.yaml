@@ -143,6 +143,7 @@ verify:
   confirm_lead_axis: true          # ... the eigenvalue taken along the axis the confirmation leaves free
   confirm_lead_sparse_side: true   # ... inliers and fit score from the side with fewer points there
   confirm_sparse_side: true        # a conditioned confirmation's RMSE and inliers from the side with fewer points there
+  confirm_sparse_surface_inlier_ratio: 0.9  # ... its surface too where it explains this much from there (and is no slide)
   confirm_min_look_alike_q: 0.45   # ... and only where the own map has no look-alike of the place (q distance)
   peer_look_alike: false           # ... and the peer map too (off: costs balm recall)
   peer_look_alike_independence: false  # where both maps repeat the place: peer sites look_alike_independent_m apart

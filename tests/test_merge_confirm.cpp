@@ -62,6 +62,11 @@ TEST(MergeConfirm, AConfirmationsOwnSideIsMeasuredOnlyWhereItIsRead) {
   int read = 0, unread = 0;
   for (const Hypothesis& h : m.hypotheses) {
     if (!h.confirmation) continue;
+    // The own side's surface: measured exactly where it is read.
+    if (confirmation_reads_own_surface(h.quality, config.verify))
+      EXPECT_GT(h.quality.reverse_surface_points, 0u) << "own surface read, not measured";
+    else
+      EXPECT_EQ(h.quality.reverse_surface_points, 0u) << "own surface measured, never read";
     if (confirmation_reads_own_side(h.quality, config.verify)) {
       ++read;
       EXPECT_GT(h.quality.reverse_common_points, 0u) << "own side read, not measured";

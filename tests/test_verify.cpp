@@ -1,6 +1,7 @@
 // Verification: thresholds, and agreement between independent candidates. A wrong
 // transform published as a merge is the worst failure, so ambiguity means no overlap.
 #include "core/candidates/candidates.hpp"
+#include "core/submap/voxel.hpp"
 #include "core/verify/free_space.hpp"
 #include "core/verify/overlap.hpp"
 #include "core/verify/verify.hpp"
@@ -8,6 +9,7 @@
 
 #include <cmath>
 #include <limits>
+#include <random>
 
 namespace frame {
 namespace {
@@ -447,6 +449,66 @@ TEST(Verify, ASparseOwnMapsConfirmationIsJudgedFromItsOwnSide) {
   const Hypothesis off = confirmation(8570, 3069, 0.92, 0.165);
   EXPECT_EQ(failed(off), (std::vector<Check>{Check::rmse, Check::common_inlier_ratio}));
   EXPECT_EQ(decide({lead, off}, c).outcome, Outcome::unconfirmed);
+}
+
+// balm, own side thinned to 16 beams (seed 7, seam 128): a right confirmation 0.06 m from
+// the truth fails only the surface check from the peer side (0.065 m against 0.050): the
+// 16-beam own planes it is measured against are fitted across rings. Its own points lie
+// 0.027 m from the 64-beam peer's planes, and 98 % of them have a peer point near. Two
+// confirmations of a fit slid 6.5 m along the same tunnel (seam 96) fit the peer's planes
+// from the own side as well (0.051-0.052 m, under their limits of 0.056-0.059 m): one
+// explains only 74 % of its own points, the other holds 1.72 along its weakest axis, a
+// slide's. Both keep the peer's surface figure, and fail it.
+TEST(Verify, ASparseOwnMapsConfirmationReadsItsSurfaceFromItsOwnSide) {
+  VerifyConfig c;
+  const Hypothesis lead = judged(with_own_side(hyp(0, 0, 5.0, 0.73, 8.7, 0.26), 9000, 5700, 0.95, 0.166), c);
+  ASSERT_TRUE(lead.passes());
+  struct Figures {
+    size_t peer_points, own_points;
+    double own_ratio, own_rmse, eig, surf, noise, peer_noise, own_surf;
+    size_t own_surf_points;
+  };
+  auto confirmation = [&](const Figures& f) {
+    Hypothesis h = with_own_side(hyp(0, 10, 5.0, 0.45, f.eig, 0.383), f.peer_points, f.own_points, f.own_ratio,
+                                 f.own_rmse);
+    h.quality.surface_rms_m = f.surf;
+    h.quality.surface_noise_m = f.noise;
+    h.quality.peer_noise_m = f.peer_noise;
+    h.quality.reverse_surface_rms_m = f.own_surf;
+    h.quality.reverse_surface_points = f.own_surf_points;
+    h.confirmation = true;
+    judge_confirmation(h, lead, c);
+    return h;
+  };
+  const Figures right{9310, 3115, 0.98, 0.120, 4.75, 0.065, 0.026, 0.029, 0.027, 1753};
+  ASSERT_TRUE(confirmation_reads_own_surface(confirmation(right).quality, c));
+  EXPECT_TRUE(confirmation(right).passes()) << "from the own side every check passes";
+  EXPECT_DOUBLE_EQ(confirmation(right).verdict[Check::surface_rms].value, 0.027);
+  EXPECT_EQ(decide({lead, confirmation(right)}, c).outcome, Outcome::accepted);
+
+  // The own side's surface not measured: the peer's figure stands.
+  Figures unmeasured = right;
+  unmeasured.own_surf = 0.0, unmeasured.own_surf_points = 0;
+  EXPECT_EQ(failed(confirmation(unmeasured)), std::vector<Check>{Check::surface_rms});
+  // The own side the denser one: the peer's figures stand, its surface too.
+  Figures dense_own = right;
+  std::swap(dense_own.peer_points, dense_own.own_points);
+  EXPECT_FALSE(confirmation_reads_own_surface(confirmation(dense_own).quality, c));
+  EXPECT_EQ(failed(confirmation(dense_own)), (std::vector<Check>{Check::rmse, Check::surface_rms}));
+  // Slid along the tunnel, its own points explained at 74 %: the peer's surface figure.
+  const Figures slid{12749, 8945, 0.74, 0.246, 6.19, 0.068, 0.031, 0.037, 0.052, 4253};
+  EXPECT_FALSE(confirmation_reads_own_surface(confirmation(slid).quality, c));
+  EXPECT_EQ(failed(confirmation(slid)), std::vector<Check>{Check::surface_rms});
+  EXPECT_EQ(decide({lead, confirmation(slid)}, c).outcome, Outcome::unconfirmed);
+  // Slid, its own points explained at 93 %, but weak along its axis as a slide is.
+  const Figures slide{12298, 5366, 0.93, 0.198, 1.72, 0.070, 0.033, 0.035, 0.051, 3054};
+  ASSERT_LE(slide.eig, kSlideEigenvalue);
+  EXPECT_FALSE(confirmation_reads_own_surface(confirmation(slide).quality, c));
+  EXPECT_EQ(failed(confirmation(slide)), std::vector<Check>{Check::surface_rms});
+  // Off (confirm_sparse_side): the peer's figures, the surface too.
+  c.confirm_sparse_side = false;
+  EXPECT_FALSE(confirmation_reads_own_surface(confirmation(right).quality, c));
+  EXPECT_EQ(failed(confirmation(right)), (std::vector<Check>{Check::rmse, Check::surface_rms}));
 }
 
 TEST(Overlap, ReverseOverlapCountsFromTheOwnSide) {
@@ -1368,6 +1430,36 @@ TEST(PlaceIndexTest, RejectsMismatchedSizes) {
   std::vector<KeyframeDescriptor> ok{kf(0, 0, {1, 2})};
   const PlaceIndex index(ok);
   EXPECT_THROW(index.knn({1, 2, 3}, 1), std::invalid_argument);
+}
+
+// The overlap check visits a point's 3x3x3 (inliers) and 5x5x5 (normals) blocks through
+// per-axis floors (voxel_coords_around()); they must be the cells voxel_key() gives the
+// block's points, or a point on a cell boundary is looked up in the wrong cell. A build
+// that contracts x + d * step into a fused multiply-add in one path and not the other
+// would break this; points on and next to boundaries are where it shows.
+TEST(Overlap, BlockCellsAreTheCellsOfTheBlocksPoints) {
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<float> coord(-60.0f, 60.0f);
+  std::uniform_int_distribution<int> cell(-400, 400);
+  for (const float voxel : {0.3f, 0.1f, 1.0f / 3.0f}) {
+    const float inv = 1.0f / voxel;
+    for (int i = 0; i < 4000; ++i) {
+      // Half the points exactly on a cell boundary, the other half anywhere.
+      const Eigen::Vector3f p = i % 2 ? Eigen::Vector3f(coord(rng), coord(rng), coord(rng))
+                                      : Eigen::Vector3f(cell(rng) * voxel, cell(rng) * voxel, coord(rng));
+      int64_t kx[5], ky[5], kz[5];
+      voxel_coords_around<2>(p.x(), voxel, inv, kx);
+      voxel_coords_around<2>(p.y(), voxel, inv, ky);
+      voxel_coords_around<2>(p.z(), voxel, inv, kz);
+      for (int dx = -2; dx <= 2; ++dx)
+        for (int dy = -2; dy <= 2; ++dy)
+          for (int dz = -2; dz <= 2; ++dz) {
+            const Eigen::Vector3f q = p + Eigen::Vector3f(dx, dy, dz) * voxel;
+            ASSERT_EQ(voxel_key_of(kx[dx + 2], ky[dy + 2], kz[dz + 2]), voxel_key(q, inv))
+                << "voxel " << voxel << " point " << p.transpose() << " offset " << dx << " " << dy << " " << dz;
+          }
+    }
+  }
 }
 
 }  // namespace

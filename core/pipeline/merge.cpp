@@ -440,6 +440,12 @@ void measure_own_side(const Session& s, const Hypothesis& lead, const OwnSphere&
   c.quality.reverse_common_points = rev.common;
   c.quality.reverse_inlier_ratio = rev.ratio;
   c.quality.reverse_rmse_m = rev.rmse_m;
+  if (!confirmation_reads_own_surface(c.quality, s.config.verify)) return;
+  // The surface check from the same side: the own points against the peer's planes.
+  const OverlapStats back = OverlapChecker(ps.points, c.peer_position, r, s.config.verify.inlier_m)
+                                .check(own, c.T_own_peer.inverse());
+  c.quality.reverse_surface_rms_m = back.surface_rms_m;
+  c.quality.reverse_surface_points = back.surface_points;
 }
 
 // Fits the peer sphere of a confirmation site from h's T12, on the peer points that h's

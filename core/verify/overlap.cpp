@@ -228,6 +228,7 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
     in_patches += static_cast<size_t>(pa.n);
   }
   st.surface_rms_m = on_planes ? std::sqrt(ss / static_cast<double>(on_planes)) : 0.0;
+  st.surface_points = on_planes;
   st.surface_noise_m = on_planes ? std::sqrt(thickness2 / static_cast<double>(on_planes)) : 0.0;
   if (!measured.empty()) {
     Cells peer_cells(peer, impl_->inv);

@@ -18,6 +18,7 @@ struct OverlapStats {
   // point): the fine-scale fit. The inlier ratio at 0.3 m cannot tell a place from its
   // look-alike; the wall's roughness can, because it never repeats.
   double surface_rms_m = 0.0;
+  size_t surface_points = 0;  // the inliers measured against an own plane: surface_rms_m's sample
   // The own map's own thickness there: RMS distance of the own points to the plane through
   // their neighbours, at the surfels the inliers were measured against. A right fit cannot
   // lie closer to the own surface than the surface is thick: a map blurred by drift

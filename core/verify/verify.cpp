@@ -37,10 +37,12 @@ double surface_rms_limit(const Quality& q, const VerifyConfig& c) {
 
 namespace {
 
-SideFit peer_side(const Quality& q) { return {q.common_inlier_ratio, q.rmse_m, false}; }
+SideFit peer_side(const Quality& q) { return {q.common_inlier_ratio, q.rmse_m, q.surface_rms_m, false}; }
 
-// side: where the RMSE and the inlier ratio are read (sparse_side() for a confirmation under
-// VerifyConfig::confirm_sparse_side, else the peer's side: the GICP RMSE and common_inlier_ratio).
+// side: where the RMSE, the inlier ratio and the surface RMS are read (sparse_side() for a
+// confirmation under VerifyConfig::confirm_sparse_side, else the peer's side: the GICP RMSE,
+// common_inlier_ratio and surface_rms_m). The surface limit is the same from either side:
+// it follows the thicker of the two maps.
 Verdict verdict_of(const Quality& q, const VerifyConfig& c, const SideFit& side) {
   Verdict v;
   auto set = [&](Check check, double value, double limit, Bound bound) {
@@ -48,7 +50,7 @@ Verdict verdict_of(const Quality& q, const VerifyConfig& c, const SideFit& side)
   };
   set(Check::rmse, side.rmse_m, c.max_rmse_m, Bound::at_most);
   set(Check::common_inlier_ratio, side.inlier_ratio, c.min_inlier_ratio, Bound::at_least);
-  set(Check::surface_rms, q.surface_rms_m, surface_rms_limit(q, c), Bound::at_most);
+  set(Check::surface_rms, side.surface_rms_m, surface_rms_limit(q, c), Bound::at_most);
   set(Check::path_collisions, static_cast<double>(q.path_collisions), c.max_path_collisions, Bound::at_most);
   set(Check::min_eigenvalue, q.min_eigenvalue, c.min_eigenvalue, Bound::at_least);
   return v;
@@ -72,8 +74,8 @@ bool fails_only_conditioning(const Hypothesis& h) {
 
 SideFit sparse_side(const Quality& q) {
   if (q.reverse_common_points > 0 && q.reverse_common_points < q.common_points)
-    return {q.reverse_inlier_ratio, q.reverse_rmse_m, true};
-  return {q.common_inlier_ratio, q.rmse_m, false};
+    return {q.reverse_inlier_ratio, q.reverse_rmse_m, q.surface_rms_m, true};
+  return peer_side(q);
 }
 
 double axis_information(const Quality& lead, const Quality& confirmation) {
@@ -108,12 +110,12 @@ RuleResult strong_lead_limits(double eigenvalue, double eigenvalue_limit, const 
 
 RuleResult strong_lead_rule(const Hypothesis& lead, const VerifyConfig& c) {
   const Quality& q = lead.quality;
-  return strong_lead_limits(q.min_eigenvalue, c.confirm_lead_eigenvalue, {q.common_inlier_ratio, q.rmse_m, false}, c);
+  return strong_lead_limits(q.min_eigenvalue, c.confirm_lead_eigenvalue, peer_side(q), c);
 }
 
 RuleResult strong_lead_rule(const Hypothesis& lead, const Hypothesis& confirmation, const VerifyConfig& c) {
   const Quality& q = lead.quality;
-  const SideFit side = c.confirm_lead_sparse_side ? sparse_side(q) : SideFit{q.common_inlier_ratio, q.rmse_m, false};
+  const SideFit side = c.confirm_lead_sparse_side ? sparse_side(q) : peer_side(q);
   // A lead conditioned only on its wide spheres (Waiver::wide_conditioned) holds the axis
   // there, and is read there: its wide min_eigenvalue (a bound on its information along any
   // axis) against the wide limit. Its 10 m sphere lies in the same straight stretch as the
@@ -132,9 +134,16 @@ bool confirmation_reads_own_side(const Quality& q, const VerifyConfig& c) {
   return c.confirm_sparse_side && q.min_eigenvalue >= c.min_eigenvalue;
 }
 
+bool confirmation_reads_own_surface(const Quality& q, const VerifyConfig& c) {
+  return confirmation_reads_own_side(q, c) && sparse_side(q).own_side && q.min_eigenvalue > kSlideEigenvalue &&
+         q.reverse_inlier_ratio >= c.confirm_sparse_surface_inlier_ratio;
+}
+
 void judge_confirmation(Hypothesis& h, const Hypothesis& lead, const VerifyConfig& c) {
-  const bool own_side = confirmation_reads_own_side(h.quality, c);
-  h.verdict = verdict_of(h.quality, c, own_side ? sparse_side(h.quality) : peer_side(h.quality));
+  const Quality& q = h.quality;
+  SideFit side = confirmation_reads_own_side(q, c) ? sparse_side(q) : peer_side(q);
+  if (confirmation_reads_own_surface(q, c) && q.reverse_surface_points > 0) side.surface_rms_m = q.reverse_surface_rms_m;
+  h.verdict = verdict_of(q, c, side);
   CheckResult& eig = h.verdict.checks[static_cast<size_t>(Check::min_eigenvalue)];
   if (!eig.passed && strong_lead_rule(lead, h, c).passed) eig.waiver = Waiver::strong_lead;
 }

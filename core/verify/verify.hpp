@@ -119,6 +119,17 @@ struct VerifyConfig {
   // tunnel confirmation read that way confirmed a 180 deg flip 2.5 m off (seed 20261215,
   // case 72501: 329 own points against 1431 peer points, 1.00 at 0.10 m).
   bool confirm_sparse_side = true;
+  // Its surface check read from the own side too (the own points against the peer's
+  // planes: confirmation_reads_own_surface()), where that side explains at least this much
+  // and the fit is no slide (min_eigenvalue above kSlideEigenvalue). A 16-beam own map's
+  // planes, fitted across its rings, put right 64-beam peer points 0.054-0.070 m off them
+  // (balm own16, seeds 20261215 and 7), over the limit; their own points lie 0.023-0.060 m
+  // from the peer's planes. From the own side the surface separates no slide: confirmations
+  // slid 2.4-6.5 m along the tunnel read 0.042-0.052 m, under their limits, and one
+  // confirmed a lead 6.5 m off. What they do not reach is the own side's inlier ratio (right
+  // 0.92-1.00, slid 0.70-0.82: the strong lead's limit, confirm_lead_inlier_ratio) or an
+  // eigenvalue above a slide's (a slid one at 0.93 inliers held 1.72).
+  double confirm_sparse_surface_inlier_ratio = 0.9;
   // The look-alike gate (look_alike_gate()): predicted spheres continue a look-alike as well
   // as the place, so they are tried only where the own map holds no look-alike of the
   // lead's place: no own keyframe more than r away has a q closer than this. Measured
@@ -233,6 +244,12 @@ struct Quality {
   size_t reverse_common_points = 0;
   double reverse_inlier_ratio = 0.0;
   double reverse_rmse_m = 0.0;
+  // The surface check from the own side: the own points' RMS distance to the peer's surface
+  // (OverlapChecker with the roles swapped), over reverse_surface_points of them (0: not
+  // measured). A 16-beam own map's planes, fitted across its rings, are tilted and rough;
+  // the 64-beam peer's are not.
+  double reverse_surface_rms_m = 0.0;
+  size_t reverse_surface_points = 0;
   size_t path_samples = 0;          // the peer's path under T12 (see free_space.hpp)
   size_t path_collisions = 0;       // of its samples, those that run into own surfaces
   size_t path_grazes = 0;           // collisions forgiven as the drift's (VerifyConfig::path_grazes)
@@ -336,6 +353,9 @@ double surface_rms_limit(const Quality& q, const VerifyConfig& config);
 struct SideFit {
   double inlier_ratio = 0.0;
   double rmse_m = 0.0;
+  // The surface check's figure: the peer's (surface_rms_m); for a confirmation, the own
+  // side's where confirmation_reads_own_surface() holds.
+  double surface_rms_m = 0.0;
   bool own_side = false;            // measured from the own points (Quality::reverse_*)
 };
 SideFit sparse_side(const Quality& q);
@@ -359,6 +379,11 @@ void judge_confirmation(Hypothesis& c, const Hypothesis& lead, const VerifyConfi
 // sparse_side()): under confirm_sparse_side, for one that holds all six directions itself.
 // The merge measures that side only where this says it is read.
 bool confirmation_reads_own_side(const Quality& q, const VerifyConfig& config);
+// Whether judge_confirmation() reads the surface check from the own side too
+// (Quality::reverse_surface_*; VerifyConfig::confirm_sparse_surface_inlier_ratio): the own
+// side read and the sparser, explaining at least that share, and the fit no slide. The
+// merge measures that figure only where this holds.
+bool confirmation_reads_own_surface(const Quality& q, const VerifyConfig& config);
 bool strong_lead(const Hypothesis& lead, const VerifyConfig& config);
 // The same as a rule, for the decision: value and limit are those of the limit that decided
 // (Rule::strong_lead_eigenvalue, strong_lead_inlier_ratio or strong_lead, the fit score), so
