@@ -43,6 +43,21 @@ PY
 [ -s "$dir/out/merged.pcd" ] || fail "--out did not write merged.pcd"
 cmp -s <(python3 -m json.tool "$dir/out/result.json") <(python3 -m json.tool "$dir/result.json") || fail "result.json differs from stdout"
 ls "$dir/out" | grep -q tmp && fail "a temporary file was left in --out"
+# merged.pcd holds the own map, and the peer's too when merged, and reads back.
+python3 - "$dir/out/merged.pcd" "$dir/result.json" <<'PY' || fail "merged.pcd does not hold the maps of result.json"
+import json, sys
+data = open(sys.argv[1], "rb").read()
+r = json.load(open(sys.argv[2]))
+n = r["points"]["own_map"] + (r["points"]["peer_map"] if r["status"] == "merged" else 0)
+head = b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH %d\nHEIGHT 1\n" % n
+assert head in data and b"POINTS %d\nDATA binary\n" % n in data, data[:200]
+assert len(data) - data.index(b"DATA binary\n") - len(b"DATA binary\n") == 12 * n
+PY
+# `frame` loads no PCL library (it writes its PCD itself: core/io/pcd_writer.hpp): PCL's io
+# library pulls some 70 others into every command's process start.
+if command -v readelf >/dev/null; then
+  readelf -d "$FRAME" | grep NEEDED | grep -qi "libpcl" && fail "frame needs a PCL library at run time: $(readelf -d "$FRAME" | grep -i libpcl)"
+fi
 
 # Bad input: exit 2 and a message that names the file.
 mkdir -p "$dir/bad/velodyne"

@@ -1,6 +1,7 @@
 // Sequence directories: every bad input is an error that names the file (and the line);
 // corrupt scans are rejected, never read as garbage.
 #include "core/io/frame_indexed.hpp"
+#include "core/io/pcd_writer.hpp"
 #include "core/io/pcl_cloud_io.hpp"
 #include "core/io/point_file.hpp"
 #include "core/io/sequence.hpp"
@@ -450,6 +451,28 @@ TEST(PointFile, ReadsEveryPclEncoding) {
     EXPECT_LT(err, 1e-4f) << name;
     fs::remove(path);
   }
+}
+
+// save_pcd_atomic's file is byte for byte PCL's binary PCD of the same cloud (frame writes it
+// without PCL), non-finite points included, and an empty cloud is a header alone.
+TEST(PointFile, PcdWriterWritesPclsBinaryFile) {
+  Cloud some;
+  for (int i = 0; i < 1500; ++i) some.emplace_back(0.37f * i - 200.0f, -1e-3f * i, 1e3f + i);
+  some[7] = Eigen::Vector3f(std::nanf(""), 1.0f, 2.0f);
+  some[11] = Eigen::Vector3f(1.0f, INFINITY, -INFINITY);
+  const std::string dir = (fs::temp_directory_path() / ("frame_pcdw_" + std::to_string(::getpid()))).string();
+  fs::create_directories(dir);
+  for (const Cloud& c : {some, Cloud{Eigen::Vector3f(1, 2, 3)}, Cloud{}}) {
+    write_pcl_cloud(dir + "/pcl.pcd", c, PclEncoding::PcdBinary);
+    save_pcd_atomic(dir + "/frame.pcd", c);
+    const std::string pcl = read_file_bounded(dir + "/pcl.pcd", kMaxCloudFileBytes);
+    EXPECT_EQ(read_file_bounded(dir + "/frame.pcd", kMaxCloudFileBytes), pcl) << c.size() << " points";
+    EXPECT_EQ(encode_pcd_binary(c), pcl) << c.size() << " points";
+    if (c.size() == 1) {
+      EXPECT_EQ(load_cloud(dir + "/frame.pcd"), c);
+    }
+  }
+  fs::remove_all(dir);
 }
 
 // Big-endian PLY with a face element (lists) before the vertices, and double coordinates.

@@ -1,7 +1,7 @@
 #include "core/io/sequence.hpp"
 
 #include "core/io/atomic_file.hpp"
-#include "core/io/pcl_cloud_io.hpp"
+#include "core/io/pcd_writer.hpp"
 #include "core/io/point_file.hpp"
 #include "core/io/text_readers.hpp"
 
@@ -102,7 +102,7 @@ Cloud load_scan(const Sequence& seq, size_t k) {
 }
 
 void save_pcd_atomic(const std::string& path, const Cloud& points) {
-  write_file_atomic(path, [&](const std::string& tmp) { write_pcl_cloud_binary(tmp, points); }, ".pcd");
+  write_file_atomic(path, encode_pcd_binary(points));
 }
 
 }  // namespace frame

@@ -46,7 +46,7 @@ Cloud load_scan(const Sequence& seq, size_t k);
 // validating readers of point_file.hpp (no third-party reader sees the bytes).
 Cloud load_cloud(const std::string& path);
 
-// Writes a binary PCD atomically and durably (core/io/atomic_file.hpp).
+// Writes a binary PCD (core/io/pcd_writer.hpp) atomically and durably (core/io/atomic_file.hpp).
 void save_pcd_atomic(const std::string& path, const Cloud& points);
 
 // Parses a 3x4 row-major line of 12 numbers; nullopt when it is not one.
