@@ -1,7 +1,8 @@
 // Loading a robot's map: the balm split of `frame merge` (A = scans 0-114, B = 115-176).
 // BM_Insert*: the voxel-map insertion alone, on scans already in memory and in the map frame:
 //   Legacy = the node-based std::unordered_map index it replaced (kept here as the baseline),
-//   VoxelMap = core/submap/voxel's open-addressing index.
+//   VoxelMap = core/submap/voxel's open-addressing index, grown from empty, and Reserved =
+//   sized first (VoxelMap::reserve).
 // BM_BuildBalmSplit: build_robot_map for both robots from disk (read, descriptors, insert),
 //   with the counters load_ms / descriptors_ms / insert_ms it reports; argument = threads.
 #include "bench/bench_main.hpp"
@@ -67,7 +68,7 @@ const std::vector<Cloud>* scans_in_map() {
 }
 
 template <class Map>
-void insert_all(benchmark::State& state) {
+void insert_all(benchmark::State& state, size_t reserve = 0) {
   const auto* scans = scans_in_map();
   if (!scans) {
     state.SkipWithError("../shared/data/balm not found: skipping");
@@ -76,6 +77,7 @@ void insert_all(benchmark::State& state) {
   size_t points = 0, voxels = 0;
   for (auto _ : state) {
     Map m(0.1);
+    if constexpr (std::is_same_v<Map, VoxelMap>) m.reserve(reserve);
     points = 0;
     for (const Cloud& c : *scans) m.insert(c), points += c.size();
     voxels = m.size();
@@ -89,7 +91,12 @@ void insert_all(benchmark::State& state) {
 void BM_InsertLegacy(benchmark::State& state) { insert_all<LegacyVoxelMap>(state); }
 void BM_InsertVoxelMap(benchmark::State& state) { insert_all<VoxelMap>(state); }
 BENCHMARK(BM_InsertLegacy)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+// The same into an index sized first for the 655k voxels of the whole of balm, as the loaders
+// size a robot's (core/pipeline/offline.cpp).
+void BM_InsertVoxelMapReserved(benchmark::State& state) { insert_all<VoxelMap>(state, 655461); }
 BENCHMARK(BM_InsertVoxelMap)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_InsertVoxelMapReserved)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
 
 void BM_BuildBalmSplit(benchmark::State& state) {
   if (!std::filesystem::exists(balm_dir() + "/poses.txt")) {

@@ -199,6 +199,12 @@ TEST_F(SequenceDir, ParallelBuildEqualsSerialBuild) {
     ASSERT_EQ(pa.size(), pb.size());
     ASSERT_GT(pa.size(), 50000u);
     for (size_t i = 0; i < pa.size(); ++i) ASSERT_EQ(pa[i], pb[i]) << i;  // bit for bit
+    // And the map of plain inserts, scan by scan, into an index grown from empty (the loader
+    // sizes its index from the first block).
+    VoxelMap plain(serial.map_voxel_m);
+    for (size_t k = 0; k < seq.size(); ++k)
+      if (k != 17) plain.insert(load_scan(seq, k), seq.poses[k]);
+    EXPECT_EQ(plain.points(), pa);
     EXPECT_GT(s2.load_ms + s2.descriptors_ms, 0.0);
   }
 }

@@ -82,6 +82,48 @@ TEST(VoxelMap, FirstChunkSurvivesTableGrowth) {
   EXPECT_EQ(m.sphere(Eigen::Vector3d(1.0, 1.0, 0.75), 10.0).size(), pts.size());
 }
 
+// reserve() sizes the index once: the voxels it was sized for go in without a growth, and
+// the map is bit for bit the one grown from empty (points, their order, spheres).
+TEST(VoxelMap, ReserveSizesTheIndexOnceAndKeepsTheMap) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-40.0f, 40.0f);
+  Cloud pts;
+  for (int i = 0; i < 60000; ++i) pts.emplace_back(u(rng), u(rng), 0.1f * u(rng));
+  VoxelMap grown(0.1), reserved(0.1);
+  reserved.reserve(2 * pts.size());  // more than it will hold, as the loaders' estimate may be
+  const size_t capacity = reserved.capacity();
+  EXPECT_GE(capacity, 2 * pts.size());
+  for (size_t b = 0; b < pts.size(); b += 5000) {
+    const Cloud part(pts.begin() + static_cast<long>(b), pts.begin() + static_cast<long>(b + 5000));
+    grown.insert(part);
+    reserved.insert(part);
+  }
+  EXPECT_EQ(reserved.capacity(), capacity);  // no growth
+  EXPECT_LT(grown.capacity(), capacity);     // grown only to what it holds
+  ASSERT_EQ(grown.size(), reserved.size());
+  ASSERT_GT(grown.size(), 50000u);
+  EXPECT_EQ(grown.points(), reserved.points());
+  EXPECT_EQ(grown.sphere(Eigen::Vector3d(3.0, -2.0, 0.5), 12.0), reserved.sphere(Eigen::Vector3d(3.0, -2.0, 0.5), 12.0));
+  for (size_t i = 0; i < pts.size(); i += 97) ASSERT_TRUE(reserved.occupied_near(pts[i], 0.18f)) << i;
+  reserved.reserve(10);  // never shrinks
+  EXPECT_EQ(reserved.capacity(), capacity);
+}
+
+// Tables of kHugePageTableBytes and more are whole 2 MB pages, aligned for the kernel's
+// transparent huge pages, and zero; smaller ones zero too.
+TEST(ZeroedTable, LargeTablesAreHugePageAlignedAndZero) {
+  for (const size_t bytes : {size_t{4096} + 8, kHugePageTableBytes, kHugePageTableBytes + 12345}) {
+    auto* p = static_cast<unsigned char*>(allocate_zeroed_table(bytes));
+    ASSERT_NE(p, nullptr);
+    if (bytes >= kHugePageTableBytes) {
+      EXPECT_EQ(reinterpret_cast<uintptr_t>(p) % (uintptr_t{2} << 20), 0u) << bytes;
+    }
+    EXPECT_TRUE(std::all_of(p, p + bytes, [](unsigned char c) { return c == 0; })) << bytes;
+    p[0] = p[bytes - 1] = 1;  // the whole block is writable
+    free_zeroed_table(p, bytes);
+  }
+}
+
 TEST(VoxelMap, CopiesAreIndependent) {
   VoxelMap a(0.5);
   a.insert(Cloud{{0.1f, 0.1f, 0.1f}});

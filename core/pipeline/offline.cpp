@@ -5,6 +5,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <omp.h>
 
@@ -13,6 +14,18 @@ namespace frame {
 namespace {
 using Clock = std::chrono::steady_clock;
 double ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
+
+// The voxels a map of `total` scans will hold, from the `voxels` of its first `done` scans:
+// a robot reaches new ground at a roughly steady rate and revisits some of it, so this
+// overestimates (balm: 1.15x for scans 0-114, 1.75x for 115-176), which a voxel table on huge
+// pages absorbs. At most kMaxReserveGrowth times the voxels seen: beyond that (ranges far
+// longer than the first block, scans of very different sizes) the table grows by doubling.
+// Only the index's size depends on it, never the map's contents.
+constexpr size_t kMaxReserveGrowth = 8;
+size_t expected_voxels(size_t voxels, size_t done, size_t total) {
+  if (done == 0) return 0;
+  return std::min(voxels * kMaxReserveGrowth, static_cast<size_t>(static_cast<double>(voxels) * total / done));
+}
 }  // namespace
 
 RobotMap build_robot_map(const Sequence& seq, const DescriptorBackend& backend, const BuildOptions& opt,
@@ -45,6 +58,9 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
     std::vector<Descriptor> desc;
     std::vector<std::string> errors;
   };
+  // The voxel index is sized once, after the first block with a usable scan: an index grown
+  // by doubling from empty rehashes and faults in its whole size again at every step.
+  bool reserved = false;
   auto insert_block = [&](Block& blk) {
     const auto t = Clock::now();
     for (size_t i = 0; i < blk.scans.size(); ++i) {
@@ -55,6 +71,11 @@ RobotMap build_robot_map(const ScanSource& scan_of, const std::vector<Pose>& pos
       }
       robot.map.insert(blk.moved[i]);
       robot.keyframes.push_back({static_cast<int>(blk.first + i), opt.reframe * poses[blk.first + i], std::move(blk.desc[i])});
+    }
+    if (!reserved && !robot.keyframes.empty()) {
+      const size_t done = blk.first + blk.scans.size() - first;
+      robot.map.reserve(expected_voxels(robot.map.size(), done, last - first));
+      reserved = true;
     }
     blk.scans.clear();
     blk.moved.clear();

@@ -1,7 +1,10 @@
 #include "core/submap/voxel.hpp"
 
 #include <algorithm>
+#include <cstdint>
 #include <stdexcept>
+
+#include <sys/mman.h>
 
 namespace frame {
 
@@ -21,7 +24,37 @@ inline size_t hash_slot(uint64_t key, size_t table_size) {
 // tens of MB, so an access not prefetched is a cache miss.
 constexpr size_t kPrefetch = 16;
 
+constexpr size_t kSmallPageBytes = 4096;
+constexpr size_t kHugePageBytes = size_t{2} << 20;  // x86-64's transparent huge page
+size_t whole_small_pages(size_t bytes) { return (bytes + kSmallPageBytes - 1) / kSmallPageBytes * kSmallPageBytes; }
+
 }  // namespace
+
+void* allocate_zeroed_table(size_t bytes) {
+  if (bytes < kHugePageTableBytes) {
+    if (void* p = std::calloc(bytes, 1)) return p;
+    throw std::bad_alloc();
+  }
+  // Mapped one huge page longer and trimmed to a 2 MB boundary, so that the kernel can back
+  // the whole block with huge pages. The advice may be refused (huge pages off): the pages
+  // are zero and the table works either way.
+  const size_t len = whole_small_pages(bytes);
+  void* raw = ::mmap(nullptr, len + kHugePageBytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (raw == MAP_FAILED) throw std::bad_alloc();
+  char* const begin = static_cast<char*>(raw);
+  char* const end = begin + len + kHugePageBytes;
+  char* const p = reinterpret_cast<char*>((reinterpret_cast<uintptr_t>(begin) + kHugePageBytes - 1) & ~(uintptr_t{kHugePageBytes} - 1));
+  if (p > begin) ::munmap(begin, static_cast<size_t>(p - begin));
+  if (end > p + len) ::munmap(p + len, static_cast<size_t>(end - (p + len)));
+  ::madvise(p, len, MADV_HUGEPAGE);
+  return p;
+}
+
+void free_zeroed_table(void* p, size_t bytes) {
+  if (!p) return;
+  if (bytes < kHugePageTableBytes) std::free(p);
+  else ::munmap(p, whole_small_pages(bytes));
+}
 
 Cloud voxel_downsample(const Cloud& points, double voxel_m) {
   if (voxel_m <= 0.0) return points;

@@ -19,10 +19,21 @@ inline int64_t floor_to_int(float x) {
   return i - static_cast<int64_t>(x < static_cast<float>(i));
 }
 
-// An allocator whose new elements are zero bytes that nobody wrote: calloc hands out fresh
-// pages zeroed by the kernel, and value-initialisation is skipped, so a table of tens of MB
-// costs only the pages a query or an insertion touches, not a pass filling it first. For
-// trivial types whose value-initialised state is all zero bytes only.
+// Zero-filled memory from fresh pages, for tables probed at random (voxel indices). Blocks
+// of kHugePageTableBytes and more are mapped on their own, aligned to 2 MB and advised for
+// transparent huge pages: a robot map's 16-32 MB table takes one page fault a 2 MB page
+// instead of one a 4 KB page, and its random probes stay within the TLB's reach. Smaller
+// blocks come from calloc (the merge makes and drops its small sphere grids by the dozen,
+// and the heap keeps those pages). Throws std::bad_alloc.
+constexpr size_t kHugePageTableBytes = size_t{8} << 20;
+void* allocate_zeroed_table(size_t bytes);
+// Releases a block of allocate_zeroed_table(bytes), given the same bytes.
+void free_zeroed_table(void* p, size_t bytes);
+
+// An allocator whose new elements are zero bytes that nobody wrote (allocate_zeroed_table),
+// value-initialisation skipped: a table of tens of MB costs only the pages a query or an
+// insertion touches, not a pass filling it first. For trivial types whose value-initialised
+// state is all zero bytes only.
 template <class T>
 struct ZeroPageAllocator {
   using value_type = T;
@@ -30,10 +41,10 @@ struct ZeroPageAllocator {
   template <class U>
   ZeroPageAllocator(const ZeroPageAllocator<U>&) {}
   T* allocate(size_t n) {
-    if (void* p = std::calloc(n, sizeof(T))) return static_cast<T*>(p);
-    throw std::bad_alloc();
+    if (n > SIZE_MAX / sizeof(T)) throw std::bad_alloc();
+    return static_cast<T*>(allocate_zeroed_table(n * sizeof(T)));
   }
-  void deallocate(T* p, size_t) { std::free(p); }
+  void deallocate(T* p, size_t n) { free_zeroed_table(p, n * sizeof(T)); }
   template <class U>
   void construct(U*) {}  // already zero
   template <class U, class... Args>
@@ -75,6 +86,12 @@ class VoxelMap {
   explicit VoxelMap(double voxel_m = 0.1);
   double voxel_size() const { return voxel_; }
   size_t size() const { return size_; }
+
+  // Sizes the voxel index for `voxels` occupied voxels: a map loaded from many scans then
+  // skips the rehashes of its growth. The map's contents do not depend on it.
+  void reserve(size_t voxels) { grow(voxels); }
+  // Voxels the index holds before it grows (it is kept at most half full).
+  size_t capacity() const { return table_.size() / 2; }
 
   // Adds points already expressed in the map frame.
   void insert(const Cloud& points_map);
