@@ -431,12 +431,14 @@ TEST(RegistrationGicp, KnnWithinMatchesKnn) {
 // point at the distance reported, and the same indices wherever distances do not tie. On a
 // room (dense walls), with a sparse far scatter added (neighbourhoods wider than the grid's
 // block: the tree fall-back), every point doubled (exact ties), and clouds smaller than k.
-void expect_grid_knn_matches_tree(const Cloud& points, size_t k) {
+// *by_layer (when given) gets how many queries the layer of cells around the block answered.
+void expect_grid_knn_matches_tree(const Cloud& points, size_t k, size_t* by_layer = nullptr) {
   const frame::KdTree tree(points);
   std::vector<std::vector<uint32_t>> got(points.size());
   std::vector<std::vector<float>> got_d(points.size());
   std::vector<int> visits(points.size(), 0);
-  frame::for_each_knn(points, tree, k, 0, [&](size_t i, const uint32_t* idx, const float* d2, size_t n) {
+  const frame::KnnGrid grid(points, tree, k);
+  grid.visit_cells(nullptr, 0, 0, [&](size_t i, const uint32_t* idx, const float* d2, size_t n) {
     got[i].assign(idx, idx + n);
     got_d[i].assign(d2, d2 + n);
     ++visits[i];
@@ -461,7 +463,9 @@ void expect_grid_knn_matches_tree(const Cloud& points, size_t k) {
     }
     identical += std::equal(idx.begin(), idx.begin() + static_cast<std::ptrdiff_t>(n), got[i].begin());
   }
-  std::cout << points.size() << " points, k " << k << ": " << identical << " identical lists\n";
+  std::cout << points.size() << " points, k " << k << ": " << identical << " identical lists, " << grid.answered_by_layer()
+            << " answered by the layer, " << grid.answered_by_tree() << " by the tree\n";
+  if (by_layer) *by_layer = grid.answered_by_layer();
 }
 
 // The grid scan's ranking keeps what a stable insertion keeps (the k smallest, ascending,
@@ -508,16 +512,24 @@ TEST(RegistrationGicp, RankedSelectionMatchesStableInsertion) {
   EXPECT_EQ(frame::grid_knn_detail::smallest_by_rank(d.data(), 5, 3, place.data()), 0u);
 }
 
+// The queries whose 3 x 3 x 3 block cannot prove the answer (about a quarter: the cell edge
+// is the k-th distance's third quartile) are answered from the layer of cells around it
+// wherever that proves it, with the tree's answer: on the room and the room with a far
+// scatter, the layer answers some of them.
 TEST(RegistrationGicp, GridKnnMatchesTheKdTree) {
   const Cloud dense = room(11);
-  expect_grid_knn_matches_tree(dense, 20);
-  expect_grid_knn_matches_tree(dense, 5);
+  size_t by_layer = 0;
+  expect_grid_knn_matches_tree(dense, 20, &by_layer);
+  EXPECT_GT(by_layer, dense.size() / 50);
+  expect_grid_knn_matches_tree(dense, 5, &by_layer);
+  EXPECT_GT(by_layer, 0u);
 
   Cloud mixed = dense;
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> far(-60.0f, 60.0f);
   for (int i = 0; i < 400; ++i) mixed.emplace_back(far(rng), far(rng), far(rng) * 0.1f);
-  expect_grid_knn_matches_tree(mixed, 20);
+  expect_grid_knn_matches_tree(mixed, 20, &by_layer);
+  EXPECT_GT(by_layer, 0u);
 
   Cloud doubled;
   for (const auto& p : room(12)) doubled.push_back(p), doubled.push_back(p);

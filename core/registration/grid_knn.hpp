@@ -5,8 +5,10 @@
 // the 3 x 3 x 3 cells around it, gathered once into a contiguous buffer, so a query is a
 // linear scan of squared distances (no tree descent, no branch per node). The scan's k best
 // are the true k nearest when the k-th is no farther than the block's nearest face (every
-// point outside the block is at least that far). Otherwise the query falls back to the k-d
-// tree, pruned from the start by the scan's k-th distance (an upper bound: k real points lie
+// point outside the block is at least that far). Otherwise the cells of the layer around the
+// block that are nearer than the k-th are scanned too, which proves the answer when the k-th
+// is no farther than the layer's outer face. Otherwise the query falls back to the k-d tree,
+// pruned from the start by the scan's k-th distance (an upper bound: k real points lie
 // within it), so the answer is always the tree's, in the tree's order (ascending distance;
 // among exactly equal distances the order, and which one is k-th, may differ).
 #pragma once
@@ -36,6 +38,12 @@ namespace grid_knn_detail {
 // corner, offset by one so that the column of x - 1 never goes below zero.
 inline uint64_t pack(uint64_t x, uint64_t y, uint64_t z) { return (x << 42) | (y << 21) | z; }
 constexpr int64_t kMaxCell = (int64_t{1} << 21) - 2;
+constexpr uint64_t kAxisMask = (uint64_t{1} << 21) - 1;  // one axis of a key, z at the bottom
+
+// A query the 3 x 3 x 3 block cannot prove is completed from the layer of cells around it,
+// this many cells from the query's own on every axis (5 x 5 x 5 cells), before the tree.
+constexpr int kLayerReach = 2;
+constexpr int kLayerCells = 2 * kLayerReach + 1;
 
 // Cells a cloud's extent may span on an axis: beyond it (a cloud kilometres wide) every query
 // goes to the tree.
@@ -230,13 +238,17 @@ class KnnGrid {
       {
         std::vector<uint32_t> idx(k);
         std::vector<float> d2(k);
+        size_t by_tree = 0;
 #pragma omp for schedule(static)
         for (int64_t v = 0; v < n_visit; ++v) {
           const size_t i = list ? list[v] : static_cast<size_t>(v);
           if (!wanted(i)) continue;
           const size_t n = tree_knn(points[i], k, idx.data(), d2.data());
+          ++by_tree;
           visit(i, idx.data(), d2.data(), n);
         }
+#pragma omp atomic
+        answered_by_tree_ += by_tree;
       }
       return;
     }
@@ -260,6 +272,7 @@ class KnnGrid {
     std::vector<uint32_t> rank(kd.size());
     size_t prev_n = 0;
     float prev_kth = 0.0f;  // its k-th squared distance
+    size_t by_layer = 0, by_tree = 0;  // queries answered by the layer, by the tree
     // Column pointers (one per dx, dy): the first cell at or after the column's lowest key.
     // Over cells in ascending key order each column's lowest key ascends too, so a pointer
     // only moves forward within a run of consecutive cells; they are found anew wherever a
@@ -309,8 +322,9 @@ class KnnGrid {
         // the k nearest are among them. When fewer than k of the block are within the bound
         // (those k neighbours were not all in the block), all candidates are kept.
         size_t kept_c = 0;
+        float bound = std::numeric_limits<float>::infinity();
         if (prev_n == k) {
-          float bound = 0.0f;
+          bound = 0.0f;
           for (size_t j = 0; j < k; ++j) bound = std::max(bound, (points[prev[j]] - points[i]).squaredNorm());
           bound = kBoundSlack * bound + kBoundFloor;
           const float guess = std::min(bound, kGuessWidening * prev_kth);
@@ -366,19 +380,112 @@ class KnnGrid {
           prev_kth = best_d[k - 1];
           continue;
         }
-        const size_t n = kept == k
-                             ? tree_knn_within(points[i], k, kBoundSlack * best_d[k - 1] + kBoundFloor, idx.data(), d2.data())
-                             : tree_knn(points[i], k, idx.data(), d2.data());
+        if (kept == k && extend_to_layer(q, at, k, best_d.data(), best_i.data())) {
+          ++by_layer;
+          visit(static_cast<size_t>(i), best_i.data(), best_d.data(), k);
+          std::copy(best_i.begin(), best_i.end(), prev.begin());
+          prev_n = k;
+          prev_kth = best_d[k - 1];
+          continue;
+        }
+        ++by_tree;
+        // Pruned from the start by the tightest bound known: the block's k-th, or where the
+        // block holds fewer than k points, the previous query's neighbours' (k real points
+        // within it).
+        if (kept == k) bound = kBoundSlack * best_d[k - 1] + kBoundFloor;
+        const size_t n = std::isfinite(bound) ? tree_knn_within(points[i], k, bound, idx.data(), d2.data())
+                                              : tree_knn(points[i], k, idx.data(), d2.data());
         visit(static_cast<size_t>(i), idx.data(), d2.data(), n);
         std::copy(idx.begin(), idx.begin() + static_cast<std::ptrdiff_t>(n), prev.begin());
         prev_n = n;
         prev_kth = n ? d2[n - 1] : 0.0f;
       }
     }
+#pragma omp atomic
+    answered_by_layer_ += by_layer;
+#pragma omp atomic
+    answered_by_tree_ += by_tree;
   }
   }
 
+  // Queries answered so far (every visit_cells call) by the cells around the 3 x 3 x 3 block
+  // and by the k-d tree; the others were proven by the block alone.
+  size_t answered_by_layer() const { return answered_by_layer_; }
+  size_t answered_by_tree() const { return answered_by_tree_; }
+
  private:
+  // The block's k best (best_d ascending, k of them) completed with the points of the layer
+  // of cells around the block (the 5 x 5 x 5 cells around q's less the 3 x 3 x 3 ones)
+  // that may be nearer to q than the block's k-th: a neighbourhood wider than the block is
+  // usually a little wider only, on the side of one or two of its faces, so a few cells of
+  // the layer hold what the tree would add. True when that proves the answer (the block's
+  // k-th is no farther than the layer's outer face: every point beyond it is at least that
+  // far); false, with best_d and best_i unchanged, when the tree must answer. (A block
+  // with fewer than k points is a sparse neighbourhood, mostly wider than the layer too:
+  // scanning the layer for it cost more than the tree queries it saved.)
+  bool extend_to_layer(const Eigen::Vector3f& q, const std::array<int64_t, 3>& at, size_t k, float* best_d,
+                       uint32_t* best_i) const {
+    using namespace grid_knn_detail;
+    const float margin = kFaceMargin * cell_;
+    // Cell c of an axis spans [lo + (c - 1) cell, lo + c cell); the layer's outer faces are
+    // those of cells at - kLayerReach and at + kLayerReach.
+    float face = std::numeric_limits<float>::infinity();
+    for (int a = 0; a < 3; ++a) {
+      const float outer_lo = lo_[a] + static_cast<float>(at[a] - 1 - kLayerReach) * cell_;
+      const float outer_hi = lo_[a] + static_cast<float>(at[a] + kLayerReach) * cell_;
+      face = std::min(face, std::min(q[a] - outer_lo, outer_hi - q[a]));
+    }
+    face = std::max(0.0f, face - margin);
+    if (!(best_d[k - 1] <= face * face)) return false;
+    // A cell of the layer can hold one of the k nearest only when it is nearer than the
+    // block's k-th (widened as the tree's bound is): its squared gap to q, axis by axis.
+    const float reach = kBoundSlack * best_d[k - 1] + kBoundFloor;
+    float gap_sq[3][kLayerCells];
+    for (int a = 0; a < 3; ++a)
+      for (int d = -kLayerReach; d <= kLayerReach; ++d) {
+        const float slab_lo = lo_[a] + static_cast<float>(at[a] + d - 1) * cell_;
+        const float slab_hi = slab_lo + cell_;
+        const float g = std::max(0.0f, std::max(slab_lo - q[a], q[a] - slab_hi) - margin);
+        gap_sq[a][d + kLayerReach] = g * g;
+      }
+    const float qx = q.x(), qy = q.y(), qz = q.z();
+    for (int dx = -kLayerReach; dx <= kLayerReach; ++dx)
+      for (int dy = -kLayerReach; dy <= kLayerReach; ++dy) {
+        const float gap_xy = gap_sq[0][dx + kLayerReach] + gap_sq[1][dy + kLayerReach];
+        // Coordinates start at 1: a column below it is empty (and would not pack).
+        if (!(gap_xy < reach) || at[0] + dx < 1 || at[1] + dy < 1) continue;
+        const bool inner_column = std::abs(dx) <= 1 && std::abs(dy) <= 1;  // its middle was scanned
+        auto needed = [&](int dz) {
+          return !(inner_column && std::abs(dz) <= 1) && at[2] + dz >= 1 && gap_xy + gap_sq[2][dz + kLayerReach] < reach;
+        };
+        int z0 = kLayerReach + 1, z1 = -kLayerReach - 1;
+        for (int dz = -kLayerReach; dz <= kLayerReach; ++dz)
+          if (needed(dz)) z0 = std::min(z0, dz), z1 = std::max(z1, dz);
+        if (z0 > z1) continue;
+        const uint64_t kx = static_cast<uint64_t>(at[0] + dx), ky = static_cast<uint64_t>(at[1] + dy);
+        const uint64_t klo = pack(kx, ky, static_cast<uint64_t>(at[2] + z0)), khi = pack(kx, ky, static_cast<uint64_t>(at[2] + z1));
+        for (size_t p = static_cast<size_t>(std::lower_bound(cell_keys_.begin(), cell_keys_.end(), klo) - cell_keys_.begin());
+             p < cell_keys_.size() && cell_keys_[p] <= khi; ++p) {
+          if (!needed(static_cast<int>(static_cast<int64_t>(cell_keys_[p] & kAxisMask) - at[2]))) continue;
+          for (uint32_t s = cell_start_[p]; s < cell_start_[p + 1]; ++s) {
+            const float ex = xs_[s] - qx, ey = ys_[s] - qy, ez = zs_[s] - qz;
+            const float d = ex * ex + ey * ey + ez * ez;
+            if (!(d < best_d[k - 1])) continue;
+            // Inserted as the block's candidates are (an equal distance after the one kept).
+            size_t pos = k - 1;
+            while (pos > 0 && best_d[pos - 1] > d) {
+              best_d[pos] = best_d[pos - 1];
+              best_i[pos] = best_i[pos - 1];
+              --pos;
+            }
+            best_d[pos] = d;
+            best_i[pos] = order_[s];
+          }
+        }
+      }
+    return true;
+  }
+
   // The tree's answers, as indices into points_.
   size_t tree_knn(const Eigen::Vector3f& q, size_t k, uint32_t* idx, float* d2) const {
     return to_points(knn(tree_, q, k, idx, d2), idx);
@@ -405,6 +512,7 @@ class KnnGrid {
   std::vector<uint64_t> cell_keys_;   // one a cell, ascending
   std::vector<uint32_t> cell_start_;  // into order_, one past the end last
   std::vector<float> xs_, ys_, zs_;   // coordinates in order_
+  mutable size_t answered_by_layer_ = 0, answered_by_tree_ = 0;
 };
 
 // Calls visit(i, indices, sq_dists, n) once for every point i of `points` with its n nearest
