@@ -115,6 +115,34 @@ TEST(RegistrationGicp, PlaneCovarianceHasEpsAlongTheNormal) {
   EXPECT_TRUE(frame::regularized_covariance(plane, idx.data(), 3, 1e-3).isIdentity());
 }
 
+// A neighbourhood's covariance (sums of its six distinct entries) is the regularisation of
+// the dense centred sum of outer products, bit for bit, at map coordinates of hundreds of
+// metres, for neighbourhoods of 5 to 40 points.
+TEST(RegistrationGicp, NeighbourhoodCovarianceIsTheDenseOneBitForBit) {
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<float> u(-0.5f, 0.5f);
+  for (int trial = 0; trial < 500; ++trial) {
+    const size_t n = 5 + static_cast<size_t>(trial) % 36;
+    const Eigen::Vector3f centre(300.0f + 10.0f * u(rng), -200.0f + 10.0f * u(rng), 5.0f * u(rng));
+    Cloud points;
+    for (size_t i = 0; i < n; ++i) points.push_back(centre + Eigen::Vector3f(u(rng), u(rng), 0.02f * u(rng)));
+    std::vector<uint32_t> idx(n);
+    for (uint32_t i = 0; i < n; ++i) idx[i] = n - 1 - i;
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const uint32_t i : idx) mean += points[i].cast<double>();
+    mean /= static_cast<double>(n);
+    Eigen::Matrix3d dense = Eigen::Matrix3d::Zero();
+    for (const uint32_t i : idx) {
+      const Eigen::Vector3d d = points[i].cast<double>() - mean;
+      dense.noalias() += d * d.transpose();
+    }
+    dense /= static_cast<double>(n);
+    const Eigen::Matrix3f expected = frame::regularize(dense, 1e-3);
+    const Eigen::Matrix3f got = frame::regularized_covariance(points, idx.data(), n, 1e-3);
+    for (int e = 0; e < 9; ++e) ASSERT_EQ(got.data()[e], expected.data()[e]) << "trial " << trial << " entry " << e;
+  }
+}
+
 // A symmetric positive semi-definite matrix U diag(values) U^T with a random rotation U.
 Eigen::Matrix3d random_covariance(const Eigen::Vector3d& values, std::mt19937& rng) {
   std::normal_distribution<double> g(0.0, 1.0);

@@ -18,11 +18,16 @@ Eigen::Matrix3f regularized_covariance(const Cloud& points, const uint32_t* neig
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (size_t i = 0; i < n; ++i) mean += points[neighbors[i]].cast<double>();
   mean /= static_cast<double>(n);
-  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+  // The six distinct entries only: d_i d_j = d_j d_i exactly, so the mirrored entries are
+  // those of the full outer products, bit for bit.
+  double c00 = 0.0, c01 = 0.0, c02 = 0.0, c11 = 0.0, c12 = 0.0, c22 = 0.0;
   for (size_t i = 0; i < n; ++i) {
     const Eigen::Vector3d d = points[neighbors[i]].cast<double>() - mean;
-    C.noalias() += d * d.transpose();
+    c00 += d(0) * d(0), c01 += d(1) * d(0), c02 += d(2) * d(0);
+    c11 += d(1) * d(1), c12 += d(2) * d(1), c22 += d(2) * d(2);
   }
+  Eigen::Matrix3d C;
+  C << c00, c01, c02, c01, c11, c12, c02, c12, c22;
   C /= static_cast<double>(n);
   return regularize(C, plane_eps);
 }

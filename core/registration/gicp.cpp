@@ -258,12 +258,26 @@ inline void add_factor(Problem& pb, const Eigen::Isometry3d& T, const Eigen::Mat
   sys.error += r.dot(Mr);
   sys.sq_dist += r.squaredNorm();
   ++sys.inliers;
-  const Eigen::Matrix3d P = skew(p);
-  const Eigen::Matrix3d PM = P * M;  // [p]x M' = -[p]x^T M'
-  sys.H.topLeftCorner<3, 3>().noalias() -= PM * P;  // [p]x^T M' [p]x
-  sys.H.topRightCorner<3, 3>() += PM;                // [p]x^T M' (-I)
+  // The products with [p]x = [[0, -z, y], [z, 0, -x], [-y, x, 0]] written out without its
+  // zero diagonal: a zero term adds nothing to a sum (t + 0 = t), so each entry is the dense
+  // product's, bit for bit, from two multiplications instead of three.
+  const double x = p.x(), y = p.y(), z = p.z();
+  Eigen::Matrix3d PM;  // [p]x M' = -[p]x^T M'
+  for (int j = 0; j < 3; ++j) {
+    PM(0, j) = -z * M(1, j) + y * M(2, j);
+    PM(1, j) = z * M(0, j) + -x * M(2, j);
+    PM(2, j) = -y * M(0, j) + x * M(1, j);
+  }
+  for (int i = 0; i < 3; ++i) {  // [p]x^T M' [p]x = -PM [p]x
+    sys.H(i, 0) -= PM(i, 1) * z + PM(i, 2) * -y;
+    sys.H(i, 1) -= PM(i, 0) * -z + PM(i, 2) * x;
+    sys.H(i, 2) -= PM(i, 0) * y + PM(i, 1) * -x;
+  }
+  sys.H.topRightCorner<3, 3>() += PM;  // [p]x^T M' (-I)
   sys.H.bottomRightCorner<3, 3>() += M;
-  sys.b.head<3>().noalias() -= P * Mr;  // [p]x^T M' r'
+  sys.b(0) -= -z * Mr(1) + y * Mr(2);  // [p]x^T M' r' = -[p]x Mr
+  sys.b(1) -= z * Mr(0) + -x * Mr(2);
+  sys.b(2) -= -y * Mr(0) + x * Mr(1);
   sys.b.tail<3>() -= Mr;
 }
 
