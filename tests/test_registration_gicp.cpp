@@ -115,6 +115,34 @@ TEST(RegistrationGicp, PlaneCovarianceHasEpsAlongTheNormal) {
   EXPECT_TRUE(frame::regularized_covariance(plane, idx.data(), 3, 1e-3).isIdentity());
 }
 
+// A neighbourhood's covariance (sums of its six distinct entries) is the regularisation of
+// the dense centred sum of outer products, bit for bit, at map coordinates of hundreds of
+// metres, for neighbourhoods of 5 to 40 points.
+TEST(RegistrationGicp, NeighbourhoodCovarianceIsTheDenseOneBitForBit) {
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<float> u(-0.5f, 0.5f);
+  for (int trial = 0; trial < 500; ++trial) {
+    const size_t n = 5 + static_cast<size_t>(trial) % 36;
+    const Eigen::Vector3f centre(300.0f + 10.0f * u(rng), -200.0f + 10.0f * u(rng), 5.0f * u(rng));
+    Cloud points;
+    for (size_t i = 0; i < n; ++i) points.push_back(centre + Eigen::Vector3f(u(rng), u(rng), 0.02f * u(rng)));
+    std::vector<uint32_t> idx(n);
+    for (uint32_t i = 0; i < n; ++i) idx[i] = n - 1 - i;
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const uint32_t i : idx) mean += points[i].cast<double>();
+    mean /= static_cast<double>(n);
+    Eigen::Matrix3d dense = Eigen::Matrix3d::Zero();
+    for (const uint32_t i : idx) {
+      const Eigen::Vector3d d = points[i].cast<double>() - mean;
+      dense.noalias() += d * d.transpose();
+    }
+    dense /= static_cast<double>(n);
+    const Eigen::Matrix3f expected = frame::regularize(dense, 1e-3);
+    const Eigen::Matrix3f got = frame::regularized_covariance(points, idx.data(), n, 1e-3);
+    for (int e = 0; e < 9; ++e) ASSERT_EQ(got.data()[e], expected.data()[e]) << "trial " << trial << " entry " << e;
+  }
+}
+
 // A symmetric positive semi-definite matrix U diag(values) U^T with a random rotation U.
 Eigen::Matrix3d random_covariance(const Eigen::Vector3d& values, std::mt19937& rng) {
   std::normal_distribution<double> g(0.0, 1.0);
@@ -431,12 +459,14 @@ TEST(RegistrationGicp, KnnWithinMatchesKnn) {
 // point at the distance reported, and the same indices wherever distances do not tie. On a
 // room (dense walls), with a sparse far scatter added (neighbourhoods wider than the grid's
 // block: the tree fall-back), every point doubled (exact ties), and clouds smaller than k.
-void expect_grid_knn_matches_tree(const Cloud& points, size_t k) {
+// *by_layer (when given) gets how many queries the layer of cells around the block answered.
+void expect_grid_knn_matches_tree(const Cloud& points, size_t k, size_t* by_layer = nullptr) {
   const frame::KdTree tree(points);
   std::vector<std::vector<uint32_t>> got(points.size());
   std::vector<std::vector<float>> got_d(points.size());
   std::vector<int> visits(points.size(), 0);
-  frame::for_each_knn(points, tree, k, 0, [&](size_t i, const uint32_t* idx, const float* d2, size_t n) {
+  const frame::KnnGrid grid(points, tree, k);
+  grid.visit_cells(nullptr, 0, 0, [&](size_t i, const uint32_t* idx, const float* d2, size_t n) {
     got[i].assign(idx, idx + n);
     got_d[i].assign(d2, d2 + n);
     ++visits[i];
@@ -461,7 +491,9 @@ void expect_grid_knn_matches_tree(const Cloud& points, size_t k) {
     }
     identical += std::equal(idx.begin(), idx.begin() + static_cast<std::ptrdiff_t>(n), got[i].begin());
   }
-  std::cout << points.size() << " points, k " << k << ": " << identical << " identical lists\n";
+  std::cout << points.size() << " points, k " << k << ": " << identical << " identical lists, " << grid.answered_by_layer()
+            << " answered by the layer, " << grid.answered_by_tree() << " by the tree\n";
+  if (by_layer) *by_layer = grid.answered_by_layer();
 }
 
 // The grid scan's ranking keeps what a stable insertion keeps (the k smallest, ascending,
@@ -508,16 +540,24 @@ TEST(RegistrationGicp, RankedSelectionMatchesStableInsertion) {
   EXPECT_EQ(frame::grid_knn_detail::smallest_by_rank(d.data(), 5, 3, place.data()), 0u);
 }
 
+// The queries whose 3 x 3 x 3 block cannot prove the answer (about a quarter: the cell edge
+// is the k-th distance's third quartile) are answered from the layer of cells around it
+// wherever that proves it, with the tree's answer: on the room and the room with a far
+// scatter, the layer answers some of them.
 TEST(RegistrationGicp, GridKnnMatchesTheKdTree) {
   const Cloud dense = room(11);
-  expect_grid_knn_matches_tree(dense, 20);
-  expect_grid_knn_matches_tree(dense, 5);
+  size_t by_layer = 0;
+  expect_grid_knn_matches_tree(dense, 20, &by_layer);
+  EXPECT_GT(by_layer, dense.size() / 50);
+  expect_grid_knn_matches_tree(dense, 5, &by_layer);
+  EXPECT_GT(by_layer, 0u);
 
   Cloud mixed = dense;
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> far(-60.0f, 60.0f);
   for (int i = 0; i < 400; ++i) mixed.emplace_back(far(rng), far(rng), far(rng) * 0.1f);
-  expect_grid_knn_matches_tree(mixed, 20);
+  expect_grid_knn_matches_tree(mixed, 20, &by_layer);
+  EXPECT_GT(by_layer, 0u);
 
   Cloud doubled;
   for (const auto& p : room(12)) doubled.push_back(p), doubled.push_back(p);
