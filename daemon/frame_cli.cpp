@@ -17,7 +17,10 @@ void add_security_commands(CLI::App& app, Status& status);  // security init/add
 }
 
 int main(int argc, char** argv) {
-  frame::ensure_passive_wait(argv);  // merges share the CPU with a SLAM: idle workers sleep
+  // Merges share the CPU with a SLAM: idle workers sleep. A run faults its heap in once.
+  frame::StartEnvironment start;
+  start.heap_on_huge_pages = true;
+  frame::ensure_passive_wait(argv, start);
   frame::retain_freed_memory();      // a merge's buffers are reused, not faulted in again
   CLI::App app{"FRAME: merges the 3D LiDAR maps of a team of robots, with no initial guess.", "frame"};
   app.set_version_flag("--version", std::string("frame ") + FRAME_VERSION);

@@ -14,4 +14,32 @@ spin=$(env -u OMP_WAIT_POLICY OMP_DISPLAY_ENV=verbose "$FRAME" --version 2>&1 | 
 
 policy=$(OMP_WAIT_POLICY=active OMP_DISPLAY_ENV=verbose "$FRAME" --version 2>&1 | grep "OMP_WAIT_POLICY" | tail -1)
 echo "$policy" | grep -q "ACTIVE" || fail "a user's OMP_WAIT_POLICY=active was not kept: $policy"
+# The heap on huge pages (StartEnvironment, `frame` only): the process that runs has
+# GLIBC_TUNABLES=glibc.malloc.hugetlb=1 when it was unset, and a user's value is kept. A
+# `frame describe` of a directory whose poses file is a FIFO waits in open(): its environment
+# is read from /proc while it waits (the re-execution keeps the pid).
+environment_of_waiting_frame() {  # args: env(1) arguments before the program
+  local dir pid out=""
+  dir=$(mktemp -d)
+  mkfifo "$dir/poses.txt"
+  env "$@" "$FRAME" describe "$dir" >/dev/null 2>&1 &
+  pid=$!
+  for _ in $(seq 50); do
+    out=$(tr '\0' '\n' < "/proc/$pid/environ" 2>/dev/null | grep '^GLIBC_TUNABLES=' || true)
+    [ -n "$out" ] && [ "$(readlink "/proc/$pid/exe" 2>/dev/null)" = "$(readlink -f "$FRAME")" ] && break
+    sleep 0.1
+  done
+  kill "$pid" 2>/dev/null || true
+  wait "$pid" 2>/dev/null || true
+  rm -rf "$dir"
+  echo "$out"
+}
+if [ "$(basename "$FRAME")" = frame ]; then
+  got=$(environment_of_waiting_frame -u GLIBC_TUNABLES -u OMP_WAIT_POLICY)
+  [ "$got" = "GLIBC_TUNABLES=glibc.malloc.hugetlb=1" ] || fail "GLIBC_TUNABLES unset: the running frame has '$got'"
+  got=$(environment_of_waiting_frame -u GLIBC_TUNABLES OMP_WAIT_POLICY=passive)
+  [ "$got" = "GLIBC_TUNABLES=glibc.malloc.hugetlb=1" ] || fail "OMP_WAIT_POLICY set, GLIBC_TUNABLES not: '$got'"
+  got=$(environment_of_waiting_frame GLIBC_TUNABLES=glibc.malloc.hugetlb=0)
+  [ "$got" = "GLIBC_TUNABLES=glibc.malloc.hugetlb=0" ] || fail "a user's GLIBC_TUNABLES was not kept: '$got'"
+fi
 echo "omp passive wait: ok"

@@ -8,9 +8,11 @@
 
 namespace frame {
 
-void ensure_passive_wait(char** argv) {
-  if (std::getenv("OMP_WAIT_POLICY")) return;
-  ::setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
+void ensure_passive_wait(char** argv, const StartEnvironment& env) {
+  const bool huge_heap = env.heap_on_huge_pages && !std::getenv("GLIBC_TUNABLES");
+  if (std::getenv("OMP_WAIT_POLICY") && !huge_heap) return;
+  ::setenv("OMP_WAIT_POLICY", "PASSIVE", 0);
+  if (huge_heap) ::setenv("GLIBC_TUNABLES", "glibc.malloc.hugetlb=1", 0);
   ::execv("/proc/self/exe", argv);
   // execv failed (no /proc): carry on with the default policy.
 }

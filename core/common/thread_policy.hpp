@@ -14,11 +14,21 @@
 
 namespace frame {
 
-// When OMP_WAIT_POLICY is unset: sets it to PASSIVE and re-executes the program
-// (/proc/self/exe, same argv); an OMP_WAIT_POLICY the user set is kept. Returns only when
-// nothing had to be done or the re-execution failed (then the default policy stays).
-// Call it before any thread exists.
-void ensure_passive_wait(char** argv);
+// Other variables a runtime reads only when a program starts, set by the same re-execution.
+struct StartEnvironment {
+  // GLIBC_TUNABLES=glibc.malloc.hugetlb=1 (where GLIBC_TUNABLES is unset): glibc advises its
+  // heap for transparent huge pages, one page fault a 2 MB page instead of a 4 KB one. A
+  // fresh `frame merge` of a balm split faults in its working set once: 18k faults -> 8.5k,
+  // CPU 0.88x, the same T12, peak memory within 10 MB. For a short-lived program: a daemon's
+  // heap lives for days, and its resident set would grow by the 2 MB granularity (not measured).
+  bool heap_on_huge_pages = false;
+};
+
+// When OMP_WAIT_POLICY is unset (or a variable `env` asks for is): sets it to PASSIVE (and
+// those) and re-executes the program (/proc/self/exe, same argv); a value the user set is
+// kept. Returns only when nothing had to be done or the re-execution failed (then the
+// defaults stay). Call it before any thread exists.
+void ensure_passive_wait(char** argv, const StartEnvironment& env = {});
 
 // Whether idle OpenMP workers sleep (OMP_WAIT_POLICY is PASSIVE), for benches and logs.
 bool passive_wait();
