@@ -2,7 +2,7 @@
 # ctest install_package: what an operator installs works.
 #   1. `cmake --install --prefix P` puts every file in its FHS place, and the unit it installs
 #      names P's framed (not /usr/sbin/framed that is not there).
-#   2. `cpack -G DEB` makes the package: Depends: from dpkg-shlibdeps (both DDS vendors' libs),
+#   2. `cpack -G DEB` makes the package: Depends: from dpkg-shlibdeps (both DDS vendors' libs, no PCL),
 #      no maintainer scripts (installing creates nothing; the unit's StateDirectory does).
 #   3. `dpkg -x` into a scratch root: `systemd-analyze verify --root=ROOT` on the instantiated
 #      unit passes, with framed(8) found in the root (MANPATH=ROOT/usr/share/man); and fails
@@ -35,9 +35,12 @@ deb="$tmp/pkg/frame_${version}_$(dpkg --print-architecture).deb"
 [ -s "$deb" ] || { ls -l "$tmp/pkg"; fail "no $deb"; }
 depends=$(dpkg-deb -f "$deb" Depends)
 echo "Depends: $depends"
-for lib in libfastrtps2.9 libddsc0debian libpcl-io1.13 libyaml-cpp0.7 libsystemd0; do
+for lib in libfastrtps2.9 libddsc0debian libyaml-cpp0.7 libsystemd0; do
   echo "$depends" | grep -q "\b$lib\b" || fail "Depends: lacks $lib (dpkg-shlibdeps did not run?)"
 done
+# The packaged programs read and write their clouds themselves: PCL (and VTK, Qt, OpenNI
+# behind it) is no run-time dependency of an installed robot.
+if echo "$depends" | grep -q "libpcl"; then fail "Depends: names a PCL library: $depends"; fi
 scripts=$(dpkg-deb --ctrl-tarfile "$deb" | tar -t | grep -Ev '^\./$|^\./(control|md5sums)$' || true)
 [ -z "$scripts" ] || fail "the package has maintainer scripts or conffiles: $scripts"
 if dpkg-deb -c "$deb" | awk '{print $6}' | grep -Ev '^\./usr/' | grep -q .; then
