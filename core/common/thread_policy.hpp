@@ -18,9 +18,10 @@ namespace frame {
 struct StartEnvironment {
   // GLIBC_TUNABLES=glibc.malloc.hugetlb=1 (where GLIBC_TUNABLES is unset): glibc advises its
   // heap for transparent huge pages, one page fault a 2 MB page instead of a 4 KB one. A
-  // fresh `frame merge` of a balm split faults in its working set once: 18k faults -> 8.5k,
-  // CPU 0.88x, the same T12, peak memory within 10 MB. For a short-lived program: a daemon's
-  // heap lives for days, and its resident set would grow by the 2 MB granularity (not measured).
+  // fresh `frame merge` faults its whole working set in once, and on this VM a fault costs
+  // several microseconds (figures: docs/results.md, session 19). For a short-lived program
+  // only: a daemon's heap lives for days, and its resident set could grow by the 2 MB
+  // granularity (not measured).
   bool heap_on_huge_pages = false;
 };
 
