@@ -5,6 +5,7 @@
 // shape of daemon/transform_json.hpp. Every line says whether the sample passes
 // transport/validate.hpp (what a daemon would do with it) and which participant sent it.
 #include "daemon/commands.hpp"
+#include "daemon/network_program.hpp"
 
 #include "core/io/sequence.hpp"
 #include "daemon/peers.hpp"
@@ -234,10 +235,7 @@ int run_echo(const NetOptions& net, const EchoOptions& e, CLI::App* cmd) {
 void add_echo_command(CLI::App& app, Status& status) {
   auto net = std::make_shared<NetOptions>();
   auto opt = std::make_shared<EchoOptions>();
-  auto* cmd = app.add_subcommand(
-      "echo", "Print a topic's samples live, one JSON object a line (summaries: descriptor batches as robot, "
-              "keyframe ids and bytes; sphere chunks as sizes and crc; results with their 4x4 transform). "
-              "Exit 0, or 1 when --timeout passes before --count samples, 2 bad option or config");
+  auto* cmd = app.add_subcommand("echo", network_command_help("echo"));
   cmd->add_option("topic", opt->topic, "One of " + topic_list() + " (the frame/ may be left out)")->required();
   add_net_options(cmd, *net, false);
   cmd->add_option("--count,-n", opt->count, "Stop after this many samples (0: no limit)")

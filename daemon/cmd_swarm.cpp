@@ -2,6 +2,7 @@
 // participant (daemon/swarm_view.hpp). The participant binds to loopback unless --config
 // names a robot config whose network section says otherwise.
 #include "daemon/commands.hpp"
+#include "daemon/network_program.hpp"
 
 #include "config/config.hpp"
 #include "core/io/sequence.hpp"
@@ -256,14 +257,14 @@ int run_export(const NetOptions& o, const ExportOptions& e, CLI::App* cmd) {
 
 void add_swarm_commands(CLI::App& app, Status& status) {
   auto peers_opt = std::make_shared<NetOptions>();
-  auto* peers = app.add_subcommand("peers", "List the robots of a running swarm (their heartbeats)");
+  auto* peers = app.add_subcommand("peers", network_command_help("peers"));
   add_net_options(peers, *peers_opt);
   peers->callback([&status, peers_opt, peers] {
     status.exit_code = run_guarded("peers", [&] { return run_peers(*peers_opt, peers); });
   });
 
   auto results_opt = std::make_shared<NetOptions>();
-  auto* results = app.add_subcommand("results", "List the merge results (T12) the swarm has published");
+  auto* results = app.add_subcommand("results", network_command_help("results"));
   add_net_options(results, *results_opt);
   results->callback([&status, results_opt, results] {
     status.exit_code = run_guarded("results", [&] { return run_results(*results_opt, results); });
@@ -271,10 +272,7 @@ void add_swarm_commands(CLI::App& app, Status& status) {
 
   auto export_net = std::make_shared<NetOptions>();
   auto export_opt = std::make_shared<ExportOptions>();
-  auto* exp = app.add_subcommand(
-      "export", "Fetch every robot's map as spheres and write the merged map (PCD). --json prints what it wrote and "
-                "from whom. Exit 0 all merged; 3 partial: a robot heard but linked by no result; 1 partial: a robot "
-                "not heard or not answering, or a fault; 2 bad option or config (--frame names no robot heard)");
+  auto* exp = app.add_subcommand("export", network_command_help("export"));
   exp->add_option("output", export_opt->out, "Output .pcd (binary)")->required();
   add_net_options(exp, *export_net);
   exp->add_option("--frame", export_opt->reference, "Reference robot (default: the best-connected one)");

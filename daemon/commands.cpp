@@ -9,13 +9,6 @@
 
 namespace frame::cli {
 
-void register_commands(CLI::App& app, Status& status) {
-  add_merge_commands(app, status);
-  add_simulate_command(app, status);
-  add_swarm_commands(app, status);
-  add_echo_command(app, status);
-}
-
 void add_net_options(CLI::App* cmd, NetOptions& o, bool wait_and_json) {
   cmd->add_option("--config,-c", o.config, "Take the network section (backend, domain, interfaces, peers) "
                                            "from this robot config");

@@ -15,13 +15,12 @@ struct Status {
   int exit_code = kExitOk;
 };
 
-void register_commands(CLI::App& app, Status& status);
-
-// One function a file; register_commands calls them all.
+// One function a file. `frame` (frame_cli.cpp) runs merge, describe, simulate and security;
+// frame-net (frame_net_main.cpp) runs the swarm commands (daemon/network_program.hpp).
 void add_merge_commands(CLI::App& app, Status& status);     // merge, describe
 void add_simulate_command(CLI::App& app, Status& status);   // simulate (sim/)
-void add_swarm_commands(CLI::App& app, Status& status);     // peers, results, export
-void add_echo_command(CLI::App& app, Status& status);       // echo (cmd_echo.cpp)
+void add_swarm_commands(CLI::App& app, Status& status);     // peers, results, export (frame-net)
+void add_echo_command(CLI::App& app, Status& status);       // echo (cmd_echo.cpp, frame-net)
 
 // The network options of the commands that join a running swarm as one more participant
 // (peers, results, export, echo). The participant binds to loopback unless --config names

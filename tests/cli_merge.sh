@@ -57,7 +57,22 @@ PY
 # library pulls some 70 others into every command's process start.
 if command -v readelf >/dev/null; then
   readelf -d "$FRAME" | grep NEEDED | grep -qi "libpcl" && fail "frame needs a PCL library at run time: $(readelf -d "$FRAME" | grep -i libpcl)"
+  # Nor a DDS vendor's (Fast DDS, Cyclone, BIND_NOW): the swarm commands run in frame-net
+  # (daemon/network_program.hpp).
+  readelf -d "$FRAME" | grep NEEDED | grep -Eqi "libfastrtps|libfastcdr|libddsc" &&
+    fail "frame needs a DDS library at run time: $(readelf -d "$FRAME" | grep -Ei "libfastrtps|libfastcdr|libddsc")"
 fi
+# A swarm command is frame-net's: the same help through frame, and without frame-net (a
+# frame copied alone) a clear error and exit 1, while the offline commands still run.
+"$FRAME" peers --help | grep -q -- "--domain" || fail "frame peers --help does not show peers' options"
+mkdir "$dir/alone" && cp "$FRAME" "$dir/alone/frame"
+set +e
+"$dir/alone/frame" peers --wait 0.1 >/dev/null 2>"$dir/err"
+rc=$?
+set -e
+[ "$rc" -eq 1 ] || fail "frame peers without frame-net: exit $rc, expected 1"
+grep -q "frame peers: error: .*frame-net.*$dir/alone/frame-net" "$dir/err" || fail "frame peers without frame-net: $(cat "$dir/err")"
+"$dir/alone/frame" merge --help >/dev/null || fail "frame merge --help needs frame-net"
 
 # Bad input: exit 2 and a message that names the file.
 mkdir -p "$dir/bad/velodyne"

@@ -20,7 +20,7 @@ fail() { echo "FAIL: $*"; exit 1; }
 # ---- 1. cmake --install to a prefix
 prefix="$tmp/prefix"
 cmake --install "$build" --prefix "$prefix" > "$tmp/install.log" 2>&1 || { cat "$tmp/install.log"; fail "cmake --install"; }
-for f in sbin/framed bin/frame lib/systemd/system/framed@.service share/frame/defaults.yaml \
+for f in sbin/framed bin/frame libexec/frame/frame-net lib/systemd/system/framed@.service share/frame/defaults.yaml \
          share/frame/examples/robot1.yaml share/doc/frame/SCHEMA.md \
          share/man/man8/framed.8.gz share/man/man1/frame.1.gz; do
   [ -s "$prefix/$f" ] || fail "cmake --install: $f missing"
@@ -85,5 +85,8 @@ v=$("$root/usr/bin/frame" --version) || fail "extracted frame --version exits $?
 [ "$v" = "frame $version" ] || fail "extracted frame --version says '$v'"
 "$root/usr/sbin/framed" --config "$root/usr/share/frame/defaults.yaml" --check-config > /dev/null \
   || fail "extracted framed --check-config of the shipped defaults.yaml exits $?"
-echo "ok: extracted framed/frame --version = $version, --check-config of defaults.yaml"
+# The swarm commands run in frame-net, installed under libexec and found by frame there.
+"$root/usr/bin/frame" peers --help | grep -q -- "--domain" || fail "extracted frame peers --help: no frame-net?"
+"$root/usr/bin/frame" echo --help | grep -q -- "--count" || fail "extracted frame echo --help: no frame-net?"
+echo "ok: extracted framed/frame --version = $version, --check-config of defaults.yaml, frame's swarm commands"
 echo "OK: install_package"
