@@ -16,8 +16,10 @@
 
 #include <chrono>
 #include <filesystem>
+#include <future>
 #include <iostream>
 #include <mutex>
+#include <optional>
 
 namespace frame::cli {
 
@@ -105,8 +107,24 @@ int run_merge(const MergeOptions& o) {
     peer_opt.reframe = anchor_of(peer_seq, peer_range);
   }
   BuildStats own_stats, peer_stats;
-  const RobotMap own = build_side(own_seq, *backend, own_opt, &own_stats);
-  const RobotMap peer = build_side(peer_seq, *backend, peer_opt, &peer_stats);
+  // The two robots load at once, each in its own block pipeline (its own OpenMP team): one
+  // robot's serial voxel insertion, and its pipeline's first and last blocks where only one
+  // thread works, overlap the other's reading and describing. Each map is built in its own
+  // scan order whatever the interleaving, so the maps and descriptors are those of loading
+  // one after the other. Own's error, when both sides are bad, is the one reported.
+  const auto t_load = std::chrono::steady_clock::now();
+  std::future<RobotMap> peer_future =
+      std::async(std::launch::async, [&] { return build_side(peer_seq, *backend, peer_opt, &peer_stats); });
+  std::optional<RobotMap> own_built;
+  try {
+    own_built = build_side(own_seq, *backend, own_opt, &own_stats);
+  } catch (...) {
+    peer_future.wait();
+    throw;
+  }
+  const RobotMap own = std::move(*own_built);
+  const RobotMap peer = peer_future.get();
+  const double load_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_load).count();
 
   // Bytes as the peer's daemon would send them: its replies thinned and coded, the descriptors
   // as broadcast (daemon/sphere_server.hpp, transport/submap_codec.hpp).
@@ -123,7 +141,7 @@ int run_merge(const MergeOptions& o) {
                   {"inlier_ratio", m.quality.common_inlier_ratio}, {"gicp_inlier_ratio", m.quality.gicp_inlier_ratio},
                   {"min_eigenvalue", m.quality.min_eigenvalue}, {"surface_rms_m", m.quality.surface_rms_m},
                   {"path_collisions", m.quality.path_collisions}};
-  j["timing_ms"] = {{"load", own_stats.load_ms + peer_stats.load_ms},
+  j["timing_ms"] = {{"load", load_ms},
                     {"descriptors", own_stats.descriptors_ms + peer_stats.descriptors_ms},
                     {"query", m.timing.query_ms}, {"registration", m.timing.registration_ms},
                     {"merge_total", m.timing.total_ms}};

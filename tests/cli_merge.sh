@@ -128,6 +128,11 @@ for s in nan inf empty; do
   expect_exit 2 "$dir/$s: no usable scan" "describe of an all-$s sequence" -- "$FRAME" describe "$dir/$s"
   grep -q keyframes "$dir/out.txt" && fail "describe of an all-$s sequence printed a descriptor set"
 done
+# The two sides load at once: a bad peer beside a good own is still bad input naming the
+# peer, and with both bad the error is own's, as when they loaded one after the other.
+expect_exit 2 "$dir/nan: no usable scan" "merge of a good own and an all-nan peer" -- "$FRAME" merge "$dir/sim/robot1" "$dir/nan"
+expect_exit 2 "$dir/inf: no usable scan" "merge of an all-inf own and an all-nan peer" -- "$FRAME" merge "$dir/inf" "$dir/nan"
+grep -q "$dir/nan: no usable" "$dir/err" && fail "both sides bad: the peer's error, not own's: $(tail -2 "$dir/err")"
 # A PCD without x/y/z.
 bad_seq noxyz
 for k in 0 1 2; do
