@@ -21,6 +21,15 @@ namespace {
 
 constexpr const char* kNetworkProgram = "frame-net";
 
+// Where frame-net may be, in order: next to this program, then the package's place.
+std::vector<std::filesystem::path> network_program_candidates() {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) return {};
+  const std::filesystem::path dir = self.parent_path();
+  return {dir / kNetworkProgram, (dir / FRAME_NET_FROM_BINDIR / kNetworkProgram).lexically_normal()};
+}
+
 }  // namespace
 
 const std::vector<NetworkCommand>& network_commands() {
@@ -51,19 +60,6 @@ bool is_network_command(const char* name) {
     if (std::strcmp(name, c.name) == 0) return true;
   return false;
 }
-
-namespace {
-
-// Where frame-net may be, in order: next to this program, then the package's place.
-std::vector<std::filesystem::path> network_program_candidates() {
-  std::error_code ec;
-  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
-  if (ec) return {};
-  const std::filesystem::path dir = self.parent_path();
-  return {dir / kNetworkProgram, (dir / FRAME_NET_FROM_BINDIR / kNetworkProgram).lexically_normal()};
-}
-
-}  // namespace
 
 std::string network_program_path() {
   for (const std::filesystem::path& p : network_program_candidates())
