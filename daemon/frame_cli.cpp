@@ -20,10 +20,11 @@ void add_security_commands(CLI::App& app, Status& status);  // security init/add
 }
 
 int main(int argc, char** argv) {
-  // Merges share the CPU with a SLAM: idle workers sleep. A run faults its heap in once.
+  // Merges share the CPU with a SLAM: idle workers sleep. A run faults its one heap in once.
   // frame-net inherits both variables, so it does not re-execute itself.
   frame::StartEnvironment start;
   start.heap_on_huge_pages = true;
+  start.one_heap = true;
   frame::ensure_passive_wait(argv, start);
   if (argc > 1 && frame::cli::is_network_command(argv[1])) return frame::cli::exec_network_program(argv);
   frame::retain_freed_memory();      // a merge's buffers are reused, not faulted in again

@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   // The environment `frame` set before it exec'd this program; run directly, the same.
   frame::StartEnvironment start;
   start.heap_on_huge_pages = true;
+  start.one_heap = true;
   frame::ensure_passive_wait(argv, start);
   frame::retain_freed_memory();
   CLI::App app{"FRAME: merges the 3D LiDAR maps of a team of robots, with no initial guess.", "frame"};

@@ -17,7 +17,9 @@ echo "$policy" | grep -q "ACTIVE" || fail "a user's OMP_WAIT_POLICY=active was n
 # The heap on huge pages (StartEnvironment, `frame` only): the process that runs has
 # GLIBC_TUNABLES=glibc.malloc.hugetlb=1 when it was unset, and a user's value is kept. A
 # `frame describe` of a directory whose poses file is a FIFO waits in open(): its environment
-# is read from /proc while it waits (the re-execution keeps the pid).
+# is read from /proc while it waits (the re-execution keeps the pid). glibc 2.36 rewrites the
+# variable to its first setting once it has parsed it, so the second one frame sets
+# (glibc.malloc.arena_max=1) is tests/test_thread_policy.cpp's to check.
 environment_of_waiting_frame() {  # args: env(1) arguments before the program
   local dir pid out=""
   dir=$(mktemp -d)

@@ -8,11 +8,19 @@
 
 namespace frame {
 
+const char* start_tunables(const StartEnvironment& env) {
+  if (env.heap_on_huge_pages && env.one_heap) return "glibc.malloc.hugetlb=1:glibc.malloc.arena_max=1";
+  if (env.heap_on_huge_pages) return "glibc.malloc.hugetlb=1";
+  if (env.one_heap) return "glibc.malloc.arena_max=1";
+  return "";
+}
+
 void ensure_passive_wait(char** argv, const StartEnvironment& env) {
-  const bool huge_heap = env.heap_on_huge_pages && !std::getenv("GLIBC_TUNABLES");
-  if (std::getenv("OMP_WAIT_POLICY") && !huge_heap) return;
+  const char* tunables = start_tunables(env);
+  const bool set_tunables = *tunables != '\0' && !std::getenv("GLIBC_TUNABLES");
+  if (std::getenv("OMP_WAIT_POLICY") && !set_tunables) return;
   ::setenv("OMP_WAIT_POLICY", "PASSIVE", 0);
-  if (huge_heap) ::setenv("GLIBC_TUNABLES", "glibc.malloc.hugetlb=1", 0);
+  if (set_tunables) ::setenv("GLIBC_TUNABLES", tunables, 0);
   ::execv("/proc/self/exe", argv);
   // execv failed (no /proc): carry on with the default policy.
 }

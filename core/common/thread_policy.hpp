@@ -23,10 +23,22 @@ struct StartEnvironment {
   // only: a daemon's heap lives for days, and its resident set could grow by the 2 MB
   // granularity (not measured).
   bool heap_on_huge_pages = false;
+  // glibc.malloc.arena_max=1 (in the same GLIBC_TUNABLES, where it is unset): one heap for
+  // every thread. glibc gives a thread that finds the main arena locked an arena of its own
+  // (up to 8 a core), a separate mmap'd heap that is faulted in (4 KB pages: the huge-page
+  // advice reaches the main arena's brk heap) and trimmed on its own, and the memory one
+  // thread frees is not reused by the others. `frame merge` allocates on every OpenMP
+  // worker and on both robots' loading threads: with one heap it faults its working set in
+  // once. The cost is one lock for all threads' allocations, measured on 2 cores only
+  // (docs/results.md, session 20); a short-lived program only, as above.
+  bool one_heap = false;
 };
 
-// When OMP_WAIT_POLICY is unset (or a variable `env` asks for is): sets it to PASSIVE (and
-// those) and re-executes the program (/proc/self/exe, same argv); a value the user set is
+// The GLIBC_TUNABLES value `env` asks for ("" when none): its settings joined by ':'.
+const char* start_tunables(const StartEnvironment& env);
+
+// When OMP_WAIT_POLICY is unset (or GLIBC_TUNABLES is, and `env` asks for tunables): sets it
+// to PASSIVE (and GLIBC_TUNABLES to start_tunables(env)) and re-executes the program (/proc/self/exe, same argv); a value the user set is
 // kept. Returns only when nothing had to be done or the re-execution failed (then the
 // defaults stay). Call it before any thread exists.
 void ensure_passive_wait(char** argv, const StartEnvironment& env = {});
