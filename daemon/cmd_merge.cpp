@@ -3,6 +3,7 @@
 #include "daemon/commands.hpp"
 
 #include "config/config.hpp"
+#include "core/common/thread_policy.hpp"
 #include "core/io/exit_codes.hpp"
 #include "core/io/sequence.hpp"
 #include "core/pipeline/offline.hpp"
@@ -111,10 +112,13 @@ int run_merge(const MergeOptions& o) {
   // robot's serial voxel insertion, and its pipeline's first and last blocks where only one
   // thread works, overlap the other's reading and describing. Each map is built in its own
   // scan order whatever the interleaving, so the maps and descriptors are those of loading
-  // one after the other. Own's error, when both sides are bad, is the one reported.
+  // one after the other. Own's error, when both sides are bad, is the one reported. A run
+  // held to one thread (OMP_NUM_THREADS=1: a SLAM wants the other cores) loads one side
+  // after the other on that thread: the peer's build is deferred to peer_future.get().
   const auto t_load = std::chrono::steady_clock::now();
+  const std::launch peer_launch = threads_or_default(peer_opt.threads) > 1 ? std::launch::async : std::launch::deferred;
   std::future<RobotMap> peer_future =
-      std::async(std::launch::async, [&] { return build_side(peer_seq, *backend, peer_opt, &peer_stats); });
+      std::async(peer_launch, [&] { return build_side(peer_seq, *backend, peer_opt, &peer_stats); });
   std::optional<RobotMap> own_built;
   try {
     own_built = build_side(own_seq, *backend, own_opt, &own_stats);
