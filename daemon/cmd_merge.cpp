@@ -123,7 +123,9 @@ int run_merge(const MergeOptions& o) {
   try {
     own_built = build_side(own_seq, *backend, own_opt, &own_stats);
   } catch (...) {
-    peer_future.wait();
+    // A running peer build ends before own's error leaves (it uses this frame's locals); a
+    // deferred one never starts.
+    if (peer_launch == std::launch::async) peer_future.wait();
     throw;
   }
   const RobotMap own = std::move(*own_built);
