@@ -373,6 +373,11 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
                     h.quality.reverse_surface_points);
       line += os;
     }
+    if (h.wide_search_moved_m >= 0.0) {  // its T12 from the wide offset search
+      char ws[48];
+      std::snprintf(ws, sizeof ws, " wide-search %.2f m", h.wide_search_moved_m);
+      line += ws;
+    }
     if (h.context.fitted) {  // the context fit (Rule::context), when one was made
       const VerifyConfig vc;
       char ctx[200];

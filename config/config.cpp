@@ -363,6 +363,7 @@ void visit_merge(V& v, C& m) {
   v.field("path_graze_window_m", m.verify.path_graze_window_m, positive());
   v.field("context", m.verify.context);
   v.field("wide_conditioning", m.verify.wide_conditioning);
+  v.field("wide_search", m.verify.wide_search);
   v.end();
 }
 

@@ -65,5 +65,53 @@ TEST(MergeWide, WithoutItNoFitOfTheStretchPasses) {
   for (const Hypothesis& h : m.hypotheses) EXPECT_EQ(h.verdict[Check::min_eigenvalue].waiver == Waiver::wide_conditioned, false);
 }
 
+// The wide offset search (VerifyConfig::wide_search), on the scoreboard's balm-peer16 group,
+// seed 7: its 2nd case (seam 136, own B). Every candidate's 10 m fit slid 3.5-23 m along the
+// tunnel (the nearest pair's 3.8 m, failing min_eigenvalue 0.66); the wide fit from the slid
+// T12 is not conditioned there. Searched on the context spheres, the nearest pair lands on
+// the place.
+constexpr uint64_t kSearchSeed = 7 + static_cast<int>(BalmKind::Peer16);
+constexpr int kSearchCase = 1;
+
+BalmCase load_slid_split(const DescriptorBackend& backend) {
+  const BalmData b = load_balm(test::data_path("balm"), backend);
+  const BalmSplit s = nth_balm_split(b, BalmKind::Peer16, kSearchSeed, kSearchCase);
+  EXPECT_EQ(s.label.rfind("seam 136, own B", 0), 0u) << "the split drawn changed: " << s.label;
+  return balm_case(b, s);
+}
+
+TEST(MergeWide, AFitSlidAlongTheTunnelIsSearchedAgainOnItsSurroundings) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  const auto backend = make_descriptor_backend({});
+  const BalmCase sp = load_slid_split(*backend);
+
+  MergeConfig config;
+  ASSERT_TRUE(config.verify.wide_search) << "on by default";
+  const MergeOutcome m = merge_robot_maps(sp.own, sp.peer, *backend, config);
+  const Decision& d = m.decision;
+  ASSERT_EQ(m.status, MergeStatus::Merged) << describe(d);
+  const Eigen::Vector3d at = m.hypotheses[d.accepted].peer_position;
+  EXPECT_LE((sp.truth * at - m.T_own_peer * at).norm(), 0.20);
+  EXPECT_LE(rotation_error_deg(sp.truth, m.T_own_peer), 1.0);
+  // The accepted fit is the searched one, moved metres along the tunnel onto the place.
+  const Hypothesis& accepted = m.hypotheses[d.accepted];
+  EXPECT_GE(accepted.wide_search_moved_m, 1.0) << describe(d);
+  EXPECT_EQ(accepted.verdict[Check::min_eigenvalue].waiver, Waiver::wide_conditioned);
+  // Every searched fit that passes lies at the place.
+  int searched = 0;
+  for (const Hypothesis& h : m.hypotheses) {
+    if (h.wide_search_moved_m < 0.0 || !h.passes()) continue;
+    ++searched;
+    const Eigen::Vector3d p = h.peer_position;
+    EXPECT_LE((sp.truth * p - h.T_own_peer * p).norm(), 0.5) << "candidate " << h.candidate;
+  }
+  EXPECT_GE(searched, 1);
+
+  config.verify.wide_search = false;
+  const MergeOutcome off = merge_robot_maps(sp.own, sp.peer, *backend, config);
+  EXPECT_EQ(off.status, MergeStatus::NoOverlap) << describe(off.decision);
+  for (const Hypothesis& h : off.hypotheses) EXPECT_LT(h.wide_search_moved_m, 0.0);
+}
+
 }  // namespace
 }  // namespace frame

@@ -721,6 +721,37 @@ void explained_worse(Hypothesis& h) {
   h.context.surface_rms_m = 0.10;
 }
 
+// The wide offset search (VerifyConfig::wide_search) is for a fit slid along a tunnel: one
+// that fails min_eigenvalue, alone or with the path check, and nothing else.
+TEST(Verify, AFitSlidIntoTheWallsIsWorthTheWideSearch) {
+  VerifyConfig c;
+  ASSERT_TRUE(c.wide_search) << "on by default";
+  Hypothesis slide = hyp(0, 0, 5.0, 0.9, 0.56);
+  judge(slide, c);
+  EXPECT_TRUE(slid_into_walls(slide));
+  Hypothesis into_walls = slide;  // slid 5-7 m: the peer's path crosses the tunnel's bends
+  into_walls.quality.path_collisions = static_cast<size_t>(c.max_path_collisions) + 7;
+  judge(into_walls, c);
+  EXPECT_FALSE(fails_only_conditioning(into_walls));
+  EXPECT_TRUE(slid_into_walls(into_walls));
+  Hypothesis walls_only = into_walls;  // conditioned: not a slide, the path refutes it
+  walls_only.quality.min_eigenvalue = 5.0;
+  judge(walls_only, c);
+  EXPECT_FALSE(slid_into_walls(walls_only));
+  Hypothesis poor = into_walls;  // a fit that explains its common volume poorly is not carried
+  poor.quality.common_inlier_ratio = 0.1;
+  judge(poor, c);
+  EXPECT_FALSE(slid_into_walls(poor));
+  Hypothesis confirmation = slide;  // a confirmation's conditioning is its lead's to answer for
+  confirmation.confirmation = true;
+  judge(confirmation, c);
+  EXPECT_FALSE(slid_into_walls(confirmation));
+  Hypothesis passing = hyp(0, 0, 5.0, 0.9, 5.0);
+  judge(passing, c);
+  ASSERT_TRUE(passing.passes());
+  EXPECT_FALSE(slid_into_walls(passing));
+}
+
 // Wide conditioning (VerifyConfig::wide_conditioning): a candidate failing min_eigenvalue
 // alone is waived only when its own place passed the look-alike gate and its context fit
 // holds its T12 conditioned at least kContextMinEigenvalue; nothing else is waived.

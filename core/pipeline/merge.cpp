@@ -82,6 +82,7 @@ struct WideSphere {
   double finest = 0.0;
   std::map<double, Level> levels;           // by voxel size; `finest` holds the cut
   std::unique_ptr<OverlapChecker> overlap;  // own side: the context fit's (at refine_voxel_m)
+  std::unique_ptr<CoarseTarget> coarse;     // own side: the wide offset search's target
 
   Level& at(double voxel) {
     auto it = levels.find(voxel);
@@ -581,6 +582,54 @@ ContextFit context_fit(Session& s, const Hypothesis& h) {
   return out;
 }
 
+// The wide offset search (VerifyConfig::wide_search): the offset search of the candidates,
+// run on the context spheres from a slid fit. Its coarsest level is the context voxel
+// doubled (the context spheres are cut at refine_voxel_m, so a finer level would find holes
+// between their points); the translation window is the candidates' (slides of balm's
+// tunnel at 16 beams: 5-7 m); the yaw is searched around the slid fit's, which GICP turned
+// by up to a few degrees to fit the wrong stretch.
+constexpr double kWideSearchYawDeg = 8.0;
+
+std::optional<Pose> wide_offset_start(Session& s, const Hypothesis& h) {
+  const SphereConfig& sc = s.config.sphere;
+  const double voxel = sc.refine_voxel_m;
+  if (sc.refine_r <= sc.r || voxel <= 0.0) return std::nullopt;
+  WideSphere* peer_wide = s.peer_wide_at(s.peer_context, h.peer_keyframe, voxel);
+  if (!peer_wide) return std::nullopt;
+  WideSphere& own_wide = s.own_wide_at(s.own_context, h.own_position, voxel);
+  const Cloud& peer = peer_wide->at(voxel).points;
+  const Cloud& own = own_wide.at(voxel).points;
+  if (peer.size() < kMinSpherePoints || own.size() < kMinSpherePoints) return std::nullopt;
+  if (!own_wide.coarse) {
+    CoarseConfig cc = s.config.coarse;
+    cc.voxel_m = 2.0 * voxel;
+    cc.levels = 2;
+    cc.yaw_search_deg = kWideSearchYawDeg;
+    own_wide.coarse = std::make_unique<CoarseTarget>(
+        prepare_coarse_target(own, cc, SphereRegion{h.own_position, sc.refine_r}));
+  }
+  return estimate_offset(*own_wide.coarse, peer, h.T_own_peer).T_target_source;
+}
+
+// h carried to its context fit `ctx` (at least kContextMinEigenvalue): its 10 m figures at
+// the wide T12 (GICP statistics without a step: a 10 m fit from there would slide back
+// along the axis), judged with the context fit from that T12.
+Hypothesis at_wide_fit(Session& s, const OwnSphere& os, const PeerSphere& ps, const Hypothesis& h,
+                       const ContextFit& ctx) {
+  Hypothesis w = h;
+  GicpConfig at_wide = s.config.gicp;
+  at_wide.max_iterations = 0;  // the statistics at the wide T12, no step
+  fit(os, ps, ctx.T_own_peer, at_wide, w);
+  measure_path(s, w);
+  w.context = context_fit(s, w);
+  w.context.asked = true;
+  judge(w, s.config.verify);
+  spdlog::debug("candidate {}: on the wide spheres moved {:.2f} m / {:.2f} deg (eig {:.2f}), held {:.2f} m (eig "
+                "{:.2f}): {} failure(s)", h.candidate, ctx.moved_m, ctx.moved_deg, ctx.min_eigenvalue,
+                w.context.moved_m, w.context.min_eigenvalue, w.verdict.failures());
+  return w;
+}
+
 // A candidate's fit that fails its conditioning alone (VerifyConfig::wide_conditioning): a
 // 10 m sphere in a straight stretch of tunnel leaves the axis free, and GICP stops wherever
 // the offset search put it along that axis (and turns it by a degree or two to fit there),
@@ -590,27 +639,40 @@ ContextFit context_fit(Session& s, const Hypothesis& h) {
 // the 10 m figures are measured at it (GICP statistics without a step: a 10 m fit from there
 // would slide back along the axis), and its own context fit, from that T12, decides the
 // min_eigenvalue waiver as the context check decides (judge(), context_status(): held and
-// conditioned). Otherwise the candidate's fit stays as it was, its context fit recorded.
+// conditioned). Where that does not pass, or the fit also put the peer's path through the
+// walls (slid 5-7 m, past a bend), the wide offset search (VerifyConfig::wide_search) puts
+// it on the place first and the wide fit starts from there: a slid fit's wide fit stays in
+// the slid stretch, conditioned there no better than on 10 m. Otherwise the candidate's fit
+// stays as it was, its context fit recorded.
 Hypothesis widen_conditioning(Session& s, const Candidate& cand, const OwnSphere& os, const PeerSphere& ps,
                               Hypothesis h) {
   const VerifyConfig& v = s.config.verify;
-  if (!v.wide_conditioning || !v.context || !fails_only_conditioning(h)) return h;
+  if (!v.wide_conditioning || !v.context) return h;
+  const bool slide = fails_only_conditioning(h);
+  const bool search = v.wide_search && slid_into_walls(h);
+  if (!slide && !search) return h;
   if (!h.look_alike.applied) h.look_alike = own_look_alike(s, cand);
   if (!h.look_alike.passed) return h;
-  h.context = context_fit(s, h);
-  h.context.asked = true;
-  if (!h.context.fitted || h.context.min_eigenvalue < kContextMinEigenvalue) return h;
-  Hypothesis w = h;
-  GicpConfig at_wide = s.config.gicp;
-  at_wide.max_iterations = 0;  // the statistics at the wide T12, no step
-  fit(os, ps, h.context.T_own_peer, at_wide, w);
-  measure_path(s, w);
-  w.context = context_fit(s, w);
-  w.context.asked = true;
-  judge(w, v);
-  spdlog::debug("candidate {}: on the wide spheres moved {:.2f} m / {:.2f} deg (eig {:.2f}), held {:.2f} m (eig "
-                "{:.2f}): {} failure(s)", h.candidate, h.context.moved_m, h.context.moved_deg, h.context.min_eigenvalue,
-                w.context.moved_m, w.context.min_eigenvalue, w.verdict.failures());
+  if (slide) {
+    h.context = context_fit(s, h);
+    h.context.asked = true;
+    if (h.context.fitted && h.context.min_eigenvalue >= kContextMinEigenvalue) {
+      Hypothesis w = at_wide_fit(s, os, ps, h, h.context);
+      if (w.passes()) return w;
+    }
+  }
+  if (!v.wide_search) return h;
+  const std::optional<Pose> start = wide_offset_start(s, h);
+  if (!start) return h;
+  Hypothesis from = h;
+  from.T_own_peer = *start;
+  const ContextFit ctx = context_fit(s, from);
+  const double moved_m = (*start * h.peer_position - h.T_own_peer * h.peer_position).norm();
+  spdlog::debug("candidate {}: the wide offset search moved it {:.2f} m; its wide fit eig {:.2f}", h.candidate,
+                moved_m, ctx.min_eigenvalue);
+  if (!ctx.fitted || ctx.min_eigenvalue < kContextMinEigenvalue) return h;
+  Hypothesis w = at_wide_fit(s, os, ps, h, ctx);
+  w.wide_search_moved_m = moved_m;
   return w.passes() ? w : h;
 }
 

@@ -72,6 +72,12 @@ bool fails_only_conditioning(const Hypothesis& h) {
   return h.verdict.failures() == 1;
 }
 
+bool slid_into_walls(const Hypothesis& h) {
+  if (h.confirmation || h.verdict[Check::min_eigenvalue].ok()) return false;
+  const int path = h.verdict[Check::path_collisions].ok() ? 0 : 1;
+  return h.verdict.failures() == 1 + path;
+}
+
 SideFit sparse_side(const Quality& q) {
   if (q.reverse_common_points > 0 && q.reverse_common_points < q.common_points)
     return {q.reverse_inlier_ratio, q.reverse_rmse_m, q.surface_rms_m, true};

@@ -200,6 +200,12 @@ struct VerifyConfig {
   // look-alike read 41.4, conditioned by that junction. Nor does it contest a lead its own
   // sphere conditions better than a slide (decide()).
   bool wide_conditioning = true;
+  // The wide offset search: a candidate's fit that fails min_eigenvalue, alone or with the
+  // path check (a fit slid metres along a tunnel puts the peer's path through the walls
+  // where the tunnel bends), at a place with no look-alike in the own map, is searched again
+  // on the context spheres (the candidates' offset search from its T12) and carried there
+  // as wide conditioning carries a fit.
+  bool wide_search = true;
 };
 
 // The rival rule: when two disagreeing transforms both pass, the winner needs more than
@@ -338,6 +344,10 @@ struct Hypothesis {
   // The same gate at its peer place, in the peer's own map (VerifyConfig::peer_look_alike,
   // peer_look_alike_independence), when the merge loop applied it.
   RuleResult peer_look_alike{Rule::peer_look_alike};
+  // How far the wide offset search (VerifyConfig::wide_search) moved this candidate's fit at
+  // its peer site before the wide fit that its T12 comes from; negative: its T12 is not
+  // from that search.
+  double wide_search_moved_m = -1.0;
   bool passes() const { return verdict.passes(); }
 };
 
@@ -373,6 +383,9 @@ void judge(Hypothesis& h, const VerifyConfig& config);
 // Whether h is worth its context fit for the wide-conditioning waiver: a candidate that
 // fails min_eigenvalue and no other check.
 bool fails_only_conditioning(const Hypothesis& h);
+// Whether h is worth the wide offset search (VerifyConfig::wide_search): a candidate that
+// fails min_eigenvalue, and no other check than the path's.
+bool slid_into_walls(const Hypothesis& h);
 // The same for a confirmation of `lead`: min_eigenvalue is waived for a strong lead.
 void judge_confirmation(Hypothesis& c, const Hypothesis& lead, const VerifyConfig& config);
 // Whether judge_confirmation() reads a confirmation's own side (Quality::reverse_*,
