@@ -374,8 +374,9 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
       line += os;
     }
     if (h.wide_search_moved_m >= 0.0) {  // its T12 from the wide offset search
-      char ws[48];
-      std::snprintf(ws, sizeof ws, " wide-search %.2f m", h.wide_search_moved_m);
+      char ws[80];
+      std::snprintf(ws, sizeof ws, " wide-search %.2f m kf %.2f m", h.wide_search_moved_m,
+                    (h.T_own_peer * h.peer_position - h.own_position).norm());
       line += ws;
     }
     if (h.context.fitted) {  // the context fit (Rule::context), when one was made

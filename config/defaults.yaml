@@ -154,4 +154,4 @@ verify:
   path_graze_window_m: 1           # ... the path this far either side moved as one piece (m)
   context: true                    # rivals: fit each contested lead on the refinement's wider spheres; a rival they explain worse and hold far less is no rival
   wide_conditioning: true          # a fit failing only min_eigenvalue where the own map has no look-alike: conditioned and held by the context spheres, it passes (waiver wide_conditioned)
-  wide_search: true                # a fit failing min_eigenvalue (and perhaps the path) where the own map has no look-alike: searched again on the context spheres, then carried there as wide_conditioning carries it
+  wide_search: true                # a fit failing min_eigenvalue (and perhaps the path) where neither map has a look-alike of its place: searched again on the context spheres, then carried there as wide_conditioning carries it

@@ -97,6 +97,9 @@ TEST(MergeWide, AFitSlidAlongTheTunnelIsSearchedAgainOnItsSurroundings) {
   const Hypothesis& accepted = m.hypotheses[d.accepted];
   EXPECT_GE(accepted.wide_search_moved_m, 1.0) << describe(d);
   EXPECT_EQ(accepted.verdict[Check::min_eigenvalue].waiver, Waiver::wide_conditioned);
+  EXPECT_TRUE(accepted.look_alike.passed);
+  EXPECT_TRUE(accepted.peer_look_alike.applied && accepted.peer_look_alike.passed)
+      << "searched only where neither map repeats the place";
   // Every searched fit that passes lies at the place.
   int searched = 0;
   for (const Hypothesis& h : m.hypotheses) {

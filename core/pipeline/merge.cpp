@@ -408,6 +408,14 @@ RuleResult own_look_alike(const Session& s, const Candidate& cand) {
   return look_alike_gate(look_alike_distance(s.index, s.own.keyframes, cand.own, s.config.sphere.r), s.config.verify);
 }
 
+// The look-alike gate at cand's peer place, in the peer's map (every peer keyframe's q is
+// received).
+RuleResult peer_look_alike(Session& s, const Candidate& cand) {
+  if (!s.peer_index) s.peer_index = std::make_unique<PlaceIndex>(s.peer);
+  return look_alike_gate(look_alike_distance(*s.peer_index, s.peer, cand.peer, s.config.sphere.r), s.config.verify,
+                         Rule::peer_look_alike);
+}
+
 // The look-alike gates of h's places, where not applied yet: the own one, and the peer's
 // (in the peer's map, whose every keyframe q was received) when verify.peer_look_alike or
 // verify.peer_look_alike_independence reads it.
@@ -417,9 +425,7 @@ void apply_look_alike_gates(Session& s, const Candidate& cand, Hypothesis& h) {
   if (!(v.peer_look_alike || v.peer_look_alike_independence || v.peer_look_alike_silent_own) ||
       h.peer_look_alike.applied)
     return;
-  if (!s.peer_index) s.peer_index = std::make_unique<PlaceIndex>(s.peer);
-  h.peer_look_alike = look_alike_gate(look_alike_distance(*s.peer_index, s.peer, cand.peer, s.config.sphere.r),
-                                      s.config.verify, Rule::peer_look_alike);
+  h.peer_look_alike = peer_look_alike(s, cand);
 }
 
 // A confirmation's common volume counted from the own side too (Quality::reverse_*,
@@ -642,8 +648,12 @@ Hypothesis at_wide_fit(Session& s, const OwnSphere& os, const PeerSphere& ps, co
 // conditioned). Where that does not pass, or the fit also put the peer's path through the
 // walls (slid 5-7 m, past a bend), the wide offset search (VerifyConfig::wide_search) puts
 // it on the place first and the wide fit starts from there: a slid fit's wide fit stays in
-// the slid stretch, conditioned there no better than on 10 m. Otherwise the candidate's fit
-// stays as it was, its context fit recorded.
+// the slid stretch, conditioned there no better than on 10 m. The search chooses a place
+// among the surroundings, so it also needs the peer's place to have no look-alike in the
+// peer's map: a 20-keyframe own map of a lattice holds one junction and shows no look-alike,
+// while the peer's longer map shows that its junction repeats, and the search would put it
+// on whichever copy the own map holds. Otherwise the candidate's fit stays as it was, its
+// context fit recorded.
 Hypothesis widen_conditioning(Session& s, const Candidate& cand, const OwnSphere& os, const PeerSphere& ps,
                               Hypothesis h) {
   const VerifyConfig& v = s.config.verify;
@@ -661,7 +671,9 @@ Hypothesis widen_conditioning(Session& s, const Candidate& cand, const OwnSphere
       if (w.passes()) return w;
     }
   }
-  if (!v.wide_search) return h;
+  if (!search) return h;
+  if (!h.peer_look_alike.applied) h.peer_look_alike = peer_look_alike(s, cand);
+  if (!h.peer_look_alike.passed) return h;
   const std::optional<Pose> start = wide_offset_start(s, h);
   if (!start) return h;
   Hypothesis from = h;

@@ -202,9 +202,12 @@ struct VerifyConfig {
   bool wide_conditioning = true;
   // The wide offset search: a candidate's fit that fails min_eigenvalue, alone or with the
   // path check (a fit slid metres along a tunnel puts the peer's path through the walls
-  // where the tunnel bends), at a place with no look-alike in the own map, is searched again
-  // on the context spheres (the candidates' offset search from its T12) and carried there
-  // as wide conditioning carries a fit.
+  // where the tunnel bends), at a place with no look-alike in the own map nor in the peer's
+  // (Hypothesis::peer_look_alike: the search picks a place among the surroundings, and on the
+  // corridor grid a short own map shows none of the lattice that the peer's map repeats),
+  // is searched again on the context spheres (the candidates' offset search from its T12)
+  // and carried there as wide conditioning carries a fit. Tried where wide conditioning
+  // did not pass.
   bool wide_search = true;
 };
 
