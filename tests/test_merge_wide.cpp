@@ -17,11 +17,16 @@ using namespace scoreboard;
 constexpr uint64_t kSeed = 20261215 + static_cast<int>(BalmKind::Peer16);
 constexpr int kCase = 18;
 
-BalmCase load_split(const DescriptorBackend& backend) {
+// The scoreboard's balm-peer16 split `index` of the group seeded `seed`, which must be `label`.
+BalmCase load_peer16_split(const DescriptorBackend& backend, uint64_t seed, int index, const std::string& label) {
   const BalmData b = load_balm(test::data_path("balm"), backend);
-  const BalmSplit s = nth_balm_split(b, BalmKind::Peer16, kSeed, kCase);
-  EXPECT_EQ(s.label.rfind("seam 138, own B", 0), 0u) << "the split drawn changed: " << s.label;
+  const BalmSplit s = nth_balm_split(b, BalmKind::Peer16, seed, index);
+  EXPECT_EQ(s.label.rfind(label, 0), 0u) << "the split drawn changed: " << s.label;
   return balm_case(b, s);
+}
+
+BalmCase load_split(const DescriptorBackend& backend) {
+  return load_peer16_split(backend, kSeed, kCase, "seam 138, own B");
 }
 
 TEST(MergeWide, ATunnelStretchIsConditionedByItsSurroundings) {
@@ -74,10 +79,7 @@ constexpr uint64_t kSearchSeed = 7 + static_cast<int>(BalmKind::Peer16);
 constexpr int kSearchCase = 1;
 
 BalmCase load_slid_split(const DescriptorBackend& backend) {
-  const BalmData b = load_balm(test::data_path("balm"), backend);
-  const BalmSplit s = nth_balm_split(b, BalmKind::Peer16, kSearchSeed, kSearchCase);
-  EXPECT_EQ(s.label.rfind("seam 136, own B", 0), 0u) << "the split drawn changed: " << s.label;
-  return balm_case(b, s);
+  return load_peer16_split(backend, kSearchSeed, kSearchCase, "seam 136, own B");
 }
 
 TEST(MergeWide, AFitSlidAlongTheTunnelIsSearchedAgainOnItsSurroundings) {
