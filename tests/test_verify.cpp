@@ -1106,6 +1106,56 @@ TEST(Verify, ContextRefutesOnlyWhatWasFittedAndOnlyWhenOn) {
   EXPECT_TRUE(d.contested.empty());
 }
 
+// The context rule between any two groups, before the strongest is chosen: the shape of balm own16 seed 7
+// seam 94. Two agreeing slides of a straight stretch (10 m conditioning 1.23 and 1.67, 6.5 m
+// off) outnumber the one right fit, conditioned only on its wide spheres (23.8). The slides'
+// own surroundings do not hold them (6.6) and explain them worse: they are refuted, and the
+// right fit leads, as strong as its own evidence.
+TEST(Verify, ASurroundingsHeldFitRefutesTheSlidesThatOutnumberIt) {
+  const VerifyConfig c = context_on();
+  const auto decide_with = [&](double slide_wide, double right_look_alike) {
+    Hypothesis slide = judged(hyp(0, 0, 6.5, 0.9, 1.23), c);
+    const Hypothesis along = judged(hyp(1, 30, 6.6, 0.9, 1.67), c);
+    fit_context(slide, slide_wide);
+    explained_worse(slide);
+    const Hypothesis right = widened(hyp(2, 60, 0.0, 0.9, 0.62), 23.8, c, right_look_alike);
+    return decide({slide, along, right, confirmation_of(right, 90, 6.7, c, 0.85)}, c);
+  };
+  const Decision d = decide_with(6.6, 0.8);
+  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
+  EXPECT_EQ(d.accepted, 2);
+  EXPECT_EQ(d.refuted, 1);
+  EXPECT_EQ(d.rivals, 0);
+  // Held half as well as the right fit, the slides stay: two against one is no merge.
+  const Decision held = decide_with(23.8 / kContextFactor + 0.5, 0.8);
+  EXPECT_EQ(held.outcome, Outcome::ambiguous) << describe(held);
+  EXPECT_EQ(held.refuted, 0);
+  // Where the own map repeats the right fit's place, its surroundings repeat too.
+  const Decision repeated = decide_with(6.6, 0.1);
+  EXPECT_EQ(repeated.refuted, 0) << describe(repeated);
+  EXPECT_FALSE(repeated.merged());
+}
+
+// A lead that a held fit does not contest (on borrowed conditioning, Waiver::wide_conditioned)
+// still has its own surroundings asked: they may refute it.
+TEST(Verify, AHeldFitThatDoesNotContestStillHasTheLeadsSurroundingsAsked) {
+  const VerifyConfig c = context_on();
+  Hypothesis flip = judged(hyp(0, 0, 20.8, 0.9, 2.05), c);  // conditioned just above a slide
+  const Hypothesis right = widened(hyp(1, 60, 0.0, 0.9, 0.62), 23.8, c);
+  std::vector<Hypothesis> hs{flip, right};
+  Decision d = decide(hs, c);
+  EXPECT_EQ(d.best, 0) << describe(d);
+  EXPECT_EQ(d.discounted, 1) << "the waived fit does not contest an own-conditioned lead";
+  EXPECT_EQ(d.contested, std::vector<int>{0});
+  fit_context(hs[0], 5.0);
+  explained_worse(hs[0]);
+  d = decide(hs, c);
+  EXPECT_EQ(d.best, 1) << describe(d);
+  EXPECT_EQ(d.refuted, 1);
+  EXPECT_EQ(d.outcome, Outcome::unconfirmed) << "the right fit alone: no support";
+  EXPECT_TRUE(d.contested.empty());
+}
+
 // A robot does not drive through walls: the peer path under T12 must keep clear of own points.
 TEST(FreeSpace, PeerPathThroughOwnWallsIsCounted) {
   // Own map: a corridor along x, walls at y = +-1.5 (0.1 m grid), 20 m long.

@@ -319,6 +319,30 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
                    kRivalDominanceFactor * conditioning[i] < best_conditioned;
     if (dominated[i]) evidence[i] = 0;
   }
+  // The context rule between any two groups, before the strongest is chosen: a group whose
+  // lead's surroundings hold it (context check passed, its place with no look-alike) refutes
+  // another group whose lead's wide fit they condition kContextFactor times better and which
+  // its surroundings explain worse: such a group is no lead and no rival (Decision::refuted).
+  // A tunnel's slides can outnumber the one right fit of a straight stretch, and only the
+  // 25 m around them tells them apart; the strongest group is chosen from what is left.
+  const auto held = [&](const Hypothesis* l) {
+    return l && !place_repeats(*l, c) && context_status(*l, c) == ContextStatus::passed;
+  };
+  const auto refutes = [&](const Hypothesis* by, const Hypothesis* l) {
+    return l && l->context.fitted && by->context.min_eigenvalue > kContextFactor * l->context.min_eigenvalue &&
+           explains_worse(l->context, by->context);
+  };
+  std::vector<bool> unheld(groups.size());
+  std::vector<const Hypothesis*> held_leads;
+  for (size_t j = 0; j < groups.size(); ++j)
+    if (c.context && !dominated[j] && held(lead_of(groups[j]))) held_leads.push_back(lead_of(groups[j]));
+  for (size_t i = 0; i < groups.size(); ++i) {
+    const Hypothesis* l = lead_of(groups[i]);
+    unheld[i] = !dominated[i] && std::any_of(held_leads.begin(), held_leads.end(), [&](const Hypothesis* by) {
+      return by != l && refutes(by, l);
+    });
+    if (unheld[i]) evidence[i] = 0;
+  }
   const size_t top = static_cast<size_t>(std::max_element(evidence.begin(), evidence.end()) - evidence.begin());
   // The context rule: the strongest group's lead, where its surroundings hold it well,
   // refutes a rival group whose fit they hold far less well. A lead whose own context check
@@ -371,6 +395,10 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
       ++d.refuted;
       continue;
     }
+    if (unheld[i]) {  // refuted by the surroundings of another group's lead
+      ++d.refuted;
+      continue;
+    }
     rival_wide = std::max(rival_wide, l->context.fitted ? l->context.min_eigenvalue : HUGE_VAL);
     std::vector<const Hypothesis*> contesting;
     std::copy_if(groups[i].begin(), groups[i].end(), std::back_inserter(contesting), contests);
@@ -397,6 +425,11 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   if (c.context && top_lead && !top_gated && !unrefuted.empty() && top_context != ContextStatus::failed) {
     d.contested.push_back(index_of(top_lead));
     d.contested.insert(d.contested.end(), unrefuted.begin(), unrefuted.end());
+  } else if (top_lead && !top_lead->context.asked &&
+             std::any_of(held_leads.begin(), held_leads.end(), [&](const Hypothesis* by) { return by != top_lead; })) {
+    // A disagreeing fit that its surroundings hold, even one that does not contest the lead
+    // (on borrowed conditioning): the lead's own surroundings are asked whether they refute it.
+    d.contested.push_back(index_of(top_lead));
   }
   d.independence = rule[top];
   d.groups = static_cast<int>(groups.size());

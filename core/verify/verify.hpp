@@ -528,7 +528,7 @@ struct Decision {
   int support = 0;                  // further independent hypotheses that agree with `best`
   int rivals = 0;                   // independent hypotheses of the strongest disagreeing group
   int discounted = 0;               // disagreeing groups that the dominance rule did not count
-  int refuted = 0;                  // disagreeing groups that the context rule refuted
+  int refuted = 0;                  // disagreeing groups that the context rule refuted (decide())
   // The lead of the strongest group, then the fit that stands for each rival group still
   // counted (not discounted, not refuted: its lead, or a confirmation group's best): the
   // context fits the context rule asks for (those not fitted yet are for the merge loop to
