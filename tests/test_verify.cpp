@@ -978,6 +978,26 @@ TEST(Verify, ContextComparesARivalWhereverItsWideFitWent) {
   EXPECT_EQ(d.refuted, 1);
 }
 
+// A rival whose wide fit its surroundings carried onto the lead's transform is no second
+// place, however well they condition it there: the shape of balm peer16 seed 20261215 seam
+// 39 (a rival 1.99 m / 4.96 deg off, its wide fit moved 2.04 m / 4.87 deg, conditioned 23.5
+// against the lead's 26.3).
+TEST(Verify, ContextRefutesARivalItsSurroundingsCarryOntoTheLead) {
+  const VerifyConfig c = context_on();
+  auto hs = right_pair_and_a_slide(c);
+  fit_context(hs[0], 26.3);
+  fit_context(hs[2], 23.5, hs[0].T_own_peer.translation().x() - hs[2].T_own_peer.translation().x());
+  ASSERT_EQ(context_status(hs[2], c), ContextStatus::failed) << "moved off its own T12";
+  Decision d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
+  EXPECT_EQ(d.refuted, 1);
+  // Carried short of the lead's transform, it is compared as any rival: held as well, it stays.
+  fit_context(hs[2], 23.5, 0.5 * (hs[0].T_own_peer.translation().x() - hs[2].T_own_peer.translation().x()));
+  d = decide(hs, c);
+  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
+  EXPECT_EQ(d.refuted, 0);
+}
+
 // A confirmation that converged away from its lead is a rival of its own (never discounted);
 // on the wide spheres it is judged like any rival (own16 seam 79 of the scoreboard: a slid
 // candidate, discounted, whose confirmation landed 2.4 m off the truth and refused the right lead).

@@ -328,9 +328,12 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   const auto held = [&](const Hypothesis* l) {
     return l && !place_repeats(*l, c) && context_status(*l, c) == ContextStatus::passed;
   };
+  // by (held) refutes l where l's wide fit went onto by's transform (its surroundings carried
+  // it there: no second place), or where they condition l far less and explain it worse.
   const auto refutes = [&](const Hypothesis* by, const Hypothesis* l) {
-    return l && l->context.fitted && by->context.min_eigenvalue > kContextFactor * l->context.min_eigenvalue &&
-           explains_worse(l->context, by->context);
+    if (!l || !l->context.fitted) return false;
+    if (agree(l->context.T_own_peer, by->T_own_peer, l->peer_position, c)) return true;
+    return by->context.min_eigenvalue > kContextFactor * l->context.min_eigenvalue && explains_worse(l->context, by->context);
   };
   std::vector<bool> unheld(groups.size());
   std::vector<const Hypothesis*> held_leads;
@@ -387,11 +390,10 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     }
     // The fit that stands for the group on the wide spheres: its lead, or a confirmation
     // group's best (a confirmation converged away from its lead has a T12 of its own). It is
-    // compared wherever its wide fit converged: one that its surroundings pulled onto a
-    // well-conditioned place (often the right one) is not refuted.
+    // compared wherever its wide fit converged: one that its surroundings pulled onto another
+    // well-conditioned place is not refuted, one they pulled onto the lead's transform is.
     const Hypothesis* l = lead_of(groups[i]) ? lead_of(groups[i]) : groups[i].front();
-    if (top_context == ContextStatus::passed && l->context.fitted && top_wide > kContextFactor * l->context.min_eigenvalue &&
-        explains_worse(l->context, top_lead->context)) {
+    if (top_context == ContextStatus::passed && refutes(top_lead, l)) {
       ++d.refuted;
       continue;
     }
