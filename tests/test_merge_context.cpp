@@ -25,7 +25,7 @@ TEST(MergeContext, ASlideOfTheTunnelIsRefutedByItsSurroundings) {
   const auto [own, peer, truth] = balm_case(b, s);
 
   MergeConfig config;
-  config.verify.context = true;  // off by default (VerifyConfig::context)
+  ASSERT_TRUE(config.verify.context) << "on by default";
   // Candidates alone: with predicted confirmations the lead is confirmed (a site 5-7 m from
   // the own keyframes, confirmation_sites()) before the slide is fitted, and the rule that
   // this test is about is never asked (tests/test_merge_confirm.cpp covers that path).
@@ -49,6 +49,54 @@ TEST(MergeContext, ASlideOfTheTunnelIsRefutedByItsSurroundings) {
   EXPECT_LT(fitted, static_cast<int>(m.hypotheses.size()));
   EXPECT_TRUE(m.hypotheses[d.accepted].context.fitted);
   EXPECT_GT(m.timing.context_ms, 0.0);
+}
+
+// The scoreboard's balm split `index` of group `kind` seeded `seed` (its rng seeded seed + the
+// group's index), which must be `label`, merged with the default configuration and, to show
+// what the context rule did, with the rule off.
+struct ContextCase {
+  MergeOutcome on, off;
+  Pose truth;
+};
+ContextCase merge_split(BalmKind kind, uint64_t seed, int index, const std::string& label) {
+  const auto backend = make_descriptor_backend({});
+  const BalmData b = load_balm(test::data_path("balm"), *backend);
+  const BalmSplit s = nth_balm_split(b, kind, seed + static_cast<int>(kind), index);
+  EXPECT_EQ(s.label.rfind(label, 0), 0u) << "the split drawn changed: " << s.label;
+  const auto [own, peer, truth] = balm_case(b, s);
+  MergeConfig off;
+  off.verify.context = false;
+  return {merge_robot_maps(own, peer, *backend, MergeConfig{}), merge_robot_maps(own, peer, *backend, off), truth};
+}
+
+void expect_right(const MergeOutcome& m, const Pose& truth) {
+  ASSERT_EQ(m.status, MergeStatus::Merged) << describe(m.decision);
+  const Eigen::Vector3d at = m.hypotheses[m.decision.accepted].peer_position;
+  EXPECT_LE((truth * at - m.T_own_peer * at).norm(), 0.20);
+  EXPECT_LE(rotation_error_deg(truth, m.T_own_peer), 1.0);
+}
+
+// balm own16, seed 7, seam 94: two agreeing slides of a straight stretch (6.5 m along it,
+// conditioned 1.2 and 1.7 on their 10 m spheres) outnumber the right fit, which only its
+// 25 m spheres condition (about 24). Their own wide fits are conditioned far less (6.6) and
+// explain the surroundings worse: they are refuted before the strongest group is chosen.
+TEST(MergeContext, SlidesThatOutnumberTheRightFitAreRefutedByItsSurroundings) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  const ContextCase c = merge_split(BalmKind::Own16, 7, 9, "seam 94, own B");
+  expect_right(c.on, c.truth);
+  EXPECT_GE(c.on.decision.refuted, 1) << describe(c.on.decision);
+  EXPECT_EQ(c.off.status, MergeStatus::NoOverlap) << describe(c.off.decision);
+}
+
+// balm peer16, seed 20261215, seam 39: a rival 2 m / 5 deg off whose wide fit its
+// surroundings carried onto the lead's transform (conditioned 23.5 there, the lead 26.3):
+// no second place, refuted.
+TEST(MergeContext, ARivalItsSurroundingsCarryOntoTheLeadIsRefuted) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  const ContextCase c = merge_split(BalmKind::Peer16, 20261215, 5, "seam 39, own B");
+  expect_right(c.on, c.truth);
+  EXPECT_GE(c.on.decision.refuted, 1) << describe(c.on.decision);
+  EXPECT_EQ(c.off.status, MergeStatus::NoOverlap) << describe(c.off.decision);
 }
 
 }  // namespace
