@@ -5,9 +5,15 @@
 //   sized first (VoxelMap::reserve).
 // BM_BuildBalmSplit: build_robot_map for both robots from disk (read, descriptors, insert),
 //   with the counters load_ms / descriptors_ms / insert_ms it reports; argument = threads.
+// BM_Describe*: the descriptor of every balm scan, on one thread, on scans already in memory
+//   (sensor frame): ProjectBand = the band range image alone, Descriptor = the whole
+//   fourier backend (range image, floor and ceiling, profiles, rings, D2 outline).
+// BM_ParseKittiBalm: the KITTI .bin parser alone, on every balm file already in memory.
 #include "bench/bench_main.hpp"
 #include "core/io/sequence.hpp"
+#include "core/io/point_file.hpp"
 #include "core/pipeline/offline.hpp"
+#include "core/scan/range_image.hpp"
 #include "core/submap/voxel.hpp"
 
 #include <benchmark/benchmark.h>
@@ -97,6 +103,69 @@ void BM_InsertVoxelMapReserved(benchmark::State& state) { insert_all<VoxelMap>(s
 BENCHMARK(BM_InsertVoxelMap)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK(BM_InsertVoxelMapReserved)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
+// Every balm scan in its sensor frame, with its pose.
+struct SensorScans {
+  std::vector<Cloud> scans;
+  std::vector<Pose> poses;
+  std::vector<std::string> files;  // the raw bytes of every scan file
+};
+const SensorScans* scans_in_sensor() {
+  static const std::unique_ptr<SensorScans> scans = []() -> std::unique_ptr<SensorScans> {
+    if (!std::filesystem::exists(balm_dir() + "/poses.txt")) return nullptr;
+    const Sequence seq = open_sequence(balm_dir());
+    auto out = std::make_unique<SensorScans>();
+    for (size_t k = 0; k < seq.size(); ++k) {
+      out->scans.push_back(load_scan(seq, k));
+      out->files.push_back(read_file_bounded(seq.scans[k], kMaxCloudFileBytes));
+    }
+    out->poses = seq.poses;
+    return out;
+  }();
+  return scans.get();
+}
+
+template <class F>
+void describe_all(benchmark::State& state, F&& f) {
+  const SensorScans* s = scans_in_sensor();
+  if (!s) {
+    state.SkipWithError("../shared/data/balm not found: skipping");
+    return;
+  }
+  size_t points = 0;
+  for (auto _ : state) {
+    points = 0;
+    for (size_t k = 0; k < s->scans.size(); ++k) f(s->scans[k], s->poses[k]), points += s->scans[k].size();
+  }
+  state.counters["scans"] = static_cast<double>(s->scans.size());
+  state.counters["ns_a_point"] = benchmark::Counter(static_cast<double>(points), benchmark::Counter::kIsIterationInvariantRate |
+                                                                                    benchmark::Counter::kInvert);
+}
+void BM_DescribeProjectBand(benchmark::State& state) {
+  const RangeImageConfig config;
+  describe_all(state, [&](const Cloud& scan, const Pose& T) {
+    benchmark::DoNotOptimize(project_band(scan, leveling_rotation(T), config));
+  });
+}
+BENCHMARK(BM_DescribeProjectBand)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+void BM_DescribeDescriptor(benchmark::State& state) {
+  const auto backend = make_descriptor_backend({});
+  describe_all(state, [&](const Cloud& scan, const Pose& T) { benchmark::DoNotOptimize(backend->compute(scan, T, {})); });
+}
+BENCHMARK(BM_DescribeDescriptor)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+void BM_ParseKittiBalm(benchmark::State& state) {
+  const SensorScans* s = scans_in_sensor();
+  if (!s) {
+    state.SkipWithError("../shared/data/balm not found: skipping");
+    return;
+  }
+  for (auto _ : state)
+    for (const std::string& f : s->files) benchmark::DoNotOptimize(parse_kitti_bin(f, "scan"));
+  size_t bytes = 0;
+  for (const std::string& f : s->files) bytes += f.size();
+  state.counters["points"] = static_cast<double>(bytes / 16);
+}
+BENCHMARK(BM_ParseKittiBalm)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 void BM_BuildBalmSplit(benchmark::State& state) {
   if (!std::filesystem::exists(balm_dir() + "/poses.txt")) {

@@ -1,12 +1,16 @@
 // The fourier descriptor on ray-cast synthetic scenes: no data needed.
 #include "core/descriptor/descriptor.hpp"
+#include "core/descriptor/pair_distances.hpp"
 #include "core/scan/range_image.hpp"
 #include "core/scan/sensor.hpp"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <limits>
 #include <random>
 
 namespace frame {
@@ -262,6 +266,185 @@ TEST(RangeImage, DropFloorAndCeilingKeepsTheWalls) {
   EXPECT_GE(kept_wall, 0.9 * in_wall);
   EXPECT_LE(kept_other, 0.2 * in_other);
   EXPECT_LE(kept_other, 0.02 * (kept_wall + kept_other));
+}
+
+// The band projection as one branchy loop a point: the reference every faster kernel of
+// project_band must equal to the bit, ties included (a cell keeps the first of equal ranges).
+RangeImage reference_band(const Cloud& scan, const Eigen::Matrix3f& R, const RangeImageConfig& config) {
+  RangeImage img;
+  img.sectors = config.sectors;
+  img.rows = config.rows;
+  img.rho.assign(static_cast<size_t>(img.sectors) * img.rows, 0.0f);
+  img.z.assign(img.rho.size(), 0.0f);
+  const float tan_lo = static_cast<float>(std::tan(config.band_low_deg * M_PI / 180.0));
+  const float tan_hi = static_cast<float>(std::tan(config.band_high_deg * M_PI / 180.0));
+  const float row_scale = static_cast<float>(img.rows) / (tan_hi - tan_lo);
+  const float sector_scale = static_cast<float>(img.sectors / (2.0 * M_PI));
+  const float min_r2 = static_cast<float>(config.min_range_m * config.min_range_m);
+  const float max_r2 = static_cast<float>(config.max_range_m * config.max_range_m);
+  for (const auto& p : scan) {
+    const float r2 = p.squaredNorm();
+    if (r2 < min_r2 || r2 > max_r2) continue;
+    const float z = R.row(2) * p;
+    const float rho2 = r2 - z * z;
+    if ((z < 0.0f && z * z > tan_lo * tan_lo * rho2) || (z > 0.0f && z * z > tan_hi * tan_hi * rho2)) continue;
+    const float rho = std::sqrt(rho2);
+    const float t = z / rho;
+    if (t < tan_lo || t > tan_hi) continue;
+    const float x = R.row(0) * p;
+    const float y = R.row(1) * p;
+    const int row = std::clamp(static_cast<int>((t - tan_lo) * row_scale), 0, img.rows - 1);
+    float az = fast_atan2(y, x);
+    if (az < 0.0f) az += 6.28318531f;
+    const int sector = std::min(img.sectors - 1, static_cast<int>(az * sector_scale));
+    const size_t cell = static_cast<size_t>(row) * img.sectors + sector;
+    if (img.rho[cell] == 0.0f || rho < img.rho[cell]) {
+      img.rho[cell] = rho;
+      img.z[cell] = z;
+    }
+  }
+  return img;
+}
+
+// Bit equality of two images (rho and z), with the first differing cell on failure.
+::testing::AssertionResult same_bits(const RangeImage& a, const RangeImage& b) {
+  if (a.rows != b.rows || a.sectors != b.sectors || a.rho.size() != b.rho.size() || a.z.size() != b.z.size())
+    return ::testing::AssertionFailure() << "shapes differ";
+  for (size_t i = 0; i < a.rho.size(); ++i)
+    if (std::memcmp(&a.rho[i], &b.rho[i], sizeof(float)) != 0 || std::memcmp(&a.z[i], &b.z[i], sizeof(float)) != 0)
+      return ::testing::AssertionFailure() << "cell " << i << ": rho " << a.rho[i] << " vs " << b.rho[i] << ", z "
+                                           << a.z[i] << " vs " << b.z[i];
+  return ::testing::AssertionSuccess();
+}
+
+// project_band equals the reference to the bit on scans that exercise every branch: simulated
+// sensors tilted so that the band cuts through their rings, random points over the whole
+// range shell (every elevation, the range limits, both band edges, and the axes, where the
+// azimuth folds), points on the band's edges exactly, and sizes that are not a multiple of
+// any vector width. Duplicated points test that a cell keeps the first of equal ranges.
+TEST(RangeImage, ProjectBandEqualsTheReferenceToTheBit) {
+  const Scene drift = make_drift();
+  const RangeImageConfig rc;
+  int nonempty = 0;
+  for (const double roll : {0.0, 4.0, -9.0})
+    for (const double pitch : {0.0, 7.0, -3.0}) {
+      Pose T = pose_at(-8.0, 0.5, 30.0, roll, pitch);
+      T.translation().z() = 0.7;
+      const Cloud scan = simulate(drift, T, 32, -20.0, 20.0, 517);
+      const RangeImage got = project_band(scan, leveling_rotation(T), rc);
+      EXPECT_TRUE(same_bits(got, reference_band(scan, leveling_rotation(T), rc))) << "roll " << roll << " pitch " << pitch;
+      nonempty += std::count_if(got.rho.begin(), got.rho.end(), [](float v) { return v > 0.0f; });
+    }
+  EXPECT_GT(nonempty, 9 * rc.sectors);  // the scans did fill the band
+
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f), range(0.0f, 70.0f);
+  const float tan_lo = static_cast<float>(std::tan(rc.band_low_deg * M_PI / 180.0));
+  const float tan_hi = static_cast<float>(std::tan(rc.band_high_deg * M_PI / 180.0));
+  for (int trial = 0; trial < 20; ++trial) {
+    Cloud scan;
+    const size_t n = 1000 + 37 * trial;  // every remainder modulo 4, 8 and 16
+    for (size_t i = 0; i < n; ++i) {
+      switch (i % 5) {
+        case 0: {  // anywhere in the shell
+          Eigen::Vector3f d(u(rng), u(rng), u(rng));
+          scan.push_back(d.normalized() * range(rng));
+          break;
+        }
+        case 1: {  // near horizontal, in and around the band
+          const float rho = range(rng), a = 3.14159265f * u(rng), t = 0.3f * u(rng);
+          scan.emplace_back(rho * std::cos(a), rho * std::sin(a), rho * t);
+          break;
+        }
+        case 2: {  // on a band edge, at an edge of the range, or on an axis
+          const float rho = (i % 3 == 0) ? 0.8f : (i % 3 == 1 ? 60.0f : range(rng));
+          const float t = (i % 2 == 0) ? tan_lo : tan_hi;
+          const Eigen::Vector2f dirs[] = {{1.0f, 0.0f}, {-1.0f, 0.0f}, {0.0f, 1.0f}, {0.0f, -1.0f}, {-0.6f, -0.8f}};
+          const Eigen::Vector2f xy = rho * dirs[(i / 5) % 5];
+          scan.emplace_back(xy.x(), xy.y(), rho * t);
+          break;
+        }
+        case 3:  // a repeat of an earlier point: equal ranges in one cell
+          scan.push_back(scan[rng() % scan.size()]);
+          break;
+        default: {  // the same cell at a slightly different height: ties in rho, not z
+          Eigen::Vector3f p = scan[rng() % scan.size()];
+          p.z() = std::nextafter(p.z(), 100.0f);
+          scan.push_back(p);
+        }
+      }
+    }
+    for (const Eigen::Matrix3f& R : {Eigen::Matrix3f(Eigen::Matrix3f::Identity()),
+                                     Eigen::Matrix3f(leveling_rotation(pose_at(0, 0, 10.0 * trial, 3.0 - trial, 0.5 * trial)))}) {
+      EXPECT_TRUE(same_bits(project_band(scan, R, rc), reference_band(scan, R, rc))) << "trial " << trial;
+      EXPECT_TRUE(same_bits(project_band(Cloud(scan.begin(), scan.begin() + 3), R, rc),
+                            reference_band(Cloud(scan.begin(), scan.begin() + 3), R, rc)));
+    }
+  }
+  EXPECT_TRUE(same_bits(project_band(Cloud(), Eigen::Matrix3f::Identity(), rc), reference_band(Cloud(), Eigen::Matrix3f::Identity(), rc)));
+}
+
+// A point with a NaN or infinite coordinate is no return: it reaches no cell, wherever it is
+// in the scan, and the image is that of the scan without it (such a point used to index a
+// cell out of the image).
+TEST(RangeImage, NonFinitePointsReachNoCell) {
+  const Scene drift = make_drift();
+  Pose T = pose_at(-8.0, 0.0, 0.0, 2.0, -1.0);
+  T.translation().z() = 0.5;
+  const RangeImageConfig rc;
+  const Cloud clean = simulate(drift, T, 16, -15.0, 15.0, 301);
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  const std::vector<Eigen::Vector3f> bad = {{nan, 1.0f, 0.0f}, {2.0f, nan, 0.1f}, {3.0f, 0.5f, nan}, {nan, nan, nan},
+                                            {inf, 0.0f, 0.0f}, {1.0f, -inf, 0.0f}, {4.0f, 0.0f, inf}, {inf, -inf, nan}};
+  Cloud dirty;
+  for (size_t i = 0; i < clean.size(); ++i) {
+    dirty.push_back(clean[i]);
+    if (i % 3 == 0) dirty.push_back(bad[i % bad.size()]);
+  }
+  for (size_t i = 0; i < 5; ++i) dirty.push_back(bad[i]);  // in the tail, past the last whole vector
+  EXPECT_TRUE(same_bits(project_band(dirty, leveling_rotation(T), rc), project_band(clean, leveling_rotation(T), rc)));
+}
+
+// The pair-distance histogram is the count of binning every pair on its own, by a search
+// over the squared edges: on outlines of every size up to and past a vector's width (the
+// rows of pairs end at every remainder), with pairs that fall exactly on an edge, inside the
+// first and past the last.
+TEST(PairDistances, CountsEveryPairInItsBin) {
+  std::array<float, kPairDistanceBins + 1> edges2;
+  for (int b = 0; b <= kPairDistanceBins; ++b) {
+    const float e = 1.0f * std::pow(40.0f, static_cast<float>(b) / kPairDistanceBins);
+    edges2[b] = e * e;
+  }
+  auto reference = [&](const std::vector<Eigen::Vector2f>& pts) {
+    std::array<uint64_t, kPairDistanceBins> h{};
+    for (size_t i = 0; i < pts.size(); ++i)
+      for (size_t j = i + 1; j < pts.size(); ++j) {
+        const float d2 = (pts[i] - pts[j]).squaredNorm();
+        if (d2 < edges2.front() || d2 >= edges2.back()) continue;
+        ++h[std::upper_bound(edges2.begin(), edges2.end(), d2) - edges2.begin() - 1];
+      }
+    return h;
+  };
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-30.0f, 30.0f);
+  uint64_t counted = 0;
+  for (const size_t n : {0, 1, 2, 3, 4, 5, 7, 8, 9, 16, 17, 63, 250, 401}) {
+    std::vector<Eigen::Vector2f> pts;
+    for (size_t i = 0; i < n; ++i) {
+      if (i % 4 == 3) {  // at an edge's distance (or a rounding off it) from the point before
+        const float e = std::sqrt(edges2[rng() % edges2.size()]);
+        pts.push_back(pts.back() + Eigen::Vector2f(e, 0.0f));
+      } else if (i % 9 == 5) {
+        pts.push_back(pts.back() + Eigen::Vector2f(0.1f, 0.2f));  // closer than the first edge
+      } else {
+        pts.emplace_back(u(rng), u(rng));
+      }
+    }
+    const auto got = pair_distance_histogram(pts, edges2);
+    EXPECT_EQ(got, reference(pts)) << n << " points";
+    for (const uint64_t c : got) counted += c;
+  }
+  EXPECT_GT(counted, 50000u);  // the sets did fill the bins
 }
 
 TEST(RangeImage, FastAtan2MatchesStd) {

@@ -20,6 +20,7 @@
 //     Block weights were chosen on balm (tests/test_descriptor_balm.cpp) and synthetic
 //     scenes (tests/test_descriptor_synthetic.cpp).
 #include "core/descriptor/descriptor.hpp"
+#include "core/descriptor/pair_distances.hpp"
 #include "core/scan/range_image.hpp"
 
 #include <algorithm>
@@ -32,7 +33,7 @@ namespace {
 
 constexpr int kQuantiles = 16;  // per profile
 constexpr int kRings = 16;      // occupancy of log-spaced range rings
-constexpr int kD2Bins = 16;     // log-spaced outline distances in [kD2Min, kD2Max)
+constexpr int kD2Bins = kPairDistanceBins;  // log-spaced outline distances in [kD2Min, kD2Max)
 constexpr int kQSize = 2 * kQuantiles + kRings + kD2Bins;  // 64
 
 constexpr float kWNear = 0.5f;
@@ -151,17 +152,10 @@ void append_d2(const std::vector<float>& rho, float max_range, float weight, std
     const float e = kD2Min * std::pow(kD2Max / kD2Min, static_cast<float>(b) / kD2Bins);
     edges2[b] = e * e;
   }
-  std::array<double, kD2Bins> h{};
-  double total = 0.0;
-  for (size_t i = 0; i < pts.size(); ++i)
-    for (size_t j = i + 1; j < pts.size(); ++j) {
-      const float d2 = (pts[i] - pts[j]).squaredNorm();
-      if (d2 < edges2.front() || d2 >= edges2.back()) continue;
-      const int b = static_cast<int>(std::upper_bound(edges2.begin(), edges2.end(), d2) - edges2.begin()) - 1;
-      h[b] += 1.0;
-      total += 1.0;
-    }
-  for (int b = 0; b < kD2Bins; ++b) q.push_back(weight * static_cast<float>(total > 0.0 ? h[b] / total : 0.0));
+  const std::array<uint64_t, kD2Bins> h = pair_distance_histogram(pts, edges2);
+  uint64_t total = 0;
+  for (const uint64_t c : h) total += c;
+  for (int b = 0; b < kD2Bins; ++b) q.push_back(weight * static_cast<float>(total > 0 ? static_cast<double>(h[b]) / static_cast<double>(total) : 0.0));
 }
 
 class FourierBackend final : public DescriptorBackend {
