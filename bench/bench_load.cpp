@@ -8,7 +8,8 @@
 // BM_Describe*: the descriptor of every balm scan, on one thread, on scans already in memory
 //   (sensor frame): ProjectBand = the band range image alone, Descriptor = the whole
 //   fourier backend (range image, floor and ceiling, profiles, rings, D2 outline).
-// BM_ParseKittiBalm: the KITTI .bin parser alone, on every balm file already in memory.
+// BM_ParseKittiBalm: the KITTI .bin parser, on every balm file already in memory (with the copy
+//   into the loader's buffer that read() makes).
 #include "bench/bench_main.hpp"
 #include "core/io/sequence.hpp"
 #include "core/io/point_file.hpp"
@@ -159,8 +160,14 @@ void BM_ParseKittiBalm(benchmark::State& state) {
     state.SkipWithError("../shared/data/balm not found: skipping");
     return;
   }
+  // Each file copied into one reused buffer first, as the loader's read() leaves it: the
+  // parser reads bytes in cache, not the whole data set from memory.
+  std::vector<char> buffer;
   for (auto _ : state)
-    for (const std::string& f : s->files) benchmark::DoNotOptimize(parse_kitti_bin(f, "scan"));
+    for (const std::string& f : s->files) {
+      buffer.assign(f.begin(), f.end());
+      benchmark::DoNotOptimize(parse_kitti_bin(std::string_view(buffer.data(), buffer.size()), "scan"));
+    }
   size_t bytes = 0;
   for (const std::string& f : s->files) bytes += f.size();
   state.counters["points"] = static_cast<double>(bytes / 16);
