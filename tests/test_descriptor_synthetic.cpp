@@ -385,8 +385,8 @@ TEST(RangeImage, ProjectBandEqualsTheReferenceToTheBit) {
 }
 
 // A point with a NaN or infinite coordinate is no return: it reaches no cell, wherever it is
-// in the scan, and the image is that of the scan without it (such a point used to index a
-// cell out of the image).
+// in the scan, and the image is that of the scan without it. Its azimuth and row are NaN, and
+// a NaN converted to a cell index lands outside the image.
 TEST(RangeImage, NonFinitePointsReachNoCell) {
   const Scene drift = make_drift();
   Pose T = pose_at(-8.0, 0.0, 0.0, 2.0, -1.0);
