@@ -19,6 +19,10 @@
 
 #include <omp.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -59,6 +63,10 @@ constexpr size_t kCellSamples = 64;  // k-d tree queries that choose the cell ed
 // The first guess of a query's k-th squared distance: the previous query's, times this.
 // Consecutive queries are in one cell, a fraction of a neighbourhood apart.
 constexpr float kGuessWidening = 1.3f;
+// Tried before it: a little wider than the previous query's k-th. When it holds k candidates
+// (most queries) they are fewer than the wider guess keeps, and the ranking's cost grows
+// with the square of their count.
+constexpr float kTightGuessWidening = 1.1f;
 
 // The face distance is shrunk by this much of a cell: a point's cell comes from a float
 // floor(), which may put a point a rounding error outside its cell.
@@ -108,7 +116,6 @@ constexpr size_t kMaxRankedCandidates = 48;
 // The ranking's buffer is padded with +inf to a multiple of this (eight floats: one AVX
 // register, two SSE ones), so its count loop has no scalar remainder.
 constexpr size_t kRankPadding = 8;
-static_assert(kMaxRankedCandidates < 64, "smallest_by_rank marks places in a 64-bit mask");
 
 // The place of each of d[0..n) in the order a stable insertion of d[0], d[1], ... would
 // keep them (ascending; an equal distance after the earlier one): the number of distances
@@ -119,22 +126,21 @@ static_assert(kMaxRankedCandidates < 64, "smallest_by_rank marks places in a 64-
 // with +inf. Returns min(k, n), or 0 when some distance is NaN (no order: the caller inserts).
 inline size_t smallest_by_rank(float* d, size_t n, size_t k, uint32_t* place) {
   const size_t padded = kRankPadding * ((n + kRankPadding - 1) / kRankPadding);
-  bool nan = false;
-  for (size_t a = 0; a < n; ++a) nan |= d[a] != d[a];
+  uint32_t nan = 0;  // not a bool: the loop then vectorises
+  for (size_t a = 0; a < n; ++a) nan |= d[a] != d[a] ? 1u : 0u;
   if (nan) return 0;
   std::fill(d + n, d + padded, std::numeric_limits<float>::infinity());
-  // Slots taken, one bit a place: places are below n <= kMaxRankedCandidates < 64.
-  uint64_t taken = 0;
-  bool collided = false;
+  // Without equal distances the counts are the places 0 .. n - 1, which sum to n (n - 1) / 2;
+  // equal distances share the smallest of their places, so the sum is less.
+  size_t sum = 0;
   for (size_t a = 0; a < n; ++a) {
     const float x = d[a];
     uint32_t r = 0;
     for (size_t b = 0; b < padded; ++b) r += d[b] < x ? 1u : 0u;
     place[a] = r;
-    collided |= (taken >> r) & 1u;
-    taken |= uint64_t{1} << r;
+    sum += r;
   }
-  if (collided) {
+  if (sum != n * (n - 1) / 2) {
     for (size_t a = 0; a < n; ++a) {
       const float x = d[a];
       uint32_t r = 0;
@@ -143,6 +149,35 @@ inline size_t smallest_by_rank(float* d, size_t n, size_t k, uint32_t* place) {
     }
   }
   return std::min(k, n);
+}
+
+// Writes to sel, ascending, the indices j of d[0..m) with d[j] < limit and returns how many.
+// sel must have room for m. A compare and a store a candidate whose count depends on the
+// previous one, a serial chain over the hundred candidates of a block; with SSE2, four
+// candidates at a time: their compare mask picks the indices to store from a table.
+inline size_t select_below(const float* d, size_t m, float limit, uint32_t* sel) {
+  size_t kept = 0, j = 0;
+#if defined(__SSE2__)
+  // For each 4-bit mask, the lanes whose bit is set, lowest first (the rest are never kept).
+  alignas(16) static constexpr uint32_t kLanes[16][4] = {
+      {0, 0, 0, 0}, {0, 0, 0, 0}, {1, 0, 0, 0}, {0, 1, 0, 0}, {2, 0, 0, 0}, {0, 2, 0, 0}, {1, 2, 0, 0}, {0, 1, 2, 0},
+      {3, 0, 0, 0}, {0, 3, 0, 0}, {1, 3, 0, 0}, {0, 1, 3, 0}, {2, 3, 0, 0}, {0, 2, 3, 0}, {1, 2, 3, 0}, {0, 1, 2, 3}};
+  static constexpr uint8_t kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+  const __m128 lim = _mm_set1_ps(limit);
+  // kept <= j: the four stored lanes stay below m.
+  for (; j + 4 <= m; j += 4) {
+    const int mask = _mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(d + j), lim));
+    const __m128i lanes = _mm_add_epi32(_mm_load_si128(reinterpret_cast<const __m128i*>(kLanes[mask])),
+                                        _mm_set1_epi32(static_cast<int>(j)));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(sel + kept), lanes);
+    kept += kBits[mask];
+  }
+#endif
+  for (; j < m; ++j) {
+    sel[kept] = static_cast<uint32_t>(j);
+    kept += d[j] < limit ? 1 : 0;
+  }
+  return kept;
 }
 
 // Cells a thread takes at a time: threads take chunks as they become free, so one that the
@@ -213,6 +248,8 @@ class KnnGrid {
   // Cells to visit: where the grid could not be built (no neighbourhood scale, a cloud
   // kilometres wide), every point is a cell of its own, answered by the tree.
   size_t cells() const { return gridded_ ? cell_keys_.size() : points_.size(); }
+  // The cell edge in metres (0 where the grid could not be built).
+  float cell_size() const { return gridded_ ? cell_ : 0.0f; }
   uint32_t cell_of(size_t point) const { return gridded_ ? cell_of_[point] : static_cast<uint32_t>(point); }
 
   // Calls visit(i, indices, sq_dists, n) once for every point i of the cells list[0..n)
@@ -265,8 +302,9 @@ class KnnGrid {
   {
     std::vector<uint32_t> cand;  // positions in `order` of the block's points
     std::vector<float> cx, cy, cz, cd;
-    std::vector<uint32_t> best_i(k), idx(k);
-    std::vector<float> best_d(k), d2(k);
+    // One more than k: the ranking puts the candidates placed k-th or later in the last.
+    std::vector<uint32_t> best_i(k + 1), idx(k);
+    std::vector<float> best_d(k + 1), d2(k);
     std::vector<uint32_t> prev(k), sel;  // the last query's neighbours; candidates kept
     std::vector<float> kd(kRankPadding * ((kMaxRankedCandidates + kRankPadding - 1) / kRankPadding));
     std::vector<uint32_t> rank(kd.size());
@@ -327,18 +365,11 @@ class KnnGrid {
           bound = 0.0f;
           for (size_t j = 0; j < k; ++j) bound = std::max(bound, (points[prev[j]] - points[i]).squaredNorm());
           bound = kBoundSlack * bound + kBoundFloor;
+          const float tight = std::min(bound, kTightGuessWidening * prev_kth);
+          kept_c = select_below(cd.data(), m, tight, sel.data());
           const float guess = std::min(bound, kGuessWidening * prev_kth);
-          for (size_t j = 0; j < m; ++j) {
-            sel[kept_c] = static_cast<uint32_t>(j);
-            kept_c += cd[j] < guess ? 1 : 0;
-          }
-          if (kept_c < k && guess < bound) {
-            kept_c = 0;
-            for (size_t j = 0; j < m; ++j) {
-              sel[kept_c] = static_cast<uint32_t>(j);
-              kept_c += cd[j] < bound ? 1 : 0;
-            }
-          }
+          if (kept_c < k && tight < guess) kept_c = select_below(cd.data(), m, guess, sel.data());
+          if (kept_c < k && guess < bound) kept_c = select_below(cd.data(), m, bound, sel.data());
         }
         if (kept_c < k) {
           kept_c = m;
@@ -350,8 +381,11 @@ class KnnGrid {
           for (size_t jj = 0; jj < kept_c; ++jj) kd[jj] = cd[sel[jj]];
           kept = smallest_by_rank(kd.data(), kept_c, k, rank.data());
           if (kept) {
-            for (size_t jj = 0; jj < kept_c; ++jj)
-              if (rank[jj] < k) best_d[rank[jj]] = kd[jj], best_i[rank[jj]] = order[cand[sel[jj]]];
+            // Without a branch on the place (kept or not: a coin toss for the predictor).
+            for (size_t jj = 0; jj < kept_c; ++jj) {
+              const size_t r = std::min<size_t>(rank[jj], k);
+              best_d[r] = kd[jj], best_i[r] = order[cand[sel[jj]]];
+            }
           }
         }
         if (!kept) {
@@ -375,7 +409,7 @@ class KnnGrid {
         const float face = std::max(0.0f, ((q - block_lo).cwiseMin(block_hi - q)).minCoeff() - kFaceMargin * cell);
         if (kept == k && best_d[k - 1] <= face * face) {
           visit(static_cast<size_t>(i), best_i.data(), best_d.data(), k);
-          std::copy(best_i.begin(), best_i.end(), prev.begin());
+          std::copy(best_i.begin(), best_i.begin() + static_cast<std::ptrdiff_t>(k), prev.begin());
           prev_n = k;
           prev_kth = best_d[k - 1];
           continue;
@@ -383,7 +417,7 @@ class KnnGrid {
         if (kept == k && extend_to_layer(q, at, k, best_d.data(), best_i.data())) {
           ++by_layer;
           visit(static_cast<size_t>(i), best_i.data(), best_d.data(), k);
-          std::copy(best_i.begin(), best_i.end(), prev.begin());
+          std::copy(best_i.begin(), best_i.begin() + static_cast<std::ptrdiff_t>(k), prev.begin());
           prev_n = k;
           prev_kth = best_d[k - 1];
           continue;
