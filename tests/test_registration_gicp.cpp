@@ -4,7 +4,6 @@
 #include "core/registration/gicp.hpp"
 #include "core/registration/grid_knn.hpp"
 #include "core/registration/kdtree.hpp"
-#include "core/registration/nearest_grid.hpp"
 #include "core/registration/se3.hpp"
 #include "core/submap/voxel.hpp"
 
@@ -411,97 +410,6 @@ TEST(RegistrationGicp, NeighborListSearchChangesNothing) {
         // others' searches, a third or more (early steps move points farther than the lists reach).
         EXPECT_GT(a.list_searches * 3, a.searches - scenes[sc].second.size()) << what;
         std::cout << what << ": " << a.list_searches << " of " << a.searches << " searches from the lists\n";
-      }
-}
-
-// The correspondence grid's nearest and second nearest are the k-d tree's (index and both
-// distances, to the bit) wherever it answers, on a room, the room with a far scatter and
-// the room with every point doubled (exact ties, which the grid leaves to the tree), for
-// queries on and off the surfaces, outside the cloud and with bounds from 1 cm to 1 m; the
-// bound it hands the tree where it does not answer gives the tree's answer too; and it
-// answers most queries near the surfaces.
-TEST(RegistrationGicp, NearestTwoGridMatchesTheKdTree) {
-  Cloud mixed = room(51);
-  std::mt19937 rng(9);
-  std::uniform_real_distribution<float> far(-40.0f, 40.0f);
-  for (int i = 0; i < 300; ++i) mixed.emplace_back(far(rng), far(rng), far(rng) * 0.1f);
-  Cloud doubled;
-  for (const auto& p : room(52)) doubled.push_back(p), doubled.push_back(p);
-  for (const Cloud* cloud : {&mixed, &doubled}) {
-    const frame::KdTree tree(*cloud);
-    const frame::NearestTwoGrid grid(*cloud, 0.4f);
-    frame::NearestTwoBlock block;
-    std::normal_distribution<float> offset(0.0f, 0.15f);
-    std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    size_t near_queries = 0, near_answered = 0, unproven = 0;
-    for (int trial = 0; trial < 6000; ++trial) {
-      // Runs of queries around one point (as a source in leaf order), some far off.
-      const bool off_cloud = trial % 10 == 9;
-      const Eigen::Vector3f base = (*cloud)[static_cast<size_t>(trial / 4) * 7 % cloud->size()];
-      const Eigen::Vector3f q = off_cloud ? Eigen::Vector3f(far(rng), far(rng), far(rng))
-                                          : Eigen::Vector3f(base + Eigen::Vector3f(offset(rng), offset(rng), offset(rng)));
-      const float bound = trial % 3 == 0 ? 1.0f : std::pow(0.01f + u(rng), 2.0f);
-      float want_d = -1.0f, want_second = -1.0f;
-      const int64_t want = frame::nearest_two_within(tree, q, bound, &want_d, &want_second);
-      int64_t got = -2;
-      float got_d = -1.0f, got_second = -1.0f;
-      const frame::GridSearch r = grid.nearest_two(q, bound, block, &got, &got_d, &got_second);
-      if (!off_cloud) ++near_queries;
-      if (r == frame::GridSearch::kAnswered) {
-        near_answered += !off_cloud;
-        ASSERT_EQ(got, want) << "trial " << trial;
-        ASSERT_EQ(got_second, want_second) << "trial " << trial;
-        if (want >= 0) ASSERT_EQ(got_d, want_d) << "trial " << trial;
-      } else {
-        ++unproven;
-        ASSERT_LE(got_second, bound) << "trial " << trial;
-        float hint_d = -1.0f, hint_second = -1.0f;
-        ASSERT_EQ(frame::nearest_two_within(tree, q, got_second, &hint_d, &hint_second), want) << "trial " << trial;
-        ASSERT_EQ(hint_second, want_second) << "trial " << trial;
-        if (want >= 0) ASSERT_EQ(hint_d, want_d) << "trial " << trial;
-      }
-    }
-    std::cout << (cloud == &mixed ? "room and scatter: " : "doubled room: ") << near_answered << " of " << near_queries
-              << " queries near the points answered by the grid, " << unproven << " left to the tree\n";
-    if (cloud == &mixed) EXPECT_GT(near_answered * 2, near_queries);
-    EXPECT_GT(unproven, 0u);
-  }
-  // No grid without a cell edge or points: every query goes to the tree.
-  frame::NearestTwoBlock block;
-  int64_t j = 0;
-  float d = 0.0f, second = 0.0f;
-  EXPECT_EQ(frame::NearestTwoGrid(room(53), 0.0f).nearest_two(Eigen::Vector3f::Zero(), 1.0f, block, &j, &d, &second),
-            frame::GridSearch::kUnproven);
-  EXPECT_EQ(second, 1.0f);
-  EXPECT_EQ(frame::NearestTwoGrid(Cloud{}, 0.4f).nearest_two(Eigen::Vector3f::Zero(), 1.0f, block, &j, &d, &second),
-            frame::GridSearch::kUnproven);
-}
-
-// A correspondence search answered from the target's grid is the k-d tree's: the same
-// iterations, transform and H to the last bit, in a room and in a corridor, from near and
-// far starts, with and without the neighbour lists; and the grid answers most of the
-// searches the lists do not.
-TEST(RegistrationGicp, GridCorrespondenceSearchChangesNothing) {
-  const Pose truth = make_pose(1.0, -2.0, 6.0, {0.5, -0.3, 0.1});
-  const std::vector<std::pair<Cloud, Cloud>> scenes = {{room(61), transformed(room(62), truth.inverse())},
-                                                       {corridor(63), transformed(corridor(64), truth.inverse())}};
-  for (size_t sc = 0; sc < scenes.size(); ++sc)
-    for (const Pose& start : {Pose::Identity(), make_pose(0.0, 0.0, 3.0, {0.8, 0.4, -0.1})})
-      for (const bool lists : {true, false}) {
-        frame::GicpConfig on;
-        on.neighbor_list_search = lists;
-        frame::GicpConfig off = on;
-        off.grid_search = false;
-        const frame::GicpResult a = frame::align_gicp(scenes[sc].first, scenes[sc].second, start, on);
-        const frame::GicpResult b = frame::align_gicp(scenes[sc].first, scenes[sc].second, start, off);
-        const std::string what = "scene " + std::to_string(sc) + (lists ? " lists" : " no lists");
-        expect_same_fit(a, b, what);
-        EXPECT_EQ(a.searches, b.searches) << what;
-        EXPECT_EQ(a.list_searches, b.list_searches) << what;
-        EXPECT_EQ(b.grid_searches, 0u) << what;
-        EXPECT_GT(a.grid_searches * 2, a.searches - a.list_searches) << what;
-        std::cout << what << ": " << a.grid_searches << " of " << a.searches - a.list_searches
-                  << " searches outside the lists from the grid\n";
       }
 }
 

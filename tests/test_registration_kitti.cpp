@@ -108,18 +108,6 @@ TEST(RegistrationKitti, GridNeighboursAndReusedCorrespondencesChangeNothing) {
   EXPECT_TRUE(a.T_target_source.matrix() == b.T_target_source.matrix());
   EXPECT_TRUE(a.H == b.H);
   EXPECT_LT(a.searches, b.searches);
-
-  // The correspondence grid answers most searches the neighbour lists do not, with the tree's
-  // correspondences: the same fit to the last bit.
-  frame::GicpConfig no_grid = frame_config();
-  no_grid.grid_search = false;
-  const frame::GicpResult c = frame::align_gicp(target, source, Pose::Identity(), no_grid);
-  std::cout << a.grid_searches << " of " << a.searches - a.list_searches << " searches outside the lists from the grid\n";
-  EXPECT_EQ(a.iterations, c.iterations);
-  EXPECT_TRUE(a.T_target_source.matrix() == c.T_target_source.matrix());
-  EXPECT_TRUE(a.H == c.H);
-  EXPECT_EQ(c.grid_searches, 0u);
-  EXPECT_GT(a.grid_searches * 10, (a.searches - a.list_searches) * 7);
 }
 
 }  // namespace

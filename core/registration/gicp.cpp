@@ -4,7 +4,6 @@
 #include "core/registration/covariance.hpp"
 #include "core/registration/grid_knn.hpp"
 #include "core/registration/kdtree.hpp"
-#include "core/registration/nearest_grid.hpp"
 #include "core/registration/reduction.hpp"
 #include "core/registration/se3.hpp"
 
@@ -17,8 +16,6 @@
 #include <limits>
 #include <atomic>
 #include <mutex>
-
-#include <omp.h>
 
 namespace frame {
 
@@ -59,12 +56,6 @@ struct GicpCloud {
   size_t list_k = 0;
   std::unique_ptr<uint32_t[]> neighbors;  // list_k a point, by leaf position
   std::vector<float> reach;
-  // The correspondence grid on `points` (leaf order), built when the cloud is first a
-  // target (a source never needs it), its cell edge scaled from the kNN grid's
-  // (grid_cell_m; 0: none, as for the moment covariances: the tree answers every search).
-  float grid_cell_m = 0.0f;
-  mutable std::once_flag nearest_once;
-  mutable std::unique_ptr<NearestTwoGrid> nearest;
 };
 
 void GicpCloudDeleter::operator()(GicpCloud* c) const { delete c; }
@@ -169,7 +160,6 @@ GicpCloudPtr prepare_gicp_cloud(const Cloud& points, const GicpConfig& config) {
   for (size_t leaf = 0; leaf < lz->original_of.size(); ++leaf) lz->leaf_of[lz->original_of[leaf]] = static_cast<uint32_t>(leaf);
   lz->grid = std::make_unique<KnnGrid>(lz->points, *c->tree, static_cast<size_t>(std::max(config.k_neighbors, 1)),
                                        lz->original_of.data());
-  c->grid_cell_m = lz->grid->cell_size();
   lz->state.assign(c->points.size(), kPending);
   lz->cell_pass.assign(lz->grid->cells(), 0);
   lz->left = c->points.size();
@@ -246,8 +236,6 @@ struct Problem {
   bool list_search = true;  // GicpConfig::neighbor_list_search
   std::vector<Eigen::Matrix3d>& mahalanobis;
   ReductionWorkspace ws;
-  const NearestTwoGrid* grid = nullptr;  // the target's, where GicpConfig::grid_search
-  std::vector<NearestTwoBlock> blocks;   // one a thread of the reduction
   Eigen::Matrix3d R_linearized = Eigen::Matrix3d::Identity();  // T.linear() at the last linearisation
 };
 
@@ -387,12 +375,8 @@ LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
         std::sqrt(last_sq) + std::sqrt(bound) + kListMarginM <= pb.target.reach[static_cast<size_t>(last)] &&
         nearest_two_in_list(pb.target, last, q, bound, &j, &d2, &second) == ListSearch::kAnswered) {
       ++sys.list_searches;
-    } else if (pb.grid && pb.grid->nearest_two(q, bound, pb.blocks[static_cast<size_t>(omp_get_thread_num())], &j, &d2,
-                                               &second) == GridSearch::kAnswered) {
-      ++sys.grid_searches;
     } else {
-      // Pruned by the grid's bound where it tried (second), else by the search ball's.
-      j = nearest_two_within(*pb.target.tree, q, pb.grid ? second : bound, &d2, &second);
+      j = nearest_two_within(*pb.target.tree, q, bound, &d2, &second);
     }
     ++sys.searches;
     pb.correspondence[i] = j;
@@ -403,7 +387,7 @@ LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
   };
   LinearSystem total = reduce_omp(pb.source.points.size(), pb.ws, search);
   if (!fused) {
-    const size_t searches = total.searches, list_searches = total.list_searches, grid_searches = total.grid_searches;
+    const size_t searches = total.searches, list_searches = total.list_searches;
     ensure_covariances(pb.source, pb.ws.threads, [&](auto&& mark) {
       for (size_t i = 0; i < pb.correspondence.size(); ++i)
         if (pb.correspondence[i] >= 0) mark(i);
@@ -418,7 +402,6 @@ LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
     });
     total.searches = searches;
     total.list_searches = list_searches;
-    total.grid_searches = grid_searches;
   }
   // add_factor() fills H's upper blocks only; the lower-left one is their transpose.
   total.H.bottomLeftCorner<3, 3>() = total.H.topRightCorner<3, 3>().transpose();
@@ -459,13 +442,6 @@ void fill_statistics(const LinearSystem& sys, size_t source_size, GicpResult& ou
 // parallel region nested in another on one thread, so side by side would use only two).
 constexpr int kMaxThreadsForSideBySidePreparation = 3;
 
-// The correspondence grid's cell edge, in kNN grid cells (the k-th neighbour distance's third
-// quartile, about a metre on a KITTI scan at 0.25 m): the 3 x 3 x 3 block then reaches past
-// the second nearest point of four searches in five and holds a few dozen points; a whole
-// kNN cell proves a few more searches with three times the points to scan, a third of one
-// proves too few (instructions of a KITTI fit: 0.35 and 0.7 cost 0.4 % and 1.8 % more).
-constexpr float kCorrespondenceCellScale = 0.5f;
-
 constexpr size_t kMinInliers = 6;     // fewer cannot constrain 6 DoF
 constexpr int kMaxLambdaTries = 8;    // LM: rejected steps before giving up
 constexpr double kInitLambda = 1e-4;  // tiny against H (~500 a point): Gauss-Newton first
@@ -484,12 +460,6 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
   Problem pb{target, source, max_d * max_d, state.correspondence, state.searched_at, state.keep_sq,
              config.reuse_correspondences, config.neighbor_list_search, state.mahalanobis,
              ReductionWorkspace(config.threads)};
-  if (config.grid_search && target.grid_cell_m > 0.0f) {
-    std::call_once(target.nearest_once,
-                   [&] { target.nearest = std::make_unique<NearestTwoGrid>(target.points, kCorrespondenceCellScale * target.grid_cell_m); });
-    pb.grid = target.nearest.get();
-    pb.blocks.resize(static_cast<size_t>(pb.ws.threads));
-  }
 
   Eigen::Isometry3d T = T_init;
   double lambda = kInitLambda;
@@ -504,7 +474,6 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
     const LinearSystem sys = linearize(pb, T);
     out.searches += sys.searches;
     out.list_searches += sys.list_searches;
-    out.grid_searches += sys.grid_searches;
     last = sys;
     last_at_T = true;
     if (sys.inliers < kMinInliers) break;
@@ -543,7 +512,6 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
     const LinearSystem final_sys = linearize(pb, T);
     out.searches += final_sys.searches;
     out.list_searches += final_sys.list_searches;
-    out.grid_searches += final_sys.grid_searches;
     fill_statistics(final_sys, source.points.size(), out);
   }
   out.T_target_source = T;

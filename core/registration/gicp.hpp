@@ -27,10 +27,6 @@ struct GicpConfig {
   // correspondence (kept from that point's covariance) is searched among those k: the same
   // nearest and second nearest as the k-d tree, without its descent. Off only to check that.
   bool neighbor_list_search = true;
-  // A search that no neighbour list holds scans the 3 x 3 x 3 cells around the point in the
-  // target's correspondence grid (NearestTwoGrid), the k-d tree only where they cannot prove
-  // the two nearest: the same nearest and second nearest. Off only to check that.
-  bool grid_search = true;
 };
 
 // A cloud prepared for GICP: points, per-point regularised covariances and a k-d tree.
@@ -68,7 +64,6 @@ struct GicpResult {
   int iterations = 0;
   size_t searches = 0;                // correspondence searches made
   size_t list_searches = 0;           // of those, answered from a neighbour list, not the k-d tree
-  size_t grid_searches = 0;           // and answered from the correspondence grid
   size_t inliers = 0;                 // source points with a correspondence at the end
   double inlier_ratio = 0.0;          // inliers / source size
   double rmse_m = 0.0;                // Euclidean RMSE over inliers

@@ -248,8 +248,6 @@ class KnnGrid {
   // Cells to visit: where the grid could not be built (no neighbourhood scale, a cloud
   // kilometres wide), every point is a cell of its own, answered by the tree.
   size_t cells() const { return gridded_ ? cell_keys_.size() : points_.size(); }
-  // The cell edge in metres (0 where the grid could not be built).
-  float cell_size() const { return gridded_ ? cell_ : 0.0f; }
   uint32_t cell_of(size_t point) const { return gridded_ ? cell_of_[point] : static_cast<uint32_t>(point); }
 
   // Calls visit(i, indices, sq_dists, n) once for every point i of the cells list[0..n)

@@ -25,7 +25,6 @@ struct LinearSystem {
   size_t inliers = 0;
   size_t searches = 0;            // nearest-neighbour searches that built it
   size_t list_searches = 0;       // of those, scans of a neighbour list instead of the tree
-  size_t grid_searches = 0;       // and scans of the target's correspondence grid
 
   LinearSystem& operator+=(const LinearSystem& o) {
     H += o.H;
@@ -35,7 +34,6 @@ struct LinearSystem {
     inliers += o.inliers;
     searches += o.searches;
     list_searches += o.list_searches;
-    grid_searches += o.grid_searches;
     return *this;
   }
 };
