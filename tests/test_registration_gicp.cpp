@@ -540,6 +540,32 @@ TEST(RegistrationGicp, RankedSelectionMatchesStableInsertion) {
   EXPECT_EQ(frame::grid_knn_detail::smallest_by_rank(d.data(), 5, 3, place.data()), 0u);
 }
 
+// The grid scan's candidate filter keeps exactly the indices a scalar scan keeps (those
+// strictly below the limit, ascending), for every length around its four-at-a-time blocks,
+// with +inf and NaN among the distances and limits that tie with some of them.
+TEST(RegistrationGicp, SelectBelowMatchesAScan) {
+  std::mt19937 rng(4);
+  size_t kept_total = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const size_t m = static_cast<size_t>(trial % 101);
+    std::vector<float> d(m);
+    for (auto& x : d) x = static_cast<float>(rng() % 50) * 0.1f;
+    if (m > 0 && trial % 5 == 0) d[rng() % m] = std::numeric_limits<float>::infinity();
+    if (m > 0 && trial % 7 == 0) d[rng() % m] = std::numeric_limits<float>::quiet_NaN();
+    const float limit = trial % 11 == 0 ? std::numeric_limits<float>::infinity() : static_cast<float>(rng() % 50) * 0.1f;
+    std::vector<uint32_t> want;
+    for (size_t j = 0; j < m; ++j)
+      if (d[j] < limit) want.push_back(static_cast<uint32_t>(j));
+    std::vector<uint32_t> sel(m + 1, 7777u);
+    const size_t kept = frame::grid_knn_detail::select_below(d.data(), m, limit, sel.data());
+    ASSERT_EQ(kept, want.size()) << "trial " << trial;
+    ASSERT_TRUE(std::equal(want.begin(), want.end(), sel.begin())) << "trial " << trial;
+    ASSERT_EQ(sel[m], 7777u) << "trial " << trial << ": nothing written past m";
+    kept_total += kept;
+  }
+  EXPECT_GT(kept_total, 0u);
+}
+
 // The queries whose 3 x 3 x 3 block cannot prove the answer (about a quarter: the cell edge
 // is the k-th distance's third quartile) are answered from the layer of cells around it
 // wherever that proves it, with the tree's answer: on the room and the room with a far
