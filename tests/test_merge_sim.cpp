@@ -97,6 +97,24 @@ TEST(MergeSim, EachPeerSphereIsRequestedOnce) {
   for (const auto& [key, n] : asked) EXPECT_EQ(n, 1) << "peer keyframe " << key.first << ", r " << key.second;
 }
 
+// The refinement's finest fit takes every other voxel of the peer's 25 m sphere as its
+// source (thins_refinement_source): about half its points, and the merge as accurate.
+TEST(MergeSim, TheFinestRefinementFitTakesHalfThePeerPoints) {
+  sim::SimConfig c = base(11, 2, {"vlp16", "os1-64"});
+  c.opposite = true;
+  c.overlap = 0.4;
+  const sim::SimOutput s = sim::simulate(c);
+  const auto backend = make_descriptor_backend({});
+  const RobotMap a = robot_map(s, 0, *backend), b = robot_map(s, 1, *backend);
+  const MergeOutcome m = merge_robot_maps(a, b, *backend, {});
+  expect_recovers(m, sim::ground_truth_between(s, 0, 1), "opposite, refined");
+  ASSERT_EQ(m.refinement.fits, 3);
+  ASSERT_GT(m.refinement.finest_peer_points, 1000u);
+  const double kept = static_cast<double>(m.refinement.finest_source_points) / m.refinement.finest_peer_points;
+  EXPECT_GT(kept, 0.4);
+  EXPECT_LT(kept, 0.6);
+}
+
 TEST(MergeSim, NoSharedTrajectoryPointButSamePlace) {
   sim::SimConfig c = base(12, 2, {"vlp16-hires", "os0-128"});
   c.mode = sim::PathMode::Parallel;

@@ -64,6 +64,46 @@ namespace {
 
 // The voxel table marks an empty slot with zero bytes (fresh calloc pages, never filled):
 // the map's first chunk (id 0) must not read as empty, through growth and in a copy.
+// Every other voxel, by the parity of its coordinates: on a downsampled plane every dropped
+// point has a kept one a voxel away along each in-plane axis, and the order is kept.
+TEST(ThinCheckerboard, KeepsEveryOtherVoxelEvenlyAndInOrder) {
+  const double voxel = 0.5;
+  Cloud plane;
+  for (int i = 0; i < 40; ++i)
+    for (int j = 0; j < 30; ++j) plane.emplace_back(0.25f + 0.5f * i, 0.25f + 0.5f * j, 1.3f);
+  const Cloud thin = thin_checkerboard(plane, voxel);
+  EXPECT_EQ(thin.size(), plane.size() / 2);
+  const auto parity = [&](const Eigen::Vector3f& p) {
+    return (floor_to_int(p.x() / 0.5f) + floor_to_int(p.y() / 0.5f) + floor_to_int(p.z() / 0.5f)) & 1;
+  };
+  size_t next = 0;  // kept points appear in the input's order
+  for (const Eigen::Vector3f& p : plane) {
+    const bool kept = next < thin.size() && thin[next] == p;
+    if (kept) ++next;
+    EXPECT_EQ(kept, parity(p) == 0) << p.transpose();
+    if (kept) continue;
+    for (const Eigen::Vector3f& d : {Eigen::Vector3f(0.5f, 0, 0), Eigen::Vector3f(0, 0.5f, 0)})
+      for (const Eigen::Vector3f& q : {Eigen::Vector3f(p + d), Eigen::Vector3f(p - d)})
+        if (q.x() < 20.0f && q.y() < 15.0f && q.x() > 0.0f && q.y() > 0.0f) {
+          EXPECT_TRUE(std::find(thin.begin(), thin.end(), q) != thin.end()) << "no kept neighbour of " << p.transpose();
+        }
+  }
+  EXPECT_EQ(next, thin.size());
+}
+
+TEST(ThinCheckerboard, DropsNonFinitePointsAndRefusesABadVoxel) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  const Cloud in{{0.1f, 0.1f, 0.1f}, {nan, 0.0f, 0.0f}, {inf, 0.0f, 0.0f}, {1e30f, 0.0f, 0.0f}, {0.1f, 0.1f, 1.1f}};
+  const Cloud out = thin_checkerboard(in, 1.0);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0], in[0]);
+  EXPECT_THROW(thin_checkerboard(in, 0.0), std::invalid_argument);
+  EXPECT_THROW(thin_checkerboard(in, -1.0), std::invalid_argument);
+  EXPECT_THROW(thin_checkerboard(in, std::numeric_limits<double>::quiet_NaN()), std::invalid_argument);
+  EXPECT_TRUE(thin_checkerboard(Cloud{}, 1.0).empty());
+}
+
 TEST(VoxelMap, FirstChunkSurvivesTableGrowth) {
   VoxelMap m(0.1);
   Cloud pts;  // 20 x 20 x 15 = 6000 voxels inside one 4 m chunk: the table grows 1024 -> 16384

@@ -68,6 +68,16 @@ const GicpCloud& basin_of(const Cloud& points, GicpCloudPtr& basin, const GicpCo
   return *basin;
 }
 
+// Whether the refinement's fit at `voxel` takes its source (peer) points thinned to every
+// other voxel (thin_checkerboard()): at the finest size of the ladder only. That fit's cost
+// is the kNN covariances of its source points and of the target points they pair (the
+// finest clouds hold about twice the points of the middle size), and its part in the
+// ladder is the finer target: its surfaces, voxel-sized planes and correspondences stay at
+// the finest size, while a point in two still holds tens of thousands of points on 25 m.
+// On MergeTotalBalm (one thread) that fit's source falls from 32.6k to 16.3k points and
+// its time by about a third; T12 moves by under 2 mm.
+bool thins_refinement_source(double voxel, double finest) { return voxel == finest; }
+
 // One side of a wide sphere (SphereConfig::refine_r): a 25 m cut visits 300-450k map points
 // and its kNN covariances are most of a wide fit's preparation, so each side is cut once a
 // merge and shared by the fits on it. Cut and downsampled once, to `finest`; the coarser
@@ -83,10 +93,17 @@ struct WideSphere {
   std::map<double, Level> levels;           // by voxel size; `finest` holds the cut
   std::unique_ptr<OverlapChecker> overlap;  // own side: the context fit's (at refine_voxel_m)
   std::unique_ptr<CoarseTarget> coarse;     // own side: the wide offset search's target
+  std::map<double, Level> thinned;          // peer side: the refinement's thinned sources, by voxel size
 
   Level& at(double voxel) {
     auto it = levels.find(voxel);
     if (it == levels.end()) it = levels.emplace(voxel, Level{voxel_downsample(levels.at(finest).points, voxel), {}}).first;
+    return it->second;
+  }
+  // at(voxel) with its points thinned by thin_checkerboard(): its own cloud and preparation.
+  Level& thinned_at(double voxel) {
+    auto it = thinned.find(voxel);
+    if (it == thinned.end()) it = thinned.emplace(voxel, Level{thin_checkerboard(at(voxel).points, voxel), {}}).first;
     return it->second;
   }
 };
@@ -738,7 +755,8 @@ Pose mean_pose(const std::vector<Pose>& poses) {
 // Cost (balm, bench_merge): the raw 25 m spheres hold 300-450k points of the 0.1 m map;
 // they are cut and prepared once a merge (WideSphere). The middle size is fitted from the
 // sphere result and the others from its result: they start where the middle one converged and stop
-// after a few iterations, instead of each walking the whole way from the sphere result.
+// after a few iterations, instead of each walking the whole way from the sphere result. The
+// finest fit's source is thinned to every other voxel (thins_refinement_source()).
 // prepare_ms: adds the time spent on the clouds (MergeTiming::refinement_prepare_ms).
 Refinement refine_accepted(Session& s, const Hypothesis& h, double& prepare_ms) {
   const auto t_start = Clock::now();
@@ -762,7 +780,7 @@ Refinement refine_accepted(Session& s, const Hypothesis& h, double& prepare_ms) 
 
   auto fit_at = [&](double voxel, const Pose& start) -> std::optional<Pose> {
     const auto t_prepare = Clock::now();
-    WideSphere::Level& src = peer_wide->at(voxel);
+    WideSphere::Level& src = thins_refinement_source(voxel, finest) ? peer_wide->thinned_at(voxel) : peer_wide->at(voxel);
     WideSphere::Level& dst = own_wide.at(voxel);
     if (src.points.size() < kMinSpherePoints || dst.points.size() < kMinSpherePoints) {
       prepare_ms += ms_since(t_prepare);
@@ -774,6 +792,10 @@ Refinement refine_accepted(Session& s, const Hypothesis& h, double& prepare_ms) 
     prepare_ms += ms_since(t_prepare);
     const Pose T = align_gicp(*dst.gicp, *src.gicp, start, gc).T_target_source;
     ++out.fits;
+    if (voxel == finest) {
+      out.finest_peer_points = peer_wide->at(voxel).points.size();
+      out.finest_source_points = src.points.size();
+    }
     if (agree(T, h.T_own_peer, at, s.config.verify)) return T;
     spdlog::debug("refinement at {:.2f} m moved T12 beyond the agreement bounds: not used", voxel);
     return std::nullopt;

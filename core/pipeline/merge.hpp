@@ -113,6 +113,10 @@ struct Refinement {
   int used = 0;                        // of those, within the agreement bounds of the sphere result
   double spread_m = 0.0;               // largest distance of a fit used from the mean, at the peer keyframe
   double spread_deg = 0.0;             // largest rotation of a fit used from the mean
+  // The fit at the finest size: the peer's points at that size, and of those the ones fitted
+  // (its source is thinned; merge.cpp, thins_refinement_source()). 0 when not fitted.
+  size_t finest_peer_points = 0;
+  size_t finest_source_points = 0;
 };
 
 // The voxel sizes the refinement fits at: refine_voxel_m / sqrt(2), refine_voxel_m,

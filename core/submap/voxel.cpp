@@ -63,6 +63,20 @@ Cloud voxel_downsample(const Cloud& points, double voxel_m) {
   return grid.points();
 }
 
+Cloud thin_checkerboard(const Cloud& points, double voxel_m) {
+  if (!(voxel_m > 0.0) || !std::isfinite(voxel_m)) throw std::invalid_argument("thin_checkerboard: voxel size must be > 0");
+  const float inv = static_cast<float>(1.0 / voxel_m);
+  constexpr float kMaxVoxels = static_cast<float>(1 << 20);  // voxel_key_of's range an axis
+  Cloud out;
+  out.reserve(points.size() / 2 + 1);
+  for (const Eigen::Vector3f& p : points) {
+    const Eigen::Vector3f v = p * inv;
+    if (!(v.cwiseAbs().maxCoeff() < kMaxVoxels)) continue;  // also false for NaN
+    if (((floor_to_int(v.x()) + floor_to_int(v.y()) + floor_to_int(v.z())) & 1) == 0) out.push_back(p);
+  }
+  return out;
+}
+
 VoxelMap::VoxelMap(double voxel_m) : voxel_(voxel_m), inv_voxel_(static_cast<float>(1.0 / voxel_m)) {
   if (!(voxel_m > 0.0)) throw std::invalid_argument("VoxelMap: voxel size must be > 0");
 }

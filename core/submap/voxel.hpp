@@ -79,6 +79,15 @@ inline void voxel_coords_around(float x, float step, float inv_voxel, int64_t (&
 // depends only on the input's order (downstream fits are reproducible to the last digit).
 Cloud voxel_downsample(const Cloud& points, double voxel_m);
 
+// Every other voxel of a cloud downsampled to voxel_m (one point a voxel), as the black
+// cells of a 3D checkerboard: the points whose voxel coordinates sum to an even number.
+// Unlike every other point in the cloud's order, which follows the map's chunks and scans,
+// it spreads the kept points evenly over every surface (about voxel_m * sqrt 2 apart on a
+// plane). The order of the input is kept. Non-finite points, and points beyond the voxel
+// keys' range (voxel_key_of: +-2^20 voxels), are dropped. Throws std::invalid_argument for
+// voxel_m not > 0.
+Cloud thin_checkerboard(const Cloud& points, double voxel_m);
+
 // A robot's map: keyframe scans accumulated into a voxel map (centroid a voxel).
 // Memory is one entry an occupied voxel, whatever the number of scans.
 class VoxelMap {
