@@ -74,8 +74,7 @@ const GicpCloud& basin_of(const Cloud& points, GicpCloudPtr& basin, const GicpCo
 // finest clouds hold about twice the points of the middle size), and its part in the
 // ladder is the finer target: its surfaces, voxel-sized planes and correspondences stay at
 // the finest size, while a point in two still holds tens of thousands of points on 25 m.
-// On MergeTotalBalm (one thread) that fit's source falls from 32.6k to 16.3k points and
-// its time by about a third; T12 moves by under 2 mm.
+// Thinning the coarser sizes too saves little more and moves T12 several times as far.
 bool thins_refinement_source(double voxel, double finest) { return voxel == finest; }
 
 // One side of a wide sphere (SphereConfig::refine_r): a 25 m cut visits 300-450k map points
