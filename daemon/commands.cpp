@@ -1,13 +1,43 @@
 #include "daemon/commands.hpp"
 
 #include "config/config.hpp"
+#include "core/common/thread_policy.hpp"
 #include "daemon/preflight.hpp"
 #include "core/io/sequence.hpp"
+
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
 
 #include <iostream>
 #include <stdexcept>
 
 namespace frame::cli {
+
+void start_frame_program(char** argv) {
+  StartEnvironment start;
+  start.heap_on_huge_pages = true;
+  start.one_heap = true;
+  ensure_passive_wait(argv, start);
+}
+
+void configure_frame_app(CLI::App& app) {
+  app.set_version_flag("--version", std::string("frame ") + FRAME_VERSION);
+  app.require_subcommand(1);
+  app.footer(exit_codes_help());
+  spdlog::set_default_logger(spdlog::stderr_color_mt("frame"));
+}
+
+int run_frame_app(CLI::App& app, const Status& status, int argc, char** argv) {
+  for (CLI::App* sub : app.get_subcommands({})) sub->footer(exit_codes_help());
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // CLI11 prints help/version as a "success" error; bad options are bad input.
+    const int rc = app.exit(e);
+    return rc == 0 ? kExitOk : kExitBadInput;
+  }
+  return status.exit_code;
+}
 
 void add_net_options(CLI::App* cmd, NetOptions& o, bool wait_and_json) {
   cmd->add_option("--config,-c", o.config, "Take the network section (backend, domain, interfaces, peers) "

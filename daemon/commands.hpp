@@ -15,6 +15,20 @@ struct Status {
   int exit_code = kExitOk;
 };
 
+// The start, app and parse that `frame` (frame_cli.cpp) and frame-net (frame_net_main.cpp)
+// share, so that both print, log and exit alike: frame-net runs `frame`'s own argv.
+// start_frame_program: idle OpenMP workers sleep (a merge shares the CPU with a SLAM) and
+// the program's one heap is on huge pages; it re-executes the program once where its
+// environment does not say so yet (core/common/thread_policy.hpp).
+void start_frame_program(char** argv);
+// The app's version flag, one subcommand required, the exit codes in its help, the logger.
+void configure_frame_app(CLI::App& app);
+// Lists the exit codes in every subcommand's help, parses argv and returns the exit code:
+// the subcommand's, kExitOk for --help and --version, kExitBadInput for bad options.
+int run_frame_app(CLI::App& app, const Status& status, int argc, char** argv);
+inline constexpr const char* kFrameAppDescription =
+    "FRAME: merges the 3D LiDAR maps of a team of robots, with no initial guess.";
+
 // One function a file. `frame` (frame_cli.cpp) runs merge, describe, simulate and security;
 // frame-net (frame_net_main.cpp) runs the swarm commands (daemon/network_program.hpp).
 void add_merge_commands(CLI::App& app, Status& status);     // merge, describe
