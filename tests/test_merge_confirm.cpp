@@ -5,6 +5,7 @@
 // r/2 from the nearest own keyframe. Its confirmation is fitted there, where the own
 // keyframe's sphere still shares half the predicted sphere's volume.
 #include "bench/scoreboard.hpp"
+#include "merge_expect.hpp"
 #include "test_util.hpp"
 
 namespace frame {
@@ -28,10 +29,7 @@ TEST(MergeConfirm, ALeadIsConfirmedWhereTheRobotsDroveApart) {
   const MergeConfig config;
   const MergeOutcome m = merge_robot_maps(own, peer, *backend, config);
   const Decision& d = m.decision;
-  ASSERT_EQ(m.status, MergeStatus::Merged) << describe(d);
-  const Eigen::Vector3d at = m.hypotheses[d.accepted].peer_position;
-  EXPECT_LE((truth * at - m.T_own_peer * at).norm(), 0.20);
-  EXPECT_LE(rotation_error_deg(truth, m.T_own_peer), 1.0);
+  ASSERT_TRUE(test::right_at_match(m, truth));
   // What carried it: a confirmation, counted, at a site more than r/2 from every own keyframe.
   const auto confirmation = std::find_if(d.supporters.begin(), d.supporters.end(),
                                          [](const Supporter& x) { return x.confirmation && x.independent; });

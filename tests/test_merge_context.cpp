@@ -4,6 +4,7 @@
 // sphere, so the rival rule alone refuses (2 vs 1 independent hypotheses). On the 25 m
 // spheres the slide matches the walls but not the bends, and is refuted.
 #include "bench/scoreboard.hpp"
+#include "merge_expect.hpp"
 #include "test_util.hpp"
 
 namespace frame {
@@ -32,11 +33,7 @@ TEST(MergeContext, ASlideOfTheTunnelIsRefutedByItsSurroundings) {
   config.verify.confirmations = 0;
   const MergeOutcome m = merge_robot_maps(own, peer, *backend, config);
   const Decision& d = m.decision;
-  ASSERT_EQ(m.status, MergeStatus::Merged) << describe(d);
-  // Where the data is: at the matched peer keyframe.
-  const Eigen::Vector3d at = m.hypotheses[d.accepted].peer_position;
-  EXPECT_LE((truth * at - m.T_own_peer * at).norm(), 0.20);
-  EXPECT_LE(rotation_error_deg(truth, m.T_own_peer), 1.0);
+  ASSERT_TRUE(test::right_at_match(m, truth));
   EXPECT_GE(d.refuted, 1) << describe(d);
   EXPECT_EQ(d.rivals, 0);
   ASSERT_TRUE(d.context_rule.applied);
@@ -69,13 +66,6 @@ ContextCase merge_split(BalmKind kind, uint64_t seed, int index, const std::stri
   return {merge_robot_maps(own, peer, *backend, MergeConfig{}), merge_robot_maps(own, peer, *backend, off), truth};
 }
 
-void expect_right(const MergeOutcome& m, const Pose& truth) {
-  ASSERT_EQ(m.status, MergeStatus::Merged) << describe(m.decision);
-  const Eigen::Vector3d at = m.hypotheses[m.decision.accepted].peer_position;
-  EXPECT_LE((truth * at - m.T_own_peer * at).norm(), 0.20);
-  EXPECT_LE(rotation_error_deg(truth, m.T_own_peer), 1.0);
-}
-
 // balm own16, seed 7, seam 94: two agreeing slides of a straight stretch (6.5 m along it,
 // conditioned 1.2 and 1.7 on their 10 m spheres) outnumber the right fit, which only its
 // 25 m spheres condition (about 24). Their own wide fits are conditioned far less (6.6) and
@@ -83,7 +73,7 @@ void expect_right(const MergeOutcome& m, const Pose& truth) {
 TEST(MergeContext, SlidesThatOutnumberTheRightFitAreRefutedByItsSurroundings) {
   FRAME_REQUIRE_DATA("balm/poses.txt");
   const ContextCase c = merge_split(BalmKind::Own16, 7, 9, "seam 94, own B");
-  expect_right(c.on, c.truth);
+  ASSERT_TRUE(test::right_at_match(c.on, c.truth));
   EXPECT_GE(c.on.decision.refuted, 1) << describe(c.on.decision);
   EXPECT_EQ(c.off.status, MergeStatus::NoOverlap) << describe(c.off.decision);
 }
@@ -94,7 +84,7 @@ TEST(MergeContext, SlidesThatOutnumberTheRightFitAreRefutedByItsSurroundings) {
 TEST(MergeContext, ARivalItsSurroundingsCarryOntoTheLeadIsRefuted) {
   FRAME_REQUIRE_DATA("balm/poses.txt");
   const ContextCase c = merge_split(BalmKind::Peer16, 20261215, 5, "seam 39, own B");
-  expect_right(c.on, c.truth);
+  ASSERT_TRUE(test::right_at_match(c.on, c.truth));
   EXPECT_GE(c.on.decision.refuted, 1) << describe(c.on.decision);
   EXPECT_EQ(c.off.status, MergeStatus::NoOverlap) << describe(c.off.decision);
 }

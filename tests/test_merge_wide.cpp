@@ -5,6 +5,7 @@
 // 25 m context spheres the right-place fits are conditioned (about 19) and move onto the
 // place; the wrong places are not (0.7-2.9).
 #include "bench/scoreboard.hpp"
+#include "merge_expect.hpp"
 #include "test_util.hpp"
 
 namespace frame {
@@ -38,10 +39,7 @@ TEST(MergeWide, ATunnelStretchIsConditionedByItsSurroundings) {
   ASSERT_TRUE(config.verify.wide_conditioning) << "on by default";
   const MergeOutcome m = merge_robot_maps(sp.own, sp.peer, *backend, config);
   const Decision& d = m.decision;
-  ASSERT_EQ(m.status, MergeStatus::Merged) << describe(d);
-  const Eigen::Vector3d at = m.hypotheses[d.accepted].peer_position;
-  EXPECT_LE((sp.truth * at - m.T_own_peer * at).norm(), 0.20);
-  EXPECT_LE(rotation_error_deg(sp.truth, m.T_own_peer), 1.0);
+  ASSERT_TRUE(test::right_at_match(m, sp.truth));
   // The accepted fit is a waived one: conditioned on the wide spheres, not on its own.
   const Hypothesis& accepted = m.hypotheses[d.accepted];
   const CheckResult& eig = accepted.verdict[Check::min_eigenvalue];
@@ -91,10 +89,7 @@ TEST(MergeWide, AFitSlidAlongTheTunnelIsSearchedAgainOnItsSurroundings) {
   ASSERT_TRUE(config.verify.wide_search) << "on by default";
   const MergeOutcome m = merge_robot_maps(sp.own, sp.peer, *backend, config);
   const Decision& d = m.decision;
-  ASSERT_EQ(m.status, MergeStatus::Merged) << describe(d);
-  const Eigen::Vector3d at = m.hypotheses[d.accepted].peer_position;
-  EXPECT_LE((sp.truth * at - m.T_own_peer * at).norm(), 0.20);
-  EXPECT_LE(rotation_error_deg(sp.truth, m.T_own_peer), 1.0);
+  ASSERT_TRUE(test::right_at_match(m, sp.truth));
   // The accepted fit is the searched one, moved metres along the tunnel onto the place.
   const Hypothesis& accepted = m.hypotheses[d.accepted];
   EXPECT_GE(accepted.wide_search_moved_m, 1.0) << describe(d);
