@@ -1,6 +1,7 @@
 // Two robots from the real balm sequence (A = scans 0-114, B = 115-176), B's frame moved
 // by random yaws and translations: the merge must recover the transform, also when B is
 // thinned to a 16-beam +-15 deg sensor; and balm against KITTI must be "no overlap".
+#include "bench/scoreboard.hpp"
 #include "core/io/frame_indexed.hpp"
 #include "core/io/sequence.hpp"
 #include "core/pipeline/offline.hpp"
@@ -43,18 +44,6 @@ const Robots& balm_robots(const DescriptorBackend& backend) {
   return robots;
 }
 
-Pose random_frame(std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> yaw(-M_PI, M_PI), unit(-1.0, 1.0);
-  Eigen::Vector3d t;
-  do t = Eigen::Vector3d(unit(rng), unit(rng), 0.0); while (t.norm() > 1.0);
-  t *= 100.0;
-  t.z() = 5.0 * unit(rng);
-  Pose X = Pose::Identity();
-  X.linear() = Rz(yaw(rng));
-  X.translation() = t;
-  return X;
-}
-
 // recovered: within the issue's 0.20 m / 1.0 deg. gross: a merge off by more than 0.5 m or
 // 1 deg, the failure that must never happen (the reference itself is only consistent to
 // about 0.1-0.2 m here, so results between 0.20 and 0.5 m are counted, not forbidden).
@@ -68,7 +57,7 @@ Tally run_seeds(const RobotMap& a, const RobotMap& b, const Pose& T_a_b, const D
   Tally t;
   for (int seed = 0; seed < 20; ++seed) {
     std::mt19937_64 rng(1000 + seed);
-    const Pose X = random_frame(rng);  // B's frame moved: p_moved = X * p_b
+    const Pose X = scoreboard::random_frame(rng);  // B's frame moved: p_moved = X * p_b
     const RobotMap moved = transform_robot_map(b, X);
     const Pose truth = T_a_b * X.inverse();
     const MergeOutcome m = merge_robot_maps(a, moved, backend, config);
@@ -104,26 +93,27 @@ Tally run_seeds(const RobotMap& a, const RobotMap& b, const Pose& T_a_b, const D
   return t;
 }
 
-TEST(MergeBalm, RecoversRandomFramesSameSensor) {
-  FRAME_REQUIRE_DATA("balm/poses.txt");
+// Issue #2: robot A merged with `peer` (one of B's maps) moved by 20 random frames recovers at
+// least 19 within 0.20 m / 1 deg, and publishes no gross merge.
+void expect_recovers_random_frames(RobotMap Robots::*peer, const std::string& what) {
   const auto backend = make_descriptor_backend({});
   const Robots& r = balm_robots(*backend);
-  const Tally t = run_seeds(r.a, r.b, r.T_a_b, *backend);
-  // Issue #2: at least 19 of 20 within 0.20 m / 1 deg (measured 20/20, worst 0.198 m).
-  EXPECT_GE(t.recovered, 19);
-  EXPECT_EQ(t.gross, 0) << "a wrong transform published as a merge";
+  const Tally t = run_seeds(r.a, r.*peer, r.T_a_b, *backend);
+  EXPECT_GE(t.recovered, 19) << what;
+  EXPECT_EQ(t.gross, 0) << what << ": a wrong transform published as a merge";
 }
 
+// Measured 20/20, worst 0.198 m.
+TEST(MergeBalm, RecoversRandomFramesSameSensor) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  expect_recovers_random_frames(&Robots::b, "same sensor");
+}
+
+// A 16-beam +-15 deg peer. Its one right candidate is confirmed on a predicted sphere (no
+// second candidate fits: the others lie in corridors), so this also tests that path.
 TEST(MergeBalm, RecoversRandomFrames16BeamPeer) {
   FRAME_REQUIRE_DATA("balm/poses.txt");
-  const auto backend = make_descriptor_backend({});
-  const Robots& r = balm_robots(*backend);
-  const Tally t = run_seeds(r.a, r.b16, r.T_a_b, *backend);
-  // Issue #2: the same 19 of 20 with a 16-beam +-15 deg peer. Its one right candidate
-  // is confirmed on a predicted sphere (no second candidate fits: the others lie in
-  // corridors), so this also tests that path.
-  EXPECT_GE(t.recovered, 19);
-  EXPECT_EQ(t.gross, 0) << "a wrong transform published as a merge";
+  expect_recovers_random_frames(&Robots::b16, "16-beam peer");
 }
 
 // KITTI's seven scans (a street in Karlsruhe) as a robot: no place of it is in balm.

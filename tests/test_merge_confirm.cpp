@@ -13,18 +13,15 @@ namespace {
 
 using namespace scoreboard;
 
-// The scoreboard's balm-far group, seed 20261215 (its rng seeded 20261215 + 3, the group's
-// index): its 6th case (seam 140, own B, peer dropped to 117 keyframes, nearest 5.07 m).
-constexpr uint64_t kSeed = 20261215 + static_cast<int>(BalmKind::Far);
+// The scoreboard's balm-far group, seed 20261215: its 6th case (seam 140, own B, peer dropped
+// to 117 keyframes, nearest 5.07 m).
+constexpr uint64_t kSeed = 20261215;
 constexpr int kCase = 5;
 
 TEST(MergeConfirm, ALeadIsConfirmedWhereTheRobotsDroveApart) {
   FRAME_REQUIRE_DATA("balm/poses.txt");
   const auto backend = make_descriptor_backend({});
-  const BalmData b = load_balm(test::data_path("balm"), *backend);
-  const BalmSplit s = nth_balm_split(b, BalmKind::Far, kSeed, kCase);
-  ASSERT_EQ(s.label.rfind("seam 140, own B", 0), 0u) << "the split drawn changed: " << s.label;
-  const auto [own, peer, truth] = balm_case(b, s);
+  const auto [own, peer, truth] = test::balm_split(*backend, BalmKind::Far, kSeed, kCase, "seam 140, own B");
 
   const MergeConfig config;
   const MergeOutcome m = merge_robot_maps(own, peer, *backend, config);
@@ -50,10 +47,7 @@ constexpr int kCaseBothSides = 10;
 TEST(MergeConfirm, AConfirmationsOwnSideIsMeasuredOnlyWhereItIsRead) {
   FRAME_REQUIRE_DATA("balm/poses.txt");
   const auto backend = make_descriptor_backend({});
-  const BalmData b = load_balm(test::data_path("balm"), *backend);
-  const BalmSplit s = nth_balm_split(b, BalmKind::Far, kSeed, kCaseBothSides);
-  ASSERT_EQ(s.label.rfind("seam 74, own A", 0), 0u) << "the split drawn changed: " << s.label;
-  const auto [own, peer, truth] = balm_case(b, s);
+  const auto [own, peer, truth] = test::balm_split(*backend, BalmKind::Far, kSeed, kCaseBothSides, "seam 74, own A");
 
   const MergeConfig config;
   const MergeOutcome m = merge_robot_maps(own, peer, *backend, config);

@@ -12,18 +12,15 @@ namespace {
 
 using namespace scoreboard;
 
-// The scoreboard's balm-far group, seed 20261215 (its rng seeded 20261215 + 3, the group's
-// index): its 7th case (seam 131, own B, peer dropped to 102 keyframes, nearest 5.63 m).
-constexpr uint64_t kSeed = 20261215 + static_cast<int>(BalmKind::Far);
+// The scoreboard's balm-far group, seed 20261215: its 7th case (seam 131, own B, peer
+// dropped to 102 keyframes, nearest 5.63 m).
+constexpr uint64_t kSeed = 20261215;
 constexpr int kCase = 6;
 
 TEST(MergeContext, ASlideOfTheTunnelIsRefutedByItsSurroundings) {
   FRAME_REQUIRE_DATA("balm/poses.txt");
   const auto backend = make_descriptor_backend({});
-  const BalmData b = load_balm(test::data_path("balm"), *backend);
-  const BalmSplit s = nth_balm_split(b, BalmKind::Far, kSeed, kCase);
-  ASSERT_EQ(s.label.rfind("seam 131, own B", 0), 0u) << "the split drawn changed: " << s.label;
-  const auto [own, peer, truth] = balm_case(b, s);
+  const auto [own, peer, truth] = test::balm_split(*backend, BalmKind::Far, kSeed, kCase, "seam 131, own B");
 
   MergeConfig config;
   ASSERT_TRUE(config.verify.context) << "on by default";
@@ -48,46 +45,50 @@ TEST(MergeContext, ASlideOfTheTunnelIsRefutedByItsSurroundings) {
   EXPECT_GT(m.timing.context_ms, 0.0);
 }
 
-// The scoreboard's balm split `index` of group `kind` seeded `seed` (its rng seeded seed + the
-// group's index), which must be `label`, merged with the default configuration and, to show
-// what the context rule did, with the rule off.
-struct ContextCase {
-  MergeOutcome on, off;
-  Pose truth;
+// Real splits on which rivals that pass every check of the 10 m spheres outnumber the right
+// fit, or stand beside it: the context rule refutes them on the 25 m spheres, so the merge is
+// right; with the rule off the same split is "no overlap".
+struct RefutedRivals {
+  const char* name;  // the rivals: the case's name in the test's name and its failures
+  BalmKind kind;
+  uint64_t seed;      // bench_scoreboard's
+  int index;          // the case's place in the group, from 0
+  const char* label;  // what the split drawn must start with
 };
-ContextCase merge_split(BalmKind kind, uint64_t seed, int index, const std::string& label) {
+
+const RefutedRivals kRefutedRivals[] = {
+    // balm own16, seed 7, seam 94: two agreeing slides of a straight stretch (6.5 m along it,
+    // conditioned 1.2 and 1.7 on their 10 m spheres) outnumber the right fit, which only its
+    // 25 m spheres condition (about 24). Their own wide fits are conditioned far less (6.6) and
+    // explain the surroundings worse: they are refuted before the strongest group is chosen.
+    {"SlidesThatOutnumberTheRightFit", BalmKind::Own16, 7, 9, "seam 94, own B"},
+    // balm peer16, seed 20261215, seam 39: a rival 2 m / 5 deg off whose wide fit its
+    // surroundings carried onto the lead's transform (conditioned 23.5 there, the lead 26.3):
+    // no second place, refuted.
+    {"ARivalItsSurroundingsCarryOntoTheLead", BalmKind::Peer16, 20261215, 5, "seam 39, own B"},
+};
+
+// gtest names a failing case by its parameter: by its name, not its bytes.
+void PrintTo(const RefutedRivals& c, std::ostream* os) { *os << c.name; }
+
+class MergeContextRivals : public testing::TestWithParam<RefutedRivals> {};
+
+TEST_P(MergeContextRivals, AreRefutedByTheRightFitsSurroundings) {
+  FRAME_REQUIRE_DATA("balm/poses.txt");
+  const RefutedRivals& c = GetParam();
   const auto backend = make_descriptor_backend({});
-  const BalmData b = load_balm(test::data_path("balm"), *backend);
-  const BalmSplit s = nth_balm_split(b, kind, seed + static_cast<int>(kind), index);
-  EXPECT_EQ(s.label.rfind(label, 0), 0u) << "the split drawn changed: " << s.label;
-  const auto [own, peer, truth] = balm_case(b, s);
+  const auto [own, peer, truth] = test::balm_split(*backend, c.kind, c.seed, c.index, c.label);
+  const MergeOutcome on = merge_robot_maps(own, peer, *backend, MergeConfig{});
+  ASSERT_TRUE(test::right_at_match(on, truth)) << c.name;
+  EXPECT_GE(on.decision.refuted, 1) << c.name << ": " << describe(on.decision);
   MergeConfig off;
   off.verify.context = false;
-  return {merge_robot_maps(own, peer, *backend, MergeConfig{}), merge_robot_maps(own, peer, *backend, off), truth};
+  const MergeOutcome without = merge_robot_maps(own, peer, *backend, off);
+  EXPECT_EQ(without.status, MergeStatus::NoOverlap) << c.name << ", verify.context off: " << describe(without.decision);
 }
 
-// balm own16, seed 7, seam 94: two agreeing slides of a straight stretch (6.5 m along it,
-// conditioned 1.2 and 1.7 on their 10 m spheres) outnumber the right fit, which only its
-// 25 m spheres condition (about 24). Their own wide fits are conditioned far less (6.6) and
-// explain the surroundings worse: they are refuted before the strongest group is chosen.
-TEST(MergeContext, SlidesThatOutnumberTheRightFitAreRefutedByItsSurroundings) {
-  FRAME_REQUIRE_DATA("balm/poses.txt");
-  const ContextCase c = merge_split(BalmKind::Own16, 7, 9, "seam 94, own B");
-  ASSERT_TRUE(test::right_at_match(c.on, c.truth));
-  EXPECT_GE(c.on.decision.refuted, 1) << describe(c.on.decision);
-  EXPECT_EQ(c.off.status, MergeStatus::NoOverlap) << describe(c.off.decision);
-}
-
-// balm peer16, seed 20261215, seam 39: a rival 2 m / 5 deg off whose wide fit its
-// surroundings carried onto the lead's transform (conditioned 23.5 there, the lead 26.3):
-// no second place, refuted.
-TEST(MergeContext, ARivalItsSurroundingsCarryOntoTheLeadIsRefuted) {
-  FRAME_REQUIRE_DATA("balm/poses.txt");
-  const ContextCase c = merge_split(BalmKind::Peer16, 20261215, 5, "seam 39, own B");
-  ASSERT_TRUE(test::right_at_match(c.on, c.truth));
-  EXPECT_GE(c.on.decision.refuted, 1) << describe(c.on.decision);
-  EXPECT_EQ(c.off.status, MergeStatus::NoOverlap) << describe(c.off.decision);
-}
+INSTANTIATE_TEST_SUITE_P(BalmSplits, MergeContextRivals, testing::ValuesIn(kRefutedRivals),
+                         [](const testing::TestParamInfo<RefutedRivals>& info) { return std::string(info.param.name); });
 
 }  // namespace
 }  // namespace frame

@@ -66,31 +66,41 @@ sim::SimConfig base(uint64_t seed, int robots, std::vector<std::string> sensors)
   return c;
 }
 
-TEST(MergeSim, OppositeHeadingsDifferentSensors) {
+// Two robots with different LiDARs whose paths share 40%, the second driving the shared
+// stretch the other way: about 180 deg between their frames.
+struct OppositePair {
+  std::unique_ptr<DescriptorBackend> backend;
+  RobotMap a, b;
+  Pose truth;  // b's frame into a's
+};
+
+OppositePair opposite_pair() {
   sim::SimConfig c = base(11, 2, {"vlp16", "os1-64"});
-  c.opposite = true;  // the second robot drives the shared stretch the other way: ~180 deg
+  c.opposite = true;
   c.overlap = 0.4;
   const sim::SimOutput s = sim::simulate(c);
-  const auto backend = make_descriptor_backend({});
-  const RobotMap a = robot_map(s, 0, *backend), b = robot_map(s, 1, *backend);
-  expect_recovers(merge_robot_maps(a, b, *backend, {}), sim::ground_truth_between(s, 0, 1), "opposite");
+  OppositePair p{make_descriptor_backend({}), {}, {}, sim::ground_truth_between(s, 0, 1)};
+  p.a = robot_map(s, 0, *p.backend);
+  p.b = robot_map(s, 1, *p.backend);
+  return p;
+}
+
+TEST(MergeSim, OppositeHeadingsDifferentSensors) {
+  const OppositePair p = opposite_pair();
+  expect_recovers(merge_robot_maps(p.a, p.b, *p.backend, {}), p.truth, "opposite");
 }
 
 // Candidates share peer keyframes (here several pair one peer keyframe with different own
 // ones): a sphere crosses the network once a merge, however many fits use it.
 TEST(MergeSim, EachPeerSphereIsRequestedOnce) {
-  sim::SimConfig c = base(11, 2, {"vlp16", "os1-64"});
-  c.opposite = true;
-  c.overlap = 0.4;
-  const sim::SimOutput s = sim::simulate(c);
-  const auto backend = make_descriptor_backend({});
-  const RobotMap a = robot_map(s, 0, *backend), b = robot_map(s, 1, *backend);
+  const OppositePair p = opposite_pair();
+  const RobotMap& b = p.b;
   std::map<std::pair<int, double>, int> asked;
   const SphereRequest request = [&](int keyframe, double r) -> std::optional<Cloud> {
     ++asked[{keyframe, r}];
     return b.map.sphere(b.keyframes.at(keyframe).T_map_sensor.translation(), r);
   };
-  const MergeOutcome m = merge_maps(a, b.keyframes, request, *backend, {});
+  const MergeOutcome m = merge_maps(p.a, b.keyframes, request, *p.backend, {});
   std::set<int> peer_keyframes;
   for (const Hypothesis& h : m.hypotheses) peer_keyframes.insert(h.peer_keyframe);
   ASSERT_LT(peer_keyframes.size(), m.hypotheses.size()) << "no two fits shared a peer keyframe: nothing tested";
@@ -100,14 +110,9 @@ TEST(MergeSim, EachPeerSphereIsRequestedOnce) {
 // The refinement's finest fit takes every other voxel of the peer's 25 m sphere as its
 // source (thins_refinement_source): about half its points, and the merge as accurate.
 TEST(MergeSim, TheFinestRefinementFitTakesHalfThePeerPoints) {
-  sim::SimConfig c = base(11, 2, {"vlp16", "os1-64"});
-  c.opposite = true;
-  c.overlap = 0.4;
-  const sim::SimOutput s = sim::simulate(c);
-  const auto backend = make_descriptor_backend({});
-  const RobotMap a = robot_map(s, 0, *backend), b = robot_map(s, 1, *backend);
-  const MergeOutcome m = merge_robot_maps(a, b, *backend, {});
-  expect_recovers(m, sim::ground_truth_between(s, 0, 1), "opposite, refined");
+  const OppositePair p = opposite_pair();
+  const MergeOutcome m = merge_robot_maps(p.a, p.b, *p.backend, {});
+  expect_recovers(m, p.truth, "opposite, refined");
   ASSERT_EQ(m.refinement.fits, 3);
   ASSERT_GT(m.refinement.finest_peer_points, 1000u);
   const double kept = static_cast<double>(m.refinement.finest_source_points) / m.refinement.finest_peer_points;

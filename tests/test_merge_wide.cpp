@@ -13,21 +13,12 @@ namespace {
 
 using namespace scoreboard;
 
-// The scoreboard's balm-peer16 group, seed 20261215 (its rng seeded 20261215 + 2, the
-// group's index): its 19th case (seam 138, own B).
-constexpr uint64_t kSeed = 20261215 + static_cast<int>(BalmKind::Peer16);
+// The scoreboard's balm-peer16 group, seed 20261215: its 19th case (seam 138, own B).
+constexpr uint64_t kSeed = 20261215;
 constexpr int kCase = 18;
 
-// The scoreboard's balm-peer16 split `index` of the group seeded `seed`, which must be `label`.
-BalmCase load_peer16_split(const DescriptorBackend& backend, uint64_t seed, int index, const std::string& label) {
-  const BalmData b = load_balm(test::data_path("balm"), backend);
-  const BalmSplit s = nth_balm_split(b, BalmKind::Peer16, seed, index);
-  EXPECT_EQ(s.label.rfind(label, 0), 0u) << "the split drawn changed: " << s.label;
-  return balm_case(b, s);
-}
-
 BalmCase load_split(const DescriptorBackend& backend) {
-  return load_peer16_split(backend, kSeed, kCase, "seam 138, own B");
+  return test::balm_split(backend, BalmKind::Peer16, kSeed, kCase, "seam 138, own B");
 }
 
 TEST(MergeWide, ATunnelStretchIsConditionedByItsSurroundings) {
@@ -73,17 +64,13 @@ TEST(MergeWide, WithoutItNoFitOfTheStretchPasses) {
 // tunnel (the nearest pair's 3.8 m, failing min_eigenvalue 0.66); the wide fit from the slid
 // T12 is not conditioned there. Searched on the context spheres, the nearest pair lands on
 // the place.
-constexpr uint64_t kSearchSeed = 7 + static_cast<int>(BalmKind::Peer16);
+constexpr uint64_t kSearchSeed = 7;
 constexpr int kSearchCase = 1;
-
-BalmCase load_slid_split(const DescriptorBackend& backend) {
-  return load_peer16_split(backend, kSearchSeed, kSearchCase, "seam 136, own B");
-}
 
 TEST(MergeWide, AFitSlidAlongTheTunnelIsSearchedAgainOnItsSurroundings) {
   FRAME_REQUIRE_DATA("balm/poses.txt");
   const auto backend = make_descriptor_backend({});
-  const BalmCase sp = load_slid_split(*backend);
+  const BalmCase sp = test::balm_split(*backend, BalmKind::Peer16, kSearchSeed, kSearchCase, "seam 136, own B");
 
   MergeConfig config;
   ASSERT_TRUE(config.verify.wide_search) << "on by default";

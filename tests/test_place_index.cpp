@@ -4,6 +4,8 @@
 #include "core/index/place_index.hpp"
 #include "test_util.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <random>
 
 namespace frame {
@@ -38,18 +40,35 @@ size_t overlap(const std::vector<Neighbor>& a, const std::vector<Neighbor>& b) {
   return n;
 }
 
+// How far a neighbour's distance from the search and from brute force may differ: the same
+// distance of unit-norm q, computed two ways in float.
+constexpr float kDistanceTolerance = 1e-5f;
+
+// Whether index.knn(q, k) is the brute-force answer for every q of `queries`: min(k, the
+// index's size) neighbours, the same rows in the same order at the same distances. On failure
+// it says the first query and rank that differ.
+testing::AssertionResult knn_is_brute_force(const PlaceIndex& index, const std::vector<KeyframeDescriptor>& queries,
+                                            int k) {
+  const size_t want = std::min(static_cast<size_t>(k), index.size());
+  for (size_t j = 0; j < queries.size(); ++j) {
+    const auto got = index.knn(queries[j].d.q, k), truth = index.knn_brute_force(queries[j].d.q, k);
+    if (got.size() != want || truth.size() != want)
+      return testing::AssertionFailure() << "query " << j << ": " << got.size() << " neighbours, brute force "
+                                         << truth.size() << ", " << want << " wanted";
+    for (size_t i = 0; i < want; ++i)
+      if (got[i].index != truth[i].index || !(std::abs(got[i].distance - truth[i].distance) <= kDistanceTolerance))
+        return testing::AssertionFailure() << "query " << j << ", rank " << i << ": row " << got[i].index << " at "
+                                           << got[i].distance << ", brute force row " << truth[i].index << " at "
+                                           << truth[i].distance;
+  }
+  return testing::AssertionSuccess();
+}
+
 TEST(PlaceIndex, ExactBelowTheThresholdEqualsBruteForce) {
   const auto own = walk(3000, 1), peer = walk(200, 2);
   const PlaceIndex index(own);
   ASSERT_TRUE(index.exact());
-  for (const auto& kf : peer) {
-    const auto got = index.knn(kf.d.q, 5), truth = index.knn_brute_force(kf.d.q, 5);
-    ASSERT_EQ(got.size(), 5u);
-    for (size_t i = 0; i < got.size(); ++i) {
-      EXPECT_EQ(got[i].index, truth[i].index);
-      EXPECT_NEAR(got[i].distance, truth[i].distance, 1e-5f);
-    }
-  }
+  EXPECT_TRUE(knn_is_brute_force(index, peer, 5));
 }
 
 // Above the threshold: the bounded search returns sorted, distinct neighbours with their
@@ -106,14 +125,7 @@ TEST(PlaceIndex, BoundedSearchIsExactWithoutABudgetOnIsotropicQ) {
   unbounded.examined_budget = SIZE_MAX;
   const PlaceIndex b(own, unbounded);
   ASSERT_FALSE(b.exact());
-  for (const auto& kf : peer) {
-    const auto truth = b.knn_brute_force(kf.d.q, 5), all = b.knn(kf.d.q, 5);
-    ASSERT_EQ(all.size(), truth.size());
-    for (size_t i = 0; i < all.size(); ++i) {
-      EXPECT_EQ(all[i].index, truth[i].index);
-      EXPECT_NEAR(all[i].distance, truth[i].distance, 1e-5f);
-    }
-  }
+  EXPECT_TRUE(knn_is_brute_force(b, peer, 5));
 }
 
 // The bounded search's tree is implicit (node i's children 2i and 2i + 1, every split in
@@ -129,14 +141,7 @@ TEST(PlaceIndex, BoundedSearchIsExactWithoutABudgetAtEverySize) {
     unbounded.examined_budget = SIZE_MAX;
     const PlaceIndex index(own, unbounded);
     ASSERT_FALSE(index.exact());
-    for (const auto& kf : peer) {
-      const auto truth = index.knn_brute_force(kf.d.q, 5), got = index.knn(kf.d.q, 5);
-      ASSERT_EQ(got.size(), truth.size()) << n << " keyframes";
-      for (size_t i = 0; i < got.size(); ++i) {
-        EXPECT_EQ(got[i].index, truth[i].index) << n << " keyframes";
-        EXPECT_NEAR(got[i].distance, truth[i].distance, 1e-5f);
-      }
-    }
+    EXPECT_TRUE(knn_is_brute_force(index, peer, 5)) << n << " keyframes";
   }
 }
 

@@ -907,6 +907,14 @@ TEST(Verify, AWideConditionedLeadIsReadOnItsWideSpheresByTheStrongLeadRule) {
   EXPECT_EQ(decide({loose, along2}, c).accepted, -1);
 }
 
+// Whether the decision came to `outcome` with `refuted` hypotheses refuted by the context
+// rule; on failure it says the decision.
+testing::AssertionResult outcome_refuting(const Decision& d, Outcome outcome, int refuted) {
+  if (d.outcome == outcome && d.refuted == refuted) return testing::AssertionSuccess();
+  return testing::AssertionFailure() << "wanted " << to_string(outcome) << ", " << refuted
+                                     << " refuted; got " << describe(d);
+}
+
 // Two agreeing places against one slide of the tunnel, conditioned alike on 10 m spheres
 // (neither discounted): 2 vs 1 is not more than twice, so without the context no merge.
 std::vector<Hypothesis> right_pair_and_a_slide(const VerifyConfig& c) {
@@ -950,8 +958,7 @@ TEST(Verify, ContextLeavesARivalHeldAsWellAsTheLead) {
   fit_context(hs[0], 20.0);
   fit_context(hs[2], 20.0 / kContextFactor + 1.0);
   const Decision d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
-  EXPECT_EQ(d.refuted, 0);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::ambiguous, 0));
   EXPECT_EQ(d.rivals, 1);
   EXPECT_TRUE(d.context_rule.applied);
   EXPECT_FALSE(d.context_rule.passed);
@@ -969,13 +976,11 @@ TEST(Verify, ContextComparesARivalWhereverItsWideFitWent) {
   fit_context(hs[2], 25.0, 2.0 * c.agree_translation_m);
   EXPECT_EQ(context_status(hs[2], c), ContextStatus::failed) << "moved beyond the agreement bounds";
   Decision d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
-  EXPECT_EQ(d.refuted, 0);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::ambiguous, 0));
   fit_context(hs[2], 20.0 / kContextFactor - 1.0, 2.0 * c.agree_translation_m);
   explained_worse(hs[2]);
   d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
-  EXPECT_EQ(d.refuted, 1);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::accepted, 1));
 }
 
 // A rival whose wide fit its surroundings carried onto the lead's transform is no second
@@ -989,13 +994,11 @@ TEST(Verify, ContextRefutesARivalItsSurroundingsCarryOntoTheLead) {
   fit_context(hs[2], 23.5, hs[0].T_own_peer.translation().x() - hs[2].T_own_peer.translation().x());
   ASSERT_EQ(context_status(hs[2], c), ContextStatus::failed) << "moved off its own T12";
   Decision d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
-  EXPECT_EQ(d.refuted, 1);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::accepted, 1));
   // Carried short of the lead's transform, it is compared as any rival: held as well, it stays.
   fit_context(hs[2], 23.5, 0.5 * (hs[0].T_own_peer.translation().x() - hs[2].T_own_peer.translation().x()));
   d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
-  EXPECT_EQ(d.refuted, 0);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::ambiguous, 0));
 }
 
 // A confirmation that converged away from its lead is a rival of its own (never discounted);
@@ -1014,8 +1017,7 @@ TEST(Verify, ContextJudgesAConfirmationThatIsARivalOfItsOwn) {
   fit_context(hs[2], 20.0 / kContextFactor - 1.0);
   explained_worse(hs[2]);
   d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
-  EXPECT_EQ(d.refuted, 1);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::accepted, 1));
 }
 
 // Weaker conditioning alone is no evidence against a rival: the surroundings must also
@@ -1031,13 +1033,11 @@ TEST(Verify, ContextRefutesOnlyARivalItsSurroundingsExplainWorse) {
   fit_context(hs[2], 4.3);
   hs[2].context.common_inlier_ratio = 0.76, hs[2].context.surface_rms_m = 0.040;
   Decision d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
-  EXPECT_EQ(d.refuted, 0);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::ambiguous, 0));
   // Fewer explained and less tightly: refuted.
   hs[2].context.surface_rms_m = 0.060;
   d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::accepted) << describe(d);
-  EXPECT_EQ(d.refuted, 1);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::accepted, 1));
   // More of them explained, though less tightly: not refuted.
   hs[2].context.surface_rms_m = 0.060, hs[2].context.common_inlier_ratio = 0.95;
   EXPECT_EQ(decide(hs, c).outcome, Outcome::ambiguous);
@@ -1057,8 +1057,7 @@ TEST(Verify, ContextOfAFailingLeadRefutesNothing) {
     EXPECT_TRUE(d.contested.empty()) << "the rivals' fits could refute nothing";
     fit_context(hs[2], 0.1);
     d = decide(hs, c);
-    EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
-    EXPECT_EQ(d.refuted, 0);
+    EXPECT_TRUE(outcome_refuting(d, Outcome::ambiguous, 0));
     EXPECT_TRUE(d.context_rule.applied);
     EXPECT_FALSE(d.context_rule.passed);
     EXPECT_DOUBLE_EQ(d.context_rule.value, 0.0);
@@ -1079,8 +1078,7 @@ TEST(Verify, ContextRefutesNothingWhereTheOwnMapRepeatsTheLeadsPlace) {
   fit_context(hs[2], 1.0);
   explained_worse(hs[2]);
   d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
-  EXPECT_EQ(d.refuted, 0);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::ambiguous, 0));
   EXPECT_FALSE(d.context_rule.applied);
   hs[0].look_alike = look_alike_gate(c.confirm_min_look_alike_q + 0.1, c);
   EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted);
@@ -1100,8 +1098,7 @@ TEST(Verify, ContextRefutesNothingWhereThePeerMapRepeatsTheLeadsPlace) {
   EXPECT_EQ(decide(hs, c).outcome, Outcome::accepted) << "off: the own gate alone, which passes";
   c.peer_look_alike = true;
   const Decision d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
-  EXPECT_EQ(d.refuted, 0);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::ambiguous, 0));
   EXPECT_TRUE(d.contested.empty());
 }
 
@@ -1114,8 +1111,7 @@ TEST(Verify, ContextRefutesOnlyWhatWasFittedAndOnlyWhenOn) {
   hs[2].context.asked = true;  // asked, nothing to fit
   EXPECT_EQ(context_status(hs[2], c), ContextStatus::not_fitted);
   Decision d = decide(hs, c);
-  EXPECT_EQ(d.outcome, Outcome::ambiguous) << describe(d);
-  EXPECT_EQ(d.refuted, 0);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::ambiguous, 0));
   fit_context(hs[2], 1.0);
   explained_worse(hs[2]);
   EXPECT_EQ(decide(hs, c).refuted, 1) << "on, it would be refuted";
@@ -1148,8 +1144,7 @@ TEST(Verify, ASurroundingsHeldFitRefutesTheSlidesThatOutnumberIt) {
   EXPECT_EQ(d.rivals, 0);
   // Held half as well as the right fit, the slides stay: two against one is no merge.
   const Decision held = decide_with(23.8 / kContextFactor + 0.5, 0.8);
-  EXPECT_EQ(held.outcome, Outcome::ambiguous) << describe(held);
-  EXPECT_EQ(held.refuted, 0);
+  EXPECT_TRUE(outcome_refuting(held, Outcome::ambiguous, 0));
   // Where the own map repeats the right fit's place, its surroundings repeat too.
   const Decision repeated = decide_with(6.6, 0.1);
   EXPECT_EQ(repeated.refuted, 0) << describe(repeated);
