@@ -134,13 +134,25 @@ void BM_GicpVsPcl(benchmark::State& state) {
 // moments (1).
 BENCHMARK(BM_GicpVsPcl)->ArgsProduct({{0, 1, 2, 3, 4}, {0, 1}})->Iterations(3)->Unit(benchmark::kMillisecond);
 
-// This GICP alone (prepare both clouds + align), for the framework's own statistics.
+// This GICP alone (prepare both clouds + align), for the framework's own statistics, and
+// the fit's work: linearisations, correspondence searches (of those, from a neighbour list)
+// and inliers. With few iterations (5 on 94-95) the fixed cost (the covariances' k nearest
+// neighbours, the trees) is most of a fit.
 void BM_FrameGicp(benchmark::State& state) {
   if (!have_kitti(state)) return;
   const Pair& p = kitti_pairs().at(static_cast<size_t>(state.range(0)));
   state.SetLabel(p.name);
   const frame::GicpConfig c = gicp_config();
-  for (auto _ : state) benchmark::DoNotOptimize(run_frame(p, c));
+  frame::GicpResult r;
+  for (auto _ : state) {
+    r = frame::align_gicp(p.target, p.source, Pose::Identity(), c);
+    benchmark::DoNotOptimize(r);
+  }
+  state.counters["iterations"] = r.iterations;
+  state.counters["searches"] = static_cast<double>(r.searches);
+  state.counters["list_searches"] = static_cast<double>(r.list_searches);
+  state.counters["inliers"] = static_cast<double>(r.inliers);
+  state.counters["source"] = static_cast<double>(p.source.size());
 }
 BENCHMARK(BM_FrameGicp)->DenseRange(0, 4)->Unit(benchmark::kMillisecond);
 
