@@ -566,31 +566,6 @@ TEST(RegistrationGicp, SelectBelowMatchesAScan) {
   EXPECT_GT(kept_total, 0u);
 }
 
-// The grid scan's distances (built for AVX2 as well as the baseline, chosen at load time) are
-// the scalar sum dx^2 + dy^2 + dz^2 bit for bit, for every length around the eight-lane
-// blocks, at map coordinates (hundreds of metres), where a fused multiply-add would round
-// differently; nothing is written past m.
-TEST(RegistrationGicp, SquaredDistancesAreTheScalarOnesBitForBit) {
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> coord(-400.0f, 400.0f), near(-2.0f, 2.0f);
-  for (size_t m = 0; m <= 40; ++m) {
-    for (int trial = 0; trial < 20; ++trial) {
-      const float qx = coord(rng), qy = coord(rng), qz = coord(rng);
-      std::vector<float> cx(m), cy(m), cz(m), cd(m + 1, -1.0f);
-      for (size_t j = 0; j < m; ++j) cx[j] = qx + near(rng), cy[j] = qy + near(rng), cz[j] = qz + near(rng);
-      frame::grid_knn_detail::squared_distances(cx.data(), cy.data(), cz.data(), m, qx, qy, qz, cd.data());
-      for (size_t j = 0; j < m; ++j) {
-        volatile float dx = cx[j] - qx, dy = cy[j] - qy, dz = cz[j] - qz;  // volatile: no contraction
-        volatile float xx = dx * dx, yy = dy * dy, zz = dz * dz;
-        volatile float sum = xx + yy;
-        const float want = sum + zz;
-        ASSERT_EQ(cd[j], want) << "m " << m << " j " << j;
-      }
-      ASSERT_EQ(cd[m], -1.0f) << "m " << m << ": nothing written past m";
-    }
-  }
-}
-
 // The queries whose 3 x 3 x 3 block cannot prove the answer (about a quarter: the cell edge
 // is the k-th distance's third quartile) are answered from the layer of cells around it
 // wherever that proves it, with the tree's answer: on the room and the room with a far

@@ -124,10 +124,6 @@ constexpr size_t kRankPadding = 8;
 // time; places that collide (equal distances) are then counted again with the earlier of
 // equal distances first. d must have room for n rounded up to kRankPadding, which is filled
 // with +inf. Returns min(k, n), or 0 when some distance is NaN (no order: the caller inserts).
-// Its count loop was the grid kNN's costliest line (a sixth of a query): built for AVX2 (eight
-// compares a step) as well as the baseline target (the build does not assume the CPU),
-// chosen at load time; compares and integer counts only, so the same places either way.
-__attribute__((target_clones("avx2", "default")))
 inline size_t smallest_by_rank(float* d, size_t n, size_t k, uint32_t* place) {
   const size_t padded = kRankPadding * ((n + kRankPadding - 1) / kRankPadding);
   uint32_t nan = 0;  // not a bool: the loop then vectorises
@@ -182,19 +178,6 @@ inline size_t select_below(const float* d, size_t m, float limit, uint32_t* sel)
     kept += d[j] < limit ? 1 : 0;
   }
   return kept;
-}
-
-// The squared distances of the candidates (cx, cy, cz)[0..m) to q, x, y and z summed in that
-// order (as the k-d tree sums them). Built for AVX2 as well, as smallest_by_rank() is:
-// without FMA (the avx2 target does not enable it), so each distance is the baseline's bit
-// for bit.
-__attribute__((target_clones("avx2", "default")))
-inline void squared_distances(const float* cx, const float* cy, const float* cz, size_t m, float qx, float qy, float qz,
-                              float* cd) {
-  for (size_t j = 0; j < m; ++j) {
-    const float dx = cx[j] - qx, dy = cy[j] - qy, dz = cz[j] - qz;
-    cd[j] = dx * dx + dy * dy + dz * dz;
-  }
 }
 
 // Cells a thread takes at a time: threads take chunks as they become free, so one that the
@@ -364,7 +347,10 @@ class KnnGrid {
         const uint32_t i = order[s];
         if (!wanted(i)) continue;
         const float qx = xs[s], qy = ys[s], qz = zs[s];
-        squared_distances(cx.data(), cy.data(), cz.data(), m, qx, qy, qz, cd.data());
+        for (size_t j = 0; j < m; ++j) {
+          const float dx = cx[j] - qx, dy = cy[j] - qy, dz = cz[j] - qz;
+          cd[j] = dx * dx + dy * dy + dz * dz;
+        }
         // The previous query's k neighbours all lie within their farthest distance from this
         // point: only the candidates closer than that can be among the k nearest. A tighter
         // guess is tried first, the previous query's k-th distance a little widened (nearby
