@@ -11,7 +11,6 @@
 #include <Eigen/LU>
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <exception>
 #include <limits>
@@ -201,14 +200,8 @@ struct FitState {
   std::vector<int64_t> correspondence;  // target index of source point i, -1 = none
   // Where point i was when its correspondence was last searched, and the squared distance it
   // may move from there with that correspondence staying its nearest target point (0: none).
-  // A point without a correspondence keeps none while it moves less than keep_sq's root
-  // from searched_at, too: no target point can have come within the outlier distance.
   std::vector<Eigen::Vector3f> searched_at;
   std::vector<float> keep_sq;
-  // The nearest and second nearest target points its last search found (inliers or not;
-  // NearestTwoWithin::kNone for none): they bound the next search of the point, and of the
-  // point after it (see bound_by()).
-  std::vector<std::array<uint32_t, 2>> found_two;
   // M'_i = (R^T C_j R + C_i)^-1 of point i at the last linearisation (in the source frame,
   // rotation R_linearized; see add_factor()). The Levenberg-Marquardt
   // trials of that iteration reuse it: it is the inverse of a 3x3 a point a trial otherwise,
@@ -221,7 +214,6 @@ struct FitState {
   void reset(size_t n) {
     correspondence.assign(n, -1);
     keep_sq.assign(n, 0.0f);
-    found_two.assign(n, {NearestTwoWithin::kNone, NearestTwoWithin::kNone});
     searched_at.resize(n);
     mahalanobis.resize(n);
   }
@@ -240,14 +232,11 @@ struct Problem {
   std::vector<int64_t>& correspondence;  // FitState's
   std::vector<Eigen::Vector3f>& searched_at;
   std::vector<float>& keep_sq;
-  std::vector<std::array<uint32_t, 2>>& found_two;
   bool reuse = true;  // GicpConfig::reuse_correspondences
   bool list_search = true;  // GicpConfig::neighbor_list_search
   std::vector<Eigen::Matrix3d>& mahalanobis;
   ReductionWorkspace ws;
   Eigen::Matrix3d R_linearized = Eigen::Matrix3d::Identity();  // T.linear() at the last linearisation
-  float max_dist = 0.0f;          // the outlier distance, sqrt(max_sq_dist)
-  float outlier_reach_sq = 0.0f;  // (max_dist + kOutlierReachM)^2
 };
 
 // The GICP factor of source point i with target point j at transform T:
@@ -312,21 +301,6 @@ constexpr float kListMarginM = 1e-3f;
 
 enum class ListSearch { kAnswered, kTie };
 
-// The squared distance within which the nearest two target points of q lie, from two
-// distinct target points (+inf without two): the larger of their squared distances to q,
-// widened as kBoundSlack widens the last correspondence's (float rounding).
-inline float bound_by(const GicpCloud& target, const std::array<uint32_t, 2>& two, const Eigen::Vector3f& q) {
-  if (two[1] == NearestTwoWithin::kNone) return std::numeric_limits<float>::infinity();
-  const float a = (target.points[two[0]] - q).squaredNorm(), b = (target.points[two[1]] - q).squaredNorm();
-  return kBoundSlack * std::max(a, b) + 1e-12f;
-}
-
-// An outlier's search reaches this far beyond the outlier distance: the point then stays an
-// outlier without a search while it moves less than the gap to its nearest target point
-// (up to this much). Late iterations move points by millimetres, early ones by decimetres;
-// a wider ball costs the search more.
-constexpr float kOutlierReachM = 0.25f;
-
 // The nearest and second nearest target points to q closer than sqrt(bound), among the k
 // nearest neighbours of target point `last`, when the search ball around q lies inside their
 // ball (|q - last| + sqrt(bound) + margin <= reach[last]): every target point within the
@@ -335,7 +309,7 @@ constexpr float kOutlierReachM = 0.25f;
 // kTie when two listed points are exactly as near: which one the tree keeps depends on its
 // visiting order, so the caller asks the tree.
 ListSearch nearest_two_in_list(const GicpCloud& target, int64_t last, const Eigen::Vector3f& q, float bound,
-                               int64_t* nearest, float* sq_dist, float* second_sq_dist, uint32_t* second_index) {
+                               int64_t* nearest, float* sq_dist, float* second_sq_dist) {
   NearestTwoWithin result(bound);
   bool tie = false;
   const uint32_t* list = &target.neighbors[static_cast<size_t>(last) * target.list_k];
@@ -350,7 +324,6 @@ ListSearch nearest_two_in_list(const GicpCloud& target, int64_t last, const Eige
   }
   if (tie) return ListSearch::kTie;
   *second_sq_dist = result.second_sq_dist;
-  *second_index = result.second_index;
   *nearest = result.found ? static_cast<int64_t>(result.index) : -1;
   if (result.found) *sq_dist = result.sq_dist;
   return ListSearch::kAnswered;
@@ -378,61 +351,39 @@ LinearSystem linearize(Problem& pb, const Eigen::Isometry3d& T) {
   auto search = [&](size_t i, LinearSystem& sys) {
     const Eigen::Vector3f q = Rf * pb.source.points[i] + tf;
     const int64_t last = pb.correspondence[i];
-    if (pb.reuse && (q - pb.searched_at[i]).squaredNorm() < pb.keep_sq[i]) {
-      if (last < 0) return;  // still no target point within the outlier distance
+    if (pb.reuse && last >= 0 && (q - pb.searched_at[i]).squaredNorm() < pb.keep_sq[i]) {
       // Still the nearest; within the outlier distance or not, as a search would find it.
       if ((pb.target.points[last] - q).squaredNorm() < pb.max_sq_dist) {
         if (fused) add_factor(pb, T, Rt, i, last, sys);
       } else {
         pb.correspondence[i] = -1;
-        pb.keep_sq[i] = 0.0f;  // searched next time
       }
       return;
     }
-    float bound = std::numeric_limits<float>::infinity();
+    float bound = pb.max_sq_dist;
     float last_sq = 0.0f;
     if (last >= 0) {
       last_sq = (pb.target.points[last] - q).squaredNorm();
       const float d = std::sqrt(kBoundSlack * last_sq + 1e-12f) + (pb.reuse ? kReuseWideningM : 0.0f);
-      bound = d * d;
+      bound = std::min(bound, d * d);
     }
-    if (pb.reuse) {
-      bound = std::min(bound, bound_by(pb.target, pb.found_two[i], q));
-      // The point before it in the source's leaf order is a few decimetres away at most, in
-      // the same chunk (so on this thread, already searched in this pass).
-      if (i % kReductionChunk != 0) bound = std::min(bound, bound_by(pb.target, pb.found_two[i - 1], q));
-    }
-    // Where nothing bounds the search within the outlier distance, it may be an outlier's:
-    // searched a little beyond that distance, its nearest target point says how far it may
-    // move staying one.
-    bound = std::min(bound, pb.reuse && !(bound < pb.max_sq_dist) ? pb.outlier_reach_sq : pb.max_sq_dist);
     float d2 = 0.0f, second = 0.0f;
     int64_t j = -1;
-    uint32_t second_j = NearestTwoWithin::kNone;
     // The last correspondence's neighbour list holds the ball when its own reach exceeds the
     // distance to q plus the ball's radius (reach 0 where no list was kept).
     if (pb.list_search && last >= 0 && !pb.target.reach.empty() &&
         std::sqrt(last_sq) + std::sqrt(bound) + kListMarginM <= pb.target.reach[static_cast<size_t>(last)] &&
-        nearest_two_in_list(pb.target, last, q, bound, &j, &d2, &second, &second_j) == ListSearch::kAnswered) {
+        nearest_two_in_list(pb.target, last, q, bound, &j, &d2, &second) == ListSearch::kAnswered) {
       ++sys.list_searches;
     } else {
-      j = nearest_two_within(*pb.target.tree, q, bound, &d2, &second, &second_j);
+      j = nearest_two_within(*pb.target.tree, q, bound, &d2, &second);
     }
     ++sys.searches;
+    pb.correspondence[i] = j;
     pb.searched_at[i] = q;
-    pb.found_two[i] = {j >= 0 ? static_cast<uint32_t>(j) : NearestTwoWithin::kNone, j >= 0 ? second_j : NearestTwoWithin::kNone};
-    if (j >= 0 && d2 < pb.max_sq_dist) {
-      pb.correspondence[i] = j;
-      const float keep = 0.5f * (std::sqrt(second) - std::sqrt(d2) - kReuseMarginM);
-      pb.keep_sq[i] = keep > 0.0f ? keep * keep : 0.0f;
-      if (fused) add_factor(pb, T, Rt, i, j, sys);
-    } else {
-      pb.correspondence[i] = -1;
-      // Every target point is at least `reach` away: none comes within the outlier distance
-      // while the point moves less than the difference.
-      const float keep = pb.reuse ? std::sqrt(j >= 0 ? d2 : bound) - pb.max_dist - kReuseMarginM : 0.0f;
-      pb.keep_sq[i] = keep > 0.0f ? keep * keep : 0.0f;
-    }
+    const float keep = j >= 0 ? 0.5f * (std::sqrt(second) - std::sqrt(d2) - kReuseMarginM) : 0.0f;
+    pb.keep_sq[i] = keep > 0.0f ? keep * keep : 0.0f;
+    if (fused && j >= 0) add_factor(pb, T, Rt, i, j, sys);
   };
   LinearSystem total = reduce_omp(pb.source.points.size(), pb.ws, search);
   if (!fused) {
@@ -506,11 +457,9 @@ GicpResult align_gicp(const GicpCloud& target, const GicpCloud& source, const Po
   const float max_d = static_cast<float>(config.max_correspondence_m);
   FitState& state = thread_fit_state();
   state.reset(source.points.size());
-  Problem pb{target, source, max_d * max_d, state.correspondence, state.searched_at, state.keep_sq, state.found_two,
+  Problem pb{target, source, max_d * max_d, state.correspondence, state.searched_at, state.keep_sq,
              config.reuse_correspondences, config.neighbor_list_search, state.mahalanobis,
              ReductionWorkspace(config.threads)};
-  pb.max_dist = max_d;
-  pb.outlier_reach_sq = (max_d + kOutlierReachM) * (max_d + kOutlierReachM);
 
   Eigen::Isometry3d T = T_init;
   double lambda = kInitLambda;

@@ -63,43 +63,35 @@ inline int64_t nearest_within(const KdTree& tree, const Eigen::Vector3f& q, floa
 }
 
 // Result set keeping the two closest points closer than sqrt(max_sq_dist): the nearest,
-// chosen as NearestWithin chooses it, and the second (its distance bounds how far the query
-// may move with the nearest staying the nearest; the two points bound a later search
-// nearby: see nearest_two_within()).
+// chosen as NearestWithin chooses it, and the distance of the second, which bounds how far
+// the query may move with the nearest staying the nearest.
 struct NearestTwoWithin {
-  static constexpr uint32_t kNone = std::numeric_limits<uint32_t>::max();
   explicit NearestTwoWithin(float max_sq_dist) : second_sq_dist(max_sq_dist) {}
   float worstDist() const { return second_sq_dist; }
   bool full() const { return found; }
   bool addPoint(float d, uint32_t i) {
     if (d < sq_dist || !found) {
-      if (found) second_sq_dist = sq_dist, second_index = index;
+      if (found) second_sq_dist = sq_dist;
       sq_dist = d, index = i, found = true;
     } else if (d < second_sq_dist) {
-      second_sq_dist = d, second_index = i;
+      second_sq_dist = d;
     }
     return true;
   }
   float sq_dist = std::numeric_limits<float>::infinity();
   float second_sq_dist;  // the second's, or max_sq_dist when there is none closer
   uint32_t index = 0;
-  uint32_t second_index = kNone;  // kNone when there is none closer than max_sq_dist
   bool found = false;
 };
 
 // Index of the closest point within sqrt(max_sq_dist) of q, or -1, as nearest_within();
 // sq_dist gets its distance and second_sq_dist the second closest's (max_sq_dist when no
-// other point is closer than that), second_index that point (NearestTwoWithin::kNone).
-// Any bound above the second closest's distance gives the same nearest, second distance and
-// second point as a wider one: the tree visits its nodes in an order that does not depend
-// on the bound, and prunes only nodes with no point nearer than the second. So two distinct
-// points of the tree a and b bound it: max(|q - a|^2, |q - b|^2), a little widened.
+// other point is closer than that).
 inline int64_t nearest_two_within(const KdTree& tree, const Eigen::Vector3f& q, float max_sq_dist, float* sq_dist,
-                                  float* second_sq_dist, uint32_t* second_index) {
+                                  float* second_sq_dist) {
   NearestTwoWithin result(max_sq_dist);
   tree.index.findNeighbors(result, q.data(), nanoflann::SearchParams(32, 0.0f, false));
   *second_sq_dist = result.second_sq_dist;
-  *second_index = result.second_index;
   if (!result.found) return -1;
   *sq_dist = result.sq_dist;
   return result.index;
