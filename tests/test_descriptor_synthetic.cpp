@@ -271,11 +271,7 @@ TEST(RangeImage, DropFloorAndCeilingKeepsTheWalls) {
 // The band projection as one branchy loop a point: the reference every faster kernel of
 // project_band must equal to the bit, ties included (a cell keeps the first of equal ranges).
 RangeImage reference_band(const Cloud& scan, const Eigen::Matrix3f& R, const RangeImageConfig& config) {
-  RangeImage img;
-  img.sectors = config.sectors;
-  img.rows = config.rows;
-  img.rho.assign(static_cast<size_t>(img.sectors) * img.rows, 0.0f);
-  img.z.assign(img.rho.size(), 0.0f);
+  RangeImage img = blank_range_image(config);
   const float tan_lo = static_cast<float>(std::tan(config.band_low_deg * M_PI / 180.0));
   const float tan_hi = static_cast<float>(std::tan(config.band_high_deg * M_PI / 180.0));
   const float row_scale = static_cast<float>(img.rows) / (tan_hi - tan_lo);

@@ -183,12 +183,17 @@ size_t project_points_sse2(RangeImage& img, const Band& band, const Eigen::Vecto
 
 }  // namespace
 
-RangeImage project_band(const Cloud& scan, const Eigen::Matrix3f& R_level, const RangeImageConfig& config) {
+RangeImage blank_range_image(const RangeImageConfig& config) {
   RangeImage img;
   img.sectors = config.sectors;
   img.rows = config.rows;
   img.rho.assign(static_cast<size_t>(img.sectors) * img.rows, 0.0f);
   img.z.assign(img.rho.size(), 0.0f);
+  return img;
+}
+
+RangeImage project_band(const Cloud& scan, const Eigen::Matrix3f& R_level, const RangeImageConfig& config) {
+  RangeImage img = blank_range_image(config);
 
   Band band;
   band.tan_lo = static_cast<float>(std::tan(config.band_low_deg * M_PI / 180.0));

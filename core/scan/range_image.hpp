@@ -35,6 +35,9 @@ struct RangeImage {
   float at(int row, int sector) const { return rho[static_cast<size_t>(row) * sectors + sector]; }
 };
 
+// The image of a scan that saw nothing: config's size, every cell 0.
+RangeImage blank_range_image(const RangeImageConfig& config);
+
 RangeImage project_band(const Cloud& scan, const Eigen::Matrix3f& R_level, const RangeImageConfig& config);
 
 // The image without its floor and ceiling returns (their cells set to 0): where they cut
