@@ -1020,6 +1020,35 @@ TEST(Verify, ContextJudgesAConfirmationThatIsARivalOfItsOwn) {
   EXPECT_TRUE(outcome_refuting(d, Outcome::accepted, 1));
 }
 
+// A group is refuted by whichever held lead its surroundings carry it onto, the strongest
+// group's or another's, and a group of confirmations alone as well as one with a lead: a
+// confirmation whose wide fit goes onto a refuted group's transform is that group again.
+TEST(Verify, AConfirmationCarriedOntoARefutedGroupIsRefutedWithIt) {
+  const VerifyConfig c = context_on();
+  auto hs = checked({hyp(0, 0, 5.0, 0.9, 8.0), hyp(1, 30, 5.1, 0.85, 6.0), hyp(2, 60, 11.6, 0.95, 4.3)}, c);
+  Hypothesis away = confirmation_of(hs[0], 90, 8.0, c);
+  away.T_own_peer.translation().x() = 20.0;
+  hs.push_back(away);
+  fit_context(hs[0], 30.0);
+  // The slide's surroundings hold it (above kContextMinEigenvalue), but the right lead's
+  // hold the right place more than kContextFactor times better, and explain it better.
+  fit_context(hs[2], 13.0);
+  explained_worse(hs[2]);
+  ASSERT_EQ(context_status(hs[2], c), ContextStatus::passed);
+  // The confirmation's wide fit goes onto the slide's transform, held there as well as the
+  // right lead's own is not outdone: only the slide's surroundings refute it.
+  fit_context(hs[3], 20.0, 11.6 - 20.0);
+  Decision d = decide(hs, c);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::accepted, 2));
+  EXPECT_EQ(d.accepted, 0);
+  EXPECT_EQ(d.rivals, 0);
+  // Carried only half way, the confirmation is a place of its own: a rival, and no merge.
+  fit_context(hs[3], 20.0, 0.5 * (11.6 - 20.0));
+  d = decide(hs, c);
+  EXPECT_TRUE(outcome_refuting(d, Outcome::ambiguous, 1));
+  EXPECT_EQ(d.rivals, 1);
+}
+
 // Weaker conditioning alone is no evidence against a rival: the surroundings must also
 // explain it worse, fewer of them and less tightly. The corridor grid (scoreboard seed
 // 20261215, case 72501 robot2[0,20) <- robot1[0,20)): a wrong 180 deg lead conditioned 27.6

@@ -335,23 +335,28 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
     if (agree(l->context.T_own_peer, by->T_own_peer, l->peer_position, c)) return true;
     return by->context.min_eigenvalue > kContextFactor * l->context.min_eigenvalue && explains_worse(l->context, by->context);
   };
+  // The fit that stands for a group on the wide spheres: its lead, or a confirmation
+  // group's best (a confirmation converged away from its lead has a T12 of its own). It is
+  // compared wherever its wide fit converged: one that its surroundings pulled onto another
+  // well-conditioned place is not refuted, one they pulled onto a held lead's transform is.
+  const auto stand_in = [&](size_t i) { return lead_of(groups[i]) ? lead_of(groups[i]) : groups[i].front(); };
   std::vector<bool> unheld(groups.size());
   std::vector<const Hypothesis*> held_leads;
   for (size_t j = 0; j < groups.size(); ++j)
     if (c.context && !dominated[j] && held(lead_of(groups[j]))) held_leads.push_back(lead_of(groups[j]));
   for (size_t i = 0; i < groups.size(); ++i) {
-    const Hypothesis* l = lead_of(groups[i]);
+    const Hypothesis* l = stand_in(i);
     unheld[i] = !dominated[i] && std::any_of(held_leads.begin(), held_leads.end(), [&](const Hypothesis* by) {
       return by != l && refutes(by, l);
     });
     if (unheld[i]) evidence[i] = 0;
   }
   const size_t top = static_cast<size_t>(std::max_element(evidence.begin(), evidence.end()) - evidence.begin());
-  // The context rule: the strongest group's lead, where its surroundings hold it well,
-  // refutes a rival group whose fit they hold far less well. A lead whose own context check
-  // failed refutes nothing.
-  // Where the own map repeats the lead's place (its look-alike gate fails: a lattice of
-  // alike junctions), the surroundings of a look-alike repeat as well, and refute nothing.
+  // The context rule as the decision reports it (Decision::context_rule): the strongest
+  // group's lead, where its surroundings hold it, against the strongest rival left. A lead
+  // whose own context check failed refutes nothing; nor does one whose place the own map
+  // repeats (its look-alike gate fails: a lattice of alike junctions), whose surroundings
+  // repeat as well.
   const Hypothesis* top_lead = lead_of(groups[top]);
   const bool top_gated = top_lead && place_repeats(*top_lead, c);
   const ContextStatus top_context =
@@ -388,19 +393,11 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
       ++d.discounted;
       continue;
     }
-    // The fit that stands for the group on the wide spheres: its lead, or a confirmation
-    // group's best (a confirmation converged away from its lead has a T12 of its own). It is
-    // compared wherever its wide fit converged: one that its surroundings pulled onto another
-    // well-conditioned place is not refuted, one they pulled onto the lead's transform is.
-    const Hypothesis* l = lead_of(groups[i]) ? lead_of(groups[i]) : groups[i].front();
-    if (top_context == ContextStatus::passed && refutes(top_lead, l)) {
+    if (unheld[i]) {  // refuted by the surroundings of another group's lead (the top's among them)
       ++d.refuted;
       continue;
     }
-    if (unheld[i]) {  // refuted by the surroundings of another group's lead
-      ++d.refuted;
-      continue;
-    }
+    const Hypothesis* l = stand_in(i);
     rival_wide = std::max(rival_wide, l->context.fitted ? l->context.min_eigenvalue : HUGE_VAL);
     std::vector<const Hypothesis*> contesting;
     std::copy_if(groups[i].begin(), groups[i].end(), std::back_inserter(contesting), contests);
