@@ -149,6 +149,12 @@ std::vector<Eigen::Vector3d> peer_path_of(const std::vector<KeyframeDescriptor>&
 
 // The merge in progress: what was fetched, fitted and spent.
 struct Session {
+  Session(const RobotMap& own_map, const std::vector<KeyframeDescriptor>& peer_keyframes, const SphereRequest& sphere_request,
+          const DescriptorBackend& descriptor_backend, const MergeConfig& merge_config, const PlaceIndex& own_index,
+          const PeerWRequest& peer_w_request, const MergeCancelled& is_cancelled)
+      : own(own_map), peer(peer_keyframes), request(sphere_request), backend(descriptor_backend), config(merge_config),
+        index(own_index), peer_path(peer_path_of(peer_keyframes)), peer_w(&peer_w_request), cancelled(&is_cancelled) {}
+
   const RobotMap& own;
   const std::vector<KeyframeDescriptor>& peer;
   const SphereRequest& request;
@@ -877,8 +883,7 @@ MergeOutcome merge_maps(const RobotMap& own, const std::vector<KeyframeDescripto
   out.timing.query_ms = ms_since(t_start);
 
   const auto t_reg = Clock::now();
-  Session s{own, peer, peer_sphere, backend, config, index, peer_path_of(peer), {}, {}, {}, 0, {}, {}, {}, {}, {}, &peer_w,
-            {}, {}, {}, {}, {}, &cancelled, {}};
+  Session s(own, peer, peer_sphere, backend, config, index, peer_w, cancelled);
   // The fits so far, reported as Cancelled (what was judged is kept for the log).
   const auto cancelled_outcome = [&](const Decision& d) {
     out.submap_bytes = s.submap_bytes;
