@@ -150,7 +150,7 @@ verify:
   peer_look_alike_silent_own: false    # the peer gate stands in for an own map too small to show a look-alike
   path_clearance_m: 0.2            # the peer path under T12 keeps this clear of own points (m)
   max_path_collisions: 2           # ... save this many samples (a wall crossing is 3-4)
-  path_grazes: false               # ... not counting grazes: collisions the bend allowance moves off (off: costs balm recall)
+  path_grazes: true                # ... not counting grazes: collisions the bend allowance moves off (drifted maps bend)
   path_graze_window_m: 1           # ... the path this far either side moved as one piece (m)
   context: true                    # rivals: fit each contested lead on the refinement's wider spheres; a rival they explain worse and hold far less is no rival
   wide_conditioning: true          # a fit failing only min_eigenvalue where the own map has no look-alike: conditioned and held by the context spheres, it passes (waiver wide_conditioned)

@@ -170,13 +170,14 @@ struct VerifyConfig {
   // (core/verify/free_space.hpp, PathBend). A drifted path lies on walls far away; a wrong
   // place sends it through them, and a crossing cannot be moved off. The window is more
   // than max_bend_m, so that sliding a crossing along the path does not clear it either.
-  // Off by default: it forgives wrong fits too, and a forgiven wrong fit of a real map
-  // becomes a rival that refuses the right one. Measured (scoreboard, 20 cases a group), on
-  // against off: drift 1 % 14 / 11 against 13 / 7 right (seeds 20261215 / 7), but balm
-  // peer16 13 against 15 (seed 20261215) and 17 against 18 (seed 7), balm far 9 against
-  // 10 (seed 7), each loss "ambiguous"; no wrong merge either way. On for maps known to
-  // drift by a percent, where the rigid path refuses right local fits.
-  bool path_grazes = false;
+  // On by default. It forgives some wrong fits too, and a forgiven wrong fit can become a
+  // rival that refuses the right one. Measured (scoreboard, 20 cases a group, seeds 20261215
+  // / 7 / 99), on against off: drift 0.5 % 17 / 19 / 14 against 17 / 19 / 12 right, drift 1 %
+  // 13 / 11 / 14 against 13 / 7 / 11, and the wrong drift merge of seed 99 (30906) right;
+  // balm (the four groups) equal but for peer16 seed 20261215, 19 against 20 (seam 91: a
+  // forgiven flip a rival, ambiguous); the mine, grid and corridor sweeps equal; no wrong
+  // merge added. Off: one rigid transform for the whole path.
+  bool path_grazes = true;
   double path_graze_window_m = 1.0;
   // The context rule (Rule::context, kContextMinEigenvalue): when disagreeing transforms
   // pass, the lead of each is fitted again on the refinement's wider spheres
