@@ -9,7 +9,7 @@
 // frame merge counts them: id, pose, q, w), index_bytes (what the index holds),
 // engine_keyframe_bytes (descriptors and poses of both robots), robots_rss_mb (what making
 // them added to the resident set), and what the bounded searches did (leaves, examined,
-// floats, completed, exact_ends: SearchCounts). BM_IndexCompletion: how far into the
+// boxes, floats, completed, exact_ends: SearchCounts). BM_IndexCompletion: how far into the
 // search order the exact answer lies. BM_RescoreRefresh: the daemon's own-index rebuilds
 // while its map grows (rescore_builds, rescore_build_s, rescore_core_share).
 #include "bench/bench_main.hpp"
@@ -129,7 +129,9 @@ size_t keyframe_bytes(const std::vector<KeyframeDescriptor>& kfs) {
 
 // The place index alone: build over N own q, then 1000 queries (k = neighbors_per_query).
 // Second argument: 0 = the exact search at every size (the baseline), 1 = the default
-// policy (exact up to IndexSearchPolicy::exact_up_to keyframes, bounded above). recall is
+// policy (exact up to IndexSearchPolicy::exact_up_to keyframes, bounded above), 2 = the
+// default without its large-map leaves and budget (leaf_size and examined_budget at every
+// size: what policy 1 is measured against at 1M). recall is
 // the share of the exact k nearest (by brute force) that the query returned. Maps of 1M
 // keyframes are made without w (the index does not read it); process_rss_mb is the
 // resident set after the index was built.
@@ -140,6 +142,7 @@ void BM_IndexScale(benchmark::State& state) {
   const MergeConfig config;
   IndexSearchPolicy policy;
   if (state.range(1) == 0) policy.exact_up_to = SIZE_MAX;
+  if (state.range(1) == 2) policy.large_from = SIZE_MAX;
   const int k = config.candidates.neighbors_per_query;
   double build = 0, query = 0, query_cpu = 0;
   size_t memory = 0;
@@ -181,6 +184,7 @@ void BM_IndexScale(benchmark::State& state) {
   if (counts.searches > 0) {
     const double s = static_cast<double>(counts.searches);
     state.counters["leaves"] = static_cast<double>(counts.leaves) / s;
+    state.counters["boxes"] = static_cast<double>(counts.boxes) / s;
     state.counters["examined"] = static_cast<double>(counts.examined) / s;
     state.counters["floats"] = static_cast<double>(counts.floats) / s;
     state.counters["exact_ends"] = static_cast<double>(counts.exact_ends) / s;
@@ -194,6 +198,7 @@ void BM_IndexScale(benchmark::State& state) {
 BENCHMARK(BM_IndexScale)
     ->ArgsProduct({{1000, 10000, 100000}, {0, 1}})
     ->Args({static_cast<int64_t>(kWithoutW), 1})
+    ->Args({static_cast<int64_t>(kWithoutW), 2})
     ->ArgNames({"keyframes", "policy"})
     ->Iterations(3)
     ->Unit(benchmark::kMillisecond);
@@ -210,6 +215,7 @@ void BM_IndexCompletion(benchmark::State& state) {
   IndexSearchPolicy policy;
   policy.exact_up_to = 0;
   policy.examined_budget = SIZE_MAX;
+  policy.large_from = SIZE_MAX;  // leaves of leaf_size rows at every size: ranks comparable across sizes
   const int k = MergeConfig{}.candidates.neighbors_per_query;
   std::vector<double> complete;
   SearchCounts counts;

@@ -174,6 +174,39 @@ TEST(PlaceIndex, BoundedSearchCountsItsWork) {
   EXPECT_LE(cb.examined, cb.leaves * unbounded.leaf_size);
 }
 
+// From large_from keyframes a search's leaves and budget are the large map's: leaves of up
+// to large_leaf_size rows (30000 rows split to leaves of ~29), searches stopped within one
+// leaf past large_examined_budget; a map below large_from keeps leaf_size and
+// examined_budget.
+TEST(PlaceIndex, LargeMapsUseTheirLeavesAndBudget) {
+  const auto own = walk(30000, 3), peer = walk(100, 4);
+  IndexSearchPolicy small;
+  small.exact_up_to = 1000;
+  small.examined_budget = 128;
+  small.large_from = own.size() + 1;
+  small.large_leaf_size = 32;
+  small.large_examined_budget = 256;
+  IndexSearchPolicy large = small;
+  large.large_from = own.size();
+  const PlaceIndex a(own, small), b(own, large);
+  SearchCounts ca, cb;
+  size_t most_a = 0, most_b = 0;
+  for (const auto& kf : peer) {
+    const size_t before_a = ca.examined, before_b = cb.examined;
+    a.knn(kf.d.q, 3, &ca);
+    b.knn(kf.d.q, 3, &cb);
+    most_a = std::max(most_a, ca.examined - before_a), most_b = std::max(most_b, cb.examined - before_b);
+  }
+  EXPECT_LT(most_a, small.examined_budget + small.leaf_size);
+  EXPECT_LT(most_b, large.large_examined_budget + large.large_leaf_size);
+  EXPECT_GT(most_b, small.examined_budget + small.leaf_size) << "the walk's searches need more than 128 rows";
+  EXPECT_LE(ca.examined, ca.leaves * small.leaf_size);
+  EXPECT_LE(cb.examined, cb.leaves * large.large_leaf_size);
+  EXPECT_GT(cb.examined, cb.leaves * small.leaf_size) << "leaves of more than leaf_size rows";
+  large.large_leaf_size = 0;
+  EXPECT_THROW(PlaceIndex(own, large), std::invalid_argument);
+}
+
 // A growing map's index: rebuilt every min_period_s while a build is cheap, and no more
 // often than its build time over max_core_share once it is not; never for an unchanged map.
 TEST(IndexRefresh, RebuildsTakeAtMostTheirShareOfACore) {

@@ -215,7 +215,7 @@ struct PlaceIndex::Impl {
   // leaf, queueing the farther sides that `worst` does not rule out. False once the queue
   // is empty. The leaf's codes and errors are prefetched: they arrive while the caller
   // ranks the leaf before it.
-  bool next_leaf(const float* r, float worst, std::vector<Pending>& queue, Leaf& leaf) const {
+  bool next_leaf(const float* r, float worst, std::vector<Pending>& queue, Leaf& leaf, size_t& boxes) const {
     if (queue.empty()) return false;
     std::pop_heap(queue.begin(), queue.end(), std::greater<>());
     Pending p = queue.back();
@@ -227,6 +227,7 @@ struct PlaceIndex::Impl {
       sub.prefetch_grandchildren(2 * p.node + 1);
       const uint32_t mid = SubspaceTree::middle(p.begin, p.end), l = 2 * p.node;
       const Pending left{sub.bound(r, l), l, p.begin, mid}, right{sub.bound(r, l + 1), l + 1, mid, p.end};
+      boxes += 2;
       const bool left_first = left.bound <= right.bound;
       const Pending& far = left_first ? right : left;
       if (far.bound < worst) {
@@ -264,15 +265,15 @@ struct PlaceIndex::Impl {
     kept.reserve(policy.leaf_size);
     KBest best(k);
     const size_t budget = std::max(policy.examined_budget, 8 * k);
-    size_t examined = 0, completed = 0;
+    size_t examined = 0, completed = 0, boxes = 0;
     std::vector<Pending> queue;
     queue.reserve(256);
     queue.push_back({sub.bound(r, 1), 1, 0, sub.rows});
     Leaf leaf, next;
-    bool more = next_leaf(r, best.worst(), queue, next);
+    bool more = next_leaf(r, best.worst(), queue, next, boxes);
     while (more && examined < budget) {
       leaf = next;
-      more = next_leaf(r, best.worst(), queue, next);
+      more = next_leaf(r, best.worst(), queue, next, boxes);
       if (leaf.start_bound >= best.worst()) {
         if (counts) ++counts->exact_ends;
         break;  // every node left is farther: the result is exact
@@ -295,7 +296,7 @@ struct PlaceIndex::Impl {
       if (changed) completed = examined;
       if (counts) ++counts->leaves, counts->examined += leaf.end - leaf.begin, counts->floats += kept.size();
     }
-    if (counts) ++counts->searches, counts->completed += completed;
+    if (counts) ++counts->searches, counts->completed += completed, counts->boxes += boxes;
     return best.sorted();
   }
 };
@@ -304,7 +305,12 @@ PlaceIndex::PlaceIndex(const std::vector<KeyframeDescriptor>& own, const IndexSe
     : impl_(std::make_unique<Impl>()) {
   impl_->policy = policy;
   if (own.empty()) return;
-  if (policy.tree_axes <= 0 || policy.leaf_size == 0) throw std::invalid_argument("PlaceIndex: tree_axes and leaf_size must be > 0");
+  if (own.size() >= policy.large_from) {
+    impl_->policy.leaf_size = policy.large_leaf_size;
+    impl_->policy.examined_budget = policy.large_examined_budget;
+  }
+  if (policy.tree_axes <= 0 || impl_->policy.leaf_size == 0)
+    throw std::invalid_argument("PlaceIndex: tree_axes and leaf_size must be > 0");
   impl_->q.dim = own.front().d.q.size();
   if (impl_->q.dim == 0) throw std::invalid_argument("PlaceIndex: empty q vectors");
   if (own.size() > UINT32_MAX / impl_->q.dim) throw std::invalid_argument("PlaceIndex: too many keyframes");
@@ -345,7 +351,7 @@ PlaceIndex::PlaceIndex(const std::vector<KeyframeDescriptor>& own, const IndexSe
   impl_->codes.fit(impl_->q.data, impl_->q.dim);
   std::vector<uint32_t> order(own.size());
   std::iota(order.begin(), order.end(), 0u);
-  sub.build(impl_->q.data, impl_->q.dim, impl_->codes.scale, policy.leaf_size, order);
+  sub.build(impl_->q.data, impl_->q.dim, impl_->codes.scale, impl_->policy.leaf_size, order);
   // Rows into leaf order: a leaf's rows are contiguous.
   std::vector<float> sorted(impl_->q.data.size());
   for (size_t i = 0; i < order.size(); ++i) {
