@@ -33,11 +33,12 @@ struct IndexSearchPolicy {
   // From `large_from` keyframes these two replace leaf_size and examined_budget. In a map
   // of 1M keyframes (codes 64 MB, floats 256 MB) a query's time follows the leaves it
   // visits (each a descent and a block of rows from memory) more than its rows: leaves of
-  // 32 rows and 1792 rows a query visit 59 leaves instead of 68, take 0.92-0.97x the time
-  // of 16 and 1024 and raise the recall against brute force from 0.976 to 0.990
-  // (bench_scale, policy 1 against 2). At 100k keyframes (codes 6.4 MB) the same is
-  // 1.02-1.08x slower (recall 0.9996 against 0.9988) and at 10k 1.1x, so the switch lies
-  // above 100k; 300k is about the geometric middle of 100k and 1M.
+  // 32 rows and 1792 rows a query visit 59 leaves instead of 68, take about the time of 16
+  // and 1024 (0.92-1.35x in 9 alternated pairs, median 0.95x: bench_scale's policy 1
+  // against 2 and a driver) and raise the recall against brute force from 0.976 to 0.990.
+  // At 100k keyframes (codes 6.4 MB) the same is 1.02-1.08x slower (recall 0.9996
+  // against 0.9988) and at 10k 1.1x, so the switch lies above 100k; 300k is about the
+  // geometric middle of 100k and 1M.
   size_t large_from = 300000;
   size_t large_leaf_size = 32;
   size_t large_examined_budget = 1792;
