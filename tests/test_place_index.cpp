@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <stdexcept>
+#include <string>
 
 namespace frame {
 namespace {
@@ -204,7 +206,12 @@ TEST(PlaceIndex, LargeMapsUseTheirLeavesAndBudget) {
   EXPECT_LE(cb.examined, cb.leaves * large.large_leaf_size);
   EXPECT_GT(cb.examined, cb.leaves * small.leaf_size) << "leaves of more than leaf_size rows";
   large.large_leaf_size = 0;
-  EXPECT_THROW(PlaceIndex(own, large), std::invalid_argument);
+  try {
+    const PlaceIndex bad(own, large);
+    ADD_FAILURE() << "large_leaf_size 0 accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("large_leaf_size"), std::string::npos) << e.what();
+  }
 }
 
 // A growing map's index: rebuilt every min_period_s while a build is cheap, and no more

@@ -310,7 +310,9 @@ PlaceIndex::PlaceIndex(const std::vector<KeyframeDescriptor>& own, const IndexSe
     impl_->policy.examined_budget = policy.large_examined_budget;
   }
   if (policy.tree_axes <= 0 || impl_->policy.leaf_size == 0)
-    throw std::invalid_argument("PlaceIndex: tree_axes and leaf_size must be > 0");
+    throw std::invalid_argument(own.size() >= policy.large_from
+                                    ? "PlaceIndex: tree_axes and large_leaf_size must be > 0 (a map of at least large_from keyframes)"
+                                    : "PlaceIndex: tree_axes and leaf_size must be > 0");
   impl_->q.dim = own.front().d.q.size();
   if (impl_->q.dim == 0) throw std::invalid_argument("PlaceIndex: empty q vectors");
   if (own.size() > UINT32_MAX / impl_->q.dim) throw std::invalid_argument("PlaceIndex: too many keyframes");

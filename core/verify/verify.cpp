@@ -340,16 +340,16 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
   // compared wherever its wide fit converged: one that its surroundings pulled onto another
   // well-conditioned place is not refuted, one they pulled onto a held lead's transform is.
   const auto stand_in = [&](size_t i) { return lead_of(groups[i]) ? lead_of(groups[i]) : groups[i].front(); };
-  std::vector<bool> unheld(groups.size());
+  std::vector<bool> refuted_by_held(groups.size());
   std::vector<const Hypothesis*> held_leads;
   for (size_t j = 0; j < groups.size(); ++j)
     if (c.context && !dominated[j] && held(lead_of(groups[j]))) held_leads.push_back(lead_of(groups[j]));
   for (size_t i = 0; i < groups.size(); ++i) {
     const Hypothesis* l = stand_in(i);
-    unheld[i] = !dominated[i] && std::any_of(held_leads.begin(), held_leads.end(), [&](const Hypothesis* by) {
+    refuted_by_held[i] = !dominated[i] && std::any_of(held_leads.begin(), held_leads.end(), [&](const Hypothesis* by) {
       return by != l && refutes(by, l);
     });
-    if (unheld[i]) evidence[i] = 0;
+    if (refuted_by_held[i]) evidence[i] = 0;
   }
   const size_t top = static_cast<size_t>(std::max_element(evidence.begin(), evidence.end()) - evidence.begin());
   // The context rule as the decision reports it (Decision::context_rule): the strongest
@@ -393,7 +393,7 @@ Decision decide(const std::vector<Hypothesis>& hypotheses, const VerifyConfig& c
       ++d.discounted;
       continue;
     }
-    if (unheld[i]) {  // refuted by the surroundings of another group's lead (the top's among them)
+    if (refuted_by_held[i]) {  // refuted by the surroundings of another group's lead (the top's among them)
       ++d.refuted;
       continue;
     }
