@@ -2,7 +2,7 @@
 // issue 13, printing per group recall, wrong merges, and the median and p90 of the errors.
 //
 //   OMP_WAIT_POLICY=passive nice build/bench/bench_scoreboard [--cases 20] [--seed 20261215]
-//       [--groups balm-same,balm-own16,balm-peer16,balm-far,drift-0.5%,drift-1%,gallery,
+//       [--groups balm-same,balm-own16,balm-peer16,balm-far,balm-both16,drift-0.5%,drift-1%,gallery,
 //                 sweep-mine,sweep-grid,sweep-corridors] [--quiet] [--diagnose] [--only "S1|S2"] [--config FILE]
 //
 // Every case is drawn from one seed (printed), so a run is reproducible; the simulator
@@ -27,7 +27,7 @@ namespace {
 
 int usage() {
   std::cerr << "usage: bench_scoreboard [--cases N] [--seed S] [--groups g1,g2,...] [--quiet] [--diagnose] [--only 'S1|S2'] [--look-alike-independence] [--config FILE]\n"
-               "groups: balm-same balm-own16 balm-peer16 balm-far drift-0.5% drift-1% gallery sweep-mine "
+               "groups: balm-same balm-own16 balm-peer16 balm-far balm-both16 drift-0.5% drift-1% gallery sweep-mine "
                "sweep-grid sweep-corridors\n";
   return 2;
 }
@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
   MergeConfig config;
   uint64_t seed = 20261215;
   bool verbose = true;
-  std::set<std::string> groups = {"balm-same", "balm-own16", "balm-peer16", "balm-far", "drift-0.5%", "drift-1%",
+  std::set<std::string> groups = {"balm-same", "balm-own16", "balm-peer16", "balm-far", "balm-both16", "drift-0.5%", "drift-1%",
                                   "gallery", "sweep-mine", "sweep-grid", "sweep-corridors"};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -70,7 +70,7 @@ int main(int argc, char** argv) {
     results.push_back(std::move(g));
   };
 
-  const std::vector<BalmKind> kinds = {BalmKind::Same, BalmKind::Own16, BalmKind::Peer16, BalmKind::Far};
+  const std::vector<BalmKind> kinds = {BalmKind::Same, BalmKind::Own16, BalmKind::Peer16, BalmKind::Far, BalmKind::Both16};
   if (std::any_of(kinds.begin(), kinds.end(), [&](BalmKind k) { return groups.count(balm_name(k)); })) {
     const std::string dir = bench::data_dir() + "/balm";
     if (!std::filesystem::exists(dir + "/poses.txt")) {

@@ -5,10 +5,11 @@
 // (tests/test_scoreboard_short.cpp, tests/test_scoreboard_sweeps.cpp), so both judge alike.
 //
 // Groups:
-//   balm-same, balm-own16, balm-peer16, balm-far: two-robot splits of the real balm sequence
-//     at a random seam, random roles, the peer's frame moved by a random yaw in [-180, 180)
-//     and up to 100 m; own or peer thinned to 16 beams (+-15 deg); or keyframes dropped from
-//     one side until the nearest cross-robot keyframes are 4-6 m apart.
+//   balm-same, balm-own16, balm-peer16, balm-far, balm-both16: two-robot splits of the real
+//     balm sequence at a random seam, random roles, the peer's frame moved by a random yaw in
+//     [-180, 180) and up to 100 m; own or peer thinned to 16 beams (+-15 deg); keyframes
+//     dropped from one side until the nearest cross-robot keyframes are 4-6 m apart; or both
+//     robots thinned to 16 beams (a swarm of sparse sensors, not a target of issue 13).
 //   drift-0.5%, drift-1%: the simulator's odometry drift, two robots, 30 % shared path. The
 //     error is against the start-frame truth, allowed to be as far off as the drift makes
 //     the two maps at the matched keyframes (plus the group tolerance).
@@ -414,7 +415,7 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
 
 // ---------------------------------------------------------------------------- balm
 
-enum class BalmKind { Same, Own16, Peer16, Far };
+enum class BalmKind { Same, Own16, Peer16, Far, Both16 };
 
 inline const char* balm_name(BalmKind k) {
   switch (k) {
@@ -422,6 +423,7 @@ inline const char* balm_name(BalmKind k) {
     case BalmKind::Own16: return "balm-own16";
     case BalmKind::Peer16: return "balm-peer16";
     case BalmKind::Far: return "balm-far";
+    case BalmKind::Both16: return "balm-both16";
   }
   return "?";
 }
@@ -524,8 +526,8 @@ inline BalmSplit random_balm_split(const BalmData& b, BalmKind kind, std::mt1993
     BalmSplit s;
     s.own = a_is_own ? A : B;
     s.peer = a_is_own ? B : A;
-    s.own16 = kind == BalmKind::Own16;
-    s.peer16 = kind == BalmKind::Peer16;
+    s.own16 = kind == BalmKind::Own16 || kind == BalmKind::Both16;
+    s.peer16 = kind == BalmKind::Peer16 || kind == BalmKind::Both16;
     s.X = random_frame(rng);
     char buf[160];
     std::snprintf(buf, sizeof buf, "seam %zu, own %s", seam, a_is_own ? "A" : "B");

@@ -335,6 +335,8 @@ void visit_merge(V& v, C& m) {
   v.field("inlier_m", m.verify.inlier_m, positive());
   v.field("max_surface_rms_m", m.verify.max_surface_rms_m, positive());
   v.field("surface_noise_factor", m.verify.surface_noise_factor, non_negative());
+  v.field("blurred_surface_bend_share", m.verify.blurred_surface_bend_share, non_negative());
+  v.field("blurred_surface_max_factor", m.verify.blurred_surface_max_factor, non_negative());
   v.field("min_eigenvalue", m.verify.min_eigenvalue, non_negative());
   v.field("agree_translation_m", m.verify.agree_translation_m, positive());
   v.field("agree_rotation_deg", m.verify.agree_rotation_deg, positive());

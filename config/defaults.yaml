@@ -126,6 +126,8 @@ verify:
   inlier_m: 0.3             # a peer point with an own point this close is an inlier (m)
   max_surface_rms_m: 0.05   # inliers' RMS distance to the own surface: the fine-scale fit (m)
   surface_noise_factor: 1.6 # ... or this many times the thicker surface there (own or peer), if more
+  blurred_surface_bend_share: 0.35  # over it, no wrong place when the patches' mean offsets are at most this share of the RMS (0 = off)
+  blurred_surface_max_factor: 1.5   # ... and the RMS at most this many times the limit
   min_eigenvalue: 0.9       # per inlier: rejects degenerate (tunnel-axis) alignments
   agree_translation_m: 0.5  # two independent candidates must agree this well
   agree_rotation_deg: 2

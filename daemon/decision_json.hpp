@@ -7,7 +7,7 @@
 //    "support": n, "rivals": n, "discounted": n, "refuted": n, "groups": n, "hypotheses": n,
 //    "lead": {"hypothesis", "candidate", "own_keyframe", "peer_keyframe"} | null,
 //    "checks": [{"check", "value", "limit", "bound": "at_most"|"at_least", "passed",
-//                "waiver": "none"|"strong_lead"|"wide_conditioned", "margin"}],   // the lead's (or closest fit's)
+//                "waiver": "none"|"strong_lead"|"wide_conditioned"|"blurred_surface", "margin"}],   // the lead's (or closest fit's)
 //    "supporters": [{"hypothesis", "candidate", "confirmation", "own_keyframe",
 //                    "peer_keyframe", "independent", "waived": [check names]}],
 //    "rules": [{"rule": "rivals"|"dominance"|"context"|"support"|"look_alike"|"peer_look_alike"|"strong_lead"|"strong_lead_eigenvalue"|"strong_lead_inlier_ratio", "value", "limit", "strict",

@@ -46,22 +46,29 @@ TEST_P(ScoreboardBalm, RecallAndNeverWrong) {
   FRAME_REQUIRE_DATA("balm/poses.txt");
   const auto backend = make_descriptor_backend({});
   const BalmKind kind = GetParam();
-  // Issue 13: 19/20 for one sensor and either side thinned, 18/20 with keyframes 4-6 m apart.
+  // Issue 13: 19/20 for one sensor and either side thinned, 18/20 with keyframes 4-6 m apart;
+  // both sides thinned is no target of the issue, and is held to the one-side figure.
   const double target = kind == BalmKind::Far ? 0.90 : 0.95;
-  // Of 4 cases today: same 3, own 16 beams 0, peer 16 beams 1, 4-6 m apart 2.
-  const int floor = kind == BalmKind::Same ? 3 : kind == BalmKind::Peer16 ? 1 : kind == BalmKind::Far ? 1 : 0;
+  // Of 4 cases today: same 3, own 16 beams 0, peer 16 beams 1, 4-6 m apart 2, both 16 beams 4.
+  const int floor = kind == BalmKind::Same     ? 3
+                    : kind == BalmKind::Peer16 ? 1
+                    : kind == BalmKind::Far    ? 1
+                    : kind == BalmKind::Both16 ? 3
+                                               : 0;
   expect_group(run_balm_group(balm(*backend), kind, 4, kSeed + static_cast<int>(kind), *backend, {}, true), floor,
                target);
 }
 
 INSTANTIATE_TEST_SUITE_P(Groups, ScoreboardBalm,
-                         ::testing::Values(BalmKind::Same, BalmKind::Own16, BalmKind::Peer16, BalmKind::Far),
+                         ::testing::Values(BalmKind::Same, BalmKind::Own16, BalmKind::Peer16, BalmKind::Far,
+                                           BalmKind::Both16),
                          [](const auto& info) {
                            switch (info.param) {
                              case BalmKind::Same: return std::string("Same");
                              case BalmKind::Own16: return std::string("Own16Beams");
                              case BalmKind::Peer16: return std::string("Peer16Beams");
                              case BalmKind::Far: return std::string("Keyframes4to6mApart");
+                             case BalmKind::Both16: return std::string("Both16Beams");
                            }
                            return std::string("Unknown");
                          });

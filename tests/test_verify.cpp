@@ -1397,6 +1397,48 @@ TEST(Verify, SurfaceLimitFollowsTheThickerSurface) {
   EXPECT_DOUBLE_EQ(thin.verdict[Check::surface_rms].limit, c.max_surface_rms_m);
 }
 
+// Drift blurs both maps: two surfaces that coincide leave each 1 m patch's inliers spread
+// about the wall with a mean near zero. A fit over the surface limit whose patches' mean
+// offsets are a small share of its misfit is waived (Waiver::blurred_surface); a wrong place
+// offsets whole patches, and a misfit far over the limit is more than blur.
+TEST(Verify, ABlurredSurfaceIsWaivedAndAnOffsetOneIsNot) {
+  const VerifyConfig c;
+  Hypothesis blurred = hyp(0, 0, 0);
+  blurred.quality.surface_noise_m = 0.040, blurred.quality.peer_noise_m = 0.045;  // limit 0.072 m
+  blurred.quality.surface_rms_m = 0.098;
+  blurred.quality.surface_bend_m = 0.032;
+  blurred.quality.surface_points = 1000, blurred.quality.surface_bend_points = 950;
+  judge(blurred, c);
+  const CheckResult& s = blurred.verdict[Check::surface_rms];
+  EXPECT_FALSE(s.passed);
+  EXPECT_EQ(s.waiver, Waiver::blurred_surface);
+  EXPECT_STREQ(to_string(s.waiver), "blurred_surface");
+  EXPECT_TRUE(blurred.passes());
+  // Whole patches offset: a wrong place, however thick the walls.
+  Hypothesis offset = blurred;
+  offset.quality.surface_bend_m = 0.060;
+  judge(offset, c);
+  EXPECT_EQ(failed(offset), std::vector<Check>{Check::surface_rms});
+  // Far over the limit: more than the blur, however spread.
+  Hypothesis far = blurred;
+  far.quality.surface_rms_m = 0.12, far.quality.surface_bend_m = 0.02;
+  judge(far, c);
+  EXPECT_EQ(failed(far), std::vector<Check>{Check::surface_rms});
+  // Patches too small to carry a mean hold too little of the sample to tell.
+  Hypothesis sparse = blurred;
+  sparse.quality.surface_bend_points = 300;
+  judge(sparse, c);
+  EXPECT_EQ(failed(sparse), std::vector<Check>{Check::surface_rms});
+  // Off.
+  VerifyConfig off = c;
+  off.blurred_surface_bend_share = 0.0;
+  Hypothesis unwaived = blurred;
+  judge(unwaived, off);
+  EXPECT_EQ(failed(unwaived), std::vector<Check>{Check::surface_rms});
+  EXPECT_FALSE(blurred_surface(unwaived.quality, off));
+  EXPECT_TRUE(blurred_surface(blurred.quality, c));
+}
+
 TEST(Overlap, MeasuresTheOwnSurfaceThicknessAndTheBend) {
   // A floor whose own samples lie +-4 cm about z = 0 (a map blurred by drift).
   Cloud thin, thick, peer;

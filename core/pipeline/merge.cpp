@@ -136,6 +136,8 @@ void fit(const OwnSphere& own, const PeerSphere& peer, const Pose& start, const 
   h.quality.surface_noise_m = ov.surface_noise_m;
   h.quality.peer_noise_m = ov.peer_noise_m;
   h.quality.surface_bend_m = ov.surface_bend_m;
+  h.quality.surface_points = ov.surface_points;
+  h.quality.surface_bend_points = ov.surface_bend_points;
 }
 
 std::vector<Eigen::Vector3d> peer_path_of(const std::vector<KeyframeDescriptor>& peer) {

@@ -243,6 +243,7 @@ OverlapStats OverlapChecker::check(const Cloud& peer, const Pose& T) const {
     st.peer_noise_m = sampled ? std::sqrt(peer2 / static_cast<double>(sampled)) : 0.0;
   }
   st.surface_bend_m = in_patches ? std::sqrt(offset_ss / static_cast<double>(in_patches)) : 0.0;
+  st.surface_bend_points = in_patches;
   return st;
 }
 

@@ -34,6 +34,7 @@ struct OverlapStats {
   // not checked). Measured on the simulator's 0.5 % drift: right fits 0.009-0.032 m,
   // wrong ones 0.050-0.085 m.
   double surface_bend_m = 0.0;
+  size_t surface_bend_points = 0;  // the inliers of the patches surface_bend_m was measured over
 };
 
 // The side of a surface patch (m): large against the sphere's point spacing (0.25 m voxels:

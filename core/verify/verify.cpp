@@ -35,6 +35,15 @@ double surface_rms_limit(const Quality& q, const VerifyConfig& c) {
   return std::max(c.max_surface_rms_m, c.surface_noise_factor * std::max(q.surface_noise_m, q.peer_noise_m));
 }
 
+bool blurred_surface(const Quality& q, const VerifyConfig& c) {
+  // The patches' offsets tell blur from an offset only where they hold most of the misfit's
+  // sample: a sparse fit's small patches carry no mean (kMinPatchInliers).
+  const bool bend_measured = q.surface_bend_points > 0 && 2 * q.surface_bend_points >= q.surface_points;
+  return c.blurred_surface_bend_share > 0.0 && bend_measured &&
+         q.surface_bend_m <= c.blurred_surface_bend_share * q.surface_rms_m &&
+         q.surface_rms_m <= c.blurred_surface_max_factor * surface_rms_limit(q, c);
+}
+
 namespace {
 
 SideFit peer_side(const Quality& q) { return {q.common_inlier_ratio, q.rmse_m, q.surface_rms_m, false}; }
@@ -53,6 +62,8 @@ Verdict verdict_of(const Quality& q, const VerifyConfig& c, const SideFit& side)
   set(Check::surface_rms, side.surface_rms_m, surface_rms_limit(q, c), Bound::at_most);
   set(Check::path_collisions, static_cast<double>(q.path_collisions), c.max_path_collisions, Bound::at_most);
   set(Check::min_eigenvalue, q.min_eigenvalue, c.min_eigenvalue, Bound::at_least);
+  CheckResult& surface = v.checks[static_cast<size_t>(Check::surface_rms)];
+  if (!surface.passed && !side.own_side_surface && blurred_surface(q, c)) surface.waiver = Waiver::blurred_surface;
   return v;
 }
 
@@ -148,7 +159,10 @@ bool confirmation_reads_own_surface(const Quality& q, const VerifyConfig& c) {
 void judge_confirmation(Hypothesis& h, const Hypothesis& lead, const VerifyConfig& c) {
   const Quality& q = h.quality;
   SideFit side = confirmation_reads_own_side(q, c) ? sparse_side(q) : peer_side(q);
-  if (confirmation_reads_own_surface(q, c) && q.reverse_surface_points > 0) side.surface_rms_m = q.reverse_surface_rms_m;
+  if (confirmation_reads_own_surface(q, c) && q.reverse_surface_points > 0) {
+    side.surface_rms_m = q.reverse_surface_rms_m;
+    side.own_side_surface = true;
+  }
   h.verdict = verdict_of(q, c, side);
   CheckResult& eig = h.verdict.checks[static_cast<size_t>(Check::min_eigenvalue)];
   if (!eig.passed && strong_lead_rule(lead, h, c).passed) eig.waiver = Waiver::strong_lead;
@@ -524,6 +538,7 @@ const char* to_string(Waiver w) {
     case Waiver::none: return "none";
     case Waiver::strong_lead: return "strong_lead";
     case Waiver::wide_conditioned: return "wide_conditioned";
+    case Waiver::blurred_surface: return "blurred_surface";
   }
   return "?";
 }

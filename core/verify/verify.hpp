@@ -36,6 +36,20 @@ struct VerifyConfig {
   // 0.030-0.043 m thick had peer surfaces 0.043-0.055 m thick; wrong places lay 0.087-0.14 m
   // from surfaces at most 0.052 m thick, either side.
   double surface_noise_factor = 1.6;
+  // ... and a fit over that limit is still no wrong place when its misfit is the surfaces'
+  // blur, not an offset between them (Waiver::blurred_surface): the surface patches' mean
+  // offsets (Quality::surface_bend_m) are at most blurred_surface_bend_share of its surface
+  // RMS, and that RMS is at most blurred_surface_max_factor times the limit. Two surfaces
+  // that coincide, each blurred by drift, leave each patch's inliers spread about the wall
+  // with a mean near zero (a patch's ~16 inliers put the mean at a quarter of the spread);
+  // a wrong place offsets whole patches. Measured on the scoreboard (20 cases a group,
+  // seeds 20261215, 7, 99), fits that failed the surface check alone: right 0.22-0.40 of
+  // the RMS in the drift groups (0.22-0.35 at most 1.5 times the limit), wrong places of
+  // every group (balm's flips and turns, slides, the drift worlds' look-alikes) 0.40-0.98;
+  // wrong fits failing the path check too reached 0.34, but at 1.48-1.91 times the limit.
+  // 0 = off.
+  double blurred_surface_bend_share = 0.35;
+  double blurred_surface_max_factor = 1.5;
   // Per inlier: a straight tunnel leaves its axis free. Measured: right fits 0.96-2.0 on
   // balm, 1.39-37 in the simulated mine; a synthetic straight corridor 0.56, look-alike
   // junctions of smooth corridors and balm's wrong places 0.60-0.85.
@@ -243,6 +257,8 @@ struct Quality {
   double surface_noise_m = 0.0;     // the own surface's thickness there (see overlap.hpp)
   double peer_noise_m = 0.0;        // the peer surface's thickness there (see overlap.hpp)
   double surface_bend_m = 0.0;      // the patches' offsets: the bend within the sphere (overlap.hpp)
+  size_t surface_points = 0;        // the inliers surface_rms_m was measured over
+  size_t surface_bend_points = 0;   // ... and those surface_bend_m was (the patches' inliers)
   // GICP Hessian's translation block per inlier, peer map frame (the source's: the
   // perturbation is on the right); min_eigenvalue is its smallest eigenvalue. Zero: not
   // measured. A confirmation's weakest direction is read against its lead's (axis_information()).
@@ -277,6 +293,9 @@ enum class Waiver {
   // min_eigenvalue of a candidate's fit whose context fit passes its context check
   // (VerifyConfig::wide_conditioning): the wider surroundings hold the axis the sphere leaves free.
   wide_conditioned,
+  // surface_rms of a fit whose misfit is the two surfaces' blur, not an offset between them
+  // (VerifyConfig::blurred_surface_bend_share).
+  blurred_surface,
 };
 
 struct CheckResult {
@@ -358,6 +377,9 @@ struct Hypothesis {
 // The surface check's limit for one fit: max_surface_rms_m, or surface_noise_factor times
 // the thicker of the own and the peer surfaces where the fit was measured, whichever is more.
 double surface_rms_limit(const Quality& q, const VerifyConfig& config);
+// Whether a fit's surface misfit is the surfaces' blur (VerifyConfig::blurred_surface_*),
+// from the peer side's figures (Quality::surface_rms_m, surface_bend_m).
+bool blurred_surface(const Quality& q, const VerifyConfig& config);
 
 // A fit's explanation of the common volume, taken from the side with fewer points there:
 // each point of the sparser map has a point of the denser one next to it when the fit is
@@ -371,6 +393,7 @@ struct SideFit {
   // side's where confirmation_reads_own_surface() holds.
   double surface_rms_m = 0.0;
   bool own_side = false;            // measured from the own points (Quality::reverse_*)
+  bool own_side_surface = false;    // surface_rms_m read from the own side
 };
 SideFit sparse_side(const Quality& q);
 
