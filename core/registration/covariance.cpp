@@ -4,56 +4,138 @@
 
 #include <Eigen/Eigenvalues>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <array>
 #include <cmath>
 
 namespace frame {
 
+namespace {
+
+// Neighbours a covariance gathers on the stack (k = 20 in the merge and the bench); more are
+// summed from the cloud directly.
+constexpr size_t kMaxGatheredNeighbors = 64;
+
+// Sums over neighbours in two lanes, the even-numbered ones and the odd-numbered ones, added
+// at the end: one SSE2 instruction does both lanes' double arithmetic, half the
+// instructions of one running sum. Without SSE2 the same two sums, so the same result.
+struct TwoLanes {
+#if defined(__SSE2__)
+  __m128d v = _mm_setzero_pd();
+  static __m128d load(const double* p) { return _mm_loadu_pd(p); }
+  void add(__m128d x) { v = _mm_add_pd(v, x); }
+  double total() const {
+    alignas(16) double l[2];
+    _mm_store_pd(l, v);
+    return l[0] + l[1];
+  }
+#else
+  double v[2] = {0.0, 0.0};
+  double total() const { return v[0] + v[1]; }
+#endif
+};
+
+}  // namespace
+
 Eigen::Matrix3f regularized_covariance(const Cloud& points, const uint32_t* neighbors, size_t n,
                                        double plane_eps) {
   if (n < kMinCovarianceNeighbors) return Eigen::Matrix3f::Identity();
   // Centred two-pass sums in double: the one-pass form loses the small (normal) eigenvalue
   // to cancellation at map coordinates of hundreds of metres.
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (size_t i = 0; i < n; ++i) mean += points[neighbors[i]].cast<double>();
-  mean /= static_cast<double>(n);
-  // The six distinct entries only: d_i d_j = d_j d_i exactly, so the mirrored entries are
-  // those of the full outer products, bit for bit.
-  double c00 = 0.0, c01 = 0.0, c02 = 0.0, c11 = 0.0, c12 = 0.0, c22 = 0.0;
-  for (size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d d = points[neighbors[i]].cast<double>() - mean;
-    c00 += d(0) * d(0), c01 += d(1) * d(0), c02 += d(2) * d(0);
-    c11 += d(1) * d(1), c12 += d(2) * d(1), c22 += d(2) * d(2);
+  double mean[3], c[6];  // c: 00, 01, 02, 11, 12, 22
+  if (n > kMaxGatheredNeighbors) {
+    Eigen::Vector3d m = Eigen::Vector3d::Zero();
+    for (size_t i = 0; i < n; ++i) m += points[neighbors[i]].cast<double>();
+    m /= static_cast<double>(n);
+    std::fill(c, c + 6, 0.0);
+    for (size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3d d = points[neighbors[i]].cast<double>() - m;
+      c[0] += d(0) * d(0), c[1] += d(1) * d(0), c[2] += d(2) * d(0);
+      c[3] += d(1) * d(1), c[4] += d(2) * d(1), c[5] += d(2) * d(2);
+    }
+  } else {
+    // The neighbours are scattered over the cloud: gathered once, in double, axis by axis,
+    // padded to an even count for the two lanes (0 in the sum of the mean, the mean in the
+    // centred sums: either adds exactly 0).
+    alignas(16) double xyz[3][kMaxGatheredNeighbors];
+    for (size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3f& p = points[neighbors[i]];
+      xyz[0][i] = p.x(), xyz[1][i] = p.y(), xyz[2][i] = p.z();
+    }
+    const size_t even = n + (n & 1);
+    if (n & 1) xyz[0][n] = xyz[1][n] = xyz[2][n] = 0.0;
+    for (int a = 0; a < 3; ++a) {
+      TwoLanes sum;
+#if defined(__SSE2__)
+      for (size_t i = 0; i < even; i += 2) sum.add(TwoLanes::load(&xyz[a][i]));
+#else
+      for (size_t i = 0; i < even; i += 2) sum.v[0] += xyz[a][i], sum.v[1] += xyz[a][i + 1];
+#endif
+      mean[a] = sum.total() / static_cast<double>(n);
+    }
+    if (n & 1) xyz[0][n] = mean[0], xyz[1][n] = mean[1], xyz[2][n] = mean[2];
+    // The six distinct entries only: d_i d_j = d_j d_i exactly, so the mirrored entries are
+    // those of the full outer products, bit for bit.
+    TwoLanes s[6];
+#if defined(__SSE2__)
+    const __m128d mx = _mm_set1_pd(mean[0]), my = _mm_set1_pd(mean[1]), mz = _mm_set1_pd(mean[2]);
+    for (size_t i = 0; i < even; i += 2) {
+      const __m128d d0 = _mm_sub_pd(TwoLanes::load(&xyz[0][i]), mx);
+      const __m128d d1 = _mm_sub_pd(TwoLanes::load(&xyz[1][i]), my);
+      const __m128d d2 = _mm_sub_pd(TwoLanes::load(&xyz[2][i]), mz);
+      s[0].add(_mm_mul_pd(d0, d0)), s[1].add(_mm_mul_pd(d1, d0)), s[2].add(_mm_mul_pd(d2, d0));
+      s[3].add(_mm_mul_pd(d1, d1)), s[4].add(_mm_mul_pd(d2, d1)), s[5].add(_mm_mul_pd(d2, d2));
+    }
+#else
+    for (size_t i = 0; i < even; ++i) {
+      const int l = static_cast<int>(i & 1);
+      const double d0 = xyz[0][i] - mean[0], d1 = xyz[1][i] - mean[1], d2 = xyz[2][i] - mean[2];
+      s[0].v[l] += d0 * d0, s[1].v[l] += d1 * d0, s[2].v[l] += d2 * d0;
+      s[3].v[l] += d1 * d1, s[4].v[l] += d2 * d1, s[5].v[l] += d2 * d2;
+    }
+#endif
+    for (int e = 0; e < 6; ++e) c[e] = s[e].total();
   }
+  // Divided before mirroring: the same entries as dividing the full matrix, six divisions
+  // instead of nine.
+  for (double& e : c) e /= static_cast<double>(n);
   Eigen::Matrix3d C;
-  C << c00, c01, c02, c01, c11, c12, c02, c12, c22;
-  C /= static_cast<double>(n);
+  C << c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5];
   return regularize(C, plane_eps);
 }
 
 Eigen::Vector3d smallest_eigenvector(const Eigen::Matrix3d& C_in) {
+  // Written out on the six distinct entries of the symmetric matrix (its upper triangle)
+  // rather than with Eigen's 3 x 3 expressions: the same formulas with six divisions
+  // instead of nine and none of the mirrored products; it runs once a point of every cloud.
   // Scaled to a largest coefficient of 1, as Eigen's direct solver does: the determinant and
   // the cross products below neither underflow on millimetre neighbourhoods nor overflow.
-  const double scale = C_in.cwiseAbs().maxCoeff();
+  const double u00 = C_in(0, 0), u01 = C_in(0, 1), u02 = C_in(0, 2), u11 = C_in(1, 1), u12 = C_in(1, 2),
+               u22 = C_in(2, 2);
+  const double scale = std::max({std::abs(u00), std::abs(u01), std::abs(u02), std::abs(u11), std::abs(u12), std::abs(u22)});
   if (!(scale > 0.0) || !std::isfinite(scale)) return Eigen::Vector3d::UnitX();
-  const Eigen::Matrix3d C = C_in / scale;
+  const double a00 = u00 / scale, a01 = u01 / scale, a02 = u02 / scale, a11 = u11 / scale, a12 = u12 / scale,
+               a22 = u22 / scale;
   // Eigenvalues of a symmetric 3 x 3 matrix in closed form (the trigonometric solution of
   // its characteristic cubic): q + 2 p cos(phi + 2 pi k / 3), the smallest at k = 1.
-  const double q = C.trace() / 3.0;
-  const Eigen::Matrix3d D = C - q * Eigen::Matrix3d::Identity();
-  const double p2 = D.squaredNorm() / 6.0;
+  const double q = (a00 + a11 + a22) / 3.0;
+  const double d00 = a00 - q, d11 = a11 - q, d22 = a22 - q;
+  const double p2 = (d00 * d00 + d11 * d11 + d22 * d22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)) / 6.0;
   if (!(p2 > kIsotropicP2)) return Eigen::Vector3d::UnitX();  // isotropic: no direction is smallest
   const double p = std::sqrt(p2);
-  const double r = std::clamp(D.determinant() / (2.0 * p2 * p), -1.0, 1.0);
+  const double det = d00 * (d11 * d22 - a12 * a12) - a01 * (a01 * d22 - a12 * a02) + a02 * (a01 * a12 - d11 * a02);
+  const double r = std::clamp(det / (2.0 * p2 * p), -1.0, 1.0);
   const double lambda = q + 2.0 * p * std::cos(std::acos(r) / 3.0 + 2.0 * M_PI / 3.0);
   // The eigenvector is orthogonal to every row of C - lambda I: the largest cross product of
   // two rows is the best conditioned. Rows that are parallel to within rounding (the two
   // smallest eigenvalues equal to within kParallelRowsSin of the spread: a line) have a cross
   // product of rounding noise, in any direction; then every vector orthogonal to the rows
   // is in the eigenspace.
-  const Eigen::Matrix3d A = C - lambda * Eigen::Matrix3d::Identity();
-  const Eigen::Vector3d r0 = A.row(0), r1 = A.row(1), r2 = A.row(2);
+  const Eigen::Vector3d r0(a00 - lambda, a01, a02), r1(a01, a11 - lambda, a12), r2(a02, a12, a22 - lambda);
   const Eigen::Vector3d c[3] = {r0.cross(r1), r0.cross(r2), r1.cross(r2)};
   const double n2[3] = {c[0].squaredNorm(), c[1].squaredNorm(), c[2].squaredNorm()};
   const int best = n2[0] >= n2[1] ? (n2[0] >= n2[2] ? 0 : 2) : (n2[1] >= n2[2] ? 1 : 2);

@@ -50,8 +50,9 @@ Eigen::Matrix3f regularize(const Eigen::Matrix3d& C, double plane_eps);
 Eigen::Matrix3f regularize_by_eigendecomposition(const Eigen::Matrix3d& C, double plane_eps);
 
 // The unit eigenvector of a symmetric 3 x 3 matrix's smallest eigenvalue (the normal of a
-// plane's covariance). Where that eigenvalue is repeated, some unit vector of its
-// eigenspace; unit x for a multiple of the identity (and for zero or non-finite input).
+// plane's covariance); only its upper triangle is read. Where that eigenvalue is repeated,
+// some unit vector of its eigenspace; unit x for a multiple of the identity (and for zero
+// or non-finite input).
 Eigen::Vector3d smallest_eigenvector(const Eigen::Matrix3d& C);
 
 // A covariance whose eigenvalues spread less than this (p^2, the mean squared deviation of

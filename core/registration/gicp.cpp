@@ -251,8 +251,23 @@ inline void add_factor(Problem& pb, const Eigen::Isometry3d& T, const Eigen::Mat
   const Eigen::Vector3d p = pb.source.points[i].cast<double>();
   const Eigen::Vector3d q = pb.target.points[j].cast<double>();
   const Eigen::Vector3d r = Rt * (q - T.translation()) - p;  // R^T (q - R p - t)
-  const Eigen::Matrix3d C = Rt * pb.target.covs[j].cast<double>() * Rt.transpose() + pb.source.covs[i].cast<double>();
-  const Eigen::Matrix3d M = C.inverse();
+  // R^T C_j R + C_i is symmetric (both covariances are): its upper triangle only, from
+  // A = R^T C_j, and its inverse from the six distinct cofactors (69 multiplications where
+  // the dense expressions take 84; a factor is built for every inlier of every linearisation).
+  const Eigen::Matrix3f& Cj = pb.target.covs[j];
+  const Eigen::Matrix3f& Ci = pb.source.covs[i];
+  double A[3][3];
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) A[r][c] = Rt(r, 0) * Cj(0, c) + Rt(r, 1) * Cj(1, c) + Rt(r, 2) * Cj(2, c);
+  auto entry = [&](int r, int c) { return A[r][0] * Rt(c, 0) + A[r][1] * Rt(c, 1) + A[r][2] * Rt(c, 2) + Ci(r, c); };
+  const double c00 = entry(0, 0), c01 = entry(0, 1), c02 = entry(0, 2), c11 = entry(1, 1), c12 = entry(1, 2),
+               c22 = entry(2, 2);
+  const double m00 = c11 * c22 - c12 * c12, m01 = c02 * c12 - c01 * c22, m02 = c01 * c12 - c02 * c11;
+  const double m11 = c00 * c22 - c02 * c02, m12 = c01 * c02 - c00 * c12, m22 = c00 * c11 - c01 * c01;
+  const double inv_det = 1.0 / (c00 * m00 + c01 * m01 + c02 * m02);
+  Eigen::Matrix3d M;
+  M << m00, m01, m02, m01, m11, m12, m02, m12, m22;
+  M *= inv_det;
   pb.mahalanobis[i] = M;
   const Eigen::Vector3d Mr = M * r;
   sys.error += r.dot(Mr);

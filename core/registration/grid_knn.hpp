@@ -303,11 +303,12 @@ class KnnGrid {
     // One more than k: the ranking puts the candidates placed k-th or later in the last.
     std::vector<uint32_t> best_i(k + 1), idx(k);
     std::vector<float> best_d(k + 1), d2(k);
-    std::vector<uint32_t> prev(k), sel;  // the last query's neighbours; candidates kept
+    std::vector<uint32_t> sel;  // candidates kept
     std::vector<float> kd(kRankPadding * ((kMaxRankedCandidates + kRankPadding - 1) / kRankPadding));
     std::vector<uint32_t> rank(kd.size());
-    size_t prev_n = 0;
-    float prev_kth = 0.0f;  // its k-th squared distance
+    size_t prev_n = 0;       // the last query's neighbour count,
+    float prev_kth = 0.0f;   // its k-th squared distance
+    Eigen::Vector3f prev_q = Eigen::Vector3f::Zero();  // and its point
     size_t by_layer = 0, by_tree = 0;  // queries answered by the layer, by the tree
     // Column pointers (one per dx, dy): the first cell at or after the column's lowest key.
     // Over cells in ascending key order each column's lowest key ascends too, so a pointer
@@ -351,8 +352,10 @@ class KnnGrid {
           const float dx = cx[j] - qx, dy = cy[j] - qy, dz = cz[j] - qz;
           cd[j] = dx * dx + dy * dy + dz * dz;
         }
-        // The previous query's k neighbours all lie within their farthest distance from this
-        // point: only the candidates closer than that can be among the k nearest. A tighter
+        // The previous query's k neighbours all lie within sqrt(prev_kth) of it, so within
+        // sqrt(prev_kth) + |q - prev_q| of this point (triangle inequality; widened for float
+        // rounding): only the candidates closer than that can be among the k nearest (one
+        // distance a query, not the k neighbours' gathered from the cloud). A tighter
         // guess is tried first, the previous query's k-th distance a little widened (nearby
         // points have about the same): when at least k candidates are closer than the guess,
         // the k nearest are among them. When fewer than k of the block are within the bound
@@ -360,9 +363,8 @@ class KnnGrid {
         size_t kept_c = 0;
         float bound = std::numeric_limits<float>::infinity();
         if (prev_n == k) {
-          bound = 0.0f;
-          for (size_t j = 0; j < k; ++j) bound = std::max(bound, (points[prev[j]] - points[i]).squaredNorm());
-          bound = kBoundSlack * bound + kBoundFloor;
+          const float reach = std::sqrt(prev_kth) + (Eigen::Vector3f(qx, qy, qz) - prev_q).norm();
+          bound = kBoundSlack * reach * reach + kBoundFloor;
           const float tight = std::min(bound, kTightGuessWidening * prev_kth);
           kept_c = select_below(cd.data(), m, tight, sel.data());
           const float guess = std::min(bound, kGuessWidening * prev_kth);
@@ -407,7 +409,7 @@ class KnnGrid {
         const float face = std::max(0.0f, ((q - block_lo).cwiseMin(block_hi - q)).minCoeff() - kFaceMargin * cell);
         if (kept == k && best_d[k - 1] <= face * face) {
           visit(static_cast<size_t>(i), best_i.data(), best_d.data(), k);
-          std::copy(best_i.begin(), best_i.begin() + static_cast<std::ptrdiff_t>(k), prev.begin());
+          prev_q = q;
           prev_n = k;
           prev_kth = best_d[k - 1];
           continue;
@@ -415,7 +417,7 @@ class KnnGrid {
         if (kept == k && extend_to_layer(q, at, k, best_d.data(), best_i.data())) {
           ++by_layer;
           visit(static_cast<size_t>(i), best_i.data(), best_d.data(), k);
-          std::copy(best_i.begin(), best_i.begin() + static_cast<std::ptrdiff_t>(k), prev.begin());
+          prev_q = q;
           prev_n = k;
           prev_kth = best_d[k - 1];
           continue;
@@ -428,7 +430,7 @@ class KnnGrid {
         const size_t n = std::isfinite(bound) ? tree_knn_within(points[i], k, bound, idx.data(), d2.data())
                                               : tree_knn(points[i], k, idx.data(), d2.data());
         visit(static_cast<size_t>(i), idx.data(), d2.data(), n);
-        std::copy(idx.begin(), idx.begin() + static_cast<std::ptrdiff_t>(n), prev.begin());
+        prev_q = q;
         prev_n = n;
         prev_kth = n ? d2[n - 1] : 0.0f;
       }
