@@ -323,7 +323,10 @@ class KnnGrid {
       last_cell = c;
       const uint32_t s0 = cell_start[static_cast<size_t>(c)], s1 = cell_start[static_cast<size_t>(c) + 1];
       const auto& at = coord[order[s0]];
-      cand.clear();
+      // A column's cells are consecutive in `order`: its candidates are one range of it, and
+      // their coordinates are copied range by range.
+      std::array<uint32_t, 9> range_lo, range_hi;
+      size_t m = 0;
       for (int dx = -1, col = 0; dx <= 1; ++dx)
         for (int dy = -1; dy <= 1; ++dy, ++col) {
           const uint64_t kx = static_cast<uint64_t>(at[0] + dx), ky = static_cast<uint64_t>(at[1] + dy);
@@ -333,11 +336,18 @@ class KnnGrid {
           while (p < cell_keys.size() && cell_keys[p] < klo) ++p;
           size_t e = p;
           while (e < cell_keys.size() && cell_keys[e] <= khi) ++e;
-          for (uint32_t s = cell_start[p]; s < cell_start[e]; ++s) cand.push_back(s);
+          range_lo[static_cast<size_t>(col)] = cell_start[p], range_hi[static_cast<size_t>(col)] = cell_start[e];
+          m += cell_start[e] - cell_start[p];
         }
-      const size_t m = cand.size();
-      cx.resize(m), cy.resize(m), cz.resize(m), cd.resize(m), sel.resize(m);
-      for (size_t j = 0; j < m; ++j) cx[j] = xs[cand[j]], cy[j] = ys[cand[j]], cz[j] = zs[cand[j]];
+      cand.resize(m), cx.resize(m), cy.resize(m), cz.resize(m), cd.resize(m), sel.resize(m);
+      for (size_t col = 0, j = 0; col < 9; ++col) {
+        const uint32_t b = range_lo[col], e = range_hi[col];
+        std::iota(cand.begin() + static_cast<std::ptrdiff_t>(j), cand.begin() + static_cast<std::ptrdiff_t>(j + (e - b)), b);
+        std::copy(xs.begin() + b, xs.begin() + e, cx.begin() + static_cast<std::ptrdiff_t>(j));
+        std::copy(ys.begin() + b, ys.begin() + e, cy.begin() + static_cast<std::ptrdiff_t>(j));
+        std::copy(zs.begin() + b, zs.begin() + e, cz.begin() + static_cast<std::ptrdiff_t>(j));
+        j += e - b;
+      }
       // The block [at - 1, at + 2) cells on every axis, in metres.
       Eigen::Vector3f block_lo, block_hi;
       for (int a = 0; a < 3; ++a) {
