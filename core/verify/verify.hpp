@@ -43,11 +43,11 @@ struct VerifyConfig {
   // that coincide, each blurred by drift, leave each patch's inliers spread about the wall
   // with a mean near zero (a patch's ~16 inliers put the mean at a quarter of the spread);
   // a wrong place offsets whole patches. Measured on the scoreboard (20 cases a group,
-  // seeds 20261215, 7, 99), fits that failed the surface check alone: right 0.22-0.40 of
-  // the RMS in the drift groups (0.22-0.35 at most 1.5 times the limit), wrong places of
-  // every group (balm's flips and turns, slides, the drift worlds' look-alikes) 0.40-0.98;
-  // wrong fits failing the path check too reached 0.34, but at 1.48-1.91 times the limit.
-  // 0 = off.
+  // seeds 20261215, 7, 99), fits that failed the surface check alone: right ones (all in
+  // the drift groups) 0.22-0.40 of the RMS, at 0.99-2.5 times the limit; wrong places of
+  // every group (balm's flips, turns and slides, the drift worlds' look-alikes) 0.40-0.98.
+  // Wrong fits that also failed the path check reached 0.34, at 1.48-1.91 times the limit:
+  // the cap keeps them out should the path check ever forgive them. 0 = off.
   double blurred_surface_bend_share = 0.35;
   double blurred_surface_max_factor = 1.5;
   // Per inlier: a straight tunnel leaves its axis free. Measured: right fits 0.96-2.0 on
