@@ -11,8 +11,8 @@
 //     dropped from one side until the nearest cross-robot keyframes are 4-6 m apart; or both
 //     robots thinned to 16 beams (a swarm of sparse sensors, not a target of issue 13).
 //   drift-0.5%, drift-1%: the simulator's odometry drift, two robots, 30 % shared path. The
-//     error is against the start-frame truth, allowed to be as far off as the drift makes
-//     the two maps at the matched keyframes (plus the group tolerance).
+//     error is against the start-frame truth at the matched peer keyframe, allowed to be as
+//     far off as the drift puts the two maps there (plus the group tolerance).
 //   gallery: the simulator's gallery mode (no shared trajectory point).
 //   sweep-*: every ordered robot pair and own/peer prefix of a simulated run (what a daemon
 //     holds while the robots explore); a pair truly overlaps when some peer keyframe's
@@ -82,7 +82,8 @@ struct CaseResult {
   // The translation error at the peer frame's origin, |t_truth - t|. The balm groups judge
   // where the peer's map is instead (te: RMS over its keyframe positions): their frames are
   // moved up to 100 m from the data, which turns a 0.1 deg rotation error into 0.17 m at the
-  // origin, though no point of either map moves that much. Elsewhere te equals it.
+  // origin, though no point of either map moves that much. The drift groups judge at the
+  // matched peer keyframe (judge_drifted()). Elsewhere te equals it.
   double te_origin = 0;
   double allow_t = 0, allow_r = 0;  // within this is right
   bool right = false, wrong = false;
@@ -665,10 +666,23 @@ inline OtherPass other_pass(const sim::SimOutput& s, const Hypothesis& h, double
   return out;
 }
 
-// Two-robot simulated runs, one case each seed (own = robot 1, peer = robot 2). With drift
-// the error is against the start-frame truth, allowed as much more as the local truth at
-// the matched keyframes differs from it; a merge is wrong when it is off the local truth,
-// at the matched peer keyframe, by more than the wrong-merge bounds.
+// A merge of drifted maps, judged at its matched peer keyframe `site` (peer map frame):
+// right within the tolerance plus the drift there (the start-frame truth against `local`,
+// the local truth at the matched keyframes), wrong when off the local truth there by more
+// than the wrong-merge bounds. Right and wrong are so read at one place: at the peer
+// frame's origin, 100 m away, a fit 0.07 m / 0.46 deg off the local truth at the place
+// reads 0.7 m off, more than the drift allowed there.
+inline void judge_drifted(CaseResult& c, const MergeOutcome& m, const Pose& truth, const Pose& local,
+                          const Eigen::Vector3d& site, double tol_t, double tol_r) {
+  const std::vector<Eigen::Vector3d> at{site};
+  judge(c, m, truth, tol_t + error_at(truth, local, at), tol_r + rotation_error_deg(truth, local), at);
+  if (m.status == MergeStatus::Merged)
+    c.wrong = error_at(local, m.T_own_peer, at) > kWrongTranslationM ||
+              rotation_error_deg(local, m.T_own_peer) > kWrongRotationDeg;
+}
+
+// Two-robot simulated runs, one case each seed (own = robot 1, peer = robot 2), drifted
+// ones judged by judge_drifted().
 inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& base, const std::vector<uint64_t>& seeds,
                                  double tol_t, double tol_r, const DescriptorBackend& backend,
                                  const MergeConfig& config, bool verbose) {
@@ -692,13 +706,11 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
     // main drift's wall, looking in: no keyframe within 0.695 r of robot 1's).
     cr.overlaps = true;
     cr.place_m = place_radius(nearest_between(s, 0, SIZE_MAX, 1, SIZE_MAX));
-    double allow_t = tol_t, allow_r = tol_r;
-    if (m.status == MergeStatus::Merged && c.drift > 0) {
-      const Pose local = local_truth(s, 0, m.match.own_keyframe, 1, m.match.peer_keyframe);
-      allow_t += translation_error(truth, local);
-      allow_r += rotation_error_deg(truth, local);
-    }
-    judge(cr, m, truth, allow_t, allow_r);
+    if (m.status == MergeStatus::Merged && c.drift > 0)
+      judge_drifted(cr, m, truth, local_truth(s, 0, m.match.own_keyframe, 1, m.match.peer_keyframe),
+                    s.robots[1].poses[m.match.peer_keyframe].translation(), tol_t, tol_r);
+    else
+      judge(cr, m, truth, tol_t, tol_r);
     if (c.drift > 0)  // the diagnosis lines: each fit against the local truth at its own keyframes
       for (size_t k = 0; k < m.hypotheses.size() && k < cr.hypotheses.size(); ++k) {
         const Hypothesis& h = m.hypotheses[k];
@@ -722,16 +734,11 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
           cr.hypotheses[k] += buf;
         }
       }
-    if (m.status == MergeStatus::Merged && c.drift > 0) {
-      const Pose local = local_truth(s, 0, m.match.own_keyframe, 1, m.match.peer_keyframe);
-      const Eigen::Vector3d at = s.robots[1].poses[m.match.peer_keyframe].translation();
-      cr.wrong = (local * at - m.T_own_peer * at).norm() > kWrongTranslationM ||
-                 rotation_error_deg(local, m.T_own_peer) > kWrongRotationDeg;
-    }
     if (c.drift > 0)  // each fit judged as a merge would be: with the drift at its own keyframes
       classify_failure(cr, m, truth, [&](const Hypothesis& h) {
         const Pose local = local_truth(s, 0, h.own_keyframe, 1, h.peer_keyframe);
-        return translation_error(truth, h.T_own_peer) <= tol_t + translation_error(truth, local) &&
+        const std::vector<Eigen::Vector3d> at{h.peer_position};
+        return error_at(truth, h.T_own_peer, at) <= tol_t + error_at(truth, local, at) &&
                rotation_error_deg(truth, h.T_own_peer) <= tol_r + rotation_error_deg(truth, local);
       });
     if (m.status == MergeStatus::Merged && c.drift > 0 && m.decision.accepted >= 0) {  // the published T12, likewise

@@ -74,7 +74,8 @@ INSTANTIATE_TEST_SUITE_P(Groups, ScoreboardBalm,
                          });
 
 // Issue 13: drift 0.5 % at least 18/20, 1 % at least 15/20 (error within the drift at the
-// matched keyframes), gallery 15/20 within 0.10 m / 0.5 deg. Today: 3 of 3, 1 of 3, 0 of 3.
+// matched peer keyframe: judge_drifted()), gallery 15/20 within 0.10 m / 0.5 deg. Today: 3 of 3,
+// 2 of 3, 0 of 3.
 TEST(ScoreboardSim, Drift05Percent) {
   const auto backend = make_descriptor_backend({});
   expect_group(run_sim_pairs("drift-0.5%", pair_config(0.005, sim::PathMode::Overlap, 120), {kSeed, kSeed + 1, kSeed + 2},
@@ -128,6 +129,43 @@ TEST(ScoreboardDiagnosis, ARightFitIsAVerificationLossWhereverItsKeyframesAre) {
   c.place_found = false;
   classify_failure(c, m, truth);
   EXPECT_EQ(c.failure, Failure::retrieval) << "no candidate paired the place, no fit landed right";
+}
+
+// A merge of drifted maps is judged where it was made, at the matched peer keyframe: a fit
+// 0.05 m / 0.4 deg off the local truth there is right, though its rotation moves the peer
+// frame's origin, 100 m away, 0.7 m; one 1.2 m off the local truth there is wrong.
+TEST(ScoreboardJudge, ADriftedMergeIsJudgedAtItsMatchedKeyframe) {
+  Pose truth = Pose::Identity();
+  truth.translation() = Eigen::Vector3d(30.0, -4.0, 0.5);
+  // The drifted maps' local truth at the place: 0.3 m and 0.5 deg from the start-frame one.
+  Pose drift = Pose::Identity();
+  drift.linear() = Eigen::AngleAxisd(0.5 * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  drift.translation() = Eigen::Vector3d(0.3, 0.0, 0.0);
+  const Pose local = drift * truth;
+  const Eigen::Vector3d site(100.0, 0.0, 0.0);  // the matched peer keyframe, peer map frame
+  // Turned 0.4 deg about the site and moved 0.05 m there.
+  Pose turn = Pose::Identity();
+  turn.linear() = Eigen::AngleAxisd(-0.4 * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Vector3d at = local * site;
+  turn.translation() = at - turn.linear() * at + Eigen::Vector3d(0.0, 0.05, 0.0);
+  MergeOutcome m;
+  m.status = MergeStatus::Merged;
+  m.T_own_peer = turn * local;
+
+  CaseResult c;
+  judge_drifted(c, m, truth, local, site, 0.20, 1.0);
+  EXPECT_TRUE(c.right) << "T_e " << c.te << " m against " << c.allow_t << " m";
+  EXPECT_FALSE(c.wrong);
+  EXPECT_NEAR(c.te, (truth * site - m.T_own_peer * site).norm(), 1e-9);
+  // Read at the peer frame's origin, with the drift there, the same merge is not right.
+  EXPECT_GT(c.te_origin, 0.20 + translation_error(truth, local)) << "at the origin: " << c.te_origin << " m";
+
+  turn.translation() += Eigen::Vector3d(0.0, 1.15, 0.0);
+  m.T_own_peer = turn * local;
+  CaseResult off;
+  judge_drifted(off, m, truth, local, site, 0.20, 1.0);
+  EXPECT_FALSE(off.right);
+  EXPECT_TRUE(off.wrong) << "1.2 m off the local truth at the matched keyframe";
 }
 
 }  // namespace
