@@ -24,6 +24,7 @@
 #include "core/pipeline/offline.hpp"
 #include "core/scan/sensor.hpp"
 #include "core/verify/free_space.hpp"
+#include "daemon/sphere_server.hpp"
 #include "sim/simulate.hpp"
 
 #include <algorithm>
@@ -102,7 +103,7 @@ struct CaseResult {
   std::vector<std::string> hypotheses;  // one line each, for --diagnose
   double merge_ms = 0;           // MergeTiming::total_ms (issue 12's merge_total), wall
   double merge_cpu_ms = 0;       // CPU time of the process over the merge (every thread)
-  size_t submap_bytes = 0;       // MergeOutcome::submap_bytes: the peer spheres requested
+  size_t submap_bytes = 0;       // the peer spheres requested, as its daemon sends them (merge_counted())
 };
 
 // CPU time of the process (ms): on a shared machine wall time mostly measures the others.
@@ -186,9 +187,9 @@ inline void print_diagnosis(const GroupResult& g) {
   for (const CaseResult& c : g.cases) bytes.push_back(static_cast<double>(c.submap_bytes));
   double sum = 0.0;
   for (double b : bytes) sum += b;
-  std::printf("%-15s peer sphere bytes a merge: p50 %.0f kB, p90 %.0f kB, mean %.0f kB\n", g.name.c_str(),
-              bench::quantile(bytes, 0.5) / 1e3, bench::quantile(bytes, 0.9) / 1e3,
-              bytes.empty() ? 0.0 : sum / static_cast<double>(bytes.size()) / 1e3);
+  std::printf("%-15s peer sphere bytes a merge, thinned and coded as its daemon sends them: p50 %.1f KiB, p90 %.1f KiB, mean %.1f KiB\n", g.name.c_str(),
+              bench::quantile(bytes, 0.5) / 1024.0, bench::quantile(bytes, 0.9) / 1024.0,
+              bytes.empty() ? 0.0 : sum / static_cast<double>(bytes.size()) / 1024.0);
   std::fflush(stdout);
 }
 
@@ -414,6 +415,19 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
     });
 }
 
+// A merge of two recorded sides as `frame merge` makes it (the offline merge's spheres), its
+// submap_bytes the bytes the peer's daemon would send for the spheres asked for, thinned and
+// coded (daemon::counted_peer), rather than their raw points: the figure `frame merge`
+// reports and issue 12's byte target reads.
+inline MergeOutcome merge_counted(const RobotMap& own, const RobotMap& peer, const DescriptorBackend& backend,
+                                  const MergeConfig& config) {
+  size_t wire = 0;
+  MergeOutcome m =
+      merge_maps(own, peer.keyframes, daemon::counted_peer(peer, daemon::reply_params(config), &wire), backend, config);
+  m.submap_bytes = wire;
+  return m;
+}
+
 // ---------------------------------------------------------------------------- balm
 
 enum class BalmKind { Same, Own16, Peer16, Far, Both16 };
@@ -592,7 +606,7 @@ inline GroupResult run_balm_group(const BalmData& b, BalmKind kind, int cases, u
     if (!selected(s.label)) continue;
     const auto [own, peer, truth] = balm_case(b, s);
     const double cpu0 = process_cpu_ms();
-    const MergeOutcome m = merge_robot_maps(own, peer, backend, config);
+    const MergeOutcome m = merge_counted(own, peer, backend, config);
     CaseResult c;
     c.merge_cpu_ms = process_cpu_ms() - cpu0;
     c.label = s.label;
@@ -697,7 +711,7 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
     const RobotMap own = sim_robot(s, 0, backend), peer = sim_robot(s, 1, backend);
     const Pose truth = sim::ground_truth_between(s, 0, 1);
     const double cpu0 = process_cpu_ms();
-    const MergeOutcome m = merge_robot_maps(own, peer, backend, config);
+    const MergeOutcome m = merge_counted(own, peer, backend, config);
     CaseResult cr;
     cr.merge_cpu_ms = process_cpu_ms() - cpu0;
     cr.label = "seed " + std::to_string(seed);
@@ -783,7 +797,7 @@ inline void sweep_prefixes(GroupResult& g, const sim::SimOutput& s, const std::v
           const double nearest = nearest_between(s, own, prefixes[i], peer, prefixes[j]);
           c.overlaps = truly_overlap(nearest, config.sphere.r);
           c.place_m = place_radius(nearest);
-          const MergeOutcome m = merge_robot_maps(maps[own][i], maps[peer][j], backend, config);
+          const MergeOutcome m = merge_counted(maps[own][i], maps[peer][j], backend, config);
           judge(c, m, truth, g.tol_t, g.tol_r);
           print_path_diagnosis(g.name, c, maps[own][i], maps[peer][j], m, [&](const Hypothesis&) { return truth; });
           g.cases.push_back(c);
