@@ -418,12 +418,24 @@ inline void judge(CaseResult& c, const MergeOutcome& m, const Pose& truth, doubl
 // A merge of two recorded sides as `frame merge` makes it (the offline merge's spheres), its
 // submap_bytes the bytes the peer's daemon would send for the spheres asked for, thinned and
 // coded (daemon::counted_peer), rather than their raw points: the figure `frame merge`
-// reports and issue 12's byte target reads.
+// reports and issue 12's byte target reads. The bytes are counted after the merge, so that
+// *cpu_ms (the merge's process CPU) holds no sender's work.
 inline MergeOutcome merge_counted(const RobotMap& own, const RobotMap& peer, const DescriptorBackend& backend,
-                                  const MergeConfig& config) {
+                                  const MergeConfig& config, double* cpu_ms = nullptr) {
+  const SphereRequest spheres = peer_spheres(peer);
+  std::vector<std::pair<int, double>> asked;
+  const double cpu0 = process_cpu_ms();
+  MergeOutcome m = merge_maps(
+      own, peer.keyframes,
+      [&](int keyframe, double r) {
+        asked.emplace_back(keyframe, r);
+        return spheres(keyframe, r);
+      },
+      backend, config);
+  if (cpu_ms) *cpu_ms = process_cpu_ms() - cpu0;
   size_t wire = 0;
-  MergeOutcome m =
-      merge_maps(own, peer.keyframes, daemon::counted_peer(peer, daemon::reply_params(config), &wire), backend, config);
+  const SphereRequest count = daemon::counted_peer(peer, daemon::reply_params(config), &wire);
+  for (const auto& [keyframe, r] : asked) count(keyframe, r);
   m.submap_bytes = wire;
   return m;
 }
@@ -605,10 +617,10 @@ inline GroupResult run_balm_group(const BalmData& b, BalmKind kind, int cases, u
     const BalmSplit s = random_balm_split(b, kind, rng);
     if (!selected(s.label)) continue;
     const auto [own, peer, truth] = balm_case(b, s);
-    const double cpu0 = process_cpu_ms();
-    const MergeOutcome m = merge_counted(own, peer, backend, config);
+    double cpu_ms = 0.0;
+    const MergeOutcome m = merge_counted(own, peer, backend, config, &cpu_ms);
     CaseResult c;
-    c.merge_cpu_ms = process_cpu_ms() - cpu0;
+    c.merge_cpu_ms = cpu_ms;
     c.label = s.label;
     c.place_m = place_radius(nearest_between(b, s.own, s.peer));
     std::vector<Eigen::Vector3d> sites;
@@ -683,9 +695,9 @@ inline OtherPass other_pass(const sim::SimOutput& s, const Hypothesis& h, double
 // A merge of drifted maps, judged at its matched peer keyframe `site` (peer map frame):
 // right within the tolerance plus the drift there (the start-frame truth against `local`,
 // the local truth at the matched keyframes), wrong when off the local truth there by more
-// than the wrong-merge bounds. Right and wrong are so read at one place: at the peer
-// frame's origin, 100 m away, a fit 0.07 m / 0.46 deg off the local truth at the place
-// reads 0.7 m off, more than the drift allowed there.
+// than the wrong-merge bounds. Right and wrong are so read at one place, where the drift is
+// reported: at the peer frame's origin, far from the place, a fit's small rotation error
+// reads as an offset that the drift allowed there does not cover.
 inline void judge_drifted(CaseResult& c, const MergeOutcome& m, const Pose& truth, const Pose& local,
                           const Eigen::Vector3d& site, double tol_t, double tol_r) {
   const std::vector<Eigen::Vector3d> at{site};
@@ -710,10 +722,10 @@ inline GroupResult run_sim_pairs(const std::string& name, const sim::SimConfig& 
     const sim::SimOutput s = sim::simulate(c);
     const RobotMap own = sim_robot(s, 0, backend), peer = sim_robot(s, 1, backend);
     const Pose truth = sim::ground_truth_between(s, 0, 1);
-    const double cpu0 = process_cpu_ms();
-    const MergeOutcome m = merge_counted(own, peer, backend, config);
+    double cpu_ms = 0.0;
+    const MergeOutcome m = merge_counted(own, peer, backend, config, &cpu_ms);
     CaseResult cr;
-    cr.merge_cpu_ms = process_cpu_ms() - cpu0;
+    cr.merge_cpu_ms = cpu_ms;
     cr.label = "seed " + std::to_string(seed);
     // Overlap and gallery modes make the two robots see a common place by construction;
     // the sphere-volume rule would miss the gallery's (its robot stops >= 3 m before the

@@ -1387,8 +1387,7 @@ TEST(Verify, SurfaceLimitFollowsTheThickerSurface) {
   // A wrong place of thick maps lies farther than either surface is thick.
   Hypothesis wrong = right;
   wrong.quality.surface_rms_m = 0.09;
-  judge(wrong, c);
-  EXPECT_EQ(failed(wrong), std::vector<Check>{Check::surface_rms});
+  EXPECT_EQ(failed(judged(wrong, c)), std::vector<Check>{Check::surface_rms});
   // Two thin surfaces: the fixed limit holds, whichever side is measured.
   Hypothesis thin = right;
   thin.quality.surface_noise_m = 0.01, thin.quality.peer_noise_m = 0.02;
@@ -1417,18 +1416,15 @@ TEST(Verify, ABlurredSurfaceIsWaivedAndAnOffsetOneIsNot) {
   // Whole patches offset: a wrong place, however thick the walls.
   Hypothesis offset = blurred;
   offset.quality.surface_bend_m = 0.060;
-  judge(offset, c);
-  EXPECT_EQ(failed(offset), std::vector<Check>{Check::surface_rms});
+  EXPECT_EQ(failed(judged(offset, c)), std::vector<Check>{Check::surface_rms});
   // Far over the limit: more than the blur, however spread.
   Hypothesis far = blurred;
   far.quality.surface_rms_m = 0.12, far.quality.surface_bend_m = 0.02;
-  judge(far, c);
-  EXPECT_EQ(failed(far), std::vector<Check>{Check::surface_rms});
+  EXPECT_EQ(failed(judged(far, c)), std::vector<Check>{Check::surface_rms});
   // Patches too small to carry a mean hold too little of the sample to tell.
   Hypothesis sparse = blurred;
   sparse.quality.surface_bend_points = 300;
-  judge(sparse, c);
-  EXPECT_EQ(failed(sparse), std::vector<Check>{Check::surface_rms});
+  EXPECT_EQ(failed(judged(sparse, c)), std::vector<Check>{Check::surface_rms});
   // Off.
   VerifyConfig off = c;
   off.blurred_surface_bend_share = 0.0;

@@ -154,16 +154,18 @@ RobotMap transform_robot_map(const RobotMap& robot, const Pose& T) {
   return out;
 }
 
-MergeOutcome merge_robot_maps(const RobotMap& own, const RobotMap& peer, const DescriptorBackend& backend,
-                              const MergeConfig& config) {
-  // The peer answers a sphere request from its own map, around its own keyframe.
+SphereRequest peer_spheres(const RobotMap& peer) {
   std::vector<int> position(peer.keyframes.empty() ? 0 : peer.keyframes.back().keyframe + 1, -1);
   for (size_t i = 0; i < peer.keyframes.size(); ++i) position[peer.keyframes[i].keyframe] = static_cast<int>(i);
-  const SphereRequest request = [&](int keyframe, double r) -> std::optional<Cloud> {
+  return [&peer, position = std::move(position)](int keyframe, double r) -> std::optional<Cloud> {
     if (keyframe < 0 || keyframe >= static_cast<int>(position.size()) || position[keyframe] < 0) return std::nullopt;
     return peer.map.sphere(peer.keyframes[position[keyframe]].T_map_sensor.translation(), r);
   };
-  return merge_maps(own, peer.keyframes, request, backend, config);
+}
+
+MergeOutcome merge_robot_maps(const RobotMap& own, const RobotMap& peer, const DescriptorBackend& backend,
+                              const MergeConfig& config) {
+  return merge_maps(own, peer.keyframes, peer_spheres(peer), backend, config);
 }
 
 }  // namespace frame

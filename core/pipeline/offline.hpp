@@ -50,8 +50,12 @@ RobotMap build_robot_map(const ScanSource& scan, const std::vector<Pose>& poses,
 // Descriptors do not change: they only depend on the keyframes' roll and pitch.
 RobotMap transform_robot_map(const RobotMap& robot, const Pose& T);
 
-// The offline merge: peer spheres are cut from the peer's own map, as the daemon's peer
-// would on request.
+// A recorded peer's answers to sphere requests: its map's points within r of its keyframe
+// (nullopt for a keyframe it does not have), as the daemon's peer cuts them. `peer` must
+// outlive the request.
+SphereRequest peer_spheres(const RobotMap& peer);
+
+// The offline merge: peer spheres are cut from the peer's own map (peer_spheres()).
 MergeOutcome merge_robot_maps(const RobotMap& own, const RobotMap& peer,
                               const DescriptorBackend& backend, const MergeConfig& config);
 
