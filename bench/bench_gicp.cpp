@@ -61,7 +61,7 @@ Pose run_frame(const Pair& p, const frame::GicpConfig& c) {
   return frame::align_gicp(p.target, p.source, Pose::Identity(), c).T_target_source;
 }
 
-// The same with the covariances from voxel moments (what the merge's refinement uses).
+// The same with the covariances from voxel moments (not the merge's: covariance.hpp says why).
 Pose run_frame_moments(const Pair& p, const frame::GicpConfig& c) {
   const auto t = frame::prepare_gicp_cloud_from_moments(p.target, kVoxel, c);
   const auto s = frame::prepare_gicp_cloud_from_moments(p.source, kVoxel, c);

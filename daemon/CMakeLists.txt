@@ -1,7 +1,7 @@
 # frame_daemon_lib: the daemon (Daemon, peers, sphere client, replay, swarm view, PNG),
 # `framed` (the service) and `frame` (the CLI).
 add_library(frame_daemon_lib STATIC
-  daemon.cpp peers.cpp identity.cpp sphere_queue.cpp sphere_server.cpp state_store.cpp submap_client.cpp replay.cpp swarm_view.cpp
+  daemon.cpp peers.cpp identity.cpp silent_participants.cpp sphere_queue.cpp sphere_server.cpp state_store.cpp submap_client.cpp replay.cpp swarm_view.cpp
   topdown_png.cpp transform_json.cpp ros2_bridge.cpp preflight.cpp decision_json.cpp)
 target_link_libraries(frame_daemon_lib PUBLIC frame_core frame_config frame_transport frame_ros2
   spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads PRIVATE PNG::PNG)

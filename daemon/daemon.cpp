@@ -8,6 +8,7 @@
 #include "core/submap/voxel.hpp"
 #include "daemon/decision_json.hpp"
 #include "daemon/identity.hpp"
+#include "daemon/silent_participants.hpp"
 #include "daemon/message_json.hpp"
 #include "daemon/sphere_server.hpp"
 #include "daemon/state_store.hpp"
@@ -75,6 +76,10 @@ using Clock = std::chrono::steady_clock;
 // The first drop of a (sender, kind, reason) is logged, then one in this many: a flood is
 // visible in the log without drowning it.
 constexpr uint64_t kDropLogEvery = 100;
+// A participant silent this many peer timeouts after DDS reported it is warned about: a
+// peer that stopped speaking counts as lost after one; three leave a loaded peer's slow
+// handshake and start-up (seconds) far behind.
+constexpr double kSilentPeerTimeouts = 3.0;
 double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
@@ -160,6 +165,7 @@ struct Daemon::Impl {
         backend(make_descriptor_backend(c.merge.descriptor)),
         peers(c.robot_id, inst, FRAME_VERSION, backend->name(), peer_policy(c.daemon)),
         identity(c.robot_id, identity_policy(c)),
+        silent(kSilentPeerTimeouts * c.daemon.peer_timeout_s),
         client(c.robot_id, [this](const transport::SubmapRequest& r) { transport->publish(r); }),
         start_time(Clock::now()),
         log(spdlog::default_logger()->clone(c.robot_id)),
@@ -206,6 +212,7 @@ struct Daemon::Impl {
   bool heartbeat_wanted = false;  // under `mutex`
   PeerTable peers;
   IdentityTable identity;
+  SilentParticipants silent;    // participants DDS reported that never spoke (warned once)
   std::string keyframe_source;  // the participant feeding frame/keyframes (first one heard)
   ResultGraph graph;
   std::map<std::string, transport::MergeResultMsg> results;  // own current result per peer
@@ -442,11 +449,23 @@ struct Daemon::Impl {
     };
     h.on_participant = [this](const std::string& who, bool alive) {
       log->debug("participant {} {}", who, alive ? "appeared" : "left");
-      if (alive) return;
       std::lock_guard<std::mutex> lock(mutex);
+      if (alive) return silent.appeared(who, now());
+      silent.left(who);
       identity.participant_left(who);
       if (keyframe_source == who) keyframe_source.clear();
     };
+    // Whatever a message becomes, its participant spoke (SilentParticipants).
+#define FRAME_NOTE_HEARD(Msg, Idl, topic, handler, ...)                                           \
+  h.handler = [this, inner = std::move(h.handler)](const transport::Msg& m, const transport::Origin& from) { \
+    {                                                                                              \
+      std::lock_guard<std::mutex> lock(mutex);                                                     \
+      silent.heard(from.participant);                                                              \
+    }                                                                                              \
+    if (inner) inner(m, from);                                                                     \
+  };
+    FRAME_WIRE_MESSAGES(FRAME_NOTE_HEARD)
+#undef FRAME_NOTE_HEARD
     return h;
   }
 
@@ -652,6 +671,14 @@ struct Daemon::Impl {
     {
       std::lock_guard<std::mutex> lock(mutex);
       for (const auto& e : peers.check_liveness(t)) log_event(e);
+      for (const auto& p : silent.due(t)) {
+        ++stats.silent_participants;
+        log->warn("participant {} appeared {:.0f} s ago and has sent nothing FRAME reads: a reader-only tool, "
+                  "another program on this domain, or a peer whose DDS Security handshake never completed "
+                  "(Cyclone 0.10 with Fast DDS 2.9.1 can deadlock there, README \"Securing a swarm\"; restarting "
+                  "either daemon runs it again)",
+                  p.participant, p.silent_s);
+      }
       for (const auto& id : peers.due_merges(own_kf, t)) {
         PeerInfo* p = peers.find(id);
         p->in_flight = true;
@@ -1104,6 +1131,7 @@ struct Daemon::Impl {
                   {"merges", s.merges},
                   {"merge_faults", s.merge_faults},
                   {"merges_given_up", s.merges_given_up},
+                  {"silent_participants", s.silent_participants},
                   {"results_published", s.results_published},
                   {"keyframes_rejected", s.keyframes_rejected},
                   {"transport_handler_faults", s.transport_handler_faults},

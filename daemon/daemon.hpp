@@ -100,6 +100,8 @@ struct DaemonStats {
   uint64_t transport_dropped = 0;          // deliveries dropped by the transport's bounded queue
   uint64_t security_identity_mismatch = 0; // secured: a sample naming another robot than the
                                            // partition (certificate) it came from
+  uint64_t silent_participants = 0;        // participants DDS reported that sent nothing for
+                                           // three peer timeouts (daemon/silent_participants.hpp)
 
   uint64_t dropped_total() const;
   uint64_t dropped_of(MessageKind k, DropReason r) const {

@@ -8,6 +8,7 @@
 #include "test_util.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #include <atomic>
@@ -108,6 +109,25 @@ struct RawPeer {
 };
 
 }  // namespace
+
+// A participant that only listens (as a peer stuck in a DDS Security handshake looks) is
+// reported once, three peer timeouts after it appeared; a daemon that speaks is not.
+TEST(DaemonInproc, AParticipantThatNeverSpeaksIsReportedOnce) {
+  const int domain = next_domain();
+  DaemonConfig ca = config_for("a", domain);
+  ca.daemon.peer_timeout_s = 0.3;  // reported after 0.9 s
+  auto a = make_daemon(ca);
+  a->start();
+  auto b = make_daemon(config_for("b", domain));
+  b->start();
+  RawPeer listener(domain);
+  EXPECT_TRUE(eventually([&] { return a->stats().silent_participants == 1; }, 10.0));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  EXPECT_EQ(a->stats().silent_participants, 1u) << "reported twice, or the speaking daemon b reported";
+  EXPECT_EQ(nlohmann::json::parse(a->state_json())["stats"]["silent_participants"], 1);
+  b->stop();
+  a->stop();
+}
 
 TEST(DaemonInproc, HeartbeatDescriptorsAndSphereReplies) {
   const int domain = next_domain();

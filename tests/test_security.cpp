@@ -22,6 +22,7 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -373,64 +374,88 @@ class SecuredPair : public ::testing::TestWithParam<Pair> {};
 TEST_P(SecuredPair, ExchangeDescriptorsAndResults) {
   const Swarms& s = swarms();
   ASSERT_EQ(s.error, "");
-  const int domain = test_domain(11);
-  const auto t0 = std::chrono::steady_clock::now();
-  Collector got;
-  auto t = make_transport(secured(GetParam().parent, domain, "robot1", s.robot(s.real, "robot1")));
-  t->start(got.handlers());
   const Files f2 = s.robot(s.real, "robot2");
   constexpr double kPeerSeconds = 10.0;  // discovery takes < 1 s unloaded; margin for a loaded machine
-  Peer peer(GetParam().peer, domain, "robot2", &f2, {"robot2"}, kPeerSeconds);
-  double first_s = -1;
-  const bool ok = publish_until(*t, "robot1", kPeerSeconds, [&] {
-    if (first_s < 0 && has(got, "robot2"))
-      first_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::lock_guard<std::mutex> l(got.m);
-    bool d = false, m = false;
-    for (const auto& x : got.descriptors) d = d || (x.robot_id == "robot2" && x.keyframes.size() == 3);
-    for (const auto& x : got.merges) m = m || x.robot_id == "robot2";
-    return d && m;
-  });
-  // Keep publishing until the peer ends, so that it sees ours too.
-  const double left = kPeerSeconds - std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  publish_until(*t, "robot1", left + 0.5, [] { return false; });
-  const std::string out = peer.output();
-  EXPECT_TRUE(peer.ended()) << out;
-  if (!GetParam().exchange) {
-    EXPECT_FALSE(has(got, "robot2")) << "the vendors now interoperate here: update README and this test";
-    EXPECT_FALSE(peer.got_anything()) << out;
-    EXPECT_NE(out.find("started"), std::string::npos) << out;
+  // A mixed pair that authenticates gets three attempts with new participants: the
+  // handshake deadlock of SecuredDaemons.TwoRobotsMerge (README "Securing a swarm").
+  const bool mixed = std::string(GetParam().parent) != GetParam().peer;
+  const int attempts = mixed && GetParam().exchange ? 3 : 1;
+  for (int attempt = 1; attempt <= attempts; ++attempt) {
+    const int domain = test_domain(11 + attempt);
+    const auto t0 = std::chrono::steady_clock::now();
+    Collector got;
+    auto t = make_transport(secured(GetParam().parent, domain, "robot1", s.robot(s.real, "robot1")));
+    t->start(got.handlers());
+    Peer peer(GetParam().peer, domain, "robot2", &f2, {"robot2"}, kPeerSeconds);
+    double first_s = -1;
+    const bool ok = publish_until(*t, "robot1", kPeerSeconds, [&] {
+      if (first_s < 0 && has(got, "robot2"))
+        first_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::lock_guard<std::mutex> l(got.m);
+      bool d = false, m = false;
+      for (const auto& x : got.descriptors) d = d || (x.robot_id == "robot2" && x.keyframes.size() == 3);
+      for (const auto& x : got.merges) m = m || x.robot_id == "robot2";
+      return d && m;
+    });
+    // Keep publishing until the peer ends, so that it sees ours too.
+    const double left = kPeerSeconds - std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    publish_until(*t, "robot1", left + 0.5, [] { return false; });
+    const std::string out = peer.output();
+    EXPECT_TRUE(peer.ended()) << out;
     t->stop();
-    return;
+    if (!GetParam().exchange) {
+      EXPECT_FALSE(has(got, "robot2")) << "the vendors now interoperate here: update README and this test";
+      EXPECT_FALSE(peer.got_anything()) << out;
+      EXPECT_NE(out.find("started"), std::string::npos) << out;
+      return;
+    }
+    const bool both = ok && peer.got("descriptors robot1") && peer.got("merge robot1");
+    std::printf("[ figure ] secured %s <- %s, attempt %d of %d: %s, first sample %.2f s after start\n",
+                GetParam().parent, GetParam().peer, attempt, attempts, both ? "exchanged" : "nothing exchanged", first_s);
+    if (both) return;
+    if (attempt == attempts) {
+      EXPECT_TRUE(ok) << GetParam().parent << " robot1 got nothing of " << GetParam().peer << " robot2; peer: " << out;
+      EXPECT_TRUE(peer.got("descriptors robot1")) << out;
+      EXPECT_TRUE(peer.got("merge robot1")) << out;
+    }
   }
-  EXPECT_TRUE(ok) << GetParam().parent << " robot1 got nothing of " << GetParam().peer << " robot2; peer: " << out;
-  EXPECT_TRUE(peer.got("descriptors robot1")) << out;
-  EXPECT_TRUE(peer.got("merge robot1")) << out;
-  std::printf("[ figure ] secured %s <- %s: first sample %.2f s after start\n", GetParam().parent, GetParam().peer, first_s);
-  t->stop();
 }
 
 // A secured swarm merges: robot1's daemon here, robot2's in another process, each on its
 // vendor; the transform is checked against the simulation's ground truth on both sides.
+// The mixed pair gets three attempts, each with new participants: under CPU load one
+// handshake in four to eight between Cyclone 0.10 (beginning) and Fast DDS 2.9.1 never
+// completes, whatever FRAME does (README "Securing a swarm": Cyclone packs its encrypted
+// ACKNACK ahead of the final handshake message, Fast DDS never acts on that message, and
+// neither resends). A fault of FRAME's fails every attempt; a same-vendor pair gets one.
 class SecuredDaemons : public ::testing::TestWithParam<Pair> {};
 TEST_P(SecuredDaemons, TwoRobotsMerge) {
   const Swarms& s = swarms();
   ASSERT_EQ(s.error, "");
-  const int domain = test_domain(61);
   const Files f2 = s.robot(s.real, "robot2");
-  constexpr double kTimeoutS = 120.0;  // simulation ~20 s and merge ~10 s on this loaded machine
-  // The peer simulates the same (seeded) world meanwhile.
-  Peer peer(GetParam().peer, domain, "robot2", &f2, {}, kTimeoutS, false, "mode=daemon");
-  const frame::sim::SimOutput simout = secured_swarm_sim();
-  ASSERT_EQ(simout.robots[0].name, "robot1");
-  ASSERT_EQ(simout.robots[1].name, "robot2");
-  const SecuredMerge m = run_secured_daemon(simout, 0, secured(GetParam().parent, domain, "robot1", s.robot(s.real, "robot1")),
-                                            kTimeoutS, 3.0);
-  const std::string out = peer.output();
-  EXPECT_TRUE(peer.ended()) << out;
-  std::printf("[ figure ] secured %s robot1 <- %s robot2: merged %d after %.1f s, %.3f m %.3f deg; peer: %s",
-              GetParam().parent, GetParam().peer, m.merged, m.seconds, m.t_err_m, m.r_err_deg, out.c_str());
-  EXPECT_TRUE(m.merged) << "robot1 did not merge; peer: " << out;
+  // The peer's simulation and both merges: 14-24 s in CI, 24-30 s with three busy loops.
+  constexpr double kAttemptS = 45.0;
+  const bool mixed = std::string(GetParam().parent) != GetParam().peer;
+  const int attempts = mixed ? 3 : 1;
+  std::optional<frame::sim::SimOutput> simout;
+  SecuredMerge m;
+  std::string out;
+  for (int attempt = 1; attempt <= attempts && !m.merged; ++attempt) {
+    const int domain = test_domain(61 + attempt);
+    // The peer simulates the same (seeded) world meanwhile.
+    Peer peer(GetParam().peer, domain, "robot2", &f2, {}, kAttemptS, false, "mode=daemon");
+    if (!simout) simout = secured_swarm_sim();
+    ASSERT_EQ(simout->robots[0].name, "robot1");
+    ASSERT_EQ(simout->robots[1].name, "robot2");
+    m = run_secured_daemon(*simout, 0, secured(GetParam().parent, domain, "robot1", s.robot(s.real, "robot1")),
+                           kAttemptS, 3.0);
+    out = peer.output();
+    EXPECT_TRUE(peer.ended()) << out;
+    std::printf("[ figure ] secured %s robot1 <- %s robot2, attempt %d of %d: merged %d after %.1f s, %.3f m %.3f deg; peer: %s",
+                GetParam().parent, GetParam().peer, attempt, attempts, m.merged, m.seconds, m.t_err_m, m.r_err_deg,
+                out.c_str());
+  }
+  EXPECT_TRUE(m.merged) << "robot1 did not merge in " << attempts << " attempt(s); peer: " << out;
   EXPECT_EQ(m.peer, "robot2");
   EXPECT_LT(m.t_err_m, 0.10);
   EXPECT_LT(m.r_err_deg, 0.5);
