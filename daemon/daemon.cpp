@@ -212,7 +212,10 @@ struct Daemon::Impl {
   bool heartbeat_wanted = false;  // under `mutex`
   PeerTable peers;
   IdentityTable identity;
-  SilentParticipants silent;    // participants DDS reported that never spoke (warned once)
+  // Participants DDS reported that never spoke (warned once). Its own mutex: every message
+  // marks its participant heard, and the delivery thread must not wait on `mutex` for that.
+  std::mutex silent_mutex;
+  SilentParticipants silent;
   std::string keyframe_source;  // the participant feeding frame/keyframes (first one heard)
   ResultGraph graph;
   std::map<std::string, transport::MergeResultMsg> results;  // own current result per peer
@@ -449,9 +452,12 @@ struct Daemon::Impl {
     };
     h.on_participant = [this](const std::string& who, bool alive) {
       log->debug("participant {} {}", who, alive ? "appeared" : "left");
+      {
+        std::lock_guard<std::mutex> lock(silent_mutex);
+        if (alive) return silent.appeared(who, now());
+        silent.left(who);
+      }
       std::lock_guard<std::mutex> lock(mutex);
-      if (alive) return silent.appeared(who, now());
-      silent.left(who);
       identity.participant_left(who);
       if (keyframe_source == who) keyframe_source.clear();
     };
@@ -459,7 +465,7 @@ struct Daemon::Impl {
 #define FRAME_NOTE_HEARD(Msg, Idl, topic, handler, ...)                                           \
   h.handler = [this, inner = std::move(h.handler)](const transport::Msg& m, const transport::Origin& from) { \
     {                                                                                              \
-      std::lock_guard<std::mutex> lock(mutex);                                                     \
+      std::lock_guard<std::mutex> lock(silent_mutex);                                              \
       silent.heard(from.participant);                                                              \
     }                                                                                              \
     if (inner) inner(m, from);                                                                     \
@@ -671,7 +677,12 @@ struct Daemon::Impl {
     {
       std::lock_guard<std::mutex> lock(mutex);
       for (const auto& e : peers.check_liveness(t)) log_event(e);
-      for (const auto& p : silent.due(t)) {
+      std::vector<SilentParticipant> silent_now;
+      {
+        std::lock_guard<std::mutex> silent_lock(silent_mutex);
+        silent_now = silent.due(t);
+      }
+      for (const auto& p : silent_now) {
         ++stats.silent_participants;
         log->warn("participant {} appeared {:.0f} s ago and has sent nothing FRAME reads: a reader-only tool, "
                   "another program on this domain, or a peer whose DDS Security handshake never completed "

@@ -361,6 +361,12 @@ struct Pair {
   const char* peer;    // robot2, in another
   bool exchange;       // what Debian's vendors do (README "Securing a swarm")
 };
+// Attempts, each with new participants, for a pair that should exchange: under CPU load a
+// handshake that Cyclone 0.10 begins with Fast DDS 2.9.1 sometimes never completes,
+// whatever FRAME does (README "Securing a swarm": Cyclone packs its encrypted ACKNACK ahead
+// of the final handshake message, Fast DDS never acts on that message, and neither
+// resends). A fault of FRAME's fails every attempt; a same-vendor pair gets one.
+int attempts_for(const Pair& p) { return p.exchange && std::string(p.parent) != p.peer ? 3 : 1; }
 void PrintTo(const Pair& p, std::ostream* os) { *os << p.parent << " robot1, " << p.peer << " robot2"; }
 class SecuredPair : public ::testing::TestWithParam<Pair> {};
 
@@ -376,10 +382,7 @@ TEST_P(SecuredPair, ExchangeDescriptorsAndResults) {
   ASSERT_EQ(s.error, "");
   const Files f2 = s.robot(s.real, "robot2");
   constexpr double kPeerSeconds = 10.0;  // discovery takes < 1 s unloaded; margin for a loaded machine
-  // A mixed pair that authenticates gets three attempts with new participants: the
-  // handshake deadlock of SecuredDaemons.TwoRobotsMerge (README "Securing a swarm").
-  const bool mixed = std::string(GetParam().parent) != GetParam().peer;
-  const int attempts = mixed && GetParam().exchange ? 3 : 1;
+  const int attempts = attempts_for(GetParam());
   for (int attempt = 1; attempt <= attempts; ++attempt) {
     const int domain = test_domain(11 + attempt);
     const auto t0 = std::chrono::steady_clock::now();
@@ -423,11 +426,7 @@ TEST_P(SecuredPair, ExchangeDescriptorsAndResults) {
 
 // A secured swarm merges: robot1's daemon here, robot2's in another process, each on its
 // vendor; the transform is checked against the simulation's ground truth on both sides.
-// The mixed pair gets three attempts, each with new participants: under CPU load one
-// handshake in four to eight between Cyclone 0.10 (beginning) and Fast DDS 2.9.1 never
-// completes, whatever FRAME does (README "Securing a swarm": Cyclone packs its encrypted
-// ACKNACK ahead of the final handshake message, Fast DDS never acts on that message, and
-// neither resends). A fault of FRAME's fails every attempt; a same-vendor pair gets one.
+// The mixed pair gets attempts_for() attempts.
 class SecuredDaemons : public ::testing::TestWithParam<Pair> {};
 TEST_P(SecuredDaemons, TwoRobotsMerge) {
   const Swarms& s = swarms();
@@ -435,8 +434,7 @@ TEST_P(SecuredDaemons, TwoRobotsMerge) {
   const Files f2 = s.robot(s.real, "robot2");
   // The peer's simulation and both merges: 14-24 s in CI, 24-30 s with three busy loops.
   constexpr double kAttemptS = 45.0;
-  const bool mixed = std::string(GetParam().parent) != GetParam().peer;
-  const int attempts = mixed ? 3 : 1;
+  const int attempts = attempts_for(GetParam());
   std::optional<frame::sim::SimOutput> simout;
   SecuredMerge m;
   std::string out;
